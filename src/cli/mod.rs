@@ -1,0 +1,100 @@
+//! The `qcar` command line: argument definitions and one handler per subcommand.
+
+mod info;
+mod simulate;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::error::{QcarError, Result};
+use crate::model::{State, VehicleParams};
+
+/// qcar: nonlinear quarter-car ensembles (transmission functions, stroboscopic maps).
+#[derive(Debug, Parser)]
+#[command(name = "qcar", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Print the modes of the linearised model (natural frequencies, damping ratios, shapes).
+    #[command(allow_negative_numbers = true)]
+    Modes(info::ModesArgs),
+    /// Print the SI parameters and, with --f, the dimensionless groups.
+    #[command(allow_negative_numbers = true)]
+    Params(info::ParamsArgs),
+    /// Integrate one quarter car and write its trajectory and stroboscopic points.
+    #[command(allow_negative_numbers = true)]
+    Simulate(simulate::SimulateArgs),
+}
+
+/// Options that choose the vehicle, shared by every command.
+#[derive(Debug, Clone, Args)]
+pub struct VehicleArgs {
+    /// TOML file with a [vehicle] table (keys m_body, m_wheel, k_s, b_s, e_s, k_t, b_t, e_t).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Override one vehicle parameter, SI units (repeatable), e.g. --param e_s=250.
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+}
+
+impl VehicleArgs {
+    /// The validated vehicle these options describe.
+    pub fn resolve(&self) -> Result<VehicleParams> {
+        crate::config::resolve_vehicle(self.config.as_deref(), &self.params)
+    }
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Modes(a) => info::modes(&a),
+        Command::Params(a) => info::params(&a),
+        Command::Simulate(a) => simulate::simulate(&a),
+    }
+}
+
+/// Parses `x1,v1,x2,v2` (m, m/s).
+pub(crate) fn parse_state(text: &str) -> std::result::Result<State, String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(format!(
+            "expected four comma-separated numbers x1,v1,x2,v2, got `{text}`"
+        ));
+    }
+    let mut y = [0.0; 4];
+    for (slot, part) in y.iter_mut().zip(&parts) {
+        *slot = part
+            .parse::<f64>()
+            .map_err(|_| format!("`{part}` is not a number"))?;
+    }
+    Ok(y)
+}
+
+/// Checks that every component of an initial state is finite.
+pub(crate) fn validate_state(name: &str, y: &State) -> Result<()> {
+    if y.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(
+            name,
+            format!("{},{},{},{}", y[0], y[1], y[2], y[3]),
+            "four finite numbers x1,v1,x2,v2 (m, m/s)",
+        ))
+    }
+}
+
+/// Checks that a tolerance is finite and in `(0, 1)`.
+pub(crate) fn validate_tolerance(name: &str, tol: f64) -> Result<()> {
+    if tol.is_finite() && tol > 0.0 && tol < 1.0 {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(name, tol, "> 0 and < 1"))
+    }
+}

@@ -1,0 +1,97 @@
+//! Integrators: the f64 reference RK4 on the shared phase grid, and an adaptive
+//! DOP853 used as an independent accuracy reference.
+
+pub mod dop853;
+pub mod forcing;
+pub mod rk4;
+
+pub use dop853::Dop853Options;
+pub use forcing::ForcingTable;
+pub use rk4::Rk4Member;
+
+use crate::error::Result;
+use crate::model::{Excitation, State, VehicleParams, linear};
+
+/// How a member's integration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MemberStatus {
+    /// All requested periods were integrated.
+    Ok,
+    /// The state ran away (non-finite, or |x1| or |x2| above `1e6 L`) during forcing
+    /// period `period` (0-based: the interval `[period T, (period + 1) T)`).
+    Diverged {
+        /// 0-based index of the forcing period in which the runaway happened.
+        period: u64,
+    },
+}
+
+impl MemberStatus {
+    /// `ok` or `diverged`, as written to CSV.
+    pub fn label(&self) -> &'static str {
+        match self {
+            MemberStatus::Ok => "ok",
+            MemberStatus::Diverged { .. } => "diverged",
+        }
+    }
+}
+
+/// Receives the trajectory of a reference run.
+pub trait Observer {
+    /// After global step `n` (0-based): `y` at `t = (n + 1) h`, with the ground input
+    /// `phi` (m) and `phid` (m/s) at that time.
+    fn step(&mut self, _n: u64, _y: &State, _phi: f64, _phid: f64) {}
+    /// At the end of forcing period `k` (`k >= 1`): the stroboscopic point `y(kT)`.
+    fn period_end(&mut self, _k: u64, _y: &State) {}
+}
+
+/// An observer that ignores everything.
+impl Observer for () {}
+
+/// Smallest number of steps per forcing period of the default rule.
+pub const DEFAULT_MIN_STEPS_PER_PERIOD: u32 = 400;
+
+/// Steps per period of the fastest linear mode in the default rule.
+pub const STEPS_PER_FAST_PERIOD: f64 = 60.0;
+
+/// The default number of RK4 steps per forcing period:
+/// `N = max(N_min, ceil(60 f_fast / f))`, `f_fast` the largest undamped natural frequency
+/// `|lambda|/(2 pi)` of the linearised model (11.80 Hz for the case study).
+pub fn default_steps_per_period(params: &VehicleParams, f: f64, n_min: u32) -> Result<u32> {
+    let f_fast = linear::fastest_mode_hz(params)?;
+    Ok(steps_for_fast_mode(f_fast, f, n_min))
+}
+
+/// The default rule given the fastest mode `f_fast` (Hz) and forcing frequency `f` (Hz).
+pub fn steps_for_fast_mode(f_fast: f64, f: f64, n_min: u32) -> u32 {
+    let n = (STEPS_PER_FAST_PERIOD * f_fast / f).ceil();
+    // Clamp before converting: an absurdly small f must not wrap around.
+    let n = if n.is_finite() {
+        n.min(u32::MAX as f64)
+    } else {
+        0.0
+    } as u32;
+    n.max(n_min)
+}
+
+/// Reference RK4 run collecting the stroboscopic points `y(kT)`, `k = 0..=periods`
+/// (fewer if the member diverges).
+pub fn strobe_rk4(
+    params: &VehicleParams,
+    exc: &Excitation,
+    y0: State,
+    steps_per_period: u32,
+    periods: u64,
+) -> (Vec<State>, MemberStatus) {
+    struct Strobe(Vec<State>);
+    impl Observer for Strobe {
+        fn period_end(&mut self, _k: u64, y: &State) {
+            self.0.push(*y);
+        }
+    }
+    let table = ForcingTable::new(steps_per_period);
+    let member = Rk4Member::new(params, exc, &table);
+    let mut points = Strobe(vec![y0]);
+    let mut y = y0;
+    let status = member.run(&mut y, periods, &mut points);
+    (points.0, status)
+}

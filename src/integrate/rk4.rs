@@ -1,0 +1,135 @@
+//! The f64 reference integrator: classical RK4 with an integer number `N` of steps per
+//! forcing period, time measured from `t = 0` with `phi = phi0 sin(w t)`.
+//!
+//! This is the oracle every other engine is checked against, so it stays the plain
+//! textbook algorithm. The GPU kernel performs the same operations in the same order.
+
+use super::forcing::ForcingTable;
+use super::{MemberStatus, Observer};
+use crate::model::{Coefficients, Excitation, State, VehicleParams, is_runaway};
+
+/// One member ready to step: model constants, step sizes and its forcing table.
+#[derive(Debug, Clone)]
+pub struct Rk4Member<'a> {
+    coeffs: Coefficients,
+    table: &'a ForcingTable,
+    /// `phi0`, m.
+    phi0: f64,
+    /// `phi0 w`, m/s: amplitude of the ground velocity.
+    phid_amp: f64,
+    /// Step `h = T/N`, s.
+    h: f64,
+    /// `h/2`, s.
+    hh: f64,
+    /// `h/6`, s.
+    h6: f64,
+    /// Runaway limit on |x1|, |x2|, m.
+    limit: f64,
+}
+
+impl<'a> Rk4Member<'a> {
+    /// A member of vehicle `params` forced by `exc`, stepping on `table`'s grid.
+    pub fn new(params: &VehicleParams, exc: &Excitation, table: &'a ForcingTable) -> Self {
+        let h = exc.period() / table.steps_per_period() as f64;
+        Rk4Member {
+            coeffs: Coefficients::from(params),
+            table,
+            phi0: exc.phi0,
+            phid_amp: exc.phi0 * exc.omega(),
+            h,
+            hh: 0.5 * h,
+            h6: h / 6.0,
+            limit: params.runaway_limit(),
+        }
+    }
+
+    /// Model constants.
+    pub fn coefficients(&self) -> &Coefficients {
+        &self.coeffs
+    }
+
+    /// Steps per forcing period.
+    pub fn steps_per_period(&self) -> u32 {
+        self.table.steps_per_period()
+    }
+
+    /// Step size, s.
+    pub fn step_size(&self) -> f64 {
+        self.h
+    }
+
+    /// Ground displacement (m) and velocity (m/s) at half-step `j` of the period.
+    #[inline(always)]
+    pub fn ground(&self, j: usize) -> (f64, f64) {
+        let (s, c) = self.table.at(j);
+        (self.phi0 * s, self.phid_amp * c)
+    }
+
+    /// One classical RK4 step from the start of step `i` of the period (`0 <= i < N`).
+    #[inline(always)]
+    pub fn step(&self, y: &State, i: u32) -> State {
+        let c = &self.coeffs;
+        rk4_step(y, i, self.h, self.hh, self.h6, |y, j| {
+            let (phi, phid) = self.ground(j);
+            c.derivative(y, phi, phid)
+        })
+    }
+
+    /// True when the state is not finite or |x1| or |x2| exceeds the runaway limit.
+    #[inline(always)]
+    pub fn is_runaway(&self, y: &State) -> bool {
+        is_runaway(y, self.limit)
+    }
+
+    /// Integrates `periods` forcing periods from `y0` at `t = 0`, calling `observer` after
+    /// every step and at every period end. Stops at the first runaway state; `y` then
+    /// holds the last good state.
+    pub fn run(&self, y: &mut State, periods: u64, observer: &mut impl Observer) -> MemberStatus {
+        let n = self.steps_per_period();
+        let mut step_index: u64 = 0;
+        for k in 0..periods {
+            for i in 0..n {
+                let next = self.step(y, i);
+                if self.is_runaway(&next) {
+                    return MemberStatus::Diverged { period: k };
+                }
+                *y = next;
+                let (phi, phid) = self.ground(2 * (i as usize + 1));
+                observer.step(step_index, y, phi, phid);
+                step_index += 1;
+            }
+            observer.period_end(k + 1, y);
+        }
+        MemberStatus::Ok
+    }
+}
+
+/// The classical RK4 step shared by every engine: `rate(y, j)` is the derivative at
+/// half-step `j` of the period, and step `i` uses `j = 2i, 2i+1, 2i+1, 2i+2`. The update
+/// is `y + h6 (k1 + 2 k2 + 2 k3 + k4)`, summed left to right, as in the GPU kernel.
+#[inline(always)]
+pub fn rk4_step(
+    y: &State,
+    i: u32,
+    h: f64,
+    hh: f64,
+    h6: f64,
+    rate: impl Fn(&State, usize) -> State,
+) -> State {
+    let j = 2 * i as usize;
+    let k1 = rate(y, j);
+    let k2 = rate(&axpy(y, hh, &k1), j + 1);
+    let k3 = rate(&axpy(y, hh, &k2), j + 1);
+    let k4 = rate(&axpy(y, h, &k3), j + 2);
+    std::array::from_fn(|c| y[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c]))
+}
+
+#[inline(always)]
+fn axpy(y: &State, a: f64, k: &State) -> State {
+    [
+        y[0] + a * k[0],
+        y[1] + a * k[1],
+        y[2] + a * k[2],
+        y[3] + a * k[3],
+    ]
+}

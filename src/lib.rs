@@ -1,0 +1,15 @@
+//! qcar: lockstep integration of large ensembles of nonlinear quarter-car models.
+//!
+//! Layout: [`model`] (physics), [`integrate`] (reference integrators), [`analysis`]
+//! (amplitudes, periods), [`output`] (CSV), [`config`] (TOML and overrides), [`cli`]
+//! (the `qcar` command line).
+
+pub mod analysis;
+pub mod cli;
+pub mod config;
+pub mod error;
+pub mod integrate;
+pub mod model;
+pub mod output;
+
+pub use error::{QcarError, Result};

@@ -1,0 +1,120 @@
+//! Right-hand side of the SI model and the derived outputs users want.
+//!
+//! ```text
+//! d = x1 - x2, e = x2 - phi
+//! F_s = ks d + es d^3 + bs (v1 - v2)
+//! F_t = kt e + et e^3 + bt (v2 - phidot)
+//! M x1'' = -F_s,   m x2'' = F_s - F_t
+//! ```
+//!
+//! The GPU kernel (`shaders/ensemble.wgsl`) evaluates exactly the same expressions in
+//! the same order, so the two backends agree to rounding.
+
+use super::params::VehicleParams;
+
+/// State `y = (x1 m, v1 m/s, x2 m, v2 m/s)`: displacements of body and wheel from static
+/// equilibrium and their velocities.
+pub type State = [f64; 4];
+
+/// Model constants in the form the integrators use (reciprocal masses, so a step has
+/// no division).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coefficients {
+    /// `1/M`, 1/kg.
+    pub inv_m_body: f64,
+    /// `1/m`, 1/kg.
+    pub inv_m_wheel: f64,
+    /// `ks`, N/m.
+    pub k_s: f64,
+    /// `bs`, N s/m.
+    pub b_s: f64,
+    /// `es`, N/m^3.
+    pub e_s: f64,
+    /// `kt`, N/m.
+    pub k_t: f64,
+    /// `bt`, N s/m.
+    pub b_t: f64,
+    /// `et`, N/m^3.
+    pub e_t: f64,
+}
+
+impl From<&VehicleParams> for Coefficients {
+    fn from(p: &VehicleParams) -> Self {
+        Coefficients {
+            inv_m_body: 1.0 / p.m_body,
+            inv_m_wheel: 1.0 / p.m_wheel,
+            k_s: p.k_s,
+            b_s: p.b_s,
+            e_s: p.e_s,
+            k_t: p.k_t,
+            b_t: p.b_t,
+            e_t: p.e_t,
+        }
+    }
+}
+
+/// Everything the right-hand side computes at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Forces {
+    /// Suspension deflection (travel) `d = x1 - x2`, m.
+    pub travel: f64,
+    /// Suspension force `F_s`, N.
+    pub suspension_force: f64,
+    /// Dynamic tyre force `F_t`, N (deviation from the static wheel load).
+    pub tyre_force: f64,
+    /// Body acceleration `x1''`, m/s^2.
+    pub body_acc: f64,
+    /// Wheel acceleration `x2''`, m/s^2.
+    pub wheel_acc: f64,
+}
+
+impl Coefficients {
+    /// Forces and accelerations at state `y` with ground displacement `phi` (m) and
+    /// ground velocity `phid` (m/s).
+    #[inline(always)]
+    pub fn forces(&self, y: &State, phi: f64, phid: f64) -> Forces {
+        let [x1, v1, x2, v2] = *y;
+        let d = x1 - x2;
+        let fs = self.k_s * d + self.e_s * d * d * d + self.b_s * (v1 - v2);
+        let e = x2 - phi;
+        let ft = self.k_t * e + self.e_t * e * e * e + self.b_t * (v2 - phid);
+        Forces {
+            travel: d,
+            suspension_force: fs,
+            tyre_force: ft,
+            body_acc: -fs * self.inv_m_body,
+            wheel_acc: (fs - ft) * self.inv_m_wheel,
+        }
+    }
+
+    /// The time derivative `y' = (v1, x1'', v2, x2'')`.
+    #[inline(always)]
+    pub fn derivative(&self, y: &State, phi: f64, phid: f64) -> State {
+        let f = self.forces(y, phi, phid);
+        [y[1], f.body_acc, y[3], f.wheel_acc]
+    }
+}
+
+/// The five observables whose extremes the ensemble engine tracks, in this order.
+pub const OBSERVABLE_NAMES: [&str; 5] = ["x1", "x2", "travel", "tyre_force", "body_acc"];
+
+/// Units of [`OBSERVABLE_NAMES`].
+pub const OBSERVABLE_UNITS: [&str; 5] = ["m", "m", "m", "n", "m_s2"];
+
+/// Number of tracked observables.
+pub const N_OBSERVABLES: usize = 5;
+
+/// The tracked observables (x1 m, x2 m, travel m, tyre force N, body acceleration m/s^2)
+/// at state `y` and ground input (`phi` m, `phid` m/s).
+#[inline(always)]
+pub fn observables(c: &Coefficients, y: &State, phi: f64, phid: f64) -> [f64; N_OBSERVABLES] {
+    let f = c.forces(y, phi, phid);
+    [y[0], y[2], f.travel, f.tyre_force, f.body_acc]
+}
+
+/// True when `y` is not finite or |x1| or |x2| exceeds `limit` (m). Written so that NaN
+/// fails the test.
+#[inline(always)]
+pub fn is_runaway(y: &State, limit: f64) -> bool {
+    !(y[0].abs() <= limit && y[2].abs() <= limit && y[1].is_finite() && y[3].is_finite())
+}

@@ -1,0 +1,117 @@
+//! Linearised model (`es = et = 0`): natural frequencies, damping ratios and mode shapes
+//! from the eigenvalues of the 4x4 state matrix, and the closed-form frequency response.
+
+use nalgebra::{Complex, Matrix4};
+
+use super::params::VehicleParams;
+use crate::error::{QcarError, Result};
+
+/// State matrix `A` of `y' = A y` for `y = (x1, v1, x2, v2)` with the ground at rest.
+pub fn state_matrix(p: &VehicleParams) -> Matrix4<f64> {
+    let (mb, mw) = (p.m_body, p.m_wheel);
+    #[rustfmt::skip]
+    let a = Matrix4::new(
+        0.0, 1.0, 0.0, 0.0,
+        -p.k_s / mb, -p.b_s / mb, p.k_s / mb, p.b_s / mb,
+        0.0, 0.0, 0.0, 1.0,
+        p.k_s / mw, p.b_s / mw, -(p.k_s + p.k_t) / mw, -(p.b_s + p.b_t) / mw,
+    );
+    a
+}
+
+/// One mode of the linearised quarter car.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mode {
+    /// `body` when the body moves more than the wheel in this mode, else `wheel`.
+    pub name: &'static str,
+    /// Undamped natural frequency `|lambda| / (2 pi)`, Hz.
+    pub f_undamped_hz: f64,
+    /// Damped natural frequency `|Im lambda| / (2 pi)`, Hz (0 for an overdamped mode).
+    pub f_damped_hz: f64,
+    /// Damping ratio `-Re lambda / |lambda|`.
+    pub zeta: f64,
+    /// Eigenvalue `lambda` (the one with `Im >= 0`), 1/s.
+    pub eigenvalue: Complex<f64>,
+    /// Mode shape `(X1, X2)`, scaled so that the larger component is 1.
+    pub shape: [Complex<f64>; 2],
+}
+
+/// The modes of the linearised model, slowest first. Each complex pair gives one mode;
+/// an overdamped (real) eigenvalue gives a mode of its own.
+pub fn modes(p: &VehicleParams) -> Result<Vec<Mode>> {
+    p.validate()?;
+    let eig = state_matrix(p).complex_eigenvalues();
+    let mut out: Vec<Mode> = eig
+        .iter()
+        .filter(|l| l.im >= 0.0)
+        .map(|&lambda| {
+            let modulus = lambda.norm();
+            // Body row of (lambda^2 M + lambda B + K) X = 0.
+            let ratio =
+                (p.k_s + lambda * p.b_s) / (lambda * lambda * p.m_body + lambda * p.b_s + p.k_s);
+            let shape = if ratio.norm() >= 1.0 {
+                [Complex::new(1.0, 0.0), Complex::new(1.0, 0.0) / ratio]
+            } else {
+                [ratio, Complex::new(1.0, 0.0)]
+            };
+            Mode {
+                name: if ratio.norm() >= 1.0 { "body" } else { "wheel" },
+                f_undamped_hz: modulus / std::f64::consts::TAU,
+                f_damped_hz: lambda.im.abs() / std::f64::consts::TAU,
+                zeta: -lambda.re / modulus,
+                eigenvalue: lambda,
+                shape,
+            }
+        })
+        .collect();
+    if out.is_empty() {
+        return Err(QcarError::Integration(
+            "the state matrix has no eigenvalues".into(),
+        ));
+    }
+    out.sort_by(|a, b| a.f_undamped_hz.total_cmp(&b.f_undamped_hz));
+    Ok(out)
+}
+
+/// Largest undamped natural frequency of the linearised model, Hz.
+pub fn fastest_mode_hz(p: &VehicleParams) -> Result<f64> {
+    let m = modes(p)?;
+    Ok(m.iter().map(|m| m.f_undamped_hz).fold(0.0, f64::max))
+}
+
+/// Complex steady-state response per metre of ground amplitude at one frequency.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearResponse {
+    /// Forcing frequency, Hz.
+    pub f_hz: f64,
+    /// `X1 / phi0` (body displacement), dimensionless.
+    pub x1: Complex<f64>,
+    /// `X2 / phi0` (wheel displacement), dimensionless.
+    pub x2: Complex<f64>,
+    /// Suspension travel `(X1 - X2) / phi0`, dimensionless.
+    pub travel: Complex<f64>,
+    /// Dynamic tyre force per ground amplitude, N/m.
+    pub tyre_force: Complex<f64>,
+    /// Body acceleration per ground amplitude, 1/s^2.
+    pub body_acc: Complex<f64>,
+}
+
+/// Closed-form linear frequency response at `f_hz` (physics.md):
+/// `X1/phi0 = (ks + s bs) F / det`, `X2/phi0 = (ks + s bs + s^2 M) F / det`, `s = i w`.
+pub fn frequency_response(p: &VehicleParams, f_hz: f64) -> LinearResponse {
+    let s = Complex::new(0.0, std::f64::consts::TAU * f_hz);
+    let tyre = p.k_t + s * p.b_t;
+    let susp = p.k_s + s * p.b_s;
+    let det = (susp + s * s * p.m_body) * (p.k_s + p.k_t + s * (p.b_s + p.b_t) + s * s * p.m_wheel)
+        - susp * susp;
+    let x1 = susp * tyre / det;
+    let x2 = (susp + s * s * p.m_body) * tyre / det;
+    LinearResponse {
+        f_hz,
+        x1,
+        x2,
+        travel: x1 - x2,
+        tyre_force: tyre * (x2 - 1.0),
+        body_acc: s * s * x1,
+    }
+}

@@ -1,0 +1,199 @@
+//! SI parameters of the quarter car and of its ground excitation, with validation.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{QcarError, Result};
+
+/// Physical parameters of the 2-DOF quarter car, SI units (see `docs/model.md`).
+///
+/// `Default` is the paper's case study.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleParams {
+    /// Body (quarter-vehicle) mass `M`, kg.
+    pub m_body: f64,
+    /// Wheel (unsprung) mass `m`, kg.
+    pub m_wheel: f64,
+    /// Suspension linear stiffness `ks`, N/m.
+    pub k_s: f64,
+    /// Suspension linear damping `bs`, N s/m.
+    pub b_s: f64,
+    /// Suspension cubic stiffness `es`, N/m^3 (negative: softening).
+    pub e_s: f64,
+    /// Tyre linear stiffness `kt`, N/m.
+    pub k_t: f64,
+    /// Tyre linear damping `bt`, N s/m.
+    pub b_t: f64,
+    /// Tyre cubic stiffness `et`, N/m^3 (negative: softening).
+    pub e_t: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        VehicleParams {
+            m_body: 400.0,
+            m_wheel: 10.0,
+            k_s: 5000.0,
+            b_s: 200.0,
+            e_s: 100.0,
+            k_t: 50000.0,
+            b_t: 10.0,
+            e_t: 1000.0,
+        }
+    }
+}
+
+/// Names of the vehicle parameters, in the order of [`VehicleParams::values`].
+pub const VEHICLE_PARAM_NAMES: [&str; 8] = [
+    "m_body", "m_wheel", "k_s", "b_s", "e_s", "k_t", "b_t", "e_t",
+];
+
+/// Units of the vehicle parameters, in the same order.
+pub const VEHICLE_PARAM_UNITS: [&str; 8] =
+    ["kg", "kg", "N/m", "N s/m", "N/m^3", "N/m", "N s/m", "N/m^3"];
+
+impl VehicleParams {
+    /// Values in the order of [`VEHICLE_PARAM_NAMES`].
+    pub fn values(&self) -> [f64; 8] {
+        [
+            self.m_body,
+            self.m_wheel,
+            self.k_s,
+            self.b_s,
+            self.e_s,
+            self.k_t,
+            self.b_t,
+            self.e_t,
+        ]
+    }
+
+    /// Mutable access to a parameter by name; `None` for an unknown name.
+    pub fn field_mut(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "m_body" => &mut self.m_body,
+            "m_wheel" => &mut self.m_wheel,
+            "k_s" => &mut self.k_s,
+            "b_s" => &mut self.b_s,
+            "e_s" => &mut self.e_s,
+            "k_t" => &mut self.k_t,
+            "b_t" => &mut self.b_t,
+            "e_t" => &mut self.e_t,
+            _ => return None,
+        })
+    }
+
+    /// Checks every parameter: masses and linear stiffnesses > 0, dampings >= 0,
+    /// everything finite (cubic coefficients may be negative).
+    pub fn validate(&self) -> Result<()> {
+        for (name, value, unit) in [
+            ("m_body", self.m_body, "kg"),
+            ("m_wheel", self.m_wheel, "kg"),
+            ("k_s", self.k_s, "N/m"),
+            ("k_t", self.k_t, "N/m"),
+        ] {
+            positive(name, value, unit)?;
+        }
+        for (name, value, unit) in [("b_s", self.b_s, "N s/m"), ("b_t", self.b_t, "N s/m")] {
+            non_negative(name, value, unit)?;
+        }
+        for (name, value, unit) in [("e_s", self.e_s, "N/m^3"), ("e_t", self.e_t, "N/m^3")] {
+            if !value.is_finite() {
+                return Err(QcarError::invalid(
+                    name,
+                    value,
+                    format!("a finite number ({unit}; negative means softening)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Length scale `L = sqrt(ks/|es|)`, m, used by the dimensionless form and by the
+    /// runaway test. Falls back to `sqrt(kt/|et|)` when `es = 0`, and to 1 m when both
+    /// cubic coefficients vanish (a linear model has no intrinsic length).
+    pub fn length_scale(&self) -> f64 {
+        if self.e_s != 0.0 {
+            (self.k_s / self.e_s.abs()).sqrt()
+        } else if self.e_t != 0.0 {
+            (self.k_t / self.e_t.abs()).sqrt()
+        } else {
+            1.0
+        }
+    }
+
+    /// Displacement beyond which a member counts as diverged: `1e6 L`, m.
+    pub fn runaway_limit(&self) -> f64 {
+        RUNAWAY_FACTOR * self.length_scale()
+    }
+}
+
+/// A member diverges when |x1| or |x2| exceeds `RUNAWAY_FACTOR * L` (or any state is not finite).
+pub const RUNAWAY_FACTOR: f64 = 1e6;
+
+/// Harmonic ground input `phi(t) = phi0 sin(2 pi f t)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Excitation {
+    /// Ground amplitude `phi0`, m.
+    pub phi0: f64,
+    /// Forcing frequency `f`, Hz.
+    pub f: f64,
+}
+
+impl Excitation {
+    /// The paper's case study at 1 Hz.
+    pub fn case_study() -> Self {
+        Excitation { phi0: 0.05, f: 1.0 }
+    }
+
+    /// Angular frequency `w = 2 pi f`, rad/s.
+    pub fn omega(&self) -> f64 {
+        std::f64::consts::TAU * self.f
+    }
+
+    /// Forcing period `T = 1/f`, s.
+    pub fn period(&self) -> f64 {
+        1.0 / self.f
+    }
+
+    /// Checks `f > 0` (finite) and `phi0 >= 0` (finite).
+    pub fn validate(&self) -> Result<()> {
+        positive("f", self.f, "Hz")?;
+        non_negative("phi0", self.phi0, "m")
+    }
+}
+
+fn positive(name: &str, value: f64, unit: &str) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(
+            name,
+            value,
+            format!("finite and > 0 ({unit})"),
+        ))
+    }
+}
+
+fn non_negative(name: &str, value: f64, unit: &str) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(
+            name,
+            value,
+            format!("finite and >= 0 ({unit})"),
+        ))
+    }
+}
+
+/// Checks an integer count against a lower bound (`steps_per_period >= 4`, `periods >= 1`).
+pub fn validate_count(name: &str, value: u64, min: u64) -> Result<()> {
+    if value >= min {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(name, value, format!(">= {min}")))
+    }
+}
+
+/// Smallest allowed number of RK4 steps per forcing period.
+pub const MIN_STEPS_PER_PERIOD: u64 = 4;

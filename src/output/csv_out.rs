@@ -1,0 +1,96 @@
+//! Atomic CSV writer.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use tempfile::NamedTempFile;
+
+use crate::error::{QcarError, Result};
+
+/// A CSV file being written. Rows go to a temporary file in the target's folder;
+/// [`CsvOut::finish`] renames it into place. Dropping it unfinished deletes the
+/// temporary file and leaves no output.
+pub struct CsvOut {
+    path: PathBuf,
+    writer: csv::Writer<BufWriter<NamedTempFile>>,
+    rows: u64,
+}
+
+impl CsvOut {
+    /// Starts `path` with the given header line.
+    pub fn create(path: &Path, header: &[&str]) -> Result<Self> {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(".qcar-")
+            .suffix(".tmp")
+            .tempfile_in(dir)
+            .map_err(|source| QcarError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let mut writer = csv::Writer::from_writer(BufWriter::new(tmp));
+        writer
+            .write_record(header)
+            .map_err(|source| QcarError::Csv {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        Ok(CsvOut {
+            path: path.to_path_buf(),
+            writer,
+            rows: 0,
+        })
+    }
+
+    /// Appends one row.
+    pub fn row<I, S>(&mut self, fields: I) -> Result<()>
+    where
+        I: IntoIterator<Item = S>,
+        S: AsRef<[u8]>,
+    {
+        self.rows += 1;
+        self.writer
+            .write_record(fields)
+            .map_err(|source| QcarError::Csv {
+                path: self.path.clone(),
+                source,
+            })
+    }
+
+    /// Number of rows written so far (without the header).
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    pub fn finish(self) -> Result<PathBuf> {
+        let path = self.path;
+        let io = |source| QcarError::Io {
+            path: path.clone(),
+            source,
+        };
+        let buf = self.writer.into_inner().map_err(|e| io(e.into_error()))?;
+        let tmp = buf.into_inner().map_err(|e| io(e.into_error()))?;
+        tmp.as_file().sync_all().map_err(io)?;
+        let file: File = tmp.persist(&path).map_err(|e| io(e.error))?;
+        drop(file);
+        Ok(path)
+    }
+}
+
+/// Shortest round-trip text of `x`: plain notation for moderate magnitudes,
+/// scientific otherwise (both parse back to exactly `x`).
+pub fn fmt_f64(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 {
+        "0".to_string() // also for -0
+    } else if (1e-4..1e15).contains(&a) || !x.is_finite() {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}

@@ -1,0 +1,78 @@
+//! Helpers shared by the integration tests: loading the reference data in tests/data.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+/// Path of a file in tests/data.
+pub fn data_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join("data")
+        .join(name)
+}
+
+/// All records of a reference CSV as strings (header skipped).
+pub fn read_records(name: &str) -> Vec<Vec<String>> {
+    let mut reader = csv::Reader::from_path(data_path(name)).expect("reference CSV opens");
+    reader
+        .records()
+        .map(|r| {
+            r.expect("reference CSV parses")
+                .iter()
+                .map(str::to_string)
+                .collect()
+        })
+        .collect()
+}
+
+/// Parses a field as f64.
+pub fn num(s: &str) -> f64 {
+    s.parse().expect("number")
+}
+
+/// One case of trajectories.csv: frequency, amplitude, times and states.
+pub struct TrajectoryCase {
+    pub f_hz: f64,
+    pub phi0: f64,
+    pub t: Vec<f64>,
+    pub y: Vec<[f64; 4]>,
+}
+
+/// Loads case `A` or `B` of trajectories.csv.
+pub fn trajectory_case(case: &str) -> TrajectoryCase {
+    let rows: Vec<Vec<String>> = read_records("trajectories.csv")
+        .into_iter()
+        .filter(|r| r[0] == case)
+        .collect();
+    assert!(!rows.is_empty(), "case {case} present");
+    TrajectoryCase {
+        f_hz: num(&rows[0][1]),
+        phi0: num(&rows[0][2]),
+        t: rows.iter().map(|r| num(&r[3])).collect(),
+        y: rows
+            .iter()
+            .map(|r| [num(&r[4]), num(&r[5]), num(&r[6]), num(&r[7])])
+            .collect(),
+    }
+}
+
+/// Largest absolute value of each state component over a trajectory.
+pub fn component_max(y: &[[f64; 4]]) -> [f64; 4] {
+    let mut m = [0.0f64; 4];
+    for s in y {
+        for c in 0..4 {
+            m[c] = m[c].max(s[c].abs());
+        }
+    }
+    m
+}
+
+/// Largest error relative to each component's maximum of the reference.
+pub fn max_rel_error(got: &[[f64; 4]], want: &[[f64; 4]]) -> f64 {
+    assert_eq!(got.len(), want.len());
+    let scale = component_max(want);
+    got.iter()
+        .zip(want)
+        .flat_map(|(g, w)| (0..4).map(move |c| (g[c] - w[c]).abs() / scale[c]))
+        .fold(0.0, f64::max)
+}
