@@ -48,6 +48,10 @@ pub enum QcarError {
     #[error("adaptive integrator (DOP853) failed: {0}")]
     Integration(String),
 
+    /// The CPU backend could not start its threads.
+    #[error("CPU backend: {0}")]
+    Cpu(String),
+
     /// A GPU adapter, device or buffer operation failed.
     #[error("GPU: {0}")]
     Gpu(String),

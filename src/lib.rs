@@ -5,8 +5,10 @@
 //! (the `qcar` command line).
 
 pub mod analysis;
+pub mod backend;
 pub mod cli;
 pub mod config;
+pub mod ensemble;
 pub mod error;
 pub mod integrate;
 pub mod model;

@@ -1,5 +1,9 @@
 //! The `qcar` command line: argument definitions and one handler per subcommand.
 
+mod bench;
+mod devices;
+mod engine;
+mod ensemble;
 mod info;
 mod simulate;
 
@@ -31,6 +35,13 @@ pub enum Command {
     /// Integrate one quarter car and write its trajectory and stroboscopic points.
     #[command(allow_negative_numbers = true)]
     Simulate(simulate::SimulateArgs),
+    /// Integrate a frequency-spread ensemble on the CPU or GPU backend.
+    #[command(allow_negative_numbers = true)]
+    Ensemble(ensemble::EnsembleArgs),
+    /// List the GPU adapters wgpu reaches.
+    Devices(devices::DevicesArgs),
+    /// Measure member-steps per second of each backend and precision.
+    Bench(bench::BenchArgs),
 }
 
 /// Options that choose the vehicle, shared by every command.
@@ -57,6 +68,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Modes(a) => info::modes(&a),
         Command::Params(a) => info::params(&a),
         Command::Simulate(a) => simulate::simulate(&a),
+        Command::Ensemble(a) => ensemble::ensemble(&a),
+        Command::Devices(a) => devices::devices(&a),
+        Command::Bench(a) => bench::bench(&a),
     }
 }
 

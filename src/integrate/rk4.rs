@@ -6,7 +6,7 @@
 
 use super::forcing::ForcingTable;
 use super::{MemberStatus, Observer};
-use crate::model::{Coefficients, Excitation, State, VehicleParams, is_runaway};
+use crate::model::{Coefficients, Excitation, Forces, State, VehicleParams, is_runaway};
 
 /// One member ready to step: model constants, step sizes and its forcing table.
 #[derive(Debug, Clone)]
@@ -75,6 +75,21 @@ impl<'a> Rk4Member<'a> {
         })
     }
 
+    /// One step like [`Rk4Member::step`], also returning the forces at the starting state
+    /// `y` (its first RK4 stage), from which the observables at `y` follow.
+    #[inline(always)]
+    pub fn step_with_forces(&self, y: &State, i: u32) -> (State, Forces) {
+        let (phi, phid) = self.ground(2 * i as usize);
+        let c = &self.coeffs;
+        let f = c.forces(y, phi, phid);
+        let k1 = [y[1], f.body_acc, y[3], f.wheel_acc];
+        let next = rk4_step_from_k1(y, &k1, i, self.h, self.hh, self.h6, |y, j| {
+            let (phi, phid) = self.ground(j);
+            c.derivative(y, phi, phid)
+        });
+        (next, f)
+    }
+
     /// True when the state is not finite or |x1| or |x2| exceeds the runaway limit.
     #[inline(always)]
     pub fn is_runaway(&self, y: &State) -> bool {
@@ -116,9 +131,24 @@ pub fn rk4_step(
     h6: f64,
     rate: impl Fn(&State, usize) -> State,
 ) -> State {
+    let k1 = rate(y, 2 * i as usize);
+    rk4_step_from_k1(y, &k1, i, h, hh, h6, rate)
+}
+
+/// [`rk4_step`] with the first stage `k1 = rate(y, 2i)` already evaluated (the ensemble
+/// engines evaluate it once for both the step and the observables at `y`).
+#[inline(always)]
+pub fn rk4_step_from_k1(
+    y: &State,
+    k1: &State,
+    i: u32,
+    h: f64,
+    hh: f64,
+    h6: f64,
+    rate: impl Fn(&State, usize) -> State,
+) -> State {
     let j = 2 * i as usize;
-    let k1 = rate(y, j);
-    let k2 = rate(&axpy(y, hh, &k1), j + 1);
+    let k2 = rate(&axpy(y, hh, k1), j + 1);
     let k3 = rate(&axpy(y, hh, &k2), j + 1);
     let k4 = rate(&axpy(y, h, &k3), j + 2);
     std::array::from_fn(|c| y[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c]))

@@ -60,6 +60,8 @@ pub struct Forces {
     pub travel: f64,
     /// Suspension force `F_s`, N.
     pub suspension_force: f64,
+    /// Tyre deflection `e = x2 - phi`, m.
+    pub tyre_deflection: f64,
     /// Dynamic tyre force `F_t`, N (deviation from the static wheel load).
     pub tyre_force: f64,
     /// Body acceleration `x1''`, m/s^2.
@@ -81,6 +83,7 @@ impl Coefficients {
         Forces {
             travel: d,
             suspension_force: fs,
+            tyre_deflection: e,
             tyre_force: ft,
             body_acc: -fs * self.inv_m_body,
             wheel_acc: (fs - ft) * self.inv_m_wheel,

@@ -1,0 +1,262 @@
+// qcar ensemble kernel: classical RK4 for independent quarter cars, one invocation per
+// member, state in registers, whole forcing periods per dispatch.
+//
+// It performs the operations of the CPU reference (src/integrate/rk4.rs,
+// src/backend/cpu.rs) in the same order: forces as in src/model/dynamics.rs, the first
+// RK4 stage shared with the observables, extremes refined by a parabola through the last
+// three samples (src/analysis/extrema.rs), stroboscopic points in a ring of K slots.
+//
+// One source serves both precisions: for f64 runs the host substitutes f64 for f32 in
+// the next line, and only there.
+alias real = f32;
+
+// The workgroup size, set by the host through pipeline-overridable constants.
+override WORKGROUP_SIZE: u32 = 64u;
+// False for the pipeline that runs transient periods only: the extremes code is then
+// compiled out, which makes those periods markedly faster (fewer live registers).
+override RECORD: bool = true;
+
+// Per-vehicle constants, VEHICLE_STRIDE reals each:
+// 1/M, 1/m, ks, bs, es, kt, bt, et, runaway limit on |x|, limit on |v| (largest finite real).
+const VEHICLE_STRIDE: u32 = 10u;
+// Per-member reals: phi0 (m), phi0 w (m/s), h, h/2, h/6 (s).
+const MEMBER_REAL_STRIDE: u32 = 5u;
+// Per-member u32: vehicle index, steps per period N, offset of its forcing table.
+const MEMBER_U32_STRIDE: u32 = 3u;
+// Per-member state: y (4), min (5), max (5), previous sample (5), the one before (5).
+// Observables in order: x1, x2, travel, tyre force, body acceleration; the first four
+// travel as a vec4, the body acceleration as a scalar.
+const STATE_STRIDE: u32 = 24u;
+
+struct Dispatch {
+    // Members in this batch.
+    member_count: u32,
+    // Global index of the first period this dispatch integrates.
+    first_period: u32,
+    // Periods this dispatch integrates (fewer at the end of the run).
+    periods: u32,
+    // First period of the recorded window (extremes are collected from it on).
+    record_start: u32,
+    // Stroboscopic slots K per member: y(kT) goes to slot k % K.
+    strobe_slots: u32,
+    // A period too long for one dispatch is split into `split_count` parts, each member's
+    // N steps evenly; this dispatch integrates part `split_index` (0 and 1 otherwise).
+    // Drivers bound the iterations of a loop (lavapipe: 65535 per invocation), and
+    // desktop drivers kill long dispatches, so the host keeps each dispatch short.
+    split_index: u32,
+    split_count: u32,
+    _pad: u32,
+}
+
+@group(0) @binding(0) var<uniform> cfg: Dispatch;
+@group(0) @binding(1) var<storage, read> vehicles: array<real>;
+@group(0) @binding(2) var<storage, read> member_real: array<real>;
+@group(0) @binding(3) var<storage, read> member_u32: array<u32>;
+// Per distinct N, at the member's offset: sin(pi j/N) for j = 0..2N, then cos(pi j/N)
+// for j = 0..2N (2N + 1 entries each; entry 2N repeats entry 0 exactly).
+@group(0) @binding(4) var<storage, read> table: array<real>;
+@group(0) @binding(5) var<storage, read_write> state: array<real>;
+@group(0) @binding(6) var<storage, read_write> strobe: array<real>;
+// Per member: 0 running, 1 diverged; then the 0-based period of the divergence.
+@group(0) @binding(7) var<storage, read_write> status: array<u32>;
+
+struct Vehicle {
+    inv_m_body: real,
+    inv_m_wheel: real,
+    k_s: real,
+    b_s: real,
+    e_s: real,
+    k_t: real,
+    b_t: real,
+    e_t: real,
+    limit: real,
+    v_limit: real,
+}
+
+// Body acceleration, wheel acceleration, travel and tyre force at state y with ground
+// displacement phi and velocity phid (src/model/dynamics.rs, Coefficients::forces).
+struct Forces {
+    a1: real,
+    a2: real,
+    travel: real,
+    tyre: real,
+}
+
+fn forces(c: Vehicle, y: vec4<real>, phi: real, phid: real) -> Forces {
+    let d = y.x - y.z;
+    let fs = c.k_s * d + c.e_s * d * d * d + c.b_s * (y.y - y.w);
+    let e = y.z - phi;
+    let ft = c.k_t * e + c.e_t * e * e * e + c.b_t * (y.w - phid);
+    return Forces(-fs * c.inv_m_body, (fs - ft) * c.inv_m_wheel, d, ft);
+}
+
+fn rate(c: Vehicle, y: vec4<real>, phi: real, phid: real) -> vec4<real> {
+    let f = forces(c, y, phi, phid);
+    return vec4<real>(y.y, f.a1, y.w, f.a2);
+}
+
+// Extremum refinement (src/analysis/extrema.rs, parabola_extremum): where the middle of
+// three equally spaced samples a, b, c is a local maximum (minimum), the vertex of the
+// parabola through them, b + (c - a)^2 / (8 (2b - a - c)), is a candidate extreme.
+// Everything is computed branch-free (a branch here costs more than the arithmetic);
+// where no vertex is needed the denominator is replaced by 1, so no infinity or NaN is
+// ever formed.
+fn is_peak(a: vec4<real>, b: vec4<real>, c: vec4<real>) -> vec4<bool> {
+    return (b >= a) & (b >= c) & (real(2.0) * b - a - c > vec4<real>(real(0.0)));
+}
+
+fn is_trough(a: vec4<real>, b: vec4<real>, c: vec4<real>) -> vec4<bool> {
+    return (b <= a) & (b <= c) & (real(2.0) * b - a - c < vec4<real>(real(0.0)));
+}
+
+fn vertex(a: vec4<real>, b: vec4<real>, c: vec4<real>, used: vec4<bool>) -> vec4<real> {
+    let slope = c - a;
+    let denominator = select(vec4<real>(real(1.0)), real(8.0) * (real(2.0) * b - a - c), used);
+    return b + slope * slope / denominator;
+}
+
+fn vertex1(a: real, b: real, c: real, used: bool) -> real {
+    let slope = c - a;
+    let denominator = select(real(1.0), real(8.0) * (real(2.0) * b - a - c), used);
+    return b + slope * slope / denominator;
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let member = gid.x;
+    if member >= cfg.member_count || status[2u * member] != 0u {
+        return;
+    }
+    let ub = member * MEMBER_U32_STRIDE;
+    let vb = member_u32[ub] * VEHICLE_STRIDE;
+    let n = member_u32[ub + 1u];
+    let sin_base = member_u32[ub + 2u];
+    let cos_base = sin_base + 2u * n + 1u;
+    let c = Vehicle(
+        vehicles[vb], vehicles[vb + 1u], vehicles[vb + 2u], vehicles[vb + 3u], vehicles[vb + 4u],
+        vehicles[vb + 5u], vehicles[vb + 6u], vehicles[vb + 7u], vehicles[vb + 8u], vehicles[vb + 9u],
+    );
+    let rb = member * MEMBER_REAL_STRIDE;
+    let phi0 = member_real[rb];
+    let phid_amp = member_real[rb + 1u];
+    let h = member_real[rb + 2u];
+    let hh = member_real[rb + 3u];
+    let h6 = member_real[rb + 4u];
+
+    let sb = member * STATE_STRIDE;
+    var y = vec4<real>(state[sb], state[sb + 1u], state[sb + 2u], state[sb + 3u]);
+    var mn = vec4<real>(state[sb + 4u], state[sb + 5u], state[sb + 6u], state[sb + 7u]);
+    var mn_acc = state[sb + 8u];
+    var mx = vec4<real>(state[sb + 9u], state[sb + 10u], state[sb + 11u], state[sb + 12u]);
+    var mx_acc = state[sb + 13u];
+    var prev = vec4<real>(state[sb + 14u], state[sb + 15u], state[sb + 16u], state[sb + 17u]);
+    var prev_acc = state[sb + 18u];
+    var prev2 = vec4<real>(state[sb + 19u], state[sb + 20u], state[sb + 21u], state[sb + 22u]);
+    var prev2_acc = state[sb + 23u];
+
+    var diverged = false;
+    var diverged_period = 0u;
+    for (var p = 0u; p < cfg.periods; p++) {
+        let k = cfg.first_period + p;
+        let record = RECORD && k >= cfg.record_start;
+        // Past the recorded window's first period, at least N >= 4 samples precede.
+        let later_period = k > cfg.record_start;
+        // Steps [i_begin, i_end) of this period: part split_index of split_count.
+        let part = n / cfg.split_count;
+        let extra = n % cfg.split_count;
+        let i_begin = cfg.split_index * part + min(cfg.split_index, extra);
+        let i_end = i_begin + part + select(0u, 1u, cfg.split_index < extra);
+        for (var i = i_begin; i < i_end; i++) {
+            let j = 2u * i;
+            let p0 = phi0 * table[sin_base + j];
+            let q0 = phid_amp * table[cos_base + j];
+            let pm = phi0 * table[sin_base + j + 1u];
+            let qm = phid_amp * table[cos_base + j + 1u];
+            let p1 = phi0 * table[sin_base + j + 2u];
+            let q1 = phid_amp * table[cos_base + j + 2u];
+
+            let f = forces(c, y, p0, q0);
+            if record {
+                let obs = vec4<real>(y.x, y.z, f.travel, f.tyre);
+                let acc = f.a1;
+                // prev and prev2 are samples of this window once two have been taken.
+                let warm = vec4<bool>(later_period || i >= 2u);
+                let peak = is_peak(prev2, prev, obs) & warm;
+                let trough = is_trough(prev2, prev, obs) & warm;
+                let v = vertex(prev2, prev, obs, peak | trough);
+                // prev itself entered the extremes as the previous sample, so the candidates
+                // are this sample and, at an extremum, the vertex (which lies beyond both).
+                mx = max(mx, select(obs, v, peak));
+                mn = min(mn, select(obs, v, trough));
+                let warm1 = warm.x;
+                let curvature_acc = real(2.0) * prev_acc - prev2_acc - acc;
+                let peak_acc = warm1 && prev_acc >= prev2_acc && prev_acc >= acc && curvature_acc > real(0.0);
+                let trough_acc = warm1 && prev_acc <= prev2_acc && prev_acc <= acc && curvature_acc < real(0.0);
+                let v_acc = vertex1(prev2_acc, prev_acc, acc, peak_acc || trough_acc);
+                mx_acc = max(mx_acc, select(acc, v_acc, peak_acc));
+                mn_acc = min(mn_acc, select(acc, v_acc, trough_acc));
+                prev2 = prev;
+                prev = obs;
+                prev2_acc = prev_acc;
+                prev_acc = acc;
+            }
+
+            let k1 = vec4<real>(y.y, f.a1, y.w, f.a2);
+            let k2 = rate(c, y + hh * k1, pm, qm);
+            let k3 = rate(c, y + hh * k2, pm, qm);
+            let k4 = rate(c, y + h * k3, p1, q1);
+            let next = y + h6 * (k1 + real(2.0) * k2 + real(2.0) * k3 + k4);
+
+            // Comparisons are false for NaN, so a NaN state fails them too.
+            let bounded = abs(next.x) <= c.limit && abs(next.z) <= c.limit
+                && abs(next.y) <= c.v_limit && abs(next.w) <= c.v_limit;
+            if !bounded {
+                diverged = true;
+                diverged_period = k;
+                break;
+            }
+            y = next;
+        }
+        if diverged {
+            break;
+        }
+        if i_end < n {
+            break;
+        }
+        let slot = (k + 1u) % cfg.strobe_slots;
+        let gb = (member * cfg.strobe_slots + slot) * 4u;
+        strobe[gb] = y.x;
+        strobe[gb + 1u] = y.y;
+        strobe[gb + 2u] = y.z;
+        strobe[gb + 3u] = y.w;
+    }
+
+    state[sb] = y.x;
+    state[sb + 1u] = y.y;
+    state[sb + 2u] = y.z;
+    state[sb + 3u] = y.w;
+    state[sb + 4u] = mn.x;
+    state[sb + 5u] = mn.y;
+    state[sb + 6u] = mn.z;
+    state[sb + 7u] = mn.w;
+    state[sb + 8u] = mn_acc;
+    state[sb + 9u] = mx.x;
+    state[sb + 10u] = mx.y;
+    state[sb + 11u] = mx.z;
+    state[sb + 12u] = mx.w;
+    state[sb + 13u] = mx_acc;
+    state[sb + 14u] = prev.x;
+    state[sb + 15u] = prev.y;
+    state[sb + 16u] = prev.z;
+    state[sb + 17u] = prev.w;
+    state[sb + 18u] = prev_acc;
+    state[sb + 19u] = prev2.x;
+    state[sb + 20u] = prev2.y;
+    state[sb + 21u] = prev2.z;
+    state[sb + 22u] = prev2.w;
+    state[sb + 23u] = prev2_acc;
+    if diverged {
+        status[2u * member] = 1u;
+        status[2u * member + 1u] = diverged_period;
+    }
+}

@@ -1,0 +1,112 @@
+//! Ensemble backends: one trait, a CPU implementation (the f64 reference, parallel over
+//! members) and a GPU implementation (wgpu compute shaders), returning the same result.
+
+pub mod cpu;
+pub mod gpu;
+
+pub use cpu::CpuBackend;
+pub use gpu::{GpuBackend, GpuOptions};
+
+use crate::ensemble::{Ensemble, EnsembleResult, Precision, RunConfig};
+use crate::error::{QcarError, Result};
+
+/// Receives progress, in member-steps, from a running backend (from any thread).
+pub trait Progress: Sync {
+    /// `member_steps` more member-steps are done.
+    fn add(&self, member_steps: u64);
+}
+
+/// Progress that goes nowhere.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn add(&self, _member_steps: u64) {}
+}
+
+/// An engine that integrates ensembles.
+pub trait Backend {
+    /// The engine in words (backend, device).
+    fn describe(&self) -> String;
+
+    /// Integrates every member of `ensemble` as `config` says.
+    fn run(
+        &self,
+        ensemble: &Ensemble,
+        config: &RunConfig,
+        progress: &dyn Progress,
+    ) -> Result<EnsembleResult>;
+}
+
+/// Which backend a command should use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendChoice {
+    /// A GPU adapter when one exists, else the CPU.
+    #[default]
+    Auto,
+    /// The CPU backend.
+    Cpu,
+    /// A GPU adapter; an error when there is none.
+    Gpu,
+}
+
+/// A backend ready to run, and why it was chosen.
+pub struct Selected {
+    /// The engine.
+    pub backend: Box<dyn Backend>,
+    /// One line saying what was chosen and why.
+    pub reason: String,
+}
+
+/// Opens the backend `choice` asks for. `adapter` (index or part of a name) picks the GPU
+/// adapter; with `auto` it forces the GPU. `precision` steers the choice towards adapters
+/// that can run it.
+pub fn select(
+    choice: BackendChoice,
+    adapter: Option<&str>,
+    precision: Precision,
+    cpu_threads: Option<usize>,
+    gpu_options: GpuOptions,
+) -> Result<Selected> {
+    let need_f64 = precision == Precision::F64;
+    let cpu = || {
+        let b = CpuBackend::new(cpu_threads);
+        b.describe()
+    };
+    match choice {
+        BackendChoice::Cpu => Ok(Selected {
+            reason: format!("backend: {} (--backend cpu)", cpu()),
+            backend: Box::new(CpuBackend::new(cpu_threads)),
+        }),
+        BackendChoice::Gpu => match GpuBackend::open(adapter, need_f64, gpu_options)? {
+            Some(g) => Ok(Selected {
+                reason: format!("backend: {} (--backend gpu)", g.describe()),
+                backend: Box::new(g),
+            }),
+            None => Err(QcarError::Gpu(
+                "--backend gpu: no GPU adapter found (no Vulkan, Metal, DX12 or GL device; \
+                 on Debian, `apt-get install mesa-vulkan-drivers` provides a software one); \
+                 use --backend cpu"
+                    .into(),
+            )),
+        },
+        BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
+            Some(g) if !need_f64 || g.supports_f64() => Ok(Selected {
+                reason: format!("backend: {} (auto: a GPU adapter exists)", g.describe()),
+                backend: Box::new(g),
+            }),
+            Some(g) => Ok(Selected {
+                reason: format!(
+                    "backend: {} (auto: the only GPU adapter, {}, has no f64)",
+                    cpu(),
+                    g.adapter_info().name
+                ),
+                backend: Box::new(CpuBackend::new(cpu_threads)),
+            }),
+            None => Ok(Selected {
+                reason: format!("backend: {} (auto: no GPU adapter found)", cpu()),
+                backend: Box::new(CpuBackend::new(cpu_threads)),
+            }),
+        },
+    }
+}

@@ -1,0 +1,239 @@
+//! `qcar bench`: member-steps per second of each backend and precision.
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+
+use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress};
+use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule};
+use crate::error::{QcarError, Result};
+use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+use crate::model::{Excitation, VehicleParams};
+use crate::output::{CsvOut, fmt_f64};
+
+/// Which backends `qcar bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BenchBackends {
+    /// The CPU backend and every GPU adapter chosen.
+    All,
+    /// Only the CPU backend.
+    Cpu,
+    /// Only the GPU.
+    Gpu,
+}
+
+/// Arguments of `qcar bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Ensemble sizes, comma-separated.
+    #[arg(
+        long,
+        value_name = "N,N,...",
+        value_delimiter = ',',
+        default_value = "4096,65536,262144"
+    )]
+    pub members: Vec<usize>,
+    /// RK4 steps per forcing period (every member).
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub steps_per_period: u64,
+    /// Forcing periods per run (the last one is the recorded window).
+    #[arg(long, value_name = "P", default_value_t = 16)]
+    pub periods: u64,
+    /// Timed runs per case; the median is reported.
+    #[arg(long, value_name = "R", default_value_t = 3)]
+    pub repeat: usize,
+    /// Backends to measure.
+    #[arg(long, value_enum, default_value_t = BenchBackends::All)]
+    pub backend: BenchBackends,
+    /// GPU adapter, by index or part of its name (default: the best one).
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub adapter: Option<String>,
+    /// CPU backend worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    pub threads: Option<usize>,
+    /// GPU invocations per workgroup.
+    #[arg(long, value_name = "W", default_value_t = 64)]
+    pub workgroup_size: u32,
+    /// Also write the table as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub csv: Option<PathBuf>,
+}
+
+/// Header of the benchmark table.
+pub const BENCH_HEADER: [&str; 8] = [
+    "backend",
+    "adapter",
+    "precision",
+    "members",
+    "steps_per_period",
+    "periods",
+    "seconds",
+    "member_steps_per_s",
+];
+
+/// The benchmark workload: members from rest, forced at frequencies spread evenly over
+/// 0.5..20 Hz (as the C peer in shared/peers does), case-study vehicle.
+pub fn workload(members: usize, amplitude: f64) -> Ensemble {
+    let mut e = Ensemble::new(VehicleParams::default());
+    for i in 0..members {
+        let s = if members > 1 {
+            i as f64 / (members - 1) as f64
+        } else {
+            0.0
+        };
+        e.push(
+            Excitation {
+                phi0: amplitude,
+                f: 0.5 + 19.5 * s,
+            },
+            [0.0; 4],
+        );
+    }
+    e
+}
+
+/// One measured case.
+pub struct BenchRow {
+    /// Backend name (`cpu`, `gpu`).
+    pub backend: &'static str,
+    /// Adapter or CPU description.
+    pub adapter: String,
+    /// Precision.
+    pub precision: Precision,
+    /// Members.
+    pub members: usize,
+    /// Steps per period.
+    pub steps_per_period: u32,
+    /// Periods.
+    pub periods: u64,
+    /// Median seconds of one run.
+    pub seconds: f64,
+}
+
+impl BenchRow {
+    /// Member-steps per second.
+    pub fn rate(&self) -> f64 {
+        self.members as f64 * self.steps_per_period as f64 * self.periods as f64 / self.seconds
+    }
+}
+
+/// Median wall time of `repeat` runs of `backend` on `members` members (after one
+/// untimed warm-up run that compiles kernels and touches memory).
+pub fn measure(
+    backend: &dyn Backend,
+    members: usize,
+    config: &RunConfig,
+    repeat: usize,
+) -> Result<f64> {
+    let ens = workload(members, 0.05);
+    let warm = workload(members.min(1024), 0.05);
+    backend.run(&warm, config, &NoProgress)?;
+    let mut times = Vec::with_capacity(repeat);
+    for _ in 0..repeat.max(1) {
+        let t = std::time::Instant::now();
+        let r = backend.run(&ens, config, &NoProgress)?;
+        times.push(t.elapsed().as_secs_f64());
+        std::hint::black_box(r);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+/// Runs `qcar bench`.
+pub fn bench(args: &BenchArgs) -> Result<()> {
+    validate_count(
+        "steps_per_period",
+        args.steps_per_period,
+        MIN_STEPS_PER_PERIOD,
+    )?;
+    validate_count("periods", args.periods, 1)?;
+    validate_count("repeat", args.repeat as u64, 1)?;
+    if let Some(&m) = args.members.iter().find(|&&m| m == 0) {
+        return Err(QcarError::invalid("members", m, ">= 1"));
+    }
+    let n = u32::try_from(args.steps_per_period).map_err(|_| {
+        QcarError::invalid(
+            "steps_per_period",
+            args.steps_per_period,
+            format!("<= {}", u32::MAX),
+        )
+    })?;
+    let mut rows = Vec::new();
+    let mut run_case = |backend: &dyn Backend,
+                        name: &'static str,
+                        adapter: String,
+                        precision: Precision|
+     -> Result<()> {
+        let config = RunConfig {
+            steps: StepRule::Fixed(n),
+            transient_periods: args.periods - 1,
+            record_periods: 1,
+            strobe_keep: 4,
+            precision,
+        };
+        for &m in &args.members {
+            let seconds = measure(backend, m, &config, args.repeat)?;
+            let row = BenchRow {
+                backend: name,
+                adapter: adapter.clone(),
+                precision,
+                members: m,
+                steps_per_period: n,
+                periods: args.periods,
+                seconds,
+            };
+            println!(
+                "{:<4} {:<40} {} {:>8} members  {:.3} s  {:.3e} member-steps/s",
+                row.backend,
+                row.adapter,
+                row.precision.label(),
+                row.members,
+                row.seconds,
+                row.rate()
+            );
+            rows.push(row);
+        }
+        Ok(())
+    };
+    if args.backend != BenchBackends::Cpu {
+        let options = GpuOptions {
+            workgroup_size: args.workgroup_size,
+            ..GpuOptions::default()
+        };
+        match GpuBackend::open(args.adapter.as_deref(), true, options)? {
+            Some(gpu) => {
+                let name = gpu.adapter_info().name.clone();
+                run_case(&gpu, "gpu", name.clone(), Precision::F32)?;
+                if gpu.supports_f64() {
+                    run_case(&gpu, "gpu", name, Precision::F64)?;
+                }
+            }
+            None if args.backend == BenchBackends::Gpu => {
+                return Err(QcarError::Gpu("no GPU adapter found".into()));
+            }
+            None => eprintln!("no GPU adapter found; measuring the CPU backend only"),
+        }
+    }
+    if args.backend != BenchBackends::Gpu {
+        let cpu = CpuBackend::new(args.threads);
+        let threads = args.threads.unwrap_or_else(rayon::current_num_threads);
+        run_case(&cpu, "cpu", format!("{threads} threads"), Precision::F64)?;
+    }
+    if let Some(path) = &args.csv {
+        let mut csv = CsvOut::create(path, &BENCH_HEADER)?;
+        for r in &rows {
+            csv.row([
+                r.backend.to_string(),
+                r.adapter.clone(),
+                r.precision.label().to_string(),
+                r.members.to_string(),
+                r.steps_per_period.to_string(),
+                r.periods.to_string(),
+                fmt_f64(r.seconds),
+                fmt_f64(r.rate()),
+            ])?;
+        }
+        println!("wrote {}", csv.finish()?.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,116 @@
+//! What an ensemble run returns, the same type for every backend.
+
+use crate::integrate::MemberStatus;
+use crate::model::{N_OBSERVABLES, State};
+
+use super::Precision;
+
+/// Per-member results of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemberOutcome {
+    /// State at the end of the run (`t = P T`), or the last good state of a diverged member.
+    pub final_state: State,
+    /// Minimum over the recorded window of x1 (m), x2 (m), travel (m), tyre force (N),
+    /// body acceleration (m/s^2). NaN when the member diverged before the window.
+    pub min: [f64; N_OBSERVABLES],
+    /// Maxima of the same observables.
+    pub max: [f64; N_OBSERVABLES],
+    /// Whether all periods were integrated.
+    pub status: MemberStatus,
+    /// RK4 steps per forcing period this member used.
+    pub steps_per_period: u32,
+    /// Period index `k` of the first kept stroboscopic point `y(kT)`.
+    pub strobe_first: u64,
+    /// Number of kept stroboscopic points.
+    pub strobe_len: usize,
+}
+
+impl MemberOutcome {
+    /// `(max - min)/2` of each observable over the recorded window.
+    pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
+        std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
+    }
+}
+
+/// The results of one ensemble run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleResult {
+    /// Which engine ran it, in words (backend, adapter).
+    pub engine: String,
+    /// Precision the numbers were computed in.
+    pub precision: Precision,
+    /// Periods integrated, `P`.
+    pub total_periods: u64,
+    /// First period of the recorded window.
+    pub record_start: u64,
+    /// Stroboscopic slots per member.
+    pub slots: usize,
+    /// One entry per member, in ensemble order.
+    pub members: Vec<MemberOutcome>,
+    /// Kept stroboscopic points, `slots` per member, oldest first.
+    strobe: Vec<State>,
+}
+
+/// Range of stroboscopic indices a member keeps: the last `slots` valid points. The last
+/// valid point is `y(PT)`, or `y(kT)` for a member that diverged during period `k`.
+pub fn kept_range(status: MemberStatus, total_periods: u64, slots: usize) -> (u64, usize) {
+    let last = match status {
+        MemberStatus::Ok => total_periods,
+        MemberStatus::Diverged { period } => period.min(total_periods),
+    };
+    let len = (slots as u64).min(last + 1);
+    (last + 1 - len, len as usize)
+}
+
+impl EnsembleResult {
+    /// Assembles a result from per-member outcomes and ring buffers (`slots` per member,
+    /// point `k` in slot `k % slots`), which are rotated in place into chronological order.
+    pub(crate) fn from_rings(
+        engine: String,
+        precision: Precision,
+        total_periods: u64,
+        record_start: u64,
+        slots: usize,
+        mut members: Vec<MemberOutcome>,
+        mut rings: Vec<State>,
+    ) -> Self {
+        for (m, ring) in members.iter_mut().zip(rings.chunks_mut(slots.max(1))) {
+            let (first, len) = kept_range(m.status, total_periods, slots);
+            m.strobe_first = first;
+            m.strobe_len = len;
+            ring.rotate_left((first % slots as u64) as usize);
+            if let MemberStatus::Diverged { period } = m.status
+                && period < record_start
+            {
+                m.min = [f64::NAN; N_OBSERVABLES];
+                m.max = [f64::NAN; N_OBSERVABLES];
+            }
+        }
+        EnsembleResult {
+            engine,
+            precision,
+            total_periods,
+            record_start,
+            slots,
+            members,
+            strobe: rings,
+        }
+    }
+
+    /// Number of members.
+    pub fn len(&self) -> usize {
+        self.members.len()
+    }
+
+    /// True without members.
+    pub fn is_empty(&self) -> bool {
+        self.members.is_empty()
+    }
+
+    /// The kept stroboscopic points of member `i`, oldest first; the first is
+    /// `y(strobe_first T)`.
+    pub fn strobe(&self, i: usize) -> &[State] {
+        let start = i * self.slots;
+        &self.strobe[start..start + self.members[i].strobe_len]
+    }
+}

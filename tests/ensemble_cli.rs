@@ -1,0 +1,263 @@
+//! `qcar ensemble`, `qcar devices` and `qcar bench` from the command line.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn require_gpu() -> bool {
+    std::env::var("QCAR_REQUIRE_GPU").as_deref() == Ok("1")
+}
+
+fn qcar(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_qcar"));
+    cmd.args(args).current_dir(dir);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("qcar runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn rows(path: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    r.records()
+        .map(|x| x.unwrap().iter().map(str::to_string).collect())
+        .collect()
+}
+
+/// Does a GPU adapter exist? (Asks `qcar devices`.)
+fn has_gpu(dir: &Path) -> bool {
+    let o = qcar(&["devices"], dir, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let has = !stdout(&o).contains("no GPU adapter found");
+    assert!(has || !require_gpu(), "QCAR_REQUIRE_GPU=1 but no adapter");
+    has
+}
+
+const SMALL: [&str; 12] = [
+    "ensemble",
+    "--f-min",
+    "0.5",
+    "--f-max",
+    "20",
+    "--n",
+    "96",
+    "--periods",
+    "40",
+    "--record",
+    "4",
+    "--log",
+];
+
+#[test]
+fn ensemble_csv_on_cpu_and_gpu_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = SMALL.to_vec();
+    args.extend([
+        "--backend",
+        "cpu",
+        "--out",
+        "cpu.csv",
+        "--strobe-out",
+        "cpu_s.csv",
+    ]);
+    let o = qcar(&args, dir.path(), &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("backend: cpu"), "{}", stderr(&o));
+    assert!(stdout(&o).contains("0 diverged"), "{}", stdout(&o));
+    let cpu = rows(&dir.path().join("cpu.csv"));
+    assert_eq!(cpu.len(), 96);
+    let header = csv::Reader::from_path(dir.path().join("cpu.csv"))
+        .unwrap()
+        .headers()
+        .unwrap()
+        .clone();
+    assert_eq!(
+        header.iter().take(14).collect::<Vec<_>>(),
+        [
+            "member",
+            "f_hz",
+            "phi0_m",
+            "status",
+            "x1_min_m",
+            "x1_max_m",
+            "x2_min_m",
+            "x2_max_m",
+            "travel_min_m",
+            "travel_max_m",
+            "tyre_force_min_n",
+            "tyre_force_max_n",
+            "body_acc_min_m_s2",
+            "body_acc_max_m_s2"
+        ]
+    );
+    assert!(cpu.iter().all(|r| r[3] == "ok"));
+    // Log spacing from 0.5 to 20 Hz.
+    let f: Vec<f64> = cpu.iter().map(|r| r[1].parse().unwrap()).collect();
+    assert_eq!((f[0], f[95]), (0.5, 20.0));
+    assert!((f[1] / f[0] - f[95] / f[94]).abs() < 1e-12);
+    // 16 points (the default) per member: k = 25..=40.
+    let strobe = rows(&dir.path().join("cpu_s.csv"));
+    assert_eq!(strobe.len(), 96 * 16);
+    assert_eq!(
+        (strobe[0][1].as_str(), strobe[15][1].as_str()),
+        ("25", "40")
+    );
+
+    if !has_gpu(dir.path()) {
+        return;
+    }
+    let mut args = SMALL.to_vec();
+    args.extend(["--backend", "gpu", "--out", "gpu.csv"]);
+    let o = qcar(&args, dir.path(), &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("backend: gpu"), "{}", stderr(&o));
+    let gpu = rows(&dir.path().join("gpu.csv"));
+    for (c, g) in cpu.iter().zip(&gpu) {
+        assert_eq!(c[..4], g[..4]);
+        for k in 4..18 {
+            let (a, b): (f64, f64) = (c[k].parse().unwrap(), g[k].parse().unwrap());
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs().max(1e-3),
+                "{k}: {a} vs {b}"
+            );
+        }
+    }
+}
+
+#[test]
+fn auto_falls_back_to_cpu_without_adapters() {
+    let dir = tempfile::tempdir().unwrap();
+    // WGPU_BACKEND=metal: no Metal on Linux, hence no adapter at all.
+    let env = [("WGPU_BACKEND", "metal")];
+    let args = ["ensemble", "--n", "8", "--periods", "10", "--out", "a.csv"];
+    let o = qcar(&args, dir.path(), &env);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("(auto: no GPU adapter found)"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(rows(&dir.path().join("a.csv")).len(), 8);
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = SMALL.to_vec();
+    args.extend(["--backend", "gpu", "--out", "g.csv"]);
+    let o = qcar(&args, dir.path(), &env);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("no GPU adapter found"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(files(dir.path()).is_empty());
+
+    let o = qcar(&["devices"], dir.path(), &env);
+    assert!(stdout(&o).contains("no GPU adapter found"));
+}
+
+fn assert_rejected(extra: &[&str], needle: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec!["ensemble", "--periods", "10", "--out", "x.csv"];
+    args.extend_from_slice(extra);
+    args.extend(["--strobe-out", "s.csv"]);
+    let o = qcar(&args, dir.path(), &[]);
+    assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+    assert!(
+        stderr(&o).contains(needle),
+        "{extra:?}: `{}` lacks `{needle}`",
+        stderr(&o)
+    );
+    assert!(files(dir.path()).is_empty(), "{extra:?}");
+}
+
+#[test]
+fn ensemble_rejects_bad_input_before_work() {
+    assert_rejected(&["--f-min", "0"], "invalid f_min = 0");
+    assert_rejected(&["--f-min", "3", "--f-max", "2"], "invalid f_max = 2");
+    assert_rejected(&["--n", "0"], "invalid n = 0");
+    assert_rejected(&["--record", "0"], "invalid record = 0");
+    assert_rejected(&["--record", "11"], "invalid record = 11");
+    assert_rejected(&["--strobe-keep", "0"], "invalid strobe_keep = 0");
+    assert_rejected(&["--phi0", "-1"], "invalid phi0 = -1");
+    assert_rejected(&["--steps-per-period", "2"], "invalid steps_per_period = 2");
+    assert_rejected(&["--threads", "0"], "invalid threads = 0");
+    assert_rejected(&["--param", "b_s=-3"], "invalid b_s = -3");
+    assert_rejected(&["--precision", "f16"], "f16");
+    assert_rejected(&["--backend", "tpu"], "tpu");
+    assert_rejected(
+        &["--adapter", "no-such-adapter"],
+        "invalid adapter = no-such-adapter",
+    );
+    // Frequencies so low that a period needs more than 2^24 steps.
+    assert_rejected(&["--f-min", "1e-5", "--f-max", "1e-4"], "steps_per_period");
+}
+
+#[test]
+fn devices_lists_adapters() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(&["devices"], dir.path(), &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    if require_gpu() {
+        assert!(text.contains("[0]"), "{text}");
+        assert!(text.contains("f64 (SHADER_F64): yes"), "{text}");
+        assert!(text.contains("storage binding"), "{text}");
+    }
+}
+
+#[test]
+fn bench_writes_its_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(
+        &[
+            "bench",
+            "--members",
+            "64,128",
+            "--steps-per-period",
+            "32",
+            "--periods",
+            "2",
+            "--repeat",
+            "1",
+            "--csv",
+            "b.csv",
+        ],
+        dir.path(),
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(dir.path().join("b.csv")).unwrap();
+    assert_eq!(
+        text.lines().next().unwrap(),
+        "backend,adapter,precision,members,steps_per_period,periods,seconds,member_steps_per_s"
+    );
+    let table = rows(&dir.path().join("b.csv"));
+    let cpu: Vec<_> = table.iter().filter(|r| r[0] == "cpu").collect();
+    assert_eq!(cpu.len(), 2);
+    for r in &table {
+        let rate: f64 = r[7].parse().unwrap();
+        let secs: f64 = r[6].parse().unwrap();
+        let members: f64 = r[3].parse().unwrap();
+        assert!((rate * secs - members * 32.0 * 2.0).abs() <= 1e-6 * rate * secs);
+    }
+    if require_gpu() {
+        // f32 and f64 on the adapter.
+        assert_eq!(table.iter().filter(|r| r[0] == "gpu").count(), 4);
+    }
+}
