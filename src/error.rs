@@ -52,6 +52,19 @@ pub enum QcarError {
     #[error("CPU backend: {0}")]
     Cpu(String),
 
+    /// Drawing or encoding a plot failed.
+    #[error("plot: {0}")]
+    Plot(String),
+
+    /// A shard file is malformed, or shards do not fit together.
+    #[error("shard {path}: {message}")]
+    Shard {
+        /// The shard file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+
     /// A GPU adapter, device or buffer operation failed.
     #[error("GPU: {0}")]
     Gpu(String),
@@ -75,7 +88,7 @@ impl QcarError {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            QcarError::InvalidParameter { .. } | QcarError::Config { .. }
+            QcarError::InvalidParameter { .. } | QcarError::Config { .. } | QcarError::Shard { .. }
         )
     }
 }

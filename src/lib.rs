@@ -13,5 +13,6 @@ pub mod error;
 pub mod integrate;
 pub mod model;
 pub mod output;
+pub mod studies;
 
 pub use error::{QcarError, Result};

@@ -1,6 +1,7 @@
 //! Analysis of integrated members: amplitudes from running extrema, stroboscopic
 //! period detection and transient length.
 
+pub mod attractors;
 pub mod extrema;
 pub mod strobe;
 

@@ -41,7 +41,8 @@ pub trait Backend {
 /// Which backend a command should use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BackendChoice {
-    /// A GPU adapter when one exists, else the CPU.
+    /// A hardware GPU adapter (discrete, integrated or virtual) when one exists, else the
+    /// CPU backend; software adapters such as lavapipe only when asked for.
     #[default]
     Auto,
     /// The CPU backend.
@@ -91,13 +92,25 @@ pub fn select(
             )),
         },
         BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) if !need_f64 || g.supports_f64() => Ok(Selected {
-                reason: format!("backend: {} (auto: a GPU adapter exists)", g.describe()),
+            Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) => Ok(Selected {
+                reason: format!(
+                    "backend: {} (auto: a hardware GPU adapter exists)",
+                    g.describe()
+                ),
                 backend: Box::new(g),
+            }),
+            Some(g) if !g.is_hardware() => Ok(Selected {
+                reason: format!(
+                    "backend: {} (auto: the best adapter, {}, is a software rasteriser; \
+                     ask for it with --backend gpu)",
+                    cpu(),
+                    g.adapter_info().name
+                ),
+                backend: Box::new(CpuBackend::new(cpu_threads)),
             }),
             Some(g) => Ok(Selected {
                 reason: format!(
-                    "backend: {} (auto: the only GPU adapter, {}, has no f64)",
+                    "backend: {} (auto: the GPU adapter {} has no f64)",
                     cpu(),
                     g.adapter_info().name
                 ),

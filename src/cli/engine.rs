@@ -10,7 +10,7 @@ use crate::error::Result;
 /// `--backend` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
-    /// A GPU adapter when one exists, else the CPU.
+    /// A hardware GPU when one exists, else the CPU (software adapters only on request).
     Auto,
     /// The CPU backend (f64 reference RK4 on all cores).
     Cpu,

@@ -1,11 +1,18 @@
 //! The `qcar` command line: argument definitions and one handler per subcommand.
 
+mod basin;
 mod bench;
 mod devices;
 mod engine;
 mod ensemble;
 mod info;
+mod map;
+mod merge;
+mod paper;
 mod simulate;
+mod strobe;
+mod study;
+mod sweep;
 
 use std::path::PathBuf;
 
@@ -38,6 +45,22 @@ pub enum Command {
     /// Integrate a frequency-spread ensemble on the CPU or GPU backend.
     #[command(allow_negative_numbers = true)]
     Ensemble(ensemble::EnsembleArgs),
+    /// Transmission functions: continuation sweeps up/down, jumps, hysteresis, multistart.
+    #[command(allow_negative_numbers = true)]
+    Sweep(sweep::SweepArgs),
+    /// Regenerate the paper's study (Figs. 2-9, report.md) from the case study.
+    Paper(paper::PaperArgs),
+    /// Stroboscopic maps of one or a few members, with period and transient.
+    #[command(allow_negative_numbers = true)]
+    Strobe(strobe::StrobeArgs),
+    /// Frequency x amplitude (or parameter) maps of coexisting attractors.
+    #[command(allow_negative_numbers = true)]
+    Map(map::MapArgs),
+    /// Basins of attraction in a plane of initial states.
+    #[command(allow_negative_numbers = true)]
+    Basin(basin::BasinArgs),
+    /// Merge the shard files of a map or basin into the outputs of a whole run.
+    Merge(merge::MergeArgs),
     /// List the GPU adapters wgpu reaches.
     Devices(devices::DevicesArgs),
     /// Measure member-steps per second of each backend and precision.
@@ -69,6 +92,12 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Params(a) => info::params(&a),
         Command::Simulate(a) => simulate::simulate(&a),
         Command::Ensemble(a) => ensemble::ensemble(&a),
+        Command::Sweep(a) => sweep::sweep(&a),
+        Command::Paper(a) => paper::paper(&a),
+        Command::Strobe(a) => strobe::strobe(&a),
+        Command::Map(a) => map::map(&a),
+        Command::Basin(a) => basin::basin(&a),
+        Command::Merge(a) => merge::merge(&a),
         Command::Devices(a) => devices::devices(&a),
         Command::Bench(a) => bench::bench(&a),
     }

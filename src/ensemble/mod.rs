@@ -127,7 +127,7 @@ fn prefix(e: QcarError, p: &str) -> QcarError {
 }
 
 /// How many RK4 steps each member takes per forcing period.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum StepRule {
     /// The core's rule per member: `max(n_min, ceil(60 f_fast / f))`.
     Default {
@@ -147,7 +147,9 @@ impl Default for StepRule {
 }
 
 /// Floating-point precision of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum Precision {
     /// 32-bit floats.
     F32,

@@ -1,0 +1,173 @@
+//! Files of a sweep: the transmission-function CSV, the jumps CSV and the plot.
+
+use std::path::Path;
+
+use super::plot::{Axis, PALETTE, Panel, Series, Style, line_plots};
+use super::{CsvOut, fmt_f64};
+use crate::error::Result;
+use crate::model::{VehicleParams, linear};
+use crate::studies::sweep::{Direction, SweepResult};
+
+/// Header of the sweep CSV.
+pub const SWEEP_HEADER: [&str; 14] = [
+    "f_hz",
+    "phi0_m",
+    "direction",
+    "branch",
+    "period",
+    "amp_x1_m",
+    "amp_x2_m",
+    "amp_travel_m",
+    "amp_tyre_force_n",
+    "amp_body_acc_m_s2",
+    "transmissibility_x1",
+    "transmissibility_x2",
+    "attractor",
+    "basin_fraction",
+];
+
+/// Header of the jumps CSV.
+pub const JUMP_HEADER: [&str; 6] = [
+    "phi0_m",
+    "direction",
+    "f_from_hz",
+    "f_to_hz",
+    "amp_x1_before_m",
+    "amp_x1_after_m",
+];
+
+/// Writes the sweep CSV (one row per sweep point and per multistart attractor), not yet
+/// renamed into place.
+pub fn sweep_csv(path: &Path, result: &SweepResult) -> Result<CsvOut> {
+    let mut csv = CsvOut::create(path, &SWEEP_HEADER)?;
+    for p in &result.points {
+        let a = p.steady.features.amplitudes();
+        let mut row = vec![
+            fmt_f64(p.f),
+            fmt_f64(p.phi0),
+            p.direction.map_or("multistart", |d| d.label()).to_string(),
+            p.branch.to_string(),
+            p.steady
+                .features
+                .kind
+                .period()
+                .map_or(String::new(), |q| q.to_string()),
+        ];
+        row.extend(a.iter().map(|v| fmt_f64(*v)));
+        row.push(fmt_f64(a[0] / p.phi0));
+        row.push(fmt_f64(a[1] / p.phi0));
+        row.push(p.steady.features.kind.label().to_string());
+        row.push(p.basin_fraction.map_or(String::new(), fmt_f64));
+        csv.row(&row)?;
+    }
+    Ok(csv)
+}
+
+/// Writes the jumps CSV, not yet renamed into place.
+pub fn jumps_csv(path: &Path, result: &SweepResult) -> Result<CsvOut> {
+    let mut csv = CsvOut::create(path, &JUMP_HEADER)?;
+    for j in &result.jumps {
+        csv.row([
+            fmt_f64(j.phi0),
+            j.direction.label().to_string(),
+            fmt_f64(j.f_from),
+            fmt_f64(j.f_to),
+            fmt_f64(j.amp_x1_before),
+            fmt_f64(j.amp_x1_after),
+        ])?;
+    }
+    Ok(csv)
+}
+
+/// The transmissibility panel of body (`observable` 0) or wheel (1): sweeps up and down
+/// (per amplitude), multistart attractors as dots, the linear closed form dashed, jumps
+/// as vertical lines.
+pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: usize) -> Panel {
+    let name = ["body x1", "wheel x2"][observable.min(1)];
+    let mut amplitudes: Vec<f64> = result.points.iter().map(|p| p.phi0).collect();
+    amplitudes.sort_by(f64::total_cmp);
+    amplitudes.dedup();
+    let mut series = Vec::new();
+    let mut freqs: Vec<f64> = result.points.iter().map(|p| p.f).collect();
+    freqs.sort_by(f64::total_cmp);
+    freqs.dedup();
+    for (ai, &phi0) in amplitudes.iter().enumerate() {
+        for (di, d) in [Direction::Up, Direction::Down].iter().enumerate() {
+            let mut pts: Vec<(f64, f64)> = result
+                .points
+                .iter()
+                .filter(|p| p.phi0 == phi0 && p.direction == Some(*d))
+                .map(|p| (p.f, p.steady.features.amplitudes()[observable] / phi0))
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            series.push(Series {
+                name: format!("{} sweep, phi0 = {phi0} m", d.label()),
+                points: pts,
+                color: PALETTE[(2 * ai + di) % PALETTE.len()],
+                style: Style::Line,
+            });
+        }
+        let multi: Vec<(f64, f64)> = result
+            .points
+            .iter()
+            .filter(|p| {
+                p.phi0 == phi0 && p.direction.is_none() && p.steady.features.kind.is_attractor()
+            })
+            .map(|p| (p.f, p.steady.features.amplitudes()[observable] / phi0))
+            .collect();
+        if !multi.is_empty() {
+            series.push(Series {
+                name: format!("multistart attractors, phi0 = {phi0} m"),
+                points: multi,
+                color: PALETTE[(2 * ai + 4) % PALETTE.len()],
+                style: Style::Points,
+            });
+        }
+    }
+    if let (Some(&lo), Some(&hi)) = (freqs.first(), freqs.last()) {
+        let n = 400;
+        let pts = (0..n)
+            .map(|i| {
+                let f = lo * (hi / lo).powf(i as f64 / (n - 1) as f64);
+                let r = linear::frequency_response(vehicle, f);
+                (f, [r.x1.norm(), r.x2.norm()][observable.min(1)])
+            })
+            .collect();
+        series.push(Series {
+            name: "linear closed form".into(),
+            points: pts,
+            color: GRAY,
+            style: Style::Dashed,
+        });
+    }
+    let markers = result
+        .jumps
+        .iter()
+        .map(|j| (0.5 * (j.f_from + j.f_to), "jump".to_string()))
+        .collect();
+    Panel {
+        title: format!("Transmission function of the {name}"),
+        x: Axis::log("frequency f [Hz]"),
+        y: Axis::log(format!("amp({})/phi0 [-]", ["x1", "x2"][observable.min(1)])),
+        series,
+        markers,
+    }
+}
+
+/// Colour of the linear closed form.
+const GRAY: plotters::style::RGBColor = plotters::style::RGBColor(90, 90, 90);
+
+/// The sweep plot: body and wheel transmissibility stacked, 1000 x 1100 pixels.
+pub fn sweep_plot(path: &Path, result: &SweepResult, vehicle: &VehicleParams) -> Result<()> {
+    line_plots(
+        path,
+        (1000, 1100),
+        &[
+            sweep_panel(result, vehicle, 0),
+            sweep_panel(result, vehicle, 1),
+        ],
+    )
+}

@@ -1,0 +1,206 @@
+//! Basins of attraction at one forcing `(f, phi0)`: a 2-D slice of initial states, each
+//! pixel integrated to its steady state and labelled with its attractor.
+//!
+//! Pixels are labelled together after all of them have run, so a basin splits into
+//! shards of pixel ranges ([`BasinSpec::shard_pixels`]) whose per-pixel steady states
+//! merge into exactly the labels of a whole run.
+
+use serde::{Deserialize, Serialize};
+
+use super::{ConvergeOptions, StudyProgress, converge};
+use crate::analysis::attractors::{Attractor, Features, Kind, MatchOptions, cluster};
+use crate::backend::Backend;
+use crate::ensemble::Ensemble;
+use crate::error::{QcarError, Result};
+use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams};
+
+/// The plane of initial states a basin is drawn in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Plane {
+    /// Body displacement and velocity.
+    X1V1,
+    /// Wheel displacement and velocity.
+    X2V2,
+    /// Body and wheel displacement.
+    X1X2,
+}
+
+impl Plane {
+    /// State components on the horizontal and vertical axes.
+    pub fn components(&self) -> (usize, usize) {
+        match self {
+            Plane::X1V1 => (0, 1),
+            Plane::X2V2 => (2, 3),
+            Plane::X1X2 => (0, 2),
+        }
+    }
+
+    /// Axis names with units, as in CSV headers.
+    pub fn names(&self) -> (&'static str, &'static str) {
+        const NAMES: [&str; 4] = ["x1_m", "v1_m_s", "x2_m", "v2_m_s"];
+        let (a, b) = self.components();
+        (NAMES[a], NAMES[b])
+    }
+}
+
+impl std::str::FromStr for Plane {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "x1:v1" => Ok(Plane::X1V1),
+            "x2:v2" => Ok(Plane::X2V2),
+            "x1:x2" => Ok(Plane::X1X2),
+            other => Err(format!(
+                "unknown plane `{other}`; use x1:v1, x2:v2 or x1:x2"
+            )),
+        }
+    }
+}
+
+/// What to scan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BasinSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// The forcing.
+    pub excitation: Excitation,
+    /// Plane of initial states.
+    pub plane: Plane,
+    /// Horizontal range (SI units of the plane's first coordinate).
+    pub x_range: (f64, f64),
+    /// Vertical range.
+    pub y_range: (f64, f64),
+    /// Pixels across and up.
+    pub res: (usize, usize),
+    /// The initial state's other two coordinates (the plane's entries are ignored).
+    pub fixed: State,
+    /// Steady-state search.
+    pub converge: ConvergeOptions,
+    /// Attractor matching.
+    pub matching: MatchOptions,
+}
+
+/// One pixel's steady state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Pixel {
+    /// Pixel index `j * width + i` (row `j = 0` at the bottom).
+    pub index: usize,
+    /// Kind of motion.
+    pub kind: Kind,
+    /// Stroboscopic orbit (periodic motion).
+    pub orbit: Vec<State>,
+    /// Minima of the observables.
+    #[serde(with = "crate::studies::shard::nan_as_null")]
+    pub min: [f64; N_OBSERVABLES],
+    /// Maxima of the observables.
+    #[serde(with = "crate::studies::shard::nan_as_null")]
+    pub max: [f64; N_OBSERVABLES],
+}
+
+impl Pixel {
+    fn features(&self) -> Features {
+        Features {
+            kind: self.kind,
+            orbit: self.orbit.clone(),
+            min: self.min,
+            max: self.max,
+        }
+    }
+}
+
+impl BasinSpec {
+    /// Checks everything before any work.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        self.excitation.validate()?;
+        for (name, (a, b)) in [("x_range", self.x_range), ("y_range", self.y_range)] {
+            if !(a.is_finite() && b.is_finite() && b > a) {
+                return Err(QcarError::invalid(
+                    name,
+                    format!("{a},{b}"),
+                    "two finite numbers MIN,MAX with MIN < MAX",
+                ));
+            }
+        }
+        if self.res.0 == 0 || self.res.1 == 0 {
+            return Err(QcarError::invalid(
+                "res",
+                format!("{}x{}", self.res.0, self.res.1),
+                "WxH with W >= 1 and H >= 1",
+            ));
+        }
+        if self.res.0.saturating_mul(self.res.1) > 1 << 26 {
+            return Err(QcarError::invalid(
+                "res",
+                format!("{}x{}", self.res.0, self.res.1),
+                "at most 2^26 pixels (split larger scans into shards)",
+            ));
+        }
+        if !self.fixed.iter().all(|v| v.is_finite()) {
+            return Err(QcarError::invalid(
+                "fixed",
+                format!("{:?}", self.fixed),
+                "finite numbers",
+            ));
+        }
+        self.converge.validate()
+    }
+
+    /// Number of pixels.
+    pub fn pixel_count(&self) -> usize {
+        self.res.0 * self.res.1
+    }
+
+    /// Initial state of pixel `index` (its centre).
+    pub fn initial_state(&self, index: usize) -> State {
+        let (w, h) = self.res;
+        let (i, j) = (index % w, index / w);
+        let (a, b) = self.plane.components();
+        let mut y = self.fixed;
+        y[a] = self.x_range.0 + (i as f64 + 0.5) * (self.x_range.1 - self.x_range.0) / w as f64;
+        y[b] = self.y_range.0 + (j as f64 + 0.5) * (self.y_range.1 - self.y_range.0) / h as f64;
+        y
+    }
+
+    /// Pixels `[I P / N, (I + 1) P / N)` of shard `I` of `N`.
+    pub fn shard_pixels(&self, index: usize, count: usize) -> std::ops::Range<usize> {
+        let p = self.pixel_count();
+        (index * p / count)..((index + 1) * p / count)
+    }
+}
+
+/// Integrates the pixels `pixels` to their steady states.
+pub fn run_basin(
+    backend: &dyn Backend,
+    spec: &BasinSpec,
+    pixels: std::ops::Range<usize>,
+    progress: &dyn StudyProgress,
+) -> Result<Vec<Pixel>> {
+    spec.validate()?;
+    let mut ens = Ensemble::new(spec.vehicle);
+    for p in pixels.clone() {
+        ens.push(spec.excitation, spec.initial_state(p));
+    }
+    if ens.is_empty() {
+        return Ok(Vec::new());
+    }
+    let states = converge(backend, &ens, &spec.converge, progress)?;
+    Ok(pixels
+        .zip(states)
+        .map(|(index, s)| Pixel {
+            index,
+            kind: s.features.kind,
+            orbit: s.features.orbit,
+            min: s.features.min,
+            max: s.features.max,
+        })
+        .collect())
+}
+
+/// Labels every pixel (all of them, in order) with its attractor; attractor fractions
+/// are over all pixels.
+pub fn label_pixels(spec: &BasinSpec, pixels: &[Pixel]) -> (Vec<usize>, Vec<Attractor>) {
+    let features: Vec<Features> = pixels.iter().map(Pixel::features).collect();
+    cluster(&features, &spec.matching)
+}

@@ -1,0 +1,304 @@
+//! Steady states: every member is integrated in chunks of periods until its amplitudes
+//! stop changing, then identified (period, orbit, amplitudes). Members that converge
+//! leave the ensemble; the others go on from where they stopped (runs restart at forcing
+//! phase 0, which is where every chunk ends, so chaining chunks is exact). Members that
+//! exhaust the period budget are reported as unconverged, never silently counted.
+
+use crate::analysis::attractors::{Features, Kind};
+use crate::analysis::{PeriodOptions, detect_period};
+use crate::backend::{Backend, NoProgress};
+use crate::ensemble::{Ensemble, Member, Precision, RunConfig, StepRule};
+use crate::error::{QcarError, Result};
+use crate::integrate::MemberStatus;
+use crate::model::{N_OBSERVABLES, State};
+
+/// How steady states are found.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ConvergeOptions {
+    /// Steps per forcing period.
+    pub steps: StepRule,
+    /// Precision of the runs.
+    pub precision: Precision,
+    /// Periods integrated before the first chunk.
+    pub transient_periods: u64,
+    /// Periods per chunk; amplitudes are compared between consecutive chunks.
+    pub chunk_periods: u64,
+    /// Periods at the end of each chunk over which minima and maxima are taken.
+    pub record_periods: u64,
+    /// Period budget per member; beyond it the member is unconverged.
+    pub max_periods: u64,
+    /// Relative change of every minimum and maximum between chunks below which a member
+    /// has converged; `None`: 1e-7 in f64, 1e-4 in f32.
+    pub amplitude_tol: Option<f64>,
+    /// Largest period looked for.
+    pub p_max: usize,
+    /// Period-detection tolerance; `None`: the precision's default (1e-6, 1e-4).
+    pub period_tol: Option<f64>,
+    /// Relative amplitude change between chunks below which a member without a period
+    /// counts as converged (quasi-periodic or chaotic motion never repeats exactly).
+    pub nonperiodic_tol: f64,
+}
+
+impl Default for ConvergeOptions {
+    fn default() -> Self {
+        ConvergeOptions {
+            steps: StepRule::default(),
+            precision: Precision::F64,
+            transient_periods: 64,
+            chunk_periods: 64,
+            record_periods: 16,
+            max_periods: 4096,
+            amplitude_tol: None,
+            p_max: 16,
+            period_tol: None,
+            nonperiodic_tol: 5e-2,
+        }
+    }
+}
+
+impl ConvergeOptions {
+    /// The amplitude tolerance in effect.
+    pub fn amplitude_tolerance(&self) -> f64 {
+        self.amplitude_tol.unwrap_or(match self.precision {
+            Precision::F64 => 1e-7,
+            Precision::F32 => 1e-4,
+        })
+    }
+
+    /// Period detection settings in effect.
+    pub fn period_options(&self) -> PeriodOptions {
+        PeriodOptions {
+            p_max: self.p_max,
+            tol: self
+                .period_tol
+                .unwrap_or_else(|| self.precision.period_tolerance()),
+            window: 4 * self.p_max,
+        }
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<()> {
+        if self.chunk_periods < 1 {
+            return Err(QcarError::invalid(
+                "chunk_periods",
+                self.chunk_periods,
+                ">= 1",
+            ));
+        }
+        if self.record_periods < 1 || self.record_periods > self.chunk_periods {
+            return Err(QcarError::invalid(
+                "record_periods",
+                self.record_periods,
+                format!(">= 1 and <= chunk_periods = {}", self.chunk_periods),
+            ));
+        }
+        if (self.record_periods as usize) < self.p_max {
+            return Err(QcarError::invalid(
+                "record_periods",
+                self.record_periods,
+                format!(
+                    ">= p_max = {} (the window must hold a whole orbit)",
+                    self.p_max
+                ),
+            ));
+        }
+        if self.p_max < 1 {
+            return Err(QcarError::invalid("p_max", self.p_max, ">= 1"));
+        }
+        if self.max_periods < self.transient_periods + self.chunk_periods {
+            return Err(QcarError::invalid(
+                "max_periods",
+                self.max_periods,
+                format!(
+                    ">= transient + one chunk = {}",
+                    self.transient_periods + self.chunk_periods
+                ),
+            ));
+        }
+        for (name, tol) in [
+            ("amplitude_tol", self.amplitude_tolerance()),
+            ("period_tol", self.period_options().tol),
+            ("nonperiodic_tol", self.nonperiodic_tol),
+        ] {
+            if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+                return Err(QcarError::invalid(name, tol, "> 0 and < 1"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A member's steady state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SteadyState {
+    /// Kind, orbit and extremes.
+    pub features: Features,
+    /// State at the end (phase 0), for continuation.
+    pub final_state: State,
+    /// Periods integrated.
+    pub periods: u64,
+    /// Steps per period used.
+    pub steps_per_period: u32,
+    /// For a diverged member, the 0-based period (counted over all its chunks).
+    pub diverged_in_period: Option<u64>,
+}
+
+/// Receives how many members have settled (converged, diverged or run out of budget).
+pub trait StudyProgress: Sync {
+    /// `members` more members have settled.
+    fn settled(&self, members: u64);
+}
+
+impl StudyProgress for NoProgress {
+    fn settled(&self, _members: u64) {}
+}
+
+/// Extremes and kind of a member's previous chunk.
+type Previous = ([f64; N_OBSERVABLES], [f64; N_OBSERVABLES], Kind);
+
+/// Largest change of a minimum or maximum relative to the observable's amplitude.
+fn change(old: &Previous, min: &[f64; N_OBSERVABLES], max: &[f64; N_OBSERVABLES]) -> f64 {
+    (0..N_OBSERVABLES)
+        .map(|c| {
+            let amp = 0.5 * (max[c] - min[c]);
+            let d = (old.0[c] - min[c]).abs().max((old.1[c] - max[c]).abs());
+            if d == 0.0 { 0.0 } else { d / amp.max(1e-300) }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// True when successive stroboscopic points move markedly less in the second half of
+/// `points` than in the first: an orbit still converging, not a quasi-periodic or chaotic
+/// attractor (whose steps keep their size).
+fn contracting(points: &[State]) -> bool {
+    let steps: Vec<f64> = points
+        .windows(2)
+        .map(|w| {
+            w[0].iter()
+                .zip(&w[1])
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    if steps.len() < 4 {
+        return true;
+    }
+    let half = steps.len() / 2;
+    let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+    mean(&steps[half..]) < 0.9 * mean(&steps[..half])
+}
+
+/// Integrates every member of `ensemble` to its steady state.
+pub fn converge(
+    backend: &dyn Backend,
+    ensemble: &Ensemble,
+    opts: &ConvergeOptions,
+    progress: &dyn StudyProgress,
+) -> Result<Vec<SteadyState>> {
+    ensemble.validate()?;
+    opts.validate()?;
+    let n = ensemble.len();
+    let tol = opts.amplitude_tolerance();
+    let popts = opts.period_options();
+    let keep = (4 * opts.p_max).max(1);
+    let mut state: Vec<State> = ensemble.members.iter().map(|m| m.y0).collect();
+    let mut done = vec![0u64; n];
+    let mut previous: Vec<Option<Previous>> = vec![None; n];
+    let mut results: Vec<Option<SteadyState>> = vec![None; n];
+    let mut active: Vec<usize> = (0..n).collect();
+    let mut first = true;
+    while !active.is_empty() {
+        let lead = if first { opts.transient_periods } else { 0 };
+        let config = RunConfig {
+            steps: opts.steps,
+            transient_periods: lead + opts.chunk_periods - opts.record_periods,
+            record_periods: opts.record_periods,
+            strobe_keep: keep,
+            precision: opts.precision,
+        };
+        let sub = Ensemble {
+            vehicles: ensemble.vehicles.clone(),
+            members: active
+                .iter()
+                .map(|&i| Member {
+                    y0: state[i],
+                    ..ensemble.members[i]
+                })
+                .collect(),
+        };
+        let r = backend.run(&sub, &config, &NoProgress)?;
+        let mut still = Vec::new();
+        let mut settled = 0u64;
+        for (j, &i) in active.iter().enumerate() {
+            let m = &r.members[j];
+            let before = done[i];
+            done[i] += config.total_periods();
+            if let MemberStatus::Diverged { period } = m.status {
+                results[i] = Some(SteadyState {
+                    features: Features {
+                        kind: Kind::Diverged,
+                        orbit: Vec::new(),
+                        min: [f64::NAN; N_OBSERVABLES],
+                        max: [f64::NAN; N_OBSERVABLES],
+                    },
+                    final_state: m.final_state,
+                    periods: before + period,
+                    steps_per_period: m.steps_per_period,
+                    diverged_in_period: Some(before + period),
+                });
+                settled += 1;
+                continue;
+            }
+            let points = r.strobe(j);
+            let kind = match detect_period(points, &popts) {
+                Some(p) => Kind::Periodic(p),
+                None => Kind::NonPeriodic,
+            };
+            let converged = match (&previous[i], kind) {
+                (Some(old), Kind::Periodic(_)) => {
+                    old.2 == kind && change(old, &m.min, &m.max) <= tol
+                }
+                // Without a period, a transient still dying out (its stroboscopic steps
+                // shrink) must not pass for quasi-periodic motion.
+                (Some(old), Kind::NonPeriodic) => {
+                    old.2 == kind
+                        && !contracting(points)
+                        && change(old, &m.min, &m.max) <= opts.nonperiodic_tol
+                }
+                _ => false,
+            };
+            let out_of_budget = done[i] + opts.chunk_periods > opts.max_periods;
+            if converged || out_of_budget {
+                let orbit = match kind {
+                    Kind::Periodic(p) => points[points.len() - p..].to_vec(),
+                    _ => Vec::new(),
+                };
+                results[i] = Some(SteadyState {
+                    features: Features {
+                        kind: if converged { kind } else { Kind::Unconverged },
+                        orbit,
+                        min: m.min,
+                        max: m.max,
+                    },
+                    final_state: m.final_state,
+                    periods: done[i],
+                    steps_per_period: m.steps_per_period,
+                    diverged_in_period: None,
+                });
+                settled += 1;
+            } else {
+                previous[i] = Some((m.min, m.max, kind));
+                state[i] = m.final_state;
+                still.push(i);
+            }
+        }
+        progress.settled(settled);
+        active = still;
+        first = false;
+    }
+    results
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| QcarError::Integration("a member was left without a steady state".into()))
+}

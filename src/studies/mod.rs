@@ -1,0 +1,143 @@
+//! Studies built on the ensemble engine: transmission-function sweeps, frequency x
+//! amplitude maps, basins of attraction, stroboscopic maps, and the paper's study.
+
+pub mod basin;
+pub mod converge;
+pub mod map;
+pub mod paper;
+pub mod shard;
+pub mod strobe;
+pub mod sweep;
+
+pub use converge::{ConvergeOptions, SteadyState, StudyProgress, converge};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{QcarError, Result};
+use crate::model::State;
+
+/// How multistart initial conditions are placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum IcMode {
+    /// Uniformly at random in the box, from a seed. Member `k` of cell `c` depends only on
+    /// `(seed, c, k)`, so any subset (a shard) reproduces exactly the same points.
+    Random {
+        /// Seed of the generator.
+        seed: u64,
+    },
+    /// A lattice in the (x1, v1) plane of the box (x2 = v2 = 0): the first K points of a
+    /// `ceil(sqrt K)` square grid of cell centres.
+    Lattice,
+}
+
+/// Half-widths of the box of initial conditions around the origin, as multiples of the
+/// ground amplitude: `|x1|, |x2| <= gain phi0`, `|v1|, |v2| <= 2 pi f gain phi0`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IcBox {
+    /// Displacement half-width per metre of ground amplitude.
+    pub gain: f64,
+}
+
+impl Default for IcBox {
+    fn default() -> Self {
+        // The upper branch of the body resonance reaches ~30 phi0 at phi0 = 1 m.
+        IcBox { gain: 30.0 }
+    }
+}
+
+impl IcBox {
+    /// Checks the gain.
+    pub fn validate(&self) -> Result<()> {
+        if self.gain.is_finite() && self.gain > 0.0 {
+            Ok(())
+        } else {
+            Err(QcarError::invalid("ic_gain", self.gain, "finite and > 0"))
+        }
+    }
+
+    /// Absolute half-widths `(x1, v1, x2, v2)` at ground amplitude `phi0` (m) and
+    /// frequency `f` (Hz).
+    pub fn half_widths(&self, phi0: f64, f: f64) -> State {
+        let x = self.gain * phi0.max(1e-6);
+        let v = std::f64::consts::TAU * f * x;
+        [x, v, x, v]
+    }
+}
+
+/// SplitMix64: a small, fixed generator, so seeds give the same points in every version
+/// and on every machine.
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Uniform in [0, 1) from a 64-bit value.
+fn unit(z: u64) -> f64 {
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Initial condition `k` of `count` for cell `cell`, inside half-widths `half`.
+pub fn initial_condition(mode: IcMode, half: &State, cell: u64, k: usize, count: usize) -> State {
+    match mode {
+        IcMode::Random { seed } => {
+            let base = splitmix64(seed ^ splitmix64(cell.wrapping_mul(0x1000_0001) ^ k as u64));
+            std::array::from_fn(|c| {
+                let u = unit(splitmix64(base.wrapping_add(c as u64)));
+                half[c] * (2.0 * u - 1.0)
+            })
+        }
+        IcMode::Lattice => {
+            let m = (count as f64).sqrt().ceil().max(1.0) as usize;
+            let (i, j) = (k % m, k / m);
+            let at = |idx: usize| (2.0 * (idx as f64 + 0.5) / m as f64) - 1.0;
+            [half[0] * at(i), half[1] * at(j), 0.0, 0.0]
+        }
+    }
+}
+
+/// `n` values from `lo` to `hi`, evenly or log-spaced (ends included). `name` names the
+/// axis in errors.
+pub fn axis(name: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64>> {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err(QcarError::invalid(
+            format!("{name}_min/{name}_max"),
+            format!("{lo}..{hi}"),
+            "finite numbers",
+        ));
+    }
+    if n == 0 {
+        return Err(QcarError::invalid(format!("{name} count"), n, ">= 1"));
+    }
+    if n > 1 && hi <= lo {
+        return Err(QcarError::invalid(
+            format!("{name}_max"),
+            hi,
+            format!("> {name}_min = {lo} (an empty range)"),
+        ));
+    }
+    if log && lo <= 0.0 {
+        return Err(QcarError::invalid(
+            format!("{name}_min"),
+            lo,
+            "> 0 on a log axis",
+        ));
+    }
+    Ok((0..n)
+        .map(|i| {
+            if n == 1 {
+                lo
+            } else if i == n - 1 {
+                hi
+            } else {
+                let s = i as f64 / (n - 1) as f64;
+                if log {
+                    lo * (hi / lo).powf(s)
+                } else {
+                    lo + (hi - lo) * s
+                }
+            }
+        })
+        .collect())
+}

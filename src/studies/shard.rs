@@ -1,0 +1,264 @@
+//! Scale-out: a map or basin runs as N shards (one per job of a cluster scheduler, a
+//! Slurm job array say), each writing a shard file; `qcar merge` checks that the shards
+//! belong together and cover the study exactly once, and writes the same outputs as a
+//! whole run. Shard files are JSON; numbers are written in shortest round-trip form, so
+//! merging reproduces every value bit for bit.
+
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{QcarError, Result};
+
+/// `I/N`: shard `I` (0-based) of `N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardId {
+    /// 0-based index.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl std::str::FromStr for ShardId {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("expected I/N (0-based I < N), got `{s}`"))?;
+        let index: usize = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{i}` is not a shard index"))?;
+        let count: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{n}` is not a shard count"))?;
+        if count == 0 || index >= count {
+            return Err(format!("shard {index}/{count}: need N >= 1 and 0 <= I < N"));
+        }
+        Ok(ShardId { index, count })
+    }
+}
+
+/// The contents of a shard file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardFile<T> {
+    /// Always `qcar-shard`.
+    pub format: String,
+    /// Format version.
+    pub version: u32,
+    /// `map` or `basin`.
+    pub study: String,
+    /// The study's full specification: shards merge only with equal specifications.
+    pub spec: serde_json::Value,
+    /// Engine and precision that computed it.
+    pub engine: String,
+    /// Which shard this is.
+    pub shard: ShardId,
+    /// Items (cells or pixels) `[start, end)` it covers.
+    pub start: usize,
+    /// End of the range.
+    pub end: usize,
+    /// The items.
+    pub items: Vec<T>,
+}
+
+const FORMAT: &str = "qcar-shard";
+const VERSION: u32 = 1;
+
+/// Default name of a shard file: `<prefix>.shard-I-of-N.json`.
+pub fn shard_path(prefix: &Path, id: ShardId) -> PathBuf {
+    let name = prefix
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "study".into());
+    prefix.with_file_name(format!("{name}.shard-{}-of-{}.json", id.index, id.count))
+}
+
+/// Writes a shard file atomically.
+#[allow(clippy::too_many_arguments)]
+pub fn write_shard<T: Serialize, S: Serialize>(
+    path: &Path,
+    study: &str,
+    spec: &S,
+    engine: &str,
+    shard: ShardId,
+    range: std::ops::Range<usize>,
+    items: &[T],
+) -> Result<()> {
+    let file = ShardFile {
+        format: FORMAT.into(),
+        version: VERSION,
+        study: study.into(),
+        spec: serde_json::to_value(spec).map_err(|e| shard_err(path, e))?,
+        engine: engine.into(),
+        shard,
+        start: range.start,
+        end: range.end,
+        items: items.iter().collect::<Vec<&T>>(),
+    };
+    let text = serde_json::to_string(&file).map_err(|e| shard_err(path, e))?;
+    crate::output::write_atomic(path, text.as_bytes())
+}
+
+fn shard_err(path: &Path, e: impl std::fmt::Display) -> QcarError {
+    QcarError::Shard {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Reads one shard file.
+pub fn read_shard<T: DeserializeOwned>(path: &Path) -> Result<ShardFile<T>> {
+    let text = std::fs::read_to_string(path).map_err(|source| QcarError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file: ShardFile<T> = serde_json::from_str(&text).map_err(|e| shard_err(path, e))?;
+    if file.format != FORMAT || file.version != VERSION {
+        return Err(shard_err(
+            path,
+            format!(
+                "not a qcar shard of version {VERSION} (format `{}`, version {})",
+                file.format, file.version
+            ),
+        ));
+    }
+    if file.end < file.start || file.items.len() != file.end - file.start {
+        return Err(shard_err(
+            path,
+            format!(
+                "holds {} items for the range {}..{}",
+                file.items.len(),
+                file.start,
+                file.end
+            ),
+        ));
+    }
+    Ok(file)
+}
+
+/// The study name of a shard file, without reading its items.
+pub fn shard_study(path: &Path) -> Result<String> {
+    #[derive(Deserialize)]
+    struct Head {
+        study: String,
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| QcarError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let head: Head = serde_json::from_str(&text).map_err(|e| shard_err(path, e))?;
+    Ok(head.study)
+}
+
+/// Checks that `files` are all shards of one study with one specification, one of each
+/// index `0..N`, and that their ranges tile `0..total` in order; returns them sorted by
+/// index, with the items concatenated.
+pub fn merge_shards<T: DeserializeOwned>(
+    paths: &[PathBuf],
+    study: &str,
+) -> Result<(serde_json::Value, String, Vec<T>)> {
+    let first = paths
+        .first()
+        .ok_or_else(|| QcarError::invalid("shards", 0, "at least one shard file"))?;
+    let mut files: Vec<(PathBuf, ShardFile<T>)> = Vec::new();
+    for p in paths {
+        let f: ShardFile<T> = read_shard(p)?;
+        if f.study != study {
+            return Err(shard_err(
+                p,
+                format!("is a {} shard, not a {study} shard", f.study),
+            ));
+        }
+        files.push((p.clone(), f));
+    }
+    let spec = files[0].1.spec.clone();
+    let count = files[0].1.shard.count;
+    for (p, f) in &files {
+        if f.spec != spec {
+            return Err(shard_err(
+                p,
+                format!("has another specification than {}", first.display()),
+            ));
+        }
+        if f.shard.count != count {
+            return Err(shard_err(
+                p,
+                format!(
+                    "is one of {} shards, {} one of {count}",
+                    f.shard.count,
+                    first.display()
+                ),
+            ));
+        }
+    }
+    files.sort_by_key(|(_, f)| f.shard.index);
+    for (k, (p, f)) in files.iter().enumerate() {
+        if f.shard.index != k {
+            return Err(shard_err(
+                p,
+                format!(
+                    "shard {}/{count} is {}; merging needs each of 0..{count} exactly once",
+                    f.shard.index,
+                    if f.shard.index < k {
+                        "repeated"
+                    } else {
+                        "preceded by a gap"
+                    }
+                ),
+            ));
+        }
+    }
+    if files.len() != count {
+        return Err(QcarError::invalid(
+            "shards",
+            files.len(),
+            format!("all {count} shards of the study"),
+        ));
+    }
+    let mut expected = 0;
+    let mut engines: Vec<String> = Vec::new();
+    let mut items = Vec::new();
+    for (p, f) in files {
+        if f.start != expected {
+            return Err(shard_err(
+                &p,
+                format!("starts at item {}, expected {expected}", f.start),
+            ));
+        }
+        expected = f.end;
+        if !engines.contains(&f.engine) {
+            engines.push(f.engine.clone());
+        }
+        items.extend(f.items);
+    }
+    Ok((spec, engines.join("; "), items))
+}
+
+/// Serde helper: an array of f64 whose NaN entries travel as `null` (JSON has no NaN).
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Serializes NaN as null.
+    pub fn serialize<S: Serializer, const N: usize>(v: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
+        let o: Vec<Option<f64>> = v.iter().map(|x| (!x.is_nan()).then_some(*x)).collect();
+        o.serialize(s)
+    }
+
+    /// Deserializes null as NaN.
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[f64; N], D::Error> {
+        let o: Vec<Option<f64>> = Vec::deserialize(d)?;
+        if o.len() != N {
+            return Err(serde::de::Error::invalid_length(
+                o.len(),
+                &"an array of amplitudes",
+            ));
+        }
+        Ok(std::array::from_fn(|i| o[i].unwrap_or(f64::NAN)))
+    }
+}

@@ -1,0 +1,153 @@
+//! Stroboscopic maps of one or a few members over many periods (the paper's Figs. 6-9),
+//! and the time series behind them (Figs. 4-5).
+
+use crate::analysis::{PeriodOptions, StrobeSummary, summarize};
+use crate::backend::{Backend, NoProgress};
+use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule, member_steps};
+use crate::error::{QcarError, Result};
+use crate::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
+use crate::model::{Coefficients, Excitation, State, VehicleParams};
+
+/// What to strobe.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StrobeSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// The forcing.
+    pub excitation: Excitation,
+    /// Initial states, one member each.
+    pub initial_states: Vec<State>,
+    /// Periods to integrate.
+    pub periods: u64,
+    /// Steps per period.
+    pub steps: StepRule,
+    /// Precision.
+    pub precision: Precision,
+    /// Period detection.
+    pub period: PeriodOptions,
+    /// Tolerance that ends the transient.
+    pub transient_tol: f64,
+}
+
+/// One member's stroboscopic map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StrobeMember {
+    /// `y(kT)`, `k = 0..=P` (fewer after a divergence).
+    pub points: Vec<State>,
+    /// Period and transient.
+    pub summary: StrobeSummary,
+    /// Whether it ran away.
+    pub status: MemberStatus,
+    /// Steps per period used.
+    pub steps_per_period: u32,
+}
+
+/// Integrates the members and keeps every stroboscopic point.
+pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<StrobeMember>> {
+    if spec.initial_states.is_empty() {
+        return Err(QcarError::invalid(
+            "y0",
+            "none",
+            "at least one initial state",
+        ));
+    }
+    let mut ens = Ensemble::new(spec.vehicle);
+    for y0 in &spec.initial_states {
+        ens.push(spec.excitation, *y0);
+    }
+    let keep = usize::try_from(spec.periods + 1)
+        .map_err(|_| QcarError::invalid("periods", spec.periods, "fewer"))?;
+    let config = RunConfig {
+        steps: spec.steps,
+        transient_periods: spec.periods.saturating_sub(1),
+        record_periods: 1,
+        strobe_keep: keep,
+        precision: spec.precision,
+    };
+    member_steps(&ens, spec.steps)?;
+    let r = backend.run(&ens, &config, &NoProgress)?;
+    Ok((0..ens.len())
+        .map(|i| {
+            let points = r.strobe(i).to_vec();
+            StrobeMember {
+                summary: summarize(&points, &spec.period, spec.transient_tol),
+                points,
+                status: r.members[i].status,
+                steps_per_period: r.members[i].steps_per_period,
+            }
+        })
+        .collect())
+}
+
+/// Samples `(t s, x1 m, x2 m)` of the reference RK4 trajectory every `every` steps over
+/// `periods` periods (Figs. 4-5).
+pub fn time_series(
+    vehicle: &VehicleParams,
+    exc: &Excitation,
+    y0: State,
+    steps_per_period: u32,
+    periods: u64,
+    every: u64,
+) -> Vec<(f64, f64, f64)> {
+    struct Series {
+        every: u64,
+        h: f64,
+        out: Vec<(f64, f64, f64)>,
+    }
+    impl Observer for Series {
+        fn step(&mut self, n: u64, y: &State, _phi: f64, _phid: f64) {
+            if (n + 1).is_multiple_of(self.every) {
+                self.out.push(((n + 1) as f64 * self.h, y[0], y[2]));
+            }
+        }
+    }
+    let table = ForcingTable::new(steps_per_period);
+    let member = Rk4Member::new(vehicle, exc, &table);
+    let mut s = Series {
+        every: every.max(1),
+        h: member.step_size(),
+        out: vec![(0.0, y0[0], y0[2])],
+    };
+    let mut y = y0;
+    member.run(&mut y, periods, &mut s);
+    s.out
+}
+
+/// The sampling mistake behind the paper's "period 4T": RK4 with a step `h = T / ratio`
+/// that does not divide the period (`ratio` = 100.25, say), sampled at the step nearest to
+/// each `kT`. The samples then drift through four phase offsets and look like four points.
+pub fn off_grid_samples(
+    vehicle: &VehicleParams,
+    exc: &Excitation,
+    y0: State,
+    ratio: f64,
+    periods: u64,
+) -> Vec<State> {
+    let c = Coefficients::from(vehicle);
+    let (phi0, w) = (exc.phi0, exc.omega());
+    let h = exc.period() / ratio;
+    let rate = |t: f64, y: &State| {
+        let (s, co) = (w * t).sin_cos();
+        c.derivative(y, phi0 * s, phi0 * w * co)
+    };
+    let add = |y: &State, a: f64, k: &State| -> State { std::array::from_fn(|i| y[i] + a * k[i]) };
+    let mut y = y0;
+    let mut out = vec![y0];
+    let mut n: u64 = 0;
+    for k in 1..=periods {
+        let target = (k as f64 * ratio).round() as u64;
+        while n < target {
+            let t = n as f64 * h;
+            let k1 = rate(t, &y);
+            let k2 = rate(t + 0.5 * h, &add(&y, 0.5 * h, &k1));
+            let k3 = rate(t + 0.5 * h, &add(&y, 0.5 * h, &k2));
+            let k4 = rate(t + h, &add(&y, h, &k3));
+            y = std::array::from_fn(|i| {
+                y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            });
+            n += 1;
+        }
+        out.push(y);
+    }
+    out
+}

@@ -1,0 +1,347 @@
+//! Transmission-function sweeps (the paper's Figs. 2 and 3): continuation over a
+//! frequency grid up and/or down, for one or several amplitudes, all sweeps advancing
+//! together as one ensemble; optionally K initial conditions at every frequency, so that
+//! every stable branch shows, not only those a sweep happens to follow.
+//!
+//! A sweep leaves its branch between `f_i` and `f_(i+1)` when the state it reached at
+//! `f_(i+1)`, continued back to `f_i`, settles on a different attractor than the sweep
+//! had there: going back and forth stays on one branch unless the branch ended. These
+//! back-checks run in the same ensemble, one step behind.
+
+use serde::{Deserialize, Serialize};
+
+use super::{IcBox, IcMode, SteadyState, StudyProgress, converge, initial_condition};
+use crate::analysis::attractors::{Attractor, MatchOptions, cluster, same_attractor};
+use crate::backend::Backend;
+use crate::ensemble::{Ensemble, Member};
+use crate::error::{QcarError, Result};
+use crate::model::{Excitation, VehicleParams};
+
+use super::ConvergeOptions;
+
+/// Direction of a continuation sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Direction {
+    /// From the lowest frequency up.
+    Up,
+    /// From the highest frequency down.
+    Down,
+}
+
+impl Direction {
+    /// `up` or `down`.
+    pub fn label(&self) -> &'static str {
+        match self {
+            Direction::Up => "up",
+            Direction::Down => "down",
+        }
+    }
+}
+
+/// What to sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// Frequencies, Hz, ascending.
+    pub frequencies: Vec<f64>,
+    /// Ground amplitudes, m.
+    pub amplitudes: Vec<f64>,
+    /// Continuation directions.
+    pub directions: Vec<Direction>,
+    /// Initial conditions per (frequency, amplitude) for the multistart search (0: none).
+    pub multistart: usize,
+    /// Placement of the multistart initial conditions.
+    pub ic_mode: IcMode,
+    /// Box of the multistart initial conditions.
+    pub ic_box: IcBox,
+    /// How steady states are found.
+    pub converge: ConvergeOptions,
+    /// When two steady states are the same attractor.
+    pub matching: MatchOptions,
+}
+
+impl SweepSpec {
+    /// Checks the grid and settings.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        if self.frequencies.is_empty() {
+            return Err(QcarError::invalid("n", 0, ">= 1"));
+        }
+        if self.frequencies.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(QcarError::invalid(
+                "frequencies",
+                "not increasing",
+                "strictly increasing",
+            ));
+        }
+        for &f in &self.frequencies {
+            Excitation { phi0: 0.0, f }.validate()?;
+        }
+        if self.amplitudes.is_empty() {
+            return Err(QcarError::invalid("phi0", "none", "at least one value"));
+        }
+        for &phi0 in &self.amplitudes {
+            Excitation { phi0, f: 1.0 }.validate()?;
+        }
+        if self.directions.is_empty() && self.multistart == 0 {
+            return Err(QcarError::invalid(
+                "direction",
+                "none",
+                "up, down or both (or --multistart K)",
+            ));
+        }
+        self.ic_box.validate()?;
+        self.converge.validate()
+    }
+}
+
+/// One steady state of a sweep or of the multistart search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepPoint {
+    /// Frequency, Hz.
+    pub f: f64,
+    /// Ground amplitude, m.
+    pub phi0: f64,
+    /// The sweep it belongs to, or `None` for a multistart attractor.
+    pub direction: Option<Direction>,
+    /// Along a sweep: the branch segment (0 until its first jump, then 1, ...). For a
+    /// multistart attractor: its label among the attractors at this frequency.
+    pub branch: usize,
+    /// The steady state (for multistart: that of the attractor's representative).
+    pub steady: SteadyState,
+    /// Multistart only: the fraction of initial conditions that reached this attractor.
+    pub basin_fraction: Option<f64>,
+}
+
+/// Where a sweep left a branch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Jump {
+    /// Ground amplitude, m.
+    pub phi0: f64,
+    /// Direction of the sweep.
+    pub direction: Direction,
+    /// Last frequency on the old branch, Hz.
+    pub f_from: f64,
+    /// First frequency on the new branch, Hz.
+    pub f_to: f64,
+    /// x1 amplitude before, m.
+    pub amp_x1_before: f64,
+    /// x1 amplitude after, m.
+    pub amp_x1_after: f64,
+}
+
+/// A frequency interval where the up and down sweeps settle on different attractors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HysteresisWindow {
+    /// Ground amplitude, m.
+    pub phi0: f64,
+    /// Lowest grid frequency where they differ, Hz.
+    pub f_lo: f64,
+    /// Highest grid frequency where they differ, Hz.
+    pub f_hi: f64,
+}
+
+/// Everything a sweep finds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepResult {
+    /// Sweep points (in sweep order per amplitude and direction), then multistart points.
+    pub points: Vec<SweepPoint>,
+    /// Jumps, per sweep in sweep order.
+    pub jumps: Vec<Jump>,
+    /// Hysteresis windows (only when both directions ran).
+    pub windows: Vec<HysteresisWindow>,
+    /// Multistart attractors per (amplitude index, frequency index).
+    pub multistart: Vec<((usize, usize), Vec<Attractor>)>,
+}
+
+struct Sweep {
+    amplitude: usize,
+    direction: Direction,
+}
+
+impl Sweep {
+    fn frequency_index(&self, step: usize, n: usize) -> usize {
+        match self.direction {
+            Direction::Up => step,
+            Direction::Down => n - 1 - step,
+        }
+    }
+}
+
+/// Runs the sweeps (and the multistart search).
+pub fn run_sweep(
+    backend: &dyn Backend,
+    spec: &SweepSpec,
+    progress: &dyn StudyProgress,
+) -> Result<SweepResult> {
+    spec.validate()?;
+    let n = spec.frequencies.len();
+    let sweeps: Vec<Sweep> = spec
+        .amplitudes
+        .iter()
+        .enumerate()
+        .flat_map(|(a, _)| {
+            spec.directions.iter().map(move |&d| Sweep {
+                amplitude: a,
+                direction: d,
+            })
+        })
+        .collect();
+    let mut forward: Vec<Vec<Option<SteadyState>>> = vec![vec![None; n]; sweeps.len()];
+    // back[s][i]: the state reached at step i + 1, continued back to step i.
+    let mut back: Vec<Vec<Option<SteadyState>>> = vec![vec![None; n]; sweeps.len()];
+    let exc = |s: &Sweep, step: usize| Excitation {
+        phi0: spec.amplitudes[s.amplitude],
+        f: spec.frequencies[s.frequency_index(step, n)],
+    };
+    if !sweeps.is_empty() {
+        for it in 0..=n {
+            let mut ens = Ensemble::new(spec.vehicle);
+            let mut tags = Vec::new();
+            for (s, sw) in sweeps.iter().enumerate() {
+                if it < n {
+                    let y0 = match it {
+                        0 => [0.0; 4],
+                        _ => forward[s][it - 1]
+                            .as_ref()
+                            .map_or([0.0; 4], |p| p.final_state),
+                    };
+                    ens.push(exc(sw, it), y0);
+                    tags.push((s, it, true));
+                }
+                if it >= 2 {
+                    let y0 = forward[s][it - 1]
+                        .as_ref()
+                        .map_or([0.0; 4], |p| p.final_state);
+                    ens.push(exc(sw, it - 2), y0);
+                    tags.push((s, it - 2, false));
+                }
+            }
+            if ens.is_empty() {
+                continue;
+            }
+            let states = converge(backend, &ens, &spec.converge, progress)?;
+            for ((s, step, is_forward), st) in tags.into_iter().zip(states) {
+                // A diverged member has no state to continue from: the next step restarts
+                // from rest.
+                if is_forward {
+                    forward[s][step] = Some(st);
+                } else {
+                    back[s][step] = Some(st);
+                }
+            }
+        }
+    }
+
+    let mut points = Vec::new();
+    let mut jumps = Vec::new();
+    for (s, sw) in sweeps.iter().enumerate() {
+        let mut branch = 0;
+        for step in 0..n {
+            let Some(here) = forward[s][step].clone() else {
+                continue;
+            };
+            let e = exc(sw, step);
+            points.push(SweepPoint {
+                f: e.f,
+                phi0: e.phi0,
+                direction: Some(sw.direction),
+                branch,
+                steady: here.clone(),
+                basin_fraction: None,
+            });
+            if step + 1 < n
+                && let (Some(b), Some(next)) = (&back[s][step], &forward[s][step + 1])
+                && !same_attractor(&b.features, &here.features, &spec.matching)
+            {
+                jumps.push(Jump {
+                    phi0: e.phi0,
+                    direction: sw.direction,
+                    f_from: e.f,
+                    f_to: exc(sw, step + 1).f,
+                    amp_x1_before: here.features.amplitudes()[0],
+                    amp_x1_after: next.features.amplitudes()[0],
+                });
+                branch += 1;
+            }
+        }
+    }
+
+    let mut windows = Vec::new();
+    for (a, &phi0) in spec.amplitudes.iter().enumerate() {
+        let find = |d: Direction| {
+            sweeps
+                .iter()
+                .position(|s| s.amplitude == a && s.direction == d)
+        };
+        let (Some(up), Some(down)) = (find(Direction::Up), find(Direction::Down)) else {
+            continue;
+        };
+        let mut open: Option<usize> = None;
+        for i in 0..=n {
+            let differs = i < n
+                && match (&forward[up][i], &forward[down][n - 1 - i]) {
+                    (Some(u), Some(d)) => !same_attractor(&u.features, &d.features, &spec.matching),
+                    _ => false,
+                };
+            match (differs, open) {
+                (true, None) => open = Some(i),
+                (false, Some(start)) => {
+                    windows.push(HysteresisWindow {
+                        phi0,
+                        f_lo: spec.frequencies[start],
+                        f_hi: spec.frequencies[i - 1],
+                    });
+                    open = None;
+                }
+                _ => {}
+            }
+        }
+    }
+
+    let mut multistart = Vec::new();
+    if spec.multistart > 0 {
+        let k = spec.multistart;
+        let mut ens = Ensemble::new(spec.vehicle);
+        for (a, &phi0) in spec.amplitudes.iter().enumerate() {
+            for (i, &f) in spec.frequencies.iter().enumerate() {
+                let half = spec.ic_box.half_widths(phi0, f);
+                let cell = (a * n + i) as u64;
+                for j in 0..k {
+                    ens.members.push(Member {
+                        excitation: Excitation { phi0, f },
+                        y0: initial_condition(spec.ic_mode, &half, cell, j, k),
+                        vehicle: 0,
+                    });
+                }
+            }
+        }
+        let states = converge(backend, &ens, &spec.converge, progress)?;
+        for (a, &phi0) in spec.amplitudes.iter().enumerate() {
+            for (i, &f) in spec.frequencies.iter().enumerate() {
+                let start = (a * n + i) * k;
+                let cell = &states[start..start + k];
+                let features: Vec<_> = cell.iter().map(|s| s.features.clone()).collect();
+                let (_, attractors) = cluster(&features, &spec.matching);
+                for at in &attractors {
+                    points.push(SweepPoint {
+                        f,
+                        phi0,
+                        direction: None,
+                        branch: at.label,
+                        steady: cell[at.representative].clone(),
+                        basin_fraction: Some(at.fraction),
+                    });
+                }
+                multistart.push(((a, i), attractors));
+            }
+        }
+    }
+    Ok(SweepResult {
+        points,
+        jumps,
+        windows,
+        multistart,
+    })
+}

@@ -1,0 +1,351 @@
+//! The studies: sweeps against the reference sweep, hysteresis and multistability at large
+//! amplitude, maps, basins on both backends, attractor identification.
+
+mod common;
+
+use common::{num, read_records};
+use qcar::analysis::attractors::{Features, Kind, MatchOptions, cluster, same_attractor};
+use qcar::backend::{CpuBackend, GpuBackend, GpuOptions, NoProgress};
+use qcar::model::{Excitation, VehicleParams};
+use qcar::studies::basin::{BasinSpec, Plane, label_pixels, run_basin};
+use qcar::studies::map::{AxisSpec, MapSpec, SecondAxis, run_map};
+use qcar::studies::sweep::{Direction, SweepSpec, run_sweep};
+use qcar::studies::{ConvergeOptions, IcBox, IcMode, axis};
+
+fn sweep_spec(frequencies: Vec<f64>, phi0: f64, multistart: usize) -> SweepSpec {
+    SweepSpec {
+        vehicle: VehicleParams::default(),
+        frequencies,
+        amplitudes: vec![phi0],
+        directions: vec![Direction::Up, Direction::Down],
+        multistart,
+        ic_mode: IcMode::Random { seed: 1 },
+        ic_box: IcBox::default(),
+        converge: ConvergeOptions::default(),
+        matching: MatchOptions::default(),
+    }
+}
+
+#[test]
+fn sweep_at_case_amplitude_matches_reference_and_has_no_jump() {
+    let rows = read_records("sweep_phi0_0.05.csv");
+    let mut fs: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[1] == "up")
+        .map(|r| num(&r[0]))
+        .collect();
+    fs.sort_by(f64::total_cmp);
+    assert_eq!(fs.len(), 150);
+    let r = run_sweep(
+        &CpuBackend::new(None),
+        &sweep_spec(fs, 0.05, 0),
+        &NoProgress,
+    )
+    .unwrap();
+    assert!(r.jumps.is_empty(), "{:?}", r.jumps);
+    assert!(r.windows.is_empty(), "{:?}", r.windows);
+    let mut worst = 0.0f64;
+    for p in &r.points {
+        let d = p.direction.unwrap().label();
+        let row = rows
+            .iter()
+            .find(|row| row[1] == d && (num(&row[0]) - p.f).abs() <= 1e-9 * p.f)
+            .expect("reference row at this frequency");
+        assert_eq!(p.steady.features.kind, Kind::Periodic(1), "f = {}", p.f);
+        let a = p.steady.features.amplitudes();
+        for (k, col) in [(0, 2), (1, 3)] {
+            let want = num(&row[col]);
+            worst = worst.max((a[k] - want).abs() / want);
+        }
+    }
+    eprintln!("sweep vs reference: worst relative amplitude difference {worst:e}");
+    assert!(worst <= 1e-5, "{worst:e}");
+    assert_eq!(r.points.len(), 300);
+}
+
+#[test]
+fn large_amplitude_has_a_hysteresis_window_with_two_attractors() {
+    let fs = axis("f", 0.3, 3.0, 40, true).unwrap();
+    let r = run_sweep(
+        &CpuBackend::new(None),
+        &sweep_spec(fs.clone(), 1.0, 32),
+        &NoProgress,
+    )
+    .unwrap();
+    // One window at the body resonance, bending right (hardening).
+    assert_eq!(r.windows.len(), 1, "{:?}", r.windows);
+    let w = &r.windows[0];
+    eprintln!(
+        "hysteresis window at phi0 = 1 m: {:.4}..{:.4} Hz",
+        w.f_lo, w.f_hi
+    );
+    assert!(w.f_lo > 0.55 && w.f_lo < 0.8, "{w:?}");
+    assert!(w.f_hi > 0.95 && w.f_hi < 1.5, "{w:?}");
+    // Each sweep leaves its branch once: up at the upper end, down at the lower end.
+    assert_eq!(r.jumps.len(), 2, "{:?}", r.jumps);
+    for j in &r.jumps {
+        match j.direction {
+            Direction::Up => {
+                assert_eq!(j.f_from, w.f_hi);
+                assert!(j.amp_x1_after < 0.1 * j.amp_x1_before);
+            }
+            Direction::Down => {
+                assert_eq!(j.f_from, w.f_lo);
+                assert!(j.amp_x1_after > 2.0 * j.amp_x1_before);
+            }
+        }
+    }
+    // Multistart: two coexisting period-1 attractors at every frequency of the window,
+    // one below it and well above its fold (the upper branch outlives the
+    // sweep window, which ends where the up sweep falls off it, up to about 1.7 Hz).
+    for ((_, i), attractors) in &r.multistart {
+        let f = fs[*i];
+        let periodic: Vec<_> = attractors
+            .iter()
+            .filter(|a| a.kind == Kind::Periodic(1))
+            .collect();
+        assert_eq!(periodic.len(), attractors.len(), "f = {f}: {attractors:?}");
+        let total: f64 = attractors.iter().map(|a| a.fraction).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        if (w.f_lo..=w.f_hi).contains(&f) {
+            assert_eq!(periodic.len(), 2, "inside the window, f = {f}");
+            // Lower and upper branch, labelled by amplitude.
+            assert!(periodic[1].amplitudes[0] > 3.0 * periodic[0].amplitudes[0]);
+        }
+        if !(0.64..=2.2).contains(&f) {
+            assert_eq!(periodic.len(), 1, "outside the window, f = {f}");
+        }
+    }
+
+    // The map's multistability region contains the window.
+    let map = MapSpec {
+        vehicle: VehicleParams::default(),
+        f: AxisSpec {
+            min: 0.3,
+            max: 3.0,
+            n: 20,
+            log: true,
+        },
+        y: AxisSpec {
+            min: 1.0,
+            max: 1.0,
+            n: 1,
+            log: true,
+        },
+        second: SecondAxis::Amplitude,
+        ics: 32,
+        ic_mode: IcMode::Random { seed: 7 },
+        ic_box: IcBox::default(),
+        converge: ConvergeOptions::default(),
+        matching: MatchOptions::default(),
+    };
+    let cells = run_map(
+        &CpuBackend::new(None),
+        &map,
+        0..map.cell_count(),
+        &NoProgress,
+    )
+    .unwrap();
+    let mut inside = 0;
+    for c in &cells {
+        if (w.f_lo..=w.f_hi).contains(&c.f) {
+            inside += 1;
+            assert!(
+                c.attractor_count() >= 2,
+                "map cell at {} Hz: {:?}",
+                c.f,
+                c.attractors
+            );
+        }
+        if !(0.64..=2.2).contains(&c.f) {
+            assert_eq!(c.attractor_count(), 1, "map cell at {} Hz", c.f);
+        }
+    }
+    assert!(inside >= 4);
+}
+
+#[test]
+fn parameter_axis_map_varies_the_vehicle() {
+    // Softer tyres lower the wheel resonance: the x2 transmissibility at 8 Hz grows as
+    // k_t falls toward the resonance.
+    let map = MapSpec {
+        vehicle: VehicleParams::default(),
+        f: AxisSpec {
+            min: 8.0,
+            max: 8.0,
+            n: 1,
+            log: false,
+        },
+        y: AxisSpec {
+            min: 20000.0,
+            max: 50000.0,
+            n: 3,
+            log: false,
+        },
+        second: SecondAxis::Parameter {
+            name: "k_t".into(),
+            phi0: 0.01,
+        },
+        ics: 1,
+        ic_mode: IcMode::Lattice,
+        ic_box: IcBox::default(),
+        converge: ConvergeOptions::default(),
+        matching: MatchOptions::default(),
+    };
+    let cells = run_map(&CpuBackend::new(None), &map, 0..3, &NoProgress).unwrap();
+    let t: Vec<f64> = cells.iter().map(|c| c.max_transmissibility(1)).collect();
+    for (c, k_t) in cells.iter().zip([20000.0, 35000.0, 50000.0]) {
+        assert_eq!(c.y, k_t);
+        let v = VehicleParams {
+            k_t,
+            ..VehicleParams::default()
+        };
+        let lin = qcar::model::linear::frequency_response(&v, 8.0).x2.norm();
+        let got = c.max_transmissibility(1);
+        assert!(
+            (got - lin).abs() <= 2e-3 * lin,
+            "k_t = {k_t}: {got} vs linear {lin}"
+        );
+    }
+    assert!(t[0] > t[2]);
+}
+
+fn basin_spec() -> BasinSpec {
+    BasinSpec {
+        vehicle: VehicleParams::default(),
+        excitation: Excitation { phi0: 1.0, f: 0.8 },
+        plane: Plane::X1V1,
+        x_range: (-30.0, 30.0),
+        y_range: (-150.0, 150.0),
+        res: (36, 36),
+        fixed: [0.0; 4],
+        converge: ConvergeOptions::default(),
+        matching: MatchOptions::default(),
+    }
+}
+
+#[test]
+fn basin_inside_the_window_agrees_on_cpu_and_gpu() {
+    let spec = basin_spec();
+    let all = 0..spec.pixel_count();
+    let cpu = run_basin(&CpuBackend::new(None), &spec, all.clone(), &NoProgress).unwrap();
+    let (labels, attractors) = label_pixels(&spec, &cpu);
+    assert!(attractors.len() >= 2, "{attractors:?}");
+    let total: f64 = attractors.iter().map(|a| a.fraction).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+    assert!(
+        attractors
+            .iter()
+            .take(2)
+            .all(|a| a.kind == Kind::Periodic(1))
+    );
+    assert!(attractors[0].amplitudes[0] < attractors[1].amplitudes[0]);
+    eprintln!(
+        "basin: {:?}",
+        attractors
+            .iter()
+            .map(|a| (a.label, a.kind, a.fraction))
+            .collect::<Vec<_>>()
+    );
+    let gpu = match GpuBackend::open(None, true, GpuOptions::default()) {
+        Ok(Some(g)) => g,
+        _ if std::env::var("QCAR_REQUIRE_GPU").as_deref() == Ok("1") => {
+            panic!("QCAR_REQUIRE_GPU=1 but no GPU adapter")
+        }
+        _ => return,
+    };
+    for precision in [
+        qcar::ensemble::Precision::F64,
+        qcar::ensemble::Precision::F32,
+    ] {
+        let spec = BasinSpec {
+            converge: ConvergeOptions {
+                precision,
+                ..spec.converge
+            },
+            ..spec.clone()
+        };
+        let g = run_basin(&gpu, &spec, all.clone(), &NoProgress).unwrap();
+        let (glabels, gattractors) = label_pixels(&spec, &g);
+        assert_eq!(gattractors.len(), attractors.len(), "{precision:?}");
+        let same = labels.iter().zip(&glabels).filter(|(a, b)| a == b).count();
+        let share = same as f64 / labels.len() as f64;
+        eprintln!(
+            "basin labels CPU f64 vs GPU {precision:?}: {:.2} % equal",
+            100.0 * share
+        );
+        assert!(share >= 0.99, "{precision:?}: {share}");
+    }
+}
+
+fn features(kind: Kind, orbit: Vec<[f64; 4]>, amp: f64) -> Features {
+    Features {
+        kind,
+        orbit,
+        min: [-amp; 5],
+        max: [amp; 5],
+    }
+}
+
+#[test]
+fn attractors_match_whatever_point_of_the_orbit_a_member_ended_on() {
+    let opts = MatchOptions::default();
+    let orbit = vec![
+        [1.0, 0.0, 0.5, 0.1],
+        [0.0, 1.0, -0.5, 0.2],
+        [-1.0, 0.0, 0.1, -0.3],
+    ];
+    let mut shifted = orbit.clone();
+    shifted.rotate_left(1);
+    let a = features(Kind::Periodic(3), orbit.clone(), 1.0);
+    let b = features(Kind::Periodic(3), shifted, 1.0);
+    assert!(same_attractor(&a, &b, &opts));
+    // A different orbit of the same period is another attractor.
+    let far = features(
+        Kind::Periodic(3),
+        orbit.iter().map(|p| p.map(|v| 2.0 * v)).collect(),
+        2.0,
+    );
+    assert!(!same_attractor(&a, &far, &opts));
+    // Periods must agree.
+    let p1 = features(Kind::Periodic(1), vec![orbit[0]], 1.0);
+    assert!(!same_attractor(&a, &p1, &opts));
+    // Non-periodic attractors compare by amplitude.
+    let q1 = features(Kind::NonPeriodic, vec![], 1.0);
+    let q2 = features(Kind::NonPeriodic, vec![], 1.02);
+    let q3 = features(Kind::NonPeriodic, vec![], 1.5);
+    assert!(same_attractor(&q1, &q2, &opts));
+    assert!(!same_attractor(&q1, &q3, &opts));
+    // Labels are stable: sorted by kind, period, amplitude, whatever the order of members.
+    let members = vec![
+        q1.clone(),
+        far.clone(),
+        a.clone(),
+        features(Kind::Diverged, vec![], f64::NAN),
+        b,
+        p1.clone(),
+    ];
+    let (labels, attractors) = cluster(&members, &opts);
+    let kinds: Vec<Kind> = attractors.iter().map(|a| a.kind).collect();
+    assert_eq!(
+        kinds,
+        [
+            Kind::Periodic(1),
+            Kind::Periodic(3),
+            Kind::Periodic(3),
+            Kind::NonPeriodic,
+            Kind::Diverged
+        ]
+    );
+    assert_eq!(labels, [3, 2, 1, 4, 1, 0]);
+    let mut reversed = members.clone();
+    reversed.reverse();
+    let (_, again) = cluster(&reversed, &opts);
+    assert_eq!(
+        again.iter().map(|a| (a.kind, a.count)).collect::<Vec<_>>(),
+        attractors
+            .iter()
+            .map(|a| (a.kind, a.count))
+            .collect::<Vec<_>>()
+    );
+}
