@@ -248,8 +248,10 @@ fn bench_writes_its_table() {
         "backend,adapter,precision,members,steps_per_period,periods,seconds,member_steps_per_s"
     );
     let table = rows(&dir.path().join("b.csv"));
-    let cpu: Vec<_> = table.iter().filter(|r| r[0] == "cpu").collect();
-    assert_eq!(cpu.len(), 2);
+    // The CPU backend in f32 and f64 at both sizes.
+    let cpu: Vec<_> = table.iter().filter(|r| &r[0] == "cpu").collect();
+    assert_eq!(cpu.len(), 4);
+    assert!(cpu.iter().any(|r| &r[2] == "f32") && cpu.iter().any(|r| &r[2] == "f64"));
     for r in &table {
         let rate: f64 = r[7].parse().unwrap();
         let secs: f64 = r[6].parse().unwrap();
@@ -258,6 +260,6 @@ fn bench_writes_its_table() {
     }
     if require_gpu() {
         // f32 and f64 on the adapter.
-        assert_eq!(table.iter().filter(|r| r[0] == "gpu").count(), 4);
+        assert_eq!(table.iter().filter(|r| &r[0] == "gpu").count(), 4);
     }
 }

@@ -6,7 +6,7 @@
 mod common;
 
 use qcar::analysis::{PeriodOptions, detect_period};
-use qcar::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress};
+use qcar::backend::{Backend, GpuBackend, GpuOptions, NoProgress, ReferenceBackend};
 use qcar::ensemble::{Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, StepRule};
 use qcar::integrate::{MemberStatus, strobe_rk4};
 use qcar::model::{Excitation, N_OBSERVABLES, VehicleParams};
@@ -117,7 +117,7 @@ fn gpu_matches_cpu_reference_in_f64_and_f32() {
         strobe_keep: 64,
         precision: Precision::F64,
     };
-    let cpu = CpuBackend::new(None)
+    let cpu = ReferenceBackend::new(None)
         .run(&ens, &config, &NoProgress)
         .unwrap();
     let g64 = gpu.run(&ens, &config, &NoProgress).unwrap();
@@ -201,7 +201,7 @@ fn gpu_matches_cpu_reference_in_f64_and_f32() {
             let mut probe = Ensemble::new(VehicleParams::default());
             let y0 = m.y0.map(|v| v * (1.0 + sign * 1e-6) + sign * 1e-9);
             probe.push(m.excitation, y0);
-            let r = CpuBackend::new(Some(1))
+            let r = ReferenceBackend::new(Some(1))
                 .run(&probe, &config, &NoProgress)
                 .unwrap();
             let p = &r.members[0];
@@ -246,7 +246,7 @@ fn divergence_is_flagged_identically() {
         strobe_keep: 8,
         ..RunConfig::default()
     };
-    let cpu = CpuBackend::new(None)
+    let cpu = ReferenceBackend::new(None)
         .run(&ens, &config, &NoProgress)
         .unwrap();
     for precision in [Precision::F64, Precision::F32] {
@@ -375,7 +375,7 @@ fn results_do_not_depend_on_chunking_or_batching() {
     .unwrap();
     bitwise_equal(&reference, &g.run(&ens, &config, &NoProgress).unwrap());
     // And the CPU backend agrees with all of them.
-    let cpu = CpuBackend::new(None)
+    let cpu = ReferenceBackend::new(None)
         .run(&ens, &config, &NoProgress)
         .unwrap();
     for i in 0..ens.len() {
@@ -412,7 +412,7 @@ fn long_periods_are_split_over_dispatches() {
     assert!(r.members[0].steps_per_period > 1 << 15);
     // Over 1e5 steps per member the two backends' roundings (the driver may fuse
     // multiply-adds) drift apart a little more than in the 1e-12 conformance case.
-    let cpu = CpuBackend::new(None)
+    let cpu = ReferenceBackend::new(None)
         .run(&ens, &config, &NoProgress)
         .unwrap();
     for i in 0..ens.len() {
@@ -540,7 +540,7 @@ fn a_million_members_fit_in_a_gibibyte() {
     for i in [0usize, 524_287, 524_288, 999_999] {
         let mut one = Ensemble::new(VehicleParams::default());
         one.push(ens.members[i].excitation, [0.0; 4]);
-        let c = CpuBackend::new(Some(1))
+        let c = ReferenceBackend::new(Some(1))
             .run(
                 &one,
                 &RunConfig {

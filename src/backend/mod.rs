@@ -3,9 +3,11 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod reference;
 
 pub use cpu::CpuBackend;
 pub use gpu::{GpuBackend, GpuOptions};
+pub use reference::ReferenceBackend;
 
 use crate::ensemble::{Ensemble, EnsembleResult, Precision, RunConfig};
 use crate::error::{QcarError, Result};
@@ -45,8 +47,10 @@ pub enum BackendChoice {
     /// CPU backend; software adapters such as lavapipe only when asked for.
     #[default]
     Auto,
-    /// The CPU backend.
+    /// The fast CPU backend.
     Cpu,
+    /// The f64 reference RK4 (the oracle the other backends are tested against).
+    Reference,
     /// A GPU adapter; an error when there is none.
     Gpu,
 }
@@ -70,15 +74,19 @@ pub fn select(
     gpu_options: GpuOptions,
 ) -> Result<Selected> {
     let need_f64 = precision == Precision::F64;
-    let cpu = || {
-        let b = CpuBackend::new(cpu_threads);
-        b.describe()
-    };
+    let cpu = || CpuBackend::new(cpu_threads).describe();
     match choice {
         BackendChoice::Cpu => Ok(Selected {
             reason: format!("backend: {} (--backend cpu)", cpu()),
             backend: Box::new(CpuBackend::new(cpu_threads)),
         }),
+        BackendChoice::Reference => {
+            let b = ReferenceBackend::new(cpu_threads);
+            Ok(Selected {
+                reason: format!("backend: {} (--backend reference)", b.describe()),
+                backend: Box::new(b),
+            })
+        }
         BackendChoice::Gpu => match GpuBackend::open(adapter, need_f64, gpu_options)? {
             Some(g) => Ok(Selected {
                 reason: format!("backend: {} (--backend gpu)", g.describe()),

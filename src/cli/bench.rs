@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress};
+use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress, ReferenceBackend};
 use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
@@ -16,8 +16,10 @@ use crate::output::{CsvOut, fmt_f64};
 pub enum BenchBackends {
     /// The CPU backend and every GPU adapter chosen.
     All,
-    /// Only the CPU backend.
+    /// Only the fast CPU backend.
     Cpu,
+    /// Only the f64 reference backend (the oracle; slow).
+    Reference,
     /// Only the GPU.
     Gpu,
 }
@@ -195,7 +197,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         }
         Ok(())
     };
-    if args.backend != BenchBackends::Cpu {
+    if matches!(args.backend, BenchBackends::All | BenchBackends::Gpu) {
         let options = GpuOptions {
             workgroup_size: args.workgroup_size,
             ..GpuOptions::default()
@@ -214,10 +216,15 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
             None => eprintln!("no GPU adapter found; measuring the CPU backend only"),
         }
     }
-    if args.backend != BenchBackends::Gpu {
+    if matches!(args.backend, BenchBackends::All | BenchBackends::Cpu) {
         let cpu = CpuBackend::new(args.threads);
-        let threads = args.threads.unwrap_or_else(rayon::current_num_threads);
-        run_case(&cpu, "cpu", format!("{threads} threads"), Precision::F64)?;
+        let name = cpu.describe();
+        run_case(&cpu, "cpu", name.clone(), Precision::F32)?;
+        run_case(&cpu, "cpu", name, Precision::F64)?;
+    }
+    if args.backend == BenchBackends::Reference {
+        let r = ReferenceBackend::new(args.threads);
+        run_case(&r, "reference", r.describe(), Precision::F64)?;
     }
     if let Some(path) = &args.csv {
         let mut csv = CsvOut::create(path, &BENCH_HEADER)?;

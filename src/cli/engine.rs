@@ -12,8 +12,10 @@ use crate::error::Result;
 pub enum BackendArg {
     /// A hardware GPU when one exists, else the CPU (software adapters only on request).
     Auto,
-    /// The CPU backend (f64 reference RK4 on all cores).
+    /// The fast CPU backend (SIMD lanes over members, all cores), f32 or f64.
     Cpu,
+    /// The f64 reference RK4, one member per task (the oracle; slow).
+    Reference,
     /// A GPU adapter (an error when there is none).
     Gpu,
 }
@@ -21,7 +23,7 @@ pub enum BackendArg {
 /// `--precision` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum PrecisionArg {
-    /// 32-bit floats (GPU; the CPU backend computes in f64).
+    /// 32-bit floats (the reference backend computes in f64).
     F32,
     /// 64-bit floats.
     F64,
@@ -61,6 +63,7 @@ impl EngineArgs {
         }
         let choice = match (self.backend, &self.adapter) {
             (BackendArg::Cpu, _) => BackendChoice::Cpu,
+            (BackendArg::Reference, _) => BackendChoice::Reference,
             (BackendArg::Gpu, _) | (BackendArg::Auto, Some(_)) => BackendChoice::Gpu,
             (BackendArg::Auto, None) => BackendChoice::Auto,
         };
@@ -72,8 +75,10 @@ impl EngineArgs {
             GpuOptions::default(),
         )?;
         eprintln!("{}", selected.reason);
-        if self.precision == PrecisionArg::F32 && selected.backend.describe().starts_with("cpu") {
-            eprintln!("note: the CPU backend computes in f64");
+        if self.precision == PrecisionArg::F32
+            && selected.backend.describe().starts_with("reference")
+        {
+            eprintln!("note: the reference backend computes in f64");
         }
         Ok(selected)
     }

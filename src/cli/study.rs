@@ -25,7 +25,7 @@ pub struct SteadyArgs {
     #[arg(long, value_name = "P", default_value_t = 16)]
     pub record: u64,
     /// Period budget per member; members not converged by then are reported unconverged.
-    #[arg(long, value_name = "P", default_value_t = 4096)]
+    #[arg(long, value_name = "P", default_value_t = 8192)]
     pub max_periods: u64,
     /// Relative amplitude change between chunks that counts as converged (default 1e-7
     /// in f64, 1e-4 in f32).

@@ -47,7 +47,7 @@ impl Default for ConvergeOptions {
             transient_periods: 64,
             chunk_periods: 64,
             record_periods: 16,
-            max_periods: 4096,
+            max_periods: 8192,
             amplitude_tol: None,
             p_max: 16,
             period_tol: None,
