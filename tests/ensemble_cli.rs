@@ -1,36 +1,17 @@
 //! `qcar ensemble`, `qcar devices` and `qcar bench` from the command line.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+
+use common::{files, qcar_env, stderr, stdout};
 
 fn require_gpu() -> bool {
     std::env::var("QCAR_REQUIRE_GPU").as_deref() == Ok("1")
 }
 
-fn qcar(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_qcar"));
-    cmd.args(args).current_dir(dir);
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    cmd.output().expect("qcar runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn files(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
+fn qcar(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> std::process::Output {
+    qcar_env(args, dir, env)
 }
 
 fn rows(path: &Path) -> Vec<Vec<String>> {

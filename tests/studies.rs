@@ -65,7 +65,7 @@ fn sweep_at_case_amplitude_matches_reference_and_has_no_jump() {
 
 #[test]
 fn large_amplitude_has_a_hysteresis_window_with_two_attractors() {
-    let fs = axis("f", 0.3, 3.0, 40, true).unwrap();
+    let fs = axis("f", "n", 0.3, 3.0, 40, true).unwrap();
     let r = run_sweep(
         &CpuBackend::new(None),
         &sweep_spec(fs.clone(), 1.0, 32),

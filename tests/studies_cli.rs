@@ -3,15 +3,8 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn qcar(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_qcar"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("qcar runs")
-}
+use common::{files, qcar};
 
 fn ok(args: &[&str], dir: &Path) -> String {
     let o = qcar(args, dir);
@@ -21,15 +14,6 @@ fn ok(args: &[&str], dir: &Path) -> String {
         String::from_utf8_lossy(&o.stderr)
     );
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn files(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 fn png_size(path: &Path) -> (u32, u32) {
@@ -361,7 +345,7 @@ fn rejected(args: &[&str], needle: &str) {
 #[test]
 fn studies_reject_bad_input_before_work() {
     rejected(&["sweep", "--f-max", "0.05"], "invalid f_max = 0.05");
-    rejected(&["sweep", "--n", "0"], "invalid f count = 0");
+    rejected(&["sweep", "--n", "0"], "invalid n = 0");
     rejected(&["sweep", "--f-min", "0", "--linear"], "invalid f = 0");
     rejected(&["sweep", "--phi0", "0.05,-1"], "invalid phi0 = -1");
     rejected(&["sweep", "--record", "0"], "invalid record_periods = 0");
@@ -377,7 +361,8 @@ fn studies_reject_bad_input_before_work() {
         &["sweep", "--max-periods", "10"],
         "invalid max_periods = 10",
     );
-    rejected(&["map", "--nf", "0"], "invalid f count = 0");
+    rejected(&["map", "--nf", "0"], "invalid nf = 0");
+    rejected(&["map", "--ny", "0"], "invalid ny = 0");
     rejected(
         &["map", "--y-min", "2", "--y-max", "1"],
         "invalid phi0_m_max = 1",

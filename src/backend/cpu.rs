@@ -592,14 +592,7 @@ impl CpuBackend {
                 })
                 .collect()
         };
-        let outs = match self.threads {
-            Some(t) => rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .map_err(|e| QcarError::Cpu(format!("cannot start {t} threads: {e}")))?
-                .install(work),
-            None => work(),
-        };
+        let outs = super::in_pool(self.threads, work)?;
         let mut outcomes = vec![None; ensemble.len()];
         let mut rings = vec![[0.0; 4]; ensemble.len() * slots];
         for (b, out) in blocks.iter().zip(outs) {

@@ -12,6 +12,21 @@ pub use reference::ReferenceBackend;
 use crate::ensemble::{Ensemble, EnsembleResult, Precision, RunConfig};
 use crate::error::{QcarError, Result};
 
+/// Runs `work` on a rayon pool of `threads` threads, or on the global pool for `None`.
+pub(crate) fn in_pool<R: Send>(
+    threads: Option<usize>,
+    work: impl FnOnce() -> R + Send,
+) -> Result<R> {
+    match threads {
+        Some(t) => Ok(rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map_err(|e| QcarError::Cpu(format!("cannot start {t} threads: {e}")))?
+            .install(work)),
+        None => Ok(work()),
+    }
+}
+
 /// Receives progress, in member-steps, from a running backend (from any thread).
 pub trait Progress: Sync {
     /// `member_steps` more member-steps are done.

@@ -12,7 +12,7 @@ use crate::analysis::Extrema;
 use crate::ensemble::{
     Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, member_steps,
 };
-use crate::error::{QcarError, Result};
+use crate::error::Result;
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
 use crate::model::State;
 
@@ -86,7 +86,7 @@ impl Backend for ReferenceBackend {
         let total = config.total_periods();
         let mut rings = vec![[0.0; 4]; ensemble.len() * slots];
         let rings_out = &mut rings;
-        let mut work = move || -> Vec<MemberOutcome> {
+        let work = move || -> Vec<MemberOutcome> {
             ensemble
                 .members
                 .par_iter()
@@ -109,14 +109,7 @@ impl Backend for ReferenceBackend {
                 })
                 .collect()
         };
-        let outcomes = match self.threads {
-            Some(t) => rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .map_err(|e| QcarError::Cpu(format!("cannot start {t} CPU threads: {e}")))?
-                .install(work),
-            None => work(),
-        };
+        let outcomes = super::in_pool(self.threads, work)?;
         Ok(EnsembleResult::from_rings(
             self.describe(),
             Precision::F64,

@@ -77,7 +77,7 @@ pub struct SweepArgs {
 /// Runs `qcar sweep`.
 pub fn sweep(args: &SweepArgs) -> Result<()> {
     let vehicle = args.vehicle.resolve()?;
-    let frequencies = axis("f", args.f_min, args.f_max, args.n, !args.linear)?;
+    let frequencies = axis("f", "n", args.f_min, args.f_max, args.n, !args.linear)?;
     let (ic_mode, ic_box) = args.ic.resolve()?;
     let spec = SweepSpec {
         vehicle,

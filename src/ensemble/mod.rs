@@ -323,29 +323,5 @@ pub fn frequency_grid(f_min: f64, f_max: f64, n: usize, log: bool) -> Result<Vec
             return Err(QcarError::invalid(name, v, "finite and > 0 (Hz)"));
         }
     }
-    if n == 0 {
-        return Err(QcarError::invalid("n", n, ">= 1"));
-    }
-    if f_max < f_min || (n > 1 && f_max == f_min) {
-        return Err(QcarError::invalid(
-            "f_max",
-            f_max,
-            format!("> f_min = {f_min} (Hz)"),
-        ));
-    }
-    Ok((0..n)
-        .map(|i| {
-            if n == 1 {
-                return f_min;
-            }
-            let s = i as f64 / (n - 1) as f64;
-            if i == n - 1 {
-                f_max
-            } else if log {
-                f_min * (f_max / f_min).powf(s)
-            } else {
-                f_min + (f_max - f_min) * s
-            }
-        })
-        .collect())
+    crate::studies::axis("f", "n", f_min, f_max, n, log)
 }

@@ -29,9 +29,10 @@ pub struct AxisSpec {
 }
 
 impl AxisSpec {
-    /// The values of the axis, checked (`name` names it in errors).
-    pub fn values(&self, name: &str) -> Result<Vec<f64>> {
-        axis(name, self.min, self.max, self.n, self.log)
+    /// The values of the axis, checked (`name` and `count` name it and its number of
+    /// values in errors).
+    pub fn values(&self, name: &str, count: &str) -> Result<Vec<f64>> {
+        axis(name, count, self.min, self.max, self.n, self.log)
     }
 }
 
@@ -152,11 +153,11 @@ impl Cell {
 impl MapSpec {
     /// Frequencies and second-axis values, checked.
     pub fn axes(&self) -> Result<(Vec<f64>, Vec<f64>)> {
-        let f = self.f.values("f")?;
+        let f = self.f.values("f", "nf")?;
         if let Some(&bad) = f.iter().find(|&&v| v <= 0.0) {
             return Err(QcarError::invalid("f_min", bad, "> 0 (Hz)"));
         }
-        let y = self.y.values(&self.second.column())?;
+        let y = self.y.values(&self.second.column(), "ny")?;
         Ok((f, y))
     }
 

@@ -98,8 +98,8 @@ pub fn initial_condition(mode: IcMode, half: &State, cell: u64, k: usize, count:
 }
 
 /// `n` values from `lo` to `hi`, evenly or log-spaced (ends included). `name` names the
-/// axis in errors.
-pub fn axis(name: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64>> {
+/// axis and `count` its number of values in errors (as the command line spells them).
+pub fn axis(name: &str, count: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64>> {
     if !(lo.is_finite() && hi.is_finite()) {
         return Err(QcarError::invalid(
             format!("{name}_min/{name}_max"),
@@ -108,7 +108,7 @@ pub fn axis(name: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64
         ));
     }
     if n == 0 {
-        return Err(QcarError::invalid(format!("{name} count"), n, ">= 1"));
+        return Err(QcarError::invalid(count, n, ">= 1"));
     }
     if n > 1 && hi <= lo {
         return Err(QcarError::invalid(

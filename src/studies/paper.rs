@@ -139,7 +139,7 @@ fn refine_peak(
     observable: usize,
     progress: &dyn StudyProgress,
 ) -> Result<Peak> {
-    let fs = axis("f", guess / 1.08, guess * 1.08, 33, true)?;
+    let fs = axis("f", "n", guess / 1.08, guess * 1.08, 33, true)?;
     let mut spec = sweep_spec(vehicle, fs, vec![0.05]);
     spec.directions = vec![Direction::Up];
     let r = run_sweep(backend, &spec, progress)?;
@@ -163,7 +163,7 @@ fn hysteresis_scan(
     amplitudes: Vec<f64>,
     progress: &dyn StudyProgress,
 ) -> Result<(HysteresisOnset, SweepResult)> {
-    let fs = axis("f", f_range.0, f_range.1, 36, true)?;
+    let fs = axis("f", "n", f_range.0, f_range.1, 36, true)?;
     let r = run_sweep(
         backend,
         &sweep_spec(vehicle, fs, amplitudes.clone()),
@@ -204,7 +204,7 @@ pub fn run_paper(
     let path = |name: &str| dir.join(name);
 
     // Figs. 2-3: the transmission functions at the case-study amplitude, up and down.
-    let fs = axis("f", 0.1, 30.0, 150, true)?;
+    let fs = axis("f", "n", 0.1, 30.0, 150, true)?;
     let sweep = run_sweep(backend, &sweep_spec(vehicle, fs, vec![case.phi0]), progress)?;
     let up_down_difference = {
         let up: Vec<_> = sweep
@@ -344,7 +344,7 @@ pub fn run_paper(
         vehicle,
         "body",
         (0.35, 1.8),
-        axis("phi0", 0.1, 2.0, 14, true)?,
+        axis("phi0", "n", 0.1, 2.0, 14, true)?,
         progress,
     )?;
     let (wheel_scan, wheel_sweep) = hysteresis_scan(
@@ -352,7 +352,7 @@ pub fn run_paper(
         vehicle,
         "wheel",
         (6.0, 40.0),
-        axis("phi0", 0.25, 4.0, 12, true)?,
+        axis("phi0", "n", 0.25, 4.0, 12, true)?,
         progress,
     )?;
     files.push(sweep_csv(&path("hysteresis_body.csv"), &body_sweep)?.finish()?);
