@@ -226,6 +226,35 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         let r = ReferenceBackend::new(args.threads);
         run_case(&r, "reference", r.describe(), Precision::F64)?;
     }
+    // How throughput scales with the ensemble size (flat once the machine is full), and
+    // what a member costs in memory with the bench's 4 stroboscopic slots.
+    let mut cases: Vec<(&str, Precision)> = rows.iter().map(|r| (r.backend, r.precision)).collect();
+    cases.dedup();
+    for (backend, precision) in cases {
+        let rates: Vec<&BenchRow> = rows
+            .iter()
+            .filter(|r| r.backend == backend && r.precision == precision)
+            .collect();
+        if let (Some(first), Some(last)) = (rates.first(), rates.last())
+            && rates.len() > 1
+        {
+            println!(
+                "{backend} {}: {:.2}x the rate at {} members as at {}",
+                precision.label(),
+                last.rate() / first.rate(),
+                last.members,
+                first.members
+            );
+        }
+    }
+    let slots = 4;
+    println!(
+        "memory per member ({slots} stroboscopic slots): host {} B (results, f64); GPU device {} B in f32, {} B in f64",
+        std::mem::size_of::<crate::ensemble::MemberOutcome>()
+            + slots * std::mem::size_of::<crate::model::State>(),
+        crate::backend::gpu::member_device_bytes(slots, Precision::F32),
+        crate::backend::gpu::member_device_bytes(slots, Precision::F64)
+    );
     if let Some(path) = &args.csv {
         let mut csv = CsvOut::create(path, &BENCH_HEADER)?;
         for r in &rows {
