@@ -6,12 +6,10 @@ use clap::Args;
 
 use super::engine::{Bar, EngineArgs};
 use super::{VehicleArgs, parse_state, validate_state};
-use crate::ensemble::{
-    Ensemble, EnsembleResult, RunConfig, StepRule, frequency_grid, member_steps,
-};
+use crate::ensemble::{Ensemble, EnsembleResult, RunConfig, frequency_grid, member_steps};
 use crate::error::{QcarError, Result};
-use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, MemberStatus};
-use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+use crate::integrate::MemberStatus;
+use crate::model::params::validate_count;
 use crate::model::{Excitation, State};
 use crate::output::{CsvOut, fmt_f64};
 
@@ -107,17 +105,7 @@ pub fn ensemble(args: &EnsembleArgs) -> Result<()> {
             format!("<= periods = {}", args.periods),
         ));
     }
-    let steps = match args.steps_per_period {
-        Some(n) => {
-            validate_count("steps_per_period", n, MIN_STEPS_PER_PERIOD)?;
-            StepRule::Fixed(u32::try_from(n).map_err(|_| {
-                QcarError::invalid("steps_per_period", n, format!("<= {}", u32::MAX))
-            })?)
-        }
-        None => StepRule::Default {
-            n_min: DEFAULT_MIN_STEPS_PER_PERIOD,
-        },
-    };
+    let steps = super::step_rule(args.steps_per_period)?;
     let mut ens = Ensemble::new(params);
     for &f in &freqs {
         ens.push(Excitation { phi0: args.phi0, f }, args.y0);

@@ -120,6 +120,24 @@ pub(crate) fn parse_state(text: &str) -> std::result::Result<State, String> {
     Ok(y)
 }
 
+/// The step rule of a `--steps-per-period` option: fixed `N >= 4`, or each member's
+/// default `max(400, ceil(60 f_fast / f))`.
+pub(crate) fn step_rule(steps_per_period: Option<u64>) -> Result<crate::ensemble::StepRule> {
+    use crate::ensemble::StepRule;
+    use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+    Ok(match steps_per_period {
+        Some(n) => {
+            validate_count("steps_per_period", n, MIN_STEPS_PER_PERIOD)?;
+            StepRule::Fixed(u32::try_from(n).map_err(|_| {
+                QcarError::invalid("steps_per_period", n, format!("<= {}", u32::MAX))
+            })?)
+        }
+        None => StepRule::Default {
+            n_min: crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD,
+        },
+    })
+}
+
 /// Checks that every component of an initial state is finite.
 pub(crate) fn validate_state(name: &str, y: &State) -> Result<()> {
     if y.iter().all(|v| v.is_finite()) {

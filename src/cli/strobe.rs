@@ -7,10 +7,10 @@ use clap::Args;
 use super::engine::EngineArgs;
 use super::{VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::PeriodOptions;
-use crate::ensemble::{StepRule, member_steps};
+use crate::ensemble::member_steps;
 use crate::error::{QcarError, Result};
-use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, MemberStatus};
-use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+use crate::integrate::MemberStatus;
+use crate::model::params::validate_count;
 use crate::model::{Excitation, State};
 use crate::output::strobe::{projection_plot, strobe_csv, time_plot};
 use crate::studies::strobe::{StrobeSpec, run_strobe, time_series};
@@ -83,17 +83,7 @@ pub fn strobe(args: &StrobeArgs) -> Result<()> {
         .period_tol
         .unwrap_or_else(|| crate::ensemble::Precision::period_tolerance(&precision));
     validate_tolerance("period_tol", period_tol)?;
-    let steps = match args.steps_per_period {
-        Some(n) => {
-            validate_count("steps_per_period", n, MIN_STEPS_PER_PERIOD)?;
-            StepRule::Fixed(u32::try_from(n).map_err(|_| {
-                QcarError::invalid("steps_per_period", n, format!("<= {}", u32::MAX))
-            })?)
-        }
-        None => StepRule::Default {
-            n_min: DEFAULT_MIN_STEPS_PER_PERIOD,
-        },
-    };
+    let steps = super::step_rule(args.steps_per_period)?;
     let spec = StrobeSpec {
         vehicle,
         excitation,
@@ -114,12 +104,7 @@ pub fn strobe(args: &StrobeArgs) -> Result<()> {
 
     let selected = args.engine.open()?;
     let members = run_strobe(selected.backend.as_ref(), &spec)?;
-    let name = args
-        .out
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "strobe".into());
-    let file = |suffix: &str| args.out.with_file_name(format!("{name}{suffix}"));
+    let file = |suffix: &str| crate::output::prefixed(&args.out, "strobe", suffix);
     let csv = strobe_csv(&file(".csv"), &members, args.skip)?;
     let title = |plane: &str| {
         format!(

@@ -6,10 +6,8 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::ensemble::{Precision, StepRule};
-use crate::error::{QcarError, Result};
-use crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD;
-use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+use crate::ensemble::Precision;
+use crate::error::Result;
 use crate::studies::{ConvergeOptions, IcBox, IcMode, StudyProgress};
 
 /// How steady states are searched for.
@@ -43,17 +41,7 @@ pub struct SteadyArgs {
 impl SteadyArgs {
     /// The convergence options these arguments describe, checked.
     pub fn options(&self, precision: Precision) -> Result<ConvergeOptions> {
-        let steps = match self.steps_per_period {
-            Some(n) => {
-                validate_count("steps_per_period", n, MIN_STEPS_PER_PERIOD)?;
-                StepRule::Fixed(u32::try_from(n).map_err(|_| {
-                    QcarError::invalid("steps_per_period", n, format!("<= {}", u32::MAX))
-                })?)
-            }
-            None => StepRule::Default {
-                n_min: DEFAULT_MIN_STEPS_PER_PERIOD,
-            },
-        };
+        let steps = super::step_rule(self.steps_per_period)?;
         let opts = ConvergeOptions {
             steps,
             precision,

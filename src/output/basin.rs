@@ -22,14 +22,11 @@ pub struct BasinFiles {
 impl BasinFiles {
     /// `<prefix>_pixels.csv`, `<prefix>_attractors.csv`, `<prefix>.png`.
     pub fn new(prefix: &Path) -> Self {
-        let name = prefix
-            .file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "basin".into());
+        let f = |suffix: &str| super::prefixed(prefix, "basin", suffix);
         BasinFiles {
-            pixels: prefix.with_file_name(format!("{name}_pixels.csv")),
-            attractors: prefix.with_file_name(format!("{name}_attractors.csv")),
-            png: prefix.with_file_name(format!("{name}.png")),
+            pixels: f("_pixels.csv"),
+            attractors: f("_attractors.csv"),
+            png: f(".png"),
         }
     }
 

@@ -28,11 +28,7 @@ pub struct MapFiles {
 impl MapFiles {
     /// `<prefix>_cells.csv`, `<prefix>_attractors.csv` and the PNGs beside them.
     pub fn new(prefix: &Path) -> Self {
-        let name = prefix
-            .file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "map".into());
-        let f = |suffix: &str| prefix.with_file_name(format!("{name}_{suffix}"));
+        let f = |suffix: &str| super::prefixed(prefix, "map", &format!("_{suffix}"));
         MapFiles {
             cells: f("cells.csv"),
             attractors: f("attractors.csv"),

@@ -14,6 +14,16 @@ use std::path::Path;
 
 use crate::error::{QcarError, Result};
 
+/// `<name><suffix>` beside `prefix`, where `name` is the prefix's file name (`fallback`
+/// when it has none): the path of one output of a study written under a prefix.
+pub fn prefixed(prefix: &Path, fallback: &str, suffix: &str) -> std::path::PathBuf {
+    let name = prefix
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| fallback.into());
+    prefix.with_file_name(format!("{name}{suffix}"))
+}
+
 /// Writes `bytes` to a temporary file beside `path`, syncs it and renames it into place.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {

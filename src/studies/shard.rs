@@ -70,11 +70,11 @@ const VERSION: u32 = 1;
 
 /// Default name of a shard file: `<prefix>.shard-I-of-N.json`.
 pub fn shard_path(prefix: &Path, id: ShardId) -> PathBuf {
-    let name = prefix
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "study".into());
-    prefix.with_file_name(format!("{name}.shard-{}-of-{}.json", id.index, id.count))
+    crate::output::prefixed(
+        prefix,
+        "study",
+        &format!(".shard-{}-of-{}.json", id.index, id.count),
+    )
 }
 
 /// Writes a shard file atomically.
