@@ -1,6 +1,7 @@
 //! The fast CPU backend against the f64 reference backend (the oracle).
 
 use qcar::analysis::{PeriodOptions, detect_period};
+use qcar::backend::cpu::Simd;
 use qcar::backend::{Backend, CpuBackend, NoProgress, ReferenceBackend};
 use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig};
 use qcar::integrate::MemberStatus;
@@ -56,42 +57,37 @@ fn difference(a: &EnsembleResult, b: &EnsembleResult, i: usize) -> f64 {
     worst
 }
 
-#[test]
-fn fast_cpu_matches_the_reference() {
-    let ens = ensemble(1000);
-    let config = RunConfig {
-        transient_periods: 196,
-        record_periods: 4,
-        strobe_keep: 64,
-        ..RunConfig::default()
-    };
-    let reference = ReferenceBackend::new(None)
-        .run(&ens, &config, &NoProgress)
-        .unwrap();
-    let fast = CpuBackend::new(None)
-        .run(&ens, &config, &NoProgress)
-        .unwrap();
+/// Checks `fast` against the reference on `ens`: f64 within 1e-12 relative, f32 within
+/// the GPU engine's f32 tolerance (members off only where the outcome is not periodic).
+fn check_against_reference(
+    fast: &CpuBackend,
+    ens: &Ensemble,
+    config: &RunConfig,
+    reference: &EnsembleResult,
+) {
+    let what = fast.describe();
+    let f64run = fast.run(ens, config, &NoProgress).unwrap();
     let mut worst = 0.0f64;
     for i in 0..ens.len() {
         assert_eq!(
-            reference.members[i].status, fast.members[i].status,
-            "member {i}"
+            reference.members[i].status, f64run.members[i].status,
+            "{what}: member {i}"
         );
         assert_eq!(
             reference.members[i].steps_per_period,
-            fast.members[i].steps_per_period
+            f64run.members[i].steps_per_period
         );
-        worst = worst.max(difference(&reference, &fast, i));
+        worst = worst.max(difference(reference, &f64run, i));
     }
-    eprintln!("fast CPU f64 vs reference: worst relative difference {worst:e}");
-    assert!(worst <= 1e-12, "{worst:e}");
+    eprintln!("{what} f64 vs reference: worst relative difference {worst:e}");
+    assert!(worst <= 1e-12, "{what}: {worst:e}");
 
-    let f32run = CpuBackend::new(None)
+    let f32run = fast
         .run(
-            &ens,
+            ens,
             &RunConfig {
                 precision: Precision::F32,
-                ..config
+                ..*config
             },
             &NoProgress,
         )
@@ -119,7 +115,7 @@ fn fast_cpu_matches_the_reference() {
         }
     }
     eprintln!(
-        "fast CPU f32: {} of {} members off: {off:?}",
+        "{what} f32: {} of {} members off: {off:?}",
         off.len(),
         ens.len()
     );
@@ -129,7 +125,48 @@ fn fast_cpu_matches_the_reference() {
         let p = detect_period(reference.strobe(i), &opts);
         assert!(
             p.is_none(),
-            "member {i} differs in f32 although periodic ({p:?}) in f64"
+            "{what}: member {i} differs in f32 although periodic ({p:?}) in f64"
+        );
+    }
+}
+
+#[test]
+fn fast_cpu_matches_the_reference() {
+    let ens = ensemble(1000);
+    let config = RunConfig {
+        transient_periods: 196,
+        record_periods: 4,
+        strobe_keep: 64,
+        ..RunConfig::default()
+    };
+    let reference = ReferenceBackend::new(None)
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
+    check_against_reference(&CpuBackend::new(None), &ens, &config, &reference);
+}
+
+/// Every instruction set this machine has (AVX-512, AVX2, portable on x86-64) runs the
+/// same algorithm; each is checked, not only the one chosen by default.
+#[test]
+fn every_instruction_set_matches_the_reference() {
+    let ens = ensemble(200);
+    let config = RunConfig {
+        transient_periods: 60,
+        record_periods: 4,
+        strobe_keep: 64,
+        ..RunConfig::default()
+    };
+    let reference = ReferenceBackend::new(None)
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
+    let levels = Simd::supported();
+    assert!(levels.contains(&Simd::Portable));
+    for simd in levels {
+        check_against_reference(
+            &CpuBackend::new(None).with_simd(simd),
+            &ens,
+            &config,
+            &reference,
         );
     }
 }
@@ -151,8 +188,8 @@ fn threads_do_not_change_results_and_divergence_matches() {
         );
     }
     let config = RunConfig {
-        transient_periods: 26,
-        record_periods: 4,
+        transient_periods: 4,
+        record_periods: 26,
         strobe_keep: 8,
         ..RunConfig::default()
     };
@@ -184,17 +221,38 @@ fn threads_do_not_change_results_and_divergence_matches() {
         );
         assert_eq!(one.members[i].status, two.members[i].status);
     }
-    let mut diverged = 0;
+    let (mut diverged, mut in_window) = (0, 0);
     for i in 0..ens.len() {
         assert_eq!(
             reference.members[i].status, one.members[i].status,
             "member {i}"
         );
         assert_eq!(reference.members[i].strobe_len, one.members[i].strobe_len);
-        if let MemberStatus::Diverged { .. } = one.members[i].status {
+        if let MemberStatus::Diverged { period } = one.members[i].status {
             diverged += 1;
             assert!(one.members[i].final_state.iter().all(|v| v.is_finite()));
+            // Diverged inside the window: the extremes up to the last good state count.
+            if period >= config.transient_periods {
+                in_window += 1;
+                let scale = |c: usize| {
+                    reference.members[i].max[c]
+                        .abs()
+                        .max(reference.members[i].min[c].abs())
+                };
+                for c in 0..N_OBSERVABLES {
+                    let (r, f) = (&reference.members[i], &one.members[i]);
+                    assert!(
+                        (r.max[c] - f.max[c]).abs() <= 1e-9 * scale(c)
+                            && (r.min[c] - f.min[c]).abs() <= 1e-9 * scale(c),
+                        "member {i} observable {c}: {:?} vs {:?}",
+                        (r.min[c], r.max[c]),
+                        (f.min[c], f.max[c])
+                    );
+                }
+            }
         }
     }
+    eprintln!("{diverged} diverged, {in_window} of them in the recorded window");
     assert!(diverged >= 20, "{diverged}");
+    assert!(in_window >= 1, "{in_window}");
 }

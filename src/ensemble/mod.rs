@@ -8,6 +8,7 @@
 
 mod result;
 
+pub(crate) use result::finish_member;
 pub use result::{EnsembleResult, MemberOutcome};
 
 use std::collections::BTreeMap;

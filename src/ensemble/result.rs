@@ -1,5 +1,7 @@
 //! What an ensemble run returns, the same type for every backend.
 
+use rayon::prelude::*;
+
 use crate::integrate::MemberStatus;
 use crate::model::{N_OBSERVABLES, State};
 
@@ -62,6 +64,28 @@ pub fn kept_range(status: MemberStatus, total_periods: u64, slots: usize) -> (u6
     (last + 1 - len, len as usize)
 }
 
+/// Completes one member's outcome from its ring buffer (`slots` points, point `k` in slot
+/// `k % slots`), which is rotated in place into chronological order: sets the kept
+/// stroboscopic range, and NaN extremes for a member that diverged before the window.
+pub(crate) fn finish_member(
+    m: &mut MemberOutcome,
+    ring: &mut [State],
+    total_periods: u64,
+    record_start: u64,
+) {
+    let slots = ring.len();
+    let (first, len) = kept_range(m.status, total_periods, slots);
+    m.strobe_first = first;
+    m.strobe_len = len;
+    ring.rotate_left((first % slots.max(1) as u64) as usize);
+    if let MemberStatus::Diverged { period } = m.status
+        && period < record_start
+    {
+        m.min = [f64::NAN; N_OBSERVABLES];
+        m.max = [f64::NAN; N_OBSERVABLES];
+    }
+}
+
 impl EnsembleResult {
     /// Assembles a result from per-member outcomes and ring buffers (`slots` per member,
     /// point `k` in slot `k % slots`), which are rotated in place into chronological order.
@@ -74,18 +98,33 @@ impl EnsembleResult {
         mut members: Vec<MemberOutcome>,
         mut rings: Vec<State>,
     ) -> Self {
-        for (m, ring) in members.iter_mut().zip(rings.chunks_mut(slots.max(1))) {
-            let (first, len) = kept_range(m.status, total_periods, slots);
-            m.strobe_first = first;
-            m.strobe_len = len;
-            ring.rotate_left((first % slots as u64) as usize);
-            if let MemberStatus::Diverged { period } = m.status
-                && period < record_start
-            {
-                m.min = [f64::NAN; N_OBSERVABLES];
-                m.max = [f64::NAN; N_OBSERVABLES];
-            }
-        }
+        // In parallel (on the caller's rayon pool): for big ensembles this pass over the
+        // results is a noticeable share of a short run.
+        members
+            .par_iter_mut()
+            .zip(rings.par_chunks_mut(slots.max(1)))
+            .for_each(|(m, ring)| finish_member(m, ring, total_periods, record_start));
+        Self::from_finished(
+            engine,
+            precision,
+            total_periods,
+            record_start,
+            slots,
+            members,
+            rings,
+        )
+    }
+
+    /// Assembles a result from members already completed by [`finish_member`].
+    pub(crate) fn from_finished(
+        engine: String,
+        precision: Precision,
+        total_periods: u64,
+        record_start: u64,
+        slots: usize,
+        members: Vec<MemberOutcome>,
+        strobe: Vec<State>,
+    ) -> Self {
         EnsembleResult {
             engine,
             precision,
@@ -93,7 +132,7 @@ impl EnsembleResult {
             record_start,
             slots,
             members,
-            strobe: rings,
+            strobe,
         }
     }
 

@@ -1,0 +1,510 @@
+//! The CPU kernel: one block of lanes through every period, written once over the
+//! [`Vector`] trait and instantiated per instruction set by `super::dispatch`.
+//!
+//! Step for step it is the reference integrator's algorithm (classical RK4 with the
+//! forcing from the shared per-N table, extremes of the five observables refined by a
+//! parabola through three samples as in src/analysis/extrema.rs, the stroboscopic ring,
+//! divergence with the last good state). Rare work is skipped per vector, not per lane:
+//! a parabola vertex is computed only when some lane of the vector has an extremum at
+//! this sample (about once per period and observable), and blends for diverged lanes
+//! only when some lane of the vector has diverged.
+
+use super::simd::Vector;
+use super::{Real, State};
+use crate::ensemble::{MemberOutcome, RunConfig, finish_member};
+use crate::integrate::{ForcingTable, MemberStatus};
+use crate::model::N_OBSERVABLES;
+
+/// Vehicle constants of a block, in the kernel's precision, per unit wheel mass (forces
+/// over m are accelerations).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Vehicle<T> {
+    /// -m/M: the body's acceleration over the wheel's suspension term.
+    pub body_ratio: T,
+    /// m (kg), to turn the tyre force over m back into the tyre force (N).
+    pub m_wheel: T,
+    /// k_s/m (1/s^2), b_s/m (1/s), e_s/m (1/(m^2 s^2)).
+    pub k_s: T,
+    pub b_s: T,
+    pub e_s: T,
+    /// k_t/m (1/s^2), b_t/m (1/s), e_t/m (1/(m^2 s^2)).
+    pub k_t: T,
+    pub b_t: T,
+    pub e_t: T,
+    /// |x1|, |x2| beyond this (m) count as divergence.
+    pub limit: T,
+}
+
+/// One block: members sharing their step count and vehicle, in `lanes` lanes (a multiple
+/// of the vector width); lanes beyond the members repeat the first member and are
+/// discarded.
+pub(super) struct Block<T> {
+    /// Members of the block (ensemble indices).
+    pub members: Vec<usize>,
+    /// Steps per forcing period.
+    pub n: u32,
+    /// Lanes, a multiple of the vector width.
+    pub lanes: usize,
+    pub vehicle: Vehicle<T>,
+    /// Initial state per lane.
+    pub y0: Vec<State>,
+    /// Per lane: -phi0 (m), -phi0 * omega (m/s), h, h/2, h/6 (s).
+    pub neg_phi0: Vec<T>,
+    pub neg_pw: Vec<T>,
+    pub h: Vec<T>,
+    pub hh: Vec<T>,
+    pub h6: Vec<T>,
+}
+
+/// Forcing table of one step count, in the kernel's precision: sin and cos at half-steps
+/// `0..=2N` (the last equal to the first).
+pub(super) struct Table<T> {
+    pub sin: Vec<T>,
+    pub cos: Vec<T>,
+}
+
+impl<T: Real> Table<T> {
+    pub fn new(t: &ForcingTable) -> Self {
+        let mut sin: Vec<T> = t.sin_values().iter().map(|&v| T::of(v)).collect();
+        let mut cos: Vec<T> = t.cos_values().iter().map(|&v| T::of(v)).collect();
+        sin.push(sin[0]);
+        cos.push(cos[0]);
+        Table { sin, cos }
+    }
+}
+
+/// The running state of one vector of lanes.
+#[derive(Clone, Copy)]
+struct Lanes<V> {
+    x1: V,
+    v1: V,
+    x2: V,
+    v2: V,
+    /// 1 while the lane runs, 0 once it has diverged.
+    alive: V,
+}
+
+/// Per-lane constants of one vector of lanes: -phi0 (m), -phi0 omega (m/s), h, h/2, h/6 (s).
+#[derive(Clone, Copy)]
+struct LaneConstants<V> {
+    neg_phi0: V,
+    neg_pw: V,
+    h: V,
+    hh: V,
+    h6: V,
+}
+
+/// The extremes of the five observables of one vector of lanes, and the two previous
+/// samples as a ring of two slots (which slot is older alternates with the step's parity).
+#[derive(Clone, Copy)]
+struct Extremes<V> {
+    ring: [[V; N_OBSERVABLES]; 2],
+    mn: [V; N_OBSERVABLES],
+    mx: [V; N_OBSERVABLES],
+}
+
+/// Constants as vectors, made once per block.
+#[derive(Clone, Copy)]
+struct Splat<V> {
+    body_ratio: V,
+    m_wheel: V,
+    ks: V,
+    bs: V,
+    es: V,
+    kt: V,
+    bt: V,
+    et: V,
+    limit: V,
+    max: V,
+    zero: V,
+    one: V,
+    two: V,
+    eight: V,
+}
+
+/// The forcing of one step as vectors: sin and cos at its start, middle and end.
+struct StepForcing<V> {
+    s0: V,
+    c0: V,
+    sm: V,
+    cm: V,
+    s1: V,
+    c1: V,
+}
+
+/// The accelerations of body and wheel, the suspension travel and the tyre force over
+/// m (m/s^2), at a state and the ground input `phi0 sin`, `phi0 omega cos` given as
+/// `-phi0`, `sin`, `-phi0 omega`, `cos` (so that each ground term is one multiply-add).
+///
+/// The forces are those of src/model/dynamics.rs, factored for fewer operations: with
+/// constants divided by m, `fs/m = d (k_s/m + e_s/m d^2) + b_s/m (v1 - v2)` and likewise
+/// the tyre, then `a2 = fs/m - ft/m` and `a1 = fs/m * (-m/M)`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn accel<V: Vector>(
+    k: &Splat<V>,
+    (x1, v1, x2, v2): (V, V, V, V),
+    neg_phi0: V,
+    sin: V,
+    neg_pw: V,
+    cos: V,
+) -> (V, V, V, V) {
+    let d = x1 - x2;
+    let fs = d.mul_add(k.es.mul_add(d * d, k.ks), k.bs * (v1 - v2));
+    let e = neg_phi0.mul_add(sin, x2);
+    let ft = e.mul_add(k.et.mul_add(e * e, k.kt), k.bt * neg_pw.mul_add(cos, v2));
+    (fs * k.body_ratio, fs - ft, d, ft)
+}
+
+/// Where a sample lies in the recorded window.
+#[derive(Clone, Copy)]
+struct Sample {
+    /// Two earlier samples exist (index >= 2), so an extremum at the previous sample can
+    /// be refined.
+    warm: bool,
+    /// The parity of the sample's index in the window.
+    parity: usize,
+    /// The sample must enter the extremes even if it lies on a monotone stretch: it is
+    /// one of the first two or the last of the window (or of a lane that stops).
+    force: bool,
+}
+
+/// Enters the observables `obs` (at the start of a step) of one vector of lanes into the
+/// extremes, with the reference's rule (src/analysis/extrema.rs): each sample counts,
+/// except that an extremum at the previous sample counts as its parabola vertex.
+///
+/// A sample on a strictly monotone stretch (pa < pb < v or pa > pb > v) is skipped: it
+/// cannot change the result, since a rising one is outdone by a later sample or vertex
+/// (the next non-monotone step passes the filter, and the window's last sample is
+/// forced), and a falling one by an earlier one (symmetrically for the minimum). So the
+/// maxima and minima are exactly the reference's, and the common step costs only the
+/// filter. `alive`: lanes that were running at this sample.
+#[inline(always)]
+fn record<V: Vector>(
+    k: &Splat<V>,
+    x: &mut Extremes<V>,
+    obs: [V; N_OBSERVABLES],
+    alive: V::Mask,
+    sample: Sample,
+) {
+    let all_alive = V::all(alive);
+    let [r0, r1] = &mut x.ring;
+    // Slot `parity` holds the sample two steps back (and takes this one); the other the
+    // previous sample. Diverged lanes never update their extremes again, so their samples
+    // need no blend.
+    let (older, newer) = if sample.parity == 0 {
+        (r0, &*r1)
+    } else {
+        (r1, &*r0)
+    };
+    for c in 0..N_OBSERVABLES {
+        let (pa, pb, v) = (older[c], newer[c], obs[c]);
+        older[c] = v;
+        // A peak or trough at `pb` needs pb - pa and pb - v of one sign (or a zero): a
+        // cheap test that passes every lane the exact test below can pass.
+        let turning = sample.warm && V::any(((pb - pa) * (pb - v)).ge(k.zero));
+        if !(turning || sample.force) {
+            continue;
+        }
+        let (mut hi, mut lo) = (v, v);
+        if turning {
+            let curvature = k.two * pb - pa - v;
+            let peak = pb.ge(pa) & pb.ge(v) & curvature.gt(k.zero);
+            let trough = pb.le(pa) & pb.le(v) & curvature.lt(k.zero);
+            let extremum = peak | trough;
+            if V::any(extremum) {
+                let slope = v - pa;
+                let denominator = V::select(extremum, k.eight * curvature, k.one);
+                let vertex = pb + slope * slope / denominator;
+                hi = V::select(peak, vertex, v);
+                lo = V::select(trough, vertex, v);
+            }
+        }
+        let (mx, mn) = (x.mx[c], x.mn[c]);
+        if all_alive {
+            x.mx[c] = mx.max(hi);
+            x.mn[c] = mn.min(lo);
+        } else {
+            x.mx[c] = V::select(alive, mx.max(hi), mx);
+            x.mn[c] = V::select(alive, mn.min(lo), mn);
+        }
+    }
+}
+
+/// One RK4 step of every vector of lanes; with `RECORD`, the observables at the starting
+/// state enter the extremes (`window` says where this sample lies in the recorded window).
+/// The state, constants and extremes are arrays of vectors, so the loop has no index
+/// arithmetic or bounds checks.
+#[inline(always)]
+fn step<V: Vector, const RECORD: bool>(
+    k: &Splat<V>,
+    lanes: &mut [Lanes<V>],
+    constants: &[LaneConstants<V>],
+    extremes: &mut [Extremes<V>],
+    f: &StepForcing<V>,
+    window: Sample,
+) {
+    for ((s, c), x) in lanes.iter_mut().zip(constants).zip(extremes.iter_mut()) {
+        let Lanes {
+            x1,
+            v1,
+            x2,
+            v2,
+            alive,
+        } = *s;
+        let LaneConstants {
+            neg_phi0: np,
+            neg_pw: nw,
+            h,
+            hh,
+            h6,
+        } = *c;
+        let (a11, a21, d, ft) = accel(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
+        let (x1b, v1b, x2b, v2b) = (
+            hh.mul_add(v1, x1),
+            hh.mul_add(a11, v1),
+            hh.mul_add(v2, x2),
+            hh.mul_add(a21, v2),
+        );
+        let (a12, a22, _, _) = accel(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
+        let (x1c, v1c, x2c, v2c) = (
+            hh.mul_add(v1b, x1),
+            hh.mul_add(a12, v1),
+            hh.mul_add(v2b, x2),
+            hh.mul_add(a22, v2),
+        );
+        let (a13, a23, _, _) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
+        let (x1d, v1d, x2d, v2d) = (
+            h.mul_add(v1c, x1),
+            h.mul_add(a13, v1),
+            h.mul_add(v2c, x2),
+            h.mul_add(a23, v2),
+        );
+        let (a14, a24, _, _) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
+        let two = k.two;
+        let n1 = h6.mul_add(two.mul_add(v1b + v1c, v1) + v1d, x1);
+        let m1 = h6.mul_add(two.mul_add(a12 + a13, a11) + a14, v1);
+        let n2 = h6.mul_add(two.mul_add(v2b + v2c, v2) + v2d, x2);
+        let m2 = h6.mul_add(two.mul_add(a22 + a23, a21) + a24, v2);
+        // Comparisons are false for NaN: a NaN state fails them too.
+        let bounded =
+            n1.abs().le(k.limit) & n2.abs().le(k.limit) & m1.abs().le(k.max) & m2.abs().le(k.max);
+        let running = alive.gt(k.zero);
+        let keep = running & bounded;
+        let all_keep = V::all(keep);
+        if RECORD {
+            // A lane that stops here has its last sample now: it must count.
+            let sample = Sample {
+                force: window.force || !all_keep,
+                ..window
+            };
+            let obs = [x1, x2, d, ft * k.m_wheel, a11];
+            record(k, x, obs, running, sample);
+        }
+        *s = if all_keep {
+            Lanes {
+                x1: n1,
+                v1: m1,
+                x2: n2,
+                v2: m2,
+                alive,
+            }
+        } else {
+            // Lanes that stop keep their last good state.
+            Lanes {
+                x1: V::select(keep, n1, x1),
+                v1: V::select(keep, m1, v1),
+                x2: V::select(keep, n2, x2),
+                v2: V::select(keep, m2, v2),
+                alive: V::select(keep, k.one, k.zero),
+            }
+        };
+    }
+}
+
+/// Per lane of `lanes` (in lane order), the value `f` picks from each vector.
+fn unpack<V: Vector, S>(vectors: &[S], f: impl Fn(&S) -> V, out: &mut [V::Scalar]) {
+    for (v, chunk) in vectors.iter().zip(out.chunks_exact_mut(V::WIDTH)) {
+        f(v).store(chunk);
+    }
+}
+
+/// Runs one block through every period with vectors `V` (inlined into the
+/// `#[target_feature]` function that instantiates it), and writes its members' outcomes
+/// and stroboscopic points (`slots` per member, oldest first) to `out` and `strobe`.
+#[inline(always)]
+pub(super) fn run_block<V: Vector>(
+    b: &Block<V::Scalar>,
+    table: &Table<V::Scalar>,
+    config: &RunConfig,
+    out: &mut [MemberOutcome],
+    strobe: &mut [State],
+) {
+    let (width, m) = (V::WIDTH, b.members.len());
+    let slots = strobe.len() / m.max(1);
+    let vectors = b.lanes / width;
+    let zero = V::Scalar::ZERO;
+    let one = V::Scalar::ONE;
+    let load = |a: &[V::Scalar], i: usize| V::load(&a[i * width..]);
+    let y0 = |c: usize| -> Vec<V::Scalar> { b.y0.iter().map(|y| V::Scalar::of(y[c])).collect() };
+    let (y1, w1, y2, w2) = (y0(0), y0(1), y0(2), y0(3));
+    let mut lanes: Vec<Lanes<V>> = (0..vectors)
+        .map(|i| Lanes {
+            x1: load(&y1, i),
+            v1: load(&w1, i),
+            x2: load(&y2, i),
+            v2: load(&w2, i),
+            alive: V::splat(one),
+        })
+        .collect();
+    let constants: Vec<LaneConstants<V>> = (0..vectors)
+        .map(|i| LaneConstants {
+            neg_phi0: load(&b.neg_phi0, i),
+            neg_pw: load(&b.neg_pw, i),
+            h: load(&b.h, i),
+            hh: load(&b.hh, i),
+            h6: load(&b.h6, i),
+        })
+        .collect();
+    let start = Extremes {
+        ring: [[V::splat(zero); N_OBSERVABLES]; 2],
+        mn: [V::splat(V::Scalar::MAX); N_OBSERVABLES],
+        mx: [V::splat(-V::Scalar::MAX); N_OBSERVABLES],
+    };
+    let mut extremes = vec![start; vectors];
+    let c = b.vehicle;
+    let k = Splat {
+        body_ratio: V::splat(c.body_ratio),
+        m_wheel: V::splat(c.m_wheel),
+        ks: V::splat(c.k_s),
+        bs: V::splat(c.b_s),
+        es: V::splat(c.e_s),
+        kt: V::splat(c.k_t),
+        bt: V::splat(c.b_t),
+        et: V::splat(c.e_t),
+        limit: V::splat(c.limit),
+        max: V::splat(V::Scalar::MAX),
+        zero: V::splat(zero),
+        one: V::splat(one),
+        two: V::splat(one + one),
+        eight: V::splat(V::Scalar::of(8.0)),
+    };
+    for j in 0..m {
+        strobe[j * slots] = b.y0[j];
+    }
+    let mut stopped = vec![false; m];
+    let mut diverged = vec![0u64; m];
+    let mut scratch = vec![zero; b.lanes];
+    let total = config.total_periods();
+    let record_start = config.transient_periods;
+    let n = b.n as usize;
+    for period in 0..total {
+        let record = period >= record_start;
+        for i in 0..n {
+            let j = 2 * i;
+            let f = StepForcing {
+                s0: V::splat(table.sin[j]),
+                c0: V::splat(table.cos[j]),
+                sm: V::splat(table.sin[j + 1]),
+                cm: V::splat(table.cos[j + 1]),
+                s1: V::splat(table.sin[j + 2]),
+                c1: V::splat(table.cos[j + 2]),
+            };
+            if record {
+                let index = (period - record_start) as usize * n + i;
+                let sample = Sample {
+                    warm: index >= 2,
+                    parity: index % 2,
+                    force: index < 2 || (period + 1 == total && i + 1 == n),
+                };
+                step::<V, true>(&k, &mut lanes, &constants, &mut extremes, &f, sample);
+            } else {
+                let sample = Sample {
+                    warm: false,
+                    parity: 0,
+                    force: false,
+                };
+                step::<V, false>(&k, &mut lanes, &constants, &mut extremes, &f, sample);
+            }
+        }
+        // A lane that stopped in this period diverged in it.
+        unpack(&lanes, |s| s.alive, &mut scratch);
+        let alive: Vec<bool> = scratch[..m].iter().map(|&a| a > zero).collect();
+        for j in 0..m {
+            if !alive[j] && !stopped[j] {
+                stopped[j] = true;
+                diverged[j] = period;
+            }
+        }
+        let slot = ((period + 1) % slots as u64) as usize;
+        for (c, get) in [
+            |s: &Lanes<V>| s.x1,
+            |s: &Lanes<V>| s.v1,
+            |s: &Lanes<V>| s.x2,
+            |s: &Lanes<V>| s.v2,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            unpack(&lanes, get, &mut scratch);
+            for j in 0..m {
+                if alive[j] {
+                    strobe[j * slots + slot][c] = scratch[j].to_f64();
+                }
+            }
+        }
+        if !alive.iter().any(|&a| a) {
+            break;
+        }
+    }
+    let mut state = vec![[0.0; 4]; m];
+    for (c, get) in [
+        |s: &Lanes<V>| s.x1,
+        |s: &Lanes<V>| s.v1,
+        |s: &Lanes<V>| s.x2,
+        |s: &Lanes<V>| s.v2,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        unpack(&lanes, get, &mut scratch);
+        for j in 0..m {
+            state[j][c] = scratch[j].to_f64();
+        }
+    }
+    let mut mn = vec![[0.0; N_OBSERVABLES]; m];
+    let mut mx = vec![[0.0; N_OBSERVABLES]; m];
+    for c in 0..N_OBSERVABLES {
+        unpack(&extremes, |x| x.mn[c], &mut scratch);
+        for j in 0..m {
+            mn[j][c] = scratch[j].to_f64();
+        }
+        unpack(&extremes, |x| x.mx[c], &mut scratch);
+        for j in 0..m {
+            mx[j][c] = scratch[j].to_f64();
+        }
+    }
+    for j in 0..m {
+        out[j] = MemberOutcome {
+            final_state: state[j],
+            min: mn[j],
+            max: mx[j],
+            status: if stopped[j] {
+                MemberStatus::Diverged {
+                    period: diverged[j],
+                }
+            } else {
+                MemberStatus::Ok
+            },
+            steps_per_period: b.n,
+            strobe_first: 0,
+            strobe_len: 0,
+        };
+        finish_member(
+            &mut out[j],
+            &mut strobe[j * slots..(j + 1) * slots],
+            total,
+            record_start,
+        );
+    }
+}

@@ -1,0 +1,458 @@
+//! The fast CPU backend: members in structure-of-arrays blocks that share their step
+//! count and vehicle, every step of a block computed with explicit SIMD vectors (AVX-512
+//! or AVX2 with FMA, chosen at run time on x86-64; a portable form elsewhere), blocks
+//! spread over cores with rayon. A block's state stays in L1 cache for the whole run, and
+//! the forcing comes from the shared per-N table as one broadcast per step.
+//!
+//! It computes the same quantities as the reference backend (extremes with the same
+//! refinement, the stroboscopic ring, divergence with the last good state), in f32 or
+//! f64; the only differences are rounding (it fuses multiply-adds), which the tests bound
+//! against the reference.
+
+mod kernel;
+pub mod simd;
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+use rayon::prelude::*;
+
+use self::kernel::{Block, Table, Vehicle};
+use self::simd::{Pair, Portable, Vector};
+use super::{Backend, Progress};
+use crate::ensemble::{
+    Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, member_steps,
+};
+use crate::error::{QcarError, Result};
+use crate::integrate::{ForcingTable, MemberStatus};
+use crate::model::{Coefficients, N_OBSERVABLES, State};
+
+/// Members per block at least (more where vectors are wide, so that a block has enough
+/// independent vectors in flight per step).
+pub const BLOCK: usize = 64;
+
+/// An instruction set the kernel can run with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    /// Plain arrays that the compiler vectorizes as it can (any machine).
+    Portable,
+    /// x86-64 AVX2 with FMA: 4 f64 or 8 f32 lanes per vector.
+    Avx2,
+    /// x86-64 AVX-512F with FMA: 8 f64 or 16 f32 lanes per vector.
+    Avx512,
+}
+
+impl fmt::Display for Simd {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Simd::Portable if cfg!(target_arch = "aarch64") => "portable (neon)",
+            Simd::Portable => "portable",
+            Simd::Avx2 => "avx2+fma",
+            Simd::Avx512 => "avx512+fma",
+        })
+    }
+}
+
+impl Simd {
+    /// Whether this machine can run it.
+    pub fn is_supported(self) -> bool {
+        match self {
+            Simd::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Every instruction set this machine can run, best last.
+    pub fn supported() -> Vec<Simd> {
+        [Simd::Portable, Simd::Avx2, Simd::Avx512]
+            .into_iter()
+            .filter(|s| s.is_supported())
+            .collect()
+    }
+
+    /// The best instruction set of this machine.
+    pub fn best() -> Simd {
+        Simd::supported().pop().unwrap_or(Simd::Portable)
+    }
+}
+
+/// The instruction set the kernel runs with on this machine by default.
+pub fn simd_level() -> String {
+    Simd::best().to_string()
+}
+
+/// The fast CPU backend.
+#[derive(Debug, Clone, Default)]
+pub struct CpuBackend {
+    /// Worker threads; `None` uses rayon's default (one per core, or `RAYON_NUM_THREADS`).
+    pub threads: Option<usize>,
+    /// Instruction set; `None`: the best this machine has.
+    pub simd: Option<Simd>,
+}
+
+impl CpuBackend {
+    /// A backend on `threads` worker threads (`None`: all cores).
+    pub fn new(threads: Option<usize>) -> Self {
+        CpuBackend {
+            threads,
+            simd: None,
+        }
+    }
+
+    /// The same backend restricted to the instruction set `simd` (for tests and
+    /// benchmarks; running fails if the machine lacks it).
+    pub fn with_simd(mut self, simd: Simd) -> Self {
+        self.simd = Some(simd);
+        self
+    }
+
+    fn thread_count(&self) -> usize {
+        self.threads.unwrap_or_else(rayon::current_num_threads)
+    }
+
+    fn simd(&self) -> Simd {
+        self.simd.unwrap_or_else(Simd::best)
+    }
+}
+
+/// Floating-point numbers the kernel runs on.
+pub trait Real:
+    Copy
+    + PartialOrd
+    + Send
+    + Sync
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// The largest finite value.
+    const MAX: Self;
+    /// Conversion from f64 (rounding).
+    fn of(v: f64) -> Self;
+    /// Conversion to f64 (exact).
+    fn to_f64(self) -> f64;
+    /// Absolute value.
+    fn abs(self) -> Self;
+    /// Fused multiply-add `self * a + b`.
+    fn fused(self, a: Self, b: Self) -> Self;
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const MAX: Self = f64::MAX;
+    #[inline(always)]
+    fn of(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn fused(self, a: Self, b: Self) -> Self {
+        self.mul_add(a, b)
+    }
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const MAX: Self = f32::MAX;
+    #[inline(always)]
+    fn of(v: f64) -> Self {
+        v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f32::abs(self)
+    }
+    #[inline(always)]
+    fn fused(self, a: Self, b: Self) -> Self {
+        self.mul_add(a, b)
+    }
+}
+
+/// A block kernel: runs one block through every period and writes its members' outcomes
+/// and stroboscopic points.
+type Kernel<T> = fn(&Block<T>, &Table<T>, &RunConfig, &mut [MemberOutcome], &mut [State]);
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+fn block_avx512<V: Vector>(
+    b: &Block<V::Scalar>,
+    t: &Table<V::Scalar>,
+    c: &RunConfig,
+    out: &mut [MemberOutcome],
+    strobe: &mut [State],
+) {
+    kernel::run_block::<V>(b, t, c, out, strobe)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn block_avx2<V: Vector>(
+    b: &Block<V::Scalar>,
+    t: &Table<V::Scalar>,
+    c: &RunConfig,
+    out: &mut [MemberOutcome],
+    strobe: &mut [State],
+) {
+    kernel::run_block::<V>(b, t, c, out, strobe)
+}
+
+fn block_portable<V: Vector>(
+    b: &Block<V::Scalar>,
+    t: &Table<V::Scalar>,
+    c: &RunConfig,
+    out: &mut [MemberOutcome],
+    strobe: &mut [State],
+) {
+    kernel::run_block::<V>(b, t, c, out, strobe)
+}
+
+/// The block of `chunk` (members sharing `n` and a vehicle) in `lanes` lanes; padding
+/// lanes repeat the first member.
+fn make_block<T: Real>(
+    ensemble: &Ensemble,
+    chunk: &[usize],
+    n: u32,
+    lanes: usize,
+    vehicle: Vehicle<T>,
+) -> Block<T> {
+    let lane = |j: usize| &ensemble.members[chunk[if j < chunk.len() { j } else { 0 }]];
+    let h = |j: usize| lane(j).excitation.period() / n as f64;
+    let per_lane = |v: &dyn Fn(usize) -> f64| (0..lanes).map(|j| T::of(v(j))).collect();
+    Block {
+        members: chunk.to_vec(),
+        n,
+        lanes,
+        vehicle,
+        y0: (0..lanes).map(|j| lane(j).y0).collect(),
+        neg_phi0: per_lane(&|j| -lane(j).excitation.phi0),
+        neg_pw: per_lane(&|j| -lane(j).excitation.phi0 * lane(j).excitation.omega()),
+        h: per_lane(&h),
+        hh: per_lane(&|j| 0.5 * h(j)),
+        h6: per_lane(&|j| h(j) / 6.0),
+    }
+}
+
+impl CpuBackend {
+    /// Runs the ensemble with vectors `V` and the block kernel `kernel` made for them.
+    /// Setting up blocks and gathering results run on the worker threads too: for short
+    /// runs of big ensembles they are a real share of the time.
+    fn run_vectors<V: Vector>(
+        &self,
+        ensemble: &Ensemble,
+        config: &RunConfig,
+        progress: &dyn Progress,
+        kernel: Kernel<V::Scalar>,
+    ) -> Result<EnsembleResult> {
+        let steps = member_steps(ensemble, config.steps)?;
+        let slots = config.strobe_slots();
+        let total = config.total_periods();
+        let width = V::WIDTH;
+        let block_members = BLOCK.max(4 * width);
+        // Members ordered by (N, vehicle), cut into blocks within each group.
+        let key = |i: usize| (steps[i], ensemble.members[i].vehicle);
+        let mut order: Vec<usize> = (0..ensemble.len()).collect();
+        let identity = order.is_sorted_by_key(|&i| key(i));
+        if !identity {
+            order.sort_by_key(|&i| key(i));
+        }
+        let mut chunks: Vec<std::ops::Range<usize>> = Vec::new();
+        let mut start = 0;
+        for end in 1..=order.len() {
+            if end == order.len()
+                || end - start == block_members
+                || key(order[end]) != key(order[start])
+            {
+                chunks.push(start..end);
+                start = end;
+            }
+        }
+        let mut tables: BTreeMap<u32, Table<V::Scalar>> = BTreeMap::new();
+        let mut vehicles = Vec::with_capacity(ensemble.vehicles.len());
+        for range in &chunks {
+            let n = steps[order[range.start]];
+            tables
+                .entry(n)
+                .or_insert_with(|| Table::new(&ForcingTable::new(n)));
+        }
+        for v in &ensemble.vehicles {
+            let c = Coefficients::from(v);
+            let of = V::Scalar::of;
+            let per_m = |x: f64| of(x / v.m_wheel);
+            vehicles.push(Vehicle {
+                body_ratio: of(-v.m_wheel / v.m_body),
+                m_wheel: of(v.m_wheel),
+                k_s: per_m(c.k_s),
+                b_s: per_m(c.b_s),
+                e_s: per_m(c.e_s),
+                k_t: per_m(c.k_t),
+                b_t: per_m(c.b_t),
+                e_t: per_m(c.e_t),
+                limit: of(v.runaway_limit()),
+            });
+        }
+        let work = || -> EnsembleResult {
+            // Outcomes and points in block order, written in place by the blocks.
+            let blank = MemberOutcome {
+                final_state: [0.0; 4],
+                min: [0.0; N_OBSERVABLES],
+                max: [0.0; N_OBSERVABLES],
+                status: MemberStatus::Ok,
+                steps_per_period: 0,
+                strobe_first: 0,
+                strobe_len: 0,
+            };
+            let mut outcomes = Vec::with_capacity(order.len());
+            outcomes.par_extend(rayon::iter::repeat_n(blank, order.len()));
+            let mut strobe = vec![[0.0; 4]; order.len() * slots];
+            let mut jobs = Vec::with_capacity(chunks.len());
+            let (mut rest_out, mut rest_strobe) = (&mut outcomes[..], &mut strobe[..]);
+            for range in &chunks {
+                let (o, r) = std::mem::take(&mut rest_out).split_at_mut(range.len());
+                let (p, q) = std::mem::take(&mut rest_strobe).split_at_mut(range.len() * slots);
+                jobs.push((range.clone(), o, p));
+                (rest_out, rest_strobe) = (r, q);
+            }
+            jobs.into_par_iter().for_each(|(range, out, points)| {
+                let members = &order[range];
+                let (n, vehicle) = key(members[0]);
+                let lanes = members.len().div_ceil(width) * width;
+                let block = make_block(ensemble, members, n, lanes, vehicles[vehicle]);
+                kernel(&block, &tables[&n], config, out, points);
+                progress.add(total * n as u64 * members.len() as u64);
+            });
+            if !identity {
+                // Back to ensemble order.
+                let mut position = vec![0; order.len()];
+                for (k, &i) in order.iter().enumerate() {
+                    position[i] = k;
+                }
+                outcomes = position.par_iter().map(|&k| outcomes[k]).collect();
+                let mut sorted = vec![[0.0; 4]; order.len() * slots];
+                sorted
+                    .par_chunks_mut(slots)
+                    .zip(&position)
+                    .for_each(|(dst, &k)| dst.copy_from_slice(&strobe[k * slots..(k + 1) * slots]));
+                strobe = sorted;
+            }
+            EnsembleResult::from_finished(
+                self.describe(),
+                config.precision,
+                total,
+                config.transient_periods,
+                slots,
+                outcomes,
+                strobe,
+            )
+        };
+        super::in_pool(self.threads, work)
+    }
+
+    /// Picks the vectors and kernel for the instruction set and precision.
+    fn dispatch(
+        &self,
+        ensemble: &Ensemble,
+        config: &RunConfig,
+        progress: &dyn Progress,
+    ) -> Result<EnsembleResult> {
+        let simd = self.simd();
+        if !simd.is_supported() {
+            return Err(QcarError::Cpu(format!(
+                "this CPU cannot run the {simd} kernel (it supports: {})",
+                Simd::supported()
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        let (e, c, p) = (ensemble, config, progress);
+        match (simd, config.precision) {
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx512, Precision::F64) => {
+                type V = Pair<simd::Avx512F64>;
+                // SAFETY: AVX-512F, AVX2 and FMA were detected (is_supported above).
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
+                    block_avx512::<V>(b, t, c, o, s)
+                })
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx512, Precision::F32) => {
+                type V = Pair<simd::Avx512F32>;
+                // SAFETY: as above.
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
+                    block_avx512::<V>(b, t, c, o, s)
+                })
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx2, Precision::F64) => {
+                type V = Pair<simd::Avx2F64>;
+                // SAFETY: AVX2 and FMA were detected.
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
+                    block_avx2::<V>(b, t, c, o, s)
+                })
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx2, Precision::F32) => {
+                type V = Pair<simd::Avx2F32>;
+                // SAFETY: as above.
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
+                    block_avx2::<V>(b, t, c, o, s)
+                })
+            }
+            (_, Precision::F64) => {
+                self.run_vectors::<Portable<f64, 4>>(e, c, p, block_portable::<Portable<f64, 4>>)
+            }
+            (_, Precision::F32) => {
+                self.run_vectors::<Portable<f32, 8>>(e, c, p, block_portable::<Portable<f32, 8>>)
+            }
+        }
+    }
+}
+
+impl Backend for CpuBackend {
+    fn describe(&self) -> String {
+        format!("cpu ({}, {} threads)", self.simd(), self.thread_count())
+    }
+
+    fn run(
+        &self,
+        ensemble: &Ensemble,
+        config: &RunConfig,
+        progress: &dyn Progress,
+    ) -> Result<EnsembleResult> {
+        ensemble.validate()?;
+        config.validate()?;
+        self.dispatch(ensemble, config, progress)
+    }
+}
