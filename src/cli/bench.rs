@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
+use crate::backend::cpu::Simd;
 use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress, ReferenceBackend};
 use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
@@ -22,6 +23,42 @@ pub enum BenchBackends {
     Reference,
     /// Only the GPU.
     Gpu,
+}
+
+/// Which instruction sets of the CPU backend `qcar bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BenchSimd {
+    /// The best one this machine has (what the CPU backend uses).
+    Best,
+    /// Every one this machine has.
+    All,
+    /// AVX-512 with FMA (x86-64).
+    Avx512,
+    /// AVX2 with FMA (x86-64).
+    Avx2,
+    /// Plain arrays the compiler vectorizes as it can.
+    Portable,
+}
+
+/// Which precisions `qcar bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BenchPrecision {
+    /// f32 and f64.
+    Both,
+    /// Only f32.
+    F32,
+    /// Only f64.
+    F64,
+}
+
+impl BenchPrecision {
+    fn precisions(self) -> Vec<Precision> {
+        match self {
+            BenchPrecision::Both => vec![Precision::F32, Precision::F64],
+            BenchPrecision::F32 => vec![Precision::F32],
+            BenchPrecision::F64 => vec![Precision::F64],
+        }
+    }
 }
 
 /// Arguments of `qcar bench`.
@@ -50,9 +87,15 @@ pub struct BenchArgs {
     /// GPU adapter, by index or part of its name (default: the best one).
     #[arg(long, value_name = "NAME|INDEX")]
     pub adapter: Option<String>,
+    /// Precisions to measure.
+    #[arg(long, value_enum, default_value_t = BenchPrecision::Both)]
+    pub precision: BenchPrecision,
     /// CPU backend worker threads (default: all cores).
     #[arg(long, value_name = "T")]
     pub threads: Option<usize>,
+    /// CPU backend instruction sets to measure.
+    #[arg(long, value_enum, default_value_t = BenchSimd::Best)]
+    pub simd: BenchSimd,
     /// GPU invocations per workgroup.
     #[arg(long, value_name = "W", default_value_t = 64)]
     pub workgroup_size: u32,
@@ -160,6 +203,27 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
             format!("<= {}", u32::MAX),
         )
     })?;
+    let levels = match args.simd {
+        BenchSimd::Best => vec![Simd::best()],
+        BenchSimd::All => Simd::supported().into_iter().rev().collect(),
+        BenchSimd::Avx512 => vec![Simd::Avx512],
+        BenchSimd::Avx2 => vec![Simd::Avx2],
+        BenchSimd::Portable => vec![Simd::Portable],
+    };
+    if let Some(simd) = levels.iter().find(|s| !s.is_supported()) {
+        return Err(QcarError::invalid(
+            "simd",
+            simd,
+            format!(
+                "one this CPU supports: {}",
+                Simd::supported()
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
     let mut rows = Vec::new();
     let mut run_case = |backend: &dyn Backend,
                         name: &'static str,
@@ -205,9 +269,10 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         match GpuBackend::open(args.adapter.as_deref(), true, options)? {
             Some(gpu) => {
                 let name = gpu.adapter_info().name.clone();
-                run_case(&gpu, "gpu", name.clone(), Precision::F32)?;
-                if gpu.supports_f64() {
-                    run_case(&gpu, "gpu", name, Precision::F64)?;
+                for precision in args.precision.precisions() {
+                    if precision == Precision::F32 || gpu.supports_f64() {
+                        run_case(&gpu, "gpu", name.clone(), precision)?;
+                    }
                 }
             }
             None if args.backend == BenchBackends::Gpu => {
@@ -217,29 +282,36 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         }
     }
     if matches!(args.backend, BenchBackends::All | BenchBackends::Cpu) {
-        let cpu = CpuBackend::new(args.threads);
-        let name = cpu.describe();
-        run_case(&cpu, "cpu", name.clone(), Precision::F32)?;
-        run_case(&cpu, "cpu", name, Precision::F64)?;
+        for &simd in &levels {
+            let cpu = CpuBackend::new(args.threads).with_simd(simd);
+            for precision in args.precision.precisions() {
+                run_case(&cpu, "cpu", cpu.describe(), precision)?;
+            }
+        }
     }
     if args.backend == BenchBackends::Reference {
         let r = ReferenceBackend::new(args.threads);
-        run_case(&r, "reference", r.describe(), Precision::F64)?;
+        if args.precision != BenchPrecision::F32 {
+            run_case(&r, "reference", r.describe(), Precision::F64)?;
+        }
     }
     // How throughput scales with the ensemble size (flat once the machine is full), and
     // what a member costs in memory with the bench's 4 stroboscopic slots.
-    let mut cases: Vec<(&str, Precision)> = rows.iter().map(|r| (r.backend, r.precision)).collect();
+    let mut cases: Vec<(&str, &str, Precision)> = rows
+        .iter()
+        .map(|r| (r.backend, r.adapter.as_str(), r.precision))
+        .collect();
     cases.dedup();
-    for (backend, precision) in cases {
+    for (backend, adapter, precision) in cases {
         let rates: Vec<&BenchRow> = rows
             .iter()
-            .filter(|r| r.backend == backend && r.precision == precision)
+            .filter(|r| r.backend == backend && r.adapter == adapter && r.precision == precision)
             .collect();
         if let (Some(first), Some(last)) = (rates.first(), rates.last())
             && rates.len() > 1
         {
             println!(
-                "{backend} {}: {:.2}x the rate at {} members as at {}",
+                "{backend} {adapter} {}: {:.2}x the rate at {} members as at {}",
                 precision.label(),
                 last.rate() / first.rate(),
                 last.members,

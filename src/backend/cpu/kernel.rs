@@ -286,11 +286,13 @@ fn step<V: Vector, const RECORD: bool>(
         let m1 = h6.mul_add(two.mul_add(a12 + a13, a11) + a14, v1);
         let n2 = h6.mul_add(two.mul_add(v2b + v2c, v2) + v2d, x2);
         let m2 = h6.mul_add(two.mul_add(a22 + a23, a21) + a24, v2);
-        // Comparisons are false for NaN: a NaN state fails them too.
-        let bounded =
-            n1.abs().le(k.limit) & n2.abs().le(k.limit) & m1.abs().le(k.max) & m2.abs().le(k.max);
+        // Comparisons are false for NaN: a NaN state fails them too. (A chain of masked
+        // comparisons: no separate mask operations on the FMA ports.)
         let running = alive.gt(k.zero);
-        let keep = running & bounded;
+        let keep = n1.abs().le_and(k.limit, running);
+        let keep = n2.abs().le_and(k.limit, keep);
+        let keep = m1.abs().le_and(k.max, keep);
+        let keep = m2.abs().le_and(k.max, keep);
         let all_keep = V::all(keep);
         if RECORD {
             // A lane that stops here has its last sample now: it must count.

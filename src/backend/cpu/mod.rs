@@ -18,7 +18,7 @@ use std::fmt;
 use rayon::prelude::*;
 
 use self::kernel::{Block, Table, Vehicle};
-use self::simd::{Pair, Portable, Vector};
+use self::simd::{Portable, Vector};
 use super::{Backend, Progress};
 use crate::ensemble::{
     Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, member_steps,
@@ -27,9 +27,10 @@ use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, MemberStatus};
 use crate::model::{Coefficients, N_OBSERVABLES, State};
 
-/// Members per block at least (more where vectors are wide, so that a block has enough
-/// independent vectors in flight per step).
-pub const BLOCK: usize = 64;
+/// Members per block: 8 to 32 vectors, enough independent work per step to hide the
+/// latency of the RK4 stages, while a block's state, constants and extremes (about 30 KB
+/// in f64) stay in L1 cache. Measured best among 32..256 on AVX-512.
+pub const BLOCK: usize = 128;
 
 /// An instruction set the kernel can run with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -278,7 +279,7 @@ impl CpuBackend {
         let slots = config.strobe_slots();
         let total = config.total_periods();
         let width = V::WIDTH;
-        let block_members = BLOCK.max(4 * width);
+        let block_members = BLOCK;
         // Members ordered by (N, vehicle), cut into blocks within each group.
         let key = |i: usize| (steps[i], ensemble.members[i].vehicle);
         let mut order: Vec<usize> = (0..ensemble.len()).collect();
@@ -400,7 +401,7 @@ impl CpuBackend {
         match (simd, config.precision) {
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx512, Precision::F64) => {
-                type V = Pair<simd::Avx512F64>;
+                type V = simd::Avx512F64;
                 // SAFETY: AVX-512F, AVX2 and FMA were detected (is_supported above).
                 self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
                     block_avx512::<V>(b, t, c, o, s)
@@ -408,7 +409,7 @@ impl CpuBackend {
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx512, Precision::F32) => {
-                type V = Pair<simd::Avx512F32>;
+                type V = simd::Avx512F32;
                 // SAFETY: as above.
                 self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
                     block_avx512::<V>(b, t, c, o, s)
@@ -416,7 +417,7 @@ impl CpuBackend {
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx2, Precision::F64) => {
-                type V = Pair<simd::Avx2F64>;
+                type V = simd::Avx2F64;
                 // SAFETY: AVX2 and FMA were detected.
                 self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
                     block_avx2::<V>(b, t, c, o, s)
@@ -424,7 +425,7 @@ impl CpuBackend {
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx2, Precision::F32) => {
-                type V = Pair<simd::Avx2F32>;
+                type V = simd::Avx2F32;
                 // SAFETY: as above.
                 self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
                     block_avx2::<V>(b, t, c, o, s)
@@ -442,7 +443,9 @@ impl CpuBackend {
 
 impl Backend for CpuBackend {
     fn describe(&self) -> String {
-        format!("cpu ({}, {} threads)", self.simd(), self.thread_count())
+        let threads = self.thread_count();
+        let plural = if threads == 1 { "" } else { "s" };
+        format!("cpu ({}, {threads} thread{plural})", self.simd())
     }
 
     fn run(

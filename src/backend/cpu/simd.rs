@@ -1,7 +1,8 @@
 //! Explicit SIMD vectors for the CPU kernel: one small trait, implemented for AVX-512
-//! (8 f64 / 16 f32 lanes), AVX2 (4 / 8 lanes), a portable array type that the compiler
-//! vectorizes as it can (aarch64 NEON, or SSE2), and a pair of vectors (twice the lanes,
-//! so that two independent dependency chains interleave).
+//! (8 f64 / 16 f32 lanes), AVX2 (4 / 8 lanes), and a portable array type that the
+//! compiler vectorizes as it can (aarch64 NEON, or SSE2). (Pairs of vectors, to
+//! interleave two dependency chains, measured no faster once the block loop had no
+//! bounds checks: the out-of-order core overlaps consecutive vectors by itself.)
 //!
 //! Why explicit: the kernel's lane loop autovectorized, but fragilely (a bool mask or the
 //! place of one load made it scalar), LLVM chose 256-bit vectors for f32, and branches
@@ -49,6 +50,11 @@ pub trait Vector:
     fn lt(self, o: Self) -> Self::Mask;
     /// `self > o` (false for NaN).
     fn gt(self, o: Self) -> Self::Mask;
+    /// `m & (self <= o)`: one masked comparison on AVX-512.
+    #[inline(always)]
+    fn le_and(self, o: Self, m: Self::Mask) -> Self::Mask {
+        m & self.le(o)
+    }
     /// Per lane: `a` where `m`, else `b`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// Whether any lane of `m` is set.
@@ -183,110 +189,6 @@ impl<T: Real, const W: usize> Vector for Portable<T, W> {
     }
 }
 
-/// Two vectors used as one of twice the width: each operation issues two independent
-/// instructions, which hides the latency of the RK4 stages' dependency chains.
-#[derive(Clone, Copy, Debug)]
-pub struct Pair<V>(pub V, pub V);
-
-/// Lane mask of [`Pair`].
-#[derive(Clone, Copy, Debug)]
-pub struct PairMask<M>(pub M, pub M);
-
-impl<M: BitAnd<Output = M>> BitAnd for PairMask<M> {
-    type Output = Self;
-    #[inline(always)]
-    fn bitand(self, o: Self) -> Self {
-        PairMask(self.0 & o.0, self.1 & o.1)
-    }
-}
-
-impl<M: BitOr<Output = M>> BitOr for PairMask<M> {
-    type Output = Self;
-    #[inline(always)]
-    fn bitor(self, o: Self) -> Self {
-        PairMask(self.0 | o.0, self.1 | o.1)
-    }
-}
-
-macro_rules! pair_op {
-    ($trait:ident, $method:ident) => {
-        impl<V: Vector> $trait for Pair<V> {
-            type Output = Self;
-            #[inline(always)]
-            fn $method(self, o: Self) -> Self {
-                Pair(self.0.$method(o.0), self.1.$method(o.1))
-            }
-        }
-    };
-}
-pair_op!(Add, add);
-pair_op!(Sub, sub);
-pair_op!(Mul, mul);
-pair_op!(Div, div);
-
-impl<V: Vector> Vector for Pair<V> {
-    type Scalar = V::Scalar;
-    type Mask = PairMask<V::Mask>;
-    const WIDTH: usize = 2 * V::WIDTH;
-    #[inline(always)]
-    fn splat(v: Self::Scalar) -> Self {
-        Pair(V::splat(v), V::splat(v))
-    }
-    #[inline(always)]
-    fn load(s: &[Self::Scalar]) -> Self {
-        Pair(V::load(s), V::load(&s[V::WIDTH..]))
-    }
-    #[inline(always)]
-    fn store(self, s: &mut [Self::Scalar]) {
-        self.0.store(s);
-        self.1.store(&mut s[V::WIDTH..]);
-    }
-    #[inline(always)]
-    fn mul_add(self, a: Self, b: Self) -> Self {
-        Pair(self.0.mul_add(a.0, b.0), self.1.mul_add(a.1, b.1))
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        Pair(self.0.abs(), self.1.abs())
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        Pair(self.0.max(o.0), self.1.max(o.1))
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        Pair(self.0.min(o.0), self.1.min(o.1))
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> Self::Mask {
-        PairMask(self.0.le(o.0), self.1.le(o.1))
-    }
-    #[inline(always)]
-    fn ge(self, o: Self) -> Self::Mask {
-        PairMask(self.0.ge(o.0), self.1.ge(o.1))
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> Self::Mask {
-        PairMask(self.0.lt(o.0), self.1.lt(o.1))
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Self::Mask {
-        PairMask(self.0.gt(o.0), self.1.gt(o.1))
-    }
-    #[inline(always)]
-    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
-        Pair(V::select(m.0, a.0, b.0), V::select(m.1, a.1, b.1))
-    }
-    #[inline(always)]
-    fn any(m: Self::Mask) -> bool {
-        V::any(m.0) || V::any(m.1)
-    }
-    #[inline(always)]
-    fn all(m: Self::Mask) -> bool {
-        V::all(m.0) && V::all(m.1)
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 pub use x86::{Avx2F32, Avx2F64, Avx512F32, Avx512F64};
 
@@ -400,7 +302,7 @@ mod x86 {
 
     macro_rules! avx512 {
         ($ty:ident, $t:ty, $w:literal, $k:ty, $set1:ident, $loadu:ident, $storeu:ident, $fmadd:ident,
-         $abs:ident, $max:ident, $min:ident, $cmp:ident, $blend:ident) => {
+         $abs:ident, $max:ident, $min:ident, $cmp:ident, $mask_cmp:ident, $blend:ident) => {
             impl Vector for $ty {
                 type Scalar = $t;
                 type Mask = Bits<$k>;
@@ -453,6 +355,10 @@ mod x86 {
                     Bits(unsafe { $cmp::<_CMP_GT_OQ>(self.0, o.0) })
                 }
                 #[inline(always)]
+                fn le_and(self, o: Self, m: Self::Mask) -> Self::Mask {
+                    Bits(unsafe { $mask_cmp::<_CMP_LE_OQ>(m.0, self.0, o.0) })
+                }
+                #[inline(always)]
                 fn select(m: Self::Mask, a: Self, b: Self) -> Self {
                     // Blend takes the second source where the mask bit is set.
                     $ty(unsafe { $blend(m.0, b.0, a.0) })
@@ -482,6 +388,7 @@ mod x86 {
         _mm512_max_pd,
         _mm512_min_pd,
         _mm512_cmp_pd_mask,
+        _mm512_mask_cmp_pd_mask,
         _mm512_mask_blend_pd
     );
     avx512!(
@@ -497,6 +404,7 @@ mod x86 {
         _mm512_max_ps,
         _mm512_min_ps,
         _mm512_cmp_ps_mask,
+        _mm512_mask_cmp_ps_mask,
         _mm512_mask_blend_ps
     );
 
