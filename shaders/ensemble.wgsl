@@ -1,10 +1,11 @@
 // qcar ensemble kernel: classical RK4 for independent quarter cars, one invocation per
 // member, state in registers, whole forcing periods per dispatch.
 //
-// It performs the operations of the CPU reference (src/integrate/rk4.rs,
-// src/backend/cpu.rs) in the same order: forces as in src/model/dynamics.rs, the first
-// RK4 stage shared with the observables, extremes refined by a parabola through the last
-// three samples (src/analysis/extrema.rs), stroboscopic points in a ring of K slots.
+// Step for step it is the algorithm of the CPU backends (src/integrate/rk4.rs, and the
+// same operations as src/backend/cpu/kernel.rs): forces in the factored form of
+// KernelConstants (src/model/dynamics.rs), the first RK4 stage shared with the
+// observables, extremes refined by a parabola through the last three samples
+// (src/analysis/extrema.rs), stroboscopic points in a ring of K slots.
 //
 // One source serves both precisions: for f64 runs the host substitutes f64 for f32 in
 // the next line, and only there.
@@ -16,10 +17,11 @@ override WORKGROUP_SIZE: u32 = 64u;
 // compiled out, which makes those periods markedly faster (fewer live registers).
 override RECORD: bool = true;
 
-// Per-vehicle constants, VEHICLE_STRIDE reals each:
-// 1/M, 1/m, ks, bs, es, kt, bt, et, runaway limit on |x|, limit on |v| (largest finite real).
+// Per-vehicle constants, VEHICLE_STRIDE reals each, per unit wheel mass (KernelConstants
+// in src/model/dynamics.rs): -m/M, m, ks/m, bs/m, es/m, kt/m, bt/m, et/m, runaway limit
+// on |x|, limit on |v| (largest finite real).
 const VEHICLE_STRIDE: u32 = 10u;
-// Per-member reals: phi0 (m), phi0 w (m/s), h, h/2, h/6 (s).
+// Per-member reals: -phi0 (m), -phi0 w (m/s), h, h/2, h/6 (s).
 const MEMBER_REAL_STRIDE: u32 = 5u;
 // Per-member u32: vehicle index, steps per period N, offset of its forcing table.
 const MEMBER_U32_STRIDE: u32 = 3u;
@@ -52,17 +54,19 @@ struct Dispatch {
 @group(0) @binding(1) var<storage, read> vehicles: array<real>;
 @group(0) @binding(2) var<storage, read> member_real: array<real>;
 @group(0) @binding(3) var<storage, read> member_u32: array<u32>;
-// Per distinct N, at the member's offset: sin(pi j/N) for j = 0..2N, then cos(pi j/N)
-// for j = 0..2N (2N + 1 entries each; entry 2N repeats entry 0 exactly).
-@group(0) @binding(4) var<storage, read> table: array<real>;
+// Per distinct N, at the member's offset, N + 1 entries: entry i holds sin and cos of
+// pi j/N at j = 2i (the start of step i) and j = 2i + 1 (its middle), indices mod 2N. One
+// load per step: the end of step i is the start of step i + 1. (Six scalar loads per
+// step cost lavapipe more than half its time.)
+@group(0) @binding(4) var<storage, read> table: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read_write> state: array<real>;
 @group(0) @binding(6) var<storage, read_write> strobe: array<real>;
 // Per member: 0 running, 1 diverged; then the 0-based period of the divergence.
 @group(0) @binding(7) var<storage, read_write> status: array<u32>;
 
 struct Vehicle {
-    inv_m_body: real,
-    inv_m_wheel: real,
+    body_ratio: real,
+    m_wheel: real,
     k_s: real,
     b_s: real,
     e_s: real,
@@ -73,8 +77,10 @@ struct Vehicle {
     v_limit: real,
 }
 
-// Body acceleration, wheel acceleration, travel and tyre force at state y with ground
-// displacement phi and velocity phid (src/model/dynamics.rs, Coefficients::forces).
+// Body acceleration, wheel acceleration, travel and tyre force over m at state y with
+// the ground input given as -phi0, sin, -phi0 w, cos: the forces of src/model/dynamics.rs
+// in the factored form of KernelConstants, the same operations as the CPU backend
+// (src/backend/cpu/kernel.rs, accel).
 struct Forces {
     a1: real,
     a2: real,
@@ -82,16 +88,16 @@ struct Forces {
     tyre: real,
 }
 
-fn forces(c: Vehicle, y: vec4<real>, phi: real, phid: real) -> Forces {
+fn forces(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: real) -> Forces {
     let d = y.x - y.z;
-    let fs = c.k_s * d + c.e_s * d * d * d + c.b_s * (y.y - y.w);
-    let e = y.z - phi;
-    let ft = c.k_t * e + c.e_t * e * e * e + c.b_t * (y.w - phid);
-    return Forces(-fs * c.inv_m_body, (fs - ft) * c.inv_m_wheel, d, ft);
+    let fs = fma(d, fma(c.e_s, d * d, c.k_s), c.b_s * (y.y - y.w));
+    let e = fma(neg_phi0, s, y.z);
+    let ft = fma(e, fma(c.e_t, e * e, c.k_t), c.b_t * fma(neg_pw, co, y.w));
+    return Forces(fs * c.body_ratio, fs - ft, d, ft);
 }
 
-fn rate(c: Vehicle, y: vec4<real>, phi: real, phid: real) -> vec4<real> {
-    let f = forces(c, y, phi, phid);
+fn rate(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: real) -> vec4<real> {
+    let f = forces(c, y, neg_phi0, s, neg_pw, co);
     return vec4<real>(y.y, f.a1, y.w, f.a2);
 }
 
@@ -130,15 +136,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let ub = member * MEMBER_U32_STRIDE;
     let vb = member_u32[ub] * VEHICLE_STRIDE;
     let n = member_u32[ub + 1u];
-    let sin_base = member_u32[ub + 2u];
-    let cos_base = sin_base + 2u * n + 1u;
+    let table_base = member_u32[ub + 2u];
     let c = Vehicle(
         vehicles[vb], vehicles[vb + 1u], vehicles[vb + 2u], vehicles[vb + 3u], vehicles[vb + 4u],
         vehicles[vb + 5u], vehicles[vb + 6u], vehicles[vb + 7u], vehicles[vb + 8u], vehicles[vb + 9u],
     );
     let rb = member * MEMBER_REAL_STRIDE;
-    let phi0 = member_real[rb];
-    let phid_amp = member_real[rb + 1u];
+    let neg_phi0 = member_real[rb];
+    let neg_pw = member_real[rb + 1u];
     let h = member_real[rb + 2u];
     let hh = member_real[rb + 3u];
     let h6 = member_real[rb + 4u];
@@ -166,18 +171,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let extra = n % cfg.split_count;
         let i_begin = cfg.split_index * part + min(cfg.split_index, extra);
         let i_end = i_begin + part + select(0u, 1u, cfg.split_index < extra);
+        var here = table[table_base + i_begin];
         for (var i = i_begin; i < i_end; i++) {
-            let j = 2u * i;
-            let p0 = phi0 * table[sin_base + j];
-            let q0 = phid_amp * table[cos_base + j];
-            let pm = phi0 * table[sin_base + j + 1u];
-            let qm = phid_amp * table[cos_base + j + 1u];
-            let p1 = phi0 * table[sin_base + j + 2u];
-            let q1 = phid_amp * table[cos_base + j + 2u];
-
-            let f = forces(c, y, p0, q0);
-            if record {
-                let obs = vec4<real>(y.x, y.z, f.travel, f.tyre);
+            let next_entry = table[table_base + i + 1u];
+            let f = forces(c, y, neg_phi0, here.x, neg_pw, here.y);
+            if record && !diverged {
+                let obs = vec4<real>(y.x, y.z, f.travel, f.tyre * c.m_wheel);
                 let acc = f.a1;
                 // prev and prev2 are samples of this window once two have been taken.
                 let warm = vec4<bool>(later_period || i >= 2u);
@@ -202,20 +201,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
 
             let k1 = vec4<real>(y.y, f.a1, y.w, f.a2);
-            let k2 = rate(c, y + hh * k1, pm, qm);
-            let k3 = rate(c, y + hh * k2, pm, qm);
-            let k4 = rate(c, y + h * k3, p1, q1);
-            let next = y + h6 * (k1 + real(2.0) * k2 + real(2.0) * k3 + k4);
+            let k2 = rate(c, fma(vec4<real>(hh), k1, y), neg_phi0, here.z, neg_pw, here.w);
+            let k3 = rate(c, fma(vec4<real>(hh), k2, y), neg_phi0, here.z, neg_pw, here.w);
+            let k4 = rate(c, fma(vec4<real>(h), k3, y), neg_phi0, next_entry.x, neg_pw, next_entry.y);
+            let next = fma(vec4<real>(h6), fma(vec4<real>(real(2.0)), k2 + k3, k1) + k4, y);
+            here = next_entry;
 
             // Comparisons are false for NaN, so a NaN state fails them too.
             let bounded = abs(next.x) <= c.limit && abs(next.z) <= c.limit
                 && abs(next.y) <= c.v_limit && abs(next.w) <= c.v_limit;
-            if !bounded {
-                diverged = true;
-                diverged_period = k;
-                break;
-            }
-            y = next;
+            // A member that diverges keeps its last good state and stops recording; it
+            // runs on to the end of the period rather than leaving the loop, because a
+            // loop exit taken by some invocations only is far slower (lavapipe: -30 %).
+            diverged_period = select(diverged_period, k, !bounded && !diverged);
+            diverged = diverged || !bounded;
+            y = select(y, next, !diverged);
         }
         if diverged {
             break;

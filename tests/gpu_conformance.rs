@@ -556,3 +556,42 @@ fn a_million_members_fit_in_a_gibibyte() {
         }
     }
 }
+
+/// The GPU kernel against the fast CPU kernel, which write the same operations (the
+/// factored forces of `KernelConstants`, the same multiply-adds): f64 within 1e-12, and
+/// f32 within 1e-4, ten times tighter than against the f64 reference. They are not bit
+/// for bit equal (measured on lavapipe: 3e-14 and 1.3e-5), since a driver may or may not
+/// fuse a WGSL `fma` and may round division differently.
+#[test]
+fn gpu_and_fast_cpu_kernels_agree_step_for_step() {
+    let Some(gpu) = gpu(GpuOptions::default()) else {
+        return;
+    };
+    let ens = conformance_ensemble(512);
+    let cpu = qcar::backend::CpuBackend::new(None);
+    for (precision, tolerance) in [(Precision::F64, 1e-12), (Precision::F32, 1e-4)] {
+        let config = RunConfig {
+            transient_periods: 16,
+            record_periods: 4,
+            strobe_keep: 8,
+            precision,
+            ..RunConfig::default()
+        };
+        let g = gpu.run(&ens, &config, &NoProgress).unwrap();
+        let c = cpu.run(&ens, &config, &NoProgress).unwrap();
+        let (mut worst, mut identical) = (0.0f64, 0);
+        for i in 0..ens.len() {
+            assert_eq!(g.members[i].status, c.members[i].status, "member {i}");
+            let f = ens.members[i].excitation.f;
+            let d = member_difference(&c.members[i], &g.members[i], f)
+                .max(strobe_difference(&c, &g, i, f));
+            worst = worst.max(d);
+            identical += usize::from(d == 0.0);
+        }
+        eprintln!(
+            "{precision:?}: GPU vs fast CPU worst {worst:e}, {identical} of {} members identical",
+            ens.len()
+        );
+        assert!(worst <= tolerance, "{precision:?}: {worst:e}");
+    }
+}

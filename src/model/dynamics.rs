@@ -53,6 +53,50 @@ impl From<&VehicleParams> for Coefficients {
     }
 }
 
+/// The constants of the ensemble kernels (CPU and GPU): forces per unit wheel mass, so
+/// that with `d = x1 - x2`, `e = x2 - phi`
+///
+/// `fs/m = d (k_s/m + e_s/m d^2) + b_s/m (v1 - v2)`, likewise `ft/m`,
+/// `x2'' = fs/m - ft/m`, `x1'' = (fs/m) (-m/M)`:
+///
+/// the forces of [`Coefficients::forces`] in fewer operations (four multiply-adds and
+/// two products per force), rounded differently by a few ulps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KernelConstants {
+    /// `-m/M`.
+    pub body_ratio: f64,
+    /// `m`, kg (turns the tyre force per unit wheel mass back into newtons).
+    pub m_wheel: f64,
+    /// `k_s/m`, 1/s^2.
+    pub k_s: f64,
+    /// `b_s/m`, 1/s.
+    pub b_s: f64,
+    /// `e_s/m`, 1/(m^2 s^2).
+    pub e_s: f64,
+    /// `k_t/m`, 1/s^2.
+    pub k_t: f64,
+    /// `b_t/m`, 1/s.
+    pub b_t: f64,
+    /// `e_t/m`, 1/(m^2 s^2).
+    pub e_t: f64,
+}
+
+impl From<&VehicleParams> for KernelConstants {
+    fn from(p: &VehicleParams) -> Self {
+        let m = p.m_wheel;
+        KernelConstants {
+            body_ratio: -m / p.m_body,
+            m_wheel: m,
+            k_s: p.k_s / m,
+            b_s: p.b_s / m,
+            e_s: p.e_s / m,
+            k_t: p.k_t / m,
+            b_t: p.b_t / m,
+            e_t: p.e_t / m,
+        }
+    }
+}
+
 /// Everything the right-hand side computes at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Forces {

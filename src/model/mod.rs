@@ -8,7 +8,7 @@ pub mod params;
 
 pub use dimensionless::{Dimensionless, Groups};
 pub use dynamics::{
-    Coefficients, Forces, N_OBSERVABLES, OBSERVABLE_NAMES, OBSERVABLE_UNITS, State, is_runaway,
-    observables,
+    Coefficients, Forces, KernelConstants, N_OBSERVABLES, OBSERVABLE_NAMES, OBSERVABLE_UNITS,
+    State, is_runaway, observables,
 };
 pub use params::{Excitation, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams};

@@ -136,9 +136,8 @@ struct StepForcing<V> {
 /// m (m/s^2), at a state and the ground input `phi0 sin`, `phi0 omega cos` given as
 /// `-phi0`, `sin`, `-phi0 omega`, `cos` (so that each ground term is one multiply-add).
 ///
-/// The forces are those of src/model/dynamics.rs, factored for fewer operations: with
-/// constants divided by m, `fs/m = d (k_s/m + e_s/m d^2) + b_s/m (v1 - v2)` and likewise
-/// the tyre, then `a2 = fs/m - ft/m` and `a1 = fs/m * (-m/M)`.
+/// The forces in the factored form of `KernelConstants` (src/model/dynamics.rs), the same
+/// operations as shaders/ensemble.wgsl.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn accel<V: Vector>(

@@ -25,7 +25,7 @@ use crate::ensemble::{
 };
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, MemberStatus};
-use crate::model::{Coefficients, N_OBSERVABLES, State};
+use crate::model::{KernelConstants, N_OBSERVABLES, State};
 
 /// Members per block: 8 to 32 vectors, enough independent work per step to hide the
 /// latency of the RK4 stages, while a block's state, constants and extremes (about 30 KB
@@ -307,18 +307,17 @@ impl CpuBackend {
                 .or_insert_with(|| Table::new(&ForcingTable::new(n)));
         }
         for v in &ensemble.vehicles {
-            let c = Coefficients::from(v);
+            let c = KernelConstants::from(v);
             let of = V::Scalar::of;
-            let per_m = |x: f64| of(x / v.m_wheel);
             vehicles.push(Vehicle {
-                body_ratio: of(-v.m_wheel / v.m_body),
-                m_wheel: of(v.m_wheel),
-                k_s: per_m(c.k_s),
-                b_s: per_m(c.b_s),
-                e_s: per_m(c.e_s),
-                k_t: per_m(c.k_t),
-                b_t: per_m(c.b_t),
-                e_t: per_m(c.e_t),
+                body_ratio: of(c.body_ratio),
+                m_wheel: of(c.m_wheel),
+                k_s: of(c.k_s),
+                b_s: of(c.b_s),
+                e_s: of(c.e_s),
+                k_t: of(c.k_t),
+                b_t: of(c.b_t),
+                e_t: of(c.e_t),
                 limit: of(v.runaway_limit()),
             });
         }

@@ -22,7 +22,7 @@ use crate::ensemble::{
 };
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, MemberStatus};
-use crate::model::{Coefficients, N_OBSERVABLES, State};
+use crate::model::{KernelConstants, N_OBSERVABLES, State};
 
 pub use adapters::{AdapterSummary, list_adapters};
 
@@ -330,10 +330,16 @@ fn largest(precision: Precision) -> f64 {
     }
 }
 
+/// Reals of the forcing table of `n` steps per period: `n + 1` entries of sin and cos at
+/// the start and middle of a step (shaders/ensemble.wgsl, binding 4).
+fn table_reals(n: u32) -> usize {
+    4 * (n as usize + 1)
+}
+
 /// Members of one batch, in batch order, as indices into the ensemble.
 struct Batch {
     members: Vec<usize>,
-    /// Distinct step counts with their table offsets (in reals).
+    /// Distinct step counts with their table offsets (in entries of 4 reals).
     tables: Vec<(u32, u32)>,
     table_len: usize,
 }
@@ -382,11 +388,7 @@ impl GpuBackend {
         for i in order {
             let n = steps[i];
             let new_table = current.tables.last().map(|t| t.0) != Some(n);
-            let table_add = if new_table {
-                2 * (2 * n as usize + 1)
-            } else {
-                0
-            };
+            let table_add = if new_table { table_reals(n) } else { 0 };
             let table_bytes = (current.table_len + table_add) as u64 * r;
             if table_add as u64 * r > limit {
                 return Err(QcarError::Gpu(format!(
@@ -406,8 +408,8 @@ impl GpuBackend {
                 ));
             }
             if current.tables.last().map(|t| t.0) != Some(n) {
-                current.tables.push((n, current.table_len as u32));
-                current.table_len += 2 * (2 * n as usize + 1);
+                current.tables.push((n, (current.table_len / 4) as u32));
+                current.table_len += table_reals(n);
             }
             current.members.push(i);
         }
@@ -573,10 +575,10 @@ impl Backend for GpuBackend {
             .vehicles
             .iter()
             .flat_map(|v| {
-                let c = Coefficients::from(v);
+                let c = KernelConstants::from(v);
                 [
-                    c.inv_m_body,
-                    c.inv_m_wheel,
+                    c.body_ratio,
+                    c.m_wheel,
                     c.k_s,
                     c.b_s,
                     c.e_s,
@@ -647,10 +649,12 @@ impl GpuBackend {
         let mut table = Vec::with_capacity(batch.table_len);
         for &(n, _) in &batch.tables {
             let t = ForcingTable::new(n);
-            table.extend_from_slice(t.sin_values());
-            table.push(t.sin_values()[0]);
-            table.extend_from_slice(t.cos_values());
-            table.push(t.cos_values()[0]);
+            let (sin, cos) = (t.sin_values(), t.cos_values());
+            let half_steps = sin.len();
+            for i in 0..=n as usize {
+                let (start, middle) = ((2 * i) % half_steps, (2 * i + 1) % half_steps);
+                table.extend_from_slice(&[sin[start], cos[start], sin[middle], cos[middle]]);
+            }
         }
         let offset_of = |n: u32| -> u32 {
             batch
@@ -669,8 +673,8 @@ impl GpuBackend {
             let n = steps[i];
             let h = m.excitation.period() / n as f64;
             member_real.extend_from_slice(&[
-                m.excitation.phi0,
-                m.excitation.phi0 * m.excitation.omega(),
+                -m.excitation.phi0,
+                -m.excitation.phi0 * m.excitation.omega(),
                 h,
                 0.5 * h,
                 h / 6.0,
