@@ -50,7 +50,10 @@ const STATE_STRIDE: usize = 24;
 pub struct GpuOptions {
     /// Periods per dispatch; `None` sizes dispatches to about `dispatch_member_steps`.
     pub chunk_periods: Option<u32>,
-    /// Target member-steps per dispatch when `chunk_periods` is `None`.
+    /// Target member-steps per dispatch when `chunk_periods` is `None`. The default,
+    /// 2^29, is 5 ms on a GPU that does 1e11 member-steps/s and 0.5 s at 1e9 (well inside
+    /// desktop watchdogs); fewer, longer dispatches measured 5 % faster on lavapipe than
+    /// 2^27.
     pub dispatch_member_steps: u64,
     /// Cap on the bytes of any one storage binding, below the adapter's own limit
     /// (to test batching).
@@ -69,7 +72,7 @@ impl Default for GpuOptions {
     fn default() -> Self {
         GpuOptions {
             chunk_periods: None,
-            dispatch_member_steps: 1 << 27,
+            dispatch_member_steps: 1 << 29,
             max_binding_bytes: None,
             workgroup_size: 64,
             max_batch_bytes: 768 << 20,
