@@ -4,22 +4,13 @@
 //! at larger sizes.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use qcar::backend::calibrate::workload;
 use qcar::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress};
-use qcar::ensemble::{Ensemble, Precision, RunConfig, StepRule};
-use qcar::model::{Excitation, VehicleParams};
+use qcar::ensemble::{Precision, RunConfig, StepRule};
 
 const MEMBERS: usize = 4096;
 const STEPS: u32 = 256;
 const PERIODS: u64 = 4;
-
-fn workload() -> Ensemble {
-    let mut e = Ensemble::new(VehicleParams::default());
-    for i in 0..MEMBERS {
-        let f = 0.5 + 19.5 * i as f64 / (MEMBERS - 1) as f64;
-        e.push(Excitation { phi0: 0.05, f }, [0.0; 4]);
-    }
-    e
-}
 
 fn config(precision: Precision) -> RunConfig {
     RunConfig {
@@ -32,7 +23,7 @@ fn config(precision: Precision) -> RunConfig {
 }
 
 fn ensembles(c: &mut Criterion) {
-    let ens = workload();
+    let ens = workload(MEMBERS, 0.05);
     let mut group = c.benchmark_group("ensemble");
     group.sample_size(10);
     group.throughput(Throughput::Elements(

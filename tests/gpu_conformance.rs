@@ -595,3 +595,23 @@ fn gpu_and_fast_cpu_kernels_agree_step_for_step() {
         assert!(worst <= tolerance, "{precision:?}: {worst:e}");
     }
 }
+
+/// `auto` picks between a hardware GPU and the CPU backend by a calibration run; here the
+/// same code measures lavapipe against the CPU backend and must name the faster.
+#[test]
+fn calibration_picks_the_faster_backend() {
+    let Some(gpu) = gpu(GpuOptions::default()) else {
+        return;
+    };
+    let cpu = qcar::backend::CpuBackend::new(None);
+    for precision in [Precision::F32, Precision::F64] {
+        let (best, rates) = qcar::backend::calibrate::fastest(&[&gpu, &cpu], precision).unwrap();
+        eprintln!(
+            "{precision:?}: calibration rates gpu {:.3e}, cpu {:.3e}",
+            rates[0], rates[1]
+        );
+        assert_eq!(rates.len(), 2);
+        assert!(rates.iter().all(|r| r.is_finite() && *r > 1e5), "{rates:?}");
+        assert_eq!(best, if rates[0] >= rates[1] { 0 } else { 1 });
+    }
+}

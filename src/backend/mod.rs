@@ -1,6 +1,7 @@
 //! Ensemble backends: one trait, a CPU implementation (the f64 reference, parallel over
 //! members) and a GPU implementation (wgpu compute shaders), returning the same result.
 
+pub mod calibrate;
 pub mod cpu;
 pub mod gpu;
 pub mod reference;
@@ -115,13 +116,35 @@ pub fn select(
             )),
         },
         BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) => Ok(Selected {
-                reason: format!(
-                    "backend: {} (auto: a hardware GPU adapter exists)",
-                    g.describe()
-                ),
-                backend: Box::new(g),
-            }),
+            Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) && adapter.is_some() => {
+                Ok(Selected {
+                    reason: format!("backend: {} (auto with --adapter)", g.describe()),
+                    backend: Box::new(g),
+                })
+            }
+            Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) => {
+                // A hardware GPU is usually far faster, but an integrated one need not
+                // beat a many-core CPU: a short calibration run on both decides.
+                let c = CpuBackend::new(cpu_threads);
+                let (best, rates) = calibrate::fastest(&[&g, &c], precision)?;
+                let why = format!(
+                    "auto: calibration run of {} members, {:.2e} member-steps/s on the GPU, {:.2e} on the CPU",
+                    calibrate::CALIBRATION_MEMBERS,
+                    rates[0],
+                    rates[1]
+                );
+                Ok(if best == 0 {
+                    Selected {
+                        reason: format!("backend: {} ({why})", g.describe()),
+                        backend: Box::new(g),
+                    }
+                } else {
+                    Selected {
+                        reason: format!("backend: {} ({why})", c.describe()),
+                        backend: Box::new(c),
+                    }
+                })
+            }
             Some(g) if !g.is_hardware() => Ok(Selected {
                 reason: format!(
                     "backend: {} (auto: the best adapter, {}, is a software rasteriser; \

@@ -4,12 +4,12 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
+use crate::backend::calibrate::measure;
 use crate::backend::cpu::Simd;
-use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress, ReferenceBackend};
-use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule};
+use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, ReferenceBackend};
+use crate::ensemble::{Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
-use crate::model::{Excitation, VehicleParams};
 use crate::output::{CsvOut, fmt_f64};
 
 /// Which backends `qcar bench` measures.
@@ -116,27 +116,6 @@ pub const BENCH_HEADER: [&str; 8] = [
     "member_steps_per_s",
 ];
 
-/// The benchmark workload: members from rest, forced at frequencies spread evenly over
-/// 0.5..20 Hz (as the C peer in shared/peers does), case-study vehicle.
-pub fn workload(members: usize, amplitude: f64) -> Ensemble {
-    let mut e = Ensemble::new(VehicleParams::default());
-    for i in 0..members {
-        let s = if members > 1 {
-            i as f64 / (members - 1) as f64
-        } else {
-            0.0
-        };
-        e.push(
-            Excitation {
-                phi0: amplitude,
-                f: 0.5 + 19.5 * s,
-            },
-            [0.0; 4],
-        );
-    }
-    e
-}
-
 /// One measured case.
 pub struct BenchRow {
     /// Backend name (`cpu`, `gpu`).
@@ -160,28 +139,6 @@ impl BenchRow {
     pub fn rate(&self) -> f64 {
         self.members as f64 * self.steps_per_period as f64 * self.periods as f64 / self.seconds
     }
-}
-
-/// Median wall time of `repeat` runs of `backend` on `members` members (after one
-/// untimed warm-up run that compiles kernels and touches memory).
-pub fn measure(
-    backend: &dyn Backend,
-    members: usize,
-    config: &RunConfig,
-    repeat: usize,
-) -> Result<f64> {
-    let ens = workload(members, 0.05);
-    let warm = workload(members.min(1024), 0.05);
-    backend.run(&warm, config, &NoProgress)?;
-    let mut times = Vec::with_capacity(repeat);
-    for _ in 0..repeat.max(1) {
-        let t = std::time::Instant::now();
-        let r = backend.run(&ens, config, &NoProgress)?;
-        times.push(t.elapsed().as_secs_f64());
-        std::hint::black_box(r);
-    }
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
 }
 
 /// Runs `qcar bench`.
@@ -311,7 +268,12 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
             && rates.len() > 1
         {
             println!(
-                "{backend} {adapter} {}: {:.2}x the rate at {} members as at {}",
+                "{} {}: {:.2}x the rate at {} members as at {}",
+                if adapter.starts_with(backend) {
+                    adapter.to_string()
+                } else {
+                    format!("{backend} {adapter}")
+                },
                 precision.label(),
                 last.rate() / first.rate(),
                 last.members,
