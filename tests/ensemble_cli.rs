@@ -152,6 +152,38 @@ fn auto_falls_back_to_cpu_without_adapters() {
     assert!(stdout(&o).contains("no GPU adapter found"));
 }
 
+/// With only software adapters (lavapipe here), `auto` runs the CPU backend and says why;
+/// naming the adapter takes it.
+#[test]
+fn auto_leaves_software_adapters_to_be_asked_for() {
+    let dir = tempfile::tempdir().unwrap();
+    if !has_gpu(dir.path()) {
+        return;
+    }
+    let devices = stdout(&qcar(&["devices"], dir.path(), &[]));
+    let hardware = devices
+        .lines()
+        .any(|l| l.contains("device type:") && !l.contains("device type: Cpu"));
+    if hardware {
+        eprintln!("a hardware adapter exists: auto may take it; nothing to check");
+        return;
+    }
+    let args = ["ensemble", "--n", "8", "--periods", "10", "--out", "a.csv"];
+    let o = qcar(&args, dir.path(), &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("backend: cpu (") && e.contains("is a software rasteriser"),
+        "{e}"
+    );
+    let mut named = args.to_vec();
+    named.extend(["--adapter", "llvmpipe"]);
+    let o = qcar(&named, dir.path(), &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("backend: gpu") && e.contains("llvmpipe"), "{e}");
+}
+
 fn assert_rejected(extra: &[&str], needle: &str) {
     let dir = tempfile::tempdir().unwrap();
     let mut args = vec!["ensemble", "--periods", "10", "--out", "x.csv"];

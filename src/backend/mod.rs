@@ -116,12 +116,11 @@ pub fn select(
             )),
         },
         BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) && adapter.is_some() => {
-                Ok(Selected {
-                    reason: format!("backend: {} (auto with --adapter)", g.describe()),
-                    backend: Box::new(g),
-                })
-            }
+            // An adapter named by the user is taken as it is, software or not.
+            Some(g) if adapter.is_some() && (!need_f64 || g.supports_f64()) => Ok(Selected {
+                reason: format!("backend: {} (auto with --adapter)", g.describe()),
+                backend: Box::new(g),
+            }),
             Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) => {
                 // A hardware GPU is usually far faster, but an integrated one need not
                 // beat a many-core CPU: a short calibration run on both decides.

@@ -10,7 +10,7 @@ use crate::error::Result;
 /// `--backend` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
-    /// A hardware GPU when one exists, else the CPU (software adapters only on request).
+    /// A hardware GPU when one exists and a calibration run finds it faster than the CPU, else the CPU (software adapters only on request).
     Auto,
     /// The fast CPU backend (SIMD lanes over members, all cores), f32 or f64.
     Cpu,

@@ -4,7 +4,7 @@
 //! Device memory per member, `r` bytes per real (4 or 8) and `K` stroboscopic slots:
 //! `(5 + 24 + 4K) r + 20` bytes (member constants, state with running extremes,
 //! stroboscopic ring, indices and status) and a staging copy of the outputs
-//! `(24 + 4K) r + 8` for the read-back, `(53 + 8K) r + 28` in all; plus `2 (2N + 1) r` per
+//! `(24 + 4K) r + 8` for the read-back, `(53 + 8K) r + 28` in all; plus `4 (N + 1) r` per
 //! distinct step count `N` for the forcing tables. Members run in batches that respect
 //! the adapter's binding and dispatch limits and [`GpuOptions::max_batch_bytes`], so
 //! device memory stays below that budget whatever the ensemble's size.
