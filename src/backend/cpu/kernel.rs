@@ -1,13 +1,15 @@
 //! The CPU kernel: one block of lanes through every period, written once over the
 //! [`Vector`] trait and instantiated per instruction set by `super::dispatch`.
 //!
-//! Step for step it is the reference integrator's algorithm (classical RK4 with the
-//! forcing from the shared per-N table, extremes of the five observables refined by a
-//! parabola through three samples as in src/analysis/extrema.rs, the stroboscopic ring,
-//! divergence with the last good state). Rare work is skipped per vector, not per lane:
-//! a parabola vertex is computed only when some lane of the vector has an extremum at
-//! this sample (about once per period and observable), and blends for diverged lanes
-//! only when some lane of the vector has diverged.
+//! Step for step it is the algorithm of the reference integrator and of
+//! shaders/ensemble.wgsl (classical RK4 with the forcing from the shared per-N table, the
+//! forces in the factored form of `KernelConstants` with the shader's multiply-adds,
+//! extremes of the five observables refined by a parabola through three samples as in
+//! src/analysis/extrema.rs, the stroboscopic ring, divergence with the last good state).
+//! Work that cannot change the result is skipped per vector, not per lane: samples on
+//! strictly monotone stretches (see [`record`]), parabola vertices unless some lane of
+//! the vector has a turning point, and blends for diverged lanes unless some lane of the
+//! vector has diverged.
 
 use super::simd::Vector;
 use super::{Real, State};

@@ -89,11 +89,6 @@ impl Simd {
     }
 }
 
-/// The instruction set the kernel runs with on this machine by default.
-pub fn simd_level() -> String {
-    Simd::best().to_string()
-}
-
 /// The fast CPU backend.
 #[derive(Debug, Clone, Default)]
 pub struct CpuBackend {
