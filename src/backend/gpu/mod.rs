@@ -14,6 +14,7 @@ pub mod adapters;
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 
+use rayon::prelude::*;
 use wgpu::util::DeviceExt;
 
 use super::{Backend, Progress};
@@ -300,28 +301,33 @@ pub fn member_device_bytes(slots: usize, precision: Precision) -> u64 {
     (53 + 8 * slots as u64) * r + 28
 }
 
-/// Reals as bytes in `precision`.
-fn real_bytes(values: &[f64], precision: Precision) -> Vec<u8> {
+/// Writes `values` as reals of `precision` (little-endian) to the start of `dst`.
+fn put_reals(dst: &mut [u8], values: &[f64], precision: Precision) {
     match precision {
         Precision::F32 => {
-            let v: Vec<f32> = values.iter().map(|&x| x as f32).collect();
-            bytemuck::cast_slice(&v).to_vec()
+            for (d, v) in dst.chunks_exact_mut(4).zip(values) {
+                d.copy_from_slice(&(*v as f32).to_le_bytes());
+            }
         }
-        Precision::F64 => bytemuck::cast_slice(values).to_vec(),
+        Precision::F64 => {
+            for (d, v) in dst.chunks_exact_mut(8).zip(values) {
+                d.copy_from_slice(&v.to_le_bytes());
+            }
+        }
     }
 }
 
-/// Bytes back to f64 reals.
-fn bytes_real(bytes: &[u8], precision: Precision) -> Vec<f64> {
+/// Real `i` of `bytes` (little-endian reals of `precision`), as f64.
+fn real_at(bytes: &[u8], i: usize, precision: Precision) -> f64 {
     match precision {
-        Precision::F32 => bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64)
-            .collect(),
-        Precision::F64 => bytes
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-            .collect(),
+        Precision::F32 => {
+            let c = &bytes[4 * i..4 * i + 4];
+            f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64
+        }
+        Precision::F64 => {
+            let c = &bytes[8 * i..8 * i + 8];
+            f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]])
+        }
     }
 }
 
@@ -422,21 +428,29 @@ impl GpuBackend {
         Ok(batches)
     }
 
-    fn storage(&self, label: &str, contents: &[u8], writable: bool) -> wgpu::Buffer {
+    /// A storage buffer of `len` bytes whose contents `fill` writes, in `scratch` (reused
+    /// from buffer to buffer: for big ensembles fresh host memory, and so page faults, are
+    /// a good part of a run's fixed cost).
+    fn storage_with(
+        &self,
+        label: &str,
+        len: usize,
+        writable: bool,
+        scratch: &mut Vec<u8>,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> wgpu::Buffer {
         let mut usage = wgpu::BufferUsages::STORAGE;
         if writable {
             usage |= wgpu::BufferUsages::COPY_SRC;
         }
+        scratch.clear();
         // wgpu rejects empty bindings; a zero pad keeps every binding valid.
-        let contents: &[u8] = if contents.is_empty() {
-            &[0u8; 16]
-        } else {
-            contents
-        };
+        scratch.resize(len.max(16), 0);
+        fill(&mut scratch[..len]);
         self.device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
-                contents,
+                contents: scratch,
                 usage,
             })
     }
@@ -496,7 +510,13 @@ impl GpuBackend {
         self.check_lost()
     }
 
-    fn read_back(&self, buffers: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>> {
+    /// Copies `buffers` (each its first `size` bytes) to one staging buffer, maps it and
+    /// hands `read` the parts, in place.
+    fn read_back(
+        &self,
+        buffers: &[(&wgpu::Buffer, u64)],
+        read: impl FnOnce(&[&[u8]]),
+    ) -> Result<()> {
         let total: u64 = buffers.iter().map(|(_, s)| s).sum();
         let staging = self.scoped("allocating the read-back buffer", || {
             self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -527,18 +547,20 @@ impl GpuBackend {
         rx.recv()
             .map_err(|e| gpu_err("mapping the read-back buffer", e))?
             .map_err(|e| gpu_err("mapping the read-back buffer", e))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| gpu_err("reading the read-back buffer", e))?
-            .to_vec();
-        staging.unmap();
-        let mut out = Vec::new();
-        let mut offset = 0usize;
-        for (_, size) in buffers {
-            out.push(data[offset..offset + *size as usize].to_vec());
-            offset += *size as usize;
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| gpu_err("reading the read-back buffer", e))?;
+            let mut parts = Vec::with_capacity(buffers.len());
+            let mut offset = 0usize;
+            for (_, size) in buffers {
+                parts.push(&data[offset..offset + *size as usize]);
+                offset += *size as usize;
+            }
+            read(&parts);
         }
-        Ok(out)
+        staging.unmap();
+        Ok(())
     }
 }
 
@@ -594,8 +616,15 @@ impl Backend for GpuBackend {
             })
             .collect();
         debug_assert_eq!(vehicles.len(), ensemble.vehicles.len() * VEHICLE_STRIDE);
+        let r = precision.bytes() as usize;
         let vehicle_buf = self.scoped("uploading vehicles", || {
-            self.storage("vehicles", &real_bytes(&vehicles, precision), false)
+            self.storage_with(
+                "vehicles",
+                vehicles.len() * r,
+                false,
+                &mut Vec::new(),
+                |d| put_reals(d, &vehicles, precision),
+            )
         })?;
 
         let mut outcomes = vec![None::<MemberOutcome>; ensemble.len()];
@@ -667,39 +696,78 @@ impl GpuBackend {
                 .map(|t| t.1)
                 .unwrap_or(0)
         };
-        let mut member_real = Vec::with_capacity(count * MEMBER_REAL_STRIDE);
-        let mut member_u32 = Vec::with_capacity(count * MEMBER_U32_STRIDE);
-        let mut state = Vec::with_capacity(count * STATE_STRIDE);
-        let mut strobe = vec![0.0; count * slots * 4];
-        for (b, &i) in batch.members.iter().enumerate() {
-            let m = &ensemble.members[i];
-            let n = steps[i];
-            let h = m.excitation.period() / n as f64;
-            member_real.extend_from_slice(&[
-                -m.excitation.phi0,
-                -m.excitation.phi0 * m.excitation.omega(),
-                h,
-                0.5 * h,
-                h / 6.0,
-            ]);
-            member_u32.extend_from_slice(&[m.vehicle as u32, n, offset_of(n)]);
-            state.extend_from_slice(&m.y0);
-            state.extend_from_slice(&[big; N_OBSERVABLES]);
-            state.extend_from_slice(&[-big; N_OBSERVABLES]);
-            state.extend_from_slice(&[0.0; 2 * N_OBSERVABLES]);
-            strobe[b * slots * 4..b * slots * 4 + 4].copy_from_slice(&m.y0);
-        }
-        let status = vec![0u32; count * 2];
-
+        let r = precision.bytes() as usize;
+        // Each member's part of each buffer is written in place, in parallel.
+        let member = |b: usize| {
+            let i = batch.members[b];
+            (&ensemble.members[i], steps[i])
+        };
+        let fill_reals = |d: &mut [u8]| {
+            d.par_chunks_mut(MEMBER_REAL_STRIDE * r)
+                .enumerate()
+                .for_each(|(b, d)| {
+                    let (m, n) = member(b);
+                    let h = m.excitation.period() / n as f64;
+                    let phi0 = m.excitation.phi0;
+                    let values = [-phi0, -phi0 * m.excitation.omega(), h, 0.5 * h, h / 6.0];
+                    put_reals(d, &values, precision);
+                })
+        };
+        let fill_u32 = |d: &mut [u8]| {
+            d.par_chunks_mut(MEMBER_U32_STRIDE * 4)
+                .enumerate()
+                .for_each(|(b, d)| {
+                    let (m, n) = member(b);
+                    let values = [m.vehicle as u32, n, offset_of(n)];
+                    for (d, v) in d.chunks_exact_mut(4).zip(values) {
+                        d.copy_from_slice(&v.to_le_bytes());
+                    }
+                })
+        };
+        let fill_state = |d: &mut [u8]| {
+            d.par_chunks_mut(STATE_STRIDE * r)
+                .enumerate()
+                .for_each(|(b, d)| {
+                    let (m, _) = member(b);
+                    let mut values = [0.0; STATE_STRIDE];
+                    values[..4].copy_from_slice(&m.y0);
+                    values[4..4 + N_OBSERVABLES].fill(big);
+                    values[4 + N_OBSERVABLES..4 + 2 * N_OBSERVABLES].fill(-big);
+                    put_reals(d, &values, precision);
+                })
+        };
+        // The ring starts with y(0) in slot 0 (the rest of the mapping is zero).
+        let fill_strobe = |d: &mut [u8]| {
+            d.par_chunks_mut(slots * 4 * r)
+                .enumerate()
+                .for_each(|(b, d)| put_reals(d, &member(b).0.y0, precision))
+        };
+        let mut scratch = Vec::new();
         let (real_buf, u32_buf, table_buf, state_buf, strobe_buf, status_buf) =
             self.scoped("uploading the ensemble", || {
+                let scratch = &mut scratch;
                 (
-                    self.storage("member reals", &real_bytes(&member_real, precision), false),
-                    self.storage("member indices", bytemuck::cast_slice(&member_u32), false),
-                    self.storage("forcing tables", &real_bytes(&table, precision), false),
-                    self.storage("state", &real_bytes(&state, precision), true),
-                    self.storage("strobe", &real_bytes(&strobe, precision), true),
-                    self.storage("status", bytemuck::cast_slice(&status), true),
+                    self.storage_with(
+                        "member reals",
+                        count * MEMBER_REAL_STRIDE * r,
+                        false,
+                        scratch,
+                        fill_reals,
+                    ),
+                    self.storage_with(
+                        "member indices",
+                        count * MEMBER_U32_STRIDE * 4,
+                        false,
+                        scratch,
+                        fill_u32,
+                    ),
+                    self.storage_with("forcing tables", table.len() * r, false, scratch, |d| {
+                        put_reals(d, &table, precision)
+                    }),
+                    self.storage_with("state", count * STATE_STRIDE * r, true, scratch, fill_state),
+                    self.storage_with("strobe", count * slots * 4 * r, true, scratch, fill_strobe),
+                    // Zero: every member running.
+                    self.storage_with("status", count * 2 * 4, true, scratch, |_| {}),
                 )
             })?;
 
@@ -773,41 +841,47 @@ impl GpuBackend {
             progress.add(work);
         }
 
-        let r = precision.bytes();
-        let bytes = self.read_back(&[
-            (&state_buf, (count * STATE_STRIDE) as u64 * r),
-            (&strobe_buf, (count * slots * 4) as u64 * r),
-            (&status_buf, (count * 2 * 4) as u64),
-        ])?;
-        let state = bytes_real(&bytes[0], precision);
-        let strobe = bytes_real(&bytes[1], precision);
-        let status: Vec<u32> = bytes[2]
-            .chunks_exact(4)
-            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        for (b, &i) in batch.members.iter().enumerate() {
-            let s = &state[b * STATE_STRIDE..(b + 1) * STATE_STRIDE];
-            let member_status = if status[2 * b] == 0 {
-                MemberStatus::Ok
-            } else {
-                MemberStatus::Diverged {
-                    period: status[2 * b + 1] as u64,
+        let rb = precision.bytes();
+        self.read_back(
+            &[
+                (&state_buf, (count * STATE_STRIDE) as u64 * rb),
+                (&strobe_buf, (count * slots * 4) as u64 * rb),
+                (&status_buf, (count * 2 * 4) as u64),
+            ],
+            |parts| {
+                let [state, strobe, status] = parts else {
+                    return;
+                };
+                let word = |b: usize| {
+                    let c = &status[4 * b..4 * b + 4];
+                    u32::from_le_bytes([c[0], c[1], c[2], c[3]])
+                };
+                for (b, &i) in batch.members.iter().enumerate() {
+                    let s = |k: usize| real_at(state, b * STATE_STRIDE + k, precision);
+                    let member_status = if word(2 * b) == 0 {
+                        MemberStatus::Ok
+                    } else {
+                        MemberStatus::Diverged {
+                            period: word(2 * b + 1) as u64,
+                        }
+                    };
+                    outcomes[i] = Some(MemberOutcome {
+                        final_state: [s(0), s(1), s(2), s(3)],
+                        min: std::array::from_fn(|c| s(4 + c)),
+                        max: std::array::from_fn(|c| s(9 + c)),
+                        status: member_status,
+                        steps_per_period: steps[i],
+                        strobe_first: 0,
+                        strobe_len: 0,
+                    });
+                    for slot in 0..slots {
+                        let g = (b * slots + slot) * 4;
+                        rings[i * slots + slot] =
+                            std::array::from_fn(|c| real_at(strobe, g + c, precision));
+                    }
                 }
-            };
-            outcomes[i] = Some(MemberOutcome {
-                final_state: [s[0], s[1], s[2], s[3]],
-                min: std::array::from_fn(|c| s[4 + c]),
-                max: std::array::from_fn(|c| s[9 + c]),
-                status: member_status,
-                steps_per_period: steps[i],
-                strobe_first: 0,
-                strobe_len: 0,
-            });
-            for slot in 0..slots {
-                let g = (b * slots + slot) * 4;
-                rings[i * slots + slot] = [strobe[g], strobe[g + 1], strobe[g + 2], strobe[g + 3]];
-            }
-        }
+            },
+        )?;
         Ok(())
     }
 }
