@@ -332,6 +332,26 @@ fn unpack<V: Vector, S>(vectors: &[S], f: impl Fn(&S) -> V, out: &mut [V::Scalar
     }
 }
 
+/// The states (f64) of the first `m` lanes.
+fn states<V: Vector>(lanes: &[Lanes<V>], scratch: &mut [V::Scalar], m: usize) -> Vec<State> {
+    let mut out = vec![[0.0; 4]; m];
+    for (c, get) in [
+        |s: &Lanes<V>| s.x1,
+        |s: &Lanes<V>| s.v1,
+        |s: &Lanes<V>| s.x2,
+        |s: &Lanes<V>| s.v2,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        unpack(lanes, get, scratch);
+        for (y, v) in out.iter_mut().zip(scratch.iter()) {
+            y[c] = v.to_f64();
+        }
+    }
+    out
+}
+
 /// Runs one block through every period with vectors `V` (inlined into the
 /// `#[target_feature]` function that instantiates it), and writes its members' outcomes
 /// and stroboscopic points (`slots` per member, oldest first) to `out` and `strobe`.
@@ -440,41 +460,16 @@ pub(super) fn run_block<V: Vector>(
             }
         }
         let slot = ((period + 1) % slots as u64) as usize;
-        for (c, get) in [
-            |s: &Lanes<V>| s.x1,
-            |s: &Lanes<V>| s.v1,
-            |s: &Lanes<V>| s.x2,
-            |s: &Lanes<V>| s.v2,
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            unpack(&lanes, get, &mut scratch);
-            for j in 0..m {
-                if alive[j] {
-                    strobe[j * slots + slot][c] = scratch[j].to_f64();
-                }
+        for (j, y) in states(&lanes, &mut scratch, m).into_iter().enumerate() {
+            if alive[j] {
+                strobe[j * slots + slot] = y;
             }
         }
         if !alive.iter().any(|&a| a) {
             break;
         }
     }
-    let mut state = vec![[0.0; 4]; m];
-    for (c, get) in [
-        |s: &Lanes<V>| s.x1,
-        |s: &Lanes<V>| s.v1,
-        |s: &Lanes<V>| s.x2,
-        |s: &Lanes<V>| s.v2,
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        unpack(&lanes, get, &mut scratch);
-        for j in 0..m {
-            state[j][c] = scratch[j].to_f64();
-        }
-    }
+    let state = states(&lanes, &mut scratch, m);
     let mut mn = vec![[0.0; N_OBSERVABLES]; m];
     let mut mx = vec![[0.0; N_OBSERVABLES]; m];
     for c in 0..N_OBSERVABLES {

@@ -274,7 +274,6 @@ impl CpuBackend {
         let slots = config.strobe_slots();
         let total = config.total_periods();
         let width = V::WIDTH;
-        let block_members = BLOCK;
         // Members ordered by (N, vehicle), cut into blocks within each group.
         let key = |i: usize| (steps[i], ensemble.members[i].vehicle);
         let mut order: Vec<usize> = (0..ensemble.len()).collect();
@@ -285,37 +284,37 @@ impl CpuBackend {
         let mut chunks: Vec<std::ops::Range<usize>> = Vec::new();
         let mut start = 0;
         for end in 1..=order.len() {
-            if end == order.len()
-                || end - start == block_members
-                || key(order[end]) != key(order[start])
-            {
+            if end == order.len() || end - start == BLOCK || key(order[end]) != key(order[start]) {
                 chunks.push(start..end);
                 start = end;
             }
         }
         let mut tables: BTreeMap<u32, Table<V::Scalar>> = BTreeMap::new();
-        let mut vehicles = Vec::with_capacity(ensemble.vehicles.len());
         for range in &chunks {
             let n = steps[order[range.start]];
             tables
                 .entry(n)
                 .or_insert_with(|| Table::new(&ForcingTable::new(n)));
         }
-        for v in &ensemble.vehicles {
-            let c = KernelConstants::from(v);
-            let of = V::Scalar::of;
-            vehicles.push(Vehicle {
-                body_ratio: of(c.body_ratio),
-                m_wheel: of(c.m_wheel),
-                k_s: of(c.k_s),
-                b_s: of(c.b_s),
-                e_s: of(c.e_s),
-                k_t: of(c.k_t),
-                b_t: of(c.b_t),
-                e_t: of(c.e_t),
-                limit: of(v.runaway_limit()),
-            });
-        }
+        let vehicles: Vec<Vehicle<V::Scalar>> = ensemble
+            .vehicles
+            .iter()
+            .map(|v| {
+                let c = KernelConstants::from(v);
+                let of = V::Scalar::of;
+                Vehicle {
+                    body_ratio: of(c.body_ratio),
+                    m_wheel: of(c.m_wheel),
+                    k_s: of(c.k_s),
+                    b_s: of(c.b_s),
+                    e_s: of(c.e_s),
+                    k_t: of(c.k_t),
+                    b_t: of(c.b_t),
+                    e_t: of(c.e_t),
+                    limit: of(v.runaway_limit()),
+                }
+            })
+            .collect();
         let work = || -> EnsembleResult {
             // Outcomes and points in block order, written in place by the blocks.
             let blank = MemberOutcome {

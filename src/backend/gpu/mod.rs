@@ -688,13 +688,12 @@ impl GpuBackend {
                 table.extend_from_slice(&[sin[start], cos[start], sin[middle], cos[middle]]);
             }
         }
+        // Tables are in ascending N (members are sorted by step count).
         let offset_of = |n: u32| -> u32 {
             batch
                 .tables
-                .iter()
-                .find(|t| t.0 == n)
-                .map(|t| t.1)
-                .unwrap_or(0)
+                .binary_search_by_key(&n, |t| t.0)
+                .map_or(0, |k| batch.tables[k].1)
         };
         let r = precision.bytes() as usize;
         // Each member's part of each buffer is written in place, in parallel.
