@@ -59,8 +59,9 @@ pub trait Backend {
 /// Which backend a command should use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BackendChoice {
-    /// A hardware GPU adapter (discrete, integrated or virtual) when one exists, else the
-    /// CPU backend; software adapters such as lavapipe only when asked for.
+    /// A hardware GPU adapter (discrete, integrated or virtual) when one exists and a short
+    /// calibration run finds it faster than the CPU backend, else the CPU backend;
+    /// software adapters such as lavapipe only when asked for.
     #[default]
     Auto,
     /// The fast CPU backend.
@@ -80,8 +81,9 @@ pub struct Selected {
 }
 
 /// Opens the backend `choice` asks for. `adapter` (index or part of a name) picks the GPU
-/// adapter; with `auto` it forces the GPU. `precision` steers the choice towards adapters
-/// that can run it.
+/// adapter; with `auto` it takes that adapter without calibrating (unless the run needs
+/// f64 and the adapter has none). `precision` steers the choice towards adapters that can
+/// run it.
 pub fn select(
     choice: BackendChoice,
     adapter: Option<&str>,
@@ -116,22 +118,36 @@ pub fn select(
             )),
         },
         BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
+            Some(g) if need_f64 && !g.supports_f64() => Ok(Selected {
+                reason: format!(
+                    "backend: {} (auto: the GPU adapter {} has no f64)",
+                    cpu(),
+                    g.adapter_info().name
+                ),
+                backend: Box::new(CpuBackend::new(cpu_threads)),
+            }),
             // An adapter named by the user is taken as it is, software or not.
-            Some(g) if adapter.is_some() && (!need_f64 || g.supports_f64()) => Ok(Selected {
+            Some(g) if adapter.is_some() => Ok(Selected {
                 reason: format!("backend: {} (auto with --adapter)", g.describe()),
                 backend: Box::new(g),
             }),
-            Some(g) if g.is_hardware() && (!need_f64 || g.supports_f64()) => {
+            Some(g) if g.is_hardware() => {
                 // A hardware GPU is usually far faster, but an integrated one need not
-                // beat a many-core CPU: a short calibration run on both decides.
+                // beat a many-core CPU: a short calibration run on both decides. A GPU
+                // that fails it (device lost, watchdog) leaves the work to the CPU.
                 let c = CpuBackend::new(cpu_threads);
-                let (best, rates) = calibrate::fastest(&[&g, &c], precision)?;
-                let why = format!(
-                    "auto: calibration run of {} members, {:.2e} member-steps/s on the GPU, {:.2e} on the CPU",
-                    calibrate::CALIBRATION_MEMBERS,
-                    rates[0],
-                    rates[1]
-                );
+                let (best, why) = match calibrate::fastest(&[&g, &c], precision) {
+                    Ok((best, rates)) => (
+                        best,
+                        format!(
+                            "auto: calibration run of {} members, {:.2e} member-steps/s on the GPU, {:.2e} on the CPU",
+                            calibrate::CALIBRATION_MEMBERS,
+                            rates[0],
+                            rates[1]
+                        ),
+                    ),
+                    Err(e) => (1, format!("auto: the GPU failed its calibration run: {e}")),
+                };
                 Ok(if best == 0 {
                     Selected {
                         reason: format!("backend: {} ({why})", g.describe()),
@@ -144,18 +160,10 @@ pub fn select(
                     }
                 })
             }
-            Some(g) if !g.is_hardware() => Ok(Selected {
+            Some(g) => Ok(Selected {
                 reason: format!(
                     "backend: {} (auto: the best adapter, {}, is a software rasteriser; \
                      ask for it with --backend gpu)",
-                    cpu(),
-                    g.adapter_info().name
-                ),
-                backend: Box::new(CpuBackend::new(cpu_threads)),
-            }),
-            Some(g) => Ok(Selected {
-                reason: format!(
-                    "backend: {} (auto: the GPU adapter {} has no f64)",
                     cpu(),
                     g.adapter_info().name
                 ),

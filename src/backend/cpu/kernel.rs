@@ -203,7 +203,8 @@ fn record<V: Vector>(
         older[c] = v;
         // A peak or trough at `pb` needs pb - pa and pb - v of one sign (or a zero): a
         // cheap test that passes every lane the exact test below can pass.
-        let turning = sample.warm && V::any(((pb - pa) * (pb - v)).ge(k.zero));
+        // (Only running lanes count: a diverged lane's frozen samples are flat.)
+        let turning = sample.warm && V::any(((pb - pa) * (pb - v)).ge(k.zero) & alive);
         if !(turning || sample.force) {
             continue;
         }
@@ -296,9 +297,10 @@ fn step<V: Vector, const RECORD: bool>(
         let keep = m2.abs().le_and(k.max, keep);
         let all_keep = V::all(keep);
         if RECORD {
-            // A lane that stops here has its last sample now: it must count.
+            // A lane that stops here has its last sample now: it must count. (Lanes that
+            // stopped before are in neither mask.)
             let sample = Sample {
-                force: window.force || !all_keep,
+                force: window.force || !V::same(keep, running),
                 ..window
             };
             let obs = [x1, x2, d, ft * k.m_wheel, a11];

@@ -10,7 +10,9 @@
 //! against the reference.
 
 mod kernel;
-pub mod simd;
+// Private: its x86 vector types are sound only inside the kernels `dispatch` runs
+// under `#[target_feature]` after detecting the features.
+mod simd;
 
 use std::collections::BTreeMap;
 use std::fmt;

@@ -38,7 +38,7 @@ pub trait Vector:
     fn mul_add(self, a: Self, b: Self) -> Self;
     /// Absolute value.
     fn abs(self) -> Self;
-    /// `self > o ? self : o` per lane (the scalar kernel's `max`).
+    /// `self > o ? self : o` per lane (as the reference's extremes compare).
     fn max(self, o: Self) -> Self;
     /// `self < o ? self : o` per lane.
     fn min(self, o: Self) -> Self;
@@ -61,6 +61,8 @@ pub trait Vector:
     fn any(m: Self::Mask) -> bool;
     /// Whether every lane of `m` is set.
     fn all(m: Self::Mask) -> bool;
+    /// Whether `a` and `b` set the same lanes.
+    fn same(a: Self::Mask, b: Self::Mask) -> bool;
 }
 
 /// `W` lanes as a plain array: the portable fallback (LLVM vectorizes the element loops
@@ -187,6 +189,10 @@ impl<T: Real, const W: usize> Vector for Portable<T, W> {
     fn all(m: Self::Mask) -> bool {
         m.0.iter().all(|&b| b)
     }
+    #[inline(always)]
+    fn same(a: Self::Mask, b: Self::Mask) -> bool {
+        a.0 == b.0
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -196,7 +202,7 @@ pub use x86::{Avx2F32, Avx2F64, Avx512F32, Avx512F64};
 mod x86 {
     //! SAFETY (every `unsafe` block here): the intrinsics need AVX-512F (the `Avx512*`
     //! types) or AVX2 and FMA (the `Avx2*` types). Values of these types are only made
-    //! inside the kernel instantiated by `super::super::dispatch` under
+    //! inside the kernels that `CpuBackend::dispatch` (src/backend/cpu/mod.rs) runs under
     //! `#[target_feature]` for exactly those features, after run-time detection. Loads
     //! and stores are unaligned and go through slices whose length is checked first.
 
@@ -371,6 +377,10 @@ mod x86 {
                 fn all(m: Self::Mask) -> bool {
                     m.0 == <$k>::MAX
                 }
+                #[inline(always)]
+                fn same(a: Self::Mask, b: Self::Mask) -> bool {
+                    a.0 == b.0
+                }
             }
         };
     }
@@ -493,6 +503,10 @@ mod x86 {
                 #[inline(always)]
                 fn all(m: Self::Mask) -> bool {
                     unsafe { $movemask(m.0) == $full }
+                }
+                #[inline(always)]
+                fn same(a: Self::Mask, b: Self::Mask) -> bool {
+                    unsafe { $movemask(a.0) == $movemask(b.0) }
                 }
             }
         };
