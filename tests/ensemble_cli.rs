@@ -275,4 +275,42 @@ fn bench_writes_its_table() {
         // f32 and f64 on the adapter.
         assert_eq!(table.iter().filter(|r| &r[0] == "gpu").count(), 4);
     }
+
+    // Every instruction set of this CPU, in one precision.
+    let o = qcar(
+        &[
+            "bench",
+            "--backend",
+            "cpu",
+            "--simd",
+            "all",
+            "--precision",
+            "f64",
+            "--members",
+            "64",
+            "--steps-per-period",
+            "32",
+            "--periods",
+            "2",
+            "--repeat",
+            "1",
+            "--csv",
+            "s.csv",
+        ],
+        dir.path(),
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = rows(&dir.path().join("s.csv"));
+    let levels = qcar::backend::cpu::Simd::supported();
+    assert_eq!(table.len(), levels.len());
+    for level in levels {
+        let name = format!("cpu ({level},");
+        assert!(
+            table
+                .iter()
+                .any(|r| r[1].starts_with(&name) && &r[2] == "f64"),
+            "{name}"
+        );
+    }
 }
