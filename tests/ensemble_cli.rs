@@ -5,10 +5,7 @@ mod common;
 use std::path::Path;
 
 use common::{files, qcar_env, stderr, stdout};
-
-fn require_gpu() -> bool {
-    std::env::var("QCAR_REQUIRE_GPU").as_deref() == Ok("1")
-}
+use qcar::ensemble::Precision;
 
 fn qcar(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> std::process::Output {
     qcar_env(args, dir, env)
@@ -21,13 +18,10 @@ fn rows(path: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
-/// Does a GPU adapter exist? (Asks `qcar devices`.)
-fn has_gpu(dir: &Path) -> bool {
-    let o = qcar(&["devices"], dir, &[]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let has = !stdout(&o).contains("no GPU adapter found");
-    assert!(has || !require_gpu(), "QCAR_REQUIRE_GPU=1 but no adapter");
-    has
+/// Does `--backend gpu` find an adapter that runs `precision`? (Skips with the reason
+/// printed when not, or fails where `QCAR_REQUIRE_GPU` demands one.)
+fn has_gpu(precision: Precision) -> bool {
+    common::gpu_for(precision, qcar::backend::GpuOptions::default()).is_some()
 }
 
 const SMALL: [&str; 12] = [
@@ -100,7 +94,7 @@ fn ensemble_csv_on_cpu_and_gpu_agree() {
         ("25", "40")
     );
 
-    if !has_gpu(dir.path()) {
+    if !has_gpu(Precision::F64) {
         return;
     }
     let mut args = SMALL.to_vec();
@@ -157,7 +151,8 @@ fn auto_falls_back_to_cpu_without_adapters() {
 #[test]
 fn auto_leaves_software_adapters_to_be_asked_for() {
     let dir = tempfile::tempdir().unwrap();
-    if !has_gpu(dir.path()) {
+    // f32, so that an adapter without f64 (Mesa's GL one) is a candidate too.
+    if !has_gpu(Precision::F32) {
         return;
     }
     let devices = stdout(&qcar(&["devices"], dir.path(), &[]));
@@ -168,7 +163,17 @@ fn auto_leaves_software_adapters_to_be_asked_for() {
         eprintln!("a hardware adapter exists: auto may take it; nothing to check");
         return;
     }
-    let args = ["ensemble", "--n", "8", "--periods", "10", "--out", "a.csv"];
+    let args = [
+        "ensemble",
+        "--n",
+        "8",
+        "--periods",
+        "10",
+        "--precision",
+        "f32",
+        "--out",
+        "a.csv",
+    ];
     let o = qcar(&args, dir.path(), &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
@@ -227,10 +232,12 @@ fn devices_lists_adapters() {
     let o = qcar(&["devices"], dir.path(), &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
-    if require_gpu() {
+    if common::gpu_required(Precision::F32) {
         assert!(text.contains("[0]"), "{text}");
-        assert!(text.contains("f64 (SHADER_F64): yes"), "{text}");
         assert!(text.contains("storage binding"), "{text}");
+    }
+    if common::gpu_required(Precision::F64) {
+        assert!(text.contains("f64 (SHADER_F64): yes"), "{text}");
     }
 }
 
@@ -271,9 +278,14 @@ fn bench_writes_its_table() {
         let members: f64 = r[3].parse().unwrap();
         assert!((rate * secs - members * 32.0 * 2.0).abs() <= 1e-6 * rate * secs);
     }
-    if require_gpu() {
-        // f32 and f64 on the adapter.
-        assert_eq!(table.iter().filter(|r| &r[0] == "gpu").count(), 4);
+    // Both sizes in f32, and in f64 where the adapter has it.
+    let gpu_rows = table.iter().filter(|r| &r[0] == "gpu").count();
+    if has_gpu(Precision::F64) {
+        assert_eq!(gpu_rows, 4);
+    } else if has_gpu(Precision::F32) {
+        assert_eq!(gpu_rows, 2);
+    } else {
+        assert_eq!(gpu_rows, 0);
     }
 
     // Every instruction set of this CPU, in one precision.

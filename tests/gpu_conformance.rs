@@ -11,21 +11,9 @@ use qcar::ensemble::{Ensemble, EnsembleResult, MemberOutcome, Precision, RunConf
 use qcar::integrate::{MemberStatus, strobe_rk4};
 use qcar::model::{Excitation, N_OBSERVABLES, VehicleParams};
 
-fn gpu(options: GpuOptions) -> Option<GpuBackend> {
-    match GpuBackend::open(None, true, options) {
-        Ok(Some(g)) => {
-            eprintln!("GPU adapter: {:?}", g.adapter_info().name);
-            Some(g)
-        }
-        Ok(None) if std::env::var("QCAR_REQUIRE_GPU").as_deref() == Ok("1") => {
-            panic!("QCAR_REQUIRE_GPU=1 but no GPU adapter was found")
-        }
-        Ok(None) => {
-            eprintln!("no GPU adapter: skipping (set QCAR_REQUIRE_GPU=1 to fail instead)");
-            None
-        }
-        Err(e) => panic!("opening the GPU failed: {e}"),
-    }
+/// A GPU backend that runs `precision`, or `None` (skip) with the reason printed.
+fn gpu(precision: Precision, options: GpuOptions) -> Option<GpuBackend> {
+    common::gpu_for(precision, options)
 }
 
 /// The conformance ensemble: `n` members log-spread over 0.2..30 Hz, amplitudes log-spread
@@ -104,19 +92,23 @@ fn period_of(r: &EnsembleResult, i: usize, tol: f64) -> Option<usize> {
     detect_period(r.strobe(i), &opts)
 }
 
-#[test]
-fn gpu_matches_cpu_reference_in_f64_and_f32() {
-    let Some(gpu) = gpu(GpuOptions::default()) else {
-        return;
-    };
-    let ens = conformance_ensemble(4096);
-    let config = RunConfig {
+fn conformance_config() -> RunConfig {
+    RunConfig {
         steps: StepRule::default(),
         transient_periods: 296,
         record_periods: 4,
         strobe_keep: 64,
         precision: Precision::F64,
+    }
+}
+
+#[test]
+fn gpu_matches_cpu_reference_in_f64() {
+    let Some(gpu) = gpu(Precision::F64, GpuOptions::default()) else {
+        return;
     };
+    let ens = conformance_ensemble(4096);
+    let config = conformance_config();
     let cpu = ReferenceBackend::new(None)
         .run(&ens, &config, &NoProgress)
         .unwrap();
@@ -148,6 +140,18 @@ fn gpu_matches_cpu_reference_in_f64_and_f32() {
         "f64 GPU differs from CPU by {:e}",
         worst.0
     );
+}
+
+#[test]
+fn gpu_matches_cpu_reference_in_f32() {
+    let Some(gpu) = gpu(Precision::F32, GpuOptions::default()) else {
+        return;
+    };
+    let ens = conformance_ensemble(4096);
+    let config = conformance_config();
+    let cpu = ReferenceBackend::new(None)
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
 
     // f32: amplitudes within 1e-3 and the same stroboscopic period, except for members whose
     // attractor legitimately depends on rounding; those are few and are checked to be so.
@@ -221,9 +225,6 @@ fn gpu_matches_cpu_reference_in_f64_and_f32() {
 
 #[test]
 fn divergence_is_flagged_identically() {
-    let Some(gpu) = gpu(GpuOptions::default()) else {
-        return;
-    };
     // Softening suspension: large amplitudes escape, small ones stay bounded.
     let soft = VehicleParams {
         e_s: -1000.0,
@@ -250,6 +251,9 @@ fn divergence_is_flagged_identically() {
         .run(&ens, &config, &NoProgress)
         .unwrap();
     for precision in [Precision::F64, Precision::F32] {
+        let Some(gpu) = gpu(precision, GpuOptions::default()) else {
+            continue;
+        };
         let g = gpu
             .run(
                 &ens,
@@ -343,35 +347,47 @@ fn results_do_not_depend_on_chunking_or_batching() {
         strobe_keep: 12,
         ..RunConfig::default()
     };
-    let Some(whole) = gpu(GpuOptions {
-        chunk_periods: Some(u32::MAX),
-        ..GpuOptions::default()
-    }) else {
+    let Some(whole) = gpu(
+        Precision::F64,
+        GpuOptions {
+            chunk_periods: Some(u32::MAX),
+            ..GpuOptions::default()
+        },
+    ) else {
         return;
     };
     let reference = whole.run(&ens, &config, &NoProgress).unwrap();
     for chunk in [1u32, 7] {
-        let g = gpu(GpuOptions {
-            chunk_periods: Some(chunk),
-            ..GpuOptions::default()
-        })
+        let g = gpu(
+            Precision::F64,
+            GpuOptions {
+                chunk_periods: Some(chunk),
+                ..GpuOptions::default()
+            },
+        )
         .unwrap();
         bitwise_equal(&reference, &g.run(&ens, &config, &NoProgress).unwrap());
     }
     // 30 periods of 400 steps fit one dispatch: "all periods" above was a single dispatch.
     assert_eq!(reference.members[0].steps_per_period, 400);
     // An artificially small binding limit (16 KiB: 42 members per batch) and dispatch budget.
-    let g = gpu(GpuOptions {
-        max_binding_bytes: Some(16 << 10),
-        chunk_periods: Some(5),
-        ..GpuOptions::default()
-    })
+    let g = gpu(
+        Precision::F64,
+        GpuOptions {
+            max_binding_bytes: Some(16 << 10),
+            chunk_periods: Some(5),
+            ..GpuOptions::default()
+        },
+    )
     .unwrap();
     bitwise_equal(&reference, &g.run(&ens, &config, &NoProgress).unwrap());
-    let g = gpu(GpuOptions {
-        max_batch_bytes: 64 * 1024,
-        ..GpuOptions::default()
-    })
+    let g = gpu(
+        Precision::F64,
+        GpuOptions {
+            max_batch_bytes: 64 * 1024,
+            ..GpuOptions::default()
+        },
+    )
     .unwrap();
     bitwise_equal(&reference, &g.run(&ens, &config, &NoProgress).unwrap());
     // And the CPU backend agrees with all of them.
@@ -405,7 +421,7 @@ fn long_periods_are_split_over_dispatches() {
         strobe_keep: 4,
         ..RunConfig::default()
     };
-    let Some(default) = gpu(GpuOptions::default()) else {
+    let Some(default) = gpu(Precision::F64, GpuOptions::default()) else {
         return;
     };
     let r = default.run(&ens, &config, &NoProgress).unwrap();
@@ -422,17 +438,20 @@ fn long_periods_are_split_over_dispatches() {
         assert!(d <= 1e-11, "member {i}: {d:e}");
     }
     // Finer splits give bit-identical results.
-    let fine = gpu(GpuOptions {
-        max_steps_per_dispatch: 1000,
-        ..GpuOptions::default()
-    })
+    let fine = gpu(
+        Precision::F64,
+        GpuOptions {
+            max_steps_per_dispatch: 1000,
+            ..GpuOptions::default()
+        },
+    )
     .unwrap();
     bitwise_equal(&r, &fine.run(&ens, &config, &NoProgress).unwrap());
 }
 
 #[test]
 fn paper_case_in_a_large_ensemble_matches_single_run() {
-    let Some(gpu) = gpu(GpuOptions::default()) else {
+    let Some(gpu) = gpu(Precision::F64, GpuOptions::default()) else {
         return;
     };
     // 4096 members around 1 Hz; member 1000 is the paper's case from rest.
@@ -512,7 +531,7 @@ fn a_million_members_fit_in_a_gibibyte() {
     let per_member = qcar::backend::gpu::member_device_bytes(16, Precision::F32);
     assert_eq!(per_member, (53 + 8 * 16) * 4 + 28);
     assert!(1_000_000 * per_member < 1 << 30);
-    let Some(gpu) = gpu(GpuOptions::default()) else {
+    let Some(gpu) = gpu(Precision::F32, GpuOptions::default()) else {
         return;
     };
     let mut ens = Ensemble::new(VehicleParams::default());
@@ -564,12 +583,12 @@ fn a_million_members_fit_in_a_gibibyte() {
 /// fuse a WGSL `fma` and may round division differently.
 #[test]
 fn gpu_and_fast_cpu_kernels_agree_step_for_step() {
-    let Some(gpu) = gpu(GpuOptions::default()) else {
-        return;
-    };
     let ens = conformance_ensemble(512);
     let cpu = qcar::backend::CpuBackend::new(None);
     for (precision, tolerance) in [(Precision::F64, 1e-12), (Precision::F32, 1e-4)] {
+        let Some(gpu) = gpu(precision, GpuOptions::default()) else {
+            continue;
+        };
         let config = RunConfig {
             transient_periods: 16,
             record_periods: 4,
@@ -600,11 +619,11 @@ fn gpu_and_fast_cpu_kernels_agree_step_for_step() {
 /// same code measures lavapipe against the CPU backend and must name the faster.
 #[test]
 fn calibration_picks_the_faster_backend() {
-    let Some(gpu) = gpu(GpuOptions::default()) else {
-        return;
-    };
     let cpu = qcar::backend::CpuBackend::new(None);
     for precision in [Precision::F32, Precision::F64] {
+        let Some(gpu) = gpu(precision, GpuOptions::default()) else {
+            continue;
+        };
         let (best, rates) = qcar::backend::calibrate::fastest(&[&gpu, &cpu], precision).unwrap();
         eprintln!(
             "{precision:?}: calibration rates gpu {:.3e}, cpu {:.3e}",

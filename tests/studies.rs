@@ -5,7 +5,7 @@ mod common;
 
 use common::{num, read_records};
 use qcar::analysis::attractors::{Features, Kind, MatchOptions, cluster, same_attractor};
-use qcar::backend::{CpuBackend, GpuBackend, GpuOptions, NoProgress};
+use qcar::backend::{CpuBackend, GpuOptions, NoProgress};
 use qcar::model::{Excitation, VehicleParams};
 use qcar::studies::basin::{BasinSpec, Plane, label_pixels, run_basin};
 use qcar::studies::map::{AxisSpec, MapSpec, SecondAxis, run_map};
@@ -247,17 +247,13 @@ fn basin_inside_the_window_agrees_on_cpu_and_gpu() {
             .map(|a| (a.label, a.kind, a.fraction))
             .collect::<Vec<_>>()
     );
-    let gpu = match GpuBackend::open(None, true, GpuOptions::default()) {
-        Ok(Some(g)) => g,
-        _ if std::env::var("QCAR_REQUIRE_GPU").as_deref() == Ok("1") => {
-            panic!("QCAR_REQUIRE_GPU=1 but no GPU adapter")
-        }
-        _ => return,
-    };
     for precision in [
         qcar::ensemble::Precision::F64,
         qcar::ensemble::Precision::F32,
     ] {
+        let Some(gpu) = common::gpu_for(precision, GpuOptions::default()) else {
+            continue;
+        };
         let spec = BasinSpec {
             converge: ConvergeOptions {
                 precision,

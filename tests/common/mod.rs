@@ -112,3 +112,53 @@ pub fn max_rel_error(got: &[[f64; 4]], want: &[[f64; 4]]) -> f64 {
         .flat_map(|(g, w)| (0..4).map(move |c| (g[c] - w[c]).abs() / scale[c]))
         .fold(0.0, f64::max)
 }
+
+/// Whether `QCAR_REQUIRE_GPU` demands that a GPU test in `precision` runs: `1` (or
+/// `all`) demands every GPU test, `f32` those that need only f32 (a GL-only machine,
+/// whose adapter has no f64), anything else none.
+pub fn gpu_required(precision: qcar::ensemble::Precision) -> bool {
+    match std::env::var("QCAR_REQUIRE_GPU").as_deref() {
+        Ok("1") | Ok("all") => true,
+        Ok("f32") => precision == qcar::ensemble::Precision::F32,
+        _ => false,
+    }
+}
+
+/// A GPU backend that can run `precision`, or `None` with the reason printed (the test
+/// then skips), unless [`gpu_required`] demands one, in which case the test fails.
+pub fn gpu_for(
+    precision: qcar::ensemble::Precision,
+    options: qcar::backend::GpuOptions,
+) -> Option<qcar::backend::GpuBackend> {
+    use qcar::ensemble::Precision;
+    let need_f64 = precision == Precision::F64;
+    let found = qcar::backend::GpuBackend::open(None, need_f64, options)
+        .unwrap_or_else(|e| panic!("opening the GPU failed: {e}"));
+    let reason = match found {
+        None => "no GPU adapter".to_string(),
+        Some(g) if need_f64 && !g.supports_f64() => format!(
+            "the only adapters ({}, {:?}) have no f64 (SHADER_F64)",
+            g.adapter_info().name,
+            g.adapter_info().backend
+        ),
+        Some(g) => {
+            eprintln!(
+                "GPU adapter for {}: {} ({:?})",
+                precision.label(),
+                g.adapter_info().name,
+                g.adapter_info().backend
+            );
+            return Some(g);
+        }
+    };
+    assert!(
+        !gpu_required(precision),
+        "QCAR_REQUIRE_GPU={} but {reason}",
+        std::env::var("QCAR_REQUIRE_GPU").unwrap_or_default()
+    );
+    eprintln!(
+        "skipping the {} GPU part: {reason} (QCAR_REQUIRE_GPU=1 makes this a failure)",
+        precision.label()
+    );
+    None
+}
