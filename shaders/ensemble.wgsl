@@ -7,6 +7,9 @@
 // observables, extremes refined by a parabola through the last three samples
 // (src/analysis/extrema.rs), stroboscopic points in a ring of K slots.
 //
+// The bindings, strides and the Dispatch block are mirrored in src/backend/gpu/layout.rs;
+// a test there parses this file and checks the two agree.
+//
 // One source serves both precisions: for f64 runs the host substitutes f64 for f32 in
 // the next line, and only there.
 alias real = f32;
@@ -29,6 +32,8 @@ const MEMBER_U32_STRIDE: u32 = 3u;
 // Observables in order: x1, x2, travel, tyre force, body acceleration; the first four
 // travel as a vec4, the body acceleration as a scalar.
 const STATE_STRIDE: u32 = 24u;
+// Per-member status: 0 running, 1 diverged; then the 0-based period of the divergence.
+const STATUS_STRIDE: u32 = 2u;
 
 struct Dispatch {
     // Members in this batch.
@@ -61,7 +66,6 @@ struct Dispatch {
 @group(0) @binding(4) var<storage, read> table: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read_write> state: array<real>;
 @group(0) @binding(6) var<storage, read_write> strobe: array<real>;
-// Per member: 0 running, 1 diverged; then the 0-based period of the divergence.
 @group(0) @binding(7) var<storage, read_write> status: array<u32>;
 
 struct Vehicle {
@@ -130,7 +134,7 @@ fn vertex1(a: real, b: real, c: real, used: bool) -> real {
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let member = gid.x;
-    if member >= cfg.member_count || status[2u * member] != 0u {
+    if member >= cfg.member_count || status[STATUS_STRIDE * member] != 0u {
         return;
     }
     let ub = member * MEMBER_U32_STRIDE;
@@ -256,7 +260,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     state[sb + 22u] = prev2.w;
     state[sb + 23u] = prev2_acc;
     if diverged {
-        status[2u * member] = 1u;
-        status[2u * member + 1u] = diverged_period;
+        status[STATUS_STRIDE * member] = 1u;
+        status[STATUS_STRIDE * member + 1u] = diverged_period;
     }
 }

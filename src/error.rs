@@ -1,5 +1,6 @@
-//! Typed errors of the library. The binary maps them to exit codes:
-//! input errors (bad parameters, bad configuration) exit with status 2.
+//! Typed errors of the library. They carry data, not advice: the command line (`cli`)
+//! phrases them for its users, names their flags and picks the exit status (input errors
+//! exit with status 2).
 
 use std::path::PathBuf;
 
@@ -9,7 +10,8 @@ pub enum QcarError {
     /// A parameter is outside its allowed range. Raised before any work starts.
     #[error("invalid {field} = {value}: must be {allowed}")]
     InvalidParameter {
-        /// Name of the field as the user spells it (`k_s`, `f`, `steps_per_period`).
+        /// Name of the field (`k_s`, `f_min`, `steps_per_period`); the command line
+        /// replaces it with the flag the user typed.
         field: String,
         /// The offending value, as given.
         value: String,
@@ -44,13 +46,32 @@ pub enum QcarError {
         source: csv::Error,
     },
 
-    /// The adaptive reference integrator gave up.
-    #[error("adaptive integrator (DOP853) failed: {0}")]
+    /// An integrator gave up (the message names it).
+    #[error("integration failed: {0}")]
     Integration(String),
 
-    /// The CPU backend could not start its threads.
-    #[error("CPU backend: {0}")]
-    Cpu(String),
+    /// A computation found its inputs inconsistent in a way validation should have
+    /// prevented (a bug, reported instead of a panic).
+    #[error("internal error: {0}")]
+    Internal(String),
+
+    /// A pool of worker threads could not be started.
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// The operating system's reason.
+        message: String,
+    },
+
+    /// The CPU backend was asked for an instruction set this machine lacks.
+    #[error("this CPU cannot run the {requested} kernel (it supports: {supported})")]
+    UnsupportedSimd {
+        /// The instruction set asked for.
+        requested: String,
+        /// Those this machine has, comma-separated.
+        supported: String,
+    },
 
     /// Drawing or encoding a plot failed.
     #[error("plot: {0}")]
@@ -65,9 +86,57 @@ pub enum QcarError {
         message: String,
     },
 
-    /// A GPU adapter, device or buffer operation failed.
-    #[error("GPU: {0}")]
-    Gpu(String),
+    /// A GPU backend was asked for, but no adapter exists.
+    #[error("no GPU adapter found")]
+    NoAdapter,
+
+    /// A backend cannot compute in the precision asked for.
+    #[error("{backend} cannot run {precision} (it lacks {missing})")]
+    UnsupportedPrecision {
+        /// The backend or adapter.
+        backend: String,
+        /// `f32` or `f64`.
+        precision: &'static str,
+        /// The missing capability (`SHADER_F64`).
+        missing: &'static str,
+    },
+
+    /// One member, or one forcing table, needs more than a device limit allows.
+    #[error(
+        "{what} needs {needed} bytes in one binding, more than the {limit} bytes {adapter} allows"
+    )]
+    DeviceLimit {
+        /// The adapter.
+        adapter: String,
+        /// What does not fit (`one member with 64 stroboscopic slots`).
+        what: String,
+        /// Bytes needed.
+        needed: u64,
+        /// Bytes allowed.
+        limit: u64,
+    },
+
+    /// The device ran out of memory.
+    #[error("{operation}: out of device memory on {adapter}: {message}")]
+    DeviceMemory {
+        /// The adapter.
+        adapter: String,
+        /// What was being done.
+        operation: String,
+        /// wgpu's message.
+        message: String,
+    },
+
+    /// A GPU operation failed (device lost, validation, mapping).
+    #[error("{operation} on {adapter}: {message}")]
+    Gpu {
+        /// The adapter.
+        adapter: String,
+        /// What was being done.
+        operation: String,
+        /// wgpu's message.
+        message: String,
+    },
 }
 
 impl QcarError {
@@ -88,8 +157,28 @@ impl QcarError {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            QcarError::InvalidParameter { .. } | QcarError::Config { .. } | QcarError::Shard { .. }
+            QcarError::InvalidParameter { .. }
+                | QcarError::Config { .. }
+                | QcarError::Shard { .. }
+                | QcarError::UnsupportedSimd { .. }
         )
+    }
+
+    /// The same error with `prefix` before the field name of an invalid parameter
+    /// (`member[3].` + `f`); other errors pass unchanged.
+    pub fn with_field_prefix(self, prefix: &str) -> Self {
+        match self {
+            QcarError::InvalidParameter {
+                field,
+                value,
+                allowed,
+            } => QcarError::InvalidParameter {
+                field: format!("{prefix}{field}"),
+                value,
+                allowed,
+            },
+            other => other,
+        }
     }
 }
 

@@ -9,10 +9,8 @@ fn main() -> ExitCode {
     match qcar::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // Bad input exits with status 2, like a clap usage error.
-            let code = if e.is_input_error() { 2 } else { 1 };
-            eprintln!("error: {:#}", anyhow::Error::from(e));
-            ExitCode::from(code)
+            eprintln!("error: {}", qcar::cli::explain(&e));
+            ExitCode::from(qcar::cli::exit_code(&e))
         }
     }
 }

@@ -86,7 +86,34 @@ fn simulate_writes_trajectory_and_strobe() {
         .parse()
         .unwrap();
     assert!((25..=35).contains(&transient), "{text}");
-    assert_eq!(files(dir.path()), ["strobe.csv", "traj.csv"]);
+    assert_eq!(
+        files(dir.path()),
+        [
+            "strobe.csv",
+            "strobe.meta.json",
+            "traj.csv",
+            "traj.meta.json"
+        ]
+    );
+    // Each CSV's provenance: version, the command line, the vehicle, precision, date.
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("traj.meta.json")).unwrap())
+            .unwrap();
+    assert!(meta["qcar_version"].as_str().unwrap().starts_with("qcar "));
+    let line: Vec<&str> = meta["command_line"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(line[1..4], ["simulate", "--periods", "300"]);
+    assert_eq!(meta["vehicle"]["m_body"], 400.0);
+    assert_eq!(meta["precision"], "f64");
+    let date = meta["date"].as_str().unwrap();
+    assert!(
+        date.len() == 20 && date.ends_with('Z') && date.as_bytes()[10] == b'T',
+        "{date}"
+    );
 
     let traj = std::fs::read_to_string(dir.path().join("traj.csv")).unwrap();
     let mut lines = traj.lines();
@@ -247,16 +274,19 @@ fn assert_rejected(extra: &[&str], field: &str) {
 
 #[test]
 fn simulate_rejects_bad_input_before_writing() {
-    assert_rejected(&["--f", "0"], "invalid f = 0");
-    assert_rejected(&["--f", "-2"], "invalid f = -2");
-    assert_rejected(&["--phi0", "-0.1"], "invalid phi0 = -0.1");
-    assert_rejected(&["--periods", "0"], "invalid periods = 0");
-    assert_rejected(&["--steps-per-period", "3"], "invalid steps_per_period = 3");
-    assert_rejected(&["--every", "0"], "invalid every = 0");
-    assert_rejected(&["--y0", "0,0,nan,0"], "invalid y0");
+    assert_rejected(&["--f", "0"], "invalid --f = 0");
+    assert_rejected(&["--f", "-2"], "invalid --f = -2");
+    assert_rejected(&["--phi0", "-0.1"], "invalid --phi0 = -0.1");
+    assert_rejected(&["--periods", "0"], "invalid --periods = 0");
+    assert_rejected(
+        &["--steps-per-period", "3"],
+        "invalid --steps-per-period = 3",
+    );
+    assert_rejected(&["--every", "0"], "invalid --every = 0");
+    assert_rejected(&["--y0", "0,0,nan,0"], "invalid --y0");
     assert_rejected(&["--y0", "1,2,3"], "y0");
-    assert_rejected(&["--y0=-0.1,0,0,nan"], "invalid y0");
-    assert_rejected(&["--period-tol", "0"], "invalid period_tol = 0");
+    assert_rejected(&["--y0=-0.1,0,0,nan"], "invalid --y0");
+    assert_rejected(&["--period-tol", "0"], "invalid --period-tol = 0");
     assert_rejected(&["--param", "m_body=0"], "invalid m_body = 0");
     assert_rejected(&["--param", "m_wheel=-1"], "invalid m_wheel = -1");
     assert_rejected(&["--param", "k_s=0"], "invalid k_s = 0");

@@ -206,24 +206,33 @@ fn assert_rejected(extra: &[&str], needle: &str) {
 
 #[test]
 fn ensemble_rejects_bad_input_before_work() {
-    assert_rejected(&["--f-min", "0"], "invalid f_min = 0");
-    assert_rejected(&["--f-min", "3", "--f-max", "2"], "invalid f_max = 2");
-    assert_rejected(&["--n", "0"], "invalid n = 0");
-    assert_rejected(&["--record", "0"], "invalid record = 0");
-    assert_rejected(&["--record", "11"], "invalid record = 11");
-    assert_rejected(&["--strobe-keep", "0"], "invalid strobe_keep = 0");
-    assert_rejected(&["--phi0", "-1"], "invalid phi0 = -1");
-    assert_rejected(&["--steps-per-period", "2"], "invalid steps_per_period = 2");
-    assert_rejected(&["--threads", "0"], "invalid threads = 0");
+    assert_rejected(&["--f-min", "0"], "invalid --f-min = 0");
+    assert_rejected(&["--f-min", "3", "--f-max", "2"], "invalid --f-max = 2");
+    assert_rejected(&["--n", "0"], "invalid --n = 0");
+    assert_rejected(&["--record", "0"], "invalid --record = 0");
+    assert_rejected(
+        &["--record", "11"],
+        "invalid --record = 11: must be <= --periods = 10",
+    );
+    assert_rejected(&["--strobe-keep", "0"], "invalid --strobe-keep = 0");
+    assert_rejected(&["--phi0", "-1"], "invalid --phi0 = -1");
+    assert_rejected(
+        &["--steps-per-period", "2"],
+        "invalid --steps-per-period = 2",
+    );
+    assert_rejected(&["--threads", "0"], "invalid --threads = 0");
     assert_rejected(&["--param", "b_s=-3"], "invalid b_s = -3");
     assert_rejected(&["--precision", "f16"], "f16");
     assert_rejected(&["--backend", "tpu"], "tpu");
     assert_rejected(
         &["--adapter", "no-such-adapter"],
-        "invalid adapter = no-such-adapter",
+        "invalid --adapter = no-such-adapter",
     );
     // Frequencies so low that a period needs more than 2^24 steps.
-    assert_rejected(&["--f-min", "1e-5", "--f-max", "1e-4"], "steps_per_period");
+    assert_rejected(
+        &["--f-min", "1e-5", "--f-max", "1e-4"],
+        "invalid --f-min = 0.00001: must be a frequency whose period takes at most 16777216 RK4 steps",
+    );
 }
 
 #[test]

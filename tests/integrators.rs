@@ -5,6 +5,7 @@ mod common;
 
 use common::{max_rel_error, num, read_records, trajectory_case};
 use qcar::analysis::{PeriodOptions, detect_period, transient_length};
+use qcar::integrate::dimensionless::rk4_step_dimensionless;
 use qcar::integrate::dop853::run_dop853;
 use qcar::integrate::{Dop853Options, ForcingTable, Observer, Rk4Member, strobe_rk4};
 use qcar::model::{Dimensionless, Excitation, State, VehicleParams};
@@ -136,7 +137,7 @@ fn dimensionless_form_equals_si_form() {
         let mut scaled = vec![case.y[0]];
         let mut step: u64 = 0;
         while scaled.len() < si.len() {
-            y = dimless.rk4_step(&y, (step % n as u64) as u32, &table);
+            y = rk4_step_dimensionless(&dimless, &y, (step % n as u64) as u32, &table);
             step += 1;
             if step.is_multiple_of(every) {
                 scaled.push(dimless.state_to_si(&y));

@@ -6,11 +6,12 @@ mod common;
 use common::{num, read_records};
 use qcar::analysis::attractors::{Features, Kind, MatchOptions, cluster, same_attractor};
 use qcar::backend::{CpuBackend, GpuOptions, NoProgress};
+use qcar::ensemble::axis;
 use qcar::model::{Excitation, VehicleParams};
-use qcar::studies::basin::{BasinSpec, Plane, label_pixels, run_basin};
+use qcar::studies::basin::{BasinSpec, Plane, label_basin, run_basin};
 use qcar::studies::map::{AxisSpec, MapSpec, SecondAxis, run_map};
 use qcar::studies::sweep::{Direction, SweepSpec, run_sweep};
-use qcar::studies::{ConvergeOptions, IcBox, IcMode, axis};
+use qcar::studies::{AttractorMapper, ConvergeOptions, IcBox, IcMode};
 
 fn sweep_spec(frequencies: Vec<f64>, phi0: f64, multistart: usize) -> SweepSpec {
     SweepSpec {
@@ -21,8 +22,7 @@ fn sweep_spec(frequencies: Vec<f64>, phi0: f64, multistart: usize) -> SweepSpec 
         multistart,
         ic_mode: IcMode::Random { seed: 1 },
         ic_box: IcBox::default(),
-        converge: ConvergeOptions::default(),
-        matching: MatchOptions::default(),
+        mapper: AttractorMapper::default(),
     }
 }
 
@@ -136,8 +136,7 @@ fn large_amplitude_has_a_hysteresis_window_with_two_attractors() {
         ics: 32,
         ic_mode: IcMode::Random { seed: 7 },
         ic_box: IcBox::default(),
-        converge: ConvergeOptions::default(),
-        matching: MatchOptions::default(),
+        mapper: AttractorMapper::default(),
     };
     let cells = run_map(
         &CpuBackend::new(None),
@@ -189,8 +188,7 @@ fn parameter_axis_map_varies_the_vehicle() {
         ics: 1,
         ic_mode: IcMode::Lattice,
         ic_box: IcBox::default(),
-        converge: ConvergeOptions::default(),
-        matching: MatchOptions::default(),
+        mapper: AttractorMapper::default(),
     };
     let cells = run_map(&CpuBackend::new(None), &map, 0..3, &NoProgress).unwrap();
     let t: Vec<f64> = cells.iter().map(|c| c.max_transmissibility(1)).collect();
@@ -219,8 +217,7 @@ fn basin_spec() -> BasinSpec {
         y_range: (-150.0, 150.0),
         res: (36, 36),
         fixed: [0.0; 4],
-        converge: ConvergeOptions::default(),
-        matching: MatchOptions::default(),
+        mapper: AttractorMapper::default(),
     }
 }
 
@@ -229,7 +226,8 @@ fn basin_inside_the_window_agrees_on_cpu_and_gpu() {
     let spec = basin_spec();
     let all = 0..spec.pixel_count();
     let cpu = run_basin(&CpuBackend::new(None), &spec, all.clone(), &NoProgress).unwrap();
-    let (labels, attractors) = label_pixels(&spec, &cpu);
+    let basin = label_basin(&spec, cpu);
+    let (labels, attractors) = (basin.labels, basin.attractors);
     assert!(attractors.len() >= 2, "{attractors:?}");
     let total: f64 = attractors.iter().map(|a| a.fraction).sum();
     assert!((total - 1.0).abs() < 1e-12);
@@ -255,14 +253,18 @@ fn basin_inside_the_window_agrees_on_cpu_and_gpu() {
             continue;
         };
         let spec = BasinSpec {
-            converge: ConvergeOptions {
-                precision,
-                ..spec.converge
+            mapper: AttractorMapper {
+                converge: ConvergeOptions {
+                    precision,
+                    ..spec.mapper.converge
+                },
+                ..spec.mapper
             },
             ..spec.clone()
         };
         let g = run_basin(&gpu, &spec, all.clone(), &NoProgress).unwrap();
-        let (glabels, gattractors) = label_pixels(&spec, &g);
+        let gbasin = label_basin(&spec, g);
+        let (glabels, gattractors) = (gbasin.labels, gbasin.attractors);
         assert_eq!(gattractors.len(), attractors.len(), "{precision:?}");
         let same = labels.iter().zip(&glabels).filter(|(a, b)| a == b).count();
         let share = same as f64 / labels.len() as f64;

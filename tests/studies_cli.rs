@@ -47,7 +47,13 @@ fn sweep_cli_reproduces_the_reference_sweep() {
     assert!(!out.contains("hysteresis"), "{out}");
     assert_eq!(
         files(dir.path()),
-        ["sweep.csv", "sweep.png", "sweep_jumps.csv"]
+        [
+            "sweep.csv",
+            "sweep.meta.json",
+            "sweep.png",
+            "sweep_jumps.csv",
+            "sweep_jumps.meta.json"
+        ]
     );
     assert_eq!(png_size(&dir.path().join("sweep.png")), (1000, 1100));
     assert_eq!(rows(&dir.path().join("sweep_jumps.csv")).len(), 0);
@@ -128,16 +134,41 @@ fn strobe_cli_reports_period_one_and_the_transient() {
     );
 }
 
+/// The verdicts of a paper run, by claim id, from its claims.csv.
+fn verdicts(dir: &Path) -> Vec<(String, String)> {
+    let path = dir.join("claims.csv");
+    let mut r = csv::Reader::from_path(&path).unwrap();
+    assert_eq!(
+        r.headers().unwrap().iter().collect::<Vec<_>>(),
+        ["claim", "verdict", "measured", "paper"]
+    );
+    rows(&path)
+        .iter()
+        .map(|r| (r[0].to_string(), r[1].to_string()))
+        .collect()
+}
+
 #[test]
 fn paper_report_sets_the_claims_beside_the_results() {
     let dir = tempfile::tempdir().unwrap();
     let out = ok(&["paper", "--out", "p", "--backend", "cpu"], dir.path());
     assert!(out.contains("stroboscopic period 1"), "{out}");
+    // The case study: two peaks, no jump, period 1, a transient of about 29 periods.
+    assert_eq!(
+        verdicts(&dir.path().join("p")),
+        [
+            ("two_peaks".to_string(), "confirmed".to_string()),
+            ("jump_at_upper_peak".into(), "not reproduced".into()),
+            ("period_4t_at_1hz".into(), "not reproduced".into()),
+            ("transient_34_periods".into(), "confirmed".into()),
+        ]
+    );
     let report = std::fs::read_to_string(dir.path().join("p/report.md")).unwrap();
     assert!(report.contains("period 4T"), "{report}");
-    assert!(report.contains("stroboscopic period 1;"), "{report}");
+    assert!(report.contains("stroboscopic period 1 over"), "{report}");
+    assert!(report.contains("the paper's case study"), "{report}");
     let t: usize = report
-        .split("transient ")
+        .split("lasts ")
         .nth(1)
         .unwrap()
         .split_whitespace()
@@ -146,7 +177,10 @@ fn paper_report_sets_the_claims_beside_the_results() {
         .parse()
         .unwrap();
     assert!((25..=35).contains(&t), "transient {t}");
-    assert!(report.contains("0 jumps"), "{report}");
+    assert!(
+        report.contains("0 jumps in the up and down sweeps"),
+        "{report}"
+    );
     assert!(report.contains("reports period 4"), "{report}");
     assert!(report.contains("body resonance"));
     for (name, size) in [
@@ -163,9 +197,21 @@ fn paper_report_sets_the_claims_beside_the_results() {
     }
     let strobe = rows(&dir.path().join("p/fig6_9_strobe.csv"));
     assert_eq!(strobe.len(), 5001);
-    // The body peak in the report agrees with physics.md.
+    // Every CSV has its provenance beside it.
+    for f in files(&dir.path().join("p")) {
+        if let Some(stem) = f.strip_suffix(".csv") {
+            assert!(
+                dir.path()
+                    .join("p")
+                    .join(format!("{stem}.meta.json"))
+                    .exists(),
+                "{f}"
+            );
+        }
+    }
+    // The body peak in the report agrees with the linear model's 0.535 Hz.
     let body: f64 = report
-        .split("body peak ")
+        .split("body peak found (")
         .nth(1)
         .unwrap()
         .split_whitespace()
@@ -174,6 +220,33 @@ fn paper_report_sets_the_claims_beside_the_results() {
         .parse()
         .unwrap();
     assert!((body - 0.535).abs() < 0.005, "body peak {body}");
+
+    // A much stiffer tyre spring (e_t = 3e6 N/m^3) bends the wheel resonance: at the same
+    // amplitude the sweeps jump near the upper peak, and the verdict follows, computed.
+    let stiff = tempfile::tempdir().unwrap();
+    ok(
+        &[
+            "paper",
+            "--out",
+            "p",
+            "--backend",
+            "cpu",
+            "--param",
+            "e_t=3e6",
+            "--no-plot",
+        ],
+        stiff.path(),
+    );
+    let v = verdicts(&stiff.path().join("p"));
+    assert_eq!(
+        v[1],
+        ("jump_at_upper_peak".into(), "confirmed".into()),
+        "{v:?}"
+    );
+    let report = std::fs::read_to_string(stiff.path().join("p/report.md")).unwrap();
+    assert!(report.contains("e_t = 3000000"), "{report}");
+    assert!(!report.contains("the paper's case study"), "{report}");
+    assert!(!stiff.path().join("p/fig2_transmission_x1.png").exists());
 }
 
 const MAP: [&str; 16] = [
@@ -322,7 +395,7 @@ fn sharded_map_and_basin_merge_to_the_whole_run() {
             "{whole_name} differs between the whole and the merged basin"
         );
     }
-    assert_eq!(png_size(&whole.path().join("b.png")), (900, 820));
+    assert_eq!(png_size(&whole.path().join("b.png")), (980, 820));
     let labels = rows(&whole.path().join("b_attractors.csv"));
     let total: f64 = labels.iter().map(|r| r[4].parse::<f64>().unwrap()).sum();
     assert!((total - 1.0).abs() < 1e-12);
@@ -344,36 +417,50 @@ fn rejected(args: &[&str], needle: &str) {
 
 #[test]
 fn studies_reject_bad_input_before_work() {
-    rejected(&["sweep", "--f-max", "0.05"], "invalid f_max = 0.05");
-    rejected(&["sweep", "--n", "0"], "invalid n = 0");
-    rejected(&["sweep", "--f-min", "0", "--linear"], "invalid f = 0");
-    rejected(&["sweep", "--phi0", "0.05,-1"], "invalid phi0 = -1");
-    rejected(&["sweep", "--record", "0"], "invalid record_periods = 0");
-    rejected(&["sweep", "--record", "8"], "invalid record_periods = 8");
-    rejected(&["sweep", "--chunk", "8"], "invalid record_periods = 16");
     rejected(
-        &["sweep", "--multistart", "4", "--ic-gain", "0"],
-        "invalid ic_gain = 0",
+        &["sweep", "--f-max", "0.05"],
+        "invalid --f-max = 0.05: must be > --f-min = 0.1",
+    );
+    rejected(&["sweep", "--n", "0"], "invalid --n = 0");
+    rejected(
+        &["sweep", "--f-min", "0", "--f-scale", "linear"],
+        "invalid --f-min = 0",
+    );
+    rejected(&["sweep", "--phi0", "0.05,-1"], "invalid --phi0 = -1");
+    rejected(&["sweep", "--record", "0"], "invalid --record = 0");
+    rejected(
+        &["sweep", "--record", "8"],
+        "invalid --record = 8: must be >= --p-max = 16",
+    );
+    rejected(&["sweep", "--chunk", "8"], "invalid --record = 16");
+    rejected(
+        &["sweep", "--ics", "4", "--ic-gain", "0"],
+        "invalid --ic-gain = 0",
     );
     rejected(&["sweep", "--direction", "sideways"], "sideways");
-    rejected(&["sweep", "--tol", "2"], "invalid amplitude_tol = 2");
+    rejected(&["sweep", "--tol", "2"], "invalid --tol = 2");
     rejected(
         &["sweep", "--max-periods", "10"],
-        "invalid max_periods = 10",
+        "invalid --max-periods = 10",
     );
-    rejected(&["map", "--nf", "0"], "invalid nf = 0");
-    rejected(&["map", "--ny", "0"], "invalid ny = 0");
+    rejected(&["sweep", "--plot", "s.pdf"], "invalid --plot = s.pdf");
+    rejected(
+        &["sweep", "--f-min", "1e-5", "--f-max", "1e-3"],
+        "invalid --f-min = 0.00001",
+    );
+    rejected(&["map", "--nf", "0"], "invalid --nf = 0");
+    rejected(&["map", "--ny", "0"], "invalid --ny = 0");
     rejected(
         &["map", "--y-min", "2", "--y-max", "1"],
-        "invalid phi0_m_max = 1",
+        "invalid --y-max = 1: must be > --y-min = 2",
     );
     rejected(
-        &["map", "--f-min", "-1", "--f-linear"],
-        "invalid f_min = -1",
+        &["map", "--f-min", "-1", "--f-scale", "linear"],
+        "invalid --f-min = -1",
     );
     rejected(
         &["map", "--y-param", "mass", "--y-min", "1", "--y-max", "2"],
-        "invalid y_param = mass",
+        "invalid --y-param = mass",
     );
     rejected(
         &[
@@ -384,26 +471,141 @@ fn studies_reject_bad_input_before_work() {
             "-5",
             "--y-max",
             "5",
-            "--y-linear",
+            "--y-scale",
+            "linear",
         ],
-        "invalid k_t = -5",
+        "invalid --y-min = -5",
     );
-    rejected(&["map", "--ics", "0"], "invalid ics = 0");
+    rejected(
+        &[
+            "map",
+            "--y-min",
+            "-1",
+            "--y-max",
+            "1",
+            "--y-scale",
+            "linear",
+        ],
+        "invalid --y-min = -1",
+    );
+    rejected(&["map", "--ics", "0"], "invalid --ics = 0");
     rejected(&["map", "--shard", "3/3"], "shard 3/3");
     rejected(&["map", "--shard", "1-3"], "expected I/N");
-    rejected(&["basin", "--res", "0x10"], "invalid res = 0x10");
+    rejected(&["basin", "--res", "0x10"], "invalid --res = 0x10");
     rejected(&["basin", "--res", "10"], "expected WxH");
     rejected(&["basin", "--plane", "x1:y9"], "unknown plane `x1:y9`");
-    rejected(&["basin", "--x-range", "5,1"], "invalid x_range = 5,1");
-    rejected(&["basin", "--f", "0"], "invalid f = 0");
-    rejected(&["basin", "--phi0", "-1"], "invalid phi0 = -1");
-    rejected(&["basin", "--fixed", "0,nan,0,0"], "invalid fixed");
-    rejected(&["strobe", "--periods", "0"], "invalid periods = 0");
+    rejected(
+        &["basin", "--x-min", "5", "--x-max", "1"],
+        "invalid --x-max = 1: must be finite and > --x-min = 5",
+    );
+    rejected(&["basin", "--x-range", "5,1"], "invalid --x-max = 1");
+    rejected(&["basin", "--f", "0"], "invalid --f = 0");
+    rejected(&["basin", "--phi0", "-1"], "invalid --phi0 = -1");
+    rejected(&["basin", "--fixed", "0,nan,0,0"], "invalid --fixed");
+    rejected(&["strobe", "--periods", "0"], "invalid --periods = 0");
     rejected(
         &["strobe", "--periods", "10", "--skip", "11"],
-        "invalid skip = 11",
+        "invalid --skip = 11",
     );
-    rejected(&["strobe", "--f=-1"], "invalid f = -1");
+    rejected(&["strobe", "--f=-1"], "invalid --f = -1");
+    rejected(&["strobe", "--f", "-1"], "invalid --f = -1");
     rejected(&["strobe", "--y0", "1,2"], "y0");
+    rejected(&["paper", "--phi0", "-1"], "invalid --phi0 = -1");
+    rejected(&["paper", "--param", "k_s=0"], "invalid k_s = 0");
     rejected(&["merge"], "SHARD");
+}
+
+/// Negative values go in without `=`, old spellings of flags keep working, `--plot` picks
+/// the format from its extension and `--no-plot` and `-q` do what they say.
+#[test]
+fn one_vocabulary_with_the_old_names_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    // The basin's own default range, typed out: negative values without `=`.
+    let small = [
+        "basin",
+        "--res",
+        "4x3",
+        "--backend",
+        "cpu",
+        "--max-periods",
+        "1024",
+    ];
+    let mut args = small.to_vec();
+    args.extend([
+        "--x-range",
+        "-30,30",
+        "--y-min",
+        "-150",
+        "--out",
+        "a",
+        "--no-plot",
+    ]);
+    ok(&args, dir.path());
+    let mut args = small.to_vec();
+    args.extend([
+        "--x-min", "-30", "--x-max", "30", "--out", "b", "--plot", "b.svg",
+    ]);
+    ok(&args, dir.path());
+    assert_eq!(
+        std::fs::read(dir.path().join("a_pixels.csv")).unwrap(),
+        std::fs::read(dir.path().join("b_pixels.csv")).unwrap()
+    );
+    assert!(!dir.path().join("a.png").exists());
+    let svg = std::fs::read_to_string(dir.path().join("b.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("</svg>"),
+        "{svg:.200}"
+    );
+    assert!(svg.contains("x1 [m]"), "the axis label is text in the SVG");
+
+    // sweep: --ics and its old name --multistart, --out with or without .csv, -q.
+    let sweep = [
+        "sweep",
+        "--f-min",
+        "0.6",
+        "--f-max",
+        "1.2",
+        "--n",
+        "4",
+        "--phi0",
+        "1",
+        "--backend",
+        "cpu",
+    ];
+    let mut args = sweep.to_vec();
+    args.extend(["--ics", "2", "--out", "new", "--plot", "s.svg", "-q"]);
+    let quiet = qcar(&args, dir.path());
+    assert!(quiet.status.success());
+    assert!(
+        quiet.stdout.is_empty() && quiet.stderr.is_empty(),
+        "{quiet:?}"
+    );
+    let mut args = sweep.to_vec();
+    args.extend(["--multistart", "2", "--out", "old.csv", "--no-plot"]);
+    ok(&args, dir.path());
+    assert_eq!(
+        std::fs::read(dir.path().join("new.csv")).unwrap(),
+        std::fs::read(dir.path().join("old.csv")).unwrap()
+    );
+    assert!(dir.path().join("old_jumps.csv").exists());
+    let svg = std::fs::read_to_string(dir.path().join("s.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("Transmission function"));
+    // --f-scale linear and the old --linear give the same grid.
+    let mut a = sweep.to_vec();
+    a.extend(["--f-scale", "linear", "--out", "l1", "--no-plot", "-q"]);
+    ok(&a, dir.path());
+    let mut b = sweep.to_vec();
+    b.extend(["--linear", "--out", "l2", "--no-plot", "-q"]);
+    ok(&b, dir.path());
+    let f: Vec<f64> = rows(&dir.path().join("l1.csv"))
+        .iter()
+        .map(|r| r[0].parse().unwrap())
+        .collect();
+    for (got, want) in f.iter().zip([0.6, 0.8, 1.0, 1.2]) {
+        assert!((got - want).abs() < 1e-12, "{f:?}");
+    }
+    assert_eq!(
+        std::fs::read(dir.path().join("l1.csv")).unwrap(),
+        std::fs::read(dir.path().join("l2.csv")).unwrap()
+    );
 }

@@ -3,7 +3,7 @@
 //! A sampled maximum underestimates the true one by about `(pi/N)^2 / 2` relative
 //! (3e-5 at `N = 400`). When the middle of the last three samples is a local extremum,
 //! the vertex of the parabola through them is used instead, which is accurate to
-//! `O(h^4)` for smooth signals. The GPU kernel applies the same rule.
+//! `O(h^4)` for smooth signals. The ensemble kernels (CPU and GPU) apply the same rule.
 
 use crate::model::N_OBSERVABLES;
 
@@ -35,11 +35,6 @@ impl Extrema {
             prev2: [0.0; N_OBSERVABLES],
             samples: 0,
         }
-    }
-
-    /// Number of samples pushed.
-    pub fn samples(&self) -> u64 {
-        self.samples
     }
 
     /// Adds one sample of every observable.

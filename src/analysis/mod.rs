@@ -1,8 +1,10 @@
-//! Analysis of integrated members: amplitudes from running extrema, stroboscopic
-//! period detection and transient length.
+//! Analysis of integrated members, pure functions of their states: amplitudes from
+//! running extrema, stroboscopic period detection and transient length, attractor
+//! features, matching and clustering.
 
 pub mod attractors;
 pub mod extrema;
+pub mod serde_nan;
 pub mod strobe;
 
 pub use extrema::Extrema;

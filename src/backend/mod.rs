@@ -1,5 +1,10 @@
-//! Ensemble backends: one trait, a CPU implementation (the f64 reference, parallel over
-//! members) and a GPU implementation (wgpu compute shaders), returning the same result.
+//! Ensemble backends: one trait and three engines that run an ensemble's [`Plan`] and
+//! return the same [`EnsembleResult`]: the f64 reference (the oracle, one member per
+//! task), the fast CPU backend (explicit SIMD over blocks of members) and the GPU backend
+//! (wgpu compute shaders). [`select`] opens the one a command asks for.
+//!
+//! Backends speak no command line: their errors and the reasons of [`select`] are data
+//! that the CLI phrases.
 
 pub mod calibrate;
 pub mod cpu;
@@ -10,21 +15,53 @@ pub use cpu::CpuBackend;
 pub use gpu::{GpuBackend, GpuOptions};
 pub use reference::ReferenceBackend;
 
-use crate::ensemble::{Ensemble, EnsembleResult, Precision, RunConfig};
+use std::sync::{Arc, OnceLock};
+
+use crate::ensemble::{Capabilities, Ensemble, EnsembleResult, Plan, Precision, RunConfig};
 use crate::error::{QcarError, Result};
 
-/// Runs `work` on a rayon pool of `threads` threads, or on the global pool for `None`.
-pub(crate) fn in_pool<R: Send>(
+/// A rayon pool of a fixed number of worker threads, built on first use and kept for every
+/// later run (building one per run costs a thread start per worker); `None` threads run
+/// on the global pool.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Pool {
     threads: Option<usize>,
-    work: impl FnOnce() -> R + Send,
-) -> Result<R> {
-    match threads {
-        Some(t) => Ok(rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build()
-            .map_err(|e| QcarError::Cpu(format!("cannot start {t} threads: {e}")))?
-            .install(work)),
-        None => Ok(work()),
+    pool: Arc<OnceLock<std::result::Result<rayon::ThreadPool, String>>>,
+}
+
+impl Pool {
+    /// A pool of `threads` workers (`None`: rayon's global pool, one per core or
+    /// `RAYON_NUM_THREADS`).
+    pub(crate) fn new(threads: Option<usize>) -> Self {
+        Pool {
+            threads,
+            pool: Arc::new(OnceLock::new()),
+        }
+    }
+
+    /// Worker threads a run uses.
+    pub(crate) fn threads(&self) -> usize {
+        self.threads.unwrap_or_else(rayon::current_num_threads)
+    }
+
+    /// Runs `work` on the pool.
+    pub(crate) fn install<R: Send>(&self, work: impl FnOnce() -> R + Send) -> Result<R> {
+        let Some(threads) = self.threads else {
+            return Ok(work());
+        };
+        let pool = self.pool.get_or_init(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| e.to_string())
+        });
+        match pool {
+            Ok(p) => Ok(p.install(work)),
+            Err(message) => Err(QcarError::Threads {
+                threads,
+                message: message.clone(),
+            }),
+        }
     }
 }
 
@@ -44,16 +81,24 @@ impl Progress for NoProgress {
 
 /// An engine that integrates ensembles.
 pub trait Backend {
-    /// The engine in words (backend, device).
+    /// The engine in words (backend, device, threads).
     fn describe(&self) -> String;
 
-    /// Integrates every member of `ensemble` as `config` says.
+    /// What it can run.
+    fn capabilities(&self) -> Capabilities;
+
+    /// Integrates every member of `plan`.
+    fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult>;
+
+    /// Plans and integrates every member of `ensemble` as `config` says.
     fn run(
         &self,
         ensemble: &Ensemble,
         config: &RunConfig,
         progress: &dyn Progress,
-    ) -> Result<EnsembleResult>;
+    ) -> Result<EnsembleResult> {
+        self.run_plan(&Plan::new(ensemble, config)?, progress)
+    }
 }
 
 /// Which backend a command should use.
@@ -68,20 +113,55 @@ pub enum BackendChoice {
     Cpu,
     /// The f64 reference RK4 (the oracle the other backends are tested against).
     Reference,
-    /// A GPU adapter; an error when there is none.
+    /// A GPU adapter; [`QcarError::NoAdapter`] when there is none.
     Gpu,
+}
+
+/// Why [`select`] chose the backend it did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reason {
+    /// The choice named this backend.
+    Asked,
+    /// `Auto` with an adapter named: the adapter is taken as it is.
+    NamedAdapter,
+    /// `Auto` found no adapter.
+    NoAdapter,
+    /// `Auto` found only adapters without f64 for an f64 run (`adapter` the best).
+    NoF64 {
+        /// The best adapter.
+        adapter: String,
+    },
+    /// `Auto` found only software adapters (`adapter` the best).
+    SoftwareAdapter {
+        /// The best adapter.
+        adapter: String,
+    },
+    /// `Auto` measured a hardware GPU against the CPU backend.
+    Calibrated {
+        /// Members of the calibration run.
+        members: usize,
+        /// The GPU's rate, member-steps/s.
+        gpu_rate: f64,
+        /// The CPU backend's rate, member-steps/s.
+        cpu_rate: f64,
+    },
+    /// `Auto`: the GPU failed its calibration run, so the CPU backend runs.
+    CalibrationFailed {
+        /// The failure.
+        error: String,
+    },
 }
 
 /// A backend ready to run, and why it was chosen.
 pub struct Selected {
     /// The engine.
     pub backend: Box<dyn Backend>,
-    /// One line saying what was chosen and why.
-    pub reason: String,
+    /// Why it was chosen.
+    pub reason: Reason,
 }
 
 /// Opens the backend `choice` asks for. `adapter` (index or part of a name) picks the GPU
-/// adapter; with `auto` it takes that adapter without calibrating (unless the run needs
+/// adapter; with `Auto` it takes that adapter without calibrating (unless the run needs
 /// f64 and the adapter has none). `precision` steers the choice towards adapters that can
 /// run it.
 pub fn select(
@@ -92,87 +172,59 @@ pub fn select(
     gpu_options: GpuOptions,
 ) -> Result<Selected> {
     let need_f64 = precision == Precision::F64;
-    let cpu = || CpuBackend::new(cpu_threads).describe();
+    let selected = |backend: Box<dyn Backend>, reason| Ok(Selected { backend, reason });
+    let cpu = || Box::new(CpuBackend::new(cpu_threads));
     match choice {
-        BackendChoice::Cpu => Ok(Selected {
-            reason: format!("backend: {} (--backend cpu)", cpu()),
-            backend: Box::new(CpuBackend::new(cpu_threads)),
-        }),
+        BackendChoice::Cpu => selected(cpu(), Reason::Asked),
         BackendChoice::Reference => {
-            let b = ReferenceBackend::new(cpu_threads);
-            Ok(Selected {
-                reason: format!("backend: {} (--backend reference)", b.describe()),
-                backend: Box::new(b),
-            })
+            selected(Box::new(ReferenceBackend::new(cpu_threads)), Reason::Asked)
         }
         BackendChoice::Gpu => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) => Ok(Selected {
-                reason: format!("backend: {} (--backend gpu)", g.describe()),
-                backend: Box::new(g),
-            }),
-            None => Err(QcarError::Gpu(
-                "--backend gpu: no GPU adapter found (no Vulkan, Metal, DX12 or GL device; \
-                 on Debian, `apt-get install mesa-vulkan-drivers` provides a software one); \
-                 use --backend cpu"
-                    .into(),
-            )),
+            Some(g) => selected(Box::new(g), Reason::Asked),
+            None => Err(QcarError::NoAdapter),
         },
         BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) if need_f64 && !g.supports_f64() => Ok(Selected {
-                reason: format!(
-                    "backend: {} (auto: the GPU adapter {} has no f64)",
-                    cpu(),
-                    g.adapter_info().name
-                ),
-                backend: Box::new(CpuBackend::new(cpu_threads)),
-            }),
+            Some(g) if need_f64 && !g.supports_f64() => selected(
+                cpu(),
+                Reason::NoF64 {
+                    adapter: g.adapter_info().name.clone(),
+                },
+            ),
             // An adapter named by the user is taken as it is, software or not.
-            Some(g) if adapter.is_some() => Ok(Selected {
-                reason: format!("backend: {} (auto with --adapter)", g.describe()),
-                backend: Box::new(g),
-            }),
+            Some(g) if adapter.is_some() => selected(Box::new(g), Reason::NamedAdapter),
             Some(g) if g.is_hardware() => {
                 // A hardware GPU is usually far faster, but an integrated one need not
                 // beat a many-core CPU: a short calibration run on both decides. A GPU
                 // that fails it (device lost, watchdog) leaves the work to the CPU.
                 let c = CpuBackend::new(cpu_threads);
-                let (best, why) = match calibrate::fastest(&[&g, &c], precision) {
-                    Ok((best, rates)) => (
-                        best,
-                        format!(
-                            "auto: calibration run of {} members, {:.2e} member-steps/s on the GPU, {:.2e} on the CPU",
-                            calibrate::CALIBRATION_MEMBERS,
-                            rates[0],
-                            rates[1]
-                        ),
+                match calibrate::fastest(&[&g, &c], precision) {
+                    Ok((best, rates)) => {
+                        let reason = Reason::Calibrated {
+                            members: calibrate::CALIBRATION_MEMBERS,
+                            gpu_rate: rates[0],
+                            cpu_rate: rates[1],
+                        };
+                        if best == 0 {
+                            selected(Box::new(g), reason)
+                        } else {
+                            selected(Box::new(c), reason)
+                        }
+                    }
+                    Err(e) => selected(
+                        Box::new(c),
+                        Reason::CalibrationFailed {
+                            error: e.to_string(),
+                        },
                     ),
-                    Err(e) => (1, format!("auto: the GPU failed its calibration run: {e}")),
-                };
-                Ok(if best == 0 {
-                    Selected {
-                        reason: format!("backend: {} ({why})", g.describe()),
-                        backend: Box::new(g),
-                    }
-                } else {
-                    Selected {
-                        reason: format!("backend: {} ({why})", c.describe()),
-                        backend: Box::new(c),
-                    }
-                })
+                }
             }
-            Some(g) => Ok(Selected {
-                reason: format!(
-                    "backend: {} (auto: the best adapter, {}, is a software rasteriser; \
-                     ask for it with --backend gpu)",
-                    cpu(),
-                    g.adapter_info().name
-                ),
-                backend: Box::new(CpuBackend::new(cpu_threads)),
-            }),
-            None => Ok(Selected {
-                reason: format!("backend: {} (auto: no GPU adapter found)", cpu()),
-                backend: Box::new(CpuBackend::new(cpu_threads)),
-            }),
+            Some(g) => selected(
+                cpu(),
+                Reason::SoftwareAdapter {
+                    adapter: g.adapter_info().name.clone(),
+                },
+            ),
+            None => selected(cpu(), Reason::NoAdapter),
         },
     }
 }

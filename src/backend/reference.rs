@@ -1,50 +1,46 @@
-//! The CPU backend: the core's f64 reference RK4, one member per task, parallel over
-//! members with rayon. Each member follows the GPU kernel's algorithm step for step
-//! (first stage shared with the observables, the same extremum refinement, the same
-//! stroboscopic ring), so the two backends can be compared to rounding.
-
-use std::collections::HashMap;
+//! The reference backend: the f64 textbook RK4 of `integrate` (unfused [`Coefficients`]
+//! forces), one member per task, parallel over members with rayon. Each member follows
+//! the ensemble algorithm step for step (the first stage shared with the observables, the
+//! extremum refinement of `analysis::extrema`, the stroboscopic ring), so the other
+//! backends can be compared with it to rounding. It always computes in f64.
+//!
+//! [`Coefficients`]: crate::model::Coefficients
 
 use rayon::prelude::*;
 
-use super::{Backend, Progress};
+use super::{Backend, Pool, Progress};
 use crate::analysis::Extrema;
-use crate::ensemble::{
-    Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, member_steps,
-};
+use crate::ensemble::{Capabilities, EnsembleResult, MemberOutcome, Plan, Precision};
 use crate::error::Result;
-use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
+use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus, Rk4Member};
 use crate::model::State;
 
 /// The reference CPU backend.
 #[derive(Debug, Clone, Default)]
 pub struct ReferenceBackend {
-    /// Worker threads; `None` uses rayon's default (one per core, or `RAYON_NUM_THREADS`).
-    pub threads: Option<usize>,
+    pool: Pool,
 }
 
 impl ReferenceBackend {
     /// A backend on `threads` worker threads (`None`: all cores).
     pub fn new(threads: Option<usize>) -> Self {
-        ReferenceBackend { threads }
-    }
-
-    fn thread_count(&self) -> usize {
-        self.threads.unwrap_or_else(rayon::current_num_threads)
+        ReferenceBackend {
+            pool: Pool::new(threads),
+        }
     }
 }
 
-/// Integrates one member with the ensemble algorithm. `ring` receives `y(kT)` in slot
-/// `k % ring.len()`, `k = 0..=P`.
+/// Integrates one member with the ensemble algorithm over `total` periods, recording
+/// extremes from period `record_start` on. `ring` receives `y(kT)` in slot
+/// `k % ring.len()`, `k = 0..=total`.
 pub fn run_member(
     member: &Rk4Member<'_>,
     y0: State,
-    config: &RunConfig,
+    total: u64,
+    record_start: u64,
     ring: &mut [State],
 ) -> (State, Extrema, MemberStatus) {
     let slots = ring.len() as u64;
-    let total = config.total_periods();
-    let record_start = config.transient_periods;
     let n = member.steps_per_period();
     let mut y = y0;
     let mut extrema = Extrema::new();
@@ -68,34 +64,41 @@ pub fn run_member(
 
 impl Backend for ReferenceBackend {
     fn describe(&self) -> String {
-        format!("reference (f64 RK4, {} threads)", self.thread_count())
+        format!("reference (f64 RK4, {} threads)", self.pool.threads())
     }
 
-    fn run(
-        &self,
-        ensemble: &Ensemble,
-        config: &RunConfig,
-        progress: &dyn Progress,
-    ) -> Result<EnsembleResult> {
-        ensemble.validate()?;
-        config.validate()?;
-        let steps = member_steps(ensemble, config.steps)?;
-        let tables: HashMap<u32, ForcingTable> =
-            steps.iter().map(|&n| (n, ForcingTable::new(n))).collect();
-        let slots = config.strobe_slots();
-        let total = config.total_periods();
-        let mut rings = vec![[0.0; 4]; ensemble.len() * slots];
+    fn capabilities(&self) -> Capabilities {
+        Capabilities {
+            name: "reference".into(),
+            precisions: vec![Precision::F64],
+            max_steps_per_period: MAX_STEPS_PER_PERIOD,
+            adapter: None,
+        }
+    }
+
+    fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
+        let precision = plan.precision_on(&self.capabilities())?;
+        let ensemble = plan.ensemble();
+        let (slots, total, start) = (plan.slots(), plan.total_periods(), plan.record_start());
+        let mut rings = vec![[0.0; 4]; plan.len() * slots];
         let rings_out = &mut rings;
         let work = move || -> Vec<MemberOutcome> {
             ensemble
                 .members
                 .par_iter()
-                .zip(steps.par_iter())
+                .enumerate()
                 .zip(rings_out.par_chunks_mut(slots))
-                .map(|((m, &n), ring)| {
-                    let member =
-                        Rk4Member::new(&ensemble.vehicles[m.vehicle], &m.excitation, &tables[&n]);
-                    let (final_state, extrema, status) = run_member(&member, m.y0, config, ring);
+                .map(|((i, m), ring)| {
+                    let n = plan.steps(i);
+                    let v = plan.vehicle(m.vehicle);
+                    let member = Rk4Member::from_parts(
+                        v.coefficients,
+                        v.runaway_limit,
+                        plan.member(i),
+                        plan.table(n),
+                    );
+                    let (final_state, extrema, status) =
+                        run_member(&member, m.y0, total, start, ring);
                     progress.add(total * n as u64);
                     MemberOutcome {
                         final_state,
@@ -109,13 +112,11 @@ impl Backend for ReferenceBackend {
                 })
                 .collect()
         };
-        let outcomes = super::in_pool(self.threads, work)?;
+        let outcomes = self.pool.install(work)?;
         Ok(EnsembleResult::from_rings(
+            plan,
             self.describe(),
-            Precision::F64,
-            total,
-            config.transient_periods,
-            slots,
+            precision,
             outcomes,
             rings,
         ))

@@ -4,14 +4,15 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::VehicleArgs;
-use super::engine::EngineArgs;
-use super::study::{SteadyArgs, StudyBar};
+use super::engine::{EngineArgs, StudyBar, provenance};
+use super::flags::with_flags;
+use super::study::{PlotArgs, SteadyArgs};
+use super::{Console, VehicleArgs};
 use crate::error::{QcarError, Result};
 use crate::model::{Excitation, State};
 use crate::output::basin::{BasinFiles, describe, write_basin};
-use crate::studies::basin::{BasinSpec, Plane, run_basin};
-use crate::studies::shard::{ShardId, shard_path, write_shard};
+use crate::output::shard::{ShardId, shard_path, write_shard};
+use crate::studies::basin::{BasinSpec, Plane, label_basin, run_basin};
 
 fn parse_range(s: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = s
@@ -55,26 +56,50 @@ pub struct BasinArgs {
     /// Plane of initial states: x1:v1, x2:v2 or x1:x2.
     #[arg(long, value_name = "PLANE", default_value = "x1:v1")]
     pub plane: Plane,
-    /// Range of the horizontal coordinate MIN,MAX (SI).
-    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "-30,30")]
-    pub x_range: (f64, f64),
-    /// Range of the vertical coordinate MIN,MAX (SI).
-    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "-150,150")]
-    pub y_range: (f64, f64),
+    /// Smallest horizontal coordinate (SI units of the plane's first coordinate).
+    #[arg(long, value_name = "X", default_value_t = -30.0, allow_hyphen_values = true)]
+    pub x_min: f64,
+    /// Largest horizontal coordinate.
+    #[arg(
+        long,
+        value_name = "X",
+        default_value_t = 30.0,
+        allow_hyphen_values = true
+    )]
+    pub x_max: f64,
+    /// Smallest vertical coordinate (SI units of the plane's second coordinate).
+    #[arg(long, value_name = "Y", default_value_t = -150.0, allow_hyphen_values = true)]
+    pub y_min: f64,
+    /// Largest vertical coordinate.
+    #[arg(
+        long,
+        value_name = "Y",
+        default_value_t = 150.0,
+        allow_hyphen_values = true
+    )]
+    pub y_max: f64,
+    /// Old spelling of --x-min MIN --x-max MAX.
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, hide = true, allow_hyphen_values = true, conflicts_with_all = ["x_min", "x_max"])]
+    pub x_range: Option<(f64, f64)>,
+    /// Old spelling of --y-min MIN --y-max MAX.
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, hide = true, allow_hyphen_values = true, conflicts_with_all = ["y_min", "y_max"])]
+    pub y_range: Option<(f64, f64)>,
     /// Resolution WxH in pixels.
     #[arg(long, value_name = "WxH", value_parser = parse_res, default_value = "200x200")]
     pub res: (usize, usize),
     /// The full initial state x1,v1,x2,v2 whose two plane coordinates are replaced by the
     /// pixel's (m, m/s).
-    #[arg(long, value_name = "X1,V1,X2,V2", value_parser = super::parse_state, default_value = "0,0,0,0")]
+    #[arg(long, value_name = "X1,V1,X2,V2", value_parser = super::parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]
     pub fixed: State,
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
-    /// Output prefix: <prefix>_pixels.csv, <prefix>_attractors.csv, <prefix>.png (or the
-    /// shard file <prefix>.shard-I-of-N.json).
+    /// Output prefix (several files): <prefix>_pixels.csv, <prefix>_attractors.csv and the
+    /// raster <prefix>.png (or the shard file <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "basin")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub plot: PlotArgs,
     #[command(flatten)]
     pub steady: SteadyArgs,
     #[command(flatten)]
@@ -83,8 +108,20 @@ pub struct BasinArgs {
     pub vehicle: VehicleArgs,
 }
 
-/// Runs `qcar basin`.
-pub fn basin(args: &BasinArgs) -> Result<()> {
+const FLAGS: [(&str, &str); 9] = [
+    ("f", "--f"),
+    ("phi0", "--phi0"),
+    ("x_min", "--x-min"),
+    ("x_max", "--x-max"),
+    ("y_min", "--y-min"),
+    ("y_max", "--y-max"),
+    ("res", "--res"),
+    ("fixed", "--fixed"),
+    ("shard", "--shard"),
+];
+
+/// The basin specification of the arguments, checked.
+fn spec_of(args: &BasinArgs) -> Result<BasinSpec> {
     let spec = BasinSpec {
         vehicle: args.vehicle.resolve()?,
         excitation: Excitation {
@@ -92,57 +129,72 @@ pub fn basin(args: &BasinArgs) -> Result<()> {
             f: args.f,
         },
         plane: args.plane,
-        x_range: args.x_range,
-        y_range: args.y_range,
+        x_range: args.x_range.unwrap_or((args.x_min, args.x_max)),
+        y_range: args.y_range.unwrap_or((args.y_min, args.y_max)),
         res: args.res,
         fixed: args.fixed,
-        converge: args.steady.options(args.engine.precision.into())?,
-        matching: Default::default(),
+        mapper: args.steady.mapper(args.engine.precision())?,
     };
     spec.validate()?;
+    args.engine.validate()?;
+    Ok(spec)
+}
+
+/// Runs `qcar basin`.
+pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || spec_of(args))?;
     let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let pixels = spec.shard_pixels(shard.index, shard.count);
     if pixels.is_empty() {
         return Err(QcarError::invalid(
-            "shard",
+            "--shard",
             format!("{}/{}", shard.index, shard.count),
             format!("a shard with pixels: {} pixels in all", spec.pixel_count()),
         ));
     }
-    let selected = args.engine.open()?;
-    let bar = StudyBar::new(pixels.len() as u64);
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out))?;
+    let files = BasinFiles::new(&args.out, figures.map(|f| f.path("")));
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
+    let bar = StudyBar::new(out, pixels.len() as u64);
     let start = std::time::Instant::now();
-    let result = run_basin(selected.backend.as_ref(), &spec, pixels.clone(), &bar)?;
+    let result = run_basin(backend, &spec, pixels.clone(), &bar)?;
     bar.finish();
-    println!(
+    out.say(format!(
         "{} pixels at f = {} Hz, phi0 = {} m in {:.1} s on {}",
         pixels.len(),
         spec.excitation.f,
         spec.excitation.phi0,
         start.elapsed().as_secs_f64(),
-        selected.backend.describe()
-    );
+        backend.describe()
+    ));
     if args.shard.is_some() {
         let path = shard_path(&args.out, shard);
         write_shard(
             &path,
             "basin",
             &spec,
-            &selected.backend.describe(),
+            &backend.describe(),
             shard,
             pixels,
             &result,
         )?;
-        println!("wrote {}", path.display());
+        out.say(format!("wrote {}", path.display()));
         return Ok(());
     }
-    let files = BasinFiles::new(&args.out);
-    let attractors = write_basin(&files, &spec, &result)?;
-    for a in &attractors {
-        println!("attractor {}", describe(a));
+    let basin = label_basin(&spec, result);
+    let meta = provenance(
+        Some(&spec.vehicle),
+        Some(backend),
+        Some(spec.mapper.converge.precision),
+        None,
+    );
+    write_basin(&files, &spec, &basin, &meta)?;
+    for a in &basin.attractors {
+        out.say(format!("attractor {}", describe(a)));
     }
     for f in files.all() {
-        println!("wrote {}", f.display());
+        out.say(format!("wrote {}", f.display()));
     }
     Ok(())
 }

@@ -4,12 +4,15 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
+use super::Console;
 use crate::backend::calibrate::measure;
 use crate::backend::cpu::Simd;
 use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, ReferenceBackend};
 use crate::ensemble::{Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
-use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+use crate::integrate::checked_steps_per_period;
+use crate::model::params::validate_count;
+use crate::output::Provenance;
 use crate::output::{CsvOut, fmt_f64};
 
 /// Which backends `qcar bench` measures.
@@ -142,24 +145,13 @@ impl BenchRow {
 }
 
 /// Runs `qcar bench`.
-pub fn bench(args: &BenchArgs) -> Result<()> {
-    validate_count(
-        "steps_per_period",
-        args.steps_per_period,
-        MIN_STEPS_PER_PERIOD,
-    )?;
-    validate_count("periods", args.periods, 1)?;
-    validate_count("repeat", args.repeat as u64, 1)?;
+pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
+    let n = checked_steps_per_period("--steps-per-period", args.steps_per_period)?;
+    validate_count("--periods", args.periods, 1)?;
+    validate_count("--repeat", args.repeat as u64, 1)?;
     if let Some(&m) = args.members.iter().find(|&&m| m == 0) {
-        return Err(QcarError::invalid("members", m, ">= 1"));
+        return Err(QcarError::invalid("--members", m, ">= 1"));
     }
-    let n = u32::try_from(args.steps_per_period).map_err(|_| {
-        QcarError::invalid(
-            "steps_per_period",
-            args.steps_per_period,
-            format!("<= {}", u32::MAX),
-        )
-    })?;
     let levels = match args.simd {
         BenchSimd::Best => vec![Simd::best()],
         BenchSimd::All => Simd::supported().into_iter().rev().collect(),
@@ -169,7 +161,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
     };
     if let Some(simd) = levels.iter().find(|s| !s.is_supported()) {
         return Err(QcarError::invalid(
-            "simd",
+            "--simd",
             simd,
             format!(
                 "one this CPU supports: {}",
@@ -182,6 +174,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         ));
     }
     let mut rows = Vec::new();
+    let mut measured_gpu = Vec::new();
     let mut run_case = |backend: &dyn Backend,
                         name: &'static str,
                         adapter: String,
@@ -205,7 +198,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
                 periods: args.periods,
                 seconds,
             };
-            println!(
+            out.say(format!(
                 "{:<4} {:<40} {} {:>8} members  {:.3} s  {:.3e} member-steps/s",
                 row.backend,
                 row.adapter,
@@ -213,7 +206,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
                 row.members,
                 row.seconds,
                 row.rate()
-            );
+            ));
             rows.push(row);
         }
         Ok(())
@@ -229,13 +222,18 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
                 for precision in args.precision.precisions() {
                     if precision == Precision::F32 || gpu.supports_f64() {
                         run_case(&gpu, "gpu", name.clone(), precision)?;
+                        if let (Some(bytes), Some(&m)) =
+                            (gpu.peak_device_bytes(), args.members.iter().max())
+                        {
+                            measured_gpu.push((precision, bytes, m));
+                        }
                     }
                 }
             }
             None if args.backend == BenchBackends::Gpu => {
-                return Err(QcarError::Gpu("no GPU adapter found".into()));
+                return Err(QcarError::NoAdapter);
             }
-            None => eprintln!("no GPU adapter found; measuring the CPU backend only"),
+            None => out.note("no GPU adapter found; measuring the CPU backend only"),
         }
     }
     if matches!(args.backend, BenchBackends::All | BenchBackends::Cpu) {
@@ -267,30 +265,33 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         if let (Some(first), Some(last)) = (rates.first(), rates.last())
             && rates.len() > 1
         {
-            println!(
+            out.say(format!(
                 "{} {}: {:.2}x the rate at {} members as at {}",
-                if adapter.starts_with(backend) {
-                    adapter.to_string()
-                } else {
-                    format!("{backend} {adapter}")
-                },
+                adapter,
                 precision.label(),
                 last.rate() / first.rate(),
                 last.members,
                 first.members
-            );
+            ));
         }
     }
+    for (precision, bytes, m) in measured_gpu {
+        out.say(format!(
+            "GPU device memory measured by its allocator, {} run of {m} members: {bytes} B, {:.0} B per member",
+            precision.label(),
+            bytes as f64 / m as f64
+        ));
+    }
     let slots = 4;
-    println!(
+    out.say(format!(
         "memory per member ({slots} stroboscopic slots): host {} B (results, f64); GPU device {} B in f32, {} B in f64",
         std::mem::size_of::<crate::ensemble::MemberOutcome>()
             + slots * std::mem::size_of::<crate::model::State>(),
         crate::backend::gpu::member_device_bytes(slots, Precision::F32),
         crate::backend::gpu::member_device_bytes(slots, Precision::F64)
-    );
+    ));
     if let Some(path) = &args.csv {
-        let mut csv = CsvOut::create(path, &BENCH_HEADER)?;
+        let mut csv = CsvOut::create(path, &BENCH_HEADER, &Provenance::of_this_run())?;
         for r in &rows {
             csv.row([
                 r.backend.to_string(),
@@ -303,7 +304,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
                 fmt_f64(r.rate()),
             ])?;
         }
-        println!("wrote {}", csv.finish()?.display());
+        out.say(format!("wrote {}", csv.finish()?.display()));
     }
     Ok(())
 }

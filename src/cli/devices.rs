@@ -2,6 +2,7 @@
 
 use clap::Args;
 
+use super::Console;
 use crate::backend::gpu::list_adapters;
 use crate::error::Result;
 
@@ -14,28 +15,31 @@ fn mib(bytes: u64) -> String {
 }
 
 /// Prints the adapters.
-pub fn devices(_args: &DevicesArgs) -> Result<()> {
+pub fn devices(_args: &DevicesArgs, out: &Console) -> Result<()> {
     let adapters = list_adapters();
     if adapters.is_empty() {
-        println!("no GPU adapter found; ensembles run on the CPU backend");
+        out.say("no GPU adapter found; ensembles run on the CPU backend");
         return Ok(());
     }
     for a in adapters {
-        println!("[{}] {}", a.index, a.name);
-        println!("    backend: {}, device type: {}", a.backend, a.device_type);
-        println!("    driver: {}", a.driver);
-        println!(
+        out.say(format!("[{}] {}", a.index, a.name));
+        out.say(format!(
+            "    backend: {}, device type: {}",
+            a.backend, a.device_type
+        ));
+        out.say(format!("    driver: {}", a.driver));
+        out.say(format!(
             "    f64 (SHADER_F64): {}",
             if a.shader_f64 { "yes" } else { "no" }
-        );
-        println!(
+        ));
+        out.say(format!(
             "    limits: storage binding {}, buffer {}, {} workgroups per dimension, {} invocations per workgroup, {} storage buffers per stage",
             mib(a.max_storage_buffer_binding_size),
             mib(a.max_buffer_size),
             a.max_compute_workgroups_per_dimension,
             a.max_compute_invocations_per_workgroup,
             a.max_storage_buffers_per_shader_stage
-        );
+        ));
     }
     Ok(())
 }

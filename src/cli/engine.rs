@@ -1,11 +1,15 @@
-//! Options shared by every command that runs an ensemble, and the progress bar.
+//! Options shared by every command that runs an ensemble, why a backend was chosen in
+//! words, provenance, and the progress bar.
 
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::backend::{self, BackendChoice, GpuOptions, Progress, Selected};
+use super::Console;
+use crate::backend::{self, Backend, BackendChoice, GpuOptions, Progress, Reason, Selected};
 use crate::ensemble::Precision;
-use crate::error::Result;
+use crate::error::{QcarError, Result};
+use crate::model::VehicleParams;
+use crate::output::Provenance;
 
 /// `--backend` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -55,48 +59,130 @@ pub struct EngineArgs {
     pub threads: Option<usize>,
 }
 
-impl EngineArgs {
-    /// Opens the chosen engine and says on stderr which one it is and why.
-    pub fn open(&self) -> Result<Selected> {
-        if let Some(0) = self.threads {
-            return Err(crate::QcarError::invalid("threads", 0, ">= 1"));
+/// Why a backend was chosen, in words.
+fn reason_text(reason: &Reason, choice: BackendArg) -> String {
+    match reason {
+        Reason::Asked => format!(
+            "--backend {}",
+            match choice {
+                BackendArg::Auto => "auto",
+                BackendArg::Cpu => "cpu",
+                BackendArg::Reference => "reference",
+                BackendArg::Gpu => "gpu",
+            }
+        ),
+        Reason::NamedAdapter => "auto with --adapter".into(),
+        Reason::NoAdapter => "auto: no GPU adapter found".into(),
+        Reason::NoF64 { adapter } => format!("auto: the GPU adapter {adapter} has no f64"),
+        Reason::SoftwareAdapter { adapter } => format!(
+            "auto: the best adapter, {adapter}, is a software rasteriser; ask for it with --backend gpu"
+        ),
+        Reason::Calibrated {
+            members,
+            gpu_rate,
+            cpu_rate,
+        } => format!(
+            "auto: calibration run of {members} members, {gpu_rate:.2e} member-steps/s on the GPU, {cpu_rate:.2e} on the CPU"
+        ),
+        Reason::CalibrationFailed { error } => {
+            format!("auto: the GPU failed its calibration run: {error}")
         }
+    }
+}
+
+impl EngineArgs {
+    /// The precision asked for.
+    pub fn precision(&self) -> Precision {
+        self.precision.into()
+    }
+
+    /// Checks the engine options without opening anything.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(0) = self.threads {
+            return Err(QcarError::invalid("--threads", 0, ">= 1"));
+        }
+        Ok(())
+    }
+
+    /// Opens the chosen engine and says on stderr which one it is and why.
+    pub fn open(&self, out: &Console) -> Result<Selected> {
+        self.validate()?;
         let choice = match (self.backend, &self.adapter) {
             (BackendArg::Cpu, _) => BackendChoice::Cpu,
             (BackendArg::Reference, _) => BackendChoice::Reference,
             (BackendArg::Gpu, _) | (BackendArg::Auto, Some(_)) => BackendChoice::Gpu,
             (BackendArg::Auto, None) => BackendChoice::Auto,
         };
-        let selected = backend::select(
-            choice,
-            self.adapter.as_deref(),
-            self.precision.into(),
-            self.threads,
-            GpuOptions::default(),
-        )?;
-        eprintln!("{}", selected.reason);
-        if self.precision == PrecisionArg::F32
-            && selected.backend.describe().starts_with("reference")
+        let selected = super::flags::with_flags(&[], || {
+            backend::select(
+                choice,
+                self.adapter.as_deref(),
+                self.precision(),
+                self.threads,
+                GpuOptions::default(),
+            )
+        })?;
+        out.note(format!(
+            "backend: {} ({})",
+            selected.backend.describe(),
+            reason_text(&selected.reason, self.backend)
+        ));
+        let requested = self.precision();
+        if selected.backend.capabilities().runs(requested) == Some(Precision::F64)
+            && requested == Precision::F32
         {
-            eprintln!("note: the reference backend computes in f64");
+            out.note("note: the reference backend computes in f64");
         }
         Ok(selected)
     }
 }
 
-/// A progress bar over member-steps on stderr; drawn only on a terminal.
+/// The provenance of this run's outputs.
+pub fn provenance(
+    vehicle: Option<&VehicleParams>,
+    backend: Option<&dyn Backend>,
+    precision: Option<Precision>,
+    seed: Option<u64>,
+) -> Provenance {
+    let mut p = Provenance::of_this_run();
+    p.vehicle = vehicle.copied();
+    if let Some(b) = backend {
+        let caps = b.capabilities();
+        p.backend = Some(b.describe());
+        p.adapter = caps.adapter.clone();
+        p.precision = precision
+            .and_then(|q| caps.runs(q))
+            .map(|q| q.label().to_string());
+    } else {
+        p.precision = precision.map(|q| q.label().to_string());
+    }
+    p.seed = seed;
+    p
+}
+
+fn bar(out: &Console, total: u64, what: &str) -> ProgressBar {
+    let target = if out.quiet() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    };
+    let bar = ProgressBar::with_draw_target(Some(total), target);
+    let style = ProgressStyle::with_template(&format!(
+        "{{bar:40}} {{percent:>3}}% {{human_pos}}/{{human_len}} {what}  {{per_sec}}  ETA {{eta}}"
+    ))
+    .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+/// A progress bar over member-steps on stderr; drawn only on a terminal and never with
+/// `--quiet`.
 pub struct Bar(ProgressBar);
 
 impl Bar {
     /// A bar for `total` member-steps.
-    pub fn new(total: u64) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-        let style = ProgressStyle::with_template(
-            "{bar:40} {percent:>3}% {human_pos}/{human_len} member-steps  {per_sec}  ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar());
-        bar.set_style(style);
-        Bar(bar)
+    pub fn new(out: &Console, total: u64) -> Self {
+        Bar(bar(out, total, "member-steps"))
     }
 
     /// Removes the bar.
@@ -108,5 +194,26 @@ impl Bar {
 impl Progress for Bar {
     fn add(&self, member_steps: u64) {
         self.0.inc(member_steps);
+    }
+}
+
+/// A progress bar over settled members (studies).
+pub struct StudyBar(ProgressBar);
+
+impl StudyBar {
+    /// A bar for `total` members.
+    pub fn new(out: &Console, total: u64) -> Self {
+        StudyBar(bar(out, total, "members settled"))
+    }
+
+    /// Removes the bar.
+    pub fn finish(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+impl crate::studies::StudyProgress for StudyBar {
+    fn settled(&self, members: u64) {
+        self.0.inc(members);
     }
 }

@@ -2,7 +2,7 @@
 
 use clap::Args;
 
-use super::VehicleArgs;
+use super::{Console, VehicleArgs};
 use crate::error::Result;
 use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, default_steps_per_period};
 use crate::model::dimensionless::GROUP_NAMES;
@@ -43,27 +43,27 @@ const PARAM_MEANINGS: [&str; 8] = [
 ];
 
 /// Prints the linear modes.
-pub fn modes(args: &ModesArgs) -> Result<()> {
+pub fn modes(args: &ModesArgs, out: &Console) -> Result<()> {
     let params = args.vehicle.resolve()?;
     let modes = linear::modes(&params)?;
     if args.csv {
-        println!("mode,f_undamped_hz,f_damped_hz,zeta");
+        out.say("mode,f_undamped_hz,f_damped_hz,zeta");
         for m in &modes {
-            println!(
+            out.say(format!(
                 "{},{},{},{}",
                 m.name, m.f_undamped_hz, m.f_damped_hz, m.zeta
-            );
+            ));
         }
         return Ok(());
     }
-    println!(
+    out.say(format!(
         "{:<6} {:>15} {:>15} {:>9}   mode shape |x1| : |x2| (phase of x2 vs x1)",
         "mode", "f_undamped [Hz]", "f_damped [Hz]", "zeta"
-    );
+    ));
     for m in &modes {
         let [x1, x2] = m.shape;
         let phase = (x2 / x1).arg().to_degrees();
-        println!(
+        out.say(format!(
             "{:<6} {:>15.6} {:>15.6} {:>9.6}   {:.4} : {:.4} ({:+.1} deg)",
             m.name,
             m.f_undamped_hz,
@@ -72,44 +72,47 @@ pub fn modes(args: &ModesArgs) -> Result<()> {
             x1.norm(),
             x2.norm(),
             phase
-        );
+        ));
     }
     Ok(())
 }
 
 /// Prints the SI parameters and, with `--f`, the dimensionless groups.
-pub fn params(args: &ParamsArgs) -> Result<()> {
+pub fn params(args: &ParamsArgs, out: &Console) -> Result<()> {
     let params = args.vehicle.resolve()?;
     let exc = args.f.map(|f| Excitation { phi0: args.phi0, f });
     if let Some(e) = &exc {
         e.validate()?;
     }
-    println!("{:<8} {:>14} {:<7} meaning", "name", "value", "unit");
+    out.say(format!(
+        "{:<8} {:>14} {:<7} meaning",
+        "name", "value", "unit"
+    ));
     for ((name, value), (unit, meaning)) in VEHICLE_PARAM_NAMES
         .iter()
         .zip(params.values())
         .zip(VEHICLE_PARAM_UNITS.iter().zip(PARAM_MEANINGS))
     {
-        println!("{name:<8} {value:>14} {unit:<7} {meaning}");
+        out.say(format!("{name:<8} {value:>14} {unit:<7} {meaning}"));
     }
     let f_fast = linear::fastest_mode_hz(&params)?;
-    println!();
-    println!("fastest linear mode f_fast = {f_fast:.6} Hz");
-    println!(
+    out.say("");
+    out.say(format!("fastest linear mode f_fast = {f_fast:.6} Hz"));
+    out.say(format!(
         "default steps per period: N = max({DEFAULT_MIN_STEPS_PER_PERIOD}, ceil(60 f_fast / f))"
-    );
+    ));
     let Some(exc) = exc else {
         return Ok(());
     };
     let dimless = Dimensionless::from_si(&params, &exc)?;
     let n = default_steps_per_period(&params, exc.f, DEFAULT_MIN_STEPS_PER_PERIOD)?;
-    println!();
-    println!(
+    out.say("");
+    out.say(format!(
         "at f = {} Hz, phi0 = {} m: N = {n}, T = {} s, L = sqrt(k_s/|e_s|) = {} m",
         exc.f, exc.phi0, dimless.period, dimless.length
-    );
+    ));
     for (name, value) in GROUP_NAMES.iter().zip(dimless.groups.values()) {
-        println!("{name:<6} {value:>16.8}");
+        out.say(format!("{name:<6} {value:>16.8}"));
     }
     Ok(())
 }

@@ -4,13 +4,15 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::VehicleArgs;
-use super::engine::EngineArgs;
-use super::study::{IcArgs, SteadyArgs, StudyBar};
+use super::engine::{EngineArgs, StudyBar, provenance};
+use super::flags::with_flags;
+use super::study::{IcArgs, PlotArgs, SteadyArgs};
+use super::{Console, Scale, VehicleArgs};
+use crate::analysis::attractors::Kind;
 use crate::error::Result;
 use crate::output::map::{MapFiles, write_map};
-use crate::studies::map::{AxisSpec, MapSpec, SecondAxis, run_map};
-use crate::studies::shard::{ShardId, shard_path, write_shard};
+use crate::output::shard::{ShardId, shard_path, write_shard};
+use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, run_map};
 
 /// Arguments of `qcar map`.
 #[derive(Debug, Args)]
@@ -24,8 +26,11 @@ pub struct MapArgs {
     /// Number of frequencies.
     #[arg(long, value_name = "COUNT", default_value_t = 200)]
     pub nf: usize,
-    /// Evenly spaced frequencies (default: log-spaced).
-    #[arg(long)]
+    /// Spacing of the frequencies.
+    #[arg(long, value_enum, default_value_t = Scale::Log)]
+    pub f_scale: Scale,
+    /// Old spelling of --f-scale linear.
+    #[arg(long, hide = true)]
     pub f_linear: bool,
     /// Smallest value of the second axis (phi0 in m, or the --y-param in SI units).
     #[arg(long, value_name = "Y", default_value_t = 0.01)]
@@ -36,8 +41,11 @@ pub struct MapArgs {
     /// Number of values of the second axis.
     #[arg(long, value_name = "COUNT", default_value_t = 100)]
     pub ny: usize,
-    /// Evenly spaced second axis (default: log-spaced).
-    #[arg(long)]
+    /// Spacing of the second axis.
+    #[arg(long, value_enum, default_value_t = Scale::Log)]
+    pub y_scale: Scale,
+    /// Old spelling of --y-scale linear.
+    #[arg(long, hide = true)]
     pub y_linear: bool,
     /// Vary this vehicle parameter on the second axis instead of phi0 (m_body, m_wheel,
     /// k_s, b_s, e_s, k_t, b_t, e_t).
@@ -52,10 +60,13 @@ pub struct MapArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
-    /// Output prefix: <prefix>_cells.csv, <prefix>_attractors.csv, PNG heatmaps (or the
-    /// shard file <prefix>.shard-I-of-N.json).
+    /// Output prefix (several files): <prefix>_cells.csv, <prefix>_attractors.csv and the
+    /// heatmaps <prefix>_attractors.png, _transmissibility_x1, _transmissibility_x2,
+    /// _period (or the shard file <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "map")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub plot: PlotArgs,
     #[command(flatten)]
     pub ic: IcArgs,
     #[command(flatten)]
@@ -66,6 +77,19 @@ pub struct MapArgs {
     pub vehicle: VehicleArgs,
 }
 
+const FLAGS: [(&str, &str); 10] = [
+    ("f_min", "--f-min"),
+    ("f_max", "--f-max"),
+    ("nf", "--nf"),
+    ("y_min", "--y-min"),
+    ("y_max", "--y-max"),
+    ("ny", "--ny"),
+    ("y_param", "--y-param"),
+    ("phi0", "--phi0"),
+    ("ics", "--ics"),
+    ("member.f", "--f-min"),
+];
+
 /// The map specification of the arguments, checked.
 fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     let (ic_mode, ic_box) = args.ic.resolve()?;
@@ -75,13 +99,13 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
             min: args.f_min,
             max: args.f_max,
             n: args.nf,
-            log: !args.f_linear,
+            log: args.f_scale.resolve(false, args.f_linear).is_log(),
         },
         y: AxisSpec {
             min: args.y_min,
             max: args.y_max,
             n: args.ny,
-            log: !args.y_linear,
+            log: args.y_scale.resolve(false, args.y_linear).is_log(),
         },
         second: match &args.y_param {
             None => SecondAxis::Amplitude,
@@ -93,25 +117,30 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
         ics: args.ics,
         ic_mode,
         ic_box,
-        converge: args.steady.options(args.engine.precision.into())?,
-        matching: Default::default(),
+        mapper: args.steady.mapper(args.engine.precision())?,
     };
     spec.validate()?;
+    args.engine.validate()?;
     Ok(spec)
 }
 
 /// Runs `qcar map`.
-pub fn map(args: &MapArgs) -> Result<()> {
-    let spec = spec_of(args)?;
+pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || spec_of(args))?;
     let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let cells = spec.shard_cells(shard.index, shard.count);
-    let selected = args.engine.open()?;
-    let bar = StudyBar::new((cells.len() * spec.ics) as u64);
+    let files = MapFiles::new(
+        &args.out,
+        with_flags(&FLAGS, || args.plot.figures(&args.out))?,
+    );
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
+    let bar = StudyBar::new(out, (cells.len() * spec.ics) as u64);
     let start = std::time::Instant::now();
-    let result = run_map(selected.backend.as_ref(), &spec, cells.clone(), &bar)?;
+    let result = run_map(backend, &spec, cells.clone(), &bar)?;
     bar.finish();
     let seconds = start.elapsed().as_secs_f64();
-    println!(
+    out.say(format!(
         "{} cells x {} initial conditions ({}) in {seconds:.1} s on {}",
         cells.len(),
         spec.ics,
@@ -124,39 +153,43 @@ pub fn map(args: &MapArgs) -> Result<()> {
             ),
             None => format!("{} x {}", spec.f.n, spec.y.n),
         },
-        selected.backend.describe()
-    );
+        backend.describe()
+    ));
     if args.shard.is_some() {
         let path = shard_path(&args.out, shard);
         write_shard(
             &path,
             "map",
             &spec,
-            &selected.backend.describe(),
+            &backend.describe(),
             shard,
             cells,
             &result,
         )?;
-        println!("wrote {}", path.display());
+        out.say(format!("wrote {}", path.display()));
         return Ok(());
     }
-    report(&result);
-    let files = MapFiles::new(&args.out);
-    write_map(&files, &spec, &result)?;
+    report(&result, out);
+    let meta = provenance(
+        Some(&spec.vehicle),
+        Some(backend),
+        Some(spec.mapper.converge.precision),
+        args.ic.seed(),
+    );
+    write_map(&files, &spec, &result, &meta)?;
     for f in files.all() {
-        println!("wrote {}", f.display());
+        out.say(format!("wrote {}", f.display()));
     }
     Ok(())
 }
 
 /// Prints what a whole map found.
-pub fn report(cells: &[crate::studies::map::Cell]) {
-    use crate::analysis::attractors::Kind;
+pub fn report(cells: &[Cell], out: &Console) {
     let multi = cells.iter().filter(|c| c.attractor_count() > 1).count();
     let unconverged: usize = cells.iter().map(|c| c.count_of(Kind::Unconverged)).sum();
     let diverged: usize = cells.iter().map(|c| c.count_of(Kind::Diverged)).sum();
-    println!(
+    out.say(format!(
         "{multi} of {} cells have coexisting attractors; {unconverged} members unconverged, {diverged} diverged",
         cells.len()
-    );
+    ));
 }

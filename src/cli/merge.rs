@@ -4,12 +4,15 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use super::Console;
+use super::engine::provenance;
+use super::study::PlotArgs;
 use crate::error::{QcarError, Result};
 use crate::output::basin::{BasinFiles, describe, write_basin};
 use crate::output::map::{MapFiles, write_map};
-use crate::studies::basin::{BasinSpec, Pixel};
+use crate::output::shard::{merge_shards, shard_study};
+use crate::studies::basin::{BasinSpec, Pixel, label_basin};
 use crate::studies::map::{Cell, MapSpec};
-use crate::studies::shard::{merge_shards, shard_study};
 
 /// Arguments of `qcar merge`.
 #[derive(Debug, Args)]
@@ -17,9 +20,11 @@ pub struct MergeArgs {
     /// Shard files (all N of one study, any order).
     #[arg(required = true, value_name = "SHARD.json")]
     pub shards: Vec<PathBuf>,
-    /// Output prefix (default: `map` or `basin`).
+    /// Output prefix (several files, as the study writes them; default: `map` or `basin`).
     #[arg(long, value_name = "PREFIX")]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub plot: PlotArgs,
 }
 
 fn spec_err(e: serde_json::Error) -> QcarError {
@@ -30,42 +35,62 @@ fn spec_err(e: serde_json::Error) -> QcarError {
 }
 
 /// Runs `qcar merge`.
-pub fn merge(args: &MergeArgs) -> Result<()> {
+pub fn merge(args: &MergeArgs, out: &Console) -> Result<()> {
     let study = shard_study(&args.shards[0])?;
-    let out = args
+    let prefix = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(study.clone()));
+    let figures = args.plot.figures(&prefix)?;
     match study.as_str() {
         "map" => {
             let (spec, engines, cells) = merge_shards::<Cell>(&args.shards, "map")?;
             let spec: MapSpec = serde_json::from_value(spec).map_err(spec_err)?;
-            println!(
+            out.say(format!(
                 "merged {} shards, {} cells ({engines})",
                 args.shards.len(),
                 cells.len()
+            ));
+            super::map::report(&cells, out);
+            let files = MapFiles::new(&prefix, figures);
+            let mut meta = provenance(
+                Some(&spec.vehicle),
+                None,
+                Some(spec.mapper.converge.precision),
+                match spec.ic_mode {
+                    crate::studies::IcMode::Random { seed } => Some(seed),
+                    crate::studies::IcMode::Lattice => None,
+                },
             );
-            super::map::report(&cells);
-            let files = MapFiles::new(&out);
-            write_map(&files, &spec, &cells)?;
+            meta.backend = Some(engines);
+            write_map(&files, &spec, &cells, &meta)?;
             for f in files.all() {
-                println!("wrote {}", f.display());
+                out.say(format!("wrote {}", f.display()));
             }
         }
         "basin" => {
             let (spec, engines, pixels) = merge_shards::<Pixel>(&args.shards, "basin")?;
             let spec: BasinSpec = serde_json::from_value(spec).map_err(spec_err)?;
-            println!(
+            out.say(format!(
                 "merged {} shards, {} pixels ({engines})",
                 args.shards.len(),
                 pixels.len()
+            ));
+            let files = BasinFiles::new(&prefix, figures.map(|f| f.path("")));
+            let basin = label_basin(&spec, pixels);
+            let mut meta = provenance(
+                Some(&spec.vehicle),
+                None,
+                Some(spec.mapper.converge.precision),
+                None,
             );
-            let files = BasinFiles::new(&out);
-            for a in write_basin(&files, &spec, &pixels)? {
-                println!("attractor {}", describe(&a));
+            meta.backend = Some(engines);
+            write_basin(&files, &spec, &basin, &meta)?;
+            for a in &basin.attractors {
+                out.say(format!("attractor {}", describe(a)));
             }
             for f in files.all() {
-                println!("wrote {}", f.display());
+                out.say(format!("wrote {}", f.display()));
             }
         }
         other => {

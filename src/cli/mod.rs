@@ -1,10 +1,14 @@
-//! The `qcar` command line: argument definitions and one handler per subcommand.
+//! The `qcar` command line: argument definitions and one handler per subcommand. This is
+//! the only layer that knows flags: it turns them into the library's specifications,
+//! renames the library's field names in errors back into the flags the user typed, and
+//! phrases errors with what to do about them.
 
 mod basin;
 mod bench;
 mod devices;
 mod engine;
 mod ensemble;
+mod flags;
 mod info;
 mod map;
 mod merge;
@@ -14,17 +18,22 @@ mod strobe;
 mod study;
 mod sweep;
 
+use std::fmt::Display;
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::error::{QcarError, Result};
 use crate::model::{State, VehicleParams};
 
-/// qcar: nonlinear quarter-car ensembles (transmission functions, stroboscopic maps).
+/// qcar: nonlinear quarter-car ensembles (transmission functions, maps, basins,
+/// stroboscopic maps).
 #[derive(Debug, Parser)]
 #[command(name = "qcar", version, about, long_about = None)]
 pub struct Cli {
+    /// Print nothing but errors: no progress bar, no summary, no note on stderr.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -48,7 +57,8 @@ pub enum Command {
     /// Transmission functions: continuation sweeps up/down, jumps, hysteresis, multistart.
     #[command(allow_negative_numbers = true)]
     Sweep(sweep::SweepArgs),
-    /// Regenerate the paper's study (Figs. 2-9, report.md) from the case study.
+    /// Regenerate the paper's study (Figs. 2-9, claims.csv, report.md) for a vehicle.
+    #[command(allow_negative_numbers = true)]
     Paper(paper::PaperArgs),
     /// Stroboscopic maps of one or a few members, with period and transient.
     #[command(allow_negative_numbers = true)]
@@ -74,32 +84,116 @@ pub struct VehicleArgs {
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
     /// Override one vehicle parameter, SI units (repeatable), e.g. --param e_s=250.
-    #[arg(long = "param", value_name = "NAME=VALUE")]
+    #[arg(long = "param", value_name = "NAME=VALUE", allow_hyphen_values = true)]
     pub params: Vec<String>,
 }
 
 impl VehicleArgs {
     /// The validated vehicle these options describe.
     pub fn resolve(&self) -> Result<VehicleParams> {
-        crate::config::resolve_vehicle(self.config.as_deref(), &self.params)
+        crate::model::config::resolve_vehicle(self.config.as_deref(), &self.params)
+    }
+}
+
+/// Where a command's messages go: the summary to stdout, notes and progress to stderr,
+/// nothing but errors with `--quiet`.
+#[derive(Debug, Clone, Copy)]
+pub struct Console {
+    quiet: bool,
+}
+
+impl Console {
+    /// A console that prints unless `quiet`.
+    pub fn new(quiet: bool) -> Self {
+        Console { quiet }
+    }
+
+    /// Whether it prints.
+    pub fn quiet(&self) -> bool {
+        self.quiet
+    }
+
+    /// A line of the summary (stdout).
+    pub fn say(&self, line: impl Display) {
+        if !self.quiet {
+            println!("{line}");
+        }
+    }
+
+    /// A note on stderr (which backend runs, warnings).
+    pub fn note(&self, line: impl Display) {
+        if !self.quiet {
+            eprintln!("{line}");
+        }
     }
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    let out = Console::new(cli.quiet);
     match cli.command {
-        Command::Modes(a) => info::modes(&a),
-        Command::Params(a) => info::params(&a),
-        Command::Simulate(a) => simulate::simulate(&a),
-        Command::Ensemble(a) => ensemble::ensemble(&a),
-        Command::Sweep(a) => sweep::sweep(&a),
-        Command::Paper(a) => paper::paper(&a),
-        Command::Strobe(a) => strobe::strobe(&a),
-        Command::Map(a) => map::map(&a),
-        Command::Basin(a) => basin::basin(&a),
-        Command::Merge(a) => merge::merge(&a),
-        Command::Devices(a) => devices::devices(&a),
-        Command::Bench(a) => bench::bench(&a),
+        Command::Modes(a) => info::modes(&a, &out),
+        Command::Params(a) => info::params(&a, &out),
+        Command::Simulate(a) => simulate::simulate(&a, &out),
+        Command::Ensemble(a) => ensemble::ensemble(&a, &out),
+        Command::Sweep(a) => sweep::sweep(&a, &out),
+        Command::Paper(a) => paper::paper(&a, &out),
+        Command::Strobe(a) => strobe::strobe(&a, &out),
+        Command::Map(a) => map::map(&a, &out),
+        Command::Basin(a) => basin::basin(&a, &out),
+        Command::Merge(a) => merge::merge(&a, &out),
+        Command::Devices(a) => devices::devices(&a, &out),
+        Command::Bench(a) => bench::bench(&a, &out),
+    }
+}
+
+/// The exit status of a failed command: 2 for bad input (like a usage error), else 1.
+pub fn exit_code(e: &QcarError) -> u8 {
+    if e.is_input_error() { 2 } else { 1 }
+}
+
+/// The message a user reads for `e`: the error, and what to do about it where that is
+/// clear.
+pub fn explain(e: &QcarError) -> String {
+    match e {
+        QcarError::NoAdapter => format!(
+            "{e} (no Vulkan, Metal, DX12 or GL device; on Debian, `apt-get install \
+             mesa-vulkan-drivers` provides a software one); use --backend cpu"
+        ),
+        QcarError::UnsupportedPrecision { .. } => {
+            format!("{e}; use --precision f32, another --adapter or --backend cpu")
+        }
+        QcarError::DeviceLimit { what, .. } if what.contains("stroboscopic") => {
+            format!("{e}; lower --strobe-keep")
+        }
+        QcarError::DeviceMemory { .. } => format!("{e}; use a smaller ensemble or --backend cpu"),
+        other => other.to_string(),
+    }
+}
+
+/// Spacing of the values of an axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Scale {
+    /// Log-spaced (geometric).
+    Log,
+    /// Evenly spaced.
+    Linear,
+}
+
+impl Scale {
+    /// The scale of an axis given by `--X-scale`, or by an old flag (`--log`, `--linear`,
+    /// `--f-linear`) kept as a hidden alias, which wins when set.
+    pub fn resolve(self, log: bool, linear: bool) -> Scale {
+        match (log, linear) {
+            (true, _) => Scale::Log,
+            (_, true) => Scale::Linear,
+            _ => self,
+        }
+    }
+
+    /// True for log spacing.
+    pub fn is_log(self) -> bool {
+        self == Scale::Log
     }
 }
 
@@ -120,21 +214,16 @@ pub(crate) fn parse_state(text: &str) -> std::result::Result<State, String> {
     Ok(y)
 }
 
-/// The step rule of a `--steps-per-period` option: fixed `N >= 4`, or each member's
-/// default `max(400, ceil(60 f_fast / f))`.
+/// The step rule of a `--steps-per-period` option: fixed `N`, or each member's default
+/// `max(400, ceil(60 f_fast / f))`.
 pub(crate) fn step_rule(steps_per_period: Option<u64>) -> Result<crate::ensemble::StepRule> {
     use crate::ensemble::StepRule;
-    use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
     Ok(match steps_per_period {
-        Some(n) => {
-            validate_count("steps_per_period", n, MIN_STEPS_PER_PERIOD)?;
-            StepRule::Fixed(u32::try_from(n).map_err(|_| {
-                QcarError::invalid("steps_per_period", n, format!("<= {}", u32::MAX))
-            })?)
-        }
-        None => StepRule::Default {
-            n_min: crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD,
-        },
+        Some(n) => StepRule::Fixed(crate::integrate::checked_steps_per_period(
+            "steps_per_period",
+            n,
+        )?),
+        None => StepRule::default(),
     })
 }
 

@@ -1,63 +1,109 @@
-//! `qcar paper`: regenerates the paper's study into one folder.
+//! `qcar paper`: regenerates the paper's study for a vehicle into one folder.
 
 use std::path::PathBuf;
 
 use clap::Args;
 
-use super::engine::EngineArgs;
-use super::study::StudyBar;
+use super::engine::{EngineArgs, StudyBar, provenance};
+use super::flags::with_flags;
+use super::study::PlotArgs;
+use super::{Console, VehicleArgs};
 use crate::error::Result;
-use crate::studies::paper::run_paper;
+use crate::model::Excitation;
+use crate::output::paper::write_paper;
+use crate::studies::paper::{PaperSpec, run_paper, settled_members};
 
 /// Arguments of `qcar paper`.
 #[derive(Debug, Args)]
 pub struct PaperArgs {
-    /// Folder for the figures, their CSV and report.md (created if missing).
+    /// Output folder (several files, created if missing): the figures, their CSV,
+    /// claims.csv and report.md.
     #[arg(long, value_name = "DIR", default_value = "paper")]
     pub out: PathBuf,
+    /// Ground amplitude of the case study, m.
+    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    pub phi0: f64,
+    #[command(flatten)]
+    pub plot: PlotArgs,
     #[command(flatten)]
     pub engine: EngineArgs,
+    #[command(flatten)]
+    pub vehicle: VehicleArgs,
 }
 
+const FLAGS: [(&str, &str); 1] = [("phi0", "--phi0")];
+
 /// Runs `qcar paper`.
-pub fn paper(args: &PaperArgs) -> Result<()> {
-    let selected = args.engine.open()?;
+pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || {
+        let spec = PaperSpec {
+            vehicle: args.vehicle.resolve()?,
+            case: Excitation {
+                phi0: args.phi0,
+                ..Excitation::case_study()
+            },
+            precision: args.engine.precision(),
+        };
+        spec.case.validate()?;
+        args.engine.validate()?;
+        Ok(spec)
+    })?;
+    // Figures are named fig2_transmission_x1.png, ... in the folder unless --plot says.
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out.join("fig")))?;
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
     let start = std::time::Instant::now();
-    // Sweeps, peak refinements and the hysteresis scans, in settled members.
-    let bar = StudyBar::new(2 * 150 * 2 + 2 * 33 * 2 + 2 * 36 * 2 * (14 + 12));
-    let s = run_paper(selected.backend.as_ref(), &args.out, &bar)?;
+    let bar = StudyBar::new(out, settled_members());
+    let r = run_paper(backend, &spec, &bar)?;
     bar.finish();
-    println!(
+    let meta = provenance(
+        Some(&spec.vehicle),
+        Some(backend),
+        Some(spec.precision),
+        None,
+    );
+    let files = write_paper(&args.out, &r, figures.as_ref(), &meta)?;
+    out.say(format!(
         "body peak {:.4} Hz (amp x1/phi0 {:.3}), wheel peak {:.3} Hz (amp x2/phi0 {:.3})",
-        s.body_peak.f, s.body_peak.height, s.wheel_peak.f, s.wheel_peak.height
-    );
-    println!(
-        "phi0 = 0.05 m: {} jumps, up and down sweeps agree to {:.1e}",
-        s.jumps, s.up_down_difference
-    );
-    println!(
-        "1 Hz: stroboscopic period {}, transient {} periods to 1e-3 (the paper: 4T; off-grid sampling gives {})",
-        s.period.map_or("none".into(), |p| p.to_string()),
-        s.transient.0.map_or("-".into(), |t| t.to_string()),
-        s.off_grid_period.map_or("none".into(), |p| p.to_string())
-    );
-    for h in &s.hysteresis {
+        r.body_peak.f, r.body_peak.height, r.wheel_peak.f, r.wheel_peak.height
+    ));
+    out.say(format!(
+        "phi0 = {} m: {} jumps, up and down sweeps agree to {:.1e}",
+        spec.case.phi0,
+        r.sweep.jumps.len(),
+        r.up_down_difference
+    ));
+    out.say(format!(
+        "{} Hz: stroboscopic period {}, transient {} periods to 1e-3 (the paper: 4T; off-grid sampling gives {})",
+        spec.case.f,
+        r.strobe
+            .summary
+            .period
+            .map_or("none".into(), |p| p.to_string()),
+        r.transient.0.map_or("-".into(), |t| t.to_string()),
+        r.off_grid_period.map_or("none".into(), |p| p.to_string())
+    ));
+    for h in &r.hysteresis {
         match h.onset {
-            Some((a, lo, hi)) => println!(
+            Some((a, lo, hi)) => out.say(format!(
                 "{} resonance: hysteresis from phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz)",
                 h.name
-            ),
-            None => println!(
+            )),
+            None => out.say(format!(
                 "{} resonance: no hysteresis in the scanned amplitudes",
                 h.name
-            ),
+            )),
         }
     }
-    println!(
-        "wrote {} files and {} in {:.0} s",
-        s.files.len(),
-        s.report.display(),
+    for c in &r.claims {
+        out.say(format!("claim {}: {}", c.id, c.verdict.label()));
+    }
+    out.say(format!(
+        "wrote {} files, {} and {} in {:.0} s",
+        files.files.len(),
+        files.claims.display(),
+        files.report.display(),
         start.elapsed().as_secs_f64()
-    );
+    ));
     Ok(())
 }

@@ -4,17 +4,19 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use super::{VehicleArgs, parse_state, validate_state, validate_tolerance};
+use super::engine::provenance;
+use super::flags::with_flags;
+use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::{PeriodOptions, summarize};
-use crate::error::{QcarError, Result};
+use crate::error::Result;
 use crate::integrate::dop853::run_dop853;
 use crate::integrate::{
-    DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MemberStatus, Observer, Rk4Member,
-    default_steps_per_period,
+    DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MemberStatus, Rk4Member,
+    checked_steps_per_period, default_steps_per_period,
 };
-use crate::model::params::{MIN_STEPS_PER_PERIOD, validate_count};
+use crate::model::params::validate_count;
 use crate::model::{Coefficients, Excitation, State};
-use crate::output::{CsvOut, fmt_f64};
+use crate::output::trajectory::{TrajectoryWriter, strobe_points_csv};
 
 /// Integration method of `qcar simulate`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -35,7 +37,7 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     /// Initial state x1,v1,x2,v2 (m, m/s) at t = 0.
-    #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0")]
+    #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]
     pub y0: State,
     /// Number of forcing periods to integrate (>= 1).
     #[arg(long, value_name = "P", default_value_t = 200)]
@@ -52,10 +54,11 @@ pub struct SimulateArgs {
     /// Relative tolerance of --method dop853 (absolute tolerance is 1e-3 of it, in SI units).
     #[arg(long, value_name = "TOL", default_value = "1e-12")]
     pub rtol: f64,
-    /// Trajectory CSV: t_s,x1_m,v1_m_s,x2_m,v2_m_s,phi_m,travel_m,tyre_force_n,body_acc_m_s2.
+    /// Output file (one file), the trajectory:
+    /// t_s,x1_m,v1_m_s,x2_m,v2_m_s,phi_m,travel_m,tyre_force_n,body_acc_m_s2.
     #[arg(long, value_name = "FILE.csv", default_value = "simulate.csv")]
     pub out: PathBuf,
-    /// Stroboscopic points CSV: k,x1_m,v1_m_s,x2_m,v2_m_s (y at t = kT).
+    /// Also write the stroboscopic points: k,x1_m,v1_m_s,x2_m,v2_m_s (y at t = kT).
     #[arg(long, value_name = "FILE.csv")]
     pub strobe_out: Option<PathBuf>,
     /// Largest stroboscopic period tried, in forcing periods.
@@ -71,101 +74,58 @@ pub struct SimulateArgs {
     pub vehicle: VehicleArgs,
 }
 
-/// Header of the trajectory CSV.
-pub const TRAJECTORY_HEADER: [&str; 9] = [
-    "t_s",
-    "x1_m",
-    "v1_m_s",
-    "x2_m",
-    "v2_m_s",
-    "phi_m",
-    "travel_m",
-    "tyre_force_n",
-    "body_acc_m_s2",
+const FLAGS: [(&str, &str); 11] = [
+    ("f", "--f"),
+    ("phi0", "--phi0"),
+    ("y0", "--y0"),
+    ("periods", "--periods"),
+    ("every", "--every"),
+    ("p_max", "--p-max"),
+    ("period_tol", "--period-tol"),
+    ("transient_tol", "--transient-tol"),
+    ("rtol", "--rtol"),
+    ("steps_per_period", "--steps-per-period"),
+    ("f_fast", "--f"),
 ];
 
-/// Header of the stroboscopic CSV.
-pub const STROBE_HEADER: [&str; 5] = ["k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"];
-
-struct Recorder {
-    csv: CsvOut,
-    coeffs: Coefficients,
-    every: u64,
-    /// Seconds per step.
-    h: f64,
-    strobe: Vec<State>,
-    error: Option<QcarError>,
-}
-
-impl Recorder {
-    fn write(&mut self, t: f64, y: &State, phi: f64, phid: f64) {
-        if self.error.is_some() {
-            return;
-        }
-        let f = self.coeffs.forces(y, phi, phid);
-        let row = [
-            t,
-            y[0],
-            y[1],
-            y[2],
-            y[3],
-            phi,
-            f.travel,
-            f.tyre_force,
-            f.body_acc,
-        ];
-        if let Err(e) = self.csv.row(row.iter().map(|v| fmt_f64(*v))) {
-            self.error = Some(e);
-        }
-    }
-}
-
-impl Observer for Recorder {
-    fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
-        if (n + 1).is_multiple_of(self.every) {
-            self.write((n + 1) as f64 * self.h, y, phi, phid);
-        }
-    }
-    fn period_end(&mut self, _k: u64, y: &State) {
-        self.strobe.push(*y);
-    }
-}
-
 /// Runs `qcar simulate`.
-pub fn simulate(args: &SimulateArgs) -> Result<()> {
+pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
     // Everything is checked before any file is touched.
-    let params = args.vehicle.resolve()?;
-    let exc = Excitation {
-        phi0: args.phi0,
-        f: args.f,
-    };
-    exc.validate()?;
-    validate_state("y0", &args.y0)?;
-    validate_count("periods", args.periods, 1)?;
-    validate_count("every", args.every, 1)?;
-    validate_count("p_max", args.p_max as u64, 1)?;
-    validate_tolerance("period_tol", args.period_tol)?;
-    validate_tolerance("transient_tol", args.transient_tol)?;
-    validate_tolerance("rtol", args.rtol)?;
-    let n = match args.steps_per_period {
-        Some(n) => {
-            validate_count("steps_per_period", n, MIN_STEPS_PER_PERIOD)?;
-            u32::try_from(n).map_err(|_| {
-                QcarError::invalid("steps_per_period", n, format!("<= {}", u32::MAX))
-            })?
-        }
-        None => default_steps_per_period(&params, exc.f, DEFAULT_MIN_STEPS_PER_PERIOD)?,
-    };
-
-    let mut recorder = Recorder {
-        csv: CsvOut::create(&args.out, &TRAJECTORY_HEADER)?,
-        coeffs: Coefficients::from(&params),
-        every: args.every,
-        h: exc.period() / n as f64,
-        strobe: vec![args.y0],
-        error: None,
-    };
-    recorder.write(0.0, &args.y0, 0.0, exc.phi0 * exc.omega());
+    let (params, exc, n) = with_flags(&FLAGS, || {
+        let params = args.vehicle.resolve()?;
+        let exc = Excitation {
+            phi0: args.phi0,
+            f: args.f,
+        };
+        exc.validate()?;
+        validate_state("y0", &args.y0)?;
+        validate_count("periods", args.periods, 1)?;
+        validate_count("every", args.every, 1)?;
+        validate_count("p_max", args.p_max as u64, 1)?;
+        validate_tolerance("period_tol", args.period_tol)?;
+        validate_tolerance("transient_tol", args.transient_tol)?;
+        validate_tolerance("rtol", args.rtol)?;
+        let n = match args.steps_per_period {
+            Some(n) => checked_steps_per_period("steps_per_period", n)?,
+            None => default_steps_per_period(&params, exc.f, DEFAULT_MIN_STEPS_PER_PERIOD)?,
+        };
+        Ok((params, exc, n))
+    })?;
+    let meta = provenance(
+        Some(&params),
+        None,
+        Some(crate::ensemble::Precision::F64),
+        None,
+    );
+    let mut recorder = TrajectoryWriter::create(
+        &args.out,
+        Coefficients::from(&params),
+        args.every,
+        exc.period() / n as f64,
+        &args.y0,
+        exc.phi0 * exc.omega(),
+        &meta,
+    )?;
     let mut y = args.y0;
     let status = match args.method {
         Method::Rk4 => {
@@ -189,50 +149,41 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
             )?
         }
     };
-    if let Some(e) = recorder.error.take() {
-        return Err(e);
-    }
-    let rows = recorder.csv.rows();
-    let strobe = std::mem::take(&mut recorder.strobe);
+    let rows = recorder.rows();
+    let (trajectory, strobe) = recorder.finish()?;
 
     // The stroboscopic file is complete before either file is renamed into place.
     let strobe_csv = match &args.strobe_out {
-        Some(path) => {
-            let mut csv = CsvOut::create(path, &STROBE_HEADER)?;
-            for (k, p) in strobe.iter().enumerate() {
-                csv.row(std::iter::once(k.to_string()).chain(p.iter().map(|v| fmt_f64(*v))))?;
-            }
-            Some(csv)
-        }
+        Some(path) => Some(strobe_points_csv(path, &strobe, &meta)?),
         None => None,
     };
-    let out = recorder.csv.finish()?;
+    let written = trajectory.finish()?;
     if let Some(csv) = strobe_csv {
         let path = csv.finish()?;
-        println!(
+        out.say(format!(
             "wrote {} ({} stroboscopic points)",
             path.display(),
             strobe.len()
-        );
+        ));
     }
-    println!("wrote {} ({rows} rows)", out.display());
+    out.say(format!("wrote {} ({rows} rows)", written.display()));
 
     let method = match args.method {
         Method::Rk4 => "rk4".to_string(),
         Method::Dop853 => format!("dop853, rtol {:e}", args.rtol),
     };
-    println!(
+    out.say(format!(
         "f = {} Hz, phi0 = {} m, {} periods, N = {n} steps per period ({method})",
         exc.f, exc.phi0, args.periods
-    );
+    ));
     if let MemberStatus::Diverged { period } = status {
-        println!(
+        out.say(format!(
             "status: diverged in period {period} (|x| above {:e} m or not finite)",
             params.runaway_limit()
-        );
+        ));
         return Ok(());
     }
-    println!("status: ok");
+    out.say("status: ok");
     let opts = PeriodOptions {
         p_max: args.p_max,
         tol: args.period_tol,
@@ -240,21 +191,21 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     };
     let summary = summarize(&strobe, &opts, args.transient_tol);
     match summary.period {
-        Some(p) => println!(
+        Some(p) => out.say(format!(
             "stroboscopic period: {p} (tolerance {:e} over the last {} points)",
             args.period_tol,
             opts.window.min(strobe.len())
-        ),
-        None => println!(
+        )),
+        None => out.say(format!(
             "stroboscopic period: none up to p_max = {} (quasi-periodic, chaotic or not settled)",
             args.p_max
-        ),
+        )),
     }
     if let Some(t) = summary.transient {
-        println!(
+        out.say(format!(
             "transient: {t} periods (to within {:e} of the final orbit)",
             args.transient_tol
-        );
+        ));
     }
     Ok(())
 }

@@ -4,14 +4,17 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::engine::EngineArgs;
-use super::{VehicleArgs, parse_state, validate_state, validate_tolerance};
+use super::engine::{EngineArgs, provenance};
+use super::flags::with_flags;
+use super::study::PlotArgs;
+use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::PeriodOptions;
-use crate::ensemble::member_steps;
+use crate::ensemble::{Ensemble, Plan, RunConfig};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::model::params::validate_count;
 use crate::model::{Excitation, State};
+use crate::output::prefixed;
 use crate::output::strobe::{projection_plot, strobe_csv, time_plot};
 use crate::studies::strobe::{StrobeSpec, run_strobe, time_series};
 
@@ -25,7 +28,7 @@ pub struct StrobeArgs {
     #[arg(long, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     /// Initial state x1,v1,x2,v2 (m, m/s); repeat for several members.
-    #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0")]
+    #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]
     pub y0: Vec<State>,
     /// Forcing periods (stroboscopic points k = 0..P).
     #[arg(long, value_name = "P", default_value_t = 5000)]
@@ -48,121 +51,162 @@ pub struct StrobeArgs {
     /// Periods of the first member's time series plot.
     #[arg(long, value_name = "P", default_value_t = 20)]
     pub time_periods: u64,
-    /// Output prefix: <prefix>.csv, <prefix>_x1v1.png, <prefix>_x2v2.png, <prefix>_time_x1.png, <prefix>_time_x2.png.
+    /// Output prefix (several files): <prefix>.csv and the plots <prefix>_x1v1.png,
+    /// _x2v2, _time_x1 and _time_x2.
     #[arg(long, value_name = "PREFIX", default_value = "strobe")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub plot: PlotArgs,
     #[command(flatten)]
     pub engine: EngineArgs,
     #[command(flatten)]
     pub vehicle: VehicleArgs,
 }
 
-/// Runs `qcar strobe`.
-pub fn strobe(args: &StrobeArgs) -> Result<()> {
-    let vehicle = args.vehicle.resolve()?;
-    let excitation = Excitation {
-        phi0: args.phi0,
-        f: args.f,
-    };
-    excitation.validate()?;
-    for y in &args.y0 {
-        validate_state("y0", y)?;
-    }
-    validate_count("periods", args.periods, 1)?;
-    validate_count("p_max", args.p_max as u64, 1)?;
-    validate_tolerance("transient_tol", args.transient_tol)?;
-    if args.skip as u64 > args.periods {
-        return Err(QcarError::invalid(
-            "skip",
-            args.skip,
-            format!("<= periods = {}", args.periods),
-        ));
-    }
-    let precision = args.engine.precision.into();
-    let period_tol = args
-        .period_tol
-        .unwrap_or_else(|| crate::ensemble::Precision::period_tolerance(&precision));
-    validate_tolerance("period_tol", period_tol)?;
-    let steps = super::step_rule(args.steps_per_period)?;
-    let spec = StrobeSpec {
-        vehicle,
-        excitation,
-        initial_states: args.y0.clone(),
-        periods: args.periods,
-        steps,
-        precision,
-        period: PeriodOptions {
-            p_max: args.p_max,
-            tol: period_tol,
-            window: 4 * args.p_max,
-        },
-        transient_tol: args.transient_tol,
-    };
-    let mut probe = crate::ensemble::Ensemble::new(vehicle);
-    probe.push(excitation, args.y0[0]);
-    let n = member_steps(&probe, steps)?[0];
+const FLAGS: [(&str, &str); 8] = [
+    ("f", "--f"),
+    ("phi0", "--phi0"),
+    ("y0", "--y0"),
+    ("periods", "--periods"),
+    ("skip", "--skip"),
+    ("transient_tol", "--transient-tol"),
+    ("time_periods", "--time-periods"),
+    ("member.f", "--f"),
+];
 
-    let selected = args.engine.open()?;
-    let members = run_strobe(selected.backend.as_ref(), &spec)?;
-    let file = |suffix: &str| crate::output::prefixed(&args.out, "strobe", suffix);
-    let csv = strobe_csv(&file(".csv"), &members, args.skip)?;
-    let title = |plane: &str| {
-        format!(
-            "Stroboscopic map on ({plane}), f = {} Hz, phi0 = {} m, points {}..{}",
-            args.f, args.phi0, args.skip, args.periods
-        )
-    };
-    projection_plot(
-        &file("_x1v1.png"),
-        &title("x1, v1"),
+/// Runs `qcar strobe`.
+pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
+    let (spec, n) = with_flags(&FLAGS, || {
+        let vehicle = args.vehicle.resolve()?;
+        let excitation = Excitation {
+            phi0: args.phi0,
+            f: args.f,
+        };
+        excitation.validate()?;
+        for y in &args.y0 {
+            validate_state("y0", y)?;
+        }
+        validate_count("periods", args.periods, 1)?;
+        validate_count("p_max", args.p_max as u64, 1)?;
+        validate_count("time_periods", args.time_periods, 1)?;
+        validate_tolerance("transient_tol", args.transient_tol)?;
+        if args.skip as u64 > args.periods {
+            return Err(QcarError::invalid(
+                "skip",
+                args.skip,
+                format!("<= periods = {}", args.periods),
+            ));
+        }
+        let precision = args.engine.precision();
+        let period_tol = args
+            .period_tol
+            .unwrap_or_else(|| precision.period_tolerance());
+        validate_tolerance("period_tol", period_tol)?;
+        let steps = super::step_rule(args.steps_per_period)?;
+        let spec = StrobeSpec {
+            vehicle,
+            excitation,
+            initial_states: args.y0.clone(),
+            periods: args.periods,
+            steps,
+            precision,
+            period: PeriodOptions {
+                p_max: args.p_max,
+                tol: period_tol,
+                window: 4 * args.p_max,
+            },
+            transient_tol: args.transient_tol,
+        };
+        // The step count of the time series, by the rule the ensemble uses.
+        let mut probe = Ensemble::new(vehicle);
+        probe.push(excitation, args.y0[0]);
+        let config = RunConfig {
+            steps,
+            ..RunConfig::default()
+        };
+        let n = Plan::new(&probe, &config)?.steps(0);
+        args.engine.validate()?;
+        Ok((spec, n))
+    })?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out))?;
+
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
+    let members = with_flags(&FLAGS, || run_strobe(backend, &spec))?;
+    let meta = provenance(
+        Some(&spec.vehicle),
+        Some(backend),
+        Some(spec.precision),
+        None,
+    );
+    let csv = strobe_csv(
+        &prefixed(&args.out, "strobe", ".csv"),
         &members,
         args.skip,
-        true,
+        &meta,
     )?;
-    projection_plot(
-        &file("_x2v2.png"),
-        &title("x2, v2"),
-        &members,
-        args.skip,
-        false,
-    )?;
-    let series = time_series(&vehicle, &excitation, args.y0[0], n, args.time_periods, 1);
-    time_plot(
-        &file("_time_x1.png"),
-        &format!("Body x1(t), f = {} Hz, phi0 = {} m", args.f, args.phi0),
-        "x1 [m]",
-        series.iter().map(|p| (p.0, p.1)).collect(),
-    )?;
-    time_plot(
-        &file("_time_x2.png"),
-        &format!("Wheel x2(t), f = {} Hz, phi0 = {} m", args.f, args.phi0),
-        "x2 [m]",
-        series.iter().map(|p| (p.0, p.2)).collect(),
-    )?;
-    let out = csv.finish()?;
+    let mut plots = Vec::new();
+    if let Some(fig) = &figures {
+        let title = |plane: &str| {
+            format!(
+                "Stroboscopic map on ({plane}), f = {} Hz, phi0 = {} m, points {}..{}",
+                args.f, args.phi0, args.skip, args.periods
+            )
+        };
+        for (suffix, plane, body) in [("_x1v1", "x1, v1", true), ("_x2v2", "x2, v2", false)] {
+            let p = fig.path(suffix);
+            projection_plot(&p, &title(plane), &members, args.skip, body)?;
+            plots.push(p);
+        }
+        let series = time_series(
+            &spec.vehicle,
+            &spec.excitation,
+            args.y0[0],
+            n,
+            args.time_periods,
+            1,
+        );
+        for (suffix, what, label, x2) in [
+            ("_time_x1", "Body x1(t)", "x1 [m]", false),
+            ("_time_x2", "Wheel x2(t)", "x2 [m]", true),
+        ] {
+            let p = fig.path(suffix);
+            time_plot(
+                &p,
+                &format!("{what}, f = {} Hz, phi0 = {} m", args.f, args.phi0),
+                label,
+                series
+                    .iter()
+                    .map(|s| (s.0, if x2 { s.2 } else { s.1 }))
+                    .collect(),
+            )?;
+            plots.push(p);
+        }
+    }
+    let written = csv.finish()?;
     for (i, m) in members.iter().enumerate() {
         let head = format!(
             "member {i}: {} periods, N = {}",
             args.periods, m.steps_per_period
         );
         if let MemberStatus::Diverged { period } = m.status {
-            println!("{head}: diverged in period {period}");
+            out.say(format!("{head}: diverged in period {period}"));
             continue;
         }
         match (m.summary.period, m.summary.transient) {
-            (Some(p), Some(t)) => println!(
+            (Some(p), Some(t)) => out.say(format!(
                 "{head}: stroboscopic period {p}, transient {t} periods (to within {:e})",
                 args.transient_tol
-            ),
-            _ => println!(
+            )),
+            _ => out.say(format!(
                 "{head}: no period up to {} (quasi-periodic, chaotic or not settled)",
                 args.p_max
-            ),
+            )),
         }
     }
-    println!("wrote {}", out.display());
-    for s in ["_x1v1.png", "_x2v2.png", "_time_x1.png", "_time_x2.png"] {
-        println!("wrote {}", file(s).display());
+    out.say(format!("wrote {}", written.display()));
+    for p in plots {
+        out.say(format!("wrote {}", p.display()));
     }
     Ok(())
 }

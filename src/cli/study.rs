@@ -1,14 +1,13 @@
-//! Options shared by the studies (steady-state search, initial conditions) and their
-//! progress bar.
+//! Options shared by the studies: the steady-state search, initial conditions, plots.
 
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::ensemble::Precision;
 use crate::error::Result;
-use crate::studies::{ConvergeOptions, IcBox, IcMode, StudyProgress};
+use crate::output::plot::{Figures, Format};
+use crate::studies::{AttractorMapper, ConvergeOptions, IcBox, IcMode};
 
 /// How steady states are searched for.
 #[derive(Debug, Clone, Args)]
@@ -19,7 +18,7 @@ pub struct SteadyArgs {
     /// Periods per convergence check.
     #[arg(long, value_name = "P", default_value_t = 64)]
     pub chunk: u64,
-    /// Periods at the end of each chunk over which amplitudes are taken (>= p_max).
+    /// Periods at the end of each chunk over which amplitudes are taken (>= --p-max).
     #[arg(long, value_name = "P", default_value_t = 16)]
     pub record: u64,
     /// Period budget per member; members not converged by then are reported unconverged.
@@ -39,10 +38,10 @@ pub struct SteadyArgs {
 }
 
 impl SteadyArgs {
-    /// The convergence options these arguments describe, checked.
-    pub fn options(&self, precision: Precision) -> Result<ConvergeOptions> {
+    /// The attractor mapper these arguments describe, checked.
+    pub fn mapper(&self, precision: Precision) -> Result<AttractorMapper> {
         let steps = super::step_rule(self.steps_per_period)?;
-        let opts = ConvergeOptions {
+        let converge = ConvergeOptions {
             steps,
             precision,
             transient_periods: self.transient,
@@ -53,8 +52,12 @@ impl SteadyArgs {
             p_max: self.p_max,
             ..ConvergeOptions::default()
         };
-        opts.validate()?;
-        Ok(opts)
+        let mapper = AttractorMapper {
+            converge,
+            matching: Default::default(),
+        };
+        mapper.validate()?;
+        Ok(mapper)
     }
 }
 
@@ -92,40 +95,45 @@ impl IcArgs {
         };
         Ok((mode, b))
     }
-}
 
-/// A progress bar over settled members; drawn only on a terminal.
-pub struct StudyBar(ProgressBar);
-
-impl StudyBar {
-    /// A bar for `total` members.
-    pub fn new(total: u64) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-        let style = ProgressStyle::with_template(
-            "{bar:40} {percent:>3}% {human_pos}/{human_len} members settled  {per_sec}  ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar());
-        bar.set_style(style);
-        StudyBar(bar)
-    }
-
-    /// Removes the bar.
-    pub fn finish(&self) {
-        self.0.finish_and_clear();
+    /// The seed, when initial conditions are random.
+    pub fn seed(&self) -> Option<u64> {
+        (self.ic == IcArg::Random).then_some(self.seed)
     }
 }
 
-impl StudyProgress for StudyBar {
-    fn settled(&self, members: u64) {
-        self.0.inc(members);
+/// The plots of a study.
+#[derive(Debug, Clone, Args)]
+pub struct PlotArgs {
+    /// Plot file; its extension picks the format (.png or .svg). A study with several
+    /// figures names each after it: `--plot m.svg` writes m_attractors.svg, ... (default:
+    /// named after --out, PNG).
+    #[arg(long, value_name = "FILE.png|FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// Write no plot.
+    #[arg(long, conflicts_with = "plot")]
+    pub no_plot: bool,
+}
+
+impl PlotArgs {
+    /// The figures to write (`None` with `--no-plot`): `--plot`, or PNGs named after
+    /// `default_stem`.
+    pub fn figures(&self, default_stem: &Path) -> Result<Option<Figures>> {
+        if self.no_plot {
+            return Ok(None);
+        }
+        match &self.plot {
+            Some(path) => Figures::new(path).map(Some),
+            None => Ok(Some(Figures::beside(default_stem, Format::Png))),
+        }
     }
 }
 
-/// `stem_suffix.ext` beside `path`: the default name of a companion output file.
-pub fn companion(path: &Path, suffix: &str, ext: &str) -> PathBuf {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    path.with_file_name(format!("{stem}{suffix}.{ext}"))
+/// The prefix of a multi-file study's outputs from `--out`: as given, with a trailing
+/// `.csv` dropped (`--out big.csv` and `--out big` both write `big.csv`, `big_jumps.csv`).
+pub fn prefix_of(out: &Path) -> PathBuf {
+    match out.extension() {
+        Some(e) if e.eq_ignore_ascii_case("csv") => out.with_extension(""),
+        _ => out.to_path_buf(),
+    }
 }

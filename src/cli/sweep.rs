@@ -4,12 +4,14 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use super::VehicleArgs;
-use super::engine::EngineArgs;
-use super::study::{IcArgs, SteadyArgs, StudyBar, companion};
+use super::engine::{EngineArgs, StudyBar, provenance};
+use super::flags::with_flags;
+use super::study::{IcArgs, PlotArgs, SteadyArgs, prefix_of};
+use super::{Console, Scale, VehicleArgs};
+use crate::ensemble::axis;
 use crate::error::Result;
+use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
-use crate::studies::axis;
 use crate::studies::sweep::{Direction, SweepSpec, run_sweep};
 
 /// `--direction` values.
@@ -35,35 +37,39 @@ pub struct SweepArgs {
     /// Number of frequencies.
     #[arg(long, value_name = "COUNT", default_value_t = 150)]
     pub n: usize,
-    /// Log-spaced frequencies (the default).
-    #[arg(long, conflicts_with = "linear")]
+    /// Spacing of the frequencies.
+    #[arg(long, value_enum, default_value_t = Scale::Log)]
+    pub f_scale: Scale,
+    /// Old spelling of --f-scale log.
+    #[arg(long, hide = true, conflicts_with = "linear")]
     pub log: bool,
-    /// Evenly spaced frequencies.
-    #[arg(long)]
+    /// Old spelling of --f-scale linear.
+    #[arg(long, hide = true)]
     pub linear: bool,
     /// Ground amplitudes, m (comma-separated: every amplitude is swept).
     #[arg(
         long,
         value_name = "M,M,...",
         value_delimiter = ',',
-        default_value = "0.05"
+        default_value = "0.05",
+        allow_hyphen_values = true
     )]
     pub phi0: Vec<f64>,
     /// Continuation direction.
     #[arg(long, value_enum, default_value_t = DirectionArg::Both)]
     pub direction: DirectionArg,
     /// Also run K initial conditions at every frequency and report every attractor found.
-    #[arg(long, value_name = "K", default_value_t = 0)]
-    pub multistart: usize,
-    /// Sweep CSV (one row per steady state).
-    #[arg(long, value_name = "FILE.csv", default_value = "sweep.csv")]
+    #[arg(long, value_name = "K", default_value_t = 0, alias = "multistart")]
+    pub ics: usize,
+    /// Output prefix (several files): <prefix>.csv (one row per steady state) and
+    /// <prefix>_jumps.csv; a trailing .csv is dropped.
+    #[arg(long, value_name = "PREFIX", default_value = "sweep")]
     pub out: PathBuf,
-    /// Jumps CSV (default: <out>_jumps.csv).
-    #[arg(long, value_name = "FILE.csv")]
+    /// Old way to name the jumps CSV (default: <prefix>_jumps.csv).
+    #[arg(long, value_name = "FILE.csv", hide = true)]
     pub jumps_out: Option<PathBuf>,
-    /// Plot (default: <out>.png).
-    #[arg(long, value_name = "FILE.png")]
-    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub plot: PlotArgs,
     #[command(flatten)]
     pub ic: IcArgs,
     #[command(flatten)]
@@ -74,50 +80,73 @@ pub struct SweepArgs {
     pub vehicle: VehicleArgs,
 }
 
+const FLAGS: [(&str, &str); 7] = [
+    ("f_min", "--f-min"),
+    ("f_max", "--f-max"),
+    ("f", "--f-min"),
+    ("n", "--n"),
+    ("phi0", "--phi0"),
+    ("direction", "--direction"),
+    ("member.f", "--f-min"),
+];
+
 /// Runs `qcar sweep`.
-pub fn sweep(args: &SweepArgs) -> Result<()> {
-    let vehicle = args.vehicle.resolve()?;
-    let frequencies = axis("f", "n", args.f_min, args.f_max, args.n, !args.linear)?;
-    let (ic_mode, ic_box) = args.ic.resolve()?;
-    let spec = SweepSpec {
-        vehicle,
-        frequencies,
-        amplitudes: args.phi0.clone(),
-        directions: match args.direction {
-            DirectionArg::Up => vec![Direction::Up],
-            DirectionArg::Down => vec![Direction::Down],
-            DirectionArg::Both => vec![Direction::Up, Direction::Down],
-        },
-        multistart: args.multistart,
-        ic_mode,
-        ic_box,
-        converge: args.steady.options(args.engine.precision.into())?,
-        matching: Default::default(),
-    };
-    spec.validate()?;
+pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || {
+        let vehicle = args.vehicle.resolve()?;
+        let scale = args.f_scale.resolve(args.log, args.linear);
+        let frequencies = axis("f", "n", args.f_min, args.f_max, args.n, scale.is_log())?;
+        let (ic_mode, ic_box) = args.ic.resolve()?;
+        let spec = SweepSpec {
+            vehicle,
+            frequencies,
+            amplitudes: args.phi0.clone(),
+            directions: match args.direction {
+                DirectionArg::Up => vec![Direction::Up],
+                DirectionArg::Down => vec![Direction::Down],
+                DirectionArg::Both => vec![Direction::Up, Direction::Down],
+            },
+            multistart: args.ics,
+            ic_mode,
+            ic_box,
+            mapper: args.steady.mapper(args.engine.precision())?,
+        };
+        spec.validate()?;
+        args.engine.validate()?;
+        Ok(spec)
+    })?;
+    let prefix = prefix_of(&args.out);
+    let csv_path = prefixed(&prefix, "sweep", ".csv");
     let jumps_path = args
         .jumps_out
         .clone()
-        .unwrap_or_else(|| companion(&args.out, "_jumps", "csv"));
-    let plot_path = args
-        .plot
-        .clone()
-        .unwrap_or_else(|| companion(&args.out, "", "png"));
+        .unwrap_or_else(|| prefixed(&prefix, "sweep", "_jumps.csv"));
+    let figures = with_flags(&FLAGS, || args.plot.figures(&prefix))?;
 
-    let selected = args.engine.open()?;
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
     let sweeps = spec.amplitudes.len() * spec.directions.len();
     let members = spec.frequencies.len() * (2 * sweeps + spec.amplitudes.len() * spec.multistart);
-    let bar = StudyBar::new(members as u64);
+    let bar = StudyBar::new(out, members as u64);
     let start = std::time::Instant::now();
-    let result = run_sweep(selected.backend.as_ref(), &spec, &bar)?;
+    let result = run_sweep(backend, &spec, &bar)?;
     bar.finish();
 
-    let csv = sweep_csv(&args.out, &result)?;
-    let jumps = jumps_csv(&jumps_path, &result)?;
-    sweep_plot(&plot_path, &result, &spec.vehicle)?;
-    let out = csv.finish()?;
+    let meta = provenance(
+        Some(&spec.vehicle),
+        Some(backend),
+        Some(spec.mapper.converge.precision),
+        (spec.multistart > 0).then(|| args.ic.seed()).flatten(),
+    );
+    let csv = sweep_csv(&csv_path, &result, &meta)?;
+    let jumps = jumps_csv(&jumps_path, &result, &meta)?;
+    let plot_path = figures.as_ref().map(|f| f.path(""));
+    if let Some(p) = &plot_path {
+        sweep_plot(p, &result, &spec.vehicle)?;
+    }
+    let written = csv.finish()?;
     let jumps_file = jumps.finish()?;
-    println!(
+    out.say(format!(
         "{} frequencies x {} amplitude(s), {} sweep(s){} in {:.1} s",
         spec.frequencies.len(),
         spec.amplitudes.len(),
@@ -128,12 +157,12 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             String::new()
         },
         start.elapsed().as_secs_f64()
-    );
+    ));
     if result.jumps.is_empty() {
-        println!("jumps: none");
+        out.say("jumps: none");
     }
     for j in &result.jumps {
-        println!(
+        out.say(format!(
             "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {:.4e} m)",
             j.phi0,
             j.direction.label(),
@@ -141,13 +170,13 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             j.f_to,
             j.amp_x1_before,
             j.amp_x1_after
-        );
+        ));
     }
     for w in &result.windows {
-        println!(
+        out.say(format!(
             "hysteresis: phi0 = {} m, up and down sweeps differ from {:.5} to {:.5} Hz",
             w.phi0, w.f_lo, w.f_hi
-        );
+        ));
     }
     if spec.multistart > 0 {
         let multi = result
@@ -155,10 +184,10 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             .iter()
             .filter(|(_, a)| a.iter().filter(|x| x.kind.is_attractor()).count() > 1)
             .count();
-        println!(
+        out.say(format!(
             "multistart: {multi} of {} (frequency, amplitude) pairs have coexisting attractors",
             result.multistart.len()
-        );
+        ));
     }
     let unsettled = result
         .points
@@ -166,10 +195,14 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         .filter(|p| !p.steady.features.kind.is_attractor())
         .count();
     if unsettled > 0 {
-        println!("{unsettled} steady states unconverged or diverged (see the attractor column)");
+        out.say(format!(
+            "{unsettled} steady states unconverged or diverged (see the attractor column)"
+        ));
     }
-    println!("wrote {}", out.display());
-    println!("wrote {}", jumps_file.display());
-    println!("wrote {}", plot_path.display());
+    out.say(format!("wrote {}", written.display()));
+    out.say(format!("wrote {}", jumps_file.display()));
+    if let Some(p) = plot_path {
+        out.say(format!("wrote {}", p.display()));
+    }
     Ok(())
 }

@@ -1,22 +1,24 @@
-//! Ensembles: many independent quarter cars integrated in lockstep, and what a run
-//! returns for each of them.
+//! Ensembles: many independent quarter cars integrated in lockstep, what a run is asked
+//! to do ([`RunConfig`]), the [`Plan`] every backend runs, and what a run returns for each
+//! member ([`EnsembleResult`]).
 //!
 //! Every run starts at `t = 0` (forcing phase 0). A member's final state is taken at a
 //! whole number of periods, i.e. again at phase 0, so a later run started from it
 //! continues the same trajectory exactly: that is how studies chain runs (continuation,
 //! convergence in chunks).
 
+mod axis;
+mod plan;
 mod result;
 
+pub use axis::{axis, frequency_grid};
+pub use plan::{Capabilities, Plan, VehicleConstants};
 pub(crate) use result::finish_member;
 pub use result::{EnsembleResult, MemberOutcome};
 
-use std::collections::BTreeMap;
-
 use crate::error::{QcarError, Result};
-use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, steps_for_fast_mode};
-use crate::model::params::MIN_STEPS_PER_PERIOD;
-use crate::model::{Excitation, State, VehicleParams, linear};
+use crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD;
+use crate::model::{Excitation, State, VehicleParams};
 
 /// One member: its forcing, its initial state and which vehicle it is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,7 +75,8 @@ impl Ensemble {
         self.members.is_empty()
     }
 
-    /// Checks every vehicle and member (the field names say which member).
+    /// Checks every vehicle and member (the field names say which member). [`Plan::new`]
+    /// runs it; studies call it to fail before any work.
     pub fn validate(&self) -> Result<()> {
         if self.members.is_empty() {
             return Err(QcarError::invalid("members", 0, ">= 1"));
@@ -87,12 +90,12 @@ impl Ensemble {
         }
         for (i, v) in self.vehicles.iter().enumerate() {
             v.validate()
-                .map_err(|e| prefix(e, &format!("vehicle[{i}].")))?;
+                .map_err(|e| e.with_field_prefix(&format!("vehicle[{i}].")))?;
         }
         for (i, m) in self.members.iter().enumerate() {
             m.excitation
                 .validate()
-                .map_err(|e| prefix(e, &format!("member[{i}].")))?;
+                .map_err(|e| e.with_field_prefix(&format!("member[{i}].")))?;
             if !m.y0.iter().all(|v| v.is_finite()) {
                 return Err(QcarError::invalid(
                     format!("member[{i}].y0"),
@@ -109,21 +112,6 @@ impl Ensemble {
             }
         }
         Ok(())
-    }
-}
-
-fn prefix(e: QcarError, p: &str) -> QcarError {
-    match e {
-        QcarError::InvalidParameter {
-            field,
-            value,
-            allowed,
-        } => QcarError::InvalidParameter {
-            field: format!("{p}{field}"),
-            value,
-            allowed,
-        },
-        other => other,
     }
 }
 
@@ -190,7 +178,8 @@ pub const MAX_STROBE_KEEP: usize = 1 << 16;
 
 /// What a run integrates: `transient_periods + record_periods` forcing periods from
 /// `t = 0`; extremes are collected over the last `record_periods`; the last
-/// `strobe_keep` stroboscopic points `y(kT)` (`k = 0..=P`) are kept.
+/// `strobe_keep` stroboscopic points `y(kT)` (`k = 0..=P`) are kept. [`Plan::new`] checks
+/// it and derives the totals.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunConfig {
     /// Steps per forcing period.
@@ -215,114 +204,4 @@ impl Default for RunConfig {
             precision: Precision::F64,
         }
     }
-}
-
-impl RunConfig {
-    /// Total periods `P`.
-    pub fn total_periods(&self) -> u64 {
-        self.transient_periods.saturating_add(self.record_periods)
-    }
-
-    /// Number of stroboscopic points actually kept: `min(strobe_keep, P + 1)`.
-    pub fn strobe_slots(&self) -> usize {
-        let all = self.total_periods().saturating_add(1);
-        self.strobe_keep
-            .min(usize::try_from(all).unwrap_or(usize::MAX))
-    }
-
-    /// Checks the run's settings.
-    pub fn validate(&self) -> Result<()> {
-        if self.record_periods < 1 {
-            return Err(QcarError::invalid(
-                "record_periods",
-                self.record_periods,
-                ">= 1",
-            ));
-        }
-        let total = self.transient_periods as u128 + self.record_periods as u128;
-        if total >= u32::MAX as u128 {
-            return Err(QcarError::invalid(
-                "periods",
-                total,
-                format!("< {}", u32::MAX),
-            ));
-        }
-        if !(1..=MAX_STROBE_KEEP).contains(&self.strobe_keep) {
-            return Err(QcarError::invalid(
-                "strobe_keep",
-                self.strobe_keep,
-                format!(">= 1 and <= {MAX_STROBE_KEEP}"),
-            ));
-        }
-        match self.steps {
-            StepRule::Fixed(n) | StepRule::Default { n_min: n } => {
-                if (n as u64) < MIN_STEPS_PER_PERIOD {
-                    return Err(QcarError::invalid(
-                        "steps_per_period",
-                        n,
-                        format!(">= {MIN_STEPS_PER_PERIOD}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Largest step count per period a run accepts (the forcing table holds `2N + 1`
-/// entries per distinct `N`).
-pub const MAX_STEPS_PER_PERIOD: u32 = 1 << 24;
-
-/// The steps per period of every member under `rule` (the fastest mode is computed once
-/// per vehicle).
-pub fn member_steps(ensemble: &Ensemble, rule: StepRule) -> Result<Vec<u32>> {
-    let steps: Vec<u32> = match rule {
-        StepRule::Fixed(n) => vec![n; ensemble.len()],
-        StepRule::Default { n_min } => {
-            let fast: Vec<f64> = ensemble
-                .vehicles
-                .iter()
-                .map(linear::fastest_mode_hz)
-                .collect::<Result<_>>()?;
-            ensemble
-                .members
-                .iter()
-                .map(|m| steps_for_fast_mode(fast[m.vehicle], m.excitation.f, n_min))
-                .collect()
-        }
-    };
-    if let Some((i, &n)) = steps
-        .iter()
-        .enumerate()
-        .find(|(_, n)| **n > MAX_STEPS_PER_PERIOD)
-    {
-        return Err(QcarError::invalid(
-            format!("member[{i}].steps_per_period"),
-            n,
-            format!(
-                "<= {MAX_STEPS_PER_PERIOD} (raise f: {} Hz needs too many steps)",
-                ensemble.members[i].excitation.f
-            ),
-        ));
-    }
-    Ok(steps)
-}
-
-/// Members grouped by their step count, smallest first: `N -> member indices`.
-pub fn group_by_steps(steps: &[u32]) -> BTreeMap<u32, Vec<usize>> {
-    let mut groups: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
-    for (i, &n) in steps.iter().enumerate() {
-        groups.entry(n).or_default().push(i);
-    }
-    groups
-}
-
-/// `n` frequencies from `f_min` to `f_max` (Hz), evenly or log-spaced, ends included.
-pub fn frequency_grid(f_min: f64, f_max: f64, n: usize, log: bool) -> Result<Vec<f64>> {
-    for (name, v) in [("f_min", f_min), ("f_max", f_max)] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(QcarError::invalid(name, v, "finite and > 0 (Hz)"));
-        }
-    }
-    crate::studies::axis("f", "n", f_min, f_max, n, log)
 }

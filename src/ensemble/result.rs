@@ -5,7 +5,7 @@ use rayon::prelude::*;
 use crate::integrate::MemberStatus;
 use crate::model::{N_OBSERVABLES, State};
 
-use super::Precision;
+use super::{Plan, Precision};
 
 /// Per-member results of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,50 +87,40 @@ pub(crate) fn finish_member(
 }
 
 impl EnsembleResult {
-    /// Assembles a result from per-member outcomes and ring buffers (`slots` per member,
-    /// point `k` in slot `k % slots`), which are rotated in place into chronological order.
+    /// Assembles a result from per-member outcomes and ring buffers (`plan.slots()` per
+    /// member, point `k` in slot `k % slots`), which are rotated in place into
+    /// chronological order.
     pub(crate) fn from_rings(
+        plan: &Plan<'_>,
         engine: String,
         precision: Precision,
-        total_periods: u64,
-        record_start: u64,
-        slots: usize,
         mut members: Vec<MemberOutcome>,
         mut rings: Vec<State>,
     ) -> Self {
+        let (total, start, slots) = (plan.total_periods(), plan.record_start(), plan.slots());
         // In parallel (on the caller's rayon pool): for big ensembles this pass over the
         // results is a noticeable share of a short run.
         members
             .par_iter_mut()
             .zip(rings.par_chunks_mut(slots.max(1)))
-            .for_each(|(m, ring)| finish_member(m, ring, total_periods, record_start));
-        Self::from_finished(
-            engine,
-            precision,
-            total_periods,
-            record_start,
-            slots,
-            members,
-            rings,
-        )
+            .for_each(|(m, ring)| finish_member(m, ring, total, start));
+        Self::from_finished(plan, engine, precision, members, rings)
     }
 
     /// Assembles a result from members already completed by [`finish_member`].
     pub(crate) fn from_finished(
+        plan: &Plan<'_>,
         engine: String,
         precision: Precision,
-        total_periods: u64,
-        record_start: u64,
-        slots: usize,
         members: Vec<MemberOutcome>,
         strobe: Vec<State>,
     ) -> Self {
         EnsembleResult {
             engine,
             precision,
-            total_periods,
-            record_start,
-            slots,
+            total_periods: plan.total_periods(),
+            record_start: plan.record_start(),
+            slots: plan.slots(),
             members,
             strobe,
         }

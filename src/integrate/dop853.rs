@@ -124,13 +124,13 @@ pub fn run_dop853(
                 (_, Some(s)) if runaway(&s) => return Ok(MemberStatus::Diverged { period: k }),
                 (Err(e), _) => {
                     return Err(QcarError::Integration(format!(
-                        "period {k}, t = {} s: {e}",
+                        "DOP853, period {k}, t = {} s: {e}",
                         k as f64 * period + a
                     )));
                 }
                 _ => {
                     return Err(QcarError::Integration(format!(
-                        "period {k}: the solver returned no state"
+                        "DOP853, period {k}: the solver returned no state"
                     )));
                 }
             }

@@ -1,15 +1,17 @@
-//! Integrators: the f64 reference RK4 on the shared phase grid, and an adaptive
-//! DOP853 used as an independent accuracy reference.
+//! Integrators: the f64 reference RK4 on the phase grid every member with the same `N`
+//! shares (SI and dimensionless forms), the rule that picks `N`, and an adaptive DOP853
+//! used as an independent accuracy reference.
 
+pub mod dimensionless;
 pub mod dop853;
 pub mod forcing;
 pub mod rk4;
 
 pub use dop853::Dop853Options;
 pub use forcing::ForcingTable;
-pub use rk4::Rk4Member;
+pub use rk4::{MemberConstants, Rk4Member};
 
-use crate::error::Result;
+use crate::error::{QcarError, Result};
 use crate::model::{Excitation, State, VehicleParams, linear};
 
 /// How a member's integration ended.
@@ -46,6 +48,27 @@ pub trait Observer {
 
 /// An observer that ignores everything.
 impl Observer for () {}
+
+/// Smallest number of RK4 steps per forcing period any engine accepts.
+pub const MIN_STEPS_PER_PERIOD: u32 = 4;
+
+/// Largest number of RK4 steps per forcing period any engine accepts (a forcing table
+/// holds `2N` entries per distinct `N`, and a period of 2^24 steps is already 16 million
+/// member-steps).
+pub const MAX_STEPS_PER_PERIOD: u32 = 1 << 24;
+
+/// Checks a step count as the user gave it (`field` names it in errors) and returns it.
+pub fn checked_steps_per_period(field: &str, n: u64) -> Result<u32> {
+    if (MIN_STEPS_PER_PERIOD as u64..=MAX_STEPS_PER_PERIOD as u64).contains(&n) {
+        Ok(n as u32)
+    } else {
+        Err(QcarError::invalid(
+            field,
+            n,
+            format!(">= {MIN_STEPS_PER_PERIOD} and <= {MAX_STEPS_PER_PERIOD}"),
+        ))
+    }
+}
 
 /// Smallest number of steps per forcing period of the default rule.
 pub const DEFAULT_MIN_STEPS_PER_PERIOD: u32 = 400;

@@ -2,27 +2,51 @@
 //! forcing period, time measured from `t = 0` with `phi = phi0 sin(w t)`.
 //!
 //! This is the oracle every other engine is checked against, so it stays the plain
-//! textbook algorithm. The GPU kernel performs the same operations in the same order.
+//! textbook algorithm: [`Coefficients`] forces, no fused multiply-adds. The ensemble
+//! kernels take the same stages in the same order on the same grid with factored forces
+//! (`KernelConstants`), so they agree with it to rounding.
 
 use super::forcing::ForcingTable;
 use super::{MemberStatus, Observer};
 use crate::model::{Coefficients, Excitation, Forces, State, VehicleParams, is_runaway};
+
+/// What RK4 on the phase grid needs of one member's forcing: its amplitudes and step
+/// sizes. Every engine takes them from here, so the frequency-to-constants conversion is
+/// written once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemberConstants {
+    /// Ground amplitude `phi0`, m.
+    pub phi0: f64,
+    /// Amplitude of the ground velocity `phi0 w`, m/s.
+    pub phid_amp: f64,
+    /// Step `h = T/N`, s.
+    pub h: f64,
+    /// `h/2`, s.
+    pub hh: f64,
+    /// `h/6`, s.
+    pub h6: f64,
+}
+
+impl MemberConstants {
+    /// The constants of a member forced by `exc` with `steps_per_period` steps.
+    pub fn new(exc: &Excitation, steps_per_period: u32) -> Self {
+        let h = exc.period() / steps_per_period as f64;
+        MemberConstants {
+            phi0: exc.phi0,
+            phid_amp: exc.phi0 * exc.omega(),
+            h,
+            hh: 0.5 * h,
+            h6: h / 6.0,
+        }
+    }
+}
 
 /// One member ready to step: model constants, step sizes and its forcing table.
 #[derive(Debug, Clone)]
 pub struct Rk4Member<'a> {
     coeffs: Coefficients,
     table: &'a ForcingTable,
-    /// `phi0`, m.
-    phi0: f64,
-    /// `phi0 w`, m/s: amplitude of the ground velocity.
-    phid_amp: f64,
-    /// Step `h = T/N`, s.
-    h: f64,
-    /// `h/2`, s.
-    hh: f64,
-    /// `h/6`, s.
-    h6: f64,
+    member: MemberConstants,
     /// Runaway limit on |x1|, |x2|, m.
     limit: f64,
 }
@@ -30,22 +54,28 @@ pub struct Rk4Member<'a> {
 impl<'a> Rk4Member<'a> {
     /// A member of vehicle `params` forced by `exc`, stepping on `table`'s grid.
     pub fn new(params: &VehicleParams, exc: &Excitation, table: &'a ForcingTable) -> Self {
-        let h = exc.period() / table.steps_per_period() as f64;
-        Rk4Member {
-            coeffs: Coefficients::from(params),
+        Self::from_parts(
+            Coefficients::from(params),
+            params.runaway_limit(),
+            MemberConstants::new(exc, table.steps_per_period()),
             table,
-            phi0: exc.phi0,
-            phid_amp: exc.phi0 * exc.omega(),
-            h,
-            hh: 0.5 * h,
-            h6: h / 6.0,
-            limit: params.runaway_limit(),
-        }
+        )
     }
 
-    /// Model constants.
-    pub fn coefficients(&self) -> &Coefficients {
-        &self.coeffs
+    /// A member from constants already derived (by an ensemble's plan): model
+    /// coefficients, runaway limit `limit` (m), forcing and step sizes, table.
+    pub fn from_parts(
+        coeffs: Coefficients,
+        limit: f64,
+        member: MemberConstants,
+        table: &'a ForcingTable,
+    ) -> Self {
+        Rk4Member {
+            coeffs,
+            table,
+            member,
+            limit,
+        }
     }
 
     /// Steps per forcing period.
@@ -55,21 +85,22 @@ impl<'a> Rk4Member<'a> {
 
     /// Step size, s.
     pub fn step_size(&self) -> f64 {
-        self.h
+        self.member.h
     }
 
     /// Ground displacement (m) and velocity (m/s) at half-step `j` of the period.
     #[inline(always)]
     pub fn ground(&self, j: usize) -> (f64, f64) {
         let (s, c) = self.table.at(j);
-        (self.phi0 * s, self.phid_amp * c)
+        (self.member.phi0 * s, self.member.phid_amp * c)
     }
 
     /// One classical RK4 step from the start of step `i` of the period (`0 <= i < N`).
     #[inline(always)]
     pub fn step(&self, y: &State, i: u32) -> State {
         let c = &self.coeffs;
-        rk4_step(y, i, self.h, self.hh, self.h6, |y, j| {
+        let m = &self.member;
+        rk4_step(y, i, m.h, m.hh, m.h6, |y, j| {
             let (phi, phid) = self.ground(j);
             c.derivative(y, phi, phid)
         })
@@ -83,7 +114,8 @@ impl<'a> Rk4Member<'a> {
         let c = &self.coeffs;
         let f = c.forces(y, phi, phid);
         let k1 = [y[1], f.body_acc, y[3], f.wheel_acc];
-        let next = rk4_step_from_k1(y, &k1, i, self.h, self.hh, self.h6, |y, j| {
+        let m = &self.member;
+        let next = rk4_step_from_k1(y, &k1, i, m.h, m.hh, m.h6, |y, j| {
             let (phi, phid) = self.ground(j);
             c.derivative(y, phi, phid)
         });

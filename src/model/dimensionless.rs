@@ -13,8 +13,6 @@
 use super::dynamics::State;
 use super::params::{Excitation, VehicleParams};
 use crate::error::{QcarError, Result};
-use crate::integrate::ForcingTable;
-use crate::integrate::rk4::rk4_step;
 
 /// The seven dimensionless groups.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,15 +142,5 @@ impl Dimensionless {
         let e = x2 - phi;
         let tyre = g.lt2t2 * (e + g.eps * e * e * e) + g.att * (v2 - phid);
         [v1, -susp, v2, g.mu * susp - tyre]
-    }
-
-    /// One classical RK4 step of the dimensionless form, step `i` of a period of
-    /// `N = table.steps_per_period()` steps (`h = 1/N` in `tau`).
-    pub fn rk4_step(&self, y: &State, i: u32, table: &ForcingTable) -> State {
-        let h = 1.0 / table.steps_per_period() as f64;
-        rk4_step(y, i, h, 0.5 * h, h / 6.0, |y, j| {
-            let (s, c) = table.at(j);
-            self.derivative(y, s, c)
-        })
     }
 }

@@ -7,8 +7,9 @@
 //! M x1'' = -F_s,   m x2'' = F_s - F_t
 //! ```
 //!
-//! The GPU kernel (`shaders/ensemble.wgsl`) evaluates exactly the same expressions in
-//! the same order, so the two backends agree to rounding.
+//! [`Coefficients`] is the textbook form the reference integrator uses. The ensemble
+//! kernels (the CPU backend's and `shaders/ensemble.wgsl`) use the factored
+//! [`KernelConstants`], which round differently by a few ulps.
 
 use super::params::VehicleParams;
 
@@ -142,14 +143,20 @@ impl Coefficients {
     }
 }
 
-/// The five observables whose extremes the ensemble engine tracks, in this order.
-pub const OBSERVABLE_NAMES: [&str; 5] = ["x1", "x2", "travel", "tyre_force", "body_acc"];
-
-/// Units of [`OBSERVABLE_NAMES`].
-pub const OBSERVABLE_UNITS: [&str; 5] = ["m", "m", "m", "n", "m_s2"];
-
 /// Number of tracked observables.
 pub const N_OBSERVABLES: usize = 5;
+
+/// The five observables whose extremes the ensemble engines track, in this order, as CSV
+/// column stems with their units: body and wheel displacement (m), suspension travel
+/// (m), dynamic tyre force (N), body acceleration (m/s^2). Every CSV writer builds its
+/// `amp_`, `_min` and `_max` columns from this one list.
+pub const OBSERVABLE_COLUMNS: [(&str, &str); N_OBSERVABLES] = [
+    ("x1", "m"),
+    ("x2", "m"),
+    ("travel", "m"),
+    ("tyre_force", "n"),
+    ("body_acc", "m_s2"),
+];
 
 /// The tracked observables (x1 m, x2 m, travel m, tyre force N, body acceleration m/s^2)
 /// at state `y` and ground input (`phi` m, `phid` m/s).

@@ -65,7 +65,7 @@ pub fn modes(p: &VehicleParams) -> Result<Vec<Mode>> {
         })
         .collect();
     if out.is_empty() {
-        return Err(QcarError::Integration(
+        return Err(QcarError::Internal(
             "the state matrix has no eigenvalues".into(),
         ));
     }

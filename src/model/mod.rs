@@ -1,6 +1,8 @@
-//! The quarter-car model: SI parameters, right-hand side and derived outputs, the
-//! dimensionless form, and the linearised analysis.
+//! The quarter-car model: SI parameters and their configuration files, the right-hand
+//! side and the observables users want, the dimensionless form, and the linearised
+//! analysis. Pure functions of parameters and states; nothing here integrates.
 
+pub mod config;
 pub mod dimensionless;
 pub mod dynamics;
 pub mod linear;
@@ -8,7 +10,9 @@ pub mod params;
 
 pub use dimensionless::{Dimensionless, Groups};
 pub use dynamics::{
-    Coefficients, Forces, KernelConstants, N_OBSERVABLES, OBSERVABLE_NAMES, OBSERVABLE_UNITS,
-    State, is_runaway, observables,
+    Coefficients, Forces, KernelConstants, N_OBSERVABLES, OBSERVABLE_COLUMNS, State, is_runaway,
+    observables,
 };
-pub use params::{Excitation, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams};
+pub use params::{
+    Excitation, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams, param_column, param_unit,
+};

@@ -52,6 +52,23 @@ pub const VEHICLE_PARAM_NAMES: [&str; 8] = [
 pub const VEHICLE_PARAM_UNITS: [&str; 8] =
     ["kg", "kg", "N/m", "N s/m", "N/m^3", "N/m", "N s/m", "N/m^3"];
 
+/// The same units as CSV column suffixes (`k_t` is written `k_t_n_m`).
+const VEHICLE_PARAM_COLUMN_UNITS: [&str; 8] =
+    ["kg", "kg", "n_m", "n_s_m", "n_m3", "n_m", "n_s_m", "n_m3"];
+
+/// The CSV column of a vehicle parameter, with its unit (`e_s` -> `e_s_n_m3`); `None`
+/// for an unknown name.
+pub fn param_column(name: &str) -> Option<String> {
+    let i = VEHICLE_PARAM_NAMES.iter().position(|n| *n == name)?;
+    Some(format!("{name}_{}", VEHICLE_PARAM_COLUMN_UNITS[i]))
+}
+
+/// The unit of a vehicle parameter (`N/m`); `None` for an unknown name.
+pub fn param_unit(name: &str) -> Option<&'static str> {
+    let i = VEHICLE_PARAM_NAMES.iter().position(|n| *n == name)?;
+    Some(VEHICLE_PARAM_UNITS[i])
+}
+
 impl VehicleParams {
     /// Values in the order of [`VEHICLE_PARAM_NAMES`].
     pub fn values(&self) -> [f64; 8] {
@@ -186,7 +203,7 @@ fn non_negative(name: &str, value: f64, unit: &str) -> Result<()> {
     }
 }
 
-/// Checks an integer count against a lower bound (`steps_per_period >= 4`, `periods >= 1`).
+/// Checks an integer count against a lower bound (`periods >= 1`).
 pub fn validate_count(name: &str, value: u64, min: u64) -> Result<()> {
     if value >= min {
         Ok(())
@@ -194,6 +211,3 @@ pub fn validate_count(name: &str, value: u64, min: u64) -> Result<()> {
         Err(QcarError::invalid(name, value, format!(">= {min}")))
     }
 }
-
-/// Smallest allowed number of RK4 steps per forcing period.
-pub const MIN_STEPS_PER_PERIOD: u64 = 4;

@@ -2,11 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, label_raster};
-use super::{CsvOut, fmt_f64};
+use super::plot::{Axis, LabelRaster, label_raster};
+use super::{CsvOut, Provenance, fmt_f64};
 use crate::analysis::attractors::Attractor;
 use crate::error::Result;
-use crate::studies::basin::{BasinSpec, Pixel, label_pixels};
+use crate::studies::basin::{BasinResult, BasinSpec};
 
 /// Paths of a basin scan's outputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -15,24 +15,26 @@ pub struct BasinFiles {
     pub pixels: PathBuf,
     /// One row per attractor.
     pub attractors: PathBuf,
-    /// The raster.
-    pub png: PathBuf,
+    /// The raster; `None` for no plot.
+    pub plot: Option<PathBuf>,
 }
 
 impl BasinFiles {
-    /// `<prefix>_pixels.csv`, `<prefix>_attractors.csv`, `<prefix>.png`.
-    pub fn new(prefix: &Path) -> Self {
+    /// `<prefix>_pixels.csv`, `<prefix>_attractors.csv` and the plot.
+    pub fn new(prefix: &Path, plot: Option<PathBuf>) -> Self {
         let f = |suffix: &str| super::prefixed(prefix, "basin", suffix);
         BasinFiles {
             pixels: f("_pixels.csv"),
             attractors: f("_attractors.csv"),
-            png: f(".png"),
+            plot,
         }
     }
 
     /// Every file.
-    pub fn all(&self) -> [&Path; 3] {
-        [&self.pixels, &self.attractors, &self.png]
+    pub fn all(&self) -> Vec<PathBuf> {
+        let mut v = vec![self.pixels.clone(), self.attractors.clone()];
+        v.extend(self.plot.clone());
+        v
     }
 }
 
@@ -60,18 +62,19 @@ fn axis_label(column: &str) -> String {
     format!("{name} [{}]", unit.replace('_', "/"))
 }
 
-/// Labels the pixels and writes every output; returns the attractors.
+/// Writes every output of a labelled basin.
 pub fn write_basin(
     files: &BasinFiles,
     spec: &BasinSpec,
-    pixels: &[Pixel],
-) -> Result<Vec<Attractor>> {
-    let (labels, attractors) = label_pixels(spec, pixels);
+    basin: &BasinResult,
+    meta: &Provenance,
+) -> Result<()> {
+    let (pixels, labels, attractors) = (&basin.pixels, &basin.labels, &basin.attractors);
     let (xn, yn) = spec.plane.names();
-    let mut px = CsvOut::create(&files.pixels, &["pixel", "i", "j", xn, yn, "label"])?;
+    let mut px = CsvOut::create(&files.pixels, &["pixel", "i", "j", xn, yn, "label"], meta)?;
     let (a, b) = spec.plane.components();
     let w = spec.res.0;
-    for (p, &l) in pixels.iter().zip(&labels) {
+    for (p, &l) in pixels.iter().zip(labels) {
         let y0 = spec.initial_state(p.index);
         px.row([
             p.index.to_string(),
@@ -82,22 +85,12 @@ pub fn write_basin(
             l.to_string(),
         ])?;
     }
-    let mut at = CsvOut::create(
-        &files.attractors,
-        &[
-            "label",
-            "attractor",
-            "period",
-            "count",
-            "basin_fraction",
-            "amp_x1_m",
-            "amp_x2_m",
-            "amp_travel_m",
-            "amp_tyre_force_n",
-            "amp_body_acc_m_s2",
-        ],
-    )?;
-    for t in &attractors {
+    let mut header: Vec<String> = ["label", "attractor", "period", "count", "basin_fraction"]
+        .map(String::from)
+        .to_vec();
+    header.extend(super::amp_columns());
+    let mut at = CsvOut::create_owned(&files.attractors, &header, meta)?;
+    for t in attractors {
         let mut row = vec![
             t.label.to_string(),
             t.kind.label().to_string(),
@@ -108,23 +101,44 @@ pub fn write_basin(
         row.extend(t.amplitudes.iter().map(|v| fmt_f64(*v)));
         at.row(&row)?;
     }
-    let names: Vec<String> = attractors.iter().map(describe).collect();
-    label_raster(
-        &files.png,
-        (900, 820),
-        &format!(
-            "Basins at f = {} Hz, phi0 = {} m",
-            spec.excitation.f, spec.excitation.phi0
-        ),
-        &Axis::linear(axis_label(xn)),
-        &Axis::linear(axis_label(yn)),
-        spec.x_range,
-        spec.y_range,
-        w,
-        &labels,
-        &names,
-    )?;
+    if let Some(plot) = &files.plot {
+        let names: Vec<String> = attractors.iter().map(describe).collect();
+        // Each periodic attractor's stroboscopic points, projected on the plane.
+        let markers: Vec<(usize, Vec<(f64, f64)>)> = attractors
+            .iter()
+            .filter(|t| t.kind.period().is_some())
+            .map(|t| {
+                let orbit = basin.orbit(t.label);
+                (t.label, orbit.iter().map(|y| (y[a], y[b])).collect())
+            })
+            .collect();
+        const NAMES: [&str; 4] = ["x1", "v1", "x2", "v2"];
+        const UNITS: [&str; 4] = ["m", "m/s", "m", "m/s"];
+        let fixed: Vec<String> = (0..4)
+            .filter(|&c| c != a && c != b)
+            .map(|c| format!("{} = {} {}", NAMES[c], spec.fixed[c], UNITS[c]))
+            .collect();
+        label_raster(
+            plot,
+            (980, 820),
+            &LabelRaster {
+                title: format!(
+                    "Basins at f = {} Hz, phi0 = {} m",
+                    spec.excitation.f, spec.excitation.phi0
+                ),
+                subtitle: fixed.join(", "),
+                x: Axis::linear(axis_label(xn)),
+                y: Axis::linear(axis_label(yn)),
+                x_range: spec.x_range,
+                y_range: spec.y_range,
+                width: w,
+                labels,
+                names: &names,
+                markers: &markers,
+            },
+        )?;
+    }
     px.finish()?;
     at.finish()?;
-    Ok(attractors)
+    Ok(())
 }

@@ -6,20 +6,41 @@ use std::path::{Path, PathBuf};
 
 use tempfile::NamedTempFile;
 
+use super::Provenance;
 use crate::error::{QcarError, Result};
 
 /// A CSV file being written. Rows go to a temporary file in the target's folder;
-/// [`CsvOut::finish`] renames it into place. Dropping it unfinished deletes the
-/// temporary file and leaves no output.
+/// [`CsvOut::finish`] renames it into place and writes its provenance sidecar
+/// (`NAME.meta.json`). Dropping it unfinished deletes the temporary file and leaves no
+/// output.
 pub struct CsvOut {
     path: PathBuf,
     writer: csv::Writer<BufWriter<NamedTempFile>>,
     rows: u64,
+    meta: Provenance,
 }
 
 impl CsvOut {
-    /// Starts `path` with the given header line.
-    pub fn create(path: &Path, header: &[&str]) -> Result<Self> {
+    /// Starts `path` with the given header line (owned column names).
+    pub fn create_owned(path: &Path, header: &[String], meta: &Provenance) -> Result<Self> {
+        let header: Vec<&str> = header.iter().map(String::as_str).collect();
+        Self::create(path, &header, meta)
+    }
+
+    /// Starts `path` with the given header line (its column names must be unique);
+    /// `meta` goes to its sidecar.
+    pub fn create(path: &Path, header: &[&str], meta: &Provenance) -> Result<Self> {
+        if let Some(twice) = header
+            .iter()
+            .enumerate()
+            .find(|(i, c)| header[..*i].contains(c))
+        {
+            return Err(QcarError::Internal(format!(
+                "{}: the column {} appears twice",
+                path.display(),
+                twice.1
+            )));
+        }
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
@@ -43,6 +64,7 @@ impl CsvOut {
             path: path.to_path_buf(),
             writer,
             rows: 0,
+            meta: meta.clone(),
         })
     }
 
@@ -66,8 +88,9 @@ impl CsvOut {
         self.rows
     }
 
-    /// Flushes, syncs and renames the file into place.
+    /// Flushes, syncs and renames the file into place, then writes its sidecar.
     pub fn finish(self) -> Result<PathBuf> {
+        let meta = self.meta;
         let path = self.path;
         let io = |source| QcarError::Io {
             path: path.clone(),
@@ -78,6 +101,7 @@ impl CsvOut {
         tmp.as_file().sync_all().map_err(io)?;
         let file: File = tmp.persist(&path).map_err(|e| io(e.error))?;
         drop(file);
+        meta.write_for(&path)?;
         Ok(path)
     }
 }

@@ -2,150 +2,155 @@
 
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, heatmap};
-use super::{CsvOut, fmt_f64};
+use super::plot::{Axis, Figures, Heatmap, Values, heatmap};
+use super::{CsvOut, Provenance, amp_columns, fmt_f64};
 use crate::analysis::attractors::Kind;
 use crate::error::Result;
-use crate::studies::map::{Cell, MapSpec};
+use crate::studies::map::{Cell, MapSpec, SecondAxis};
 
-/// Paths of a map's outputs for a prefix.
+/// Paths of a map's outputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapFiles {
     /// One row per cell.
     pub cells: PathBuf,
     /// One row per (cell, attractor).
     pub attractors: PathBuf,
-    /// Heatmap of the number of coexisting attractors.
-    pub count_png: PathBuf,
-    /// Heatmap of the largest x1 transmissibility.
-    pub t1_png: PathBuf,
-    /// Heatmap of the largest x2 transmissibility.
-    pub t2_png: PathBuf,
-    /// Heatmap of the largest period.
-    pub period_png: PathBuf,
+    /// The heatmaps: `<stem>_attractors`, `_transmissibility_x1`, `_transmissibility_x2`
+    /// and `_period`; `None` for no plots.
+    pub figures: Option<Figures>,
 }
 
+/// Suffixes of the map's figures.
+const FIGURES: [&str; 4] = [
+    "_attractors",
+    "_transmissibility_x1",
+    "_transmissibility_x2",
+    "_period",
+];
+
 impl MapFiles {
-    /// `<prefix>_cells.csv`, `<prefix>_attractors.csv` and the PNGs beside them.
-    pub fn new(prefix: &Path) -> Self {
+    /// `<prefix>_cells.csv`, `<prefix>_attractors.csv`, and the figures.
+    pub fn new(prefix: &Path, figures: Option<Figures>) -> Self {
         let f = |suffix: &str| super::prefixed(prefix, "map", &format!("_{suffix}"));
         MapFiles {
             cells: f("cells.csv"),
             attractors: f("attractors.csv"),
-            count_png: f("attractors.png"),
-            t1_png: f("transmissibility_x1.png"),
-            t2_png: f("transmissibility_x2.png"),
-            period_png: f("period.png"),
+            figures,
         }
     }
 
     /// Every file, for listing.
-    pub fn all(&self) -> [&Path; 6] {
-        [
-            &self.cells,
-            &self.attractors,
-            &self.count_png,
-            &self.t1_png,
-            &self.t2_png,
-            &self.period_png,
-        ]
+    pub fn all(&self) -> Vec<PathBuf> {
+        let mut v = vec![self.cells.clone(), self.attractors.clone()];
+        if let Some(fig) = &self.figures {
+            v.extend(FIGURES.iter().map(|s| fig.path(s)));
+        }
+        v
     }
 }
 
+/// The columns that place a cell: its frequency, the second axis's value when that is a
+/// vehicle parameter (with its unit), and its ground amplitude.
+fn place_columns(spec: &MapSpec) -> Vec<String> {
+    let mut v = vec!["f_hz".to_string()];
+    if let SecondAxis::Parameter { .. } = spec.second {
+        v.push(spec.second.column());
+    }
+    v.push("phi0_m".into());
+    v
+}
+
+fn place_values(spec: &MapSpec, c: &Cell) -> Vec<String> {
+    let mut v = vec![fmt_f64(c.f)];
+    if let SecondAxis::Parameter { .. } = spec.second {
+        v.push(fmt_f64(c.y));
+    }
+    v.push(fmt_f64(c.phi0));
+    v
+}
+
 /// Writes every output of a map from its cells (all of them, in order).
-pub fn write_map(files: &MapFiles, spec: &MapSpec, cells: &[Cell]) -> Result<()> {
-    let ycol = spec.second.column();
-    let mut cell_csv = CsvOut::create(
-        &files.cells,
-        &[
-            "cell",
-            "i_f",
-            "i_y",
-            "f_hz",
-            &ycol,
-            "phi0_m",
+pub fn write_map(
+    files: &MapFiles,
+    spec: &MapSpec,
+    cells: &[Cell],
+    meta: &Provenance,
+) -> Result<()> {
+    let mut header: Vec<String> = ["cell", "i_f", "i_y"].map(String::from).to_vec();
+    header.extend(place_columns(spec));
+    header.extend(
+        [
             "n_attractors",
             "max_period",
             "max_transmissibility_x1",
             "max_transmissibility_x2",
             "n_unconverged",
             "n_diverged",
-        ],
-    )?;
+        ]
+        .map(String::from),
+    );
+    let mut cell_csv = CsvOut::create_owned(&files.cells, &header, meta)?;
     let nf = spec.f.n;
     for c in cells {
-        cell_csv.row([
+        let mut row = vec![
             c.index.to_string(),
             (c.index % nf).to_string(),
             (c.index / nf).to_string(),
-            fmt_f64(c.f),
-            fmt_f64(c.y),
-            fmt_f64(c.phi0),
+        ];
+        row.extend(place_values(spec, c));
+        row.extend([
             c.attractor_count().to_string(),
             opt(c.max_period()),
             opt(c.max_transmissibility(0)),
             opt(c.max_transmissibility(1)),
             c.count_of(Kind::Unconverged).to_string(),
             c.count_of(Kind::Diverged).to_string(),
-        ])?;
+        ]);
+        cell_csv.row(&row)?;
     }
-    let mut att_csv = CsvOut::create(
-        &files.attractors,
-        &[
-            "cell",
-            "f_hz",
-            &ycol,
-            "phi0_m",
-            "label",
-            "attractor",
-            "period",
-            "count",
-            "basin_fraction",
-            "amp_x1_m",
-            "amp_x2_m",
-            "amp_travel_m",
-            "amp_tyre_force_n",
-            "amp_body_acc_m_s2",
-            "transmissibility_x1",
-            "transmissibility_x2",
-        ],
-    )?;
+    let mut header = vec!["cell".to_string()];
+    header.extend(place_columns(spec));
+    header.extend(["label", "attractor", "period", "count", "basin_fraction"].map(String::from));
+    header.extend(amp_columns());
+    header.extend(["transmissibility_x1", "transmissibility_x2"].map(String::from));
+    let mut att_csv = CsvOut::create_owned(&files.attractors, &header, meta)?;
     for c in cells {
-        let total: usize = c.attractors.iter().map(|a| a.count).sum();
         for a in &c.attractors {
-            let mut row = vec![
-                c.index.to_string(),
-                fmt_f64(c.f),
-                fmt_f64(c.y),
-                fmt_f64(c.phi0),
+            let mut row = vec![c.index.to_string()];
+            row.extend(place_values(spec, c));
+            row.extend([
                 a.label.to_string(),
                 a.kind.label().to_string(),
                 a.kind.period().map_or(String::new(), |p| p.to_string()),
                 a.count.to_string(),
-                fmt_f64(a.count as f64 / total.max(1) as f64),
-            ];
+                fmt_f64(a.fraction(c)),
+            ]);
             row.extend(a.amplitudes.iter().map(|v| fmt_f64(*v)));
             row.push(fmt_f64(a.amplitudes[0] / c.phi0));
             row.push(fmt_f64(a.amplitudes[1] / c.phi0));
             att_csv.row(&row)?;
         }
     }
+    if let Some(fig) = &files.figures {
+        heatmaps(fig, spec, cells)?;
+    }
+    cell_csv.finish()?;
+    att_csv.finish()?;
+    Ok(())
+}
+
+/// The four heatmaps of a map.
+fn heatmaps(fig: &Figures, spec: &MapSpec, cells: &[Cell]) -> Result<()> {
     let (fs, ys) = spec.axes()?;
-    let x = if spec.f.log {
-        Axis::log("frequency f [Hz]")
-    } else {
-        Axis::linear("frequency f [Hz]")
+    let axis = |label: String, log: bool| {
+        if log {
+            Axis::log(label)
+        } else {
+            Axis::linear(label)
+        }
     };
-    let ylabel = match &spec.second {
-        crate::studies::map::SecondAxis::Amplitude => "ground amplitude phi0 [m]".to_string(),
-        crate::studies::map::SecondAxis::Parameter { name, .. } => format!("{name} [SI]"),
-    };
-    let y = if spec.y.log {
-        Axis::log(ylabel)
-    } else {
-        Axis::linear(ylabel)
-    };
-    let size = (1000, 720);
+    let x = axis("frequency f [Hz]".into(), spec.f.log);
+    let y = axis(spec.second.label(), spec.y.log);
     let grid = |value: &dyn Fn(&Cell) -> f64| -> Vec<f64> {
         let mut v = vec![f64::NAN; fs.len() * ys.len()];
         for c in cells {
@@ -153,56 +158,59 @@ pub fn write_map(files: &MapFiles, spec: &MapSpec, cells: &[Cell]) -> Result<()>
         }
         v
     };
-    heatmap(
-        &files.count_png,
-        size,
-        "Coexisting attractors (hysteresis where > 1)",
-        &x,
-        &y,
-        &fs,
-        &ys,
-        &grid(&|c| c.attractor_count() as f64),
-        "attractors",
-        false,
-    )?;
-    heatmap(
-        &files.t1_png,
-        size,
-        "Largest body transmissibility amp(x1)/phi0",
-        &x,
-        &y,
-        &fs,
-        &ys,
-        &grid(&|c| c.max_transmissibility(0)),
-        "amp(x1)/phi0",
-        true,
-    )?;
-    heatmap(
-        &files.t2_png,
-        size,
-        "Largest wheel transmissibility amp(x2)/phi0",
-        &x,
-        &y,
-        &fs,
-        &ys,
-        &grid(&|c| c.max_transmissibility(1)),
-        "amp(x2)/phi0",
-        true,
-    )?;
-    heatmap(
-        &files.period_png,
-        size,
-        "Largest stroboscopic period",
-        &x,
-        &y,
-        &fs,
-        &ys,
-        &grid(&|c| c.max_period()),
-        "period [T]",
-        false,
-    )?;
-    cell_csv.finish()?;
-    att_csv.finish()?;
+    let count = grid(&|c| c.attractor_count() as f64);
+    let t1 = grid(&|c| c.max_transmissibility(0));
+    let t2 = grid(&|c| c.max_transmissibility(1));
+    let period = grid(&|c| c.max_period());
+    let no_attractor = "no attractor (every member diverged or unconverged)".to_string();
+    let maps = [
+        (
+            "Coexisting attractors (hysteresis where > 1)",
+            Values::Discrete { values: &count },
+            "attractors",
+            "no cell".to_string(),
+        ),
+        (
+            "Largest body transmissibility amp(x1)/phi0",
+            Values::Continuous {
+                values: &t1,
+                log: true,
+            },
+            "amp(x1)/phi0",
+            no_attractor.clone(),
+        ),
+        (
+            "Largest wheel transmissibility amp(x2)/phi0",
+            Values::Continuous {
+                values: &t2,
+                log: true,
+            },
+            "amp(x2)/phi0",
+            no_attractor,
+        ),
+        (
+            "Largest stroboscopic period",
+            Values::Discrete { values: &period },
+            "period [T]",
+            "no periodic attractor".to_string(),
+        ),
+    ];
+    for ((title, values, label, missing), suffix) in maps.into_iter().zip(FIGURES) {
+        heatmap(
+            &fig.path(suffix),
+            (1000, 720),
+            &Heatmap {
+                title: title.into(),
+                x: x.clone(),
+                y: y.clone(),
+                xs: &fs,
+                ys: &ys,
+                values,
+                value_label: label.into(),
+                missing,
+            },
+        )?;
+    }
     Ok(())
 }
 

@@ -1,14 +1,19 @@
-//! PNG plots with plotters: line and scatter panels, heatmaps and label rasters.
+//! Plots with plotters, as PNG or SVG (the file's extension decides): line and scatter
+//! panels, continuous heatmaps, maps of integer quantities and label rasters.
 //!
-//! Text uses the DejaVu Sans font bundled in `assets/`, so plots render the same on a
-//! machine without any system fonts. Images are drawn into memory, encoded as PNG and
-//! written atomically (temporary file, then rename). Log axes are drawn as linear axes
-//! in log10 of the value, labelled with the values.
+//! What makes them publishable: log axes tick at 1, 2 and 5 of every decade; every axis
+//! writes all its ticks in one number format; integer quantities get discrete colours
+//! with one legend entry per value; legends stand beside the data, never on it; cells
+//! without a value are white and the legend says why. Text uses the DejaVu Sans font
+//! bundled in `assets/`, so plots render the same on a machine without system fonts.
+//! Images are drawn in memory and written atomically (temporary file, then rename). Log
+//! axes are drawn as linear axes in log10 of the value, labelled with the values.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::prelude::*;
 
 use crate::error::{QcarError, Result};
@@ -23,7 +28,7 @@ fn ensure_font() {
     });
 }
 
-/// Distinct colours for series and labels.
+/// Distinct colours for series and labels (Tableau 10).
 pub const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -36,6 +41,86 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
+
+/// Grey of reference curves and transient points.
+pub const GREY: RGBColor = RGBColor(150, 150, 150);
+
+/// An image format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// PNG raster.
+    Png,
+    /// SVG vector graphics.
+    Svg,
+}
+
+impl Format {
+    /// The format a path's extension names (`.png`, `.svg`, any case); `None` otherwise.
+    pub fn of(path: &Path) -> Option<Format> {
+        let ext = path.extension()?.to_string_lossy().to_lowercase();
+        match ext.as_str() {
+            "png" => Some(Format::Png),
+            "svg" => Some(Format::Svg),
+            _ => None,
+        }
+    }
+
+    /// `png` or `svg`.
+    pub fn extension(&self) -> &'static str {
+        match self {
+            Format::Png => "png",
+            Format::Svg => "svg",
+        }
+    }
+}
+
+/// Where the figures of a study go: a stem and a format, from one path (`map.svg`). A
+/// study with one figure writes it at the path itself; one with several writes
+/// `<stem><suffix>.<ext>` for each (`map_attractors.svg`, ...).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Figures {
+    stem: PathBuf,
+    format: Format,
+}
+
+impl Figures {
+    /// Figures named after `path`, in the format of its extension; the error names the
+    /// `--plot` flag.
+    pub fn new(path: &Path) -> Result<Self> {
+        let format = Format::of(path).ok_or_else(|| {
+            QcarError::invalid("plot", path.display(), "a file name ending in .png or .svg")
+        })?;
+        Ok(Figures {
+            stem: path.with_extension(""),
+            format,
+        })
+    }
+
+    /// `<stem>.<ext>` beside `prefix`, named after it: the default figures of a study
+    /// written under a prefix.
+    pub fn beside(prefix: &Path, format: Format) -> Self {
+        Figures {
+            stem: prefix.to_path_buf(),
+            format,
+        }
+    }
+
+    /// The format.
+    pub fn format(&self) -> Format {
+        self.format
+    }
+
+    /// The file of the figure with `suffix` (`""`: the study's only figure).
+    pub fn path(&self, suffix: &str) -> PathBuf {
+        let name = self
+            .stem
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        self.stem
+            .with_file_name(format!("{name}{suffix}.{}", self.format.extension()))
+    }
+}
 
 /// A plot axis.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +148,7 @@ impl Axis {
         }
     }
 
+    /// The plot coordinate of a value (log10 on a log axis); `None` where it has none.
     fn map(&self, v: f64) -> Option<f64> {
         if self.log {
             (v > 0.0 && v.is_finite()).then(|| v.log10())
@@ -70,31 +156,180 @@ impl Axis {
             v.is_finite().then_some(v)
         }
     }
+
+    /// The value at a plot coordinate.
+    fn value(&self, c: f64) -> f64 {
+        if self.log { 10f64.powf(c) } else { c }
+    }
 }
 
-/// Tick text for `v` on an axis whose ticks are about `step` apart: enough decimals to
-/// tell neighbouring ticks apart, scientific notation for very large or small values.
-fn tick_label(v: f64, step: f64) -> String {
-    let a = v.abs();
-    if a < 1e-12 * step.abs().max(1e-300) || a == 0.0 {
-        return "0".into();
+/// "Nice" ticks `k * step` within `lo..=hi`, with `step` 1, 2 or 5 times a power of ten
+/// and about `target` ticks.
+fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
+    if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
+        return vec![lo];
     }
-    if !(1e-3..1e5).contains(&a) {
-        let digits = ((a / step.abs().max(1e-300)).log10().ceil().max(1.0) as usize).min(8);
-        return format!("{v:.digits$e}", digits = digits.saturating_sub(1).max(1));
-    }
-    let decimals = (-(step.abs().max(1e-300)).log10()).ceil().clamp(0.0, 10.0) as usize;
-    format!("{v:.decimals$}")
+    let raw = (hi - lo) / target.max(1) as f64;
+    let magnitude = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * magnitude)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * magnitude);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last)
+        .map(|k| {
+            let v = k as f64 * step;
+            // Round off the representation error of k * step.
+            if v.abs() < 1e-12 * step { 0.0 } else { v }
+        })
+        .collect()
 }
 
-/// Tick text of a value on `axis` with linear-space tick spacing `step` (for a log axis,
-/// the spacing is in log10 and the labels show about three significant digits).
-fn axis_tick(axis: &Axis, v: f64, step: f64) -> String {
-    if axis.log {
-        let x = 10f64.powf(v);
-        tick_label(x, x * 0.01)
-    } else {
-        tick_label(v, step)
+/// Tick positions (plot coordinates) of `axis` over `lo..hi` (plot coordinates): on a
+/// log axis 1, 2 and 5 of each decade (only the powers of ten over many decades, nice
+/// linear ticks within less than one), on a linear axis nice ticks.
+fn ticks(axis: &Axis, lo: f64, hi: f64) -> Vec<f64> {
+    if !axis.log {
+        return nice_ticks(lo, hi, 6);
+    }
+    let decade = |mantissas: &[f64]| -> Vec<f64> {
+        let mut v = Vec::new();
+        for d in (lo.floor() as i32 - 1)..=(hi.ceil() as i32) {
+            for m in mantissas {
+                let c = (m * 10f64.powi(d)).log10();
+                if c >= lo - 1e-9 && c <= hi + 1e-9 {
+                    v.push(c);
+                }
+            }
+        }
+        v
+    };
+    let mut t = decade(&[1.0, 2.0, 5.0]);
+    if t.len() > 10 {
+        t = decade(&[1.0]);
+    }
+    if t.len() > 10 {
+        let step = t.len().div_ceil(8);
+        t = t.into_iter().step_by(step).collect();
+    }
+    if t.len() < 3 {
+        // Less than about a decade: nice ticks of the values themselves.
+        t = nice_ticks(10f64.powf(lo), 10f64.powf(hi), 5)
+            .into_iter()
+            .filter(|v| *v > 0.0)
+            .map(f64::log10)
+            .collect();
+    }
+    t
+}
+
+/// Decimals that write `v` to within 1e-9 of its size (at most 8).
+fn decimals_needed(v: f64) -> usize {
+    (0..=8)
+        .find(|&d| {
+            let p = 10f64.powi(d as i32);
+            ((v * p).round() / p - v).abs() <= 1e-9 * v.abs().max(1e-300)
+        })
+        .unwrap_or(8)
+}
+
+/// One number format for every tick of an axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum TickFormat {
+    /// Fixed point with this many decimals.
+    Fixed(usize),
+    /// Scientific with this many mantissa decimals.
+    Scientific(usize),
+}
+
+impl TickFormat {
+    /// The format that writes every one of `values` exactly enough, all alike.
+    fn for_values(values: &[f64]) -> Self {
+        let nonzero: Vec<f64> = values.iter().copied().filter(|v| *v != 0.0).collect();
+        let (small, large) = nonzero.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| {
+            (a.min(v.abs()), b.max(v.abs()))
+        });
+        // Fixed point unless the ticks span three decades or more (0.001 .. 10 would
+        // need three decimals on every tick) or leave its comfortable range.
+        let fixed = nonzero.iter().all(|v| (1e-3..1e5).contains(&v.abs()))
+            && (nonzero.is_empty() || large / small < 1e3);
+        if fixed {
+            TickFormat::Fixed(
+                nonzero
+                    .iter()
+                    .map(|&v| decimals_needed(v))
+                    .max()
+                    .unwrap_or(0),
+            )
+        } else {
+            let mantissa = |v: f64| v / 10f64.powf(v.abs().log10().floor());
+            TickFormat::Scientific(
+                nonzero
+                    .iter()
+                    .map(|&v| decimals_needed(mantissa(v)).min(3))
+                    .max()
+                    .unwrap_or(0),
+            )
+        }
+    }
+
+    fn write(&self, v: f64) -> String {
+        match *self {
+            TickFormat::Fixed(d) => format!("{:.d$}", if v == 0.0 { 0.0 } else { v }),
+            TickFormat::Scientific(_) if v == 0.0 => "0".into(),
+            TickFormat::Scientific(d) => format!("{v:.d$e}"),
+        }
+    }
+}
+
+/// The ticks of `axis` over `lo..hi` and their labels, one format for all.
+fn axis_ticks(axis: &Axis, lo: f64, hi: f64) -> (Vec<f64>, TickFormat) {
+    let t = ticks(axis, lo, hi);
+    let values: Vec<f64> = t.iter().map(|&c| axis.value(c)).collect();
+    let format = TickFormat::for_values(&values);
+    (t, format)
+}
+
+/// A linear coordinate over `lo..hi` whose ticks are exactly `ticks` (plotters'
+/// own f64 coordinate picks its ticks itself).
+#[derive(Debug, Clone, PartialEq)]
+struct Ticked {
+    lo: f64,
+    hi: f64,
+    ticks: Vec<f64>,
+}
+
+impl Ticked {
+    fn new(lo: f64, hi: f64, ticks: Vec<f64>) -> Self {
+        Ticked { lo, hi, ticks }
+    }
+}
+
+impl Ranged for Ticked {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        let t = (value - self.lo) / (self.hi - self.lo);
+        let length = (limit.1 - limit.0) as f64;
+        if !t.is_finite() || length == 0.0 {
+            return limit.1;
+        }
+        limit.0 + (length * t + 1e-3).floor() as i32
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            self.ticks.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
     }
 }
 
@@ -105,8 +340,12 @@ pub enum Style {
     Line,
     /// A dashed line.
     Dashed,
+    /// A dotted line.
+    Dotted,
     /// Dots.
     Points,
+    /// Open circles (points that lie on lines of the same colour).
+    Rings,
     /// Small dots (for thousands of points).
     Dots,
 }
@@ -114,7 +353,7 @@ pub enum Style {
 /// One data series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
-    /// Legend entry.
+    /// Legend entry (empty: none).
     pub name: String,
     /// Points `(x, y)`.
     pub points: Vec<(f64, f64)>,
@@ -143,26 +382,45 @@ fn draw_err(e: impl std::fmt::Display) -> QcarError {
     QcarError::Plot(e.to_string())
 }
 
-/// Renders into memory and writes a PNG atomically.
-fn render(
-    path: &Path,
-    (w, h): (u32, u32),
-    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
-) -> Result<()> {
+/// Something that draws itself on any plotters backend.
+trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
+}
+
+/// Draws `figure` into memory and writes it to `path` atomically, as PNG or SVG by the
+/// extension.
+fn render(path: &Path, (w, h): (u32, u32), figure: &impl Figure) -> Result<()> {
     ensure_font();
-    let mut buf = vec![255u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_err)?;
-        draw(&root)?;
-        root.present().map_err(draw_err)?;
-    }
-    let img = image::RgbImage::from_raw(w, h, buf)
-        .ok_or_else(|| QcarError::Plot("image buffer has the wrong size".into()))?;
-    let mut png = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut png, image::ImageFormat::Png)
-        .map_err(|e| QcarError::Plot(format!("{}: {e}", path.display())))?;
-    super::write_atomic(path, png.get_ref())
+    let format = Format::of(path)
+        .ok_or_else(|| QcarError::Plot(format!("{}: not a .png or .svg file", path.display())))?;
+    let bytes = match format {
+        Format::Png => {
+            let mut buf = vec![255u8; (w * h * 3) as usize];
+            {
+                let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+                root.fill(&WHITE).map_err(draw_err)?;
+                figure.draw(&root)?;
+                root.present().map_err(draw_err)?;
+            }
+            let img = image::RgbImage::from_raw(w, h, buf)
+                .ok_or_else(|| QcarError::Plot("image buffer has the wrong size".into()))?;
+            let mut png = std::io::Cursor::new(Vec::new());
+            img.write_to(&mut png, image::ImageFormat::Png)
+                .map_err(|e| QcarError::Plot(format!("{}: {e}", path.display())))?;
+            png.into_inner()
+        }
+        Format::Svg => {
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+                root.fill(&WHITE).map_err(draw_err)?;
+                figure.draw(&root)?;
+                root.present().map_err(draw_err)?;
+            }
+            svg.into_bytes()
+        }
+    };
+    super::write_atomic(path, &bytes)
 }
 
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -176,7 +434,97 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Result<()> {
+/// How a legend entry is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Swatch {
+    /// A line in a style.
+    Line(RGBColor, Style),
+    /// A filled square (a colour of a map or raster).
+    Fill(RGBColor),
+    /// An empty square (cells without a value).
+    Empty,
+    /// A marker: a filled circle with a black ring.
+    Marker(RGBColor),
+}
+
+/// Width of a legend column for these entries, pixels.
+fn legend_width(entries: &[(String, Swatch)]) -> u32 {
+    let longest = entries
+        .iter()
+        .map(|(n, _)| n.chars().count())
+        .max()
+        .unwrap_or(0);
+    (40 + 7 * longest as u32).clamp(120, 340)
+}
+
+/// Draws `entries` top-down in `area` (beside the data, never on it).
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(String, Swatch)],
+    top: i32,
+) -> Result<()> {
+    let style = ("sans-serif", 13).into_font().color(&BLACK);
+    for (k, (name, swatch)) in entries.iter().enumerate() {
+        let y = top + 20 * k as i32;
+        let (x0, x1) = (6, 28);
+        match *swatch {
+            Swatch::Line(color, Style::Points | Style::Dots) => {
+                area.draw(&Circle::new((17, y), 4, color.filled()))
+                    .map_err(draw_err)?;
+            }
+            Swatch::Line(color, Style::Rings) => {
+                area.draw(&Circle::new((17, y), 5, color.stroke_width(2)))
+                    .map_err(draw_err)?;
+            }
+            Swatch::Line(color, Style::Line) => {
+                area.draw(&PathElement::new(
+                    vec![(x0, y), (x1, y)],
+                    color.stroke_width(2),
+                ))
+                .map_err(draw_err)?;
+            }
+            Swatch::Line(color, style) => {
+                let (dash, gap) = if style == Style::Dashed {
+                    (6, 4)
+                } else {
+                    (2, 3)
+                };
+                let mut x = x0;
+                while x < x1 {
+                    let e = (x + dash).min(x1);
+                    area.draw(&PathElement::new(
+                        vec![(x, y), (e, y)],
+                        color.stroke_width(2),
+                    ))
+                    .map_err(draw_err)?;
+                    x = e + gap;
+                }
+            }
+            Swatch::Fill(color) => {
+                area.draw(&Rectangle::new(
+                    [(x0 + 4, y - 6), (x1 - 4, y + 6)],
+                    color.filled(),
+                ))
+                .map_err(draw_err)?;
+            }
+            Swatch::Empty => {
+                area.draw(&Rectangle::new([(x0 + 4, y - 6), (x1 - 4, y + 6)], BLACK))
+                    .map_err(draw_err)?;
+            }
+            Swatch::Marker(color) => {
+                area.draw(&Circle::new((17, y), 7, color.filled()))
+                    .map_err(draw_err)?;
+                area.draw(&Circle::new((17, y), 7, BLACK.stroke_width(2)))
+                    .map_err(draw_err)?;
+            }
+        }
+        area.draw(&Text::new(name.clone(), (34, y - 7), style.clone()))
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<()> {
     let mapped: Vec<Vec<(f64, f64)>> = panel
         .series
         .iter()
@@ -189,93 +537,121 @@ fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Re
         .collect();
     let (x0, x1) = bounds(mapped.iter().flatten().map(|p| p.0));
     let (y0, y1) = bounds(mapped.iter().flatten().map(|p| p.1));
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 20))
+    let mut entries: Vec<(String, Swatch)> = panel
+        .series
+        .iter()
+        .filter(|s| !s.name.is_empty())
+        .map(|s| (s.name.clone(), Swatch::Line(s.color, s.style)))
+        .collect();
+    if let Some((_, name)) = panel.markers.first()
+        && !name.is_empty()
+    {
+        entries.push((name.clone(), Swatch::Line(BLACK, Style::Dotted)));
+    }
+    let (w, _) = area.dim_in_pixel();
+    let (plot, legend) = if entries.is_empty() {
+        (area.clone(), None)
+    } else {
+        let (p, l) = area.split_horizontally(w.saturating_sub(legend_width(&entries)));
+        (p, Some(l))
+    };
+    let (xt, xf) = axis_ticks(&panel.x, x0, x1);
+    let (yt, yf) = axis_ticks(&panel.y, y0, y1);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(&panel.title, ("sans-serif", 19))
         .margin(12)
         .x_label_area_size(44)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .y_label_area_size(74)
+        .build_cartesian_2d(Ticked::new(x0, x1, xt), Ticked::new(y0, y1, yt))
         .map_err(draw_err)?;
     let (xa, ya) = (panel.x.clone(), panel.y.clone());
-    let (xs, ys) = ((x1 - x0) / 10.0, (y1 - y0) / 10.0);
     chart
         .configure_mesh()
         .x_desc(&panel.x.label)
         .y_desc(&panel.y.label)
-        .x_label_formatter(&|v| axis_tick(&xa, *v, xs))
-        .y_label_formatter(&|v| axis_tick(&ya, *v, ys))
+        .x_label_formatter(&|v| xf.write(xa.value(*v)))
+        .y_label_formatter(&|v| yf.write(ya.value(*v)))
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
-        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(225, 225, 225))
         .draw()
         .map_err(draw_err)?;
     for (s, pts) in panel.series.iter().zip(&mapped) {
         let color = s.color;
-        let anno = match s.style {
-            Style::Line => chart
-                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                .map_err(draw_err)?,
-            Style::Dashed => chart
-                .draw_series(DashedLineSeries::new(
-                    pts.iter().copied(),
-                    8,
-                    6,
-                    color.stroke_width(2),
-                ))
-                .map_err(draw_err)?,
-            Style::Points => chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                .map_err(draw_err)?,
-            Style::Dots => chart
-                .draw_series(pts.iter().map(|&p| Pixel::new(p, color)))
-                .map_err(draw_err)?,
-        };
-        if !s.name.is_empty() {
-            anno.label(s.name.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3))
-            });
+        match s.style {
+            Style::Line => {
+                chart
+                    .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+                    .map_err(draw_err)?;
+            }
+            Style::Dashed | Style::Dotted => {
+                let (dash, gap) = if s.style == Style::Dashed {
+                    (8, 6)
+                } else {
+                    (2, 4)
+                };
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        pts.iter().copied(),
+                        dash,
+                        gap,
+                        color.stroke_width(2),
+                    ))
+                    .map_err(draw_err)?;
+            }
+            Style::Points => {
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                    .map_err(draw_err)?;
+            }
+            Style::Rings => {
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .map(|&p| Circle::new(p, 5, color.stroke_width(2))),
+                    )
+                    .map_err(draw_err)?;
+            }
+            Style::Dots => {
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 1, color.filled())))
+                    .map_err(draw_err)?;
+            }
         }
     }
-    for (k, (x, name)) in panel.markers.iter().enumerate() {
+    for (x, _) in &panel.markers {
         if let Some(xm) = panel.x.map(*x) {
-            let color = RGBColor(0, 0, 0);
-            let anno = chart
+            chart
                 .draw_series(DashedLineSeries::new(
                     [(xm, y0), (xm, y1)],
                     3,
                     4,
-                    color.stroke_width(1),
+                    BLACK.stroke_width(1),
                 ))
                 .map_err(draw_err)?;
-            if k == 0 && !name.is_empty() {
-                anno.label(name.clone()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x + 9, y - 6), (x + 9, y + 6)], color)
-                });
-            }
         }
     }
-    if panel.series.iter().any(|s| !s.name.is_empty()) {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
+    if let Some(l) = legend {
+        draw_legend(&l, &entries, 50)?;
     }
     Ok(())
 }
 
-/// Writes `panels` stacked vertically into one PNG of `size` pixels.
-pub fn line_plots(path: &Path, size: (u32, u32), panels: &[Panel]) -> Result<()> {
-    render(path, size, |root| {
-        let areas = root.split_evenly((panels.len().max(1), 1));
-        for (area, panel) in areas.iter().zip(panels) {
+struct LinePlots<'a>(&'a [Panel]);
+
+impl Figure for LinePlots<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let areas = root.split_evenly((self.0.len().max(1), 1));
+        for (area, panel) in areas.iter().zip(self.0) {
             draw_panel(area, panel)?;
         }
         Ok(())
-    })
+    }
+}
+
+/// Writes `panels` stacked vertically into one figure of `size` pixels.
+pub fn line_plots(path: &Path, size: (u32, u32), panels: &[Panel]) -> Result<()> {
+    render(path, size, &LinePlots(panels))
 }
 
 /// Cell edges around centres `c` (geometric midpoints on a log axis).
@@ -311,100 +687,183 @@ fn ramp(t: f64) -> RGBColor {
     RGBColor(c[0], c[1], c[2])
 }
 
-/// A heatmap of `values[iy * xs.len() + ix]` over cell centres `xs`, `ys`, with a colour
-/// bar labelled `value_label`. NaN cells stay white. With `log_values`, colours follow
-/// log10 of the values.
-#[allow(clippy::too_many_arguments)]
-pub fn heatmap(
-    path: &Path,
-    size: (u32, u32),
-    title: &str,
-    x: &Axis,
-    y: &Axis,
-    xs: &[f64],
-    ys: &[f64],
-    values: &[f64],
-    value_label: &str,
-    log_values: bool,
-) -> Result<()> {
-    let tv = |v: f64| {
-        if log_values {
-            (v > 0.0).then(|| v.log10())
+/// The values of a heatmap and how they are coloured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Values<'a> {
+    /// A continuous quantity, coloured along a ramp, with a colour bar; `log` colours
+    /// by log10 of the values.
+    Continuous {
+        /// One per cell, NaN for none.
+        values: &'a [f64],
+        /// Log colour scale.
+        log: bool,
+    },
+    /// An integer quantity (attractor count, period): one colour and one legend entry per
+    /// value.
+    Discrete {
+        /// One per cell, NaN for none.
+        values: &'a [f64],
+    },
+}
+
+/// A heatmap over a grid of cells.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Heatmap<'a> {
+    /// Caption.
+    pub title: String,
+    /// Horizontal axis.
+    pub x: Axis,
+    /// Vertical axis.
+    pub y: Axis,
+    /// Cell centres across.
+    pub xs: &'a [f64],
+    /// Cell centres up.
+    pub ys: &'a [f64],
+    /// `values[iy * xs.len() + ix]`.
+    pub values: Values<'a>,
+    /// What the values are (colour bar or legend title).
+    pub value_label: String,
+    /// What a white cell (NaN) means.
+    pub missing: String,
+}
+
+impl Figure for Heatmap<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let (values, log, discrete) = match self.values {
+            Values::Continuous { values, log } => (values, log, false),
+            Values::Discrete { values } => (values, false, true),
+        };
+        let tv = |v: f64| {
+            if log {
+                (v > 0.0 && v.is_finite()).then(|| v.log10())
+            } else {
+                v.is_finite().then_some(v)
+            }
+        };
+        let missing = values.iter().any(|v| tv(*v).is_none());
+        // Discrete values and their colours.
+        let mut levels: Vec<i64> = if discrete {
+            values
+                .iter()
+                .filter(|v| v.is_finite())
+                .map(|v| v.round() as i64)
+                .collect()
         } else {
-            v.is_finite().then_some(v)
-        }
-    };
-    let (lo, hi) = values
-        .iter()
-        .filter_map(|&v| tv(v))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    let (lo, hi) = if lo.is_finite() {
-        if hi > lo {
-            (lo, hi)
+            Vec::new()
+        };
+        levels.sort_unstable();
+        levels.dedup();
+        let level_color = |v: i64| -> RGBColor {
+            let k = levels.iter().position(|&l| l == v).unwrap_or(0);
+            if levels.len() <= 1 {
+                ramp(0.35)
+            } else {
+                ramp(k as f64 / (levels.len() - 1) as f64)
+            }
+        };
+        let (lo, hi) = values
+            .iter()
+            .filter_map(|&v| tv(v))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        let (lo, hi) = if lo.is_finite() {
+            if hi > lo {
+                (lo, hi)
+            } else {
+                (lo - 0.5, hi + 0.5)
+            }
         } else {
-            (lo - 0.5, hi + 0.5)
+            (0.0, 1.0)
+        };
+        let color_of = |v: f64| -> Option<RGBColor> {
+            let t = tv(v)?;
+            Some(if discrete {
+                level_color(v.round() as i64)
+            } else {
+                ramp((t - lo) / (hi - lo))
+            })
+        };
+        let mut entries: Vec<(String, Swatch)> = levels
+            .iter()
+            .map(|&l| (l.to_string(), Swatch::Fill(level_color(l))))
+            .collect();
+        if missing {
+            entries.push((format!("white: {}", self.missing), Swatch::Empty));
         }
-    } else {
-        (0.0, 1.0)
-    };
-    let ex = edges(x, xs);
-    let ey = edges(y, ys);
-    render(path, size, |root| {
-        let (main, bar) = root.split_horizontally(size.0 - 120);
+        let ex = edges(&self.x, self.xs);
+        let ey = edges(&self.y, self.ys);
+        let (w, _) = root.dim_in_pixel();
+        let side = if discrete {
+            legend_width(&entries).max(130)
+        } else {
+            legend_width(&entries[entries.len().saturating_sub(1)..]).max(150)
+        };
+        let (main, bar) = root.split_horizontally(w.saturating_sub(side));
+        let (xt, xf) = axis_ticks(&self.x, ex[0], ex[ex.len() - 1]);
+        let (yt, yf) = axis_ticks(&self.y, ey[0], ey[ey.len() - 1]);
         let mut chart = ChartBuilder::on(&main)
-            .caption(title, ("sans-serif", 20))
+            .caption(&self.title, ("sans-serif", 19))
             .margin(12)
             .x_label_area_size(44)
-            .y_label_area_size(70)
-            .build_cartesian_2d(ex[0]..ex[ex.len() - 1], ey[0]..ey[ey.len() - 1])
+            .y_label_area_size(74)
+            .build_cartesian_2d(
+                Ticked::new(ex[0], ex[ex.len() - 1], xt),
+                Ticked::new(ey[0], ey[ey.len() - 1], yt),
+            )
             .map_err(draw_err)?;
-        let (xa, ya) = (x.clone(), y.clone());
-        let x_step = (ex[ex.len() - 1] - ex[0]) / 10.0;
-        let y_step = (ey[ey.len() - 1] - ey[0]) / 10.0;
+        let (xa, ya) = (self.x.clone(), self.y.clone());
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_desc(&x.label)
-            .y_desc(&y.label)
-            .x_label_formatter(&|v| axis_tick(&xa, *v, x_step))
-            .y_label_formatter(&|v| axis_tick(&ya, *v, y_step))
+            .x_desc(&self.x.label)
+            .y_desc(&self.y.label)
+            .x_label_formatter(&|v| xf.write(xa.value(*v)))
+            .y_label_formatter(&|v| yf.write(ya.value(*v)))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .draw()
             .map_err(draw_err)?;
-        let nx = xs.len();
+        let nx = self.xs.len();
         chart
             .draw_series(values.iter().enumerate().filter_map(|(k, &v)| {
-                let t = (tv(v)? - lo) / (hi - lo);
+                let color = color_of(v)?;
                 let (ix, iy) = (k % nx, k / nx);
                 Some(Rectangle::new(
                     [(ex[ix], ey[iy]), (ex[ix + 1], ey[iy + 1])],
-                    ramp(t).filled(),
+                    color.filled(),
                 ))
             }))
             .map_err(draw_err)?;
-        // Colour bar.
-        let mut cb = ChartBuilder::on(&bar)
+        let title = ("sans-serif", 14).into_font().color(&BLACK);
+        if discrete {
+            bar.draw(&Text::new(self.value_label.clone(), (6, 40), title))
+                .map_err(draw_err)?;
+            return draw_legend(&bar, &entries, 70);
+        }
+        // Colour bar, with the missing-value entry under it.
+        let (_, bh) = bar.dim_in_pixel();
+        let (cb_area, note) = bar.split_vertically(bh.saturating_sub(50));
+        let (bt, bf) = axis_ticks(
+            &Axis {
+                label: String::new(),
+                log,
+            },
+            lo,
+            hi,
+        );
+        let mut cb = ChartBuilder::on(&cb_area)
             .margin_top(40)
-            .margin_bottom(56)
+            .margin_bottom(10)
             .margin_right(8)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .y_label_area_size(62)
+            .build_cartesian_2d(0.0..1.0, Ticked::new(lo, hi, bt))
             .map_err(draw_err)?;
         cb.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
-            .y_desc(value_label)
-            .y_label_formatter(&|v| {
-                if log_values {
-                    let x = 10f64.powf(*v);
-                    tick_label(x, x * 0.01)
-                } else {
-                    tick_label(*v, (hi - lo) / 10.0)
-                }
-            })
+            .y_desc(&self.value_label)
+            .y_label_formatter(&|v| bf.write(if log { 10f64.powf(*v) } else { *v }))
             .label_style(("sans-serif", 12))
             .axis_desc_style(("sans-serif", 14))
             .draw()
@@ -419,77 +878,193 @@ pub fn heatmap(
             )
         }))
         .map_err(draw_err)?;
+        if missing {
+            draw_legend(&note, &entries[entries.len() - 1..], 18)?;
+        }
         Ok(())
-    })
+    }
 }
 
-/// A raster of categorical labels `labels[j * width + i]` (row `j = 0` at the bottom)
-/// over the rectangle `x_range` x `y_range`, coloured from [`PALETTE`], with a legend of
-/// `names` (label `k` is `names[k]`).
-#[allow(clippy::too_many_arguments)]
-pub fn label_raster(
-    path: &Path,
-    size: (u32, u32),
-    title: &str,
-    x: &Axis,
-    y: &Axis,
-    x_range: (f64, f64),
-    y_range: (f64, f64),
-    width: usize,
-    labels: &[usize],
-    names: &[String],
-) -> Result<()> {
-    let height = labels.len() / width.max(1);
-    render(path, size, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, ("sans-serif", 20))
+/// Writes a heatmap of `size` pixels.
+pub fn heatmap(path: &Path, size: (u32, u32), map: &Heatmap<'_>) -> Result<()> {
+    render(path, size, map)
+}
+
+/// A raster of categorical labels over a rectangle (a basin of attraction).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelRaster<'a> {
+    /// Caption.
+    pub title: String,
+    /// A second line under the caption (the fixed coordinates, say).
+    pub subtitle: String,
+    /// Horizontal axis.
+    pub x: Axis,
+    /// Vertical axis.
+    pub y: Axis,
+    /// Horizontal range.
+    pub x_range: (f64, f64),
+    /// Vertical range.
+    pub y_range: (f64, f64),
+    /// Pixels across.
+    pub width: usize,
+    /// `labels[j * width + i]`, row `j = 0` at the bottom.
+    pub labels: &'a [usize],
+    /// Legend entry of each label.
+    pub names: &'a [String],
+    /// Markers drawn on the raster in the colour of their label: per label, points in the
+    /// plane (an attractor's stroboscopic orbit).
+    pub markers: &'a [(usize, Vec<(f64, f64)>)],
+}
+
+/// The colour of label `k` of a raster.
+pub fn label_color(k: usize) -> RGBColor {
+    PALETTE[k % PALETTE.len()]
+}
+
+impl Figure for LabelRaster<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let height = self.labels.len() / self.width.max(1);
+        let mut entries: Vec<(String, Swatch)> = self
+            .names
+            .iter()
+            .enumerate()
+            .map(|(k, n)| (n.clone(), Swatch::Fill(label_color(k))))
+            .collect();
+        if !self.markers.is_empty() {
+            entries.push((
+                "ringed k: attractor k's strobe points".into(),
+                Swatch::Marker(WHITE),
+            ));
+        }
+        let (w, _) = root.dim_in_pixel();
+        let (main, legend) = root.split_horizontally(w.saturating_sub(legend_width(&entries)));
+        let (xr, yr) = (self.x_range, self.y_range);
+        let (xt, xf) = axis_ticks(&self.x, xr.0, xr.1);
+        let (yt, yf) = axis_ticks(&self.y, yr.0, yr.1);
+        let caption = if self.subtitle.is_empty() {
+            self.title.clone()
+        } else {
+            format!("{} ({})", self.title, self.subtitle)
+        };
+        let mut chart = ChartBuilder::on(&main)
+            .caption(caption, ("sans-serif", 17))
             .margin(12)
             .x_label_area_size(44)
             .y_label_area_size(80)
-            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+            .build_cartesian_2d(Ticked::new(xr.0, xr.1, xt), Ticked::new(yr.0, yr.1, yt))
             .map_err(draw_err)?;
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_desc(&x.label)
-            .y_desc(&y.label)
-            .x_label_formatter(&|v| tick_label(*v, (x_range.1 - x_range.0) / 10.0))
-            .y_label_formatter(&|v| tick_label(*v, (y_range.1 - y_range.0) / 10.0))
+            .x_desc(&self.x.label)
+            .y_desc(&self.y.label)
+            .x_label_formatter(&|v| xf.write(*v))
+            .y_label_formatter(&|v| yf.write(*v))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .draw()
             .map_err(draw_err)?;
-        let dx = (x_range.1 - x_range.0) / width.max(1) as f64;
-        let dy = (y_range.1 - y_range.0) / height.max(1) as f64;
+        let dx = (xr.1 - xr.0) / self.width.max(1) as f64;
+        let dy = (yr.1 - yr.0) / height.max(1) as f64;
         chart
-            .draw_series(labels.iter().enumerate().map(|(k, &l)| {
-                let (i, j) = ((k % width) as f64, (k / width) as f64);
-                let x0 = x_range.0 + i * dx;
-                let y0 = y_range.0 + j * dy;
-                Rectangle::new(
-                    [(x0, y0), (x0 + dx, y0 + dy)],
-                    PALETTE[l % PALETTE.len()].filled(),
-                )
+            .draw_series(self.labels.iter().enumerate().map(|(k, &l)| {
+                let (i, j) = ((k % self.width) as f64, (k / self.width) as f64);
+                let x0 = xr.0 + i * dx;
+                let y0 = yr.0 + j * dy;
+                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], label_color(l).filled())
             }))
             .map_err(draw_err)?;
-        for (k, name) in names.iter().enumerate() {
-            let color = PALETTE[k % PALETTE.len()];
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(draw_err)?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 6), (x + 12, y + 6)], color.filled())
-                });
+        let number = ("sans-serif", 15).into_font().color(&BLACK);
+        for (label, points) in self.markers {
+            let inside = points
+                .iter()
+                .filter(|(x, y)| (xr.0..=xr.1).contains(x) && (yr.0..=yr.1).contains(y));
+            for &p in inside {
+                chart
+                    .draw_series([
+                        Circle::new(p, 11, WHITE.filled()),
+                        Circle::new(p, 11, BLACK.stroke_width(2)),
+                    ])
+                    .map_err(draw_err)?;
+                let text = label.to_string();
+                let shift = 4 * text.len() as i32;
+                chart
+                    .draw_series(std::iter::once(
+                        EmptyElement::at(p) + Text::new(text, (-shift, -5), number.clone()),
+                    ))
+                    .map_err(draw_err)?;
+            }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
-        Ok(())
-    })
+        draw_legend(&legend, &entries, 50)
+    }
+}
+
+/// Writes a label raster of `size` pixels.
+pub fn label_raster(path: &Path, size: (u32, u32), raster: &LabelRaster<'_>) -> Result<()> {
+    render(path, size, raster)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn labels(axis: &Axis, lo: f64, hi: f64) -> Vec<String> {
+        let (t, f) = axis_ticks(axis, lo, hi);
+        t.iter().map(|&c| f.write(axis.value(c))).collect()
+    }
+
+    #[test]
+    fn log_axes_tick_at_one_two_five() {
+        let a = Axis::log("f");
+        assert_eq!(
+            labels(&a, 0.1f64.log10(), 30f64.log10()),
+            ["0.1", "0.2", "0.5", "1.0", "2.0", "5.0", "10.0", "20.0"]
+        );
+        // Over many decades only the powers of ten, in one scientific format.
+        assert_eq!(
+            labels(&a, -7.0, 3.0),
+            [
+                "1e-7", "1e-6", "1e-5", "1e-4", "1e-3", "1e-2", "1e-1", "1e0", "1e1", "1e2", "1e3"
+            ]
+            .iter()
+            .step_by(2)
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+        );
+        // Within one decade, nice values.
+        let narrow = labels(&a, 0.5f64.log10(), 0.7f64.log10());
+        assert!(narrow.len() >= 3, "{narrow:?}");
+        assert!(
+            narrow.iter().all(|s| s.len() == narrow[0].len()),
+            "{narrow:?}"
+        );
+    }
+
+    #[test]
+    fn linear_axes_share_one_format() {
+        let a = Axis::linear("x");
+        assert_eq!(
+            labels(&a, -30.0, 30.0),
+            ["-30", "-20", "-10", "0", "10", "20", "30"]
+        );
+        assert_eq!(
+            labels(&a, 0.0, 1.0),
+            ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"]
+        );
+        let tiny = labels(&a, 0.0, 3e-5);
+        assert!(tiny.iter().skip(1).all(|s| s.contains('e')), "{tiny:?}");
+    }
+
+    #[test]
+    fn figures_take_their_format_from_the_extension() {
+        let f = Figures::new(Path::new("out/map.svg")).unwrap();
+        assert_eq!(f.path("_period"), Path::new("out/map_period.svg"));
+        assert_eq!(f.path(""), Path::new("out/map.svg"));
+        assert_eq!(
+            Figures::new(Path::new("x.PNG")).unwrap().format(),
+            Format::Png
+        );
+        let e = Figures::new(Path::new("x.pdf")).unwrap_err().to_string();
+        assert!(e.contains("invalid plot = x.pdf"), "{e}");
+    }
 }

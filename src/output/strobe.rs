@@ -2,15 +2,24 @@
 
 use std::path::Path;
 
-use super::plot::{Axis, PALETTE, Panel, Series, Style, line_plots};
-use super::{CsvOut, fmt_f64};
+use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
+use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
 use crate::model::State;
 use crate::studies::strobe::StrobeMember;
 
 /// Writes `member,k,x1_m,v1_m_s,x2_m,v2_m_s` for `k >= skip`, not yet renamed into place.
-pub fn strobe_csv(path: &Path, members: &[StrobeMember], skip: usize) -> Result<CsvOut> {
-    let mut csv = CsvOut::create(path, &["member", "k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"])?;
+pub fn strobe_csv(
+    path: &Path,
+    members: &[StrobeMember],
+    skip: usize,
+    meta: &Provenance,
+) -> Result<CsvOut> {
+    let mut csv = CsvOut::create(
+        path,
+        &["member", "k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"],
+        meta,
+    )?;
     for (i, m) in members.iter().enumerate() {
         for (k, p) in m.points.iter().enumerate().skip(skip) {
             csv.row(
@@ -24,7 +33,9 @@ pub fn strobe_csv(path: &Path, members: &[StrobeMember], skip: usize) -> Result<
 }
 
 /// The projection of stroboscopic points `k >= skip` on the (x1, v1) plane (`body`) or
-/// the (x2, v2) plane, one colour per member; 900 x 800 pixels.
+/// the (x2, v2) plane, 900 x 800 pixels: the points of each member's transient (before
+/// it came within its tolerance of the final orbit) grey, the settled ones in the member's
+/// colour.
 pub fn projection_plot(
     path: &Path,
     title: &str,
@@ -33,25 +44,45 @@ pub fn projection_plot(
     body: bool,
 ) -> Result<()> {
     let (a, b) = if body { (0, 1) } else { (2, 3) };
-    let series = members
-        .iter()
-        .enumerate()
-        .map(|(i, m)| Series {
-            name: if members.len() > 1 {
-                format!("member {i}")
-            } else {
-                String::new()
-            },
-            points: m
-                .points
+    let mut series = Vec::new();
+    let many = members.len() > 1;
+    for (i, m) in members.iter().enumerate() {
+        // Without a period the whole run counts as settled: there is no orbit to near.
+        let transient = m.summary.transient.unwrap_or(0);
+        let project = |range: std::ops::Range<usize>| -> Vec<(f64, f64)> {
+            m.points
+                .get(range)
+                .unwrap_or(&[])
                 .iter()
-                .skip(skip)
                 .map(|p: &State| (p[a], p[b]))
-                .collect(),
+                .collect()
+        };
+        let early = if skip < transient {
+            project(skip..transient)
+        } else {
+            Vec::new()
+        };
+        let settled = project(transient.max(skip)..m.points.len());
+        let who = if many {
+            format!("member {i}: ")
+        } else {
+            String::new()
+        };
+        if !early.is_empty() {
+            series.push(Series {
+                name: format!("{who}transient, k < {transient}"),
+                points: early,
+                color: GREY,
+                style: Style::Points,
+            });
+        }
+        series.push(Series {
+            name: format!("{who}settled, k >= {}", transient.max(skip)),
+            points: settled,
             color: PALETTE[i % PALETTE.len()],
             style: Style::Points,
-        })
-        .collect();
+        });
+    }
     let names = if body {
         ("x1 [m]", "v1 [m/s]")
     } else {

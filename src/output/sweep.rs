@@ -2,29 +2,29 @@
 
 use std::path::Path;
 
-use super::plot::{Axis, PALETTE, Panel, Series, Style, line_plots};
-use super::{CsvOut, fmt_f64};
+use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
+use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
 use crate::model::{VehicleParams, linear};
 use crate::studies::sweep::{Direction, SweepResult};
 
 /// Header of the sweep CSV.
-pub const SWEEP_HEADER: [&str; 14] = [
-    "f_hz",
-    "phi0_m",
-    "direction",
-    "branch",
-    "period",
-    "amp_x1_m",
-    "amp_x2_m",
-    "amp_travel_m",
-    "amp_tyre_force_n",
-    "amp_body_acc_m_s2",
-    "transmissibility_x1",
-    "transmissibility_x2",
-    "attractor",
-    "basin_fraction",
-];
+pub fn sweep_header() -> Vec<String> {
+    let mut h: Vec<String> = ["f_hz", "phi0_m", "direction", "branch", "period"]
+        .map(String::from)
+        .to_vec();
+    h.extend(super::amp_columns());
+    h.extend(
+        [
+            "transmissibility_x1",
+            "transmissibility_x2",
+            "attractor",
+            "basin_fraction",
+        ]
+        .map(String::from),
+    );
+    h
+}
 
 /// Header of the jumps CSV.
 pub const JUMP_HEADER: [&str; 6] = [
@@ -38,8 +38,8 @@ pub const JUMP_HEADER: [&str; 6] = [
 
 /// Writes the sweep CSV (one row per sweep point and per multistart attractor), not yet
 /// renamed into place.
-pub fn sweep_csv(path: &Path, result: &SweepResult) -> Result<CsvOut> {
-    let mut csv = CsvOut::create(path, &SWEEP_HEADER)?;
+pub fn sweep_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result<CsvOut> {
+    let mut csv = CsvOut::create_owned(path, &sweep_header(), meta)?;
     for p in &result.points {
         let a = p.steady.features.amplitudes();
         let mut row = vec![
@@ -64,8 +64,8 @@ pub fn sweep_csv(path: &Path, result: &SweepResult) -> Result<CsvOut> {
 }
 
 /// Writes the jumps CSV, not yet renamed into place.
-pub fn jumps_csv(path: &Path, result: &SweepResult) -> Result<CsvOut> {
-    let mut csv = CsvOut::create(path, &JUMP_HEADER)?;
+pub fn jumps_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result<CsvOut> {
+    let mut csv = CsvOut::create(path, &JUMP_HEADER, meta)?;
     for j in &result.jumps {
         csv.row([
             fmt_f64(j.phi0),
@@ -79,9 +79,9 @@ pub fn jumps_csv(path: &Path, result: &SweepResult) -> Result<CsvOut> {
     Ok(csv)
 }
 
-/// The transmissibility panel of body (`observable` 0) or wheel (1): sweeps up and down
-/// (per amplitude), multistart attractors as dots, the linear closed form dashed, jumps
-/// as vertical lines.
+/// The transmissibility panel of body (`observable` 0) or wheel (1): per amplitude one
+/// hue, the up sweep solid and the down sweep dashed, multistart attractors as dots; the
+/// linear closed form dotted grey; jumps as vertical lines.
 pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: usize) -> Panel {
     let name = ["body x1", "wheel x2"][observable.min(1)];
     let mut amplitudes: Vec<f64> = result.points.iter().map(|p| p.phi0).collect();
@@ -92,11 +92,15 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
     freqs.sort_by(f64::total_cmp);
     freqs.dedup();
     for (ai, &phi0) in amplitudes.iter().enumerate() {
-        for (di, d) in [Direction::Up, Direction::Down].iter().enumerate() {
+        let color = PALETTE[ai % PALETTE.len()];
+        for (d, style) in [
+            (Direction::Up, Style::Line),
+            (Direction::Down, Style::Dashed),
+        ] {
             let mut pts: Vec<(f64, f64)> = result
                 .points
                 .iter()
-                .filter(|p| p.phi0 == phi0 && p.direction == Some(*d))
+                .filter(|p| p.phi0 == phi0 && p.direction == Some(d))
                 .map(|p| (p.f, p.steady.features.amplitudes()[observable] / phi0))
                 .collect();
             if pts.is_empty() {
@@ -106,8 +110,8 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
             series.push(Series {
                 name: format!("{} sweep, phi0 = {phi0} m", d.label()),
                 points: pts,
-                color: PALETTE[(2 * ai + di) % PALETTE.len()],
-                style: Style::Line,
+                color,
+                style,
             });
         }
         let multi: Vec<(f64, f64)> = result
@@ -122,8 +126,8 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
             series.push(Series {
                 name: format!("multistart attractors, phi0 = {phi0} m"),
                 points: multi,
-                color: PALETTE[(2 * ai + 4) % PALETTE.len()],
-                style: Style::Points,
+                color,
+                style: Style::Rings,
             });
         }
     }
@@ -139,8 +143,8 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
         series.push(Series {
             name: "linear closed form".into(),
             points: pts,
-            color: GRAY,
-            style: Style::Dashed,
+            color: GREY,
+            style: Style::Dotted,
         });
     }
     let markers = result
@@ -156,9 +160,6 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
         markers,
     }
 }
-
-/// Colour of the linear closed form.
-const GRAY: plotters::style::RGBColor = plotters::style::RGBColor(90, 90, 90);
 
 /// The sweep plot: body and wheel transmissibility stacked, 1000 x 1100 pixels.
 pub fn sweep_plot(path: &Path, result: &SweepResult, vehicle: &VehicleParams) -> Result<()> {

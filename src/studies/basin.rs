@@ -1,14 +1,14 @@
 //! Basins of attraction at one forcing `(f, phi0)`: a 2-D slice of initial states, each
 //! pixel integrated to its steady state and labelled with its attractor.
 //!
-//! Pixels are labelled together after all of them have run, so a basin splits into
-//! shards of pixel ranges ([`BasinSpec::shard_pixels`]) whose per-pixel steady states
-//! merge into exactly the labels of a whole run.
+//! Pixels are labelled together after all of them have run ([`label_basin`]), so a basin
+//! splits into shards of pixel ranges ([`BasinSpec::shard_pixels`]) whose per-pixel
+//! steady states merge into exactly the labels of a whole run.
 
 use serde::{Deserialize, Serialize};
 
-use super::{ConvergeOptions, StudyProgress, converge};
-use crate::analysis::attractors::{Attractor, Features, Kind, MatchOptions, cluster};
+use super::{AttractorMapper, StudyProgress};
+use crate::analysis::attractors::{Attractor, Features, Kind};
 use crate::backend::Backend;
 use crate::ensemble::Ensemble;
 use crate::error::{QcarError, Result};
@@ -75,10 +75,8 @@ pub struct BasinSpec {
     pub res: (usize, usize),
     /// The initial state's other two coordinates (the plane's entries are ignored).
     pub fixed: State,
-    /// Steady-state search.
-    pub converge: ConvergeOptions,
-    /// Attractor matching.
-    pub matching: MatchOptions,
+    /// Steady-state search and attractor matching.
+    pub mapper: AttractorMapper,
 }
 
 /// One pixel's steady state.
@@ -91,15 +89,16 @@ pub struct Pixel {
     /// Stroboscopic orbit (periodic motion).
     pub orbit: Vec<State>,
     /// Minima of the observables.
-    #[serde(with = "crate::studies::shard::nan_as_null")]
+    #[serde(with = "crate::analysis::serde_nan")]
     pub min: [f64; N_OBSERVABLES],
     /// Maxima of the observables.
-    #[serde(with = "crate::studies::shard::nan_as_null")]
+    #[serde(with = "crate::analysis::serde_nan")]
     pub max: [f64; N_OBSERVABLES],
 }
 
 impl Pixel {
-    fn features(&self) -> Features {
+    /// The pixel's steady state as attractor features.
+    pub fn features(&self) -> Features {
         Features {
             kind: self.kind,
             orbit: self.orbit.clone(),
@@ -114,12 +113,15 @@ impl BasinSpec {
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;
         self.excitation.validate()?;
-        for (name, (a, b)) in [("x_range", self.x_range), ("y_range", self.y_range)] {
-            if !(a.is_finite() && b.is_finite() && b > a) {
+        for (axis, (a, b)) in [("x", self.x_range), ("y", self.y_range)] {
+            if !a.is_finite() {
+                return Err(QcarError::invalid(format!("{axis}_min"), a, "finite"));
+            }
+            if !(b.is_finite() && b > a) {
                 return Err(QcarError::invalid(
-                    name,
-                    format!("{a},{b}"),
-                    "two finite numbers MIN,MAX with MIN < MAX",
+                    format!("{axis}_max"),
+                    b,
+                    format!("finite and > {axis}_min = {a}"),
                 ));
             }
         }
@@ -144,7 +146,12 @@ impl BasinSpec {
                 "finite numbers",
             ));
         }
-        self.converge.validate()
+        self.mapper.validate()?;
+        super::converge::check_lowest_frequency(
+            &[self.vehicle],
+            self.excitation.f,
+            &self.mapper.converge,
+        )
     }
 
     /// Number of pixels.
@@ -185,7 +192,7 @@ pub fn run_basin(
     if ens.is_empty() {
         return Ok(Vec::new());
     }
-    let states = converge(backend, &ens, &spec.converge, progress)?;
+    let states = spec.mapper.steady_states(backend, &ens, progress)?;
     Ok(pixels
         .zip(states)
         .map(|(index, s)| Pixel {
@@ -198,9 +205,36 @@ pub fn run_basin(
         .collect())
 }
 
-/// Labels every pixel (all of them, in order) with its attractor; attractor fractions
-/// are over all pixels.
-pub fn label_pixels(spec: &BasinSpec, pixels: &[Pixel]) -> (Vec<usize>, Vec<Attractor>) {
+/// A whole basin: every pixel's steady state, its attractor label, and the attractors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BasinResult {
+    /// The pixels, in order.
+    pub pixels: Vec<Pixel>,
+    /// Each pixel's attractor label.
+    pub labels: Vec<usize>,
+    /// The attractors by label, with their basin fractions over all pixels.
+    pub attractors: Vec<Attractor>,
+}
+
+impl BasinResult {
+    /// The stroboscopic orbit of attractor `label` (its representative pixel's), empty for
+    /// non-periodic motion.
+    pub fn orbit(&self, label: usize) -> &[State] {
+        self.attractors
+            .get(label)
+            .and_then(|a| self.pixels.get(a.representative))
+            .map_or(&[], |p| &p.orbit)
+    }
+}
+
+/// Labels every pixel of a whole basin (all of them, in order, from one run or merged
+/// shards) with its attractor; fractions are over all pixels.
+pub fn label_basin(spec: &BasinSpec, pixels: Vec<Pixel>) -> BasinResult {
     let features: Vec<Features> = pixels.iter().map(Pixel::features).collect();
-    cluster(&features, &spec.matching)
+    let mapped = spec.mapper.label(&features);
+    BasinResult {
+        pixels,
+        labels: mapped.labels,
+        attractors: mapped.attractors,
+    }
 }

@@ -7,10 +7,10 @@
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::{PeriodOptions, detect_period};
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, Member, Precision, RunConfig, StepRule};
+use crate::ensemble::{Ensemble, Member, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
-use crate::model::{N_OBSERVABLES, State};
+use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams};
 
 /// How steady states are found.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -128,6 +128,35 @@ impl ConvergeOptions {
     }
 }
 
+/// Checks before any work that the steady-state search can run members of `vehicles`
+/// down to `f_min` (Hz): the step rule must not ask for more steps per period than the
+/// engines take.
+pub fn check_lowest_frequency(
+    vehicles: &[VehicleParams],
+    f_min: f64,
+    opts: &ConvergeOptions,
+) -> Result<()> {
+    let config = RunConfig {
+        steps: opts.steps,
+        transient_periods: 0,
+        record_periods: 1,
+        strobe_keep: 1,
+        precision: opts.precision,
+    };
+    for v in vehicles {
+        let mut probe = Ensemble::new(*v);
+        probe.push(
+            Excitation {
+                phi0: 0.0,
+                f: f_min,
+            },
+            [0.0; 4],
+        );
+        Plan::new(&probe, &config)?;
+    }
+    Ok(())
+}
+
 /// A member's steady state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SteadyState {
@@ -233,7 +262,7 @@ pub fn converge(
         for (j, &i) in active.iter().enumerate() {
             let m = &r.members[j];
             let before = done[i];
-            done[i] += config.total_periods();
+            done[i] += r.total_periods;
             if let MemberStatus::Diverged { period } = m.status {
                 results[i] = Some(SteadyState {
                     features: Features {
@@ -300,5 +329,5 @@ pub fn converge(
     results
         .into_iter()
         .collect::<Option<Vec<_>>>()
-        .ok_or_else(|| QcarError::Integration("a member was left without a steady state".into()))
+        .ok_or_else(|| QcarError::Internal("a member was left without a steady state".into()))
 }

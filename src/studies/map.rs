@@ -8,12 +8,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{ConvergeOptions, IcBox, IcMode, StudyProgress, axis, converge, initial_condition};
-use crate::analysis::attractors::{Kind, MatchOptions, cluster};
+use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
+use crate::analysis::attractors::Kind;
 use crate::backend::Backend;
-use crate::ensemble::{Ensemble, Member};
+use crate::ensemble::{Ensemble, Member, axis};
 use crate::error::{QcarError, Result};
-use crate::model::{Excitation, N_OBSERVABLES, VEHICLE_PARAM_NAMES, VehicleParams};
+use crate::model::{
+    Excitation, N_OBSERVABLES, VEHICLE_PARAM_NAMES, VehicleParams, param_column, param_unit,
+};
 
 /// One axis of a map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -51,11 +53,24 @@ pub enum SecondAxis {
 }
 
 impl SecondAxis {
-    /// Column name of the axis in CSV (`phi0_m`, `e_s`).
+    /// Column name of the axis in CSV, with its unit (`phi0_m`, `e_s_n_m3`).
     pub fn column(&self) -> String {
         match self {
             SecondAxis::Amplitude => "phi0_m".into(),
-            SecondAxis::Parameter { name, .. } => name.clone(),
+            SecondAxis::Parameter { name, .. } => {
+                param_column(name).unwrap_or_else(|| name.clone())
+            }
+        }
+    }
+
+    /// Axis label with its unit, for plots (`ground amplitude phi0 [m]`, `e_s [N/m^3]`).
+    pub fn label(&self) -> String {
+        match self {
+            SecondAxis::Amplitude => "ground amplitude phi0 [m]".into(),
+            SecondAxis::Parameter { name, .. } => match param_unit(name) {
+                Some(unit) => format!("{name} [{unit}]"),
+                None => name.clone(),
+            },
         }
     }
 }
@@ -77,10 +92,8 @@ pub struct MapSpec {
     pub ic_mode: IcMode,
     /// Their box.
     pub ic_box: IcBox,
-    /// Steady-state search.
-    pub converge: ConvergeOptions,
-    /// Attractor matching.
-    pub matching: MatchOptions,
+    /// Steady-state search and attractor matching.
+    pub mapper: AttractorMapper,
 }
 
 /// One attractor of one cell.
@@ -94,8 +107,16 @@ pub struct CellAttractor {
     pub count: usize,
     /// Amplitudes of x1, x2, travel (m), tyre force (N), body acceleration (m/s^2); NaN
     /// for diverged members (stored as null in shard files).
-    #[serde(with = "crate::studies::shard::nan_as_null")]
+    #[serde(with = "crate::analysis::serde_nan")]
     pub amplitudes: [f64; N_OBSERVABLES],
+}
+
+impl CellAttractor {
+    /// The fraction of the cell's initial conditions that reached it.
+    pub fn fraction(&self, cell: &Cell) -> f64 {
+        let total: usize = cell.attractors.iter().map(|a| a.count).sum();
+        self.count as f64 / total.max(1) as f64
+    }
 }
 
 /// The result of one cell.
@@ -157,7 +178,7 @@ impl MapSpec {
         if let Some(&bad) = f.iter().find(|&&v| v <= 0.0) {
             return Err(QcarError::invalid("f_min", bad, "> 0 (Hz)"));
         }
-        let y = self.y.values(&self.second.column(), "ny")?;
+        let y = self.y.values("y", "ny")?;
         Ok((f, y))
     }
 
@@ -174,12 +195,28 @@ impl MapSpec {
             return Err(QcarError::invalid("ics", 0, ">= 1"));
         }
         self.ic_box.validate()?;
-        self.converge.validate()?;
-        for y in ys {
+        self.mapper.validate()?;
+        // Every bound on a vehicle parameter or on phi0 is a lower one: a bad value of
+        // the axis shows at its lower end.
+        let y_min = ys.first().copied().unwrap_or(self.y.min);
+        let mut vehicles = Vec::with_capacity(ys.len());
+        for &y in &ys {
             let (v, phi0) = self.cell_setup(y)?;
-            v.validate()?;
-            Excitation { phi0, f: 1.0 }.validate()?;
+            let valid = v
+                .validate()
+                .and_then(|_| Excitation { phi0, f: 1.0 }.validate());
+            if let Err(QcarError::InvalidParameter { allowed, .. }) = valid {
+                return Err(QcarError::invalid(
+                    "y_min",
+                    y_min,
+                    format!("{allowed} (the second axis is {})", self.second.column()),
+                ));
+            }
+            valid?;
+            vehicles.push(v);
         }
+        let f_min = self.f.min.min(self.f.max);
+        super::converge::check_lowest_frequency(&vehicles, f_min, &self.mapper.converge)?;
         Ok(())
     }
 
@@ -246,20 +283,18 @@ pub fn run_map(
     if ens.is_empty() {
         return Ok(Vec::new());
     }
-    let states = converge(backend, &ens, &spec.converge, progress)?;
+    let groups = spec.mapper.map_groups(backend, &ens, k, progress)?;
     Ok(cells
-        .enumerate()
-        .map(|(local, c)| {
+        .zip(groups)
+        .map(|(c, (mapped, _))| {
             let (i_f, i_y) = (c % nf, c / nf);
-            let members = &states[local * k..(local + 1) * k];
-            let features: Vec<_> = members.iter().map(|s| s.features.clone()).collect();
-            let (_, attractors) = cluster(&features, &spec.matching);
             Cell {
                 index: c,
                 f: fs[i_f],
                 y: ys[i_y],
                 phi0: row_vehicle[i_y].1,
-                attractors: attractors
+                attractors: mapped
+                    .attractors
                     .into_iter()
                     .map(|a| CellAttractor {
                         label: a.label,

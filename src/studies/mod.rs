@@ -1,15 +1,18 @@
 //! Studies built on the ensemble engine: transmission-function sweeps, frequency x
-//! amplitude maps, basins of attraction, stroboscopic maps, and the paper's study.
+//! amplitude maps, basins of attraction, stroboscopic maps, and the paper's study. Each
+//! takes a specification and a backend and returns its results as data; writing them is
+//! the job of `output`.
 
 pub mod basin;
 pub mod converge;
 pub mod map;
+pub mod mapper;
 pub mod paper;
-pub mod shard;
 pub mod strobe;
 pub mod sweep;
 
 pub use converge::{ConvergeOptions, SteadyState, StudyProgress, converge};
+pub use mapper::{AttractorMapper, Mapped};
 
 use serde::{Deserialize, Serialize};
 
@@ -95,49 +98,4 @@ pub fn initial_condition(mode: IcMode, half: &State, cell: u64, k: usize, count:
             [half[0] * at(i), half[1] * at(j), 0.0, 0.0]
         }
     }
-}
-
-/// `n` values from `lo` to `hi`, evenly or log-spaced (ends included). `name` names the
-/// axis and `count` its number of values in errors (as the command line spells them).
-pub fn axis(name: &str, count: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64>> {
-    if !(lo.is_finite() && hi.is_finite()) {
-        return Err(QcarError::invalid(
-            format!("{name}_min/{name}_max"),
-            format!("{lo}..{hi}"),
-            "finite numbers",
-        ));
-    }
-    if n == 0 {
-        return Err(QcarError::invalid(count, n, ">= 1"));
-    }
-    if n > 1 && hi <= lo {
-        return Err(QcarError::invalid(
-            format!("{name}_max"),
-            hi,
-            format!("> {name}_min = {lo} (an empty range)"),
-        ));
-    }
-    if log && lo <= 0.0 {
-        return Err(QcarError::invalid(
-            format!("{name}_min"),
-            lo,
-            "> 0 on a log axis",
-        ));
-    }
-    Ok((0..n)
-        .map(|i| {
-            if n == 1 {
-                lo
-            } else if i == n - 1 {
-                hi
-            } else {
-                let s = i as f64 / (n - 1) as f64;
-                if log {
-                    lo * (hi / lo).powf(s)
-                } else {
-                    lo + (hi - lo) * s
-                }
-            }
-        })
-        .collect())
 }

@@ -1,22 +1,39 @@
-//! `qcar paper`: the paper's study regenerated from the case study, with a report that
-//! sets each of its claims beside what qcar computes.
+//! `qcar paper`: the paper's study regenerated for a vehicle (the case study by default),
+//! with each of the paper's claims checked against the numbers: a computed verdict with
+//! its rule stated. Returns a [`PaperResult`]; `output::paper` writes its figures, CSVs
+//! and report.
 
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-
-use super::strobe::{StrobeSpec, off_grid_samples, run_strobe, time_series};
+use super::strobe::{StrobeMember, StrobeSpec, off_grid_samples, run_strobe, time_series};
 use super::sweep::{Direction, SweepResult, SweepSpec, run_sweep};
-use super::{ConvergeOptions, IcBox, IcMode, StudyProgress, axis};
+use super::{AttractorMapper, ConvergeOptions, IcBox, IcMode, StudyProgress};
 use crate::analysis::{PeriodOptions, detect_period, transient_length};
 use crate::backend::Backend;
-use crate::ensemble::{Precision, StepRule};
-use crate::error::{QcarError, Result};
-use crate::integrate::default_steps_per_period;
-use crate::model::{Excitation, State, VehicleParams, linear};
-use crate::output::plot::line_plots;
-use crate::output::strobe::{projection_plot, strobe_csv, time_plot};
-use crate::output::sweep::{jumps_csv, sweep_csv, sweep_panel};
-use crate::output::{CsvOut, fmt_f64, write_atomic};
+use crate::ensemble::{Precision, StepRule, axis};
+use crate::error::Result;
+use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, default_steps_per_period};
+use crate::model::linear::{self, Mode};
+use crate::model::{Excitation, State, VehicleParams};
+
+/// What to regenerate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperSpec {
+    /// The vehicle (the paper's case study by default).
+    pub vehicle: VehicleParams,
+    /// The case-study forcing: `phi0 = 0.05 m` and the strobed `f = 1 Hz`.
+    pub case: Excitation,
+    /// Precision of every run.
+    pub precision: Precision,
+}
+
+impl Default for PaperSpec {
+    fn default() -> Self {
+        PaperSpec {
+            vehicle: VehicleParams::default(),
+            case: Excitation::case_study(),
+            precision: Precision::F64,
+        }
+    }
+}
 
 /// A resonance peak of a transmission function.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,48 +51,104 @@ pub struct HysteresisOnset {
     pub name: &'static str,
     /// Scanned frequency range, Hz.
     pub f_range: (f64, f64),
+    /// Frequencies per sweep.
+    pub frequencies: usize,
     /// Scanned amplitudes, m.
     pub amplitudes: Vec<f64>,
-    /// The largest scanned amplitude below the onset without hysteresis, m.
+    /// The largest scanned amplitude below the onset, m (no hysteresis there).
     pub below: Option<f64>,
     /// The smallest scanned amplitude with a hysteresis window, and the window (Hz).
     pub onset: Option<(f64, f64, f64)>,
+    /// The sweeps.
+    pub sweep: SweepResult,
 }
 
-/// What `qcar paper` computed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PaperSummary {
-    /// The report file.
-    pub report: PathBuf,
-    /// Every file written.
-    pub files: Vec<PathBuf>,
-    /// Body peak (x1).
-    pub body_peak: Peak,
-    /// Wheel peak (x2).
-    pub wheel_peak: Peak,
-    /// Largest relative difference between up and down sweeps at 0.05 m.
-    pub up_down_difference: f64,
-    /// Jumps found at 0.05 m.
-    pub jumps: usize,
-    /// Stroboscopic period at 1 Hz.
-    pub period: Option<usize>,
-    /// Transient at 1e-3 and 1e-6 (periods).
-    pub transient: (Option<usize>, Option<usize>),
-    /// Period seen when sampling off the grid (T/h = 100.25).
-    pub off_grid_period: Option<usize>,
-    /// Hysteresis onsets at the two resonances.
-    pub hysteresis: Vec<HysteresisOnset>,
+/// The verdict on one claim.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The numbers support the claim.
+    Confirmed,
+    /// The numbers support part of it.
+    Partly,
+    /// The numbers contradict it.
+    NotReproduced,
 }
 
-fn converge_options() -> ConvergeOptions {
-    ConvergeOptions {
-        steps: StepRule::default(),
-        precision: Precision::F64,
-        ..ConvergeOptions::default()
+impl Verdict {
+    /// `confirmed`, `partly` or `not reproduced`.
+    pub fn label(&self) -> &'static str {
+        match self {
+            Verdict::Confirmed => "confirmed",
+            Verdict::Partly => "partly",
+            Verdict::NotReproduced => "not reproduced",
+        }
     }
 }
 
-fn sweep_spec(vehicle: VehicleParams, frequencies: Vec<f64>, amplitudes: Vec<f64>) -> SweepSpec {
+/// One claim of the paper and what the run found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Claim {
+    /// Stable id (`two_peaks`, `jump_at_upper_peak`, `period_4t_at_1hz`,
+    /// `transient_34_periods`).
+    pub id: &'static str,
+    /// What the paper says.
+    pub paper: String,
+    /// What qcar measured, with the numbers.
+    pub measured: String,
+    /// The rule that turns the numbers into the verdict, with its thresholds.
+    pub rule: String,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// Everything `qcar paper` computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperResult {
+    /// What was run.
+    pub spec: PaperSpec,
+    /// The engine that ran it.
+    pub engine: String,
+    /// Linear modes of the vehicle, slowest first.
+    pub modes: Vec<Mode>,
+    /// Figs. 2-3: sweeps up and down at the case amplitude.
+    pub sweep: SweepResult,
+    /// Body peak (x1), refined.
+    pub body_peak: Peak,
+    /// Wheel peak (x2), refined.
+    pub wheel_peak: Peak,
+    /// Largest relative difference of x1, x2 amplitudes between the up and down sweeps.
+    pub up_down_difference: f64,
+    /// Figs. 4-5: `(t s, x1 m, x2 m)` from rest at the case forcing.
+    pub series: Vec<(f64, f64, f64)>,
+    /// Figs. 6-9: the stroboscopic map from rest.
+    pub strobe: StrobeMember,
+    /// Transient to 1e-3 and to 1e-6, periods.
+    pub transient: (Option<usize>, Option<usize>),
+    /// Largest distance of points 200.. to the last point, relative to its norm.
+    pub spread_after_200: f64,
+    /// The off-grid sampling of the same run (`T/h = 100.25`, nearest step to `kT`).
+    pub off_grid: Vec<State>,
+    /// The period period detection reports for those samples.
+    pub off_grid_period: Option<usize>,
+    /// Where hysteresis appears at the body and wheel resonances.
+    pub hysteresis: Vec<HysteresisOnset>,
+    /// The claims with their verdicts.
+    pub claims: Vec<Claim>,
+}
+
+/// Frequencies of the transmission function (Figs. 2-3).
+pub const SWEEP_FREQUENCIES: usize = 150;
+/// Stroboscopic points of Figs. 6-9.
+pub const STROBE_PERIODS: u64 = 5000;
+/// Steps per forcing period of the off-grid sampling.
+pub const OFF_GRID_RATIO: f64 = 100.25;
+
+fn sweep_spec(
+    vehicle: VehicleParams,
+    frequencies: Vec<f64>,
+    amplitudes: Vec<f64>,
+    precision: Precision,
+) -> SweepSpec {
     SweepSpec {
         vehicle,
         frequencies,
@@ -84,14 +157,19 @@ fn sweep_spec(vehicle: VehicleParams, frequencies: Vec<f64>, amplitudes: Vec<f64
         multistart: 0,
         ic_mode: IcMode::Lattice,
         ic_box: IcBox::default(),
-        converge: converge_options(),
-        matching: Default::default(),
+        mapper: AttractorMapper {
+            converge: ConvergeOptions {
+                steps: StepRule::default(),
+                precision,
+                ..ConvergeOptions::default()
+            },
+            matching: Default::default(),
+        },
     }
 }
 
-/// The highest point of `amp_k/phi0` along the up sweep within `range`, refined by a
-/// parabola in log f through the three highest grid points.
-fn peak_of(result: &SweepResult, observable: usize, range: (f64, f64)) -> Peak {
+/// The points `(f, amp_k/phi0)` of the up sweep within `range`, by frequency.
+fn up_curve(result: &SweepResult, observable: usize, range: (f64, f64)) -> Vec<(f64, f64)> {
     let mut pts: Vec<(f64, f64)> = result
         .points
         .iter()
@@ -99,6 +177,13 @@ fn peak_of(result: &SweepResult, observable: usize, range: (f64, f64)) -> Peak {
         .map(|p| (p.f, p.steady.features.amplitudes()[observable] / p.phi0))
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pts
+}
+
+/// The highest point of `amp_k/phi0` along the up sweep within `range`, refined by a
+/// parabola in log f through the three highest grid points.
+fn peak_of(result: &SweepResult, observable: usize, range: (f64, f64)) -> Peak {
+    let pts = up_curve(result, observable, range);
     let Some(k) = (0..pts.len()).max_by(|&a, &b| pts[a].1.total_cmp(&pts[b].1)) else {
         return Peak {
             f: f64::NAN,
@@ -131,81 +216,112 @@ fn peak_of(result: &SweepResult, observable: usize, range: (f64, f64)) -> Peak {
     }
 }
 
+/// Whether the up sweep's `amp_k/phi0` has an interior maximum in `range` that stands
+/// [`PEAK_PROMINENCE`] above both ends of the range: a resonance peak.
+fn has_peak(result: &SweepResult, observable: usize, range: (f64, f64)) -> bool {
+    let pts = up_curve(result, observable, range);
+    let Some(k) = (0..pts.len()).max_by(|&a, &b| pts[a].1.total_cmp(&pts[b].1)) else {
+        return false;
+    };
+    let (first, last) = (pts[0].1, pts[pts.len() - 1].1);
+    k > 0 && k + 1 < pts.len() && pts[k].1 >= PEAK_PROMINENCE * first.max(last)
+}
+
+/// How far a peak must rise above both ends of its window.
+pub const PEAK_PROMINENCE: f64 = 1.1;
+/// A resonance's window: frequencies within this factor of the linear mode.
+pub const MODE_WINDOW: f64 = 2.0;
+/// The transient the paper reports (Fig. 6), periods, and the relative margins of the
+/// verdicts `confirmed` and `partly`.
+pub const PAPER_TRANSIENT: f64 = 34.0;
+const TRANSIENT_CONFIRMED: f64 = 0.25;
+
 /// A fine up-sweep around `guess` (+-8 %, 33 points) to locate a peak.
 fn refine_peak(
     backend: &dyn Backend,
-    vehicle: VehicleParams,
+    spec: &PaperSpec,
     guess: f64,
     observable: usize,
     progress: &dyn StudyProgress,
 ) -> Result<Peak> {
     let fs = axis("f", "n", guess / 1.08, guess * 1.08, 33, true)?;
-    let mut spec = sweep_spec(vehicle, fs, vec![0.05]);
-    spec.directions = vec![Direction::Up];
-    let r = run_sweep(backend, &spec, progress)?;
+    let mut sweep = sweep_spec(spec.vehicle, fs, vec![spec.case.phi0], spec.precision);
+    sweep.directions = vec![Direction::Up];
+    let r = run_sweep(backend, &sweep, progress)?;
     Ok(peak_of(&r, observable, (0.0, f64::INFINITY)))
-}
-
-fn strobe_points_csv(path: &Path, points: &[State]) -> Result<CsvOut> {
-    let mut csv = CsvOut::create(path, &["k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"])?;
-    for (k, p) in points.iter().enumerate() {
-        csv.row(std::iter::once(k.to_string()).chain(p.iter().map(|v| fmt_f64(*v))))?;
-    }
-    Ok(csv)
 }
 
 /// Scans amplitudes at one resonance: up and down sweeps at every amplitude together.
 fn hysteresis_scan(
     backend: &dyn Backend,
-    vehicle: VehicleParams,
+    spec: &PaperSpec,
     name: &'static str,
     f_range: (f64, f64),
     amplitudes: Vec<f64>,
     progress: &dyn StudyProgress,
-) -> Result<(HysteresisOnset, SweepResult)> {
-    let fs = axis("f", "n", f_range.0, f_range.1, 36, true)?;
-    let r = run_sweep(
+) -> Result<HysteresisOnset> {
+    let frequencies = 36;
+    let fs = axis("f", "n", f_range.0, f_range.1, frequencies, true)?;
+    let sweep = run_sweep(
         backend,
-        &sweep_spec(vehicle, fs, amplitudes.clone()),
+        &sweep_spec(spec.vehicle, fs, amplitudes.clone(), spec.precision),
         progress,
     )?;
     let onset = amplitudes.iter().find_map(|&a| {
-        r.windows
+        sweep
+            .windows
             .iter()
             .find(|w| w.phi0 == a)
             .map(|w| (a, w.f_lo, w.f_hi))
     });
     let below = onset.and_then(|(a, _, _)| amplitudes.iter().copied().rfind(|&x| x < a));
-    Ok((
-        HysteresisOnset {
-            name,
-            f_range,
-            amplitudes,
-            below,
-            onset,
-        },
-        r,
-    ))
+    Ok(HysteresisOnset {
+        name,
+        f_range,
+        frequencies,
+        amplitudes,
+        below,
+        onset,
+        sweep,
+    })
 }
 
-/// Regenerates the paper's study into `dir` (created if missing).
+/// Members the study settles, for a progress bar: sweeps, peak refinements and the
+/// hysteresis scans.
+pub fn settled_members() -> u64 {
+    (2 * SWEEP_FREQUENCIES * 2 + 2 * 33 * 2 + 2 * 36 * 2 * (14 + 12)) as u64
+}
+
+/// Runs the paper's study.
 pub fn run_paper(
     backend: &dyn Backend,
-    dir: &Path,
+    spec: &PaperSpec,
     progress: &dyn StudyProgress,
-) -> Result<PaperSummary> {
-    std::fs::create_dir_all(dir).map_err(|source| QcarError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
-    let vehicle = VehicleParams::default();
-    let case = Excitation::case_study();
-    let mut files = Vec::new();
-    let path = |name: &str| dir.join(name);
+) -> Result<PaperResult> {
+    spec.vehicle.validate()?;
+    spec.case.validate()?;
+    let vehicle = spec.vehicle;
+    let case = spec.case;
+    let modes = linear::modes(&vehicle)?;
+    let f_body = modes[0].f_undamped_hz;
+    let f_wheel = modes[modes.len() - 1].f_undamped_hz;
 
-    // Figs. 2-3: the transmission functions at the case-study amplitude, up and down.
-    let fs = axis("f", "n", 0.1, 30.0, 150, true)?;
-    let sweep = run_sweep(backend, &sweep_spec(vehicle, fs, vec![case.phi0]), progress)?;
+    // Figs. 2-3: the transmission functions at the case-study amplitude, up and down,
+    // from a fifth of the body mode to 2.5 times the wheel mode (0.1..30 Hz for the case
+    // study).
+    let fs = axis(
+        "f",
+        "n",
+        0.19 * f_body,
+        2.54 * f_wheel,
+        SWEEP_FREQUENCIES,
+        true,
+    )?;
+    let sweep = run_sweep(
+        backend,
+        &sweep_spec(vehicle, fs, vec![case.phi0], spec.precision),
+        progress,
+    )?;
     let up_down_difference = {
         let up: Vec<_> = sweep
             .points
@@ -231,56 +347,18 @@ pub fn run_paper(
             })
             .fold(0.0, f64::max)
     };
-    let coarse_body = peak_of(&sweep, 0, (0.1, 3.0));
-    let coarse_wheel = peak_of(&sweep, 1, (3.0, 30.0));
-    let body_peak = refine_peak(backend, vehicle, coarse_body.f, 0, progress)?;
-    let wheel_peak = refine_peak(backend, vehicle, coarse_wheel.f, 1, progress)?;
-    let sweep_file = sweep_csv(&path("fig2_3_transmission.csv"), &sweep)?;
-    let jumps_file = jumps_csv(&path("fig2_3_jumps.csv"), &sweep)?;
-    line_plots(
-        &path("fig2_transmission_x1.png"),
-        (1000, 650),
-        &[sweep_panel(&sweep, &vehicle, 0)],
-    )?;
-    line_plots(
-        &path("fig3_transmission_x2.png"),
-        (1000, 650),
-        &[sweep_panel(&sweep, &vehicle, 1)],
-    )?;
-    files.push(sweep_file.finish()?);
-    files.push(jumps_file.finish()?);
-    files.push(path("fig2_transmission_x1.png"));
-    files.push(path("fig3_transmission_x2.png"));
+    let body_window = (f_body / MODE_WINDOW, f_body * MODE_WINDOW);
+    let wheel_window = (f_wheel / MODE_WINDOW, f_wheel * MODE_WINDOW);
+    let coarse_body = peak_of(&sweep, 0, body_window);
+    let coarse_wheel = peak_of(&sweep, 1, wheel_window);
+    let body_peak = refine_peak(backend, spec, coarse_body.f, 0, progress)?;
+    let wheel_peak = refine_peak(backend, spec, coarse_wheel.f, 1, progress)?;
 
-    // Figs. 4-5: time series at 1 Hz from rest.
-    let n = default_steps_per_period(
-        &vehicle,
-        case.f,
-        crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD,
-    )?;
+    // Figs. 4-5: time series from rest.
+    let n = default_steps_per_period(&vehicle, case.f, DEFAULT_MIN_STEPS_PER_PERIOD)?;
     let series = time_series(&vehicle, &case, [0.0; 4], n, 20, 2);
-    let mut ts = CsvOut::create(&path("fig4_5_time.csv"), &["t_s", "x1_m", "x2_m"])?;
-    for &(t, x1, x2) in &series {
-        ts.row([fmt_f64(t), fmt_f64(x1), fmt_f64(x2)])?;
-    }
-    time_plot(
-        &path("fig4_time_x1.png"),
-        "Fig. 4: body displacement x1(t), f = 1 Hz, phi0 = 0.05 m",
-        "x1 [m]",
-        series.iter().map(|p| (p.0, p.1)).collect(),
-    )?;
-    time_plot(
-        &path("fig5_time_x2.png"),
-        "Fig. 5: wheel displacement x2(t), f = 1 Hz, phi0 = 0.05 m",
-        "x2 [m]",
-        series.iter().map(|p| (p.0, p.2)).collect(),
-    )?;
-    files.push(ts.finish()?);
-    files.push(path("fig4_time_x1.png"));
-    files.push(path("fig5_time_x2.png"));
 
-    // Figs. 6-9: 5000 stroboscopic points at 1 Hz.
-    let periods = 5000;
+    // Figs. 6-9: 5000 stroboscopic points.
     let popts = PeriodOptions::default();
     let strobe = run_strobe(
         backend,
@@ -288,200 +366,205 @@ pub fn run_paper(
             vehicle,
             excitation: case,
             initial_states: vec![[0.0; 4]],
-            periods,
+            periods: STROBE_PERIODS,
             steps: StepRule::default(),
-            precision: Precision::F64,
-            period: popts,
+            precision: spec.precision,
+            period: PeriodOptions {
+                tol: spec.precision.period_tolerance(),
+                ..popts
+            },
             transient_tol: 1e-3,
         },
-    )?;
-    let points = &strobe[0].points;
-    let period = strobe[0].summary.period;
+    )?
+    .remove(0);
+    let points = &strobe.points;
+    let period = strobe.summary.period;
     let transient = (
         period.and_then(|p| transient_length(points, p, 1e-3)),
         period.and_then(|p| transient_length(points, p, 1e-6)),
     );
-    let spread_after_200 = {
-        let last = points[points.len() - 1];
-        let norm = last.iter().map(|v| v * v).sum::<f64>().sqrt();
-        points[200..]
-            .iter()
-            .map(|p| {
-                p.iter()
-                    .zip(&last)
-                    .map(|(a, b)| (a - b) * (a - b))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .fold(0.0, f64::max)
-            / norm
+    let spread_after_200 = match points.last() {
+        Some(last) if points.len() > 200 => {
+            let norm = last.iter().map(|v| v * v).sum::<f64>().sqrt();
+            points[200..]
+                .iter()
+                .map(|p| {
+                    p.iter()
+                        .zip(last)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .fold(0.0, f64::max)
+                / norm
+        }
+        _ => f64::NAN,
     };
-    let strobe_file = strobe_csv(&path("fig6_9_strobe.csv"), &strobe, 0)?;
-    for (name, skip, body, fig) in [
-        ("fig6_strobe_x1v1_skip34.png", 34, true, 6),
-        ("fig7_strobe_x1v1_skip200.png", 200, true, 7),
-        ("fig8_strobe_x2v2_skip34.png", 34, false, 8),
-        ("fig9_strobe_x2v2_skip200.png", 200, false, 9),
-    ] {
-        let title = format!(
-            "Fig. {fig}: stroboscopic map ({}), f = 1 Hz, points {skip}..{periods}",
-            if body { "x1, v1" } else { "x2, v2" }
-        );
-        projection_plot(&path(name), &title, &strobe, skip, body)?;
-        files.push(path(name));
-    }
-    files.push(strobe_file.finish()?);
 
     // The sampling mistake that makes four points: T/h = 100.25, nearest step to kT.
-    let off = off_grid_samples(&vehicle, &case, [0.0; 4], 100.25, periods);
-    let off_grid_period = detect_period(&off, &popts);
-    files.push(strobe_points_csv(&path("off_grid_strobe.csv"), &off)?.finish()?);
+    let off_grid = off_grid_samples(&vehicle, &case, [0.0; 4], OFF_GRID_RATIO, STROBE_PERIODS);
+    let off_grid_period = detect_period(&off_grid, &popts);
 
     // Where hysteresis does appear: the smallest amplitude with coexisting attractors at
-    // each resonance, from up and down sweeps at many amplitudes.
-    let (body_scan, body_sweep) = hysteresis_scan(
-        backend,
-        vehicle,
-        "body",
-        (0.35, 1.8),
-        axis("phi0", "n", 0.1, 2.0, 14, true)?,
-        progress,
-    )?;
-    let (wheel_scan, wheel_sweep) = hysteresis_scan(
-        backend,
-        vehicle,
-        "wheel",
-        (6.0, 40.0),
-        axis("phi0", "n", 0.25, 4.0, 12, true)?,
-        progress,
-    )?;
-    files.push(sweep_csv(&path("hysteresis_body.csv"), &body_sweep)?.finish()?);
-    files.push(sweep_csv(&path("hysteresis_wheel.csv"), &wheel_sweep)?.finish()?);
-    let hysteresis = vec![body_scan, wheel_scan];
+    // each resonance (0.35..1.8 Hz and 6..40 Hz for the case study).
+    let hysteresis = vec![
+        hysteresis_scan(
+            backend,
+            spec,
+            "body",
+            (0.65 * f_body, 3.35 * f_body),
+            axis("phi0", "n", 0.1, 2.0, 14, true)?,
+            progress,
+        )?,
+        hysteresis_scan(
+            backend,
+            spec,
+            "wheel",
+            (0.51 * f_wheel, 3.39 * f_wheel),
+            axis("phi0", "n", 0.25, 4.0, 12, true)?,
+            progress,
+        )?,
+    ];
 
-    let summary = PaperSummary {
-        report: path("report.md"),
-        files,
+    let mut result = PaperResult {
+        spec: *spec,
+        engine: backend.describe(),
+        modes,
+        sweep,
         body_peak,
         wheel_peak,
         up_down_difference,
-        jumps: sweep.jumps.len(),
-        period,
+        series,
+        strobe,
         transient,
+        spread_after_200,
+        off_grid,
         off_grid_period,
         hysteresis,
+        claims: Vec::new(),
     };
-    write_report(&summary, &vehicle, spread_after_200, backend.describe())?;
-    Ok(summary)
+    result.claims = claims(&result, body_window, wheel_window);
+    Ok(result)
 }
 
 fn fmt_opt(v: Option<usize>) -> String {
     v.map_or("none".into(), |x| x.to_string())
 }
 
-fn write_report(
-    s: &PaperSummary,
-    vehicle: &VehicleParams,
-    spread: f64,
-    engine: String,
-) -> Result<()> {
-    let modes = linear::modes(vehicle)?;
-    let mut r = String::new();
-    let _ = writeln!(
-        r,
-        "# The paper's claims, recomputed\n\nCase study: M = 400 kg, m = 10 kg, ks = 5000 N/m, bs = 200 N s/m, es = 100 N/m^3, \
-kt = 50000 N/m, bt = 10 N s/m, et = 1000 N/m^3, phi0 = 0.05 m. Integrated with classical RK4 on an integer \
-number of steps per forcing period (`N = max(400, ceil(60 f_fast/f))`), steady states by convergence of the \
-amplitudes to 1e-7 between chunks of periods. Engine: {engine}.\n"
+/// The verdicts, from the numbers.
+fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) -> Vec<Claim> {
+    let phi0 = r.spec.case.phi0;
+    let (f_body, f_wheel) = (
+        r.modes[0].f_undamped_hz,
+        r.modes[r.modes.len() - 1].f_undamped_hz,
     );
-    let _ = writeln!(
-        r,
-        "| claim of the paper | qcar computes | verdict |\n|---|---|---|"
-    );
-    let _ = writeln!(
-        r,
-        "| The transmission function has two peaks (Figs. 2, 3) | body peak {:.4} Hz, amp(x1)/phi0 = {:.3}; wheel peak {:.3} Hz, amp(x2)/phi0 = {:.3} (linear modes {:.4} Hz and {:.3} Hz) | confirmed |",
-        s.body_peak.f,
-        s.body_peak.height,
-        s.wheel_peak.f,
-        s.wheel_peak.height,
-        modes[0].f_undamped_hz,
-        modes[modes.len() - 1].f_undamped_hz
-    );
-    let _ = writeln!(
-        r,
-        "| The higher peak has a discontinuity (jump) at phi0 = 0.05 m | {} jumps; up and down sweeps over 150 frequencies agree to {:.1e} (relative) | not reproduced: the response is continuous, nearly linear |",
-        s.jumps, s.up_down_difference
-    );
-    let _ = writeln!(
-        r,
-        "| At 1 Hz the steady state has period 4T (Fig. 7: 4800 points on 4 points) | stroboscopic period {}; transient {} periods to 1e-3, {} to 1e-6; points 200..5000 lie within {:.1e} of the last | not reproduced: period 1 (one point) |",
-        fmt_opt(s.period),
-        fmt_opt(s.transient.0),
-        fmt_opt(s.transient.1),
-        spread
-    );
-    let _ = writeln!(
-        r,
-        "| The first 34 points are strongly transient (Fig. 6) | the transient to 1e-3 lasts {} periods | consistent |",
-        fmt_opt(s.transient.0)
-    );
-    let _ = writeln!(
-        r,
-        "\nThe four points come from sampling, not dynamics: with a step that does not divide the period \
-(T/h = 100.25) and samples at the step nearest to kT, the samples cycle through four phase offsets; qcar's \
-period detection then reports period {} (`off_grid_strobe.csv`). An integer number of steps per period puts every \
-sample exactly at kT.\n",
-        fmt_opt(s.off_grid_period)
-    );
-    let _ = writeln!(
-        r,
-        "## Where hysteresis does appear\n\nUp and down sweeps over each resonance at a range of amplitudes \
-(36 log-spaced frequencies each; a window is where the two sweeps settle on different attractors):\n"
-    );
-    for h in &s.hysteresis {
-        let scanned = h
-            .amplitudes
-            .iter()
-            .map(|a| format!("{a:.3}"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        match h.onset {
-            Some((a, lo, hi)) => {
-                let _ = writeln!(
-                    r,
-                    "- {} resonance ({:.2}-{:.1} Hz): the smallest scanned amplitude with coexisting attractors is \
-phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz){}. Scanned: {scanned} m.",
-                    h.name,
-                    h.f_range.0,
-                    h.f_range.1,
-                    h.below
-                        .map_or(String::new(), |b| format!("; none at phi0 = {b:.3} m"))
-                );
+    let body = has_peak(&r.sweep, 0, body_window);
+    let wheel = has_peak(&r.sweep, 1, wheel_window);
+    let two_peaks = Claim {
+        id: "two_peaks",
+        paper: "the transmission function has two peaks, body and wheel (Figs. 2, 3)".into(),
+        measured: format!(
+            "body peak {} ({:.4} Hz, amp(x1)/phi0 = {:.3}); wheel peak {} ({:.3} Hz, amp(x2)/phi0 = {:.3}); linear modes {:.4} Hz and {:.3} Hz",
+            if body { "found" } else { "not found" },
+            r.body_peak.f,
+            r.body_peak.height,
+            if wheel { "found" } else { "not found" },
+            r.wheel_peak.f,
+            r.wheel_peak.height,
+            f_body,
+            f_wheel
+        ),
+        rule: format!(
+            "a peak is an interior maximum of the up sweep's transmissibility within a factor {MODE_WINDOW} of its linear mode, {PEAK_PROMINENCE} times above both ends of that window; confirmed with both peaks, partly with one"
+        ),
+        verdict: match (body, wheel) {
+            (true, true) => Verdict::Confirmed,
+            (false, false) => Verdict::NotReproduced,
+            _ => Verdict::Partly,
+        },
+    };
+
+    let in_window = |f: f64| f >= wheel_window.0 && f <= wheel_window.1;
+    let jumps_at_wheel = r
+        .sweep
+        .jumps
+        .iter()
+        .filter(|j| in_window(j.f_from) || in_window(j.f_to))
+        .count();
+    let jumps = r.sweep.jumps.len();
+    let jump = Claim {
+        id: "jump_at_upper_peak",
+        paper: format!("the higher peak has a discontinuity (jump) at phi0 = {phi0} m"),
+        measured: format!(
+            "{jumps} jumps in the up and down sweeps over {SWEEP_FREQUENCIES} frequencies, {jumps_at_wheel} of them within a factor {MODE_WINDOW} of the wheel mode; the two sweeps agree to {:.1e} (relative)",
+            r.up_down_difference
+        ),
+        rule: format!(
+            "confirmed when a sweep leaves its branch within a factor {MODE_WINDOW} of the wheel mode ({:.2}-{:.2} Hz), partly when sweeps jump elsewhere only, not reproduced without any jump",
+            wheel_window.0, wheel_window.1
+        ),
+        verdict: if jumps_at_wheel > 0 {
+            Verdict::Confirmed
+        } else if jumps > 0 {
+            Verdict::Partly
+        } else {
+            Verdict::NotReproduced
+        },
+    };
+
+    let period = r.strobe.summary.period;
+    let period_claim = Claim {
+        id: "period_4t_at_1hz",
+        paper: format!(
+            "at {} Hz the steady state has period 4T (Fig. 7: 4800 points on 4 points)",
+            r.spec.case.f
+        ),
+        measured: format!(
+            "stroboscopic period {} over the last {} of {} points (tolerance {:e}); points 200..{} lie within {:.1e} of the last; sampling off the grid (T/h = {OFF_GRID_RATIO}) gives period {}",
+            fmt_opt(period),
+            PeriodOptions::default().window,
+            STROBE_PERIODS,
+            r.spec.precision.period_tolerance(),
+            STROBE_PERIODS,
+            r.spread_after_200,
+            fmt_opt(r.off_grid_period)
+        ),
+        rule: "confirmed when the detected stroboscopic period is 4, not reproduced otherwise"
+            .into(),
+        verdict: if period == Some(4) {
+            Verdict::Confirmed
+        } else {
+            Verdict::NotReproduced
+        },
+    };
+
+    let t = r.transient.0;
+    let deviation = t.map(|t| (t as f64 - PAPER_TRANSIENT).abs() / PAPER_TRANSIENT);
+    let transient = Claim {
+        id: "transient_34_periods",
+        paper: "the first 34 stroboscopic points are transient (Fig. 6)".into(),
+        measured: format!(
+            "the transient to 1e-3 of the final orbit lasts {} periods (to 1e-6: {})",
+            fmt_opt(t),
+            fmt_opt(r.transient.1)
+        ),
+        rule: format!(
+            "confirmed within {:.0} % of {PAPER_TRANSIENT} periods ({}..{}), partly within a factor 2 ({}..{}), not reproduced otherwise or without a period",
+            100.0 * TRANSIENT_CONFIRMED,
+            (PAPER_TRANSIENT * (1.0 - TRANSIENT_CONFIRMED)).ceil(),
+            (PAPER_TRANSIENT * (1.0 + TRANSIENT_CONFIRMED)).floor(),
+            PAPER_TRANSIENT / 2.0,
+            PAPER_TRANSIENT * 2.0
+        ),
+        verdict: match (t, deviation) {
+            (Some(t), Some(d)) if d <= TRANSIENT_CONFIRMED && t > 0 => Verdict::Confirmed,
+            (Some(t), _)
+                if (t as f64) >= PAPER_TRANSIENT / 2.0 && (t as f64) <= 2.0 * PAPER_TRANSIENT =>
+            {
+                Verdict::Partly
             }
-            None => {
-                let _ = writeln!(
-                    r,
-                    "- {} resonance ({:.2}-{:.1} Hz): no hysteresis up to phi0 = {:.3} m. Scanned: {scanned} m.",
-                    h.name,
-                    h.f_range.0,
-                    h.f_range.1,
-                    h.amplitudes.last().copied().unwrap_or(f64::NAN)
-                );
-            }
-        }
-    }
-    let _ = writeln!(
-        r,
-        "\nThe hardening springs bend the resonances to the right: hysteresis appears at the body peak first and \
-at the wheel peak only at much larger amplitude, far above the paper's 0.05 m. A sweep leaves the upper branch at \
-a frequency that depends on the frequency step; the exact window edges are the fold points of the periodic \
-response curve.\n\n## Files\n"
-    );
-    for f in &s.files {
-        if let Some(name) = f.file_name() {
-            let _ = writeln!(r, "- `{}`", name.to_string_lossy());
-        }
-    }
-    write_atomic(&s.report, r.as_bytes())
+            _ => Verdict::NotReproduced,
+        },
+    };
+    vec![two_peaks, jump, period_claim, transient]
 }

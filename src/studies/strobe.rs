@@ -3,7 +3,7 @@
 
 use crate::analysis::{PeriodOptions, StrobeSummary, summarize};
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule, member_steps};
+use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
 use crate::model::{Coefficients, Excitation, State, VehicleParams};
@@ -55,8 +55,15 @@ pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<Strobe
     for y0 in &spec.initial_states {
         ens.push(spec.excitation, *y0);
     }
-    let keep = usize::try_from(spec.periods + 1)
-        .map_err(|_| QcarError::invalid("periods", spec.periods, "fewer"))?;
+    // Every point is kept.
+    if spec.periods < 1 || spec.periods >= MAX_STROBE_KEEP as u64 {
+        return Err(QcarError::invalid(
+            "periods",
+            spec.periods,
+            format!(">= 1 and < {MAX_STROBE_KEEP}"),
+        ));
+    }
+    let keep = spec.periods as usize + 1;
     let config = RunConfig {
         steps: spec.steps,
         transient_periods: spec.periods.saturating_sub(1),
@@ -64,7 +71,6 @@ pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<Strobe
         strobe_keep: keep,
         precision: spec.precision,
     };
-    member_steps(&ens, spec.steps)?;
     let r = backend.run(&ens, &config, &NoProgress)?;
     Ok((0..ens.len())
         .map(|i| {

@@ -10,14 +10,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{IcBox, IcMode, SteadyState, StudyProgress, converge, initial_condition};
-use crate::analysis::attractors::{Attractor, MatchOptions, cluster, same_attractor};
+use super::{AttractorMapper, IcBox, IcMode, SteadyState, StudyProgress, initial_condition};
+use crate::analysis::attractors::{Attractor, same_attractor};
 use crate::backend::Backend;
 use crate::ensemble::{Ensemble, Member};
 use crate::error::{QcarError, Result};
 use crate::model::{Excitation, VehicleParams};
-
-use super::ConvergeOptions;
 
 /// Direction of a continuation sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -55,10 +53,8 @@ pub struct SweepSpec {
     pub ic_mode: IcMode,
     /// Box of the multistart initial conditions.
     pub ic_box: IcBox,
-    /// How steady states are found.
-    pub converge: ConvergeOptions,
-    /// When two steady states are the same attractor.
-    pub matching: MatchOptions,
+    /// How steady states are found and told apart.
+    pub mapper: AttractorMapper,
 }
 
 impl SweepSpec {
@@ -92,7 +88,12 @@ impl SweepSpec {
             ));
         }
         self.ic_box.validate()?;
-        self.converge.validate()
+        self.mapper.validate()?;
+        super::converge::check_lowest_frequency(
+            &[self.vehicle],
+            self.frequencies[0],
+            &self.mapper.converge,
+        )
     }
 }
 
@@ -221,7 +222,7 @@ pub fn run_sweep(
             if ens.is_empty() {
                 continue;
             }
-            let states = converge(backend, &ens, &spec.converge, progress)?;
+            let states = spec.mapper.steady_states(backend, &ens, progress)?;
             for ((s, step, is_forward), st) in tags.into_iter().zip(states) {
                 // A diverged member has no state to continue from: the next step restarts
                 // from rest.
@@ -253,7 +254,7 @@ pub fn run_sweep(
             });
             if step + 1 < n
                 && let (Some(b), Some(next)) = (&back[s][step], &forward[s][step + 1])
-                && !same_attractor(&b.features, &here.features, &spec.matching)
+                && !same_attractor(&b.features, &here.features, &spec.mapper.matching)
             {
                 jumps.push(Jump {
                     phi0: e.phi0,
@@ -282,7 +283,9 @@ pub fn run_sweep(
         for i in 0..=n {
             let differs = i < n
                 && match (&forward[up][i], &forward[down][n - 1 - i]) {
-                    (Some(u), Some(d)) => !same_attractor(&u.features, &d.features, &spec.matching),
+                    (Some(u), Some(d)) => {
+                        !same_attractor(&u.features, &d.features, &spec.mapper.matching)
+                    }
                     _ => false,
                 };
             match (differs, open) {
@@ -317,14 +320,16 @@ pub fn run_sweep(
                 }
             }
         }
-        let states = converge(backend, &ens, &spec.converge, progress)?;
+        let groups = spec.mapper.map_groups(backend, &ens, k, progress)?;
+        let mut groups = groups.into_iter();
         for (a, &phi0) in spec.amplitudes.iter().enumerate() {
             for (i, &f) in spec.frequencies.iter().enumerate() {
-                let start = (a * n + i) * k;
-                let cell = &states[start..start + k];
-                let features: Vec<_> = cell.iter().map(|s| s.features.clone()).collect();
-                let (_, attractors) = cluster(&features, &spec.matching);
-                for at in &attractors {
+                let Some((mapped, cell)) = groups.next() else {
+                    return Err(QcarError::Internal(
+                        "the mapper returned fewer groups than frequencies".into(),
+                    ));
+                };
+                for at in &mapped.attractors {
                     points.push(SweepPoint {
                         f,
                         phi0,
@@ -334,7 +339,7 @@ pub fn run_sweep(
                         basin_fraction: Some(at.fraction),
                     });
                 }
-                multistart.push(((a, i), attractors));
+                multistart.push(((a, i), mapped.attractors));
             }
         }
     }

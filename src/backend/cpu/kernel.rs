@@ -13,9 +13,16 @@
 
 use super::simd::Vector;
 use super::{Real, State};
-use crate::ensemble::{MemberOutcome, RunConfig, finish_member};
+use crate::ensemble::{MemberOutcome, finish_member};
 use crate::integrate::{ForcingTable, MemberStatus};
 use crate::model::N_OBSERVABLES;
+
+/// The periods of a run: `total_periods` in all, extremes recorded from `record_start`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Window {
+    pub total_periods: u64,
+    pub record_start: u64,
+}
 
 /// Vehicle constants of a block, in the kernel's precision, per unit wheel mass (forces
 /// over m are accelerations).
@@ -361,7 +368,7 @@ fn states<V: Vector>(lanes: &[Lanes<V>], scratch: &mut [V::Scalar], m: usize) ->
 pub(super) fn run_block<V: Vector>(
     b: &Block<V::Scalar>,
     table: &Table<V::Scalar>,
-    config: &RunConfig,
+    window: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
 ) {
@@ -420,8 +427,8 @@ pub(super) fn run_block<V: Vector>(
     let mut stopped = vec![false; m];
     let mut diverged = vec![0u64; m];
     let mut scratch = vec![zero; b.lanes];
-    let total = config.total_periods();
-    let record_start = config.transient_periods;
+    let total = window.total_periods;
+    let record_start = window.record_start;
     let n = b.n as usize;
     for period in 0..total {
         let record = period >= record_start;

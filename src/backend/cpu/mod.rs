@@ -19,15 +19,13 @@ use std::fmt;
 
 use rayon::prelude::*;
 
-use self::kernel::{Block, Table, Vehicle};
+use self::kernel::{Block, Table, Vehicle, Window};
 use self::simd::{Portable, Vector};
-use super::{Backend, Progress};
-use crate::ensemble::{
-    Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, member_steps,
-};
+use super::{Backend, Pool, Progress};
+use crate::ensemble::{Capabilities, EnsembleResult, MemberOutcome, Plan, Precision};
 use crate::error::{QcarError, Result};
-use crate::integrate::{ForcingTable, MemberStatus};
-use crate::model::{KernelConstants, N_OBSERVABLES, State};
+use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus};
+use crate::model::{N_OBSERVABLES, State};
 
 /// Members per block: 8 to 32 vectors, enough independent work per step to hide the
 /// latency of the RK4 stages, while a block's state, constants and extremes (about 30 KB
@@ -94,17 +92,16 @@ impl Simd {
 /// The fast CPU backend.
 #[derive(Debug, Clone, Default)]
 pub struct CpuBackend {
-    /// Worker threads; `None` uses rayon's default (one per core, or `RAYON_NUM_THREADS`).
-    pub threads: Option<usize>,
+    pool: Pool,
     /// Instruction set; `None`: the best this machine has.
-    pub simd: Option<Simd>,
+    simd: Option<Simd>,
 }
 
 impl CpuBackend {
-    /// A backend on `threads` worker threads (`None`: all cores).
+    /// A backend on `threads` worker threads (`None`: all cores, or `RAYON_NUM_THREADS`).
     pub fn new(threads: Option<usize>) -> Self {
         CpuBackend {
-            threads,
+            pool: Pool::new(threads),
             simd: None,
         }
     }
@@ -117,10 +114,11 @@ impl CpuBackend {
     }
 
     fn thread_count(&self) -> usize {
-        self.threads.unwrap_or_else(rayon::current_num_threads)
+        self.pool.threads()
     }
 
-    fn simd(&self) -> Simd {
+    /// The instruction set it runs with.
+    pub fn simd(&self) -> Simd {
         self.simd.unwrap_or_else(Simd::best)
     }
 }
@@ -199,14 +197,14 @@ impl Real for f32 {
 
 /// A block kernel: runs one block through every period and writes its members' outcomes
 /// and stroboscopic points.
-type Kernel<T> = fn(&Block<T>, &Table<T>, &RunConfig, &mut [MemberOutcome], &mut [State]);
+type Kernel<T> = fn(&Block<T>, &Table<T>, Window, &mut [MemberOutcome], &mut [State]);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 fn block_avx512<V: Vector>(
     b: &Block<V::Scalar>,
     t: &Table<V::Scalar>,
-    c: &RunConfig,
+    c: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
 ) {
@@ -218,7 +216,7 @@ fn block_avx512<V: Vector>(
 fn block_avx2<V: Vector>(
     b: &Block<V::Scalar>,
     t: &Table<V::Scalar>,
-    c: &RunConfig,
+    c: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
 ) {
@@ -228,7 +226,7 @@ fn block_avx2<V: Vector>(
 fn block_portable<V: Vector>(
     b: &Block<V::Scalar>,
     t: &Table<V::Scalar>,
-    c: &RunConfig,
+    c: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
 ) {
@@ -236,45 +234,52 @@ fn block_portable<V: Vector>(
 }
 
 /// The block of `chunk` (members sharing `n` and a vehicle) in `lanes` lanes; padding
-/// lanes repeat the first member.
+/// lanes repeat the first member. The constants come from the plan.
 fn make_block<T: Real>(
-    ensemble: &Ensemble,
+    plan: &Plan<'_>,
     chunk: &[usize],
     n: u32,
     lanes: usize,
     vehicle: Vehicle<T>,
 ) -> Block<T> {
-    let lane = |j: usize| &ensemble.members[chunk[if j < chunk.len() { j } else { 0 }]];
-    let h = |j: usize| lane(j).excitation.period() / n as f64;
+    let member = |j: usize| chunk[if j < chunk.len() { j } else { 0 }];
+    let constants: Vec<_> = (0..lanes).map(|j| plan.member(member(j))).collect();
     let per_lane = |v: &dyn Fn(usize) -> f64| (0..lanes).map(|j| T::of(v(j))).collect();
     Block {
         members: chunk.to_vec(),
         n,
         lanes,
         vehicle,
-        y0: (0..lanes).map(|j| lane(j).y0).collect(),
-        neg_phi0: per_lane(&|j| -lane(j).excitation.phi0),
-        neg_pw: per_lane(&|j| -lane(j).excitation.phi0 * lane(j).excitation.omega()),
-        h: per_lane(&h),
-        hh: per_lane(&|j| 0.5 * h(j)),
-        h6: per_lane(&|j| h(j) / 6.0),
+        y0: (0..lanes)
+            .map(|j| plan.ensemble().members[member(j)].y0)
+            .collect(),
+        neg_phi0: per_lane(&|j| -constants[j].phi0),
+        neg_pw: per_lane(&|j| -constants[j].phid_amp),
+        h: per_lane(&|j| constants[j].h),
+        hh: per_lane(&|j| constants[j].hh),
+        h6: per_lane(&|j| constants[j].h6),
     }
 }
 
 impl CpuBackend {
-    /// Runs the ensemble with vectors `V` and the block kernel `kernel` made for them.
+    /// Runs the plan with vectors `V` and the block kernel `kernel` made for them.
     /// Setting up blocks and gathering results run on the worker threads too: for short
     /// runs of big ensembles they are a real share of the time.
     fn run_vectors<V: Vector>(
         &self,
-        ensemble: &Ensemble,
-        config: &RunConfig,
+        plan: &Plan<'_>,
+        precision: Precision,
         progress: &dyn Progress,
         kernel: Kernel<V::Scalar>,
     ) -> Result<EnsembleResult> {
-        let steps = member_steps(ensemble, config.steps)?;
-        let slots = config.strobe_slots();
-        let total = config.total_periods();
+        let ensemble = plan.ensemble();
+        let steps = plan.all_steps();
+        let slots = plan.slots();
+        let total = plan.total_periods();
+        let window = Window {
+            total_periods: total,
+            record_start: plan.record_start(),
+        };
         let width = V::WIDTH;
         // Members ordered by (N, vehicle), cut into blocks within each group.
         let key = |i: usize| (steps[i], ensemble.members[i].vehicle);
@@ -291,18 +296,16 @@ impl CpuBackend {
                 start = end;
             }
         }
-        let mut tables: BTreeMap<u32, Table<V::Scalar>> = BTreeMap::new();
-        for range in &chunks {
-            let n = steps[order[range.start]];
-            tables
-                .entry(n)
-                .or_insert_with(|| Table::new(&ForcingTable::new(n)));
-        }
-        let vehicles: Vec<Vehicle<V::Scalar>> = ensemble
-            .vehicles
+        let tables: BTreeMap<u32, Table<V::Scalar>> = plan
+            .tables()
+            .iter()
+            .map(|t| (t.steps_per_period(), Table::new(t)))
+            .collect();
+        let vehicles: Vec<Vehicle<V::Scalar>> = plan
+            .vehicles()
             .iter()
             .map(|v| {
-                let c = KernelConstants::from(v);
+                let c = &v.kernel;
                 let of = V::Scalar::of;
                 Vehicle {
                     body_ratio: of(c.body_ratio),
@@ -313,7 +316,7 @@ impl CpuBackend {
                     k_t: of(c.k_t),
                     b_t: of(c.b_t),
                     e_t: of(c.e_t),
-                    limit: of(v.runaway_limit()),
+                    limit: of(v.runaway_limit),
                 }
             })
             .collect();
@@ -343,8 +346,8 @@ impl CpuBackend {
                 let members = &order[range];
                 let (n, vehicle) = key(members[0]);
                 let lanes = members.len().div_ceil(width) * width;
-                let block = make_block(ensemble, members, n, lanes, vehicles[vehicle]);
-                kernel(&block, &tables[&n], config, out, points);
+                let block = make_block(plan, members, n, lanes, vehicles[vehicle]);
+                kernel(&block, &tables[&n], window, out, points);
                 progress.add(total * n as u64 * members.len() as u64);
             });
             if !identity {
@@ -361,39 +364,27 @@ impl CpuBackend {
                     .for_each(|(dst, &k)| dst.copy_from_slice(&strobe[k * slots..(k + 1) * slots]));
                 strobe = sorted;
             }
-            EnsembleResult::from_finished(
-                self.describe(),
-                config.precision,
-                total,
-                config.transient_periods,
-                slots,
-                outcomes,
-                strobe,
-            )
+            EnsembleResult::from_finished(plan, self.describe(), precision, outcomes, strobe)
         };
-        super::in_pool(self.threads, work)
+        self.pool.install(work)
     }
 
     /// Picks the vectors and kernel for the instruction set and precision.
-    fn dispatch(
-        &self,
-        ensemble: &Ensemble,
-        config: &RunConfig,
-        progress: &dyn Progress,
-    ) -> Result<EnsembleResult> {
+    fn dispatch(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
         let simd = self.simd();
         if !simd.is_supported() {
-            return Err(QcarError::Cpu(format!(
-                "this CPU cannot run the {simd} kernel (it supports: {})",
-                Simd::supported()
+            return Err(QcarError::UnsupportedSimd {
+                requested: simd.to_string(),
+                supported: Simd::supported()
                     .iter()
                     .map(|s| s.to_string())
                     .collect::<Vec<_>>()
-                    .join(", ")
-            )));
+                    .join(", "),
+            });
         }
-        let (e, c, p) = (ensemble, config, progress);
-        match (simd, config.precision) {
+        let precision = plan.precision_on(&self.capabilities())?;
+        let (e, c, p) = (plan, precision, progress);
+        match (simd, precision) {
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx512, Precision::F64) => {
                 type V = simd::Avx512F64;
@@ -443,14 +434,16 @@ impl Backend for CpuBackend {
         format!("cpu ({}, {threads} thread{plural})", self.simd())
     }
 
-    fn run(
-        &self,
-        ensemble: &Ensemble,
-        config: &RunConfig,
-        progress: &dyn Progress,
-    ) -> Result<EnsembleResult> {
-        ensemble.validate()?;
-        config.validate()?;
-        self.dispatch(ensemble, config, progress)
+    fn capabilities(&self) -> Capabilities {
+        Capabilities {
+            name: format!("cpu ({})", self.simd()),
+            precisions: vec![Precision::F32, Precision::F64],
+            max_steps_per_period: MAX_STEPS_PER_PERIOD,
+            adapter: None,
+        }
+    }
+
+    fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
+        self.dispatch(plan, progress)
     }
 }

@@ -66,11 +66,12 @@ pub struct ShardFile<T> {
 }
 
 const FORMAT: &str = "qcar-shard";
-const VERSION: u32 = 1;
+// 2: the studies' specifications hold an attractor mapper.
+const VERSION: u32 = 2;
 
 /// Default name of a shard file: `<prefix>.shard-I-of-N.json`.
 pub fn shard_path(prefix: &Path, id: ShardId) -> PathBuf {
-    crate::output::prefixed(
+    super::prefixed(
         prefix,
         "study",
         &format!(".shard-{}-of-{}.json", id.index, id.count),
@@ -100,7 +101,7 @@ pub fn write_shard<T: Serialize, S: Serialize>(
         items: items.iter().collect::<Vec<&T>>(),
     };
     let text = serde_json::to_string(&file).map_err(|e| shard_err(path, e))?;
-    crate::output::write_atomic(path, text.as_bytes())
+    super::write_atomic(path, text.as_bytes())
 }
 
 fn shard_err(path: &Path, e: impl std::fmt::Display) -> QcarError {
@@ -236,29 +237,4 @@ pub fn merge_shards<T: DeserializeOwned>(
         items.extend(f.items);
     }
     Ok((spec, engines.join("; "), items))
-}
-
-/// Serde helper: an array of f64 whose NaN entries travel as `null` (JSON has no NaN).
-pub mod nan_as_null {
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-    /// Serializes NaN as null.
-    pub fn serialize<S: Serializer, const N: usize>(v: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
-        let o: Vec<Option<f64>> = v.iter().map(|x| (!x.is_nan()).then_some(*x)).collect();
-        o.serialize(s)
-    }
-
-    /// Deserializes null as NaN.
-    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
-        d: D,
-    ) -> Result<[f64; N], D::Error> {
-        let o: Vec<Option<f64>> = Vec::deserialize(d)?;
-        if o.len() != N {
-            return Err(serde::de::Error::invalid_length(
-                o.len(),
-                &"an array of amplitudes",
-            ));
-        }
-        Ok(std::array::from_fn(|i| o[i].unwrap_or(f64::NAN)))
-    }
 }

@@ -1,0 +1,88 @@
+//! Files of an ensemble run: one CSV row per member, and the kept stroboscopic points.
+
+use std::path::Path;
+
+use super::{CsvOut, Provenance, fmt_f64};
+use crate::ensemble::{Ensemble, EnsembleResult};
+use crate::error::Result;
+use crate::integrate::MemberStatus;
+use crate::model::OBSERVABLE_COLUMNS;
+
+/// Header of the per-member CSV: `member,f_hz,phi0_m,status`, the minimum and maximum
+/// of each observable (`x1_min_m, x1_max_m, ...`), the final state, the member's steps
+/// per period and the period it diverged in.
+pub fn member_header() -> Vec<String> {
+    let mut h: Vec<String> = ["member", "f_hz", "phi0_m", "status"]
+        .map(String::from)
+        .to_vec();
+    for (name, unit) in OBSERVABLE_COLUMNS {
+        h.push(format!("{name}_min_{unit}"));
+        h.push(format!("{name}_max_{unit}"));
+    }
+    h.extend(
+        [
+            "x1_m",
+            "v1_m_s",
+            "x2_m",
+            "v2_m_s",
+            "steps_per_period",
+            "diverged_in_period",
+        ]
+        .map(String::from),
+    );
+    h
+}
+
+/// Header of the stroboscopic CSV.
+pub const STROBE_HEADER: [&str; 6] = ["member", "k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"];
+
+/// Writes one row per member, not yet renamed into place.
+pub fn members_csv(
+    path: &Path,
+    ens: &Ensemble,
+    result: &EnsembleResult,
+    meta: &Provenance,
+) -> Result<CsvOut> {
+    let mut csv = CsvOut::create_owned(path, &member_header(), meta)?;
+    for (i, (m, o)) in ens.members.iter().zip(&result.members).enumerate() {
+        let mut row = vec![
+            i.to_string(),
+            fmt_f64(m.excitation.f),
+            fmt_f64(m.excitation.phi0),
+            o.status.label().to_string(),
+        ];
+        for c in 0..o.min.len() {
+            row.push(fmt_f64(o.min[c]));
+            row.push(fmt_f64(o.max[c]));
+        }
+        row.extend(o.final_state.iter().map(|v| fmt_f64(*v)));
+        row.push(o.steps_per_period.to_string());
+        row.push(match o.status {
+            MemberStatus::Ok => String::new(),
+            MemberStatus::Diverged { period } => period.to_string(),
+        });
+        csv.row(&row)?;
+    }
+    Ok(csv)
+}
+
+/// Writes the kept stroboscopic points `member,k,x1_m,v1_m_s,x2_m,v2_m_s`, not yet
+/// renamed into place.
+pub fn strobe_points_csv(
+    path: &Path,
+    result: &EnsembleResult,
+    meta: &Provenance,
+) -> Result<CsvOut> {
+    let mut csv = CsvOut::create(path, &STROBE_HEADER, meta)?;
+    for (i, o) in result.members.iter().enumerate() {
+        for (j, p) in result.strobe(i).iter().enumerate() {
+            let k = o.strobe_first + j as u64;
+            csv.row(
+                [i.to_string(), k.to_string()]
+                    .into_iter()
+                    .chain(p.iter().map(|v| fmt_f64(*v))),
+            )?;
+        }
+    }
+    Ok(csv)
+}

@@ -1,0 +1,248 @@
+//! Files of `qcar paper`: the figures and their CSV, `claims.csv` (one row per claim of
+//! the paper with its computed verdict) and `report.md`, whose every number comes from
+//! the [`PaperResult`].
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::plot::{Figures, line_plots};
+use super::strobe::{projection_plot, strobe_csv, time_plot};
+use super::sweep::{jumps_csv, sweep_csv, sweep_panel};
+use super::trajectory::strobe_points_csv;
+use super::{CsvOut, Provenance, fmt_f64, write_atomic};
+use crate::error::{QcarError, Result};
+use crate::model::VEHICLE_PARAM_NAMES;
+use crate::studies::paper::{PaperResult, STROBE_PERIODS};
+
+/// Header of `claims.csv`.
+pub const CLAIMS_HEADER: [&str; 4] = ["claim", "verdict", "measured", "paper"];
+
+/// What [`write_paper`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperFiles {
+    /// The report.
+    pub report: PathBuf,
+    /// The claims table.
+    pub claims: PathBuf,
+    /// Every file, the report and claims included.
+    pub files: Vec<PathBuf>,
+}
+
+fn fmt_opt(v: Option<usize>) -> String {
+    v.map_or("none".into(), |x| x.to_string())
+}
+
+/// Writes the study into `dir` (created if missing), its figures as `figures` says
+/// (`None`: no figures).
+pub fn write_paper(
+    dir: &Path,
+    r: &PaperResult,
+    figures: Option<&Figures>,
+    meta: &Provenance,
+) -> Result<PaperFiles> {
+    std::fs::create_dir_all(dir).map_err(|source| QcarError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let path = |name: &str| dir.join(name);
+    let mut files = Vec::new();
+    let vehicle = &r.spec.vehicle;
+    let case = r.spec.case;
+
+    // Figs. 2-3.
+    let sweep_file = sweep_csv(&path("fig2_3_transmission.csv"), &r.sweep, meta)?;
+    let jumps_file = jumps_csv(&path("fig2_3_jumps.csv"), &r.sweep, meta)?;
+    files.push(sweep_file.finish()?);
+    files.push(jumps_file.finish()?);
+    // Figs. 4-5.
+    let mut ts = CsvOut::create(&path("fig4_5_time.csv"), &["t_s", "x1_m", "x2_m"], meta)?;
+    for &(t, x1, x2) in &r.series {
+        ts.row([fmt_f64(t), fmt_f64(x1), fmt_f64(x2)])?;
+    }
+    files.push(ts.finish()?);
+    // Figs. 6-9 and the off-grid sampling.
+    let strobe = std::slice::from_ref(&r.strobe);
+    files.push(strobe_csv(&path("fig6_9_strobe.csv"), strobe, 0, meta)?.finish()?);
+    files.push(strobe_points_csv(&path("off_grid_strobe.csv"), &r.off_grid, meta)?.finish()?);
+    for h in &r.hysteresis {
+        let name = format!("hysteresis_{}.csv", h.name);
+        files.push(sweep_csv(&path(&name), &h.sweep, meta)?.finish()?);
+    }
+
+    if let Some(fig) = figures {
+        let forcing = format!("f = {} Hz, phi0 = {} m", case.f, case.phi0);
+        for (k, name) in [(0, "2_transmission_x1"), (1, "3_transmission_x2")] {
+            let p = fig.path(name);
+            line_plots(&p, (1000, 650), &[sweep_panel(&r.sweep, vehicle, k)])?;
+            files.push(p);
+        }
+        for (name, title, label, x2) in [
+            (
+                "4_time_x1",
+                "Fig. 4: body displacement x1(t)",
+                "x1 [m]",
+                false,
+            ),
+            (
+                "5_time_x2",
+                "Fig. 5: wheel displacement x2(t)",
+                "x2 [m]",
+                true,
+            ),
+        ] {
+            let p = fig.path(name);
+            time_plot(
+                &p,
+                &format!("{title}, {forcing}"),
+                label,
+                r.series
+                    .iter()
+                    .map(|s| (s.0, if x2 { s.2 } else { s.1 }))
+                    .collect(),
+            )?;
+            files.push(p);
+        }
+        for (name, skip, body, number) in [
+            ("6_strobe_x1v1_skip34", 34, true, 6),
+            ("7_strobe_x1v1_skip200", 200, true, 7),
+            ("8_strobe_x2v2_skip34", 34, false, 8),
+            ("9_strobe_x2v2_skip200", 200, false, 9),
+        ] {
+            let title = format!(
+                "Fig. {number}: stroboscopic map ({}), {forcing}, points {skip}..{STROBE_PERIODS}",
+                if body { "x1, v1" } else { "x2, v2" }
+            );
+            let p = fig.path(name);
+            projection_plot(&p, &title, strobe, skip, body)?;
+            files.push(p);
+        }
+    }
+
+    let claims_path = path("claims.csv");
+    let mut claims = CsvOut::create(&claims_path, &CLAIMS_HEADER, meta)?;
+    for c in &r.claims {
+        claims.row([c.id, c.verdict.label(), &c.measured, &c.paper])?;
+    }
+    files.push(claims.finish()?);
+
+    let report = path("report.md");
+    let mut names: Vec<String> = files
+        .iter()
+        .filter_map(|f| f.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .collect();
+    names.push("report.md".into());
+    write_atomic(&report, report_text(r, &names).as_bytes())?;
+    files.push(report.clone());
+    Ok(PaperFiles {
+        report,
+        claims: claims_path,
+        files,
+    })
+}
+
+/// The text of `report.md`.
+pub fn report_text(r: &PaperResult, files: &[String]) -> String {
+    let v = &r.spec.vehicle;
+    let case = r.spec.case;
+    let mut t = String::new();
+    let params: Vec<String> = VEHICLE_PARAM_NAMES
+        .iter()
+        .zip(v.values())
+        .map(|(n, x)| format!("{n} = {x}"))
+        .collect();
+    let _ = writeln!(
+        t,
+        "# The paper's claims, recomputed\n\nVehicle: {} (SI units){}. Forcing: phi0 = {} m, strobed at f = {} Hz. \
+Classical RK4 on an integer number of steps per forcing period (`N = max(400, ceil(60 f_fast/f))`), \
+steady states by convergence of the amplitudes between chunks of periods, in {}. Engine: {}.\n",
+        params.join(", "),
+        if *v == crate::model::VehicleParams::default() {
+            ", the paper's case study"
+        } else {
+            ""
+        },
+        case.phi0,
+        case.f,
+        r.spec.precision.label(),
+        r.engine
+    );
+    let _ = writeln!(
+        t,
+        "Each verdict is computed from the numbers by the rule in its row; `claims.csv` holds the same table.\n"
+    );
+    let _ = writeln!(
+        t,
+        "| claim | the paper | qcar computes | rule | verdict |\n|---|---|---|---|---|"
+    );
+    for c in &r.claims {
+        let _ = writeln!(
+            t,
+            "| `{}` | {} | {} | {} | **{}** |",
+            c.id,
+            c.paper,
+            c.measured,
+            c.rule,
+            c.verdict.label()
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nSampling off the grid: with a step that does not divide the period (T/h = {}) and samples at \
+the step nearest to kT, the samples cycle through phase offsets; period detection then reports period {} \
+(`off_grid_strobe.csv`), where the run on the grid has period {}. An integer number of steps per period puts \
+every sample exactly at kT.\n",
+        crate::studies::paper::OFF_GRID_RATIO,
+        fmt_opt(r.off_grid_period),
+        fmt_opt(r.strobe.summary.period)
+    );
+    let _ = writeln!(
+        t,
+        "## Where hysteresis does appear\n\nUp and down sweeps over each resonance at a range of amplitudes \
+(a window is where the two sweeps settle on different attractors):\n"
+    );
+    for h in &r.hysteresis {
+        let scanned = h
+            .amplitudes
+            .iter()
+            .map(|a| format!("{a:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        match h.onset {
+            Some((a, lo, hi)) => {
+                let _ = writeln!(
+                    t,
+                    "- {} resonance ({:.2}-{:.1} Hz, {} log-spaced frequencies): the smallest scanned amplitude with \
+coexisting attractors is phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz){}. Scanned: {scanned} m.",
+                    h.name,
+                    h.f_range.0,
+                    h.f_range.1,
+                    h.frequencies,
+                    h.below
+                        .map_or(String::new(), |b| format!("; none at phi0 = {b:.3} m"))
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    t,
+                    "- {} resonance ({:.2}-{:.1} Hz, {} log-spaced frequencies): no hysteresis up to phi0 = {:.3} m. \
+Scanned: {scanned} m.",
+                    h.name,
+                    h.f_range.0,
+                    h.f_range.1,
+                    h.frequencies,
+                    h.amplitudes.last().copied().unwrap_or(f64::NAN)
+                );
+            }
+        }
+    }
+    let _ = writeln!(
+        t,
+        "\nThese windows are grid estimates: a sweep leaves its branch at a frequency that depends on the \
+frequency step, and the exact window edges are the fold points of the periodic response curve.\n\n## Files\n"
+    );
+    for f in files {
+        let _ = writeln!(t, "- `{f}`");
+    }
+    t
+}
