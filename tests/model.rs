@@ -125,7 +125,7 @@ fn dimensionless_groups_of_case_study() {
     }
     assert!((d.length - 50f64.sqrt()).abs() < 1e-14);
     assert_eq!(d.period, 1.0);
-    // physics.md: I = 0.0070711.
+    // docs/model.md: I = 0.0070711.
     assert!((g.i - 0.0070711).abs() < 1e-7);
 }
 
@@ -173,7 +173,7 @@ fn dimensionless_form_needs_cubic_suspension() {
     assert_eq!(field_of(err), "e_s");
 }
 
-/// The characteristic polynomial of physics.md's closed form, evaluated at complex `s`.
+/// The characteristic polynomial of docs/model.md's closed form, evaluated at complex `s`.
 fn characteristic(p: &VehicleParams, s: nalgebra::Complex<f64>) -> nalgebra::Complex<f64> {
     (p.k_s + s * p.b_s + s * s * p.m_body)
         * (p.k_s + p.k_t + s * (p.b_s + p.b_t) + s * s * p.m_wheel)
@@ -191,12 +191,12 @@ fn characteristic_derivative(
 }
 
 #[test]
-fn linear_modes_match_physics_md() {
+fn linear_modes_match_the_documented_values() {
     let p = VehicleParams::default();
     let m = linear::modes(&p).unwrap();
     assert_eq!(m.len(), 2);
     assert_eq!((m[0].name, m[1].name), ("body", "wheel"));
-    // physics.md prints 0.5369 Hz and 11.796 Hz (four and five digits).
+    // docs/model.md prints 0.5369 Hz and 11.796 Hz (four and five digits).
     assert!((m[0].f_undamped_hz - 0.5369).abs() <= 1e-4 * 0.5369);
     assert!((m[1].f_undamped_hz - 11.796).abs() <= 1e-4 * 11.796);
     // ...and zeta 0.0613 and 0.142, to the digits printed.

@@ -74,7 +74,7 @@ fn sweep_cli_reproduces_the_reference_sweep() {
         assert_eq!(&r[4], "1");
         assert_eq!(&r[12], "periodic");
     }
-    // The two peaks of physics.md: body near 0.535 Hz (x1), wheel in 11.25..11.55 Hz (x2),
+    // The two peaks of docs/model.md: body near 0.535 Hz (x1), wheel in 11.25..11.55 Hz (x2),
     // to the grid's resolution (4 % per step).
     let peak = |col: usize, lo: f64, hi: f64| {
         sweep

@@ -1,7 +1,7 @@
 //! Stroboscopic (Poincare) points `y(kT)`: period detection and transient length.
 //!
 //! Distances between points are Euclidean in the SI state `(x1, v1, x2, v2)` and relative
-//! to the largest norm among the points compared, the measure physics.md uses for the
+//! to the largest norm among the points compared, the measure docs/model.md uses for the
 //! 1 Hz transient (1e-3 after ~29 periods, 1e-6 after ~60).
 
 use crate::model::State;

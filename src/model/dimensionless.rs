@@ -1,4 +1,4 @@
-//! The dimensionless form of physics.md: time in forcing periods `tau = t/T`, length
+//! The dimensionless form of docs/model.md: time in forcing periods `tau = t/T`, length
 //! `X = x/L` with `L = sqrt(ks/|es|)`.
 //!
 //! ```text
@@ -7,7 +7,7 @@
 //! D = X1 - X2, E = X2 - Phi, Phi = I sin(2 pi tau), Phi' = 2 pi I cos(2 pi tau)
 //! ```
 //!
-//! `s = sign(es)` is +1 for the hardening springs physics.md assumes; it lets a softening
+//! `s = sign(es)` is +1 for the hardening springs of the case study; it lets a softening
 //! suspension (`es < 0`) use the same form.
 
 use super::dynamics::State;
@@ -33,7 +33,7 @@ pub struct Groups {
     pub i: f64,
 }
 
-/// Names of the groups as physics.md prints them, in the order of [`Groups::values`].
+/// Names of the groups as docs/model.md prints them, in the order of [`Groups::values`].
 pub const GROUP_NAMES: [&str; 7] = ["ls2T2", "asT", "mu", "lt2T2", "atT", "eps", "I"];
 
 impl Groups {

@@ -96,7 +96,7 @@ pub struct LinearResponse {
     pub body_acc: Complex<f64>,
 }
 
-/// Closed-form linear frequency response at `f_hz` (physics.md):
+/// Closed-form linear frequency response at `f_hz` (docs/model.md):
 /// `X1/phi0 = (ks + s bs) F / det`, `X2/phi0 = (ks + s bs + s^2 M) F / det`, `s = i w`.
 pub fn frequency_response(p: &VehicleParams, f_hz: f64) -> LinearResponse {
     let s = Complex::new(0.0, std::f64::consts::TAU * f_hz);

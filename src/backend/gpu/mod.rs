@@ -129,6 +129,12 @@ impl GpuBackend {
         self.peak_bytes.lock().ok().and_then(|p| *p)
     }
 
+    /// Bytes of any one storage binding this backend allows itself (the adapter's limit,
+    /// or [`GpuOptions::max_binding_bytes`] below it).
+    pub fn max_binding_bytes(&self) -> u64 {
+        self.limits().binding_bytes
+    }
+
     fn limits(&self) -> DeviceLimits {
         let l = &self.device.limits;
         let own = l.max_storage_buffer_binding_size.min(l.max_buffer_size);

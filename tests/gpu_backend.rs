@@ -1,11 +1,13 @@
-//! CPU-vs-GPU conformance of the ensemble engine on a headless adapter (lavapipe in CI).
+//! What only the GPU backend has: its dispatch and batching knobs, periods split over
+//! dispatches, a million members within the memory budget (measured by the device's
+//! allocator), and agreement with the CPU kernel that writes the same operations. The
+//! properties every engine shares are in tests/conformance.rs.
 //!
-//! Without an adapter these tests skip, unless `QCAR_REQUIRE_GPU=1` (set by `.ci/run`),
-//! under which a missing adapter fails them.
+//! Each test asks for the precision it runs and skips, with the reason printed, when no
+//! adapter has it, unless `QCAR_REQUIRE_GPU` demands one (`.ci/run` does).
 
 mod common;
 
-use qcar::analysis::{PeriodOptions, detect_period};
 use qcar::backend::{Backend, GpuBackend, GpuOptions, NoProgress, ReferenceBackend};
 use qcar::ensemble::{Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, StepRule};
 use qcar::integrate::{MemberStatus, strobe_rk4};
@@ -81,217 +83,6 @@ fn strobe_difference(a: &EnsembleResult, b: &EnsembleResult, i: usize, f: f64) -
         .zip(b.strobe(i))
         .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs() / scale[c]))
         .fold(0.0, f64::max)
-}
-
-fn period_of(r: &EnsembleResult, i: usize, tol: f64) -> Option<usize> {
-    let opts = PeriodOptions {
-        p_max: 16,
-        tol,
-        window: 64,
-    };
-    detect_period(r.strobe(i), &opts)
-}
-
-fn conformance_config() -> RunConfig {
-    RunConfig {
-        steps: StepRule::default(),
-        transient_periods: 296,
-        record_periods: 4,
-        strobe_keep: 64,
-        precision: Precision::F64,
-    }
-}
-
-#[test]
-fn gpu_matches_cpu_reference_in_f64() {
-    let Some(gpu) = gpu(Precision::F64, GpuOptions::default()) else {
-        return;
-    };
-    let ens = conformance_ensemble(4096);
-    let config = conformance_config();
-    let cpu = ReferenceBackend::new(None)
-        .run(&ens, &config, &NoProgress)
-        .unwrap();
-    let g64 = gpu.run(&ens, &config, &NoProgress).unwrap();
-    assert_eq!(g64.precision, Precision::F64);
-
-    // f64: every output of every member within 1e-12 of the CPU reference.
-    let mut worst = (0.0f64, 0usize);
-    for i in 0..ens.len() {
-        let (c, g) = (&cpu.members[i], &g64.members[i]);
-        assert_eq!(c.status, g.status, "member {i}");
-        assert_eq!(c.status, MemberStatus::Ok, "member {i} diverged");
-        assert_eq!(
-            (c.strobe_first, c.strobe_len),
-            (g.strobe_first, g.strobe_len)
-        );
-        let f = ens.members[i].excitation.f;
-        let d = member_difference(c, g, f).max(strobe_difference(&cpu, &g64, i, f));
-        if d > worst.0 {
-            worst = (d, i);
-        }
-    }
-    eprintln!(
-        "f64: worst relative difference {:e} (member {}, f = {} Hz, phi0 = {} m)",
-        worst.0, worst.1, ens.members[worst.1].excitation.f, ens.members[worst.1].excitation.phi0
-    );
-    assert!(
-        worst.0 <= 1e-12,
-        "f64 GPU differs from CPU by {:e}",
-        worst.0
-    );
-}
-
-#[test]
-fn gpu_matches_cpu_reference_in_f32() {
-    let Some(gpu) = gpu(Precision::F32, GpuOptions::default()) else {
-        return;
-    };
-    let ens = conformance_ensemble(4096);
-    let config = conformance_config();
-    let cpu = ReferenceBackend::new(None)
-        .run(&ens, &config, &NoProgress)
-        .unwrap();
-
-    // f32: amplitudes within 1e-3 and the same stroboscopic period, except for members whose
-    // attractor legitimately depends on rounding; those are few and are checked to be so.
-    let g32 = gpu
-        .run(
-            &ens,
-            &RunConfig {
-                precision: Precision::F32,
-                ..config
-            },
-            &NoProgress,
-        )
-        .unwrap();
-    assert_eq!(g32.precision, Precision::F32);
-    let tol = Precision::F32.period_tolerance();
-    let mut mismatched = Vec::new();
-    for i in 0..ens.len() {
-        let (c, g) = (&cpu.members[i], &g32.members[i]);
-        let amp_ok = (0..N_OBSERVABLES).all(|k| {
-            let amp = c.amplitudes()[k];
-            let big = c.min[k].abs().max(c.max[k].abs());
-            // Displacement amplitudes below 1e-6 m carry no information at f32.
-            let negligible = k <= 2 && amp <= 1e-6;
-            negligible
-                || ((c.min[k] - g.min[k]).abs() <= 1e-3 * big
-                    && (c.max[k] - g.max[k]).abs() <= 1e-3 * big)
-        });
-        let period_ok = period_of(&cpu, i, tol) == period_of(&g32, i, tol);
-        if !(amp_ok && period_ok && c.status == g.status) {
-            mismatched.push(i);
-        }
-    }
-    eprintln!(
-        "f32: {} of {} members differ beyond tolerance: {:?}",
-        mismatched.len(),
-        ens.len(),
-        mismatched
-    );
-    assert!(
-        (mismatched.len() as f64) < 0.005 * ens.len() as f64,
-        "{} members differ",
-        mismatched.len()
-    );
-    // Each exception must be sensitive in f64 too: either not periodic at all, or moved to
-    // another outcome by an initial-state perturbation of f32 rounding size.
-    for &i in &mismatched {
-        let m = ens.members[i];
-        let base = &cpu.members[i];
-        let mut sensitive = period_of(&cpu, i, tol).is_none();
-        for sign in [1.0, -1.0] {
-            let mut probe = Ensemble::new(VehicleParams::default());
-            let y0 = m.y0.map(|v| v * (1.0 + sign * 1e-6) + sign * 1e-9);
-            probe.push(m.excitation, y0);
-            let r = ReferenceBackend::new(Some(1))
-                .run(&probe, &config, &NoProgress)
-                .unwrap();
-            let p = &r.members[0];
-            let moved = (0..N_OBSERVABLES).any(|k| {
-                let big = base.min[k].abs().max(base.max[k].abs());
-                (base.max[k] - p.max[k]).abs() > 1e-3 * big
-            });
-            sensitive |= moved || period_of(&r, 0, tol) != period_of(&cpu, i, tol);
-        }
-        assert!(
-            sensitive,
-            "member {i} (f = {} Hz, phi0 = {} m) differs in f32 without being sensitive",
-            m.excitation.f, m.excitation.phi0
-        );
-    }
-}
-
-#[test]
-fn divergence_is_flagged_identically() {
-    // Softening suspension: large amplitudes escape, small ones stay bounded.
-    let soft = VehicleParams {
-        e_s: -1000.0,
-        ..VehicleParams::default()
-    };
-    let mut ens = Ensemble::new(VehicleParams::default());
-    let soft_index = ens.add_vehicle(soft);
-    for i in 0..512 {
-        let f = 0.3 + 1.7 * (i % 32) as f64 / 31.0;
-        let phi0 = 0.05 + 1.45 * (i / 32) as f64 / 15.0;
-        ens.members.push(qcar::ensemble::Member {
-            excitation: Excitation { phi0, f },
-            y0: [0.0; 4],
-            vehicle: if i % 2 == 0 { soft_index } else { 0 },
-        });
-    }
-    let config = RunConfig {
-        transient_periods: 36,
-        record_periods: 4,
-        strobe_keep: 8,
-        ..RunConfig::default()
-    };
-    let cpu = ReferenceBackend::new(None)
-        .run(&ens, &config, &NoProgress)
-        .unwrap();
-    for precision in [Precision::F64, Precision::F32] {
-        let Some(gpu) = gpu(precision, GpuOptions::default()) else {
-            continue;
-        };
-        let g = gpu
-            .run(
-                &ens,
-                &RunConfig {
-                    precision,
-                    ..config
-                },
-                &NoProgress,
-            )
-            .unwrap();
-        let mut diverged = 0;
-        for i in 0..ens.len() {
-            let (c, m) = (&cpu.members[i], &g.members[i]);
-            assert_eq!(c.status, m.status, "{precision:?}: member {i}");
-            assert_eq!(c.strobe_len, m.strobe_len);
-            if let MemberStatus::Diverged { period } = m.status {
-                diverged += 1;
-                assert_eq!(ens.members[i].vehicle, soft_index);
-                // The last good state is finite; so are the kept points.
-                assert!(m.final_state.iter().all(|v| v.is_finite()));
-                assert!(g.strobe(i).iter().flatten().all(|v| v.is_finite()));
-                if period < config.transient_periods {
-                    assert!(m.min.iter().all(|v| v.is_nan()));
-                }
-            } else {
-                assert!(m.min.iter().chain(&m.max).all(|v| v.is_finite()));
-            }
-        }
-        eprintln!(
-            "{precision:?}: {diverged} of {} members diverged",
-            ens.len()
-        );
-        assert!(
-            diverged >= 20,
-            "the softening case should diverge somewhere"
-        );
-        assert!(diverged < ens.len() / 2);
-    }
 }
 
 /// 300 members over 2..30 Hz (N = 400), two vehicles.
@@ -509,37 +300,21 @@ fn paper_case_in_a_large_ensemble_matches_single_run() {
     }
 }
 
+/// A million f32 members with 16 stroboscopic slots run in batches that respect the
+/// adapter's binding limit; the device memory the allocator reports at the peak of a
+/// batch is what the documented `(53 + 8K) r + 28` bytes per member predict.
 #[test]
-fn kernel_source_has_one_precision_switch() {
-    let src = qcar::backend::gpu::KERNEL_SOURCE;
-    assert_eq!(src.matches("alias real = f32;").count(), 1);
-    let f64_src = qcar::backend::gpu::kernel_source(Precision::F64);
-    assert_eq!(f64_src.matches("alias real = f64;").count(), 1);
-    assert!(!f64_src.contains("alias real = f32;"));
-    // Nothing else differs: the two precisions are one source.
-    let diff: Vec<(&str, &str)> = src
-        .lines()
-        .zip(f64_src.lines())
-        .filter(|(a, b)| a != b)
-        .collect();
-    assert_eq!(diff.len(), 1);
-}
-
-#[test]
-fn a_million_members_fit_in_a_gibibyte() {
-    // The documented formula: (53 + 8K) r + 28 bytes per member, here K = 16 in f32.
-    let per_member = qcar::backend::gpu::member_device_bytes(16, Precision::F32);
-    assert_eq!(per_member, (53 + 8 * 16) * 4 + 28);
-    assert!(1_000_000 * per_member < 1 << 30);
+fn a_million_members_fit_and_use_the_memory_documented() {
     let Some(gpu) = gpu(Precision::F32, GpuOptions::default()) else {
         return;
     };
+    let members = 1_000_000;
     let mut ens = Ensemble::new(VehicleParams::default());
-    for i in 0..1_000_000 {
+    for i in 0..members {
         ens.push(
             Excitation {
                 phi0: 0.05,
-                f: 5.0 + 15.0 * i as f64 / 999_999.0,
+                f: 5.0 + 15.0 * i as f64 / (members - 1) as f64,
             },
             [0.0; 4],
         );
@@ -547,15 +322,17 @@ fn a_million_members_fit_in_a_gibibyte() {
     let config = RunConfig {
         // 16 steps per period keep RK4 stable (w h < 1 for the wheel mode) above 5 Hz.
         steps: StepRule::Fixed(16),
-        transient_periods: 1,
+        // 16 periods, so that all 16 slots of the ring are used.
+        transient_periods: 15,
         record_periods: 1,
         strobe_keep: 16,
         precision: Precision::F32,
     };
     let r = gpu.run(&ens, &config, &NoProgress).unwrap();
-    assert_eq!(r.len(), 1_000_000);
+    assert_eq!(r.len(), members);
+    assert_eq!(r.slots, 16);
     assert!(r.members.iter().all(|m| m.status == MemberStatus::Ok));
-    // Members at the two ends of two different batches agree with the CPU reference.
+    // Members at the ends of the batches agree with the CPU reference.
     for i in [0usize, 524_287, 524_288, 999_999] {
         let mut one = Ensemble::new(VehicleParams::default());
         one.push(ens.members[i].excitation, [0.0; 4]);
@@ -574,6 +351,37 @@ fn a_million_members_fit_in_a_gibibyte() {
             assert!((c.members[0].max[k] - r.members[i].max[k]).abs() <= 1e-3 * big);
         }
     }
+    let per_member = qcar::backend::gpu::member_device_bytes(16, Precision::F32);
+    assert!(members as u64 * per_member < 1 << 30);
+    let Some(peak) = gpu.peak_device_bytes() else {
+        eprintln!(
+            "{:?} reports no allocations: the memory check is skipped",
+            gpu.adapter_info().backend
+        );
+        return;
+    };
+    // The largest batch: as many members as the binding limit lets the 16-point ring hold.
+    let biggest = r
+        .members
+        .len()
+        .min(peak_batch_members(&gpu, 16, Precision::F32));
+    let predicted = biggest as u64 * per_member;
+    eprintln!(
+        "peak device memory {peak} B for batches of {biggest} members; predicted {predicted} B"
+    );
+    assert!(
+        peak >= predicted && peak <= predicted + predicted / 100 + (1 << 20),
+        "the allocator holds {peak} B, the formula says {predicted} B"
+    );
+}
+
+/// Members per batch for `slots` stroboscopic slots on this adapter: the binding limit
+/// over the widest per-member record, within the memory budget.
+fn peak_batch_members(gpu: &GpuBackend, slots: usize, precision: Precision) -> usize {
+    let widest = qcar::backend::gpu::layout::widest_member_record(slots, precision);
+    let budget = GpuOptions::default().max_batch_bytes
+        / qcar::backend::gpu::member_device_bytes(slots, precision);
+    (gpu.max_binding_bytes() / widest).min(budget) as usize
 }
 
 /// The GPU kernel against the fast CPU kernel, which write the same operations (the
@@ -612,25 +420,5 @@ fn gpu_and_fast_cpu_kernels_agree_step_for_step() {
             ens.len()
         );
         assert!(worst <= tolerance, "{precision:?}: {worst:e}");
-    }
-}
-
-/// `auto` picks between a hardware GPU and the CPU backend by a calibration run; here the
-/// same code measures lavapipe against the CPU backend and must name the faster.
-#[test]
-fn calibration_picks_the_faster_backend() {
-    let cpu = qcar::backend::CpuBackend::new(None);
-    for precision in [Precision::F32, Precision::F64] {
-        let Some(gpu) = gpu(precision, GpuOptions::default()) else {
-            continue;
-        };
-        let (best, rates) = qcar::backend::calibrate::fastest(&[&gpu, &cpu], precision).unwrap();
-        eprintln!(
-            "{precision:?}: calibration rates gpu {:.3e}, cpu {:.3e}",
-            rates[0], rates[1]
-        );
-        assert_eq!(rates.len(), 2);
-        assert!(rates.iter().all(|r| r.is_finite() && *r > 1e5), "{rates:?}");
-        assert_eq!(best, if rates[0] >= rates[1] { 0 } else { 1 });
     }
 }

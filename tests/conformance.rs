@@ -1,0 +1,751 @@
+//! One conformance suite for every engine, generated per backend and precision (as
+//! CubeCL generates one suite per runtime): the reference backend, the CPU backend at each
+//! instruction set, the GPU backend in f64 and in f32. Every instance runs the same tests
+//! with one difference metric and one f32 acceptance rule:
+//!
+//! - agreement with the reference backend (f64 to 1e-12 of each member's scales; f32 by
+//!   the rule in [`f32_mismatches`]), and for the reference itself with the single-member
+//!   integrator of `integrate`, bit for bit;
+//! - agreement with the closed-form linear response at small amplitude (independent of
+//!   every integrator);
+//! - divergence flagged in the same period as the reference, with finite last states;
+//! - the stroboscopic ring: the last K points are the last K of a run that keeps all;
+//! - extremes of members that diverge inside the recorded window;
+//! - independence from chunking and batching: chained runs, split and reordered
+//!   ensembles and a member alone give the same numbers bit for bit.
+//!
+//! An instance whose engine this machine lacks (an instruction set, an adapter, f64 on the
+//! adapter) skips with the reason printed, unless `QCAR_REQUIRE_GPU` demands the GPU.
+
+mod common;
+
+use std::sync::OnceLock;
+
+use qcar::analysis::{Extrema, PeriodOptions, detect_period};
+use qcar::backend::cpu::Simd;
+use qcar::backend::{Backend, CpuBackend, GpuOptions, NoProgress, ReferenceBackend};
+use qcar::ensemble::{
+    Ensemble, EnsembleResult, Member, MemberOutcome, Precision, RunConfig, StepRule,
+};
+use qcar::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
+use qcar::model::{Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams, linear};
+
+// ---------------------------------------------------------------------------------------
+// The engines.
+
+fn reference() -> Option<Box<dyn Backend>> {
+    Some(Box::new(ReferenceBackend::new(None)))
+}
+
+fn cpu(simd: Simd) -> Option<Box<dyn Backend>> {
+    if simd.is_supported() {
+        Some(Box::new(CpuBackend::new(None).with_simd(simd)))
+    } else {
+        eprintln!("skipping: this CPU has no {simd}");
+        None
+    }
+}
+
+fn gpu(precision: Precision) -> Option<Box<dyn Backend>> {
+    common::gpu_for(precision, GpuOptions::default()).map(|g| Box::new(g) as Box<dyn Backend>)
+}
+
+// ---------------------------------------------------------------------------------------
+// One difference metric and one f32 acceptance rule.
+
+/// Largest difference of two outcomes of one member, relative to the member's own
+/// scales: displacements and travel to its largest |x|, velocities to `2 pi f` times that,
+/// tyre force and body acceleration to their own largest magnitude; the kept stroboscopic
+/// points on the same scales.
+fn difference(a: &EnsembleResult, b: &EnsembleResult, i: usize, f: f64) -> f64 {
+    let (x, y) = (&a.members[i], &b.members[i]);
+    let x_scale = [0, 1, 2]
+        .iter()
+        .flat_map(|&c| [x.min[c].abs(), x.max[c].abs()])
+        .filter(|v| v.is_finite())
+        .fold(1e-300, f64::max);
+    let v_scale = std::f64::consts::TAU * f * x_scale;
+    let own = |c: usize| x.min[c].abs().max(x.max[c].abs()).max(1e-300);
+    let scales = [x_scale, x_scale, x_scale, own(3), own(4)];
+    let mut worst = 0.0f64;
+    let mut take = |p: f64, q: f64, scale: f64| {
+        // NaN extremes (diverged before the window) must be NaN on both sides.
+        if p.is_nan() || q.is_nan() {
+            if p.is_nan() != q.is_nan() {
+                worst = f64::INFINITY;
+            }
+        } else {
+            worst = worst.max((p - q).abs() / scale);
+        }
+    };
+    for (c, &scale) in scales.iter().enumerate() {
+        take(x.min[c], y.min[c], scale);
+        take(x.max[c], y.max[c], scale);
+    }
+    let state_scales = [x_scale, v_scale, x_scale, v_scale];
+    for (c, &scale) in state_scales.iter().enumerate() {
+        take(x.final_state[c], y.final_state[c], scale);
+    }
+    assert_eq!(
+        a.strobe(i).len(),
+        b.strobe(i).len(),
+        "member {i}: kept points"
+    );
+    for (p, q) in a.strobe(i).iter().zip(b.strobe(i)) {
+        for (c, &scale) in state_scales.iter().enumerate() {
+            take(p[c], q[c], scale);
+        }
+    }
+    worst
+}
+
+/// The f32 acceptance rule: a member agrees when its amplitudes are within 1e-3 of the
+/// observable's scale (displacement amplitudes below 1e-6 m carry no information at f32)
+/// and its stroboscopic period is the reference's. Returns the members that do not.
+fn f32_mismatches(reference: &EnsembleResult, candidate: &EnsembleResult) -> Vec<usize> {
+    let tol = Precision::F32.period_tolerance();
+    let period = |r: &EnsembleResult, i: usize| {
+        detect_period(
+            r.strobe(i),
+            &PeriodOptions {
+                p_max: 16,
+                tol,
+                window: 64,
+            },
+        )
+    };
+    (0..reference.len())
+        .filter(|&i| {
+            let (c, g) = (&reference.members[i], &candidate.members[i]);
+            let amp_ok = (0..N_OBSERVABLES).all(|k| {
+                let big = c.min[k].abs().max(c.max[k].abs());
+                let negligible = k <= 2 && c.amplitudes()[k] <= 1e-6;
+                negligible
+                    || ((c.min[k] - g.min[k]).abs() <= 1e-3 * big
+                        && (c.max[k] - g.max[k]).abs() <= 1e-3 * big)
+            });
+            !(amp_ok && period(reference, i) == period(candidate, i) && c.status == g.status)
+        })
+        .collect()
+}
+
+/// Whether member `m`'s outcome can legitimately depend on rounding: it is not periodic
+/// in f64, or an initial-state perturbation of f32 rounding size moves it.
+fn sensitive(m: &Member, vehicle: VehicleParams, config: &RunConfig) -> bool {
+    let tol = Precision::F32.period_tolerance();
+    let opts = PeriodOptions {
+        p_max: 16,
+        tol,
+        window: 64,
+    };
+    let run = |y0: State| {
+        let mut e = Ensemble::new(vehicle);
+        e.push(m.excitation, y0);
+        ReferenceBackend::new(Some(1))
+            .run(&e, config, &NoProgress)
+            .unwrap()
+    };
+    let base = run(m.y0);
+    if detect_period(base.strobe(0), &opts).is_none() {
+        return true;
+    }
+    [1.0, -1.0].iter().any(|sign| {
+        let p = run(m.y0.map(|v| v * (1.0 + sign * 1e-6) + sign * 1e-9));
+        let moved = (0..N_OBSERVABLES).any(|k| {
+            let big = base.members[0].min[k]
+                .abs()
+                .max(base.members[0].max[k].abs());
+            (base.members[0].max[k] - p.members[0].max[k]).abs() > 1e-3 * big
+        });
+        moved || detect_period(p.strobe(0), &opts) != detect_period(base.strobe(0), &opts)
+    })
+}
+
+/// Members `f = 0.2..30 Hz` (log), `phi0 = 0.01..2 m` in a shuffled order, varied initial
+/// states, two vehicles (so that members of one block or batch differ).
+fn spread_ensemble(n: usize) -> Ensemble {
+    let mut e = Ensemble::new(VehicleParams::default());
+    let stiff = e.add_vehicle(VehicleParams {
+        e_s: 400.0,
+        b_t: 40.0,
+        ..VehicleParams::default()
+    });
+    for i in 0..n {
+        let s = i as f64 / (n - 1) as f64;
+        let a = ((i * 2654435761) % n) as f64 / (n - 1) as f64;
+        e.members.push(Member {
+            excitation: Excitation {
+                phi0: 0.01 * 200f64.powf(a),
+                f: 0.2 * 150f64.powf(s),
+            },
+            y0: [
+                0.05 * ((i % 5) as f64 - 2.0),
+                0.2 * ((i % 3) as f64 - 1.0),
+                0.01 * ((i % 7) as f64 - 3.0),
+                0.3 * ((i % 4) as f64 - 1.5),
+            ],
+            vehicle: if i % 5 == 0 { stiff } else { 0 },
+        });
+    }
+    e
+}
+
+fn spread_config(precision: Precision) -> RunConfig {
+    RunConfig {
+        steps: StepRule::default(),
+        transient_periods: 146,
+        record_periods: 4,
+        strobe_keep: 64,
+        precision,
+    }
+}
+
+/// The spread ensemble and its reference result, computed once per test binary.
+fn spread() -> &'static (Ensemble, EnsembleResult) {
+    static SPREAD: OnceLock<(Ensemble, EnsembleResult)> = OnceLock::new();
+    SPREAD.get_or_init(|| {
+        let ens = spread_ensemble(2048);
+        let r = ReferenceBackend::new(None)
+            .run(&ens, &spread_config(Precision::F64), &NoProgress)
+            .unwrap();
+        (ens, r)
+    })
+}
+
+/// Softening suspension (`e_s < 0`): large amplitudes escape, small ones stay bounded;
+/// half the members on the default vehicle. Transient `transient` periods, window `record`.
+fn softening_ensemble() -> Ensemble {
+    let mut ens = Ensemble::new(VehicleParams::default());
+    let soft = ens.add_vehicle(VehicleParams {
+        e_s: -1000.0,
+        ..VehicleParams::default()
+    });
+    for i in 0..512 {
+        ens.members.push(Member {
+            excitation: Excitation {
+                phi0: 0.05 + 1.45 * (i / 32) as f64 / 15.0,
+                f: 0.3 + 1.7 * (i % 32) as f64 / 31.0,
+            },
+            y0: [0.0; 4],
+            vehicle: if i % 2 == 0 { soft } else { 0 },
+        });
+    }
+    ens
+}
+
+fn softening_config(precision: Precision, transient: u64, record: u64) -> RunConfig {
+    RunConfig {
+        transient_periods: transient,
+        record_periods: record,
+        strobe_keep: 8,
+        precision,
+        ..RunConfig::default()
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The tests, one function each, called by every instance.
+
+/// The reference backend against the single-member integrator of `integrate`, which an
+/// observer watches: the same final state, stroboscopic points and extremes, bit for bit
+/// (every 32nd member of the spread).
+fn reference_matches_the_single_member_integrator() {
+    /// Samples the observables at the start of every step of the window `from..end`
+    /// (global step indices), as the ensemble engines do.
+    struct Window {
+        from: u64,
+        end: u64,
+        extrema: Extrema,
+        coeffs: Coefficients,
+        points: Vec<State>,
+    }
+    impl Observer for Window {
+        fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
+            // The state after step n starts step n + 1.
+            if (self.from..self.end).contains(&(n + 1)) {
+                let f = self.coeffs.forces(y, phi, phid);
+                self.extrema
+                    .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+            }
+        }
+        fn period_end(&mut self, _k: u64, y: &State) {
+            self.points.push(*y);
+        }
+    }
+    let (ens, r) = spread();
+    let config = spread_config(Precision::F64);
+    let total = config.transient_periods + config.record_periods;
+    for i in (0..ens.len()).step_by(32) {
+        let m = &ens.members[i];
+        let v = &ens.vehicles[m.vehicle];
+        let n = r.members[i].steps_per_period as u64;
+        let table = ForcingTable::new(n as u32);
+        let member = Rk4Member::new(v, &m.excitation, &table);
+        let mut w = Window {
+            from: config.transient_periods * n,
+            end: total * n,
+            extrema: Extrema::new(),
+            coeffs: Coefficients::from(v),
+            points: vec![m.y0],
+        };
+        let mut y = m.y0;
+        assert_eq!(member.run(&mut y, total, &mut w), MemberStatus::Ok);
+        let o = &r.members[i];
+        assert_eq!(o.final_state, y, "member {i}");
+        let kept = r.strobe(i);
+        assert_eq!(kept, &w.points[w.points.len() - kept.len()..], "member {i}");
+        assert_eq!((o.min, o.max), (w.extrema.min, w.extrema.max), "member {i}");
+    }
+}
+
+fn agrees_with_the_reference(backend: &dyn Backend, precision: Precision) {
+    let (ens, reference) = spread();
+    let r = backend
+        .run(ens, &spread_config(precision), &NoProgress)
+        .unwrap();
+    let what = backend.describe();
+    match r.precision {
+        Precision::F64 => {
+            let mut worst = (0.0f64, 0usize);
+            for i in 0..ens.len() {
+                assert_eq!(
+                    reference.members[i].status, r.members[i].status,
+                    "{what}: member {i}"
+                );
+                assert_eq!(
+                    reference.members[i].steps_per_period,
+                    r.members[i].steps_per_period
+                );
+                let d = difference(reference, &r, i, ens.members[i].excitation.f);
+                if d > worst.0 {
+                    worst = (d, i);
+                }
+            }
+            eprintln!(
+                "{what} f64: worst relative difference {:e} (member {})",
+                worst.0, worst.1
+            );
+            assert!(worst.0 <= 1e-12, "{what}: {:e}", worst.0);
+        }
+        Precision::F32 => {
+            let off = f32_mismatches(reference, &r);
+            eprintln!(
+                "{what} f32: {} of {} members off: {off:?}",
+                off.len(),
+                ens.len()
+            );
+            assert!(
+                (off.len() as f64) < 0.005 * ens.len() as f64,
+                "{what}: {off:?}"
+            );
+            for &i in &off {
+                let m = &ens.members[i];
+                assert!(
+                    sensitive(m, ens.vehicles[m.vehicle], &spread_config(Precision::F64)),
+                    "{what}: member {i} (f = {} Hz, phi0 = {} m) differs in f32 without being sensitive",
+                    m.excitation.f,
+                    m.excitation.phi0
+                );
+            }
+        }
+    }
+}
+
+/// At `phi0 = 1e-4 m`, started on the linear steady state, every amplitude is the closed
+/// form's `phi0 |H(f)|` (the cubic terms change it by less than 1e-9).
+fn agrees_with_the_linear_closed_form(backend: &dyn Backend, precision: Precision) {
+    let phi0 = 1e-4;
+    let vehicle = VehicleParams::default();
+    let mut ens = Ensemble::new(vehicle);
+    let freqs: Vec<f64> = (0..40).map(|i| 0.3 * 80f64.powf(i as f64 / 39.0)).collect();
+    for &f in &freqs {
+        let h = linear::frequency_response(&vehicle, f);
+        let w = std::f64::consts::TAU * f;
+        // phi = phi0 sin(w t) = Im(phi0 e^{iwt}): x = phi0 Im(H e^{iwt}), v = phi0 w Re(H e^{iwt}).
+        let y0 = [
+            phi0 * h.x1.im,
+            phi0 * w * h.x1.re,
+            phi0 * h.x2.im,
+            phi0 * w * h.x2.re,
+        ];
+        ens.push(Excitation { phi0, f }, y0);
+    }
+    let config = RunConfig {
+        transient_periods: 30,
+        record_periods: 4,
+        strobe_keep: 4,
+        precision,
+        ..RunConfig::default()
+    };
+    let r = backend.run(&ens, &config, &NoProgress).unwrap();
+    let tol = match r.precision {
+        Precision::F64 => 2e-5,
+        Precision::F32 => 1e-3,
+    };
+    let mut worst = 0.0f64;
+    for (i, &f) in freqs.iter().enumerate() {
+        let h = linear::frequency_response(&vehicle, f);
+        let want = [h.x1, h.x2, h.travel, h.tyre_force, h.body_acc].map(|c| phi0 * c.norm());
+        let got = r.members[i].amplitudes();
+        for k in 0..N_OBSERVABLES {
+            let e = (got[k] - want[k]).abs() / want[k];
+            worst = worst.max(e);
+            assert!(
+                e <= tol,
+                "{}: f = {f} Hz, observable {k}: {} vs {}",
+                backend.describe(),
+                got[k],
+                want[k]
+            );
+        }
+    }
+    eprintln!(
+        "{}: worst relative amplitude error against the closed form {worst:e}",
+        backend.describe()
+    );
+}
+
+fn flags_divergence_like_the_reference(backend: &dyn Backend, precision: Precision) {
+    let ens = softening_ensemble();
+    let config = softening_config(precision, 36, 4);
+    let reference = ReferenceBackend::new(None)
+        .run(&ens, &softening_config(Precision::F64, 36, 4), &NoProgress)
+        .unwrap();
+    let r = backend.run(&ens, &config, &NoProgress).unwrap();
+    let mut diverged = 0;
+    for i in 0..ens.len() {
+        let (c, m) = (&reference.members[i], &r.members[i]);
+        assert_eq!(c.status, m.status, "{}: member {i}", backend.describe());
+        assert_eq!(
+            (c.strobe_first, c.strobe_len),
+            (m.strobe_first, m.strobe_len)
+        );
+        if let MemberStatus::Diverged { period } = m.status {
+            diverged += 1;
+            assert_eq!(
+                ens.members[i].vehicle, 1,
+                "only the softening vehicle escapes"
+            );
+            assert!(m.final_state.iter().all(|v| v.is_finite()));
+            assert!(r.strobe(i).iter().flatten().all(|v| v.is_finite()));
+            if period < config.transient_periods {
+                assert!(m.min.iter().chain(&m.max).all(|v| v.is_nan()));
+            }
+        } else {
+            assert!(m.min.iter().chain(&m.max).all(|v| v.is_finite()));
+        }
+    }
+    assert!(
+        (20..ens.len() / 2).contains(&diverged),
+        "{diverged} diverged"
+    );
+}
+
+/// With K slots the kept points are the last K of a run that keeps them all (the last
+/// valid ones for a member that diverged), bit for bit.
+fn keeps_the_strobe_ring(backend: &dyn Backend, precision: Precision) {
+    let ens = softening_ensemble();
+    let all = RunConfig {
+        strobe_keep: 24,
+        ..softening_config(precision, 19, 4)
+    };
+    let full = backend.run(&ens, &all, &NoProgress).unwrap();
+    for keep in [1, 5, 7] {
+        let ring = backend
+            .run(
+                &ens,
+                &RunConfig {
+                    strobe_keep: keep,
+                    ..all
+                },
+                &NoProgress,
+            )
+            .unwrap();
+        for i in 0..ens.len() {
+            let (f, k) = (&full.members[i], &ring.members[i]);
+            assert_eq!(f.strobe_first, 0);
+            let last = f.strobe_len - 1;
+            assert_eq!(k.strobe_len, keep.min(f.strobe_len), "member {i}");
+            assert_eq!(
+                k.strobe_first,
+                (last + 1 - k.strobe_len) as u64,
+                "member {i}"
+            );
+            let tail = &full.strobe(i)[f.strobe_len - k.strobe_len..];
+            assert!(
+                tail.iter().flatten().map(|v| v.to_bits()).eq(ring
+                    .strobe(i)
+                    .iter()
+                    .flatten()
+                    .map(|v| v.to_bits())),
+                "{}: member {i}, K = {keep}",
+                backend.describe()
+            );
+        }
+    }
+}
+
+/// Members that diverge inside the window keep the extremes up to their last good state:
+/// those of the periods before the divergence (which agree with the reference by the
+/// precision's rule) are contained in them, and in f64 they match the reference's to
+/// 1e-6 of their scale (the growth before a divergence amplifies rounding: 1e-9 is
+/// typical).
+fn extremes_of_members_diverging_in_the_window(backend: &dyn Backend, precision: Precision) {
+    let ens = softening_ensemble();
+    let transient = 4;
+    let config = softening_config(precision, transient, 26);
+    let reference = ReferenceBackend::new(None)
+        .run(
+            &ens,
+            &softening_config(Precision::F64, transient, 26),
+            &NoProgress,
+        )
+        .unwrap();
+    let r = backend.run(&ens, &config, &NoProgress).unwrap();
+    let what = backend.describe();
+    let mut checked = 0;
+    for i in 0..ens.len() {
+        let (c, m) = (&reference.members[i], &r.members[i]);
+        assert_eq!(c.status, m.status, "member {i}");
+        let MemberStatus::Diverged { period } = m.status else {
+            continue;
+        };
+        if period <= transient {
+            continue;
+        }
+        if r.precision == Precision::F64 {
+            for k in 0..N_OBSERVABLES {
+                let scale = c.max[k].abs().max(c.min[k].abs());
+                assert!(
+                    (c.max[k] - m.max[k]).abs() <= 1e-6 * scale
+                        && (c.min[k] - m.min[k]).abs() <= 1e-6 * scale,
+                    "{what}: member {i} observable {k}: {:?} vs {:?}",
+                    (c.min[k], c.max[k]),
+                    (m.min[k], m.max[k])
+                );
+            }
+        }
+        // The same window, ended before the period of the divergence.
+        let alone = Ensemble {
+            vehicles: ens.vehicles.clone(),
+            members: vec![ens.members[i]],
+        };
+        let before = softening_config(precision, transient, period - transient);
+        let pre = backend.run(&alone, &before, &NoProgress).unwrap();
+        let pre_ref = ReferenceBackend::new(Some(1))
+            .run(
+                &alone,
+                &RunConfig {
+                    precision: Precision::F64,
+                    ..before
+                },
+                &NoProgress,
+            )
+            .unwrap();
+        let (p, q) = (&pre.members[0], &pre_ref.members[0]);
+        assert_eq!(p.status, MemberStatus::Ok, "{what}: member {i}");
+        let tol = match r.precision {
+            Precision::F64 => 1e-9,
+            Precision::F32 => 1e-3,
+        };
+        for k in 0..N_OBSERVABLES {
+            let scale = q.max[k].abs().max(q.min[k].abs());
+            assert!(
+                (p.max[k] - q.max[k]).abs() <= tol * scale
+                    && (p.min[k] - q.min[k]).abs() <= tol * scale,
+                "{what}: member {i} observable {k} before the divergence: {:?} vs {:?}",
+                (p.min[k], p.max[k]),
+                (q.min[k], q.max[k])
+            );
+            assert!(
+                m.min[k] <= p.min[k] && m.max[k] >= p.max[k],
+                "{what}: member {i} observable {k}: the window lost its start: {:?} within {:?}",
+                (p.min[k], p.max[k]),
+                (m.min[k], m.max[k])
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 1, "no member diverged in the window");
+}
+
+fn bits(r: &EnsembleResult, i: usize) -> Vec<u64> {
+    let m: &MemberOutcome = &r.members[i];
+    m.final_state
+        .iter()
+        .chain(&m.min)
+        .chain(&m.max)
+        .chain(r.strobe(i).iter().flatten())
+        .map(|v| v.to_bits())
+        .collect()
+}
+
+/// Chained runs (as the studies chain them), split and reordered ensembles, and a member
+/// alone give the same numbers as one whole run, bit for bit.
+fn independent_of_chunking_and_batching(backend: &dyn Backend, precision: Precision) {
+    let ens = spread_ensemble(300);
+    let config = RunConfig {
+        transient_periods: 20,
+        record_periods: 3,
+        strobe_keep: 4,
+        precision,
+        ..RunConfig::default()
+    };
+    let whole = backend.run(&ens, &config, &NoProgress).unwrap();
+    // Chained: 9 periods, then 14 more from where they stopped.
+    let first = backend
+        .run(
+            &ens,
+            &RunConfig {
+                transient_periods: 8,
+                record_periods: 1,
+                ..config
+            },
+            &NoProgress,
+        )
+        .unwrap();
+    let mut next = ens.clone();
+    for (m, o) in next.members.iter_mut().zip(&first.members) {
+        m.y0 = o.final_state;
+    }
+    let second = backend
+        .run(
+            &next,
+            &RunConfig {
+                transient_periods: 11,
+                ..config
+            },
+            &NoProgress,
+        )
+        .unwrap();
+    for i in 0..ens.len() {
+        let (w, s) = (&whole.members[i], &second.members[i]);
+        let a: Vec<u64> = w
+            .final_state
+            .iter()
+            .chain(&w.min)
+            .chain(&w.max)
+            .map(|v| v.to_bits())
+            .collect();
+        let b: Vec<u64> = s
+            .final_state
+            .iter()
+            .chain(&s.min)
+            .chain(&s.max)
+            .map(|v| v.to_bits())
+            .collect();
+        assert_eq!(a, b, "{}: member {i} chained", backend.describe());
+    }
+    // Split in two uneven parts, the second reversed.
+    let cut = 137;
+    let head = Ensemble {
+        vehicles: ens.vehicles.clone(),
+        members: ens.members[..cut].to_vec(),
+    };
+    let mut tail = Ensemble {
+        vehicles: ens.vehicles.clone(),
+        members: ens.members[cut..].to_vec(),
+    };
+    tail.members.reverse();
+    let h = backend.run(&head, &config, &NoProgress).unwrap();
+    let t = backend.run(&tail, &config, &NoProgress).unwrap();
+    for i in 0..ens.len() {
+        let part = if i < cut {
+            bits(&h, i)
+        } else {
+            bits(&t, ens.len() - 1 - i)
+        };
+        assert_eq!(
+            bits(&whole, i),
+            part,
+            "{}: member {i} split",
+            backend.describe()
+        );
+    }
+    // A member alone.
+    for i in [0, 150, 299] {
+        let alone = Ensemble {
+            vehicles: ens.vehicles.clone(),
+            members: vec![ens.members[i]],
+        };
+        let a = backend.run(&alone, &config, &NoProgress).unwrap();
+        assert_eq!(
+            bits(&whole, i),
+            bits(&a, 0),
+            "{}: member {i} alone",
+            backend.describe()
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// One instance per engine and precision.
+
+macro_rules! conformance {
+    ($name:ident, $precision:expr, $make:expr) => {
+        mod $name {
+            use super::*;
+
+            fn backend() -> Option<Box<dyn Backend>> {
+                $make
+            }
+
+            #[test]
+            fn agrees_with_the_reference() {
+                if let Some(b) = backend() {
+                    super::agrees_with_the_reference(b.as_ref(), $precision);
+                }
+            }
+
+            #[test]
+            fn agrees_with_the_linear_closed_form() {
+                if let Some(b) = backend() {
+                    super::agrees_with_the_linear_closed_form(b.as_ref(), $precision);
+                }
+            }
+
+            #[test]
+            fn flags_divergence_like_the_reference() {
+                if let Some(b) = backend() {
+                    super::flags_divergence_like_the_reference(b.as_ref(), $precision);
+                }
+            }
+
+            #[test]
+            fn keeps_the_strobe_ring() {
+                if let Some(b) = backend() {
+                    super::keeps_the_strobe_ring(b.as_ref(), $precision);
+                }
+            }
+
+            #[test]
+            fn extremes_of_members_diverging_in_the_window() {
+                if let Some(b) = backend() {
+                    super::extremes_of_members_diverging_in_the_window(b.as_ref(), $precision);
+                }
+            }
+
+            #[test]
+            fn independent_of_chunking_and_batching() {
+                if let Some(b) = backend() {
+                    super::independent_of_chunking_and_batching(b.as_ref(), $precision);
+                }
+            }
+        }
+    };
+}
+
+conformance!(reference_f64, Precision::F64, reference());
+conformance!(cpu_portable_f64, Precision::F64, cpu(Simd::Portable));
+conformance!(cpu_portable_f32, Precision::F32, cpu(Simd::Portable));
+conformance!(cpu_avx2_f64, Precision::F64, cpu(Simd::Avx2));
+conformance!(cpu_avx2_f32, Precision::F32, cpu(Simd::Avx2));
+conformance!(cpu_avx512_f64, Precision::F64, cpu(Simd::Avx512));
+conformance!(cpu_avx512_f32, Precision::F32, cpu(Simd::Avx512));
+conformance!(gpu_f64, Precision::F64, gpu(Precision::F64));
+conformance!(gpu_f32, Precision::F32, gpu(Precision::F32));
+
+#[test]
+fn reference_matches_the_integrator() {
+    reference_matches_the_single_member_integrator();
+}
