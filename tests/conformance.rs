@@ -21,12 +21,12 @@ mod common;
 
 use std::sync::OnceLock;
 
+use common::result_bits as bits;
+
 use qcar::analysis::{Extrema, PeriodOptions, detect_period};
 use qcar::backend::cpu::Simd;
 use qcar::backend::{Backend, CpuBackend, GpuOptions, NoProgress, ReferenceBackend};
-use qcar::ensemble::{
-    Ensemble, EnsembleResult, Member, MemberOutcome, Precision, RunConfig, StepRule,
-};
+use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig, StepRule};
 use qcar::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
 use qcar::model::{Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams, linear};
 
@@ -567,17 +567,6 @@ fn extremes_of_members_diverging_in_the_window(backend: &dyn Backend, precision:
         checked += 1;
     }
     assert!(checked >= 1, "no member diverged in the window");
-}
-
-fn bits(r: &EnsembleResult, i: usize) -> Vec<u64> {
-    let m: &MemberOutcome = &r.members[i];
-    m.final_state
-        .iter()
-        .chain(&m.min)
-        .chain(&m.max)
-        .chain(r.strobe(i).iter().flatten())
-        .map(|v| v.to_bits())
-        .collect()
 }
 
 /// Chained runs (as the studies chain them), split and reordered ensembles, and a member

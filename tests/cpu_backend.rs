@@ -2,7 +2,11 @@
 //! chooses between a GPU and the CPU. The properties every engine shares are in
 //! tests/conformance.rs.
 
+mod common;
+
 use std::time::Duration;
+
+use common::result_bits as bits;
 
 use qcar::backend::calibrate::{CALIBRATION_MEMBERS, calibration_rate, fastest};
 use qcar::backend::{Backend, CpuBackend, NoProgress, Progress, ReferenceBackend};
@@ -33,16 +37,6 @@ fn threads_do_not_change_results() {
     };
     // Blocks (and members, on the reference) are independent: the thread count changes
     // nothing, bit for bit, NaN extremes of members diverged before the window included.
-    let bits = |r: &EnsembleResult, i: usize| -> Vec<u64> {
-        let m = &r.members[i];
-        m.final_state
-            .iter()
-            .chain(&m.min)
-            .chain(&m.max)
-            .chain(r.strobe(i).iter().flatten())
-            .map(|v| v.to_bits())
-            .collect()
-    };
     for precision in [Precision::F64, Precision::F32] {
         let config = RunConfig {
             precision,

@@ -108,24 +108,11 @@ fn small_ensemble() -> Ensemble {
 fn bitwise_equal(a: &EnsembleResult, b: &EnsembleResult) {
     assert_eq!(a.len(), b.len());
     for i in 0..a.len() {
-        let (x, y) = (&a.members[i], &b.members[i]);
-        assert_eq!(x.status, y.status);
-        for c in 0..4 {
-            assert_eq!(
-                x.final_state[c].to_bits(),
-                y.final_state[c].to_bits(),
-                "member {i}"
-            );
-        }
-        for c in 0..N_OBSERVABLES {
-            assert_eq!(x.min[c].to_bits(), y.min[c].to_bits(), "member {i} min {c}");
-            assert_eq!(x.max[c].to_bits(), y.max[c].to_bits(), "member {i} max {c}");
-        }
-        for (p, q) in a.strobe(i).iter().zip(b.strobe(i)) {
-            for c in 0..4 {
-                assert_eq!(p[c].to_bits(), q[c].to_bits());
-            }
-        }
+        assert_eq!(a.members[i].status, b.members[i].status);
+        assert!(
+            common::result_bits(a, i) == common::result_bits(b, i),
+            "member {i}"
+        );
     }
 }
 

@@ -76,12 +76,7 @@ pub fn strobe_points_csv(
     let mut csv = CsvOut::create(path, &STROBE_HEADER, meta)?;
     for (i, o) in result.members.iter().enumerate() {
         for (j, p) in result.strobe(i).iter().enumerate() {
-            let k = o.strobe_first + j as u64;
-            csv.row(
-                [i.to_string(), k.to_string()]
-                    .into_iter()
-                    .chain(p.iter().map(|v| fmt_f64(*v))),
-            )?;
+            csv.row(super::strobe::point_row(i, o.strobe_first + j as u64, p))?;
         }
     }
     Ok(csv)

@@ -22,14 +22,18 @@ pub fn strobe_csv(
     )?;
     for (i, m) in members.iter().enumerate() {
         for (k, p) in m.points.iter().enumerate().skip(skip) {
-            csv.row(
-                [i.to_string(), k.to_string()]
-                    .into_iter()
-                    .chain(p.iter().map(|v| fmt_f64(*v))),
-            )?;
+            csv.row(point_row(i, k as u64, p))?;
         }
     }
     Ok(csv)
+}
+
+/// One row `member,k,x1_m,v1_m_s,x2_m,v2_m_s` of stroboscopic points.
+pub fn point_row(member: usize, k: u64, p: &State) -> Vec<String> {
+    [member.to_string(), k.to_string()]
+        .into_iter()
+        .chain(p.iter().map(|v| fmt_f64(*v)))
+        .collect()
 }
 
 /// The projection of stroboscopic points `k >= skip` on the (x1, v1) plane (`body`) or

@@ -162,3 +162,16 @@ pub fn gpu_for(
     );
     None
 }
+
+/// Every number a run gave member `i` (final state, extremes, kept stroboscopic points) as
+/// bits, for bit-for-bit comparisons (NaN included).
+pub fn result_bits(r: &qcar::ensemble::EnsembleResult, i: usize) -> Vec<u64> {
+    let m = &r.members[i];
+    m.final_state
+        .iter()
+        .chain(&m.min)
+        .chain(&m.max)
+        .chain(r.strobe(i).iter().flatten())
+        .map(|v| v.to_bits())
+        .collect()
+}
