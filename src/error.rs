@@ -22,7 +22,7 @@ pub enum QcarError {
     /// A configuration file or override could not be understood.
     #[error("configuration error in {source_name}: {message}")]
     Config {
-        /// Where the configuration came from (a path or `--param`).
+        /// Where the configuration came from (a path, or the override assignment).
         source_name: String,
         /// What is wrong with it.
         message: String,

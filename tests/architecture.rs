@@ -1,6 +1,8 @@
 //! The layer rule of ARCHITECTURE.md: every module of the library uses only its own layer
-//! and the layers below it. This test reads each source file's `crate::` paths (in `use`
-//! declarations and inline) and fails on any that reaches up.
+//! and the layers below it. This test reads each source file's `crate::` and `super::`
+//! paths (in `use` declarations, groups spread over lines, and inline) and fails on any
+//! that reaches up; it also keeps file writing in `output` (and reading configuration in
+//! `model::config`), printing and flag names in `cli`.
 
 use std::path::{Path, PathBuf};
 
@@ -32,45 +34,113 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The top-level modules a source text names as `crate::NAME`, with their line numbers.
-/// A `use crate::{a, b::c}` group names each of its members.
-fn crate_paths(text: &str) -> Vec<(usize, String)> {
-    let mut found = Vec::new();
-    for (number, line) in text.lines().enumerate() {
-        let mut rest = line;
-        while let Some(at) = rest.find("crate::") {
-            let before = &rest[..at];
-            // `qcar::` in doc examples and identifiers ending in `crate` do not count.
-            let boundary = before
-                .chars()
-                .last()
-                .is_none_or(|c| !(c.is_alphanumeric() || c == '_'));
-            let after = &rest[at + "crate::".len()..];
-            if boundary {
-                if let Some(group) = after.strip_prefix('{') {
-                    let inner = group.split('}').next().unwrap_or("");
-                    for item in inner.split(',') {
-                        let name: String = item
-                            .trim()
-                            .chars()
-                            .take_while(|c| c.is_alphanumeric() || *c == '_')
-                            .collect();
-                        if !name.is_empty() {
-                            found.push((number + 1, name));
-                        }
-                    }
-                } else {
-                    let name: String = after
-                        .chars()
-                        .take_while(|c| c.is_alphanumeric() || *c == '_')
-                        .collect();
-                    found.push((number + 1, name));
+fn ident(text: &str) -> String {
+    text.trim_start()
+        .chars()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect()
+}
+
+/// The first identifier of each top-level item of a `{...}` group starting at `text[0]`
+/// (nested groups belong to their item).
+fn group_items(text: &str) -> Vec<String> {
+    let mut items = Vec::new();
+    let mut depth = 0;
+    let mut start = 1;
+    for (i, c) in text.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' | ',' if depth == 1 => {
+                let name = ident(&text[start..i]);
+                if !name.is_empty() {
+                    items.push(name);
+                }
+                start = i + 1;
+                if c == '}' {
+                    break;
                 }
             }
-            rest = after;
+            '}' => depth -= 1,
+            _ => {}
+        }
+    }
+    items
+}
+
+fn line_of(text: &str, at: usize) -> usize {
+    text[..at].matches('\n').count() + 1
+}
+
+fn word_boundary_before(text: &str, at: usize) -> bool {
+    text[..at]
+        .chars()
+        .last()
+        .is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == ':'))
+}
+
+/// The top-level modules a source text names, with their line numbers: `crate::NAME`,
+/// each member of a `crate::{..}` group, and `super::..::NAME` paths that climb to the
+/// crate root from the module at `module` (its path below `src`, e.g. `[backend, gpu]`).
+fn crate_paths(text: &str, module: &[String]) -> Vec<(usize, String)> {
+    let mut found = Vec::new();
+    let named = |after: &str| -> Vec<String> {
+        if after.starts_with('{') {
+            group_items(after)
+        } else {
+            vec![ident(after)]
+        }
+    };
+    for (at, _) in text.match_indices("crate::") {
+        if !word_boundary_before(text, at) {
+            continue;
+        }
+        let line = line_of(text, at);
+        for name in named(&text[at + "crate::".len()..]) {
+            found.push((line, name));
+        }
+    }
+    for (at, _) in text.match_indices("super::") {
+        if !word_boundary_before(text, at) {
+            continue;
+        }
+        let mut rest = &text[at..];
+        let mut up = 0;
+        while let Some(r) = rest.strip_prefix("super::") {
+            up += 1;
+            rest = r;
+        }
+        // Climbing to the crate root makes the next names top-level modules.
+        if up >= module.len() {
+            let line = line_of(text, at);
+            for name in named(rest) {
+                found.push((line, name));
+            }
         }
     }
     found
+}
+
+/// The module path of a source file below `src`: `backend/gpu/mod.rs` -> `[backend, gpu]`.
+fn module_path(relative: &Path) -> Vec<String> {
+    let mut parts: Vec<String> = relative
+        .iter()
+        .map(|c| c.to_string_lossy().trim_end_matches(".rs").to_string())
+        .collect();
+    if parts.last().is_some_and(|p| p == "mod") {
+        parts.pop();
+    }
+    parts
+}
+
+/// Source text without comments, so that documentation may mention what code may not use.
+fn code_only(text: &str) -> String {
+    text.lines()
+        .map(|l| match l.find("//") {
+            Some(i) => &l[..i],
+            None => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 #[test]
@@ -83,14 +153,8 @@ fn no_module_uses_a_layer_above_its_own() {
     let mut checked = 0;
     for file in &files {
         let relative = file.strip_prefix(&src).unwrap();
-        let top = relative
-            .components()
-            .next()
-            .unwrap()
-            .as_os_str()
-            .to_string_lossy()
-            .trim_end_matches(".rs")
-            .to_string();
+        let module = module_path(relative);
+        let top = module[0].clone();
         // The crate root and the binary sit above every layer.
         if top == "lib" || top == "main" {
             continue;
@@ -103,7 +167,7 @@ fn no_module_uses_a_layer_above_its_own() {
         });
         checked += 1;
         let text = std::fs::read_to_string(file).unwrap();
-        for (line, name) in crate_paths(&text) {
+        for (line, name) in crate_paths(&text, &module) {
             // Crate-root re-exports (`crate::Result`, `crate::QcarError`) are the error layer.
             let target = match name.as_str() {
                 "Result" | "QcarError" => Some(0),
@@ -111,15 +175,28 @@ fn no_module_uses_a_layer_above_its_own() {
             };
             match target {
                 Some(t) if t > own => violations.push(format!(
-                    "{}:{line}: {top} (layer {own}) uses crate::{name} (layer {t})",
+                    "{}:{line}: {top} (layer {own}) uses {name} (layer {t})",
                     relative.display()
                 )),
                 Some(_) => {}
                 None => violations.push(format!(
-                    "{}:{line}: crate::{name} is in no layer",
+                    "{}:{line}: {name} is in no layer",
                     relative.display()
                 )),
             }
+        }
+        // What only some rooms may do.
+        let code = code_only(&text);
+        let path = relative.to_string_lossy();
+        let writes_files = path.starts_with("output") || path == "model/config.rs";
+        if !writes_files && (code.contains("std::fs") || code.contains("File::")) {
+            violations.push(format!("{path}: touches files outside output"));
+        }
+        if top != "cli" && (code.contains("println!") || code.contains("eprintln!")) {
+            violations.push(format!("{path}: prints outside cli"));
+        }
+        if top != "cli" && code.contains("\"--") {
+            violations.push(format!("{path}: names a command-line flag outside cli"));
         }
     }
     assert!(checked > 30, "only {checked} files checked");
@@ -133,7 +210,17 @@ fn no_module_uses_a_layer_above_its_own() {
 #[test]
 fn the_checker_finds_upward_uses() {
     // The parser behind the rule, on a text that reaches up in every form it handles.
-    let text = "use crate::studies::axis;\nuse crate::{model::State, output};\nlet x = crate::cli::run();\n// qcar::not_this\n";
-    let names: Vec<String> = crate_paths(text).into_iter().map(|(_, n)| n).collect();
-    assert_eq!(names, ["studies", "model", "output", "cli"]);
+    let text = "use crate::studies::axis;\nuse crate::{\n    model::{State, Excitation},\n    output,\n};\nlet x = crate::cli::run();\nuse super::super::backend::Pool;\n// qcar::not_this\n";
+    let module = ["model".to_string(), "dynamics".to_string()];
+    let names: Vec<String> = crate_paths(text, &module)
+        .into_iter()
+        .map(|(_, n)| n)
+        .collect();
+    assert_eq!(names, ["studies", "model", "output", "cli", "backend"]);
+    // `super::` within the layer names no top-level module.
+    let inner: Vec<String> = crate_paths("use super::kernel::Block;", &module)
+        .into_iter()
+        .map(|(_, n)| n)
+        .collect();
+    assert!(inner.is_empty(), "{inner:?}");
 }

@@ -54,6 +54,9 @@ fn params_prints_groups() {
     let line = text.lines().find(|l| l.starts_with("lt2T2")).unwrap();
     let v: f64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
     assert_eq!(v, 5000.0);
+    let o = qcar(&["params", "--f", "-1"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("invalid --f = -1"), "{}", stderr(&o));
 }
 
 #[test]
@@ -296,8 +299,15 @@ fn simulate_rejects_bad_input_before_writing() {
     assert_rejected(&["--param", "e_s=inf"], "invalid e_s = inf");
     assert_rejected(&["--param", "e_t=-inf"], "invalid e_t = -inf");
     assert_rejected(&["--param", "mass=3"], "unknown parameter `mass`");
-    assert_rejected(&["--param", "k_s=soft"], "not a number");
+    assert_rejected(
+        &["--param", "k_s=soft"],
+        "configuration error in --param k_s=soft: `soft` is not a number",
+    );
     assert_rejected(&["--method", "euler"], "method");
+    assert_rejected(
+        &["--f", "1e-6"],
+        "invalid --f = 0.000001: must be a frequency",
+    );
 }
 
 #[test]

@@ -670,7 +670,35 @@ fn independent_of_chunking_and_batching(backend: &dyn Backend, precision: Precis
 // ---------------------------------------------------------------------------------------
 // One instance per engine and precision.
 
+/// One test of the suite for the instance's engine (skipped where it is missing).
+macro_rules! case {
+    ($test:ident, $precision:expr) => {
+        #[test]
+        fn $test() {
+            if let Some(b) = backend() {
+                super::$test(b.as_ref(), $precision);
+            }
+        }
+    };
+}
+
+/// The suite for one engine and precision: `independent` instances get the tests that
+/// need no other engine (the reference itself), full ones also those that compare with
+/// the reference.
 macro_rules! conformance {
+    (independent $name:ident, $precision:expr, $make:expr) => {
+        mod $name {
+            use super::*;
+
+            fn backend() -> Option<Box<dyn Backend>> {
+                $make
+            }
+
+            case!(agrees_with_the_linear_closed_form, $precision);
+            case!(keeps_the_strobe_ring, $precision);
+            case!(independent_of_chunking_and_batching, $precision);
+        }
+    };
     ($name:ident, $precision:expr, $make:expr) => {
         mod $name {
             use super::*;
@@ -679,52 +707,18 @@ macro_rules! conformance {
                 $make
             }
 
-            #[test]
-            fn agrees_with_the_reference() {
-                if let Some(b) = backend() {
-                    super::agrees_with_the_reference(b.as_ref(), $precision);
-                }
-            }
-
-            #[test]
-            fn agrees_with_the_linear_closed_form() {
-                if let Some(b) = backend() {
-                    super::agrees_with_the_linear_closed_form(b.as_ref(), $precision);
-                }
-            }
-
-            #[test]
-            fn flags_divergence_like_the_reference() {
-                if let Some(b) = backend() {
-                    super::flags_divergence_like_the_reference(b.as_ref(), $precision);
-                }
-            }
-
-            #[test]
-            fn keeps_the_strobe_ring() {
-                if let Some(b) = backend() {
-                    super::keeps_the_strobe_ring(b.as_ref(), $precision);
-                }
-            }
-
-            #[test]
-            fn extremes_of_members_diverging_in_the_window() {
-                if let Some(b) = backend() {
-                    super::extremes_of_members_diverging_in_the_window(b.as_ref(), $precision);
-                }
-            }
-
-            #[test]
-            fn independent_of_chunking_and_batching() {
-                if let Some(b) = backend() {
-                    super::independent_of_chunking_and_batching(b.as_ref(), $precision);
-                }
-            }
+            case!(agrees_with_the_reference, $precision);
+            case!(agrees_with_the_linear_closed_form, $precision);
+            case!(flags_divergence_like_the_reference, $precision);
+            case!(keeps_the_strobe_ring, $precision);
+            case!(extremes_of_members_diverging_in_the_window, $precision);
+            case!(independent_of_chunking_and_batching, $precision);
         }
     };
 }
 
-conformance!(reference_f64, Precision::F64, reference());
+// The reference is compared with the single-member integrator instead (below).
+conformance!(independent reference_f64, Precision::F64, reference());
 conformance!(cpu_portable_f64, Precision::F64, cpu(Simd::Portable));
 conformance!(cpu_portable_f32, Precision::F32, cpu(Simd::Portable));
 conformance!(cpu_avx2_f64, Precision::F64, cpu(Simd::Avx2));
@@ -737,4 +731,29 @@ conformance!(gpu_f32, Precision::F32, gpu(Precision::F32));
 #[test]
 fn reference_matches_the_integrator() {
     reference_matches_the_single_member_integrator();
+}
+
+/// The reference flags divergence where the single-member integrator stops, with its last
+/// good state.
+#[test]
+fn reference_divergence_matches_the_integrator() {
+    let ens = softening_ensemble();
+    let config = softening_config(Precision::F64, 36, 4);
+    let r = ReferenceBackend::new(None)
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
+    let mut diverged = 0;
+    for (i, m) in ens.members.iter().enumerate() {
+        let table = ForcingTable::new(r.members[i].steps_per_period);
+        let member = Rk4Member::new(&ens.vehicles[m.vehicle], &m.excitation, &table);
+        let mut y = m.y0;
+        let status = member.run(&mut y, 40, &mut ());
+        assert_eq!(r.members[i].status, status, "member {i}");
+        assert_eq!(r.members[i].final_state, y, "member {i}");
+        diverged += usize::from(status != MemberStatus::Ok);
+    }
+    assert!(
+        (20..ens.len() / 2).contains(&diverged),
+        "{diverged} diverged"
+    );
 }

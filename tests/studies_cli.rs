@@ -513,6 +513,41 @@ fn studies_reject_bad_input_before_work() {
     rejected(&["paper", "--phi0", "-1"], "invalid --phi0 = -1");
     rejected(&["paper", "--param", "k_s=0"], "invalid k_s = 0");
     rejected(&["merge"], "SHARD");
+    // Found in review: each names the flag the user typed, before any work.
+    rejected(&["basin", "--f", "1e-6"], "invalid --f = 0.000001");
+    rejected(
+        &[
+            "map",
+            "--y-param",
+            "k_t",
+            "--y-min",
+            "1e4",
+            "--y-max",
+            "2e4",
+            "--phi0",
+            "-1",
+        ],
+        "invalid --phi0 = -1",
+    );
+    rejected(&["paper", "--phi0", "0"], "invalid --phi0 = 0");
+    rejected(
+        &["strobe", "--periods", "70000"],
+        "invalid --periods = 70000",
+    );
+    rejected(
+        &["merge", "x.json", "--plot", "x.pdf"],
+        "invalid --plot = x.pdf",
+    );
+    rejected(
+        &[
+            "sweep", "--p-max", "20000", "--record", "20000", "--chunk", "20000",
+        ],
+        "invalid --p-max = 20000",
+    );
+    rejected(
+        &["sweep", "--transient", "18446744073709551615"],
+        "invalid --transient = 18446744073709551615",
+    );
 }
 
 /// Negative values go in without `=`, old spellings of flags keep working, `--plot` picks

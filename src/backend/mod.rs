@@ -90,6 +90,12 @@ pub trait Backend {
     /// Integrates every member of `plan`.
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult>;
 
+    /// The most device memory the last run held, bytes, where the engine can measure it
+    /// (a GPU whose graphics API reports its allocations); `None` otherwise.
+    fn peak_device_bytes(&self) -> Option<u64> {
+        None
+    }
+
     /// Plans and integrates every member of `ensemble` as `config` says.
     fn run(
         &self,

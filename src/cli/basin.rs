@@ -108,8 +108,9 @@ pub struct BasinArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 9] = [
+const FLAGS: [(&str, &str); 10] = [
     ("f", "--f"),
+    ("member.f", "--f"),
     ("phi0", "--phi0"),
     ("x_min", "--x-min"),
     ("x_max", "--x-max"),
@@ -152,7 +153,7 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
             format!("a shard with pixels: {} pixels in all", spec.pixel_count()),
         ));
     }
-    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out))?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "basin"))?;
     let files = BasinFiles::new(&args.out, figures.map(|f| f.path("")));
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 
 use super::Console;
+use super::flags::with_flags;
 use crate::backend::calibrate::measure;
 use crate::backend::cpu::Simd;
 use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, ReferenceBackend};
@@ -144,6 +145,8 @@ impl BenchRow {
     }
 }
 
+const FLAGS: [(&str, &str); 1] = [("workgroup_size", "--workgroup-size")];
+
 /// Runs `qcar bench`.
 pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     let n = checked_steps_per_period("--steps-per-period", args.steps_per_period)?;
@@ -189,6 +192,10 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
         };
         for &m in &args.members {
             let seconds = measure(backend, m, &config, args.repeat)?;
+            // The last timed run was of these members.
+            if let Some(bytes) = backend.peak_device_bytes() {
+                measured_gpu.push((precision, bytes, m));
+            }
             let row = BenchRow {
                 backend: name,
                 adapter: adapter.clone(),
@@ -216,17 +223,14 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
             workgroup_size: args.workgroup_size,
             ..GpuOptions::default()
         };
-        match GpuBackend::open(args.adapter.as_deref(), true, options)? {
+        match with_flags(&FLAGS, || {
+            GpuBackend::open(args.adapter.as_deref(), true, options)
+        })? {
             Some(gpu) => {
                 let name = gpu.adapter_info().name.clone();
                 for precision in args.precision.precisions() {
                     if precision == Precision::F32 || gpu.supports_f64() {
                         run_case(&gpu, "gpu", name.clone(), precision)?;
-                        if let (Some(bytes), Some(&m)) =
-                            (gpu.peak_device_bytes(), args.members.iter().max())
-                        {
-                            measured_gpu.push((precision, bytes, m));
-                        }
                     }
                 }
             }

@@ -110,8 +110,8 @@ impl EngineArgs {
         let choice = match (self.backend, &self.adapter) {
             (BackendArg::Cpu, _) => BackendChoice::Cpu,
             (BackendArg::Reference, _) => BackendChoice::Reference,
-            (BackendArg::Gpu, _) | (BackendArg::Auto, Some(_)) => BackendChoice::Gpu,
-            (BackendArg::Auto, None) => BackendChoice::Auto,
+            (BackendArg::Gpu, _) => BackendChoice::Gpu,
+            (BackendArg::Auto, _) => BackendChoice::Auto,
         };
         let selected = super::flags::with_flags(&[], || {
             backend::select(

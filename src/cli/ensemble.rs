@@ -65,7 +65,8 @@ pub struct EnsembleArgs {
 }
 
 /// The flags of the fields the library checks.
-const FLAGS: [(&str, &str); 8] = [
+const FLAGS: [(&str, &str); 9] = [
+    ("strobe_keep", "--strobe-keep"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
     ("n", "--n"),

@@ -5,7 +5,7 @@
 use crate::error::QcarError;
 
 /// Names every command shares: the engine, the steady-state search, initial conditions.
-const COMMON: [(&str, &str); 14] = [
+const COMMON: [(&str, &str); 13] = [
     ("steps_per_period", "--steps-per-period"),
     ("record_periods", "--record"),
     ("chunk_periods", "--chunk"),
@@ -19,7 +19,6 @@ const COMMON: [(&str, &str); 14] = [
     ("workgroup_size", "--workgroup-size"),
     ("adapter", "--adapter"),
     ("plot", "--plot"),
-    ("strobe_keep", "--strobe-keep"),
 ];
 
 /// `field` without an index of the list it belongs to: `member[3].f` -> `member.f`.

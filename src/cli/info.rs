@@ -79,6 +79,12 @@ pub fn modes(args: &ModesArgs, out: &Console) -> Result<()> {
 
 /// Prints the SI parameters and, with `--f`, the dimensionless groups.
 pub fn params(args: &ParamsArgs, out: &Console) -> Result<()> {
+    super::flags::with_flags(&[("f", "--f"), ("phi0", "--phi0")], || {
+        print_params(args, out)
+    })
+}
+
+fn print_params(args: &ParamsArgs, out: &Console) -> Result<()> {
     let params = args.vehicle.resolve()?;
     let exc = args.f.map(|f| Excitation { phi0: args.phi0, f });
     if let Some(e) = &exc {

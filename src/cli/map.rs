@@ -8,11 +8,10 @@ use super::engine::{EngineArgs, StudyBar, provenance};
 use super::flags::with_flags;
 use super::study::{IcArgs, PlotArgs, SteadyArgs};
 use super::{Console, Scale, VehicleArgs};
-use crate::analysis::attractors::Kind;
 use crate::error::Result;
 use crate::output::map::{MapFiles, write_map};
 use crate::output::shard::{ShardId, shard_path, write_shard};
-use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, run_map};
+use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, run_map, summary};
 
 /// Arguments of `qcar map`.
 #[derive(Debug, Args)]
@@ -131,7 +130,7 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     let cells = spec.shard_cells(shard.index, shard.count);
     let files = MapFiles::new(
         &args.out,
-        with_flags(&FLAGS, || args.plot.figures(&args.out))?,
+        with_flags(&FLAGS, || args.plot.figures(&args.out, "map"))?,
     );
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
@@ -185,9 +184,7 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
 
 /// Prints what a whole map found.
 pub fn report(cells: &[Cell], out: &Console) {
-    let multi = cells.iter().filter(|c| c.attractor_count() > 1).count();
-    let unconverged: usize = cells.iter().map(|c| c.count_of(Kind::Unconverged)).sum();
-    let diverged: usize = cells.iter().map(|c| c.count_of(Kind::Diverged)).sum();
+    let (multi, unconverged, diverged) = summary(cells);
     out.say(format!(
         "{multi} of {} cells have coexisting attractors; {unconverged} members unconverged, {diverged} diverged",
         cells.len()

@@ -6,6 +6,7 @@ use clap::Args;
 
 use super::Console;
 use super::engine::provenance;
+use super::flags::with_flags;
 use super::study::PlotArgs;
 use crate::error::{QcarError, Result};
 use crate::output::basin::{BasinFiles, describe, write_basin};
@@ -34,14 +35,24 @@ fn spec_err(e: serde_json::Error) -> QcarError {
     }
 }
 
+const FLAGS: [(&str, &str); 1] = [("shards", "SHARD.json")];
+
 /// Runs `qcar merge`.
 pub fn merge(args: &MergeArgs, out: &Console) -> Result<()> {
+    with_flags(&FLAGS, || merge_files(args, out))
+}
+
+fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
+    // The plot's format is checked before any shard is read.
+    if let Some(path) = &args.plot.plot {
+        crate::output::plot::Figures::new(path)?;
+    }
     let study = shard_study(&args.shards[0])?;
     let prefix = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(study.clone()));
-    let figures = args.plot.figures(&prefix)?;
+    let figures = args.plot.figures(&prefix, &study)?;
     match study.as_str() {
         "map" => {
             let (spec, engines, cells) = merge_shards::<Cell>(&args.shards, "map")?;

@@ -91,7 +91,19 @@ pub struct VehicleArgs {
 impl VehicleArgs {
     /// The validated vehicle these options describe.
     pub fn resolve(&self) -> Result<VehicleParams> {
-        crate::model::config::resolve_vehicle(self.config.as_deref(), &self.params)
+        crate::model::config::resolve_vehicle(self.config.as_deref(), &self.params).map_err(|e| {
+            match e {
+                // An override is named by the flag that gave it.
+                QcarError::Config {
+                    source_name,
+                    message,
+                } if self.params.contains(&source_name) => QcarError::Config {
+                    source_name: format!("--param {source_name}"),
+                    message,
+                },
+                other => other,
+            }
+        })
     }
 }
 
@@ -164,7 +176,7 @@ pub fn explain(e: &QcarError) -> String {
             format!("{e}; use --precision f32, another --adapter or --backend cpu")
         }
         QcarError::DeviceLimit { what, .. } if what.contains("stroboscopic") => {
-            format!("{e}; lower --strobe-keep")
+            format!("{e}; keep fewer points (--strobe-keep, or --p-max in the studies)")
         }
         QcarError::DeviceMemory { .. } => format!("{e}; use a smaller ensemble or --backend cpu"),
         other => other.to_string(),

@@ -45,11 +45,12 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
             precision: args.engine.precision(),
         };
         spec.case.validate()?;
+        crate::studies::positive_amplitude("phi0", spec.case.phi0)?;
         args.engine.validate()?;
         Ok(spec)
     })?;
     // Figures are named fig2_transmission_x1.png, ... in the folder unless --plot says.
-    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out.join("fig")))?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out.join("fig"), "fig"))?;
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
     let start = std::time::Instant::now();

@@ -8,11 +8,11 @@ use super::engine::provenance;
 use super::flags::with_flags;
 use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::{PeriodOptions, summarize};
-use crate::error::Result;
+use crate::error::{QcarError, Result};
 use crate::integrate::dop853::run_dop853;
 use crate::integrate::{
-    DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MemberStatus, Rk4Member,
-    checked_steps_per_period, default_steps_per_period,
+    DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus,
+    Rk4Member, checked_steps_per_period, default_steps_per_period,
 };
 use crate::model::params::validate_count;
 use crate::model::{Coefficients, Excitation, State};
@@ -74,7 +74,7 @@ pub struct SimulateArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 11] = [
+const FLAGS: [(&str, &str); 10] = [
     ("f", "--f"),
     ("phi0", "--phi0"),
     ("y0", "--y0"),
@@ -85,7 +85,6 @@ const FLAGS: [(&str, &str); 11] = [
     ("transient_tol", "--transient-tol"),
     ("rtol", "--rtol"),
     ("steps_per_period", "--steps-per-period"),
-    ("f_fast", "--f"),
 ];
 
 /// Runs `qcar simulate`.
@@ -107,7 +106,19 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         validate_tolerance("rtol", args.rtol)?;
         let n = match args.steps_per_period {
             Some(n) => checked_steps_per_period("steps_per_period", n)?,
-            None => default_steps_per_period(&params, exc.f, DEFAULT_MIN_STEPS_PER_PERIOD)?,
+            None => {
+                let n = default_steps_per_period(&params, exc.f, DEFAULT_MIN_STEPS_PER_PERIOD)?;
+                if n > MAX_STEPS_PER_PERIOD {
+                    return Err(QcarError::invalid(
+                        "f",
+                        exc.f,
+                        format!(
+                            "a frequency whose period takes at most {MAX_STEPS_PER_PERIOD} RK4 steps ({n} here)"
+                        ),
+                    ));
+                }
+                n
+            }
         };
         Ok((params, exc, n))
     })?;

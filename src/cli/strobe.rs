@@ -9,7 +9,7 @@ use super::flags::with_flags;
 use super::study::PlotArgs;
 use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::PeriodOptions;
-use crate::ensemble::{Ensemble, Plan, RunConfig};
+use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Plan, RunConfig};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::model::params::validate_count;
@@ -87,6 +87,14 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
             validate_state("y0", y)?;
         }
         validate_count("periods", args.periods, 1)?;
+        // Every stroboscopic point is kept.
+        if args.periods >= MAX_STROBE_KEEP as u64 {
+            return Err(QcarError::invalid(
+                "periods",
+                args.periods,
+                format!("< {MAX_STROBE_KEEP}"),
+            ));
+        }
         validate_count("p_max", args.p_max as u64, 1)?;
         validate_count("time_periods", args.time_periods, 1)?;
         validate_tolerance("transient_tol", args.transient_tol)?;
@@ -128,7 +136,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         args.engine.validate()?;
         Ok((spec, n))
     })?;
-    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out))?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "strobe"))?;
 
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

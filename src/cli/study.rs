@@ -117,14 +117,14 @@ pub struct PlotArgs {
 
 impl PlotArgs {
     /// The figures to write (`None` with `--no-plot`): `--plot`, or PNGs named after
-    /// `default_stem`.
-    pub fn figures(&self, default_stem: &Path) -> Result<Option<Figures>> {
+    /// `default_stem` (`fallback` in it when it names only a folder).
+    pub fn figures(&self, default_stem: &Path, fallback: &str) -> Result<Option<Figures>> {
         if self.no_plot {
             return Ok(None);
         }
         match &self.plot {
             Some(path) => Figures::new(path).map(Some),
-            None => Ok(Some(Figures::beside(default_stem, Format::Png))),
+            None => Ok(Some(Figures::beside(default_stem, fallback, Format::Png))),
         }
     }
 }

@@ -121,7 +121,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         .jumps_out
         .clone()
         .unwrap_or_else(|| prefixed(&prefix, "sweep", "_jumps.csv"));
-    let figures = with_flags(&FLAGS, || args.plot.figures(&prefix))?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "sweep"))?;
 
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
@@ -142,7 +142,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let jumps = jumps_csv(&jumps_path, &result, &meta)?;
     let plot_path = figures.as_ref().map(|f| f.path(""));
     if let Some(p) = &plot_path {
-        sweep_plot(p, &result, &spec.vehicle)?;
+        sweep_plot(p, &result)?;
     }
     let written = csv.finish()?;
     let jumps_file = jumps.finish()?;
@@ -179,21 +179,13 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         ));
     }
     if spec.multistart > 0 {
-        let multi = result
-            .multistart
-            .iter()
-            .filter(|(_, a)| a.iter().filter(|x| x.kind.is_attractor()).count() > 1)
-            .count();
         out.say(format!(
-            "multistart: {multi} of {} (frequency, amplitude) pairs have coexisting attractors",
+            "multistart: {} of {} (frequency, amplitude) pairs have coexisting attractors",
+            result.multistable_pairs(),
             result.multistart.len()
         ));
     }
-    let unsettled = result
-        .points
-        .iter()
-        .filter(|p| !p.steady.features.kind.is_attractor())
-        .count();
+    let unsettled = result.unsettled();
     if unsettled > 0 {
         out.say(format!(
             "{unsettled} steady states unconverged or diverged (see the attractor column)"

@@ -306,7 +306,7 @@ mod tests {
         assert_eq!(plan.member_steps(), 5 * (708 + 400 + 708));
         let m = plan.member(1);
         assert_eq!(m.h, 1.0 / 20.0 / 400.0);
-        assert_eq!(m.phid_amp, 0.05 * std::f64::consts::TAU * 20.0);
+        assert_eq!(m.phid_amp, 0.05 * (std::f64::consts::TAU * 20.0));
     }
 
     #[test]

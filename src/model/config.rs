@@ -39,10 +39,10 @@ pub fn load_config(path: &Path) -> Result<VehicleParams> {
     parse_config(&text, &path.display().to_string())
 }
 
-/// Applies one `NAME=VALUE` override.
+/// Applies one `NAME=VALUE` override (errors name the assignment as their source).
 pub fn apply_override(params: &mut VehicleParams, assignment: &str) -> Result<()> {
     let err = |message: String| QcarError::Config {
-        source_name: format!("--param {assignment}"),
+        source_name: assignment.to_string(),
         message,
     };
     let (name, value) = assignment

@@ -37,7 +37,10 @@ impl Provenance {
     pub fn of_this_run() -> Self {
         Provenance {
             qcar_version: format!("qcar {}", env!("CARGO_PKG_VERSION")),
-            command_line: std::env::args().collect(),
+            // Arguments need not be UTF-8 (paths); they are recorded as text either way.
+            command_line: std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect(),
             vehicle: None,
             backend: None,
             adapter: None,

@@ -46,7 +46,6 @@ pub fn write_paper(
     })?;
     let path = |name: &str| dir.join(name);
     let mut files = Vec::new();
-    let vehicle = &r.spec.vehicle;
     let case = r.spec.case;
 
     // Figs. 2-3.
@@ -73,7 +72,7 @@ pub fn write_paper(
         let forcing = format!("f = {} Hz, phi0 = {} m", case.f, case.phi0);
         for (k, name) in [(0, "2_transmission_x1"), (1, "3_transmission_x2")] {
             let p = fig.path(name);
-            line_plots(&p, (1000, 650), &[sweep_panel(&r.sweep, vehicle, k)])?;
+            line_plots(&p, (1000, 650), &[sweep_panel(&r.sweep, k)])?;
             files.push(p);
         }
         for (name, title, label, x2) in [
@@ -126,10 +125,10 @@ pub fn write_paper(
     files.push(claims.finish()?);
 
     let report = path("report.md");
+    // Files in the folder by name, figures put elsewhere by --plot by their path.
     let mut names: Vec<String> = files
         .iter()
-        .filter_map(|f| f.file_name())
-        .map(|n| n.to_string_lossy().into_owned())
+        .map(|f| f.strip_prefix(dir).unwrap_or(f).display().to_string())
         .collect();
     names.push("report.md".into());
     write_atomic(&report, report_text(r, &names).as_bytes())?;

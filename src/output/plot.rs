@@ -84,8 +84,8 @@ pub struct Figures {
 }
 
 impl Figures {
-    /// Figures named after `path`, in the format of its extension; the error names the
-    /// `--plot` flag.
+    /// Figures named after `path`, in the format of its extension (the error names the
+    /// field `plot`).
     pub fn new(path: &Path) -> Result<Self> {
         let format = Format::of(path).ok_or_else(|| {
             QcarError::invalid("plot", path.display(), "a file name ending in .png or .svg")
@@ -96,11 +96,18 @@ impl Figures {
         })
     }
 
-    /// `<stem>.<ext>` beside `prefix`, named after it: the default figures of a study
-    /// written under a prefix.
-    pub fn beside(prefix: &Path, format: Format) -> Self {
+    /// Figures named after `prefix`, the default of a study written under a prefix; a
+    /// prefix without a file name (`.`, `out/`) names them `fallback` in that folder, as
+    /// the study's other outputs.
+    pub fn beside(prefix: &Path, fallback: &str, format: Format) -> Self {
+        let named =
+            prefix.file_name().is_some() && !prefix.as_os_str().to_string_lossy().ends_with('/');
         Figures {
-            stem: prefix.to_path_buf(),
+            stem: if named {
+                prefix.to_path_buf()
+            } else {
+                prefix.join(fallback)
+            },
             format,
         }
     }
@@ -1063,6 +1070,10 @@ mod tests {
         assert_eq!(
             Figures::new(Path::new("x.PNG")).unwrap().format(),
             Format::Png
+        );
+        assert_eq!(
+            Figures::beside(Path::new("."), "map", Format::Png).path("_period"),
+            Path::new("./map_period.png")
         );
         let e = Figures::new(Path::new("x.pdf")).unwrap_err().to_string();
         assert!(e.contains("invalid plot = x.pdf"), "{e}");

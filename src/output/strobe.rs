@@ -105,7 +105,7 @@ pub fn projection_plot(
     )
 }
 
-/// A time series `(t, value)` as one panel PNG of 1000 x 500 pixels.
+/// A time series `(t, value)` as one panel of 1000 x 500 pixels (PNG or SVG).
 pub fn time_plot(path: &Path, title: &str, ylabel: &str, points: Vec<(f64, f64)>) -> Result<()> {
     line_plots(
         path,

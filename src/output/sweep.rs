@@ -5,7 +5,6 @@ use std::path::Path;
 use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
-use crate::model::{VehicleParams, linear};
 use crate::studies::sweep::{Direction, SweepResult};
 
 /// Header of the sweep CSV.
@@ -82,15 +81,12 @@ pub fn jumps_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result
 /// The transmissibility panel of body (`observable` 0) or wheel (1): per amplitude one
 /// hue, the up sweep solid and the down sweep dashed, multistart attractors as dots; the
 /// linear closed form dotted grey; jumps as vertical lines.
-pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: usize) -> Panel {
+pub fn sweep_panel(result: &SweepResult, observable: usize) -> Panel {
     let name = ["body x1", "wheel x2"][observable.min(1)];
     let mut amplitudes: Vec<f64> = result.points.iter().map(|p| p.phi0).collect();
     amplitudes.sort_by(f64::total_cmp);
     amplitudes.dedup();
     let mut series = Vec::new();
-    let mut freqs: Vec<f64> = result.points.iter().map(|p| p.f).collect();
-    freqs.sort_by(f64::total_cmp);
-    freqs.dedup();
     for (ai, &phi0) in amplitudes.iter().enumerate() {
         let color = PALETTE[ai % PALETTE.len()];
         for (d, style) in [
@@ -131,18 +127,14 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
             });
         }
     }
-    if let (Some(&lo), Some(&hi)) = (freqs.first(), freqs.last()) {
-        let n = 400;
-        let pts = (0..n)
-            .map(|i| {
-                let f = lo * (hi / lo).powf(i as f64 / (n - 1) as f64);
-                let r = linear::frequency_response(vehicle, f);
-                (f, [r.x1.norm(), r.x2.norm()][observable.min(1)])
-            })
-            .collect();
+    if !result.linear.is_empty() {
         series.push(Series {
             name: "linear closed form".into(),
-            points: pts,
+            points: result
+                .linear
+                .iter()
+                .map(|&(f, x1, x2)| (f, if observable == 0 { x1 } else { x2 }))
+                .collect(),
             color: GREY,
             style: Style::Dotted,
         });
@@ -162,13 +154,10 @@ pub fn sweep_panel(result: &SweepResult, vehicle: &VehicleParams, observable: us
 }
 
 /// The sweep plot: body and wheel transmissibility stacked, 1000 x 1100 pixels.
-pub fn sweep_plot(path: &Path, result: &SweepResult, vehicle: &VehicleParams) -> Result<()> {
+pub fn sweep_plot(path: &Path, result: &SweepResult) -> Result<()> {
     line_plots(
         path,
         (1000, 1100),
-        &[
-            sweep_panel(result, vehicle, 0),
-            sweep_panel(result, vehicle, 1),
-        ],
+        &[sweep_panel(result, 0), sweep_panel(result, 1)],
     )
 }

@@ -7,7 +7,7 @@
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::{PeriodOptions, detect_period};
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, Member, Plan, Precision, RunConfig, StepRule};
+use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Member, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams};
@@ -102,17 +102,32 @@ impl ConvergeOptions {
                 ),
             ));
         }
-        if self.p_max < 1 {
-            return Err(QcarError::invalid("p_max", self.p_max, ">= 1"));
+        // The last 4 p_max stroboscopic points are kept for period detection.
+        let most_p = MAX_STROBE_KEEP / 4;
+        if !(1..=most_p).contains(&self.p_max) {
+            return Err(QcarError::invalid(
+                "p_max",
+                self.p_max,
+                format!(">= 1 and <= {most_p}"),
+            ));
         }
-        if self.max_periods < self.transient_periods + self.chunk_periods {
+        // The first run is the transient and a chunk; period indices travel as u32.
+        let first = self
+            .transient_periods
+            .checked_add(self.chunk_periods)
+            .filter(|&p| p < u32::MAX as u64)
+            .ok_or_else(|| {
+                QcarError::invalid(
+                    "transient_periods",
+                    self.transient_periods,
+                    format!("< {} - chunk_periods = {}", u32::MAX, self.chunk_periods),
+                )
+            })?;
+        if self.max_periods < first {
             return Err(QcarError::invalid(
                 "max_periods",
                 self.max_periods,
-                format!(
-                    ">= transient + one chunk = {}",
-                    self.transient_periods + self.chunk_periods
-                ),
+                format!(">= transient_periods + chunk_periods = {first}"),
             ));
         }
         for (name, tol) in [
@@ -297,7 +312,7 @@ pub fn converge(
                 }
                 _ => false,
             };
-            let out_of_budget = done[i] + opts.chunk_periods > opts.max_periods;
+            let out_of_budget = done[i].saturating_add(opts.chunk_periods) > opts.max_periods;
             if converged || out_of_budget {
                 let orbit = match kind {
                     Kind::Periodic(p) => points[points.len() - p..].to_vec(),

@@ -196,23 +196,23 @@ impl MapSpec {
         }
         self.ic_box.validate()?;
         self.mapper.validate()?;
-        // Every bound on a vehicle parameter or on phi0 is a lower one: a bad value of
-        // the axis shows at its lower end.
         let y_min = ys.first().copied().unwrap_or(self.y.min);
         let mut vehicles = Vec::with_capacity(ys.len());
+        match &self.second {
+            SecondAxis::Amplitude => super::positive_amplitude("y_min", y_min)?,
+            SecondAxis::Parameter { phi0, .. } => super::positive_amplitude("phi0", *phi0)?,
+        }
+        // Every bound on a vehicle parameter is a lower one: a bad value of the axis shows
+        // at its lower end.
         for &y in &ys {
-            let (v, phi0) = self.cell_setup(y)?;
-            let valid = v
-                .validate()
-                .and_then(|_| Excitation { phi0, f: 1.0 }.validate());
-            if let Err(QcarError::InvalidParameter { allowed, .. }) = valid {
+            let (v, _) = self.cell_setup(y)?;
+            if let Err(QcarError::InvalidParameter { allowed, .. }) = v.validate() {
                 return Err(QcarError::invalid(
                     "y_min",
                     y_min,
                     format!("{allowed} (the second axis is {})", self.second.column()),
                 ));
             }
-            valid?;
             vehicles.push(v);
         }
         let f_min = self.f.min.min(self.f.max);
@@ -244,6 +244,16 @@ impl MapSpec {
         let c = self.cell_count();
         (index * c / count)..((index + 1) * c / count)
     }
+}
+
+/// What a whole map found: cells with coexisting attractors, members unconverged and
+/// members diverged.
+pub fn summary(cells: &[Cell]) -> (usize, usize, usize) {
+    (
+        cells.iter().filter(|c| c.attractor_count() > 1).count(),
+        cells.iter().map(|c| c.count_of(Kind::Unconverged)).sum(),
+        cells.iter().map(|c| c.count_of(Kind::Diverged)).sum(),
+    )
 }
 
 /// Runs the cells `cells` of the map (all of them: `0..spec.cell_count()`).

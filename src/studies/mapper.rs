@@ -1,4 +1,4 @@
-//! The attractor mapper shared by `map`, `basin` and `sweep --multistart`: it integrates
+//! The attractor mapper shared by maps, basins and multistart sweeps: it integrates
 //! members to their steady states, identifies each (period, orbit, amplitudes) and groups
 //! those on the same attractor, returning labels plus an attractor table, as the mappers
 //! of Attractors.jl do.

@@ -19,6 +19,19 @@ use serde::{Deserialize, Serialize};
 use crate::error::{QcarError, Result};
 use crate::model::State;
 
+/// Checks a ground amplitude that transmissibilities are divided by: finite and > 0 (m).
+pub fn positive_amplitude(field: &str, phi0: f64) -> Result<()> {
+    if phi0.is_finite() && phi0 > 0.0 {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(
+            field,
+            phi0,
+            "finite and > 0 (m): transmissibilities are amplitudes over phi0",
+        ))
+    }
+}
+
 /// How multistart initial conditions are placed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum IcMode {

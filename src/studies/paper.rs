@@ -300,6 +300,7 @@ pub fn run_paper(
 ) -> Result<PaperResult> {
     spec.vehicle.validate()?;
     spec.case.validate()?;
+    super::positive_amplitude("phi0", spec.case.phi0)?;
     let vehicle = spec.vehicle;
     let case = spec.case;
     let modes = linear::modes(&vehicle)?;

@@ -15,7 +15,7 @@ use crate::analysis::attractors::{Attractor, same_attractor};
 use crate::backend::Backend;
 use crate::ensemble::{Ensemble, Member};
 use crate::error::{QcarError, Result};
-use crate::model::{Excitation, VehicleParams};
+use crate::model::{Excitation, VehicleParams, linear};
 
 /// Direction of a continuation sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -78,13 +78,13 @@ impl SweepSpec {
             return Err(QcarError::invalid("phi0", "none", "at least one value"));
         }
         for &phi0 in &self.amplitudes {
-            Excitation { phi0, f: 1.0 }.validate()?;
+            super::positive_amplitude("phi0", phi0)?;
         }
         if self.directions.is_empty() && self.multistart == 0 {
             return Err(QcarError::invalid(
                 "direction",
                 "none",
-                "up, down or both (or --multistart K)",
+                "up, down or both, or multistart initial conditions",
             ));
         }
         self.ic_box.validate()?;
@@ -154,6 +154,39 @@ pub struct SweepResult {
     pub windows: Vec<HysteresisWindow>,
     /// Multistart attractors per (amplitude index, frequency index).
     pub multistart: Vec<((usize, usize), Vec<Attractor>)>,
+    /// The linear closed form over the swept range, 400 log-spaced frequencies:
+    /// `(f Hz, |X1|/phi0, |X2|/phi0)`, the curve the nonlinear response bends away from.
+    pub linear: Vec<(f64, f64, f64)>,
+}
+
+impl SweepResult {
+    /// Frequency-amplitude pairs of the multistart search with coexisting attractors.
+    pub fn multistable_pairs(&self) -> usize {
+        self.multistart
+            .iter()
+            .filter(|(_, a)| a.iter().filter(|x| x.kind.is_attractor()).count() > 1)
+            .count()
+    }
+
+    /// Steady states that are not attractors (unconverged or diverged).
+    pub fn unsettled(&self) -> usize {
+        self.points
+            .iter()
+            .filter(|p| !p.steady.features.kind.is_attractor())
+            .count()
+    }
+}
+
+/// The linear closed form `(f, |X1|/phi0, |X2|/phi0)` at `n` log-spaced frequencies from
+/// `lo` to `hi` (Hz).
+pub fn linear_curve(vehicle: &VehicleParams, lo: f64, hi: f64, n: usize) -> Vec<(f64, f64, f64)> {
+    (0..n)
+        .map(|i| {
+            let f = lo * (hi / lo).powf(i as f64 / (n.max(2) - 1) as f64);
+            let r = linear::frequency_response(vehicle, f);
+            (f, r.x1.norm(), r.x2.norm())
+        })
+        .collect()
 }
 
 struct Sweep {
@@ -343,10 +376,12 @@ pub fn run_sweep(
             }
         }
     }
+    let (lo, hi) = (spec.frequencies[0], spec.frequencies[n - 1]);
     Ok(SweepResult {
         points,
         jumps,
         windows,
         multistart,
+        linear: linear_curve(&spec.vehicle, lo, hi.max(lo), 400),
     })
 }

@@ -1,4 +1,6 @@
-//! Helpers shared by the integration tests: loading the reference data in tests/data.
+//! Helpers shared by the integration tests: running the binary, loading the reference
+//! data in tests/data, opening a GPU that runs a precision (or skipping with the reason),
+//! and comparing results bit for bit.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};

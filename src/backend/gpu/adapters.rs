@@ -5,7 +5,7 @@ use crate::error::{QcarError, Result};
 /// What `qcar devices` shows of one adapter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdapterSummary {
-    /// Position in the enumeration (what `--adapter INDEX` refers to).
+    /// Position in the enumeration (what an adapter selector's index refers to).
     pub index: usize,
     /// Adapter name.
     pub name: String,

@@ -14,6 +14,8 @@ pub struct DeviceLimits {
     pub adapter: String,
     /// Bytes of any one storage binding.
     pub binding_bytes: u64,
+    /// Bytes of any one buffer (the read-back copy holds three bindings' worth).
+    pub buffer_bytes: u64,
     /// Workgroups per dispatch dimension.
     pub max_workgroups: u64,
     /// Invocations per workgroup.
@@ -61,9 +63,12 @@ pub fn plan_batches(
     let per_member = BatchBytes::new(1, slots, 0, 0, precision).total()
         - BatchBytes::new(0, slots, 0, 0, precision).total();
     let by_binding = limit / widest;
+    let read_back = BatchBytes::new(1, slots, 0, 0, precision).read_back;
+    let by_read_back = limits.buffer_bytes / read_back.max(1);
     let by_budget = limits.max_batch_bytes / per_member.max(1);
     let by_dispatch = limits.max_workgroups * limits.workgroup_size as u64;
     let cap = by_binding
+        .min(by_read_back)
         .min(by_dispatch)
         .min(by_budget.max(1))
         .min(u32::MAX as u64) as usize;
@@ -202,6 +207,7 @@ mod tests {
         DeviceLimits {
             adapter: "test".into(),
             binding_bytes,
+            buffer_bytes: 1 << 40,
             max_workgroups: 65535,
             workgroup_size: 64,
             max_batch_bytes,
@@ -251,6 +257,14 @@ mod tests {
         .unwrap();
         assert!(b.iter().all(|b| b.members.len() <= 100));
         assert_eq!(b.len(), 10);
+        // A buffer limit that holds the read-back copy of 50 members.
+        let read_back = BatchBytes::new(1, slots, 0, 0, Precision::F32).read_back;
+        let small = DeviceLimits {
+            buffer_bytes: 50 * read_back,
+            ..limits(1 << 30, 1 << 30)
+        };
+        let b = plan_batches(&steps, slots, 2, Precision::F32, &small).unwrap();
+        assert!(b.iter().all(|b| b.members.len() <= 50));
     }
 
     #[test]

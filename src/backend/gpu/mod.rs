@@ -122,13 +122,6 @@ impl GpuBackend {
         adapters::is_hardware(&self.device.info)
     }
 
-    /// The most device memory the allocator held during the last run (with every buffer
-    /// of a batch and its read-back copy alive), bytes; `None` before a run or where the
-    /// graphics API does not report it (GL, Metal).
-    pub fn peak_device_bytes(&self) -> Option<u64> {
-        self.peak_bytes.lock().ok().and_then(|p| *p)
-    }
-
     /// Bytes of any one storage binding this backend allows itself (the adapter's limit,
     /// or [`GpuOptions::max_binding_bytes`] below it).
     pub fn max_binding_bytes(&self) -> u64 {
@@ -144,6 +137,7 @@ impl GpuBackend {
                 .options
                 .max_binding_bytes
                 .map_or(own, |cap| own.min(cap)),
+            buffer_bytes: l.max_buffer_size,
             max_workgroups: l.max_compute_workgroups_per_dimension as u64,
             workgroup_size: self.options.workgroup_size,
             max_batch_bytes: self.options.max_batch_bytes,
@@ -171,6 +165,13 @@ impl Backend for GpuBackend {
             max_steps_per_period: MAX_STEPS_PER_PERIOD,
             adapter: Some(self.device.info.name.clone()),
         }
+    }
+
+    /// The most device memory the allocator held during the last run (with every buffer
+    /// of a batch and its read-back copy alive); `None` before a run or where the graphics
+    /// API does not report it (GL, Metal).
+    fn peak_device_bytes(&self) -> Option<u64> {
+        self.peak_bytes.lock().ok().and_then(|p| *p)
     }
 
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
