@@ -322,3 +322,33 @@ fn failed_run_leaves_no_partial_file() {
     assert!(stderr(&o).contains("missing/x.csv"), "{}", stderr(&o));
     assert!(files(dir.path()).is_empty());
 }
+
+#[test]
+fn orbit_prints_the_multipliers_and_writes_its_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(&["orbit", "--out", "o.csv"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("period-1 orbit at f = 1 Hz"), "{text}");
+    assert!(text.contains("stable: max |mu| = 8.13"), "{text}");
+    assert!(text.contains("Liouville: det DP = 4.599"), "{text}");
+    let csv = std::fs::read_to_string(dir.path().join("o.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "f_hz,phi0_m,period,x1_m,v1_m_s,x2_m,v2_m_s,amp_x1_m,amp_x2_m,amp_travel_m,\
+amp_tyre_force_n,amp_body_acc_m_s2,stable,mu1_re,mu1_im,mu2_re,mu2_im,mu3_re,mu3_im,\
+mu4_re,mu4_im,det_monodromy,residual"
+    );
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(row[12], "true");
+    assert!(dir.path().join("o.meta.json").exists());
+    // Bad input names the flag.
+    let o = qcar(&["orbit", "--period", "0"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("invalid --period = 0"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -12,6 +12,7 @@ mod flags;
 mod info;
 mod map;
 mod merge;
+mod orbit;
 mod paper;
 mod simulate;
 mod strobe;
@@ -69,6 +70,9 @@ pub enum Command {
     /// Basins of attraction in a plane of initial states.
     #[command(allow_negative_numbers = true)]
     Basin(basin::BasinArgs),
+    /// A periodic orbit by Newton's method: fixed point, Floquet multipliers, stability.
+    #[command(allow_negative_numbers = true)]
+    Orbit(orbit::OrbitArgs),
     /// Merge the shard files of a map or basin into the outputs of a whole run.
     Merge(merge::MergeArgs),
     /// List the GPU adapters wgpu reaches.
@@ -153,6 +157,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Strobe(a) => strobe::strobe(&a, &out),
         Command::Map(a) => map::map(&a, &out),
         Command::Basin(a) => basin::basin(&a, &out),
+        Command::Orbit(a) => orbit::orbit(&a, &out),
         Command::Merge(a) => merge::merge(&a, &out),
         Command::Devices(a) => devices::devices(&a, &out),
         Command::Bench(a) => bench::bench(&a, &out),

@@ -6,6 +6,7 @@ pub mod dimensionless;
 pub mod dop853;
 pub mod forcing;
 pub mod rk4;
+pub mod tangent;
 
 pub use dop853::Dop853Options;
 pub use forcing::ForcingTable;

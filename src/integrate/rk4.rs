@@ -8,7 +8,9 @@
 
 use super::forcing::ForcingTable;
 use super::{MemberStatus, Observer};
-use crate::model::{Coefficients, Excitation, Forces, State, VehicleParams, is_runaway};
+use crate::model::{
+    Coefficients, Excitation, Forces, Matrix, State, VehicleParams, is_runaway, jacobian_of,
+};
 
 /// What RK4 on the phase grid needs of one member's forcing: its amplitudes and step
 /// sizes. Every engine takes them from here, so the frequency-to-constants conversion is
@@ -122,6 +124,41 @@ impl<'a> Rk4Member<'a> {
         (next, f)
     }
 
+    /// One step like [`Rk4Member::step`] (the same state, bit for bit), carrying the tangent
+    /// `tangent` (`d y / d y0`) through the same stages: the result is the exact Jacobian
+    /// of the discrete step applied to it, `K_s = J(y_s) (Y + a_s K_(s-1))` with the
+    /// stage states `y_s` of the step.
+    #[inline(always)]
+    pub fn step_with_tangent(&self, y: &State, tangent: &Matrix, i: u32) -> (State, Matrix) {
+        let c = &self.coeffs;
+        let m = &self.member;
+        let j = 2 * i as usize;
+        let (phi0, phid0) = self.ground(j);
+        let (phim, phidm) = self.ground(j + 1);
+        let (phi1, phid1) = self.ground(j + 2);
+        // The state's stages, as rk4_step_from_k1 takes them.
+        let k1 = c.derivative(y, phi0, phid0);
+        let y2 = axpy(y, m.hh, &k1);
+        let k2 = c.derivative(&y2, phim, phidm);
+        let y3 = axpy(y, m.hh, &k2);
+        let k3 = c.derivative(&y3, phim, phidm);
+        let y4 = axpy(y, m.h, &k3);
+        let k4 = c.derivative(&y4, phi1, phid1);
+        let next =
+            std::array::from_fn(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
+        // The tangent's, with the Jacobian at each stage state.
+        let t1 = mat_mul(&jacobian_of(c, y, phi0), tangent);
+        let t2 = mat_mul(&jacobian_of(c, &y2, phim), &mat_axpy(tangent, m.hh, &t1));
+        let t3 = mat_mul(&jacobian_of(c, &y3, phim), &mat_axpy(tangent, m.hh, &t2));
+        let t4 = mat_mul(&jacobian_of(c, &y4, phi1), &mat_axpy(tangent, m.h, &t3));
+        let next_tangent = std::array::from_fn(|r| {
+            std::array::from_fn(|q| {
+                tangent[r][q] + m.h6 * (t1[r][q] + 2.0 * t2[r][q] + 2.0 * t3[r][q] + t4[r][q])
+            })
+        });
+        (next, next_tangent)
+    }
+
     /// True when the state is not finite or |x1| or |x2| exceeds the runaway limit.
     #[inline(always)]
     pub fn is_runaway(&self, y: &State) -> bool {
@@ -184,6 +221,22 @@ pub fn rk4_step_from_k1(
     let k3 = rate(&axpy(y, hh, &k2), j + 1);
     let k4 = rate(&axpy(y, h, &k3), j + 2);
     std::array::from_fn(|c| y[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c]))
+}
+
+/// `a b` for 4x4 matrices.
+#[inline(always)]
+pub fn mat_mul(a: &Matrix, b: &Matrix) -> Matrix {
+    std::array::from_fn(|r| {
+        std::array::from_fn(|c| {
+            a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c] + a[r][3] * b[3][c]
+        })
+    })
+}
+
+/// `y + a k` for 4x4 matrices.
+#[inline(always)]
+fn mat_axpy(y: &Matrix, a: f64, k: &Matrix) -> Matrix {
+    std::array::from_fn(|r| std::array::from_fn(|c| y[r][c] + a * k[r][c]))
 }
 
 #[inline(always)]

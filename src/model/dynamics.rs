@@ -143,6 +143,33 @@ impl Coefficients {
     }
 }
 
+/// The Jacobian of the time derivative with respect to the state, `J[r][c] = d y'_r / d y_c`
+/// (1/s^2 and 1/s entries), from the tangent stiffnesses `ks + 3 es d^2` and `kt + 3 et e^2`.
+pub fn jacobian_of(c: &Coefficients, y: &State, phi: f64) -> Matrix {
+    let d = y[0] - y[2];
+    let e = y[2] - phi;
+    let ks = c.k_s + 3.0 * c.e_s * d * d;
+    let kt = c.k_t + 3.0 * c.e_t * e * e;
+    let (im, iw) = (c.inv_m_body, c.inv_m_wheel);
+    [
+        [0.0, 1.0, 0.0, 0.0],
+        [-ks * im, -c.b_s * im, ks * im, c.b_s * im],
+        [0.0, 0.0, 0.0, 1.0],
+        [ks * iw, c.b_s * iw, -(ks + kt) * iw, -(c.b_s + c.b_t) * iw],
+    ]
+}
+
+/// A 4x4 matrix, row-major (the tangent of the state, `Y[r][c] = d y_r / d y0_c`).
+pub type Matrix = [[f64; 4]; 4];
+
+impl Coefficients {
+    /// The trace of the Jacobian, `-(bs/M + (bs + bt)/m)` (1/s), the same at every state:
+    /// by Liouville's formula a flow over a time `t` scales volumes by `exp(trace t)`.
+    pub fn jacobian_trace(&self) -> f64 {
+        -(self.b_s * self.inv_m_body + (self.b_s + self.b_t) * self.inv_m_wheel)
+    }
+}
+
 /// Number of tracked observables.
 pub const N_OBSERVABLES: usize = 5;
 

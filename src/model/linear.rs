@@ -79,6 +79,20 @@ pub fn fastest_mode_hz(p: &VehicleParams) -> Result<f64> {
     Ok(m.iter().map(|m| m.f_undamped_hz).fold(0.0, f64::max))
 }
 
+/// Largest undamped natural frequency, Hz, of the model linearised about a suspension
+/// deflection `d` and a tyre deflection `e` (m): the tangent stiffnesses `ks + 3 es d^2`
+/// and `kt + 3 et e^2` (where one would soften below the linear value, the linear value:
+/// the step rule needs the stiffest). This is what RK4's step must resolve on a
+/// large-amplitude orbit.
+pub fn fastest_tangent_mode_hz(p: &VehicleParams, d: f64, e: f64) -> Result<f64> {
+    let tangent = VehicleParams {
+        k_s: (p.k_s + 3.0 * p.e_s * d * d).max(p.k_s),
+        k_t: (p.k_t + 3.0 * p.e_t * e * e).max(p.k_t),
+        ..*p
+    };
+    fastest_mode_hz(&tangent)
+}
+
 /// Complex steady-state response per metre of ground amplitude at one frequency.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearResponse {

@@ -10,8 +10,8 @@ pub mod params;
 
 pub use dimensionless::{Dimensionless, Groups};
 pub use dynamics::{
-    Coefficients, Forces, KernelConstants, N_OBSERVABLES, OBSERVABLE_COLUMNS, State, is_runaway,
-    observables,
+    Coefficients, Forces, KernelConstants, Matrix, N_OBSERVABLES, OBSERVABLE_COLUMNS, State,
+    is_runaway, jacobian_of, observables,
 };
 pub use params::{
     Excitation, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams, param_column, param_unit,

@@ -9,6 +9,7 @@ pub mod csv_out;
 pub mod ensemble;
 pub mod map;
 pub mod meta;
+pub mod orbit;
 pub mod paper;
 pub mod plot;
 pub mod shard;

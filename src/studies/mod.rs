@@ -7,6 +7,7 @@ pub mod basin;
 pub mod converge;
 pub mod map;
 pub mod mapper;
+pub mod orbit;
 pub mod paper;
 pub mod strobe;
 pub mod sweep;

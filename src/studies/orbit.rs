@@ -1,0 +1,340 @@
+//! Periodic orbits and their stability: Newton's method on `P^K(y) - y = 0` with the
+//! exact Jacobian of the discrete stroboscopic map (`integrate::tangent`), and the
+//! Floquet multipliers of the converged orbit, with the Liouville check
+//! `det DP = exp(trace(J) K T)`.
+
+use nalgebra::{Complex, Matrix4, Vector4};
+
+use crate::analysis::Extrema;
+use crate::error::{QcarError, Result};
+use crate::integrate::tangent::{IDENTITY, monodromy};
+use crate::integrate::{
+    DEFAULT_MIN_STEPS_PER_PERIOD, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus, Observer,
+    Rk4Member, STEPS_PER_FAST_PERIOD,
+};
+use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, linear};
+
+/// What orbit to look for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrbitSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// The forcing.
+    pub excitation: Excitation,
+    /// The period `K`, in forcing periods.
+    pub period: usize,
+    /// Where Newton starts; `None`: the state settled by integrating from rest.
+    pub y0: Option<State>,
+    /// Steps per forcing period; `None`: from the tangent stiffness of the settled orbit
+    /// ([`tangent_steps`]).
+    pub steps_per_period: Option<u32>,
+}
+
+impl OrbitSpec {
+    /// Checks the specification.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        self.excitation.validate()?;
+        if !(1..=64).contains(&self.period) {
+            return Err(QcarError::invalid("period", self.period, ">= 1 and <= 64"));
+        }
+        if let Some(y) = self.y0
+            && !y.iter().all(|v| v.is_finite())
+        {
+            return Err(QcarError::invalid(
+                "y0",
+                format!("{y:?}"),
+                "four finite numbers x1,v1,x2,v2 (m, m/s)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A periodic orbit found by Newton's method, and its stability.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Orbit {
+    /// The forcing.
+    pub excitation: Excitation,
+    /// Its period, in forcing periods.
+    pub period: usize,
+    /// RK4 steps per forcing period of the map it is a fixed point of.
+    pub steps_per_period: u32,
+    /// The fixed point of `P^K`: the state at phase 0, m and m/s.
+    pub fixed_point: State,
+    /// The monodromy `D(P^K)` at the fixed point.
+    pub monodromy: Matrix,
+    /// Its eigenvalues, the Floquet multipliers, largest modulus first.
+    pub multipliers: [Complex<f64>; 4],
+    /// `det DP`.
+    pub det_monodromy: f64,
+    /// What Liouville's formula says it must be: `exp(-(bs/M + (bs + bt)/m) K T)`.
+    pub liouville: f64,
+    /// `|P^K(y) - y|` at the fixed point, relative to `|y|` (m and m/s together).
+    pub residual: f64,
+    /// Newton iterations taken.
+    pub iterations: usize,
+    /// Minima of x1, x2, travel, tyre force, body acceleration over the orbit.
+    pub min: [f64; N_OBSERVABLES],
+    /// Maxima of the same.
+    pub max: [f64; N_OBSERVABLES],
+}
+
+impl Orbit {
+    /// The largest multiplier modulus.
+    pub fn max_abs_multiplier(&self) -> f64 {
+        self.multipliers[0].norm()
+    }
+
+    /// Asymptotically stable: every multiplier inside the unit circle.
+    pub fn is_stable(&self) -> bool {
+        self.max_abs_multiplier() < 1.0
+    }
+
+    /// `(max - min)/2` of each observable over the orbit.
+    pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
+        std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
+    }
+}
+
+/// The Floquet multipliers of a monodromy matrix, largest modulus first (ties by
+/// argument, so conjugate pairs keep a fixed order).
+pub fn multipliers(m: &Matrix) -> [Complex<f64>; 4] {
+    let a = Matrix4::from_fn(|r, c| m[r][c]);
+    let e = a.complex_eigenvalues();
+    let mut v: Vec<Complex<f64>> = e.iter().copied().collect();
+    v.sort_by(|p, q| q.norm().total_cmp(&p.norm()).then(q.im.total_cmp(&p.im)));
+    [v[0], v[1], v[2], v[3]]
+}
+
+fn det(m: &Matrix) -> f64 {
+    Matrix4::from_fn(|r, c| m[r][c]).determinant()
+}
+
+fn norm(y: &State) -> f64 {
+    y.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// Steps per forcing period for an orbit whose suspension and tyre deflections reach `d`
+/// and `e` (m): `max(400, ceil(60 f_fast / f))` with `f_fast` the fastest mode of the
+/// tangent stiffnesses there, which at large amplitude is well above the linear one.
+pub fn tangent_steps(vehicle: &VehicleParams, f: f64, d: f64, e: f64) -> Result<u32> {
+    let f_fast = linear::fastest_tangent_mode_hz(vehicle, d, e)?;
+    let n = (STEPS_PER_FAST_PERIOD * f_fast / f).ceil();
+    if !(n.is_finite() && n <= MAX_STEPS_PER_PERIOD as f64) {
+        return Err(QcarError::invalid(
+            "f",
+            f,
+            format!("a frequency whose period takes at most {MAX_STEPS_PER_PERIOD} RK4 steps"),
+        ));
+    }
+    Ok((n as u32).max(DEFAULT_MIN_STEPS_PER_PERIOD))
+}
+
+/// The extremes of the observables over `periods` periods from `y` (the step's starting
+/// states, as the ensemble engines sample them).
+pub fn orbit_extremes(
+    member: &Rk4Member<'_>,
+    coeffs: &Coefficients,
+    y: &State,
+    periods: u64,
+) -> Extrema {
+    struct Sampler<'a> {
+        coeffs: &'a Coefficients,
+        extrema: Extrema,
+        last: u64,
+    }
+    impl Observer for Sampler<'_> {
+        fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
+            // The state after step n starts step n + 1 (the last end state is the start).
+            if n + 1 < self.last {
+                let f = self.coeffs.forces(y, phi, phid);
+                self.extrema
+                    .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+            }
+        }
+    }
+    let n = member.steps_per_period() as u64;
+    let mut s = Sampler {
+        coeffs,
+        extrema: Extrema::new(),
+        last: periods * n,
+    };
+    // The first sample is the start state itself.
+    let (phi, phid) = member.ground(0);
+    let f = coeffs.forces(y, phi, phid);
+    s.extrema
+        .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+    let mut z = *y;
+    member.run(&mut z, periods, &mut s);
+    s.extrema
+}
+
+/// Newton's method on `G(y) = P^K(y) - y` from `y`, with `G'(y) = D(P^K) - I`: the state,
+/// the monodromy at it, the relative residual and the iterations. Steps that would raise
+/// the residual are halved.
+pub fn newton(
+    member: &Rk4Member<'_>,
+    y: &State,
+    period: u64,
+    tolerance: f64,
+    max_iterations: usize,
+) -> Result<(State, Matrix, f64, usize)> {
+    let mut y = *y;
+    let residual_of = |y: &State| -> Result<(State, Matrix, f64)> {
+        let (p, m, status) = monodromy(member, y, period);
+        if status != MemberStatus::Ok {
+            return Err(QcarError::Integration(format!(
+                "the orbit search ran away from {y:?}"
+            )));
+        }
+        let g: State = std::array::from_fn(|c| p[c] - y[c]);
+        Ok((g, m, norm(&g) / norm(y).max(1e-300)))
+    };
+    let (mut g, mut m, mut r) = residual_of(&y)?;
+    for iteration in 0..max_iterations {
+        if r <= tolerance {
+            return Ok((y, m, r, iteration));
+        }
+        let jac = Matrix4::from_fn(|a, b| m[a][b] - IDENTITY[a][b]);
+        let rhs = Vector4::from_fn(|a, _| -g[a]);
+        let delta = jac.lu().solve(&rhs).ok_or_else(|| {
+            QcarError::Integration("Newton's matrix DP - I is singular (a fold?)".into())
+        })?;
+        let mut step = 1.0;
+        loop {
+            let trial: State = std::array::from_fn(|c| y[c] + step * delta[c]);
+            let last_try = step <= 1.0 / 64.0;
+            match residual_of(&trial) {
+                Ok((tg, tm, tr)) if tr < r || last_try => {
+                    (y, g, m, r) = (trial, tg, tm, tr);
+                    break;
+                }
+                Err(e) if last_try => return Err(e),
+                _ => step *= 0.5,
+            }
+        }
+    }
+    if r <= tolerance {
+        return Ok((y, m, r, max_iterations));
+    }
+    Err(QcarError::Integration(format!(
+        "Newton's method did not converge in {max_iterations} iterations (residual {r:.1e})"
+    )))
+}
+
+/// Relative residual at which Newton stops.
+pub const NEWTON_TOLERANCE: f64 = 1e-12;
+
+/// Finds the period-`K` orbit of `spec` and its multipliers.
+pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
+    spec.validate()?;
+    let exc = spec.excitation;
+    let v = spec.vehicle;
+    let coeffs = Coefficients::from(&v);
+    let k = spec.period as u64;
+    // A first step count from the linear modes (or as asked), then the orbit's own.
+    let linear_n = tangent_steps(&v, exc.f, 0.0, 0.0)?;
+    let first_n = spec.steps_per_period.unwrap_or(linear_n);
+    let start = match spec.y0 {
+        Some(y) => y,
+        None => settle(&v, &exc, first_n, k, [0.0; 4])?,
+    };
+    let solve = |n: u32, start: State| -> Result<(State, Matrix, f64, usize)> {
+        let table = ForcingTable::new(n);
+        let member = Rk4Member::new(&v, &exc, &table);
+        // Newton from the start; from a given state that is not near an orbit, after
+        // integrating from it until it settles.
+        match newton(&member, &start, k, NEWTON_TOLERANCE, 40) {
+            Ok(found) => Ok(found),
+            Err(_) if spec.y0.is_some() => {
+                let settled = settle(&v, &exc, n, k, start)?;
+                newton(&member, &settled, k, NEWTON_TOLERANCE, 40)
+            }
+            Err(e) => Err(e),
+        }
+    };
+    let mut n = first_n;
+    let mut found = solve(n, start)?;
+    if spec.steps_per_period.is_none() {
+        // The orbit's deflections stiffen the springs: resolve its fastest tangent mode.
+        let table = ForcingTable::new(n);
+        let member = Rk4Member::new(&v, &exc, &table);
+        let x = orbit_extremes(&member, &coeffs, &found.0, k);
+        let d = x.max[2].abs().max(x.min[2].abs());
+        // The tyre deflection is at most its force over the linear stiffness.
+        let e = x.max[3].abs().max(x.min[3].abs()) / v.k_t;
+        let needed = tangent_steps(&v, exc.f, d, e)?;
+        if needed > n {
+            n = needed;
+            found = solve(n, found.0)?;
+        }
+    }
+    let (y, m, residual, iterations) = found;
+    let table = ForcingTable::new(n);
+    let member = Rk4Member::new(&v, &exc, &table);
+    let x = orbit_extremes(&member, &coeffs, &y, k);
+    Ok(Orbit {
+        excitation: exc,
+        period: spec.period,
+        steps_per_period: n,
+        fixed_point: y,
+        monodromy: m,
+        multipliers: multipliers(&m),
+        det_monodromy: det(&m),
+        liouville: (coeffs.jacobian_trace() * k as f64 * exc.period()).exp(),
+        residual,
+        iterations,
+        min: x.min,
+        max: x.max,
+    })
+}
+
+/// Integrates from `y0` until the state repeats every `k` periods to 1e-6 (at most 20000
+/// periods), the start of Newton's method.
+fn settle(v: &VehicleParams, exc: &Excitation, n: u32, k: u64, y0: State) -> Result<State> {
+    let table = ForcingTable::new(n);
+    let member = Rk4Member::new(v, exc, &table);
+    let mut y = y0;
+    let mut previous = y;
+    for _ in 0..(20000 / k.max(1)) {
+        if member.run(&mut y, k, &mut ()) != MemberStatus::Ok {
+            return Err(QcarError::Integration(format!(
+                "the member runs away at f = {} Hz, phi0 = {} m before it settles",
+                exc.f, exc.phi0
+            )));
+        }
+        let moved: f64 = y
+            .iter()
+            .zip(&previous)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        if moved <= 1e-6 * norm(&y).max(1e-300) {
+            return Ok(y);
+        }
+        previous = y;
+    }
+    // Not settled (quasi-periodic or chaotic, or a slow transient): Newton decides.
+    Ok(y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tangent_step_leaves_the_state_as_the_plain_step() {
+        let table = ForcingTable::new(400);
+        let v = VehicleParams::default();
+        let member = Rk4Member::new(&v, &Excitation { phi0: 1.0, f: 0.8 }, &table);
+        let mut y = [0.3, -2.0, 0.1, 4.0];
+        let mut t = IDENTITY;
+        for i in 0..400 {
+            let plain = member.step(&y, i);
+            let (next, nt) = member.step_with_tangent(&y, &t, i);
+            assert_eq!(plain, next);
+            (y, t) = (next, nt);
+        }
+    }
+}

@@ -1,0 +1,176 @@
+//! Periodic orbits and their Floquet multipliers, each against something independent:
+//! the linear closed form `mu = exp(lambda T)`, Liouville's identity, central finite
+//! differences of the stroboscopic map, and the period the ensemble finds.
+
+use qcar::integrate::tangent::monodromy;
+use qcar::integrate::{ForcingTable, Rk4Member};
+use qcar::model::{Excitation, VehicleParams, linear};
+use qcar::studies::orbit::{OrbitSpec, find_orbit};
+
+fn spec(vehicle: VehicleParams, f: f64, phi0: f64) -> OrbitSpec {
+    OrbitSpec {
+        vehicle,
+        excitation: Excitation { phi0, f },
+        period: 1,
+        y0: None,
+        steps_per_period: None,
+    }
+}
+
+/// Without the cubic terms `DP = exp(A T)`: the multipliers are `exp(lambda_i T)` of the
+/// state matrix's eigenvalues (to RK4's truncation, made small with many steps).
+#[test]
+fn linear_multipliers_are_the_exponentials_of_the_eigenvalues() {
+    let linear_vehicle = VehicleParams {
+        e_s: 0.0,
+        e_t: 0.0,
+        ..VehicleParams::default()
+    };
+    for f in [0.7, 1.0, 3.0] {
+        let orbit = find_orbit(&OrbitSpec {
+            steps_per_period: Some(12000),
+            ..spec(linear_vehicle, f, 0.05)
+        })
+        .unwrap();
+        let a = linear::state_matrix(&linear_vehicle);
+        let mut want: Vec<_> = a
+            .complex_eigenvalues()
+            .iter()
+            .map(|l| (l / f).exp())
+            .collect();
+        want.sort_by(|p, q| q.norm().total_cmp(&p.norm()).then(q.im.total_cmp(&p.im)));
+        for (got, w) in orbit.multipliers.iter().zip(&want) {
+            let e = (got - w).norm() / w.norm();
+            eprintln!("f = {f}: mu {got:.6e} vs exp(lambda T) {w:.6e}: {e:.1e}");
+            assert!(e <= 1e-8, "f = {f}: {got} vs {w}");
+        }
+        assert!(orbit.is_stable());
+        assert!(orbit.residual <= 1e-12);
+    }
+}
+
+/// Liouville: `det DP = exp(-(bs/M + (bs + bt)/m) T)` whatever the amplitude. The
+/// discrete map meets it to its truncation error, which falls with the fourth power of
+/// the step: doubling N divides the error by about 16.
+#[test]
+fn the_monodromy_obeys_liouville() {
+    let v = VehicleParams::default();
+    for (f, phi0) in [(1.0, 0.05), (0.8, 1.0), (1.2, 1.0), (5.0, 0.5), (12.0, 0.3)] {
+        let first = find_orbit(&spec(v, f, phi0)).unwrap();
+        let mut errors = Vec::new();
+        let mut y0 = first.fixed_point;
+        for scale in [1, 2, 4] {
+            let n = first.steps_per_period * scale;
+            let orbit = find_orbit(&OrbitSpec {
+                y0: Some(y0),
+                steps_per_period: Some(n),
+                ..spec(v, f, phi0)
+            })
+            .unwrap();
+            y0 = orbit.fixed_point;
+            errors.push((orbit.det_monodromy / orbit.liouville - 1.0).abs());
+            // The product of the multipliers is the determinant.
+            let product = orbit
+                .multipliers
+                .iter()
+                .fold(nalgebra::Complex::new(1.0, 0.0), |p, m| p * m);
+            assert!((product.re / orbit.det_monodromy - 1.0).abs() <= 1e-8);
+            assert!(product.im.abs() <= 1e-8 * orbit.det_monodromy.abs());
+        }
+        eprintln!(
+            "f = {f} Hz, phi0 = {phi0} m, N = {}: |det DP / Liouville - 1| = {:.1e}, {:.1e}, {:.1e} at N, 2N, 4N",
+            first.steps_per_period, errors[0], errors[1], errors[2]
+        );
+        assert!(errors[0] <= 2e-4, "{errors:?}");
+        for w in errors.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(
+                (12.0..=20.0).contains(&ratio) || w[1] <= 1e-10,
+                "order: {errors:?}"
+            );
+        }
+    }
+}
+
+/// The monodromy is the Jacobian of the stroboscopic map: central finite differences of
+/// the map agree with it.
+#[test]
+fn the_monodromy_is_the_jacobian_of_the_stroboscopic_map() {
+    let v = VehicleParams::default();
+    for (f, phi0) in [(0.8, 1.0), (1.0, 0.05), (6.0, 0.4)] {
+        let exc = Excitation { phi0, f };
+        let orbit = find_orbit(&spec(v, f, phi0)).unwrap();
+        let table = ForcingTable::new(orbit.steps_per_period);
+        let member = Rk4Member::new(&v, &exc, &table);
+        let y = orbit.fixed_point;
+        let (_, dp, _) = monodromy(&member, &y, 1);
+        let scale: f64 = dp.iter().flatten().map(|x| x.abs()).fold(0.0, f64::max);
+        let mut worst = 0.0f64;
+        for c in 0..4 {
+            let eps = 1e-6 * y[c].abs().max(1e-3);
+            let mut plus = y;
+            let mut minus = y;
+            plus[c] += eps;
+            minus[c] -= eps;
+            let (p, _, _) = monodromy(&member, &plus, 1);
+            let (m, _, _) = monodromy(&member, &minus, 1);
+            for r in 0..4 {
+                let fd = (p[r] - m[r]) / (2.0 * eps);
+                worst = worst.max((fd - dp[r][c]).abs() / scale);
+            }
+        }
+        eprintln!("f = {f} Hz, phi0 = {phi0} m: monodromy vs finite differences {worst:.1e}");
+        assert!(worst <= 1e-6, "{worst:e}");
+    }
+}
+
+/// At the paper's case (1 Hz, 0.05 m) the orbit is period 1 and stable, its fixed point
+/// the one the reference data settles on, its body pair of modulus about 0.81.
+#[test]
+fn the_case_study_orbit_is_stable_with_the_documented_multipliers() {
+    let orbit = find_orbit(&spec(VehicleParams::default(), 1.0, 0.05)).unwrap();
+    assert!(orbit.is_stable());
+    let body = orbit.multipliers[0].norm();
+    assert!((body - 0.81).abs() < 0.01, "{:?}", orbit.multipliers);
+    assert_eq!(orbit.multipliers[0].norm(), orbit.multipliers[1].norm());
+    // tests/data/strobe_1hz.csv ends on the fixed point (to the data's accuracy).
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/strobe_1hz.csv"),
+    )
+    .unwrap();
+    let last: Vec<f64> = text
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    for c in 0..4 {
+        assert!(
+            (orbit.fixed_point[c] - last[c]).abs() <= 1e-5 * last[c].abs(),
+            "{:?} vs {last:?}",
+            orbit.fixed_point
+        );
+    }
+}
+
+/// Inside the body resonance's window at 1 m, Newton from rest finds the lower branch and
+/// from the upper branch's basin the upper one; both stable, with very different
+/// amplitudes.
+#[test]
+fn both_stable_branches_of_the_hysteresis_window() {
+    let v = VehicleParams::default();
+    let lower = find_orbit(&spec(v, 0.8, 1.0)).unwrap();
+    let upper = find_orbit(&OrbitSpec {
+        y0: Some([-20.0, -128.57142857142858, 0.0, 0.0]),
+        ..spec(v, 0.8, 1.0)
+    })
+    .unwrap();
+    // Newton from a state that is not on the orbit needs a settled start: integrate first.
+    assert!(
+        lower.is_stable() && upper.is_stable(),
+        "{lower:?} {upper:?}"
+    );
+    assert!(upper.amplitudes()[0] > 10.0 * lower.amplitudes()[0]);
+}
