@@ -174,3 +174,137 @@ fn both_stable_branches_of_the_hysteresis_window() {
     );
     assert!(upper.amplitudes()[0] > 10.0 * lower.amplitudes()[0]);
 }
+
+/// The branch at 1 m from 0.3 to 3 Hz passes through both folds of the body resonance;
+/// they are where the independent reference continuation puts them (to 1e-4), the middle
+/// branch between them is unstable, and doubling the steps per period moves them little.
+#[test]
+fn continuation_finds_the_folds_of_the_reference() {
+    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    let t = std::time::Instant::now();
+    let branch = continue_branch(&ContinuationSpec {
+        vehicle: VehicleParams::default(),
+        parameter: Parameter::Frequency { phi0: 1.0 },
+        range: (0.3, 3.0),
+        period: 1,
+        start: None,
+        steps_per_period: None,
+        max_points: 2000,
+        switch_at_period_doubling: false,
+    })
+    .unwrap();
+    eprintln!(
+        "{} points, {} events in {:.2} s",
+        branch.points.len(),
+        branch.events.len(),
+        t.elapsed().as_secs_f64()
+    );
+    for e in &branch.events {
+        eprintln!(
+            "{} at f = {:.9} Hz (x1 amplitude {:.4} m), with 2N: {:?}",
+            e.kind.label(),
+            e.point.excitation.f,
+            e.point.amplitudes()[0],
+            e.parameter_at_double_steps
+        );
+    }
+    let folds: Vec<f64> = branch
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Fold)
+        .map(|e| e.point.excitation.f)
+        .collect();
+    assert_eq!(folds.len(), 2, "{folds:?}");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/folds_phi0_1.csv"),
+    )
+    .unwrap();
+    let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    let (low, high): (f64, f64) = (row[2].parse().unwrap(), row[3].parse().unwrap());
+    // The continuation meets the high fold first (the upper branch), then the low one.
+    assert!((folds[0] / high - 1.0).abs() <= 1e-4, "{folds:?} vs {high}");
+    assert!((folds[1] / low - 1.0).abs() <= 1e-4, "{folds:?} vs {low}");
+    for e in &branch.events {
+        let change = e
+            .relative_change_at_double_steps(&Parameter::Frequency { phi0: 1.0 })
+            .unwrap();
+        assert!(change <= 1e-5, "{change:e}");
+    }
+    // Between the folds (on the middle branch) the orbits are unstable, elsewhere stable.
+    let i_high = branch.events[0].after_point;
+    let i_low = branch.events[1].after_point;
+    for (i, p) in branch.points.iter().enumerate() {
+        let middle = i > i_high && i <= i_low;
+        assert_eq!(
+            p.is_stable(),
+            !middle,
+            "point {i} at f = {}",
+            p.excitation.f
+        );
+    }
+}
+
+/// Folds are points of the (f, phi0) plane, whichever parameter the continuation varies:
+/// continued in phi0 at 1.6 Hz from the upper branch at 1 m, the branch ends in a fold at
+/// some phi0*; continued in f at that phi0*, the upper branch ends at 1.6 Hz.
+#[test]
+fn folds_agree_whichever_parameter_varies() {
+    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    let v = VehicleParams::default();
+    let spec = |parameter, range, start| ContinuationSpec {
+        vehicle: v,
+        parameter,
+        range,
+        period: 1,
+        start,
+        steps_per_period: None,
+        max_points: 3000,
+        switch_at_period_doubling: false,
+    };
+    // The upper branch at 1.6 Hz, 1 m: Newton from the nearest upper orbit of the branch
+    // at 1 m.
+    let at_one =
+        continue_branch(&spec(Parameter::Frequency { phi0: 1.0 }, (0.3, 3.0), None)).unwrap();
+    let near = at_one
+        .points
+        .iter()
+        .filter(|p| p.is_stable() && p.amplitudes()[0] > 20.0)
+        .min_by(|a, b| {
+            (a.excitation.f - 1.6)
+                .abs()
+                .total_cmp(&(b.excitation.f - 1.6).abs())
+        })
+        .unwrap();
+    let upper = find_orbit(&OrbitSpec {
+        y0: Some(near.fixed_point),
+        ..spec_at(v, 1.6, 1.0)
+    })
+    .unwrap();
+    assert!(upper.amplitudes()[0] > 20.0, "{:?}", upper.amplitudes());
+    let down = continue_branch(&spec(
+        Parameter::Amplitude { f: 1.6 },
+        (1.0, 0.3),
+        Some(upper.fixed_point),
+    ))
+    .unwrap();
+    let fold = down
+        .events
+        .iter()
+        .find(|e| e.kind == EventKind::Fold)
+        .expect("the upper branch ends in a fold");
+    let phi0 = fold.point.excitation.phi0;
+    eprintln!("in phi0 at 1.6 Hz: fold at phi0 = {phi0:.10} m");
+    let across = continue_branch(&spec(Parameter::Frequency { phi0 }, (0.3, 3.0), None)).unwrap();
+    let high = across
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Fold)
+        .map(|e| e.point.excitation.f)
+        .fold(0.0, f64::max);
+    eprintln!("in f at phi0 = {phi0:.10} m: the high fold at {high:.10} Hz");
+    assert!((high / 1.6 - 1.0).abs() <= 1e-6, "{high}");
+}
+
+fn spec_at(vehicle: VehicleParams, f: f64, phi0: f64) -> OrbitSpec {
+    spec(vehicle, f, phi0)
+}

@@ -644,3 +644,72 @@ fn one_vocabulary_with_the_old_names_kept() {
         std::fs::read(dir.path().join("l2.csv")).unwrap()
     );
 }
+
+/// `qcar continue` writes the branch and its folds, and plots the branch over a sweep.
+#[test]
+fn continue_writes_the_branch_and_its_folds() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(
+        &[
+            "sweep",
+            "--phi0",
+            "1",
+            "--f-min",
+            "0.3",
+            "--f-max",
+            "3",
+            "--n",
+            "20",
+            "--out",
+            "s",
+            "--no-plot",
+            "--backend",
+            "cpu",
+        ],
+        dir.path(),
+    );
+    let out = ok(
+        &[
+            "continue", "--phi0", "1", "--f-min", "0.3", "--f-max", "3", "--out", "c", "--over",
+            "s.csv",
+        ],
+        dir.path(),
+    );
+    assert!(out.contains("fold at f = 1.71717"), "{out}");
+    assert!(out.contains("fold at f = 0.66192"), "{out}");
+    let branch = rows(&dir.path().join("c_branch.csv"));
+    let header = csv::Reader::from_path(dir.path().join("c_branch.csv"))
+        .unwrap()
+        .headers()
+        .unwrap()
+        .clone();
+    assert_eq!(
+        header.iter().take(14).collect::<Vec<_>>(),
+        [
+            "point",
+            "f_hz",
+            "phi0_m",
+            "x1_m",
+            "v1_m_s",
+            "x2_m",
+            "v2_m_s",
+            "amp_x1_m",
+            "amp_x2_m",
+            "amp_travel_m",
+            "amp_tyre_force_n",
+            "amp_body_acc_m_s2",
+            "max_abs_mu",
+            "stable"
+        ]
+    );
+    assert!(branch.iter().any(|r| &r[13] == "false"));
+    let events = rows(&dir.path().join("c_events.csv"));
+    assert_eq!(events.len(), 2);
+    assert!(events.iter().all(|r| &r[0] == "fold"));
+    assert_eq!(png_size(&dir.path().join("c.png")), (1000, 1100));
+    rejected(&["continue", "--f-min", "0"], "invalid --f-min = 0");
+    rejected(
+        &["continue", "--f", "1", "--phi0-max", "-1"],
+        "invalid --phi0-max = -1",
+    );
+}

@@ -5,6 +5,7 @@
 
 mod basin;
 mod bench;
+mod continuation;
 mod devices;
 mod engine;
 mod ensemble;
@@ -73,6 +74,9 @@ pub enum Command {
     /// A periodic orbit by Newton's method: fixed point, Floquet multipliers, stability.
     #[command(allow_negative_numbers = true)]
     Orbit(orbit::OrbitArgs),
+    /// Continue a periodic orbit in f or phi0: stability, folds, period doublings, tori.
+    #[command(allow_negative_numbers = true)]
+    Continue(continuation::ContinueArgs),
     /// Merge the shard files of a map or basin into the outputs of a whole run.
     Merge(merge::MergeArgs),
     /// List the GPU adapters wgpu reaches.
@@ -129,17 +133,20 @@ impl Console {
         self.quiet
     }
 
-    /// A line of the summary (stdout).
+    /// A line of the summary (stdout). A closed pipe (`qcar ... | head`) is not an error:
+    /// the reader has what it wanted.
     pub fn say(&self, line: impl Display) {
         if !self.quiet {
-            println!("{line}");
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stdout().lock(), "{line}");
         }
     }
 
     /// A note on stderr (which backend runs, warnings).
     pub fn note(&self, line: impl Display) {
         if !self.quiet {
-            eprintln!("{line}");
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr().lock(), "{line}");
         }
     }
 }
@@ -158,6 +165,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Map(a) => map::map(&a, &out),
         Command::Basin(a) => basin::basin(&a, &out),
         Command::Orbit(a) => orbit::orbit(&a, &out),
+        Command::Continue(a) => continuation::continuation(&a, &out),
         Command::Merge(a) => merge::merge(&a, &out),
         Command::Devices(a) => devices::devices(&a, &out),
         Command::Bench(a) => bench::bench(&a, &out),

@@ -93,6 +93,27 @@ pub fn fastest_tangent_mode_hz(p: &VehicleParams, d: f64, e: f64) -> Result<f64>
     fastest_mode_hz(&tangent)
 }
 
+/// The static tyre deflection (m) that carries a tyre force of magnitude `force` (N):
+/// the root of `kt e + et e^3 = force` (Newton's method from the linear guess; the linear
+/// value where the cubic softens).
+pub fn tyre_deflection_for_force(p: &VehicleParams, force: f64) -> f64 {
+    let force = force.abs();
+    let mut e = force / p.k_t;
+    if p.e_t <= 0.0 || !e.is_finite() {
+        return e;
+    }
+    for _ in 0..60 {
+        let g = p.k_t * e + p.e_t * e * e * e - force;
+        let dg = p.k_t + 3.0 * p.e_t * e * e;
+        let step = g / dg;
+        e -= step;
+        if step.abs() <= 1e-14 * e.abs() {
+            break;
+        }
+    }
+    e
+}
+
 /// Complex steady-state response per metre of ground amplitude at one frequency.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearResponse {

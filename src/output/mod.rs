@@ -5,6 +5,7 @@
 //! parts to `qcar merge`.
 
 pub mod basin;
+pub mod continuation;
 pub mod csv_out;
 pub mod ensemble;
 pub mod map;

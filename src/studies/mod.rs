@@ -4,6 +4,7 @@
 //! the job of `output`.
 
 pub mod basin;
+pub mod continuation;
 pub mod converge;
 pub mod map;
 pub mod mapper;

@@ -262,8 +262,7 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
         let member = Rk4Member::new(&v, &exc, &table);
         let x = orbit_extremes(&member, &coeffs, &found.0, k);
         let d = x.max[2].abs().max(x.min[2].abs());
-        // The tyre deflection is at most its force over the linear stiffness.
-        let e = x.max[3].abs().max(x.min[3].abs()) / v.k_t;
+        let e = linear::tyre_deflection_for_force(&v, x.max[3].abs().max(x.min[3].abs()));
         let needed = tangent_steps(&v, exc.f, d, e)?;
         if needed > n {
             n = needed;

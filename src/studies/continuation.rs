@@ -1,0 +1,790 @@
+//! Pseudo-arclength continuation of periodic orbits, in log f at a fixed amplitude or in
+//! log phi0 at a fixed frequency: an adaptive predictor-corrector on the fixed points of
+//! the stroboscopic map `P^K`, which passes through folds, with the stability of every
+//! point from its Floquet multipliers and the bifurcations on the way located exactly:
+//! folds (a real multiplier through +1), period doublings (-1) and Neimark-Sacker points
+//! (a complex pair through the unit circle), each refined to 1e-8 in the parameter and
+//! checked again with twice the steps per period.
+//!
+//! The unknowns are scaled, `z = y / (phi0, phi0 w, phi0, phi0 w)`, so that displacements
+//! and velocities weigh alike in the arclength whatever the frequency and amplitude; the
+//! parameter is `lambda = ln f` or `ln phi0`.
+
+use nalgebra::{Complex, Matrix4, SMatrix, SVector};
+use rayon::join;
+
+use super::orbit::{OrbitSpec, find_orbit, multipliers, newton, orbit_extremes, tangent_steps};
+use crate::error::{QcarError, Result};
+use crate::integrate::tangent::monodromy;
+use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
+use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams};
+
+/// What varies along a branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Parameter {
+    /// The frequency (Hz), at the fixed amplitude `phi0` (m).
+    Frequency {
+        /// Ground amplitude, m.
+        phi0: f64,
+    },
+    /// The amplitude (m), at the fixed frequency `f` (Hz).
+    Amplitude {
+        /// Forcing frequency, Hz.
+        f: f64,
+    },
+}
+
+impl Parameter {
+    /// The forcing at parameter value `p` (Hz or m).
+    pub fn excitation(&self, p: f64) -> Excitation {
+        match *self {
+            Parameter::Frequency { phi0 } => Excitation { phi0, f: p },
+            Parameter::Amplitude { f } => Excitation { phi0: p, f },
+        }
+    }
+
+    /// The value of the parameter in a forcing.
+    pub fn value(&self, e: &Excitation) -> f64 {
+        match self {
+            Parameter::Frequency { .. } => e.f,
+            Parameter::Amplitude { .. } => e.phi0,
+        }
+    }
+
+    /// `f` or `phi0`, for errors and tables.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Parameter::Frequency { .. } => "f",
+            Parameter::Amplitude { .. } => "phi0",
+        }
+    }
+}
+
+/// What to continue.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContinuationSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// What varies.
+    pub parameter: Parameter,
+    /// The range of the parameter (Hz or m); the branch starts at the first end, on the
+    /// orbit settled from rest, and ends when it leaves the range.
+    pub range: (f64, f64),
+    /// Period of the orbits, in forcing periods.
+    pub period: usize,
+    /// Where Newton's method looks for the first orbit (at the start of the range); `None`:
+    /// the state settled from rest.
+    pub start: Option<State>,
+    /// Steps per forcing period; `None`: from the tangent stiffness of the orbits, raised
+    /// where the branch stiffens.
+    pub steps_per_period: Option<u32>,
+    /// Most points on the branch.
+    pub max_points: usize,
+    /// Switch onto the period-doubled branch at the first period doubling.
+    pub switch_at_period_doubling: bool,
+}
+
+impl ContinuationSpec {
+    /// Checks the specification.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        let name = self.parameter.name();
+        let (a, b) = self.range;
+        for (end, v) in [("min", a), ("max", b)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(QcarError::invalid(
+                    format!("{name}_{end}"),
+                    v,
+                    "finite and > 0",
+                ));
+            }
+        }
+        if a == b {
+            return Err(QcarError::invalid(
+                format!("{name}_max"),
+                b,
+                format!("!= {name}_min = {a}"),
+            ));
+        }
+        match self.parameter {
+            Parameter::Frequency { phi0 } => super::positive_amplitude("phi0", phi0)?,
+            Parameter::Amplitude { f } => Excitation { phi0: 1.0, f }.validate()?,
+        }
+        if !(1..=32).contains(&self.period) {
+            return Err(QcarError::invalid("period", self.period, ">= 1 and <= 32"));
+        }
+        if !(2..=100_000).contains(&self.max_points) {
+            return Err(QcarError::invalid(
+                "max_points",
+                self.max_points,
+                ">= 2 and <= 100000",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One orbit of a branch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BranchPoint {
+    /// The forcing.
+    pub excitation: Excitation,
+    /// Period of the orbit, forcing periods.
+    pub period: usize,
+    /// Fixed point of `P^K`, m and m/s.
+    pub fixed_point: State,
+    /// Minima of the observables over the orbit.
+    pub min: [f64; N_OBSERVABLES],
+    /// Maxima.
+    pub max: [f64; N_OBSERVABLES],
+    /// Floquet multipliers, largest modulus first.
+    pub multipliers: [Complex<f64>; 4],
+    /// Steps per forcing period of the map.
+    pub steps_per_period: u32,
+}
+
+impl BranchPoint {
+    /// Largest multiplier modulus.
+    pub fn max_abs_multiplier(&self) -> f64 {
+        self.multipliers[0].norm()
+    }
+
+    /// Every multiplier inside the unit circle.
+    pub fn is_stable(&self) -> bool {
+        self.max_abs_multiplier() < 1.0
+    }
+
+    /// `(max - min)/2` of each observable.
+    pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
+        std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
+    }
+}
+
+/// A bifurcation on a branch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// A real multiplier through +1: a saddle-node, an end of a hysteresis window.
+    Fold,
+    /// A real multiplier through -1: a flip, the birth of a period-2K orbit.
+    PeriodDoubling,
+    /// A complex pair through the unit circle: a torus.
+    NeimarkSacker,
+}
+
+impl EventKind {
+    /// `fold`, `period_doubling` or `neimark_sacker`.
+    pub fn label(&self) -> &'static str {
+        match self {
+            EventKind::Fold => "fold",
+            EventKind::PeriodDoubling => "period_doubling",
+            EventKind::NeimarkSacker => "neimark_sacker",
+        }
+    }
+}
+
+/// A located bifurcation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// What it is.
+    pub kind: EventKind,
+    /// The orbit there.
+    pub point: BranchPoint,
+    /// The branch points it lies between.
+    pub after_point: usize,
+    /// The same event with twice the steps per period: its parameter value, or `None` when
+    /// the check did not converge.
+    pub parameter_at_double_steps: Option<f64>,
+}
+
+impl Event {
+    /// The relative change of the event's parameter when the steps per period double.
+    pub fn relative_change_at_double_steps(&self, parameter: &Parameter) -> Option<f64> {
+        let p = parameter.value(&self.point.excitation);
+        self.parameter_at_double_steps.map(|q| (q - p).abs() / p)
+    }
+}
+
+/// A continued branch and the bifurcations on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Branch {
+    /// What was continued.
+    pub spec: ContinuationSpec,
+    /// Its orbits, in the order of the continuation.
+    pub points: Vec<BranchPoint>,
+    /// Its bifurcations, in order.
+    pub events: Vec<Event>,
+    /// The period-doubled branch, when switched onto.
+    pub doubled: Option<Box<Branch>>,
+}
+
+type Vec5 = SVector<f64, 5>;
+type Mat5 = SMatrix<f64, 5, 5>;
+
+/// The stroboscopic map `P^K` of the branch in scaled unknowns: `G(z, lambda) =
+/// S P(S^-1 z) - z` with `S` the scales at `lambda`.
+struct ScaledMap {
+    vehicle: VehicleParams,
+    coeffs: Coefficients,
+    parameter: Parameter,
+    period: u64,
+    table: ForcingTable,
+}
+
+/// `G`, its Jacobian in `z` and the orbit's monodromy at one point.
+struct Evaluation {
+    g: State,
+    dg: Matrix,
+    monodromy: Matrix,
+}
+
+impl ScaledMap {
+    fn new(spec: &ContinuationSpec, n: u32, period: usize) -> Self {
+        ScaledMap {
+            vehicle: spec.vehicle,
+            coeffs: Coefficients::from(&spec.vehicle),
+            parameter: spec.parameter,
+            period: period as u64,
+            table: ForcingTable::new(n),
+        }
+    }
+
+    fn excitation(&self, lambda: f64) -> Excitation {
+        self.parameter.excitation(lambda.exp())
+    }
+
+    /// The scales `(phi0, phi0 w, phi0, phi0 w)` at `lambda`.
+    fn scales(&self, lambda: f64) -> State {
+        let e = self.excitation(lambda);
+        let w = e.omega();
+        [e.phi0, e.phi0 * w, e.phi0, e.phi0 * w]
+    }
+
+    fn to_state(&self, z: &State, lambda: f64) -> State {
+        let s = self.scales(lambda);
+        std::array::from_fn(|c| z[c] * s[c])
+    }
+
+    fn to_scaled(&self, y: &State, lambda: f64) -> State {
+        let s = self.scales(lambda);
+        std::array::from_fn(|c| y[c] / s[c])
+    }
+
+    fn member(&self, lambda: f64) -> Rk4Member<'_> {
+        Rk4Member::new(&self.vehicle, &self.excitation(lambda), &self.table)
+    }
+
+    /// `G(z, lambda)` alone.
+    fn residual(&self, z: &State, lambda: f64) -> Result<State> {
+        let y = self.to_state(z, lambda);
+        let member = self.member(lambda);
+        let mut p = y;
+        if member.run(&mut p, self.period, &mut ()) != MemberStatus::Ok {
+            return Err(QcarError::Integration(format!(
+                "the branch ran away at {} = {}",
+                self.parameter.name(),
+                lambda.exp()
+            )));
+        }
+        let zp = self.to_scaled(&p, lambda);
+        Ok(std::array::from_fn(|c| zp[c] - z[c]))
+    }
+
+    /// `G`, `dG/dz` and the monodromy.
+    fn evaluate(&self, z: &State, lambda: f64) -> Result<Evaluation> {
+        let y = self.to_state(z, lambda);
+        let member = self.member(lambda);
+        let (p, m, status) = monodromy(&member, &y, self.period);
+        if status != MemberStatus::Ok {
+            return Err(QcarError::Integration(format!(
+                "the branch ran away at {} = {}",
+                self.parameter.name(),
+                lambda.exp()
+            )));
+        }
+        let s = self.scales(lambda);
+        let zp: State = std::array::from_fn(|c| p[c] / s[c]);
+        let g = std::array::from_fn(|c| zp[c] - z[c]);
+        let dg = std::array::from_fn(|r| {
+            std::array::from_fn(|c| m[r][c] * s[c] / s[r] - if r == c { 1.0 } else { 0.0 })
+        });
+        Ok(Evaluation {
+            g,
+            dg,
+            monodromy: m,
+        })
+    }
+
+    /// `dG/dlambda` by central differences (the map depends on lambda through T, w and
+    /// the scales), in parallel with the evaluation at the point.
+    fn evaluate_with_parameter_derivative(
+        &self,
+        z: &State,
+        lambda: f64,
+    ) -> Result<(Evaluation, State)> {
+        let delta = 1e-6;
+        let (at, (plus, minus)) = join(
+            || self.evaluate(z, lambda),
+            || {
+                join(
+                    || self.residual(z, lambda + delta),
+                    || self.residual(z, lambda - delta),
+                )
+            },
+        );
+        let (at, plus, minus) = (at?, plus?, minus?);
+        let gl = std::array::from_fn(|c| (plus[c] - minus[c]) / (2.0 * delta));
+        Ok((at, gl))
+    }
+
+    /// A branch point from a converged `(z, lambda)`.
+    fn point(&self, z: &State, lambda: f64, monodromy: &Matrix) -> BranchPoint {
+        let y = self.to_state(z, lambda);
+        let member = self.member(lambda);
+        let x = orbit_extremes(&member, &self.coeffs, &y, self.period);
+        BranchPoint {
+            excitation: self.excitation(lambda),
+            period: self.period as usize,
+            fixed_point: y,
+            min: x.min,
+            max: x.max,
+            multipliers: multipliers(monodromy),
+            steps_per_period: self.table.steps_per_period(),
+        }
+    }
+}
+
+/// The augmented Jacobian `[[dG/dz, dG/dlambda], [t^T]]`.
+fn augmented(dg: &Matrix, gl: &State, t: &Vec5) -> Mat5 {
+    Mat5::from_fn(|r, c| match (r, c) {
+        (4, c) => t[c],
+        (r, 4) => gl[r],
+        (r, c) => dg[r][c],
+    })
+}
+
+fn norm4(v: &State) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// The unit tangent of the branch at a point, oriented along `previous`.
+fn tangent(dg: &Matrix, gl: &State, previous: &Vec5) -> Result<Vec5> {
+    let a = augmented(dg, gl, previous);
+    let mut rhs = Vec5::zeros();
+    rhs[4] = 1.0;
+    let t = a
+        .lu()
+        .solve(&rhs)
+        .ok_or_else(|| QcarError::Integration("the branch's tangent is not unique".into()))?;
+    let t = t / t.norm();
+    Ok(if t.dot(previous) < 0.0 { -t } else { t })
+}
+
+/// A converged point of the branch.
+#[derive(Clone)]
+struct Converged {
+    u: Vec5,
+    t: Vec5,
+    monodromy: Matrix,
+    iterations: usize,
+}
+
+/// Relative size of `G` at which the corrector stops.
+const CORRECTOR_TOLERANCE: f64 = 1e-11;
+
+/// Newton's method on `G(z, lambda) = 0`, `t . (u - predicted) = 0` from `predicted`.
+fn correct(map: &ScaledMap, predicted: &Vec5, t: &Vec5) -> Result<Converged> {
+    let mut u = *predicted;
+    for iteration in 0..10 {
+        let z: State = [u[0], u[1], u[2], u[3]];
+        let (e, gl) = map.evaluate_with_parameter_derivative(&z, u[4])?;
+        let size = norm4(&z).max(1e-3);
+        if norm4(&e.g) <= CORRECTOR_TOLERANCE * size {
+            let t_new = tangent(&e.dg, &gl, t)?;
+            return Ok(Converged {
+                u,
+                t: t_new,
+                monodromy: e.monodromy,
+                iterations: iteration,
+            });
+        }
+        let a = augmented(&e.dg, &gl, t);
+        let mut rhs = Vec5::zeros();
+        for c in 0..4 {
+            rhs[c] = -e.g[c];
+        }
+        rhs[4] = -t.dot(&(u - predicted));
+        let du = a
+            .lu()
+            .solve(&rhs)
+            .ok_or_else(|| QcarError::Integration("the corrector's matrix is singular".into()))?;
+        u += du;
+        if !u.iter().all(|v| v.is_finite()) {
+            break;
+        }
+    }
+    Err(QcarError::Integration(
+        "the corrector did not converge".into(),
+    ))
+}
+
+/// Test functions whose sign changes mark the events: `det(DP - I)`, `det(DP + I)` and
+/// the product of `|mu|^2 - 1` over complex pairs (with their number, so that a pair
+/// that turns real is not taken for a crossing).
+fn test_functions(m: &Matrix) -> ([f64; 3], usize) {
+    let a = Matrix4::from_fn(|r, c| m[r][c]);
+    let fold = (a - Matrix4::identity()).determinant();
+    let flip = (a + Matrix4::identity()).determinant();
+    let mu = multipliers(m);
+    let mut ns = 1.0;
+    let mut pairs = 0;
+    for w in mu.iter().filter(|w| w.im > 1e-9 * w.norm().max(1e-300)) {
+        ns *= w.norm_sqr() - 1.0;
+        pairs += 1;
+    }
+    ([fold, flip, ns], pairs)
+}
+
+/// Steps of the continuation, in the scaled arclength.
+const DS_INITIAL: f64 = 0.05;
+const DS_MIN: f64 = 1e-6;
+const DS_MAX: f64 = 0.4;
+
+/// Continues the branch of `spec`.
+pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
+    spec.validate()?;
+    let (p_start, p_end) = spec.range;
+    let start = find_orbit(&OrbitSpec {
+        vehicle: spec.vehicle,
+        excitation: spec.parameter.excitation(p_start),
+        period: spec.period,
+        y0: spec.start,
+        steps_per_period: spec.steps_per_period,
+    })?;
+    continue_from(
+        spec,
+        spec.period,
+        start.fixed_point,
+        p_start,
+        p_end,
+        start.steps_per_period,
+    )
+}
+
+/// Steps per period a point needs (its tangent stiffness), for the branch's map.
+fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Result<u32> {
+    let d = point.max[2].abs().max(point.min[2].abs());
+    let e = crate::model::linear::tyre_deflection_for_force(
+        &spec.vehicle,
+        point.max[3].abs().max(point.min[3].abs()),
+    );
+    tangent_steps(&spec.vehicle, point.excitation.f, d, e)
+}
+
+fn continue_from(
+    spec: &ContinuationSpec,
+    period: usize,
+    y0: State,
+    p_start: f64,
+    p_end: f64,
+    first_n: u32,
+) -> Result<Branch> {
+    let (l_start, l_end) = (p_start.ln(), p_end.ln());
+    let up = l_end > l_start;
+    let inside = |l: f64| if up { l <= l_end } else { l >= l_end };
+    // On a frequency branch the steps the lowest frequency needs serve the whole branch.
+    let mut n = match (spec.steps_per_period, spec.parameter) {
+        (Some(n), _) => n,
+        (None, Parameter::Frequency { .. }) => {
+            let low = p_start.min(p_end);
+            first_n.max((first_n as f64 * p_start / low).ceil() as u32)
+        }
+        (None, Parameter::Amplitude { .. }) => first_n,
+    };
+    let mut map = ScaledMap::new(spec, n, period);
+    let z0 = map.to_scaled(&y0, l_start);
+    let mut t = Vec5::zeros();
+    t[4] = if up { 1.0 } else { -1.0 };
+    let u = Vec5::from_fn(|i, _| if i < 4 { z0[i] } else { l_start });
+    // The start: correct at fixed lambda (the tangent (0, 0, 0, 0, +-1) pins it).
+    let mut here = correct(&map, &u, &t)?;
+    let mut points = vec![map.point(
+        &[here.u[0], here.u[1], here.u[2], here.u[3]],
+        here.u[4],
+        &here.monodromy,
+    )];
+    let mut events = Vec::new();
+    let mut ds = DS_INITIAL;
+    let (mut tests, mut pairs) = test_functions(&here.monodromy);
+    while points.len() < spec.max_points {
+        let predicted = here.u + here.t * ds;
+        let next = match correct(&map, &predicted, &here.t) {
+            // Not too far, and not around a sharp bend (the tangent turns by < 18 deg).
+            Ok(c) if (c.u - here.u).norm() <= 3.0 * ds && c.t.dot(&here.t) > 0.95 => c,
+            _ => {
+                ds *= 0.5;
+                if ds < DS_MIN {
+                    break;
+                }
+                continue;
+            }
+        };
+        let (next_tests, next_pairs) = test_functions(&next.monodromy);
+        let leaving = !inside(next.u[4]);
+        // Events between here and next, located on the branch.
+        for (k, kind) in [
+            (0, EventKind::Fold),
+            (1, EventKind::PeriodDoubling),
+            (2, EventKind::NeimarkSacker),
+        ] {
+            let crossed = tests[k].signum() != next_tests[k].signum();
+            if !crossed || (kind == EventKind::NeimarkSacker && pairs != next_pairs) {
+                continue;
+            }
+            if let Ok(event) = locate(&map, spec, &here, ds, k, kind, points.len() - 1)
+                && inside(lambda_of(spec, &event.point))
+            {
+                events.push(event);
+            }
+        }
+        if leaving {
+            // The last point exactly at the end of the range.
+            let along = (l_end - here.u[4]) / here.t[4];
+            let mut pin = Vec5::zeros();
+            pin[4] = 1.0;
+            let mut guess = here.u + here.t * along;
+            guess[4] = l_end;
+            if along.is_finite()
+                && let Ok(end) = correct(&map, &guess, &pin)
+            {
+                points.push(map.point(
+                    &[end.u[0], end.u[1], end.u[2], end.u[3]],
+                    end.u[4],
+                    &end.monodromy,
+                ));
+            }
+            break;
+        }
+        let point = map.point(
+            &[next.u[0], next.u[1], next.u[2], next.u[3]],
+            next.u[4],
+            &next.monodromy,
+        );
+        // Where the branch stiffens, more steps per period (and fewer where it relaxes
+        // again): the point again with them.
+        if spec.steps_per_period.is_none() {
+            let needed = needed_steps(spec, &point)?;
+            let wanted = (needed as f64 * 1.25).ceil() as u32;
+            if needed > n || wanted < n / 2 {
+                n = wanted;
+                map = ScaledMap::new(spec, n, period);
+                here = correct(&map, &next.u, &next.t)?;
+                (tests, pairs) = test_functions(&here.monodromy);
+                points.push(map.point(
+                    &[here.u[0], here.u[1], here.u[2], here.u[3]],
+                    here.u[4],
+                    &here.monodromy,
+                ));
+                continue;
+            }
+        }
+        // Longer steps where the corrector is quick and the branch straight, shorter where
+        // it bends (so that the curve is drawn smoothly).
+        let straight = next.t.dot(&here.t) > 0.998;
+        ds = match (next.iterations, straight) {
+            (0..=2, true) => (ds * 1.5).min(DS_MAX),
+            (0..=4, _) => ds,
+            _ => ds * 0.6,
+        };
+        if !straight {
+            ds *= 0.7;
+        }
+        here = next;
+        (tests, pairs) = (next_tests, next_pairs);
+        points.push(point);
+    }
+    let mut branch = Branch {
+        spec: *spec,
+        points,
+        events,
+        doubled: None,
+    };
+    if spec.switch_at_period_doubling
+        && let Some(pd) = branch
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::PeriodDoubling)
+    {
+        branch.doubled = switch_branch(spec, pd, p_end, n).ok().map(Box::new);
+    }
+    Ok(branch)
+}
+
+/// The branch parameter `lambda` of a point.
+fn lambda_of(spec: &ContinuationSpec, p: &BranchPoint) -> f64 {
+    spec.parameter.value(&p.excitation).ln()
+}
+
+/// Locates the zero of test function `k` between `here` and the point `ds` further on,
+/// by regula falsi on the step (each trial a corrected point of the branch), to 1e-10 in
+/// the parameter; then checks it with twice the steps per period.
+fn locate(
+    map: &ScaledMap,
+    spec: &ContinuationSpec,
+    here: &Converged,
+    ds: f64,
+    k: usize,
+    kind: EventKind,
+    after_point: usize,
+) -> Result<Event> {
+    let at = |s: f64| -> Result<(Converged, f64)> {
+        let c = correct(map, &(here.u + here.t * s), &here.t)?;
+        let value = test_functions(&c.monodromy).0[k];
+        Ok((c, value))
+    };
+    let (mut a, mut fa) = (0.0, test_functions(&here.monodromy).0[k]);
+    let (mut b, mut fb) = (ds, at(ds)?.1);
+    let mut best = here.clone();
+    let mut side = 0;
+    for _ in 0..60 {
+        // Illinois: regula falsi that halves a stale end's value.
+        let s = (a * fb - b * fa) / (fb - fa);
+        let s = if s.is_finite() && s > a.min(b) && s < a.max(b) {
+            s
+        } else {
+            0.5 * (a + b)
+        };
+        let (c, fs) = at(s)?;
+        let moved = (c.u[4] - best.u[4]).abs();
+        best = c;
+        if fs.signum() == fa.signum() {
+            (a, fa) = (s, fs);
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        } else {
+            (b, fb) = (s, fs);
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        }
+        // The parameter to 1e-11 (relative, lambda being a logarithm), or an exact zero.
+        if moved <= 1e-11 || fs == 0.0 || (b - a).abs() <= 1e-14 {
+            break;
+        }
+    }
+    let point = map.point(
+        &[best.u[0], best.u[1], best.u[2], best.u[3]],
+        best.u[4],
+        &best.monodromy,
+    );
+    let doubled = check_with_double_steps(map, spec, &best, k).ok();
+    Ok(Event {
+        kind,
+        point,
+        after_point,
+        parameter_at_double_steps: doubled,
+    })
+}
+
+/// The event again with twice the steps per period: Newton on `G = 0` and the test
+/// function `= 0` together in `(z, lambda)`, from the event found (the test function's
+/// gradient by differences); returns the parameter value.
+fn check_with_double_steps(
+    map: &ScaledMap,
+    spec: &ContinuationSpec,
+    event: &Converged,
+    k: usize,
+) -> Result<f64> {
+    let fine = ScaledMap::new(spec, 2 * map.table.steps_per_period(), map.period as usize);
+    let mut u = event.u;
+    let psi = |u: &Vec5| -> Result<f64> {
+        let e = fine.evaluate(&[u[0], u[1], u[2], u[3]], u[4])?;
+        Ok(test_functions(&e.monodromy).0[k])
+    };
+    for _ in 0..12 {
+        let z: State = [u[0], u[1], u[2], u[3]];
+        let (e, gl) = fine.evaluate_with_parameter_derivative(&z, u[4])?;
+        let value = test_functions(&e.monodromy).0[k];
+        let mut grad = Vec5::zeros();
+        for c in 0..5 {
+            let h = 1e-6 * u[c].abs().max(1e-3);
+            let mut up = u;
+            up[c] += h;
+            grad[c] = (psi(&up)? - value) / h;
+        }
+        let a = Mat5::from_fn(|r, c| match (r, c) {
+            (4, c) => grad[c],
+            (r, 4) => gl[r],
+            (r, c) => e.dg[r][c],
+        });
+        let mut rhs = Vec5::zeros();
+        for c in 0..4 {
+            rhs[c] = -e.g[c];
+        }
+        rhs[4] = -value;
+        let du = a
+            .lu()
+            .solve(&rhs)
+            .ok_or_else(|| QcarError::Integration("singular event system".into()))?;
+        u += du;
+        if du[4].abs() <= 1e-12 && du.norm() <= 1e-10 * u.norm() {
+            return Ok(u[4].exp());
+        }
+    }
+    Err(QcarError::Integration(
+        "the event did not converge with twice the steps".into(),
+    ))
+}
+
+/// From a period doubling onto the period-2K branch: Newton on `P^2K` from the event's
+/// orbit pushed along the eigenvector of the multiplier near -1, on the side where the
+/// new orbit exists, then its continuation to the end of the range.
+fn switch_branch(spec: &ContinuationSpec, pd: &Event, p_end: f64, n: u32) -> Result<Branch> {
+    let k = pd.point.period;
+    let exc = pd.point.excitation;
+    let table = ForcingTable::new(n);
+    let member = Rk4Member::new(&spec.vehicle, &exc, &table);
+    let (_, m, _) = monodromy(&member, &pd.point.fixed_point, k as u64);
+    let a = Matrix4::from_fn(|r, c| m[r][c]);
+    // The eigenvector of the multiplier nearest -1: the null vector of DP + I.
+    let svd = (a + Matrix4::identity()).svd(true, true);
+    let v_t = svd
+        .v_t
+        .ok_or_else(|| QcarError::Internal("no SVD of DP + I".into()))?;
+    let (i_min, _) = svd
+        .singular_values
+        .iter()
+        .enumerate()
+        .min_by(|x, y| x.1.total_cmp(y.1))
+        .ok_or_else(|| QcarError::Internal("no singular values".into()))?;
+    let v: State = std::array::from_fn(|c| v_t[(i_min, c)]);
+    let y = pd.point.fixed_point;
+    let size = norm4(&y).max(1e-6);
+    let p0 = spec.parameter.value(&exc);
+    for (dp, eps) in [(1e-3, 1e-2), (-1e-3, 1e-2), (1e-2, 3e-2), (-1e-2, 3e-2)] {
+        let p = p0 * (1.0 + dp);
+        let trial_exc = spec.parameter.excitation(p);
+        let trial_member = Rk4Member::new(&spec.vehicle, &trial_exc, &table);
+        let start: State = std::array::from_fn(|c| y[c] + eps * size * v[c]);
+        if let Ok((y2, _, _, _)) = newton(&trial_member, &start, 2 * k as u64, 1e-11, 40) {
+            // A new orbit, not the period-K one taken twice.
+            let mut once = y2;
+            trial_member.run(&mut once, k as u64, &mut ());
+            let apart: f64 = norm4(&std::array::from_fn(|c| once[c] - y2[c])) / size;
+            if apart > 1e-4 {
+                let doubled = ContinuationSpec {
+                    switch_at_period_doubling: false,
+                    period: 2 * k,
+                    start: Some(y2),
+                    ..*spec
+                };
+                return continue_from(&doubled, 2 * k, y2, p, p_end, n);
+            }
+        }
+    }
+    Err(QcarError::Integration(
+        "no period-doubled orbit found next to the period doubling".into(),
+    ))
+}
