@@ -308,3 +308,82 @@ fn folds_agree_whichever_parameter_varies() {
 fn spec_at(vehicle: VehicleParams, f: f64, phi0: f64) -> OrbitSpec {
     spec(vehicle, f, phi0)
 }
+
+fn branch_folds(phi0: f64) -> Vec<f64> {
+    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    let branch = continue_branch(&ContinuationSpec {
+        vehicle: VehicleParams::default(),
+        parameter: Parameter::Frequency { phi0 },
+        range: (0.3, 3.0),
+        period: 1,
+        start: None,
+        steps_per_period: None,
+        max_points: 3000,
+        switch_at_period_doubling: false,
+    })
+    .unwrap();
+    let mut folds: Vec<f64> = branch
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Fold)
+        .map(|e| e.point.excitation.f)
+        .collect();
+    folds.sort_by(f64::total_cmp);
+    folds
+}
+
+/// The fold curve of the body resonance, traced by the extended system: every point on it
+/// is a fold of the one-parameter branch at its amplitude (to 1e-6 in f), and at its cusp
+/// the window closes as the cusp's normal form says, its width growing as
+/// `(phi0 - phi0_cusp)^(3/2)`.
+#[test]
+fn the_fold_curve_and_its_cusp() {
+    use qcar::studies::folds::{FoldSpec, fold_curves};
+    let t = std::time::Instant::now();
+    let folds = fold_curves(&FoldSpec {
+        vehicle: VehicleParams::default(),
+        f_range: (0.3, 3.0),
+        phi0_range: (0.05, 1.0),
+        max_points: 400,
+    })
+    .unwrap();
+    eprintln!("traced in {:.2} s", t.elapsed().as_secs_f64());
+    // One curve joins the two folds at 1 m through the cusp.
+    assert_eq!(folds.curves.len(), 1);
+    let curve = &folds.curves[0];
+    assert_eq!(curve.cusps.len(), 1);
+    let cusp = &curve.cusps[0];
+    let (f_c, phi0_c) = (cusp.excitation.f, cusp.excitation.phi0);
+    eprintln!(
+        "{} points; cusp at f = {f_c:.9} Hz, phi0 = {phi0_c:.9} m",
+        curve.points.len()
+    );
+    let ends = [&curve.points[0], curve.points.last().unwrap()];
+    for end in ends {
+        assert!((end.excitation.phi0 - 1.0).abs() <= 1e-9);
+    }
+    // Points of the curve on both sides of the cusp, checked by one-parameter continuation.
+    let n = curve.points.len();
+    for p in [&curve.points[n / 5], &curve.points[4 * n / 5]] {
+        let (f, phi0) = (p.excitation.f, p.excitation.phi0);
+        let found = branch_folds(phi0);
+        let nearest = found
+            .iter()
+            .map(|g| (g / f - 1.0).abs())
+            .fold(f64::INFINITY, f64::min);
+        eprintln!("curve point f = {f:.9} Hz at phi0 = {phi0:.6} m: branch folds {found:?}");
+        assert!(nearest <= 1e-6, "{nearest:e}");
+        assert!(p.multipliers.iter().any(|m| (m - 1.0).norm() <= 1e-6));
+    }
+    // Below the cusp no window; above it one whose width follows the 3/2 law.
+    assert!(branch_folds(phi0_c * 0.99).is_empty());
+    let width = |delta: f64| {
+        let found = branch_folds(phi0_c * (1.0 + delta));
+        assert_eq!(found.len(), 2, "at delta {delta}: {found:?}");
+        (found[1] / found[0]).ln()
+    };
+    let (w1, w2) = (width(0.01), width(0.04));
+    let exponent = (w2 / w1).ln() / 4f64.ln();
+    eprintln!("window widths {w1:.3e}, {w2:.3e} in ln f: exponent {exponent:.4}");
+    assert!((exponent - 1.5).abs() <= 0.05, "{exponent}");
+}

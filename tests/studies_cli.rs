@@ -713,3 +713,62 @@ fn continue_writes_the_branch_and_its_folds() {
         "invalid --phi0-max = -1",
     );
 }
+
+#[test]
+fn folds_writes_the_curves_and_cusps_and_map_draws_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&["folds", "--out", "k"], dir.path());
+    assert!(out.contains("2 folds on the branch at phi0 = 1 m"), "{out}");
+    assert!(out.contains("cusp at f = 0.59"), "{out}");
+    let curves = rows(&dir.path().join("k_curves.csv"));
+    assert!(curves.len() > 20);
+    // The curve joins the two folds at 1 m, through the cusp.
+    let phi0 = |r: &csv::StringRecord| r[3].parse::<f64>().unwrap();
+    assert_eq!(phi0(&curves[0]), 1.0);
+    assert_eq!(phi0(&curves[curves.len() - 1]), 1.0);
+    let cusps = rows(&dir.path().join("k_cusps.csv"));
+    assert_eq!(cusps.len(), 1);
+    let lowest = curves.iter().map(phi0).fold(f64::INFINITY, f64::min);
+    let cusp: f64 = cusps[0][2].parse().unwrap();
+    assert!((cusp - lowest).abs() <= 1e-3 * cusp, "{cusp} vs {lowest}");
+    assert_eq!(png_size(&dir.path().join("k.png")), (1000, 700));
+    ok(
+        &[
+            "map",
+            "--f-min",
+            "0.5",
+            "--f-max",
+            "2",
+            "--nf",
+            "6",
+            "--y-min",
+            "0.4",
+            "--y-max",
+            "1",
+            "--ny",
+            "4",
+            "--ics",
+            "2",
+            "--folds",
+            "k_curves.csv",
+            "--out",
+            "m",
+            "--backend",
+            "cpu",
+        ],
+        dir.path(),
+    );
+    assert_eq!(png_size(&dir.path().join("m_attractors.png")), (1000, 720));
+    let missing = qcar(&["map", "--folds", "none.csv", "--out", "m2"], dir.path());
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("none.csv"));
+    assert!(!dir.path().join("m2_cells.csv").exists());
+    rejected(
+        &["map", "--folds", "k_curves.csv", "--y-param", "e_s"],
+        "--y-param",
+    );
+    rejected(
+        &["folds", "--phi0-max", "0.01"],
+        "invalid --phi0-max = 0.01",
+    );
+}

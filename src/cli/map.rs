@@ -9,6 +9,7 @@ use super::flags::with_flags;
 use super::study::{IcArgs, PlotArgs, SteadyArgs};
 use super::{Console, Scale, VehicleArgs};
 use crate::error::Result;
+use crate::output::folds::read_fold_curves;
 use crate::output::map::{MapFiles, write_map};
 use crate::output::shard::{ShardId, shard_path, write_shard};
 use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, run_map, summary};
@@ -64,6 +65,10 @@ pub struct MapArgs {
     /// _period (or the shard file <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "map")]
     pub out: PathBuf,
+    /// Draw the fold curves of this CSV (from `qcar folds`) over the heatmaps; needs the
+    /// amplitude axis.
+    #[arg(long, value_name = "CURVES.csv", conflicts_with_all = ["y_param", "shard"])]
+    pub folds: Option<PathBuf>,
     #[command(flatten)]
     pub plot: PlotArgs,
     #[command(flatten)]
@@ -128,10 +133,13 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || spec_of(args))?;
     let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let cells = spec.shard_cells(shard.index, shard.count);
-    let files = MapFiles::new(
+    let mut files = MapFiles::new(
         &args.out,
         with_flags(&FLAGS, || args.plot.figures(&args.out, "map"))?,
     );
+    if let Some(path) = &args.folds {
+        files.fold_curves = read_fold_curves(path)?;
+    }
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
     let bar = StudyBar::new(out, (cells.len() * spec.ics) as u64);

@@ -10,6 +10,7 @@ mod devices;
 mod engine;
 mod ensemble;
 mod flags;
+mod folds;
 mod info;
 mod map;
 mod merge;
@@ -77,6 +78,9 @@ pub enum Command {
     /// Continue a periodic orbit in f or phi0: stability, folds, period doublings, tori.
     #[command(allow_negative_numbers = true)]
     Continue(continuation::ContinueArgs),
+    /// Fold curves in the (f, phi0) plane and their cusps: where hysteresis begins.
+    #[command(allow_negative_numbers = true)]
+    Folds(folds::FoldsArgs),
     /// Merge the shard files of a map or basin into the outputs of a whole run.
     Merge(merge::MergeArgs),
     /// List the GPU adapters wgpu reaches.
@@ -166,6 +170,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Basin(a) => basin::basin(&a, &out),
         Command::Orbit(a) => orbit::orbit(&a, &out),
         Command::Continue(a) => continuation::continuation(&a, &out),
+        Command::Folds(a) => folds::folds(&a, &out),
         Command::Merge(a) => merge::merge(&a, &out),
         Command::Devices(a) => devices::devices(&a, &out),
         Command::Bench(a) => bench::bench(&a, &out),

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, Figures, Heatmap, Values, heatmap};
+use super::plot::{Axis, Figures, Heatmap, PALETTE, Series, Style, Values, heatmap};
 use super::{CsvOut, Provenance, amp_columns, fmt_f64};
 use crate::analysis::attractors::Kind;
 use crate::error::Result;
@@ -18,6 +18,8 @@ pub struct MapFiles {
     /// The heatmaps: `<stem>_attractors`, `_transmissibility_x1`, `_transmissibility_x2`
     /// and `_period`; `None` for no plots.
     pub figures: Option<Figures>,
+    /// Fold curves `(f, phi0)` drawn over the heatmaps (from `qcar folds`).
+    pub fold_curves: Vec<Vec<(f64, f64)>>,
 }
 
 /// Suffixes of the map's figures.
@@ -36,6 +38,7 @@ impl MapFiles {
             cells: f("cells.csv"),
             attractors: f("attractors.csv"),
             figures,
+            fold_curves: Vec::new(),
         }
     }
 
@@ -132,7 +135,7 @@ pub fn write_map(
         }
     }
     if let Some(fig) = &files.figures {
-        heatmaps(fig, spec, cells)?;
+        heatmaps(fig, spec, cells, &files.fold_curves)?;
     }
     cell_csv.finish()?;
     att_csv.finish()?;
@@ -140,7 +143,12 @@ pub fn write_map(
 }
 
 /// The four heatmaps of a map.
-fn heatmaps(fig: &Figures, spec: &MapSpec, cells: &[Cell]) -> Result<()> {
+fn heatmaps(
+    fig: &Figures,
+    spec: &MapSpec,
+    cells: &[Cell],
+    folds: &[Vec<(f64, f64)>],
+) -> Result<()> {
     let (fs, ys) = spec.axes()?;
     let axis = |label: String, log: bool| {
         if log {
@@ -195,12 +203,31 @@ fn heatmaps(fig: &Figures, spec: &MapSpec, cells: &[Cell]) -> Result<()> {
             "no periodic attractor".to_string(),
         ),
     ];
+    // Fold curves live in the (f, phi0) plane.
+    let on_amplitude = matches!(spec.second, SecondAxis::Amplitude);
+    let overlay: Vec<Series> = folds
+        .iter()
+        .filter(|_| on_amplitude)
+        .map(|c| Series {
+            name: "fold curve".into(),
+            points: c.clone(),
+            color: PALETTE[1],
+            style: Style::Line,
+        })
+        .collect();
+    let noted = |title: &str| {
+        if overlay.is_empty() {
+            title.to_string()
+        } else {
+            format!("{title}; red: fold curves")
+        }
+    };
     for ((title, values, label, missing), suffix) in maps.into_iter().zip(FIGURES) {
         heatmap(
             &fig.path(suffix),
             (1000, 720),
             &Heatmap {
-                title: title.into(),
+                title: noted(title),
                 x: x.clone(),
                 y: y.clone(),
                 xs: &fs,
@@ -208,6 +235,7 @@ fn heatmaps(fig: &Figures, spec: &MapSpec, cells: &[Cell]) -> Result<()> {
                 values,
                 value_label: label.into(),
                 missing,
+                overlay: &overlay,
             },
         )?;
     }

@@ -8,6 +8,7 @@ pub mod basin;
 pub mod continuation;
 pub mod csv_out;
 pub mod ensemble;
+pub mod folds;
 pub mod map;
 pub mod meta;
 pub mod orbit;

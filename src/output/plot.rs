@@ -732,6 +732,8 @@ pub struct Heatmap<'a> {
     pub value_label: String,
     /// What a white cell (NaN) means.
     pub missing: String,
+    /// Curves drawn over the cells, in data coordinates (e.g. fold curves).
+    pub overlay: &'a [Series],
 }
 
 impl Figure for Heatmap<'_> {
@@ -842,6 +844,15 @@ impl Figure for Heatmap<'_> {
                 ))
             }))
             .map_err(draw_err)?;
+        for s in self.overlay {
+            let pts = s
+                .points
+                .iter()
+                .filter_map(|&(x, y)| Some((self.x.map(x)?, self.y.map(y)?)));
+            chart
+                .draw_series(LineSeries::new(pts, s.color.stroke_width(2)))
+                .map_err(draw_err)?;
+        }
         let title = ("sans-serif", 14).into_font().color(&BLACK);
         if discrete {
             bar.draw(&Text::new(self.value_label.clone(), (6, 40), title))

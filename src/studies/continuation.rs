@@ -222,86 +222,95 @@ type Mat5 = SMatrix<f64, 5, 5>;
 
 /// The stroboscopic map `P^K` of the branch in scaled unknowns: `G(z, lambda) =
 /// S P(S^-1 z) - z` with `S` the scales at `lambda`.
-struct ScaledMap {
+pub(super) struct ScaledMap {
     vehicle: VehicleParams,
     coeffs: Coefficients,
     parameter: Parameter,
-    period: u64,
-    table: ForcingTable,
+    pub(super) period: u64,
+    pub(super) table: ForcingTable,
 }
 
 /// `G`, its Jacobian in `z` and the orbit's monodromy at one point.
-struct Evaluation {
-    g: State,
-    dg: Matrix,
-    monodromy: Matrix,
+pub(super) struct Evaluation {
+    pub(super) g: State,
+    pub(super) dg: Matrix,
+    pub(super) monodromy: Matrix,
 }
 
 impl ScaledMap {
-    fn new(spec: &ContinuationSpec, n: u32, period: usize) -> Self {
+    /// The map of `vehicle`'s period-`period` orbits with `n` steps per period, whose
+    /// one-parameter forms vary `parameter`.
+    pub(super) fn with(
+        vehicle: &VehicleParams,
+        parameter: Parameter,
+        n: u32,
+        period: usize,
+    ) -> Self {
         ScaledMap {
-            vehicle: spec.vehicle,
-            coeffs: Coefficients::from(&spec.vehicle),
-            parameter: spec.parameter,
+            vehicle: *vehicle,
+            coeffs: Coefficients::from(vehicle),
+            parameter,
             period: period as u64,
             table: ForcingTable::new(n),
         }
+    }
+
+    fn new(spec: &ContinuationSpec, n: u32, period: usize) -> Self {
+        Self::with(&spec.vehicle, spec.parameter, n, period)
     }
 
     fn excitation(&self, lambda: f64) -> Excitation {
         self.parameter.excitation(lambda.exp())
     }
 
-    /// The scales `(phi0, phi0 w, phi0, phi0 w)` at `lambda`.
-    fn scales(&self, lambda: f64) -> State {
-        let e = self.excitation(lambda);
+    /// The scales `(phi0, phi0 w, phi0, phi0 w)` of a forcing.
+    fn scales_at(e: &Excitation) -> State {
         let w = e.omega();
         [e.phi0, e.phi0 * w, e.phi0, e.phi0 * w]
     }
 
-    fn to_state(&self, z: &State, lambda: f64) -> State {
-        let s = self.scales(lambda);
+    pub(super) fn to_state_at(&self, z: &State, e: &Excitation) -> State {
+        let s = Self::scales_at(e);
         std::array::from_fn(|c| z[c] * s[c])
     }
 
-    fn to_scaled(&self, y: &State, lambda: f64) -> State {
-        let s = self.scales(lambda);
+    pub(super) fn to_scaled_at(&self, y: &State, e: &Excitation) -> State {
+        let s = Self::scales_at(e);
         std::array::from_fn(|c| y[c] / s[c])
     }
 
-    fn member(&self, lambda: f64) -> Rk4Member<'_> {
-        Rk4Member::new(&self.vehicle, &self.excitation(lambda), &self.table)
+    fn to_scaled(&self, y: &State, lambda: f64) -> State {
+        self.to_scaled_at(y, &self.excitation(lambda))
     }
 
-    /// `G(z, lambda)` alone.
-    fn residual(&self, z: &State, lambda: f64) -> Result<State> {
-        let y = self.to_state(z, lambda);
-        let member = self.member(lambda);
+    fn ran_away(e: &Excitation) -> QcarError {
+        QcarError::Integration(format!(
+            "the orbit ran away at f = {} Hz, phi0 = {} m",
+            e.f, e.phi0
+        ))
+    }
+
+    /// `G(z)` alone at a forcing.
+    pub(super) fn residual_at(&self, z: &State, e: &Excitation) -> Result<State> {
+        let y = self.to_state_at(z, e);
+        let member = Rk4Member::new(&self.vehicle, e, &self.table);
         let mut p = y;
         if member.run(&mut p, self.period, &mut ()) != MemberStatus::Ok {
-            return Err(QcarError::Integration(format!(
-                "the branch ran away at {} = {}",
-                self.parameter.name(),
-                lambda.exp()
-            )));
+            return Err(Self::ran_away(e));
         }
-        let zp = self.to_scaled(&p, lambda);
+        let zp = self.to_scaled_at(&p, e);
         Ok(std::array::from_fn(|c| zp[c] - z[c]))
     }
 
-    /// `G`, `dG/dz` and the monodromy.
-    fn evaluate(&self, z: &State, lambda: f64) -> Result<Evaluation> {
-        let y = self.to_state(z, lambda);
-        let member = self.member(lambda);
+    /// `G`, `dG/dz` and the monodromy at a forcing.
+    pub(super) fn evaluate_at(&self, z: &State, e: &Excitation) -> Result<Evaluation> {
+        let y = self.to_state_at(z, e);
+        let member = Rk4Member::new(&self.vehicle, e, &self.table);
         let (p, m, status) = monodromy(&member, &y, self.period);
         if status != MemberStatus::Ok {
-            return Err(QcarError::Integration(format!(
-                "the branch ran away at {} = {}",
-                self.parameter.name(),
-                lambda.exp()
-            )));
+            return Err(Self::ran_away(e));
         }
-        let s = self.scales(lambda);
+        let s = Self::scales_at(e);
         let zp: State = std::array::from_fn(|c| p[c] / s[c]);
         let g = std::array::from_fn(|c| zp[c] - z[c]);
         let dg = std::array::from_fn(|r| {
@@ -312,6 +321,14 @@ impl ScaledMap {
             dg,
             monodromy: m,
         })
+    }
+
+    fn residual(&self, z: &State, lambda: f64) -> Result<State> {
+        self.residual_at(z, &self.excitation(lambda))
+    }
+
+    fn evaluate(&self, z: &State, lambda: f64) -> Result<Evaluation> {
+        self.evaluate_at(z, &self.excitation(lambda))
     }
 
     /// `dG/dlambda` by central differences (the map depends on lambda through T, w and
@@ -336,13 +353,13 @@ impl ScaledMap {
         Ok((at, gl))
     }
 
-    /// A branch point from a converged `(z, lambda)`.
-    fn point(&self, z: &State, lambda: f64, monodromy: &Matrix) -> BranchPoint {
-        let y = self.to_state(z, lambda);
-        let member = self.member(lambda);
+    /// A branch point from a converged `z` at a forcing.
+    pub(super) fn point_at(&self, z: &State, e: &Excitation, monodromy: &Matrix) -> BranchPoint {
+        let y = self.to_state_at(z, e);
+        let member = Rk4Member::new(&self.vehicle, e, &self.table);
         let x = orbit_extremes(&member, &self.coeffs, &y, self.period);
         BranchPoint {
-            excitation: self.excitation(lambda),
+            excitation: *e,
             period: self.period as usize,
             fixed_point: y,
             min: x.min,
@@ -350,6 +367,10 @@ impl ScaledMap {
             multipliers: multipliers(monodromy),
             steps_per_period: self.table.steps_per_period(),
         }
+    }
+
+    fn point(&self, z: &State, lambda: f64, monodromy: &Matrix) -> BranchPoint {
+        self.point_at(z, &self.excitation(lambda), monodromy)
     }
 }
 
@@ -430,7 +451,7 @@ fn correct(map: &ScaledMap, predicted: &Vec5, t: &Vec5) -> Result<Converged> {
 /// Test functions whose sign changes mark the events: `det(DP - I)`, `det(DP + I)` and
 /// the product of `|mu|^2 - 1` over complex pairs (with their number, so that a pair
 /// that turns real is not taken for a crossing).
-fn test_functions(m: &Matrix) -> ([f64; 3], usize) {
+pub(super) fn test_functions(m: &Matrix) -> ([f64; 3], usize) {
     let a = Matrix4::from_fn(|r, c| m[r][c]);
     let fold = (a - Matrix4::identity()).determinant();
     let flip = (a + Matrix4::identity()).determinant();
@@ -471,7 +492,7 @@ pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
 }
 
 /// Steps per period a point needs (its tangent stiffness), for the branch's map.
-fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Result<u32> {
+pub(super) fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Result<u32> {
     let d = point.max[2].abs().max(point.min[2].abs());
     let e = crate::model::linear::tyre_deflection_for_force(
         &spec.vehicle,

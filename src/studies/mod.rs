@@ -6,6 +6,7 @@
 pub mod basin;
 pub mod continuation;
 pub mod converge;
+pub mod folds;
 pub mod map;
 pub mod mapper;
 pub mod orbit;

@@ -1,0 +1,110 @@
+//! `qcar folds`: the fold curves of the period-1 response in the (f, phi0) plane, traced
+//! from the folds of the branch at the largest amplitude, and their cusps.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::engine::provenance;
+use super::flags::with_flags;
+use super::study::PlotArgs;
+use super::{Console, VehicleArgs};
+use crate::ensemble::Precision;
+use crate::error::Result;
+use crate::output::folds::{folds_plot, write_curves, write_cusps};
+use crate::output::prefixed;
+use crate::studies::folds::{FoldSpec, fold_curves};
+
+/// Arguments of `qcar folds`.
+#[derive(Debug, Args)]
+pub struct FoldsArgs {
+    /// Lowest frequency, Hz: the starting branch begins there, on the orbit settled from
+    /// rest.
+    #[arg(long, value_name = "HZ", default_value_t = 0.3)]
+    pub f_min: f64,
+    /// Highest frequency, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 3.0)]
+    pub f_max: f64,
+    /// Smallest amplitude, m: the curves stop below it.
+    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    pub phi0_min: f64,
+    /// Largest amplitude, m: the curves start from the folds of the branch there.
+    #[arg(long, value_name = "M", default_value_t = 1.0)]
+    pub phi0_max: f64,
+    /// Most points per curve.
+    #[arg(long, value_name = "P", default_value_t = 2000)]
+    pub max_points: usize,
+    /// Output prefix (several files): <prefix>_curves.csv, <prefix>_cusps.csv and the plot
+    /// <prefix>.png.
+    #[arg(long, value_name = "PREFIX", default_value = "folds")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+    #[command(flatten)]
+    pub vehicle: VehicleArgs,
+}
+
+const FLAGS: [(&str, &str); 5] = [
+    ("f_min", "--f-min"),
+    ("f_max", "--f-max"),
+    ("phi0_min", "--phi0-min"),
+    ("phi0_max", "--phi0-max"),
+    ("max_points", "--max-points"),
+];
+
+/// Runs `qcar folds`.
+pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || {
+        let spec = FoldSpec {
+            vehicle: args.vehicle.resolve()?,
+            f_range: (args.f_min, args.f_max),
+            phi0_range: (args.phi0_min, args.phi0_max),
+            max_points: args.max_points,
+        };
+        spec.validate()?;
+        Ok(spec)
+    })?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "folds"))?;
+    let start = std::time::Instant::now();
+    let folds = with_flags(&FLAGS, || fold_curves(&spec))?;
+    let seconds = start.elapsed().as_secs_f64();
+    let at_top = folds
+        .start
+        .events
+        .iter()
+        .filter(|e| e.kind == crate::studies::continuation::EventKind::Fold)
+        .count();
+    out.say(format!(
+        "{at_top} folds on the branch at phi0 = {} m from {} to {} Hz",
+        spec.phi0_range.1, spec.f_range.0, spec.f_range.1
+    ));
+    for (c, curve) in folds.curves.iter().enumerate() {
+        let (first, last) = (&curve.points[0], &curve.points[curve.points.len() - 1]);
+        out.say(format!(
+            "fold curve {c}: {} points from (f = {:.6} Hz, phi0 = {:.6} m) to (f = {:.6} Hz, phi0 = {:.6} m)",
+            curve.points.len(),
+            first.excitation.f,
+            first.excitation.phi0,
+            last.excitation.f,
+            last.excitation.phi0
+        ));
+        for cusp in &curve.cusps {
+            out.say(format!(
+                "  cusp at f = {:.9} Hz, phi0 = {:.9} m: no hysteresis below this amplitude here",
+                cusp.excitation.f, cusp.excitation.phi0
+            ));
+        }
+    }
+    out.say(format!("traced in {seconds:.2} s"));
+    let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), None);
+    let c = write_curves(&prefixed(&args.out, "folds", "_curves.csv"), &folds, &meta)?;
+    let k = write_cusps(&prefixed(&args.out, "folds", "_cusps.csv"), &folds, &meta)?;
+    out.say(format!("wrote {}", c.display()));
+    out.say(format!("wrote {}", k.display()));
+    if let Some(fig) = figures {
+        let p = fig.path("");
+        folds_plot(&p, &folds)?;
+        out.say(format!("wrote {}", p.display()));
+    }
+    Ok(())
+}

@@ -1,0 +1,149 @@
+//! Files of `qcar folds`: the fold curves in the (f, phi0) plane (one row per point), their
+//! cusps, and the plot of the curves; and reading the curves back, to draw them over a map.
+
+use std::path::{Path, PathBuf};
+
+use super::plot::{Axis, PALETTE, Panel, Series, Style, line_plots};
+use super::{CsvOut, Provenance, amp_columns, fmt_f64};
+use crate::error::{QcarError, Result};
+use crate::studies::continuation::BranchPoint;
+use crate::studies::folds::Folds;
+
+/// Header of the curves CSV.
+pub fn curves_header() -> Vec<String> {
+    let mut h: Vec<String> = [
+        "curve", "point", "f_hz", "phi0_m", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
+    ]
+    .map(String::from)
+    .to_vec();
+    h.extend(amp_columns());
+    h.push("steps_per_period".into());
+    h
+}
+
+/// Header of the cusps CSV.
+pub const CUSPS_HEADER: [&str; 5] = ["curve", "f_hz", "phi0_m", "amp_x1_m", "amp_x2_m"];
+
+fn point_row(curve: usize, k: usize, p: &BranchPoint) -> Vec<String> {
+    let mut row = vec![
+        curve.to_string(),
+        k.to_string(),
+        fmt_f64(p.excitation.f),
+        fmt_f64(p.excitation.phi0),
+    ];
+    row.extend(p.fixed_point.iter().map(|v| fmt_f64(*v)));
+    row.extend(p.amplitudes().iter().map(|v| fmt_f64(*v)));
+    row.push(p.steps_per_period.to_string());
+    row
+}
+
+/// Writes the curves CSV.
+pub fn write_curves(path: &Path, folds: &Folds, meta: &Provenance) -> Result<PathBuf> {
+    let mut csv = CsvOut::create_owned(path, &curves_header(), meta)?;
+    for (c, curve) in folds.curves.iter().enumerate() {
+        for (k, p) in curve.points.iter().enumerate() {
+            csv.row(point_row(c, k, p))?;
+        }
+    }
+    csv.finish()
+}
+
+/// Writes the cusps CSV.
+pub fn write_cusps(path: &Path, folds: &Folds, meta: &Provenance) -> Result<PathBuf> {
+    let mut csv = CsvOut::create(path, &CUSPS_HEADER, meta)?;
+    for (c, curve) in folds.curves.iter().enumerate() {
+        for p in &curve.cusps {
+            let a = p.amplitudes();
+            csv.row([
+                c.to_string(),
+                fmt_f64(p.excitation.f),
+                fmt_f64(p.excitation.phi0),
+                fmt_f64(a[0]),
+                fmt_f64(a[1]),
+            ])?;
+        }
+    }
+    csv.finish()
+}
+
+/// The curves `(f, phi0)` of a curves CSV (as `qcar folds` writes it), one list per curve.
+pub fn read_fold_curves(path: &Path) -> Result<Vec<Vec<(f64, f64)>>> {
+    let bad = |message: String| QcarError::Config {
+        source_name: path.display().to_string(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(format!("no column {name} (not a fold curves CSV?)")))
+    };
+    let (c, f, phi0) = (column("curve")?, column("f_hz")?, column("phi0_m")?);
+    let mut curves: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let r = record.map_err(|e| bad(e.to_string()))?;
+        let field = |i: usize| {
+            r.get(i)
+                .ok_or_else(|| bad(format!("row {}: no column {i}", line + 2)))
+        };
+        let num = |i: usize| -> Result<f64> {
+            field(i)?
+                .parse()
+                .map_err(|_| bad(format!("row {}: column {i} is not a number", line + 2)))
+        };
+        let id: usize = field(c)?
+            .parse()
+            .map_err(|_| bad(format!("row {}: the curve is not an index", line + 2)))?;
+        let point = (num(f)?, num(phi0)?);
+        match curves.last_mut() {
+            Some((last, pts)) if *last == id => pts.push(point),
+            _ => curves.push((id, vec![point])),
+        }
+    }
+    Ok(curves.into_iter().map(|(_, pts)| pts).collect())
+}
+
+/// The fold curves in the (f, phi0) plane, cusps as rings: where the response has more
+/// than one stable orbit lies between the two folds of a curve, above its cusp.
+pub fn folds_plot(path: &Path, folds: &Folds) -> Result<()> {
+    let mut series = Vec::new();
+    for (c, curve) in folds.curves.iter().enumerate() {
+        series.push(Series {
+            name: format!("fold curve {c}"),
+            points: curve
+                .points
+                .iter()
+                .map(|p| (p.excitation.f, p.excitation.phi0))
+                .collect(),
+            color: PALETTE[c % PALETTE.len()],
+            style: Style::Line,
+        });
+    }
+    let cusps: Vec<(f64, f64)> = folds
+        .curves
+        .iter()
+        .flat_map(|c| c.cusps.iter())
+        .map(|p| (p.excitation.f, p.excitation.phi0))
+        .collect();
+    if !cusps.is_empty() {
+        series.push(Series {
+            name: "cusp".into(),
+            points: cusps,
+            color: plotters::style::RGBColor(0, 0, 0),
+            style: Style::Rings,
+        });
+    }
+    line_plots(
+        path,
+        (1000, 700),
+        &[Panel {
+            title: "Fold curves of the period-1 response: hysteresis between each pair".into(),
+            x: Axis::log("frequency f [Hz]"),
+            y: Axis::log("ground amplitude phi0 [m]"),
+            series,
+            markers: Vec::new(),
+        }],
+    )
+}

@@ -1,0 +1,431 @@
+//! Two-parameter continuation of folds: the fold points of the periodic response curve,
+//! continued in the (f, phi0) plane, form two fold curves per resonance that meet at a
+//! cusp, the smallest amplitude with hysteresis there.
+//!
+//! The curve solves the standard extended system in `u = (z, ln f, ln phi0)`: the orbit,
+//! `G(z) = S P(S^-1 z) - z = 0`, and the fold, `det(DP - I) = 0`, five equations in six
+//! unknowns, continued by pseudo-arclength. It starts at the folds of a branch at the
+//! largest amplitude; from the upper fold of a resonance it runs down to the cusp and back
+//! up along the lower fold, so one curve carries both folds of a resonance.
+
+use nalgebra::{Matrix4, SMatrix, SVector};
+use rayon::prelude::*;
+
+use super::continuation::{
+    BranchPoint, ContinuationSpec, EventKind, Parameter, ScaledMap, continue_branch, needed_steps,
+};
+use crate::error::{QcarError, Result};
+use crate::model::{Excitation, Matrix, State, VehicleParams};
+
+/// What to trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FoldSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// Frequencies, Hz: the range of the starting branch, and where curves stop.
+    pub f_range: (f64, f64),
+    /// Amplitudes, m: the starting branch runs at the largest; curves stop outside.
+    pub phi0_range: (f64, f64),
+    /// Most points per curve.
+    pub max_points: usize,
+}
+
+impl FoldSpec {
+    /// Checks the specification.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        for (name, (lo, hi)) in [("f", self.f_range), ("phi0", self.phi0_range)] {
+            if !(lo.is_finite() && lo > 0.0) {
+                return Err(QcarError::invalid(
+                    format!("{name}_min"),
+                    lo,
+                    "finite and > 0",
+                ));
+            }
+            if !(hi.is_finite() && hi > lo) {
+                return Err(QcarError::invalid(
+                    format!("{name}_max"),
+                    hi,
+                    format!("finite and > {name}_min = {lo}"),
+                ));
+            }
+        }
+        if !(2..=100_000).contains(&self.max_points) {
+            return Err(QcarError::invalid(
+                "max_points",
+                self.max_points,
+                ">= 2 and <= 100000",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One fold curve, through its cusp where it has one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FoldCurve {
+    /// The fold orbits along the curve.
+    pub points: Vec<BranchPoint>,
+    /// Its cusps (where the amplitude is least along the curve).
+    pub cusps: Vec<BranchPoint>,
+}
+
+/// The fold curves of a vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Folds {
+    /// The branch at the largest amplitude the curves start from.
+    pub start: super::continuation::Branch,
+    /// The curves.
+    pub curves: Vec<FoldCurve>,
+}
+
+type Vec6 = SVector<f64, 6>;
+type Mat6 = SMatrix<f64, 6, 6>;
+
+/// The extended system at one point: `G`, `dG/dz`, `dG/d(ln f)`, `dG/d(ln phi0)`, the
+/// fold test `det(DP - I)` and the monodromy.
+struct Extended {
+    g: State,
+    dg: Matrix,
+    gf: State,
+    gp: State,
+    psi: f64,
+    monodromy: Matrix,
+}
+
+fn excitation(u: &Vec6) -> Excitation {
+    Excitation {
+        phi0: u[5].exp(),
+        f: u[4].exp(),
+    }
+}
+
+fn z_of(u: &Vec6) -> State {
+    [u[0], u[1], u[2], u[3]]
+}
+
+fn fold_test(m: &Matrix) -> f64 {
+    (Matrix4::from_fn(|r, c| m[r][c]) - Matrix4::identity()).determinant()
+}
+
+/// The extended system at `u`; the parameter derivatives by central differences in
+/// parallel.
+fn extended(map: &ScaledMap, u: &Vec6) -> Result<Extended> {
+    let z = z_of(u);
+    let d = 1e-6;
+    let shifted = |k: usize, h: f64| {
+        let mut v = *u;
+        v[k] += h;
+        map.residual_at(&z, &excitation(&v))
+    };
+    let runs: Vec<Result<State>> = [(4, d), (4, -d), (5, d), (5, -d)]
+        .par_iter()
+        .map(|&(k, h)| shifted(k, h))
+        .collect();
+    let e = map.evaluate_at(&z, &excitation(u))?;
+    let mut r = runs.into_iter();
+    let mut next = || {
+        r.next()
+            .unwrap_or_else(|| Err(QcarError::Internal("runs".into())))
+    };
+    let (fp, fm, pp, pm) = (next()?, next()?, next()?, next()?);
+    Ok(Extended {
+        g: e.g,
+        dg: e.dg,
+        gf: std::array::from_fn(|c| (fp[c] - fm[c]) / (2.0 * d)),
+        gp: std::array::from_fn(|c| (pp[c] - pm[c]) / (2.0 * d)),
+        psi: fold_test(&e.monodromy),
+        monodromy: e.monodromy,
+    })
+}
+
+/// The gradient of the fold test in `u`, by forward differences (six tangent runs, in
+/// parallel).
+fn fold_gradient(map: &ScaledMap, u: &Vec6, psi: f64) -> Result<Vec6> {
+    let parts: Vec<Result<f64>> = (0..6)
+        .into_par_iter()
+        .map(|k| {
+            let h = 1e-6 * u[k].abs().max(1e-2);
+            let mut v = *u;
+            v[k] += h;
+            let e = map.evaluate_at(&z_of(&v), &excitation(&v))?;
+            Ok((fold_test(&e.monodromy) - psi) / h)
+        })
+        .collect();
+    let mut g = Vec6::zeros();
+    for (k, p) in parts.into_iter().enumerate() {
+        g[k] = p?;
+    }
+    Ok(g)
+}
+
+/// The 5 x 6 Jacobian of the extended system with the bordering row `t`.
+fn bordered(x: &Extended, grad: &Vec6, t: &Vec6) -> Mat6 {
+    Mat6::from_fn(|r, c| match (r, c) {
+        (5, c) => t[c],
+        (4, c) => grad[c],
+        (r, 4) => x.gf[r],
+        (r, 5) => x.gp[r],
+        (r, c) => x.dg[r][c],
+    })
+}
+
+fn curve_tangent(x: &Extended, grad: &Vec6, previous: &Vec6) -> Result<Vec6> {
+    let mut rhs = Vec6::zeros();
+    rhs[5] = 1.0;
+    let t = bordered(x, grad, previous)
+        .lu()
+        .solve(&rhs)
+        .ok_or_else(|| QcarError::Integration("the fold curve's tangent is not unique".into()))?;
+    let t = t / t.norm();
+    Ok(if t.dot(previous) < 0.0 { -t } else { t })
+}
+
+struct CurvePoint {
+    u: Vec6,
+    t: Vec6,
+    monodromy: Matrix,
+    iterations: usize,
+}
+
+/// The sixth equation beside the extended system.
+#[derive(Clone, Copy)]
+enum Closing<'a> {
+    /// Pseudo-arclength: `t . (u - predicted) = 0`.
+    Arclength(&'a Vec6),
+    /// A coordinate pinned: `u[k] = value` (a curve's end on the edge of the range).
+    Pinned(usize, f64),
+}
+
+/// Newton on the extended system and its closing equation; the fold test's gradient is
+/// taken once, at the prediction (a chord method in that row). `t` orients the tangent.
+fn correct(map: &ScaledMap, predicted: &Vec6, t: &Vec6, closing: Closing) -> Result<CurvePoint> {
+    let mut u = *predicted;
+    let first = extended(map, &u)?;
+    let grad = fold_gradient(map, &u, first.psi)?;
+    let row = match closing {
+        Closing::Arclength(t) => *t,
+        Closing::Pinned(k, _) => Vec6::from_fn(|i, _| if i == k { 1.0 } else { 0.0 }),
+    };
+    let mut x = first;
+    for iteration in 0..12 {
+        let size = z_of(&u).iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-3);
+        let g_norm = x.g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if iteration > 0 && g_norm <= 1e-11 * size && x.psi.abs() <= 1e-11 {
+            let t_new = curve_tangent(&x, &grad, t)?;
+            return Ok(CurvePoint {
+                u,
+                t: t_new,
+                monodromy: x.monodromy,
+                iterations: iteration,
+            });
+        }
+        let mut rhs = Vec6::zeros();
+        for c in 0..4 {
+            rhs[c] = -x.g[c];
+        }
+        rhs[4] = -x.psi;
+        rhs[5] = match closing {
+            Closing::Arclength(t) => -t.dot(&(u - predicted)),
+            Closing::Pinned(k, value) => value - u[k],
+        };
+        let du = bordered(&x, &grad, &row)
+            .lu()
+            .solve(&rhs)
+            .ok_or_else(|| QcarError::Integration("the fold curve's matrix is singular".into()))?;
+        u += du;
+        if !u.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        x = extended(map, &u)?;
+    }
+    Err(QcarError::Integration(
+        "the fold curve's corrector did not converge".into(),
+    ))
+}
+
+/// Traces the fold curve through the fold `start` of `branch`'s map with `n` steps, first
+/// towards smaller amplitudes.
+fn trace(spec: &FoldSpec, start: &BranchPoint, n: u32) -> Result<FoldCurve> {
+    let map = ScaledMap::with(
+        &spec.vehicle,
+        Parameter::Frequency { phi0: 1.0 },
+        n,
+        start.period,
+    );
+    let exc = start.excitation;
+    let z = map.to_scaled_at(&start.fixed_point, &exc);
+    let mut u = Vec6::from_fn(|i, _| match i {
+        4 => exc.f.ln(),
+        5 => exc.phi0.ln(),
+        i => z[i],
+    });
+    // The first tangent: downwards in phi0.
+    let mut t = Vec6::zeros();
+    t[5] = -1.0;
+    let x = extended(&map, &u)?;
+    let grad = fold_gradient(&map, &u, x.psi)?;
+    t = curve_tangent(&x, &grad, &t)?;
+    if t[5] > 0.0 {
+        t = -t;
+    }
+    let mut here = correct(&map, &u, &t, Closing::Pinned(5, u[5]))?;
+    u = here.u;
+    let mut points = vec![map.point_at(&z_of(&u), &excitation(&u), &here.monodromy)];
+    let mut cusps = Vec::new();
+    let (f_lo, f_hi) = (spec.f_range.0.ln(), spec.f_range.1.ln());
+    let (p_lo, p_hi) = (spec.phi0_range.0.ln(), spec.phi0_range.1.ln());
+    let inside = |u: &Vec6| {
+        u[4] >= f_lo - 1e-12 && u[4] <= f_hi + 1e-12 && u[5] >= p_lo - 1e-12 && u[5] <= p_hi + 1e-12
+    };
+    let mut ds = 0.02;
+    while points.len() < spec.max_points {
+        let next = match correct(
+            &map,
+            &(here.u + here.t * ds),
+            &here.t,
+            Closing::Arclength(&here.t),
+        ) {
+            Ok(c) if (c.u - here.u).norm() <= 3.0 * ds && c.t.dot(&here.t) > 0.95 => c,
+            _ => {
+                ds *= 0.5;
+                if ds < 1e-7 {
+                    break;
+                }
+                continue;
+            }
+        };
+        // A cusp: the amplitude turns from falling to rising along the curve.
+        if here.t[5] < 0.0
+            && next.t[5] >= 0.0
+            && let Ok(c) = locate_cusp(&map, &here, ds)
+        {
+            cusps.push(map.point_at(&z_of(&c.u), &excitation(&c.u), &c.monodromy));
+        }
+        if !inside(&next.u) {
+            // End exactly on the edge the curve crossed, between `here` and `next`.
+            let bounds = [(4, f_lo, f_hi), (5, p_lo, p_hi)];
+            let edge = bounds.iter().find_map(|&(k, lo, hi)| {
+                if next.u[k] < lo {
+                    Some((k, lo))
+                } else if next.u[k] > hi {
+                    Some((k, hi))
+                } else {
+                    None
+                }
+            });
+            if let Some((k, value)) = edge {
+                let w = (value - here.u[k]) / (next.u[k] - here.u[k]);
+                let guess = here.u + (next.u - here.u) * w;
+                if let Ok(end) = correct(&map, &guess, &here.t, Closing::Pinned(k, value)) {
+                    points.push(map.point_at(&z_of(&end.u), &excitation(&end.u), &end.monodromy));
+                }
+            }
+            break;
+        }
+        let straight = next.t.dot(&here.t) > 0.998;
+        ds = match (next.iterations, straight) {
+            (0..=3, true) => (ds * 1.4).min(0.3),
+            (0..=5, _) => ds,
+            _ => ds * 0.6,
+        };
+        if !straight {
+            ds *= 0.7;
+        }
+        here = next;
+        points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
+    }
+    Ok(FoldCurve { points, cusps })
+}
+
+/// The cusp between `here` and the point `ds` further: where the amplitude component of
+/// the curve's tangent vanishes, by regula falsi on the step.
+fn locate_cusp(map: &ScaledMap, here: &CurvePoint, ds: f64) -> Result<CurvePoint> {
+    let at = |s: f64| {
+        correct(
+            map,
+            &(here.u + here.t * s),
+            &here.t,
+            Closing::Arclength(&here.t),
+        )
+    };
+    let (mut a, mut fa) = (0.0, here.t[5]);
+    let mut right = at(ds)?;
+    let (mut b, mut fb) = (ds, right.t[5]);
+    for _ in 0..40 {
+        let s = (a * fb - b * fa) / (fb - fa);
+        let s = if s.is_finite() && s > a && s < b {
+            s
+        } else {
+            0.5 * (a + b)
+        };
+        let c = at(s)?;
+        let moved = (c.u[5] - right.u[5]).abs();
+        if c.t[5] < 0.0 {
+            (a, fa) = (s, c.t[5]);
+        } else {
+            (b, fb) = (s, c.t[5]);
+        }
+        right = c;
+        if moved <= 1e-12 || (b - a) <= 1e-12 {
+            break;
+        }
+    }
+    Ok(right)
+}
+
+/// The fold curves through the folds of the branch at the largest amplitude.
+pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
+    spec.validate()?;
+    let branch = continue_branch(&ContinuationSpec {
+        vehicle: spec.vehicle,
+        parameter: Parameter::Frequency {
+            phi0: spec.phi0_range.1,
+        },
+        range: spec.f_range,
+        period: 1,
+        start: None,
+        steps_per_period: None,
+        max_points: 20_000,
+        switch_at_period_doubling: false,
+    })?;
+    let folds: Vec<&BranchPoint> = branch
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Fold)
+        .map(|e| &e.point)
+        .collect();
+    let mut curves: Vec<FoldCurve> = Vec::new();
+    let one = ContinuationSpec {
+        vehicle: spec.vehicle,
+        parameter: Parameter::Frequency {
+            phi0: spec.phi0_range.1,
+        },
+        range: spec.f_range,
+        period: 1,
+        start: None,
+        steps_per_period: None,
+        max_points: spec.max_points,
+        switch_at_period_doubling: false,
+    };
+    for fold in folds {
+        // A fold a traced curve already reached is its other end.
+        let covered = curves.iter().any(|c| {
+            c.points.iter().any(|p| {
+                (p.excitation.f / fold.excitation.f - 1.0).abs() < 1e-5
+                    && (p.excitation.phi0 / fold.excitation.phi0 - 1.0).abs() < 1e-5
+            })
+        });
+        if covered {
+            continue;
+        }
+        let n = needed_steps(&one, fold)?.max(fold.steps_per_period);
+        if let Ok(curve) = trace(spec, fold, n) {
+            curves.push(curve);
+        }
+    }
+    Ok(Folds {
+        start: branch,
+        curves,
+    })
+}
