@@ -63,6 +63,39 @@ fn sweep_at_case_amplitude_matches_reference_and_has_no_jump() {
     assert_eq!(r.points.len(), 300);
 }
 
+/// The folds of the body resonance at 1 m, from the independent reference continuation.
+fn reference_folds() -> (f64, f64) {
+    let rows = read_records("folds_phi0_1.csv");
+    (num(&rows[0][2]), num(&rows[0][3]))
+}
+
+/// A sweep leaves its branch only where the branch ends or before: the down sweep's jump
+/// brackets the lower fold on every grid, the up sweep falls off the upper branch before
+/// its fold, and closer to it as the frequency step shrinks.
+#[test]
+fn sweep_jumps_approach_the_exact_folds_as_the_grid_refines() {
+    let (f_lo, f_hi) = reference_folds();
+    let mut gaps = Vec::new();
+    for n in [60, 240] {
+        let fs = axis("f", "n", 0.3, 3.0, n, true).unwrap();
+        let r = run_sweep(&CpuBackend::new(None), &sweep_spec(fs, 1.0, 0), &NoProgress).unwrap();
+        assert_eq!(r.jumps.len(), 2, "{:?}", r.jumps);
+        for j in &r.jumps {
+            match j.direction {
+                Direction::Down => {
+                    assert!(j.f_to < f_lo && f_lo < j.f_from, "{j:?} vs {f_lo}");
+                }
+                Direction::Up => {
+                    assert!(j.f_from < f_hi, "{j:?} vs {f_hi}");
+                    gaps.push(f_hi - j.f_from);
+                }
+            }
+        }
+    }
+    eprintln!("up sweep ends below the upper fold by {gaps:?} Hz (60 and 240 frequencies)");
+    assert!(gaps[1] < gaps[0] / 3.0, "{gaps:?}");
+}
+
 #[test]
 fn large_amplitude_has_a_hysteresis_window_with_two_attractors() {
     let fs = axis("f", "n", 0.3, 3.0, 40, true).unwrap();
@@ -112,8 +145,10 @@ fn large_amplitude_has_a_hysteresis_window_with_two_attractors() {
             // Lower and upper branch, labelled by amplitude.
             assert!(periodic[1].amplitudes[0] > 3.0 * periodic[0].amplitudes[0]);
         }
-        if !(0.64..=2.2).contains(&f) {
-            assert_eq!(periodic.len(), 1, "outside the window, f = {f}");
+        // Two attractors only between the exact folds of the reference continuation.
+        let (f_lo, f_hi) = reference_folds();
+        if !(f_lo..=f_hi).contains(&f) {
+            assert_eq!(periodic.len(), 1, "outside the exact window, f = {f}");
         }
     }
 

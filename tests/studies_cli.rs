@@ -183,6 +183,25 @@ fn paper_report_sets_the_claims_beside_the_results() {
     );
     assert!(report.contains("reports period 4"), "{report}");
     assert!(report.contains("body resonance"));
+    // The exact onsets: each cusp lies below the amplitude where the sweeps first saw a
+    // window, and there the sweeps' window lies inside the exact one (a sweep can only
+    // leave its branch between the folds).
+    for name in ["body", "wheel"] {
+        let line = report
+            .lines()
+            .find(|l| l.starts_with(&format!("- {name} resonance: cusp at phi0 = ")))
+            .unwrap_or_else(|| panic!("no exact onset for {name}: {report}"));
+        let nums: Vec<f64> = line
+            .replace("phi0", "")
+            .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e'))
+            .filter_map(|w| w.trim_matches('.').parse().ok())
+            .collect();
+        let [cusp, _, onset, lo, hi, slo, shi] = nums[..] else {
+            panic!("{line}: {nums:?}")
+        };
+        assert!(cusp < onset, "{line}");
+        assert!(lo <= slo && shi <= hi, "{line}");
+    }
     for (name, size) in [
         ("fig2_transmission_x1.png", (1000, 650)),
         ("fig3_transmission_x2.png", (1000, 650)),
@@ -668,6 +687,14 @@ fn continue_writes_the_branch_and_its_folds() {
         ],
         dir.path(),
     );
+    // Each jump carries the exact fold that ends its branch: the reference's folds.
+    let jumps = rows(&dir.path().join("s_jumps.csv"));
+    assert_eq!(jumps.len(), 2);
+    for j in &jumps {
+        let fold: f64 = j[6].parse().unwrap();
+        let want = if &j[1] == "up" { 1.717169 } else { 0.661921 };
+        assert!((fold / want - 1.0).abs() <= 1e-4, "{j:?}");
+    }
     let out = ok(
         &[
             "continue", "--phi0", "1", "--f-min", "0.3", "--f-max", "3", "--out", "c", "--over",

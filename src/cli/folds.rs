@@ -13,7 +13,7 @@ use crate::ensemble::Precision;
 use crate::error::Result;
 use crate::output::folds::{folds_plot, write_curves, write_cusps};
 use crate::output::prefixed;
-use crate::studies::folds::{FoldSpec, fold_curves};
+use crate::studies::folds::{CurveEnd, FoldSpec, fold_curves};
 
 /// Arguments of `qcar folds`.
 #[derive(Debug, Args)]
@@ -81,12 +81,27 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
     for (c, curve) in folds.curves.iter().enumerate() {
         let (first, last) = (&curve.points[0], &curve.points[curve.points.len() - 1]);
         out.say(format!(
-            "fold curve {c}: {} points from (f = {:.6} Hz, phi0 = {:.6} m) to (f = {:.6} Hz, phi0 = {:.6} m)",
+            "fold curve {c}: {} points from (f = {:.6} Hz, phi0 = {:.6} m) to (f = {:.6} Hz, phi0 = {:.6} m); {}",
             curve.points.len(),
             first.excitation.f,
             first.excitation.phi0,
             last.excitation.f,
-            last.excitation.phi0
+            last.excitation.phi0,
+            match curve.end {
+                CurveEnd::MaxPoints => "stopped at --max-points".to_string(),
+                CurveEnd::Stalled => {
+                    // Which degenerate point: a second multiplier near 1 is a 1:1 resonance.
+                    let mut near: Vec<f64> = last.multipliers.iter().map(|m| (m - 1.0).norm()).collect();
+                    near.sort_by(f64::total_cmp);
+                    format!(
+                        "{}; there |mu - 1| = {:.1e} and {:.1e} for the two multipliers nearest 1",
+                        CurveEnd::Stalled.describe(),
+                        near[0],
+                        near[1]
+                    )
+                }
+                e => e.describe().to_string(),
+            }
         ));
         for cusp in &curve.cusps {
             out.say(format!(

@@ -87,8 +87,14 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
     for h in &r.hysteresis {
         match h.onset {
             Some((a, lo, hi)) => out.say(format!(
-                "{} resonance: hysteresis from phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz)",
-                h.name
+                "{} resonance: hysteresis from phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz); {}",
+                h.name,
+                h.exact
+                    .as_ref()
+                    .map_or("the exact onset not located".into(), |x| format!(
+                        "exactly from phi0 = {:.4} m (cusp at {:.4} Hz)",
+                        x.cusp.1, x.cusp.0
+                    ))
             )),
             None => out.say(format!(
                 "{} resonance: no hysteresis in the scanned amplitudes",

@@ -12,7 +12,7 @@ use crate::ensemble::axis;
 use crate::error::Result;
 use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
-use crate::studies::sweep::{Direction, SweepSpec, run_sweep};
+use crate::studies::sweep::{Direction, SweepSpec, exact_folds, run_sweep};
 
 /// `--direction` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -131,6 +131,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let start = std::time::Instant::now();
     let result = run_sweep(backend, &spec, &bar)?;
     bar.finish();
+    let folds = exact_folds(&spec, &result);
 
     let meta = provenance(
         Some(&spec.vehicle),
@@ -139,7 +140,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         (spec.multistart > 0).then(|| args.ic.seed()).flatten(),
     );
     let csv = sweep_csv(&csv_path, &result, &meta)?;
-    let jumps = jumps_csv(&jumps_path, &result, &meta)?;
+    let jumps = jumps_csv(&jumps_path, &result, &folds, &meta)?;
     let plot_path = figures.as_ref().map(|f| f.path(""));
     if let Some(p) = &plot_path {
         sweep_plot(p, &result)?;
@@ -161,15 +162,18 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     if result.jumps.is_empty() {
         out.say("jumps: none");
     }
-    for j in &result.jumps {
+    for (j, fold) in result.jumps.iter().zip(&folds) {
         out.say(format!(
-            "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {:.4e} m)",
+            "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {:.4e} m); {}",
             j.phi0,
             j.direction.label(),
             j.f_from,
             j.f_to,
             j.amp_x1_before,
-            j.amp_x1_after
+            j.amp_x1_after,
+            fold.map_or("no fold found to end that branch".into(), |f| format!(
+                "the branch ends exactly at the fold f = {f:.6} Hz"
+            ))
         ));
     }
     for w in &result.windows {

@@ -50,7 +50,7 @@ pub fn write_paper(
 
     // Figs. 2-3.
     let sweep_file = sweep_csv(&path("fig2_3_transmission.csv"), &r.sweep, meta)?;
-    let jumps_file = jumps_csv(&path("fig2_3_jumps.csv"), &r.sweep, meta)?;
+    let jumps_file = jumps_csv(&path("fig2_3_jumps.csv"), &r.sweep, &[], meta)?;
     files.push(sweep_file.finish()?);
     files.push(jumps_file.finish()?);
     // Figs. 4-5.
@@ -238,8 +238,42 @@ Scanned: {scanned} m.",
     let _ = writeln!(
         t,
         "\nThese windows are grid estimates: a sweep leaves its branch at a frequency that depends on the \
-frequency step, and the exact window edges are the fold points of the periodic response curve.\n\n## Files\n"
+frequency step. The exact window edges are the fold points of the periodic response curve; continued in \
+(f, phi0) from the folds at the scan's onset amplitude, the fold curve of each resonance meets at a cusp, \
+the smallest amplitude with hysteresis there:\n"
     );
+    for h in &r.hysteresis {
+        match &h.exact {
+            Some(x) => {
+                let _ = writeln!(
+                    t,
+                    "- {} resonance: cusp at phi0 = {:.6} m, f = {:.6} Hz{}.",
+                    h.name,
+                    x.cusp.1,
+                    x.cusp.0,
+                    match (x.window_at_onset, h.onset) {
+                        (Some((lo, hi)), Some((a, slo, shi))) => format!(
+                            "; at phi0 = {a:.3} m the exact window is {lo:.6}-{hi:.6} Hz (the sweeps: {slo:.3}-{shi:.3} Hz)"
+                        ),
+                        _ => String::new(),
+                    }
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    t,
+                    "- {} resonance: not located ({}).",
+                    h.name,
+                    if h.onset.is_some() {
+                        "no cusp on the fold curves from the onset amplitude"
+                    } else {
+                        "the scan found no window to start from"
+                    }
+                );
+            }
+        }
+    }
+    let _ = writeln!(t, "\n## Files\n");
     for f in files {
         let _ = writeln!(t, "- `{f}`");
     }

@@ -26,13 +26,14 @@ pub fn sweep_header() -> Vec<String> {
 }
 
 /// Header of the jumps CSV.
-pub const JUMP_HEADER: [&str; 6] = [
+pub const JUMP_HEADER: [&str; 7] = [
     "phi0_m",
     "direction",
     "f_from_hz",
     "f_to_hz",
     "amp_x1_before_m",
     "amp_x1_after_m",
+    "exact_fold_hz",
 ];
 
 /// Writes the sweep CSV (one row per sweep point and per multistart attractor), not yet
@@ -63,9 +64,14 @@ pub fn sweep_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result
 }
 
 /// Writes the jumps CSV, not yet renamed into place.
-pub fn jumps_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result<CsvOut> {
+pub fn jumps_csv(
+    path: &Path,
+    result: &SweepResult,
+    exact_folds: &[Option<f64>],
+    meta: &Provenance,
+) -> Result<CsvOut> {
     let mut csv = CsvOut::create(path, &JUMP_HEADER, meta)?;
-    for j in &result.jumps {
+    for (k, j) in result.jumps.iter().enumerate() {
         csv.row([
             fmt_f64(j.phi0),
             j.direction.label().to_string(),
@@ -73,6 +79,11 @@ pub fn jumps_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result
             fmt_f64(j.f_to),
             fmt_f64(j.amp_x1_before),
             fmt_f64(j.amp_x1_after),
+            exact_folds
+                .get(k)
+                .copied()
+                .flatten()
+                .map_or(String::new(), fmt_f64),
         ])?;
     }
     Ok(csv)

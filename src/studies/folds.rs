@@ -68,6 +68,33 @@ pub struct FoldCurve {
     pub points: Vec<BranchPoint>,
     /// Its cusps (where the amplitude is least along the curve).
     pub cusps: Vec<BranchPoint>,
+    /// Why it ends where it does.
+    pub end: CurveEnd,
+}
+
+/// Why a fold curve ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CurveEnd {
+    /// On the edge of the frequency or amplitude range.
+    LeftRange,
+    /// After the most points allowed.
+    MaxPoints,
+    /// The corrector failed even at the smallest step: a degenerate point of the curve
+    /// (where it meets another bifurcation), or a map that needs more steps per period.
+    Stalled,
+}
+
+impl CurveEnd {
+    /// What it means, for a summary line.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            CurveEnd::LeftRange => "ends on the edge of the range",
+            CurveEnd::MaxPoints => "stopped at the most points allowed",
+            CurveEnd::Stalled => {
+                "stalled: the corrector failed at the smallest step (a degenerate point?)"
+            }
+        }
+    }
 }
 
 /// The fold curves of a vehicle.
@@ -104,8 +131,13 @@ fn z_of(u: &Vec6) -> State {
     [u[0], u[1], u[2], u[3]]
 }
 
-fn fold_test(m: &Matrix) -> f64 {
-    (Matrix4::from_fn(|r, c| m[r][c]) - Matrix4::identity()).determinant()
+/// The fold test: `det(DG)` of the scaled map, `DG = S DP S^-1 - I` (zero where a
+/// multiplier is 1), divided by the product of its column norms, its Hadamard bound, so
+/// that it lies in [-1, 1] and one absolute tolerance fits every amplitude and frequency.
+fn fold_test(dg: &Matrix) -> f64 {
+    let m = Matrix4::from_fn(|r, c| dg[r][c]);
+    let bound: f64 = (0..4).map(|c| m.column(c).norm()).product();
+    m.determinant() / bound
 }
 
 /// The extended system at `u`; the parameter derivatives by central differences in
@@ -134,27 +166,28 @@ fn extended(map: &ScaledMap, u: &Vec6) -> Result<Extended> {
         dg: e.dg,
         gf: std::array::from_fn(|c| (fp[c] - fm[c]) / (2.0 * d)),
         gp: std::array::from_fn(|c| (pp[c] - pm[c]) / (2.0 * d)),
-        psi: fold_test(&e.monodromy),
+        psi: fold_test(&e.dg),
         monodromy: e.monodromy,
     })
 }
 
 /// The gradient of the fold test in `u`, by forward differences (six tangent runs, in
 /// parallel).
-fn fold_gradient(map: &ScaledMap, u: &Vec6, psi: f64) -> Result<Vec6> {
-    let parts: Vec<Result<f64>> = (0..6)
+fn fold_gradient(map: &ScaledMap, u: &Vec6, _psi: f64) -> Result<Vec6> {
+    let parts: Vec<Result<f64>> = (0..12)
         .into_par_iter()
-        .map(|k| {
-            let h = 1e-6 * u[k].abs().max(1e-2);
+        .map(|j| {
+            let k = j / 2;
+            let h = 1e-5 * u[k].abs().max(1e-2) * if j % 2 == 0 { 1.0 } else { -1.0 };
             let mut v = *u;
             v[k] += h;
             let e = map.evaluate_at(&z_of(&v), &excitation(&v))?;
-            Ok((fold_test(&e.monodromy) - psi) / h)
+            Ok(fold_test(&e.dg) / (2.0 * h))
         })
         .collect();
     let mut g = Vec6::zeros();
-    for (k, p) in parts.into_iter().enumerate() {
-        g[k] = p?;
+    for (j, p) in parts.into_iter().enumerate() {
+        g[j / 2] += p?;
     }
     Ok(g)
 }
@@ -202,16 +235,20 @@ enum Closing<'a> {
 fn correct(map: &ScaledMap, predicted: &Vec6, t: &Vec6, closing: Closing) -> Result<CurvePoint> {
     let mut u = *predicted;
     let first = extended(map, &u)?;
-    let grad = fold_gradient(map, &u, first.psi)?;
+    let mut grad = fold_gradient(map, &u, first.psi)?;
     let row = match closing {
         Closing::Arclength(t) => *t,
         Closing::Pinned(k, _) => Vec6::from_fn(|i, _| if i == k { 1.0 } else { 0.0 }),
     };
     let mut x = first;
+    let mut last_step = f64::INFINITY;
     for iteration in 0..12 {
         let size = z_of(&u).iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-3);
         let g_norm = x.g.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if iteration > 0 && g_norm <= 1e-11 * size && x.psi.abs() <= 1e-11 {
+        // The fold test's scale varies along a curve: its zero is converged when the last
+        // update moved the point by less than 1e-9.
+        let settled = x.psi.abs() <= 1e-11 || last_step <= 1e-9 * u.norm().max(1.0);
+        if iteration > 0 && g_norm <= 1e-11 * size && settled {
             let t_new = curve_tangent(&x, &grad, t)?;
             return Ok(CurvePoint {
                 u,
@@ -234,10 +271,15 @@ fn correct(map: &ScaledMap, predicted: &Vec6, t: &Vec6, closing: Closing) -> Res
             .solve(&rhs)
             .ok_or_else(|| QcarError::Integration("the fold curve's matrix is singular".into()))?;
         u += du;
+        last_step = du.norm();
         if !u.iter().all(|v| v.is_finite()) {
             break;
         }
         x = extended(map, &u)?;
+        // A slow chord: the gradient from the prediction is too far off; refresh it once.
+        if iteration == 2 {
+            grad = fold_gradient(map, &u, x.psi)?;
+        }
     }
     Err(QcarError::Integration(
         "the fold curve's corrector did not converge".into(),
@@ -246,13 +288,21 @@ fn correct(map: &ScaledMap, predicted: &Vec6, t: &Vec6, closing: Closing) -> Res
 
 /// Traces the fold curve through the fold `start` of `branch`'s map with `n` steps, first
 /// towards smaller amplitudes.
-fn trace(spec: &FoldSpec, start: &BranchPoint, n: u32) -> Result<FoldCurve> {
-    let map = ScaledMap::with(
-        &spec.vehicle,
-        Parameter::Frequency { phi0: 1.0 },
-        n,
-        start.period,
-    );
+fn trace(
+    spec: &FoldSpec,
+    one: &ContinuationSpec,
+    start: &BranchPoint,
+    mut n: u32,
+) -> Result<FoldCurve> {
+    let map_with = |n: u32| {
+        ScaledMap::with(
+            &spec.vehicle,
+            Parameter::Frequency { phi0: 1.0 },
+            n,
+            start.period,
+        )
+    };
+    let mut map = map_with(n);
     let exc = start.excitation;
     let z = map.to_scaled_at(&start.fixed_point, &exc);
     let mut u = Vec6::from_fn(|i, _| match i {
@@ -279,6 +329,7 @@ fn trace(spec: &FoldSpec, start: &BranchPoint, n: u32) -> Result<FoldCurve> {
         u[4] >= f_lo - 1e-12 && u[4] <= f_hi + 1e-12 && u[5] >= p_lo - 1e-12 && u[5] <= p_hi + 1e-12
     };
     let mut ds = 0.02;
+    let mut end = CurveEnd::MaxPoints;
     while points.len() < spec.max_points {
         let next = match correct(
             &map,
@@ -290,6 +341,7 @@ fn trace(spec: &FoldSpec, start: &BranchPoint, n: u32) -> Result<FoldCurve> {
             _ => {
                 ds *= 0.5;
                 if ds < 1e-7 {
+                    end = CurveEnd::Stalled;
                     break;
                 }
                 continue;
@@ -317,11 +369,28 @@ fn trace(spec: &FoldSpec, start: &BranchPoint, n: u32) -> Result<FoldCurve> {
             if let Some((k, value)) = edge {
                 let w = (value - here.u[k]) / (next.u[k] - here.u[k]);
                 let guess = here.u + (next.u - here.u) * w;
-                if let Ok(end) = correct(&map, &guess, &here.t, Closing::Pinned(k, value)) {
-                    points.push(map.point_at(&z_of(&end.u), &excitation(&end.u), &end.monodromy));
+                if let Ok(last) = correct(&map, &guess, &here.t, Closing::Pinned(k, value)) {
+                    points.push(map.point_at(
+                        &z_of(&last.u),
+                        &excitation(&last.u),
+                        &last.monodromy,
+                    ));
                 }
             }
+            end = CurveEnd::LeftRange;
             break;
+        }
+        let point = map.point_at(&z_of(&next.u), &excitation(&next.u), &next.monodromy);
+        // Where the orbits stiffen, more steps per period (fewer where they relax): the
+        // point again with them.
+        let needed = needed_steps(one, &point)?;
+        let wanted = (needed as f64 * 1.25).ceil() as u32;
+        if needed > n || wanted < n / 2 {
+            n = wanted;
+            map = map_with(n);
+            here = correct(&map, &next.u, &next.t, Closing::Arclength(&next.t))?;
+            points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
+            continue;
         }
         let straight = next.t.dot(&here.t) > 0.998;
         ds = match (next.iterations, straight) {
@@ -333,13 +402,22 @@ fn trace(spec: &FoldSpec, start: &BranchPoint, n: u32) -> Result<FoldCurve> {
             ds *= 0.7;
         }
         here = next;
-        points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
+        points.push(point);
     }
-    Ok(FoldCurve { points, cusps })
+    Ok(FoldCurve { points, cusps, end })
+}
+
+/// The amplitude component of the curve's tangent at a converged point, from the fold
+/// test's gradient there (the corrector's chord gradient, taken at the prediction, tilts
+/// the tangent by the step, which near the cusp shifts its zero).
+fn amplitude_slope(map: &ScaledMap, p: &CurvePoint) -> Result<f64> {
+    let x = extended(map, &p.u)?;
+    let grad = fold_gradient(map, &p.u, x.psi)?;
+    Ok(curve_tangent(&x, &grad, &p.t)?[5])
 }
 
 /// The cusp between `here` and the point `ds` further: where the amplitude component of
-/// the curve's tangent vanishes, by regula falsi on the step.
+/// the curve's tangent vanishes, by the Illinois variant of regula falsi on the step.
 fn locate_cusp(map: &ScaledMap, here: &CurvePoint, ds: f64) -> Result<CurvePoint> {
     let at = |s: f64| {
         correct(
@@ -349,10 +427,14 @@ fn locate_cusp(map: &ScaledMap, here: &CurvePoint, ds: f64) -> Result<CurvePoint
             Closing::Arclength(&here.t),
         )
     };
-    let (mut a, mut fa) = (0.0, here.t[5]);
+    let (mut a, mut fa) = (0.0, amplitude_slope(map, here)?);
     let mut right = at(ds)?;
-    let (mut b, mut fb) = (ds, right.t[5]);
-    for _ in 0..40 {
+    let (mut b, mut fb) = (ds, amplitude_slope(map, &right)?);
+    if fa.signum() == fb.signum() {
+        return Ok(right);
+    }
+    let mut side = 0;
+    for _ in 0..60 {
         let s = (a * fb - b * fa) / (fb - fa);
         let s = if s.is_finite() && s > a && s < b {
             s
@@ -360,14 +442,22 @@ fn locate_cusp(map: &ScaledMap, here: &CurvePoint, ds: f64) -> Result<CurvePoint
             0.5 * (a + b)
         };
         let c = at(s)?;
-        let moved = (c.u[5] - right.u[5]).abs();
-        if c.t[5] < 0.0 {
-            (a, fa) = (s, c.t[5]);
+        let fc = amplitude_slope(map, &c)?;
+        if fc.signum() == fa.signum() {
+            (a, fa) = (s, fc);
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
         } else {
-            (b, fb) = (s, c.t[5]);
+            (b, fb) = (s, fc);
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
         }
         right = c;
-        if moved <= 1e-12 || (b - a) <= 1e-12 {
+        if fc.abs() <= 1e-13 || (b - a) <= 1e-12 * ds.max(1.0) {
             break;
         }
     }
@@ -420,7 +510,7 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
             continue;
         }
         let n = needed_steps(&one, fold)?.max(fold.steps_per_period);
-        if let Ok(curve) = trace(spec, fold, n) {
+        if let Ok(curve) = trace(spec, &one, fold, n) {
             curves.push(curve);
         }
     }

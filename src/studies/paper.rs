@@ -3,6 +3,9 @@
 //! its rule stated. Returns a [`PaperResult`]; `output::paper` writes its figures, CSVs
 //! and report.
 
+use super::continuation::EventKind;
+use super::folds::{FoldSpec, fold_curves};
+use super::orbit::{Orbit, OrbitSpec, find_orbit};
 use super::strobe::{StrobeMember, StrobeSpec, off_grid_samples, run_strobe, time_series};
 use super::sweep::{Direction, SweepResult, SweepSpec, run_sweep};
 use super::{AttractorMapper, ConvergeOptions, IcBox, IcMode, StudyProgress};
@@ -61,6 +64,19 @@ pub struct HysteresisOnset {
     pub onset: Option<(f64, f64, f64)>,
     /// The sweeps.
     pub sweep: SweepResult,
+    /// The exact onset, from the fold curves: `None` where the scan found no window to
+    /// start them from, or they found no cusp.
+    pub exact: Option<ExactOnset>,
+}
+
+/// Where hysteresis exactly begins at one resonance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExactOnset {
+    /// The cusp of the resonance's fold curve: `(f Hz, phi0 m)`.
+    pub cusp: (f64, f64),
+    /// The exact window (its two folds, Hz) at the scan's onset amplitude, to compare with
+    /// the sweeps' window there.
+    pub window_at_onset: Option<(f64, f64)>,
 }
 
 /// The verdict on one claim.
@@ -122,6 +138,9 @@ pub struct PaperResult {
     pub series: Vec<(f64, f64, f64)>,
     /// Figs. 6-9: the stroboscopic map from rest.
     pub strobe: StrobeMember,
+    /// The periodic orbit the strobed run settles on, by Newton shooting from its last
+    /// point, with its Floquet multipliers; `None` where Newton failed.
+    pub case_orbit: Option<Orbit>,
     /// Transient to 1e-3 and to 1e-6, periods.
     pub transient: (Option<usize>, Option<usize>),
     /// Largest distance of points 200.. to the last point, relative to its norm.
@@ -275,6 +294,10 @@ fn hysteresis_scan(
             .map(|w| (a, w.f_lo, w.f_hi))
     });
     let below = onset.and_then(|(a, _, _)| amplitudes.iter().copied().rfind(|&x| x < a));
+    let exact = match onset {
+        Some((a, _, _)) => exact_onset(spec, f_range, amplitudes[0], a)?,
+        None => None,
+    };
     Ok(HysteresisOnset {
         name,
         f_range,
@@ -283,7 +306,49 @@ fn hysteresis_scan(
         below,
         onset,
         sweep,
+        exact,
     })
+}
+
+/// The fold curves of one resonance from the folds at the scan's onset amplitude `onset`
+/// down to `phi0_min`: their lowest cusp, and the exact window at `onset`.
+fn exact_onset(
+    spec: &PaperSpec,
+    f_range: (f64, f64),
+    phi0_min: f64,
+    onset: f64,
+) -> Result<Option<ExactOnset>> {
+    // A vehicle whose branch cannot be continued still gets the rest of the study.
+    let Ok(folds) = fold_curves(&FoldSpec {
+        vehicle: spec.vehicle,
+        f_range,
+        phi0_range: (phi0_min.min(onset / 2.0), onset),
+        max_points: 2000,
+    }) else {
+        return Ok(None);
+    };
+    let cusp = folds
+        .curves
+        .iter()
+        .flat_map(|c| c.cusps.iter())
+        .map(|p| (p.excitation.f, p.excitation.phi0))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let mut edges: Vec<f64> = folds
+        .start
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Fold)
+        .map(|e| e.point.excitation.f)
+        .collect();
+    edges.sort_by(f64::total_cmp);
+    let window_at_onset = match edges.as_slice() {
+        [lo, .., hi] => Some((*lo, *hi)),
+        _ => None,
+    };
+    Ok(cusp.map(|cusp| ExactOnset {
+        cusp,
+        window_at_onset,
+    }))
 }
 
 /// Members the study settles, for a progress bar: sweeps, peak refinements and the
@@ -402,6 +467,18 @@ pub fn run_paper(
         _ => f64::NAN,
     };
 
+    // The orbit it settles on, exactly, and its stability.
+    let case_orbit = points.last().and_then(|&y0| {
+        find_orbit(&OrbitSpec {
+            vehicle,
+            excitation: case,
+            period: period.unwrap_or(1),
+            y0: Some(y0),
+            steps_per_period: None,
+        })
+        .ok()
+    });
+
     // The sampling mistake that makes four points: T/h = 100.25, nearest step to kT.
     let off_grid = off_grid_samples(&vehicle, &case, [0.0; 4], OFF_GRID_RATIO, STROBE_PERIODS);
     let off_grid_period = detect_period(&off_grid, &popts);
@@ -437,6 +514,7 @@ pub fn run_paper(
         up_down_difference,
         series,
         strobe,
+        case_orbit,
         transient,
         spread_after_200,
         off_grid,
@@ -493,11 +571,28 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
         .filter(|j| in_window(j.f_from) || in_window(j.f_to))
         .count();
     let jumps = r.sweep.jumps.len();
+    let onsets: Vec<String> = r
+        .hysteresis
+        .iter()
+        .filter_map(|h| {
+            h.exact
+                .as_ref()
+                .map(|x| format!("{} resonance from phi0 = {:.4} m", h.name, x.cusp.1))
+        })
+        .collect();
+    let onsets = if onsets.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; hysteresis exactly begins (cusps of the fold curves) at the {}",
+            onsets.join(", the ")
+        )
+    };
     let jump = Claim {
         id: "jump_at_upper_peak",
         paper: format!("the higher peak has a discontinuity (jump) at phi0 = {phi0} m"),
         measured: format!(
-            "{jumps} jumps in the up and down sweeps over {SWEEP_FREQUENCIES} frequencies, {jumps_at_wheel} of them within a factor {MODE_WINDOW} of the wheel mode; the two sweeps agree to {:.1e} (relative)",
+            "{jumps} jumps in the up and down sweeps over {SWEEP_FREQUENCIES} frequencies, {jumps_at_wheel} of them within a factor {MODE_WINDOW} of the wheel mode; the two sweeps agree to {:.1e} (relative){onsets}",
             r.up_down_difference
         ),
         rule: format!(
@@ -514,6 +609,23 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
     };
 
     let period = r.strobe.summary.period;
+    let floquet = match &r.case_orbit {
+        Some(o) => format!(
+            "; Newton shooting from the last point gives a period-{} orbit with Floquet multipliers of modulus {} ({})",
+            o.period,
+            o.multipliers
+                .iter()
+                .map(|m| if m.norm() >= 1e-3 {
+                    format!("{:.4}", m.norm())
+                } else {
+                    format!("{:.2e}", m.norm())
+                })
+                .collect::<Vec<_>>()
+                .join(", "),
+            if o.is_stable() { "stable" } else { "unstable" }
+        ),
+        None => "; Newton shooting from the last point did not converge".into(),
+    };
     let period_claim = Claim {
         id: "period_4t_at_1hz",
         paper: format!(
@@ -521,7 +633,7 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             r.spec.case.f
         ),
         measured: format!(
-            "stroboscopic period {} over the last {} of {} points (tolerance {:e}); points 200..{} lie within {:.1e} of the last; sampling off the grid (T/h = {OFF_GRID_RATIO}) gives period {}",
+            "stroboscopic period {} over the last {} of {} points (tolerance {:e}); points 200..{} lie within {:.1e} of the last{floquet}; sampling off the grid (T/h = {OFF_GRID_RATIO}) gives period {}",
             fmt_opt(period),
             PeriodOptions::default().window,
             STROBE_PERIODS,
