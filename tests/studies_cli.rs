@@ -161,6 +161,8 @@ fn paper_report_sets_the_claims_beside_the_results() {
             ("jump_at_upper_peak".into(), "not reproduced".into()),
             ("period_4t_at_1hz".into(), "not reproduced".into()),
             ("transient_34_periods".into(), "confirmed".into()),
+            ("hysteresis_onset_body_m".into(), "confirmed".into()),
+            ("hysteresis_onset_wheel_m".into(), "not reproduced".into()),
         ]
     );
     let report = std::fs::read_to_string(dir.path().join("p/report.md")).unwrap();
@@ -196,11 +198,18 @@ fn paper_report_sets_the_claims_beside_the_results() {
             .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e'))
             .filter_map(|w| w.trim_matches('.').parse().ok())
             .collect();
-        let [cusp, _, onset, lo, hi, slo, shi] = nums[..] else {
+        let [cusp, _, onset, lo, hi, slo, shi, ref more @ ..] = nums[..] else {
             panic!("{line}: {nums:?}")
         };
         assert!(cusp < onset, "{line}");
         assert!(lo <= slo && shi <= hi, "{line}");
+        // The windows above the cusp widen with the amplitude.
+        let mut last = 0.0;
+        for w in more.chunks(3) {
+            let [a, lo, hi] = w else { panic!("{line}") };
+            assert!(*a > cusp && hi - lo > last, "{line}");
+            last = hi - lo;
+        }
     }
     for (name, size) in [
         ("fig2_transmission_x1.png", (1000, 650)),
@@ -260,6 +269,11 @@ fn paper_report_sets_the_claims_beside_the_results() {
     assert_eq!(
         v[1],
         ("jump_at_upper_peak".into(), "confirmed".into()),
+        "{v:?}"
+    );
+    // The stiff tyre's wheel cusp lies below the paper's amplitude, computed.
+    assert!(
+        v.contains(&("hysteresis_onset_wheel_m".into(), "confirmed".into())),
         "{v:?}"
     );
     let report = std::fs::read_to_string(stiff.path().join("p/report.md")).unwrap();
@@ -750,13 +764,13 @@ fn folds_writes_the_curves_and_cusps_and_map_draws_them() {
     let curves = rows(&dir.path().join("k_curves.csv"));
     assert!(curves.len() > 20);
     // The curve joins the two folds at 1 m, through the cusp.
-    let phi0 = |r: &csv::StringRecord| r[3].parse::<f64>().unwrap();
+    let phi0 = |r: &csv::StringRecord| r[2].parse::<f64>().unwrap();
     assert_eq!(phi0(&curves[0]), 1.0);
     assert_eq!(phi0(&curves[curves.len() - 1]), 1.0);
     let cusps = rows(&dir.path().join("k_cusps.csv"));
     assert_eq!(cusps.len(), 1);
     let lowest = curves.iter().map(phi0).fold(f64::INFINITY, f64::min);
-    let cusp: f64 = cusps[0][2].parse().unwrap();
+    let cusp: f64 = cusps[0][1].parse().unwrap();
     assert!((cusp - lowest).abs() <= 1e-3 * cusp, "{cusp} vs {lowest}");
     assert_eq!(png_size(&dir.path().join("k.png")), (1000, 700));
     ok(

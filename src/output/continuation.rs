@@ -174,6 +174,10 @@ pub fn branch_plot(path: &Path, branch: &Branch, over: &[(f64, f64, f64, f64)]) 
             for (kind, color) in [
                 (EventKind::Fold, plotters::style::RGBColor(214, 39, 40)),
                 (
+                    EventKind::BranchPoint,
+                    plotters::style::RGBColor(255, 127, 14),
+                ),
+                (
                     EventKind::PeriodDoubling,
                     plotters::style::RGBColor(44, 160, 44),
                 ),

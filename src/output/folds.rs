@@ -12,7 +12,7 @@ use crate::studies::folds::Folds;
 /// Header of the curves CSV.
 pub fn curves_header() -> Vec<String> {
     let mut h: Vec<String> = [
-        "curve", "point", "f_hz", "phi0_m", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
+        "curve", "f_hz", "phi0_m", "point", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
     ]
     .map(String::from)
     .to_vec();
@@ -22,14 +22,14 @@ pub fn curves_header() -> Vec<String> {
 }
 
 /// Header of the cusps CSV.
-pub const CUSPS_HEADER: [&str; 5] = ["curve", "f_hz", "phi0_m", "amp_x1_m", "amp_x2_m"];
+pub const CUSPS_HEADER: [&str; 5] = ["f_hz", "phi0_m", "curve", "amp_x1_m", "amp_x2_m"];
 
 fn point_row(curve: usize, k: usize, p: &BranchPoint) -> Vec<String> {
     let mut row = vec![
         curve.to_string(),
-        k.to_string(),
         fmt_f64(p.excitation.f),
         fmt_f64(p.excitation.phi0),
+        k.to_string(),
     ];
     row.extend(p.fixed_point.iter().map(|v| fmt_f64(*v)));
     row.extend(p.amplitudes().iter().map(|v| fmt_f64(*v)));
@@ -55,9 +55,9 @@ pub fn write_cusps(path: &Path, folds: &Folds, meta: &Provenance) -> Result<Path
         for p in &curve.cusps {
             let a = p.amplitudes();
             csv.row([
-                c.to_string(),
                 fmt_f64(p.excitation.f),
                 fmt_f64(p.excitation.phi0),
+                c.to_string(),
                 fmt_f64(a[0]),
                 fmt_f64(a[1]),
             ])?;

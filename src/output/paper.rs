@@ -247,7 +247,7 @@ the smallest amplitude with hysteresis there:\n"
             Some(x) => {
                 let _ = writeln!(
                     t,
-                    "- {} resonance: cusp at phi0 = {:.6} m, f = {:.6} Hz{}.",
+                    "- {} resonance: cusp at phi0 = {:.6} m, f = {:.6} Hz{}.{}",
                     h.name,
                     x.cusp.1,
                     x.cusp.0,
@@ -256,7 +256,11 @@ the smallest amplitude with hysteresis there:\n"
                             "; at phi0 = {a:.3} m the exact window is {lo:.6}-{hi:.6} Hz (the sweeps: {slo:.3}-{shi:.3} Hz)"
                         ),
                         _ => String::new(),
-                    }
+                    },
+                    x.windows
+                        .iter()
+                        .map(|(a, lo, hi)| format!(" At phi0 = {a:.4} m: {lo:.6}-{hi:.6} Hz."))
+                        .collect::<String>()
                 );
             }
             None => {

@@ -163,8 +163,13 @@ impl BranchPoint {
 /// A bifurcation on a branch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EventKind {
-    /// A real multiplier through +1: a saddle-node, an end of a hysteresis window.
+    /// A real multiplier through +1 where the branch turns back in the parameter: a
+    /// saddle-node, an end of a hysteresis window.
     Fold,
+    /// A real multiplier through +1 where the branch goes on: a branch point. The model is
+    /// symmetric under `y -> -y` with a half-period shift, so its symmetric orbits lose
+    /// stability to pairs of asymmetric ones here (a symmetry-breaking pitchfork).
+    BranchPoint,
     /// A real multiplier through -1: a flip, the birth of a period-2K orbit.
     PeriodDoubling,
     /// A complex pair through the unit circle: a torus.
@@ -172,10 +177,11 @@ pub enum EventKind {
 }
 
 impl EventKind {
-    /// `fold`, `period_doubling` or `neimark_sacker`.
+    /// `fold`, `branch_point`, `period_doubling` or `neimark_sacker`.
     pub fn label(&self) -> &'static str {
         match self {
             EventKind::Fold => "fold",
+            EventKind::BranchPoint => "branch_point",
             EventKind::PeriodDoubling => "period_doubling",
             EventKind::NeimarkSacker => "neimark_sacker",
         }
@@ -561,6 +567,12 @@ fn continue_from(
             if !crossed || (kind == EventKind::NeimarkSacker && pairs != next_pairs) {
                 continue;
             }
+            // A multiplier through +1 is a fold only where the branch turns back.
+            let kind = if kind == EventKind::Fold && here.t[4].signum() == next.t[4].signum() {
+                EventKind::BranchPoint
+            } else {
+                kind
+            };
             if let Ok(event) = locate(&map, spec, &here, ds, k, kind, points.len() - 1)
                 && inside(lambda_of(spec, &event.point))
             {

@@ -3,7 +3,7 @@
 //! its rule stated. Returns a [`PaperResult`]; `output::paper` writes its figures, CSVs
 //! and report.
 
-use super::continuation::EventKind;
+use super::continuation::{Branch, ContinuationSpec, EventKind, Parameter, continue_branch};
 use super::folds::{FoldSpec, fold_curves};
 use super::orbit::{Orbit, OrbitSpec, find_orbit};
 use super::strobe::{StrobeMember, StrobeSpec, off_grid_samples, run_strobe, time_series};
@@ -77,6 +77,9 @@ pub struct ExactOnset {
     /// The exact window (its two folds, Hz) at the scan's onset amplitude, to compare with
     /// the sweeps' window there.
     pub window_at_onset: Option<(f64, f64)>,
+    /// Exact windows `(phi0 m, f_lo Hz, f_hi Hz)` at 1.25, 1.5 and 2 times the cusp
+    /// amplitude (those within the scanned amplitudes).
+    pub windows: Vec<(f64, f64, f64)>,
 }
 
 /// The verdict on one claim.
@@ -295,7 +298,13 @@ fn hysteresis_scan(
     });
     let below = onset.and_then(|(a, _, _)| amplitudes.iter().copied().rfind(|&x| x < a));
     let exact = match onset {
-        Some((a, _, _)) => exact_onset(spec, f_range, amplitudes[0], a)?,
+        Some((a, _, _)) => exact_onset(
+            spec,
+            f_range,
+            amplitudes[0],
+            a,
+            amplitudes.last().copied().unwrap_or(a),
+        )?,
         None => None,
     };
     Ok(HysteresisOnset {
@@ -317,12 +326,14 @@ fn exact_onset(
     f_range: (f64, f64),
     phi0_min: f64,
     onset: f64,
+    phi0_max: f64,
 ) -> Result<Option<ExactOnset>> {
     // A vehicle whose branch cannot be continued still gets the rest of the study.
     let Ok(folds) = fold_curves(&FoldSpec {
         vehicle: spec.vehicle,
         f_range,
-        phi0_range: (phi0_min.min(onset / 2.0), onset),
+        // Curves stop at the lower edge: far below, so that no cusp is cut off.
+        phi0_range: (phi0_min.min(onset) * 1e-3, onset),
         max_points: 2000,
     }) else {
         return Ok(None);
@@ -333,22 +344,54 @@ fn exact_onset(
         .flat_map(|c| c.cusps.iter())
         .map(|p| (p.excitation.f, p.excitation.phi0))
         .min_by(|a, b| a.1.total_cmp(&b.1));
-    let mut edges: Vec<f64> = folds
-        .start
+    let Some(cusp) = cusp else {
+        return Ok(None);
+    };
+    let window_at_onset = window_of(&folds.start);
+    // Windows above the cusp, as far as the scan went.
+    let windows = [1.25, 1.5, 2.0]
+        .iter()
+        .map(|r| r * cusp.1)
+        .filter(|&a| a <= phi0_max)
+        .filter_map(|a| exact_window(spec, f_range, a).map(|(lo, hi)| (a, lo, hi)))
+        .collect();
+    Ok(Some(ExactOnset {
+        cusp,
+        window_at_onset,
+        windows,
+    }))
+}
+
+/// The widest window of a branch: its lowest and highest folds, Hz.
+fn window_of(branch: &Branch) -> Option<(f64, f64)> {
+    let mut edges: Vec<f64> = branch
         .events
         .iter()
         .filter(|e| e.kind == EventKind::Fold)
         .map(|e| e.point.excitation.f)
         .collect();
     edges.sort_by(f64::total_cmp);
-    let window_at_onset = match edges.as_slice() {
+    match edges.as_slice() {
         [lo, .., hi] => Some((*lo, *hi)),
         _ => None,
-    };
-    Ok(cusp.map(|cusp| ExactOnset {
-        cusp,
-        window_at_onset,
-    }))
+    }
+}
+
+/// The exact window at amplitude `phi0` (m) within `f_range`: the folds of the period-1
+/// branch continued in f.
+fn exact_window(spec: &PaperSpec, f_range: (f64, f64), phi0: f64) -> Option<(f64, f64)> {
+    let branch = continue_branch(&ContinuationSpec {
+        vehicle: spec.vehicle,
+        parameter: Parameter::Frequency { phi0 },
+        range: f_range,
+        period: 1,
+        start: None,
+        steps_per_period: None,
+        max_points: 20_000,
+        switch_at_period_doubling: false,
+    })
+    .ok()?;
+    window_of(&branch)
 }
 
 /// Members the study settles, for a progress bar: sweeps, peak refinements and the
@@ -679,5 +722,66 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             _ => Verdict::NotReproduced,
         },
     };
-    vec![two_peaks, jump, period_claim, transient]
+    let onset_claim = |name: &str| -> Option<Claim> {
+        let h = r.hysteresis.iter().find(|h| h.name == name)?;
+        let wheel = name == "wheel";
+        let (id, paper) = if wheel {
+            (
+                "hysteresis_onset_wheel_m",
+                format!("the higher (wheel) peak shows a jump at phi0 = {phi0} m"),
+            )
+        } else {
+            (
+                "hysteresis_onset_body_m",
+                format!("only the higher peak shows a jump at phi0 = {phi0} m, not the body peak"),
+            )
+        };
+        // Hysteresis at the paper's amplitude: from the cusp where located, else from the
+        // sweeps at that amplitude.
+        let window = if wheel { wheel_window } else { body_window };
+        let swept = r.sweep.jumps.iter().any(|j| {
+            (window.0..=window.1).contains(&j.f_from) || (window.0..=window.1).contains(&j.f_to)
+        });
+        let (measured, at_case) = match &h.exact {
+            Some(x) => (
+                format!(
+                    "hysteresis begins at the cusp phi0 = {:.6} m (f = {:.4} Hz){}",
+                    x.cusp.1,
+                    x.cusp.0,
+                    x.windows
+                        .iter()
+                        .map(|(a, lo, hi)| format!(
+                            "; exact window at {a:.3} m: {lo:.4}-{hi:.4} Hz"
+                        ))
+                        .collect::<String>()
+                ),
+                x.cusp.1 <= phi0,
+            ),
+            None => (
+                format!(
+                    "the cusp was not located; the sweeps at {phi0} m {} jump near the {name} mode",
+                    if swept { "do" } else { "do not" }
+                ),
+                swept,
+            ),
+        };
+        Some(Claim {
+            id,
+            paper,
+            measured,
+            rule: format!(
+                "hysteresis exists at phi0 = {phi0} m when the cusp amplitude is at most {phi0} m (without a located cusp: when the sweeps at {phi0} m jump within a factor {MODE_WINDOW} of the mode); confirmed when that agrees with the paper ({} here), not reproduced otherwise",
+                if wheel { "hysteresis" } else { "none" }
+            ),
+            verdict: if at_case == wheel {
+                Verdict::Confirmed
+            } else {
+                Verdict::NotReproduced
+            },
+        })
+    };
+    let mut all = vec![two_peaks, jump, period_claim, transient];
+    all.extend(onset_claim("body"));
+    all.extend(onset_claim("wheel"));
+    all
 }
