@@ -1,12 +1,13 @@
 //! Throughput of the ensemble backends in member-steps per second: the full kernel with
 //! its accessories (extremes over the last period, stroboscopic ring), members from rest
-//! spread over 0.5..20 Hz, 256 steps per period. `qcar bench` measures the same workload
-//! at larger sizes.
+//! spread over 0.5..20 Hz, 256 steps per period; plain, with the monodromy of the last
+//! period (`--floquet`) and with the Lyapunov vector over the window (`--lyapunov`).
+//! `qcar bench` measures the same workloads at larger sizes.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use qcar::backend::calibrate::workload;
 use qcar::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, NoProgress};
-use qcar::ensemble::{Precision, RunConfig, StepRule};
+use qcar::ensemble::{Precision, RunConfig, StepRule, Tangents};
 
 const MEMBERS: usize = 4096;
 const STEPS: u32 = 256;
@@ -19,8 +20,34 @@ fn config(precision: Precision) -> RunConfig {
         record_periods: 1,
         strobe_keep: 4,
         precision,
+        ..RunConfig::default()
     }
 }
+
+/// The variants: plain, monodromy, Lyapunov vector.
+const VARIANTS: [(&str, Tangents); 3] = [
+    (
+        "",
+        Tangents {
+            monodromy: false,
+            lyapunov: false,
+        },
+    ),
+    (
+        "_floquet",
+        Tangents {
+            monodromy: true,
+            lyapunov: false,
+        },
+    ),
+    (
+        "_lyapunov",
+        Tangents {
+            monodromy: false,
+            lyapunov: true,
+        },
+    ),
+];
 
 fn ensembles(c: &mut Criterion) {
     let ens = workload(MEMBERS, 0.05);
@@ -30,9 +57,15 @@ fn ensembles(c: &mut Criterion) {
         MEMBERS as u64 * STEPS as u64 * PERIODS,
     ));
     let cpu = CpuBackend::new(None);
-    group.bench_function("cpu_f64_4096", |b| {
-        b.iter(|| cpu.run(&ens, &config(Precision::F64), &NoProgress).unwrap())
-    });
+    for (name, tangents) in VARIANTS {
+        let c = RunConfig {
+            tangents,
+            ..config(Precision::F64)
+        };
+        group.bench_function(format!("cpu_f64_4096{name}"), |b| {
+            b.iter(|| cpu.run(&ens, &c, &NoProgress).unwrap())
+        });
+    }
     match GpuBackend::open(None, false, GpuOptions::default()) {
         Ok(Some(gpu)) => {
             eprintln!("GPU adapter: {}", gpu.adapter_info().name);
@@ -41,9 +74,15 @@ fn ensembles(c: &mut Criterion) {
                 precisions.push(Precision::F64);
             }
             for p in precisions {
-                group.bench_function(format!("gpu_{}_4096", p.label()), |b| {
-                    b.iter(|| gpu.run(&ens, &config(p), &NoProgress).unwrap())
-                });
+                for (name, tangents) in VARIANTS {
+                    let c = RunConfig {
+                        tangents,
+                        ..config(p)
+                    };
+                    group.bench_function(format!("gpu_{}_4096{name}", p.label()), |b| {
+                        b.iter(|| gpu.run(&ens, &c, &NoProgress).unwrap())
+                    });
+                }
             }
         }
         _ => eprintln!("no GPU adapter: GPU benchmarks skipped"),

@@ -19,6 +19,12 @@ override WORKGROUP_SIZE: u32 = 64u;
 // False for the pipeline that runs transient periods only: the extremes code is then
 // compiled out, which makes those periods markedly faster (fewer live registers).
 override RECORD: bool = true;
+// Tangent dynamics (src/ensemble/mod.rs, Tangents), compiled in only where a run carries
+// them: the monodromy over the last period (four columns through the same RK4 stages as
+// the state, from the identity), and the Lyapunov vector over the recorded window
+// (renormalised at the end of every period, its growth kept as mantissa and exponent).
+override MONODROMY: bool = false;
+override LYAPUNOV: bool = false;
 
 // Per-vehicle constants, VEHICLE_STRIDE reals each, per unit wheel mass (KernelConstants
 // in src/model/dynamics.rs): -m/M, m, ks/m, bs/m, es/m, kt/m, bt/m, et/m, runaway limit
@@ -34,6 +40,13 @@ const MEMBER_U32_STRIDE: u32 = 3u;
 const STATE_STRIDE: u32 = 24u;
 // Per-member status: 0 running, 1 diverged; then the 0-based period of the divergence.
 const STATUS_STRIDE: u32 = 2u;
+// Per-member tangents: the monodromy's columns 0..3 (4 reals each, column q at 4q), the
+// Lyapunov vector (4), the mantissa g of its accumulated growth and the exponent E (a
+// whole number, in bits): the growth over the window is g 2^E, whose logarithm the host
+// takes in f64 (WGSL has no f64 log).
+const TANGENT_STRIDE: u32 = 22u;
+// The mantissa is kept within [2^-16, 2^16] by exact powers of two.
+const GROWTH_BITS: u32 = 16u;
 
 struct Dispatch {
     // Members in this batch.
@@ -52,7 +65,8 @@ struct Dispatch {
     // desktop drivers kill long dispatches, so the host keeps each dispatch short.
     split_index: u32,
     split_count: u32,
-    _pad: u32,
+    // The period whose monodromy is kept: the last of the run.
+    monodromy_period: u32,
 }
 
 @group(0) @binding(0) var<uniform> cfg: Dispatch;
@@ -67,6 +81,8 @@ struct Dispatch {
 @group(0) @binding(5) var<storage, read_write> state: array<real>;
 @group(0) @binding(6) var<storage, read_write> strobe: array<real>;
 @group(0) @binding(7) var<storage, read_write> status: array<u32>;
+// TANGENT_STRIDE reals per member where the run carries tangents (else a placeholder).
+@group(0) @binding(8) var<storage, read_write> tangent: array<real>;
 
 struct Vehicle {
     body_ratio: real,
@@ -81,15 +97,16 @@ struct Vehicle {
     v_limit: real,
 }
 
-// Body acceleration, wheel acceleration, travel and tyre force over m at state y with
-// the ground input given as -phi0, sin, -phi0 w, cos: the forces of src/model/dynamics.rs
-// in the factored form of KernelConstants, the same operations as the CPU backend
-// (src/backend/cpu/kernel.rs, accel).
+// Body acceleration, wheel acceleration, travel, tyre force over m and tyre deflection
+// at state y with the ground input given as -phi0, sin, -phi0 w, cos: the forces of
+// src/model/dynamics.rs in the factored form of KernelConstants, the same operations as
+// the CPU backend (src/backend/cpu/kernel.rs, accel).
 struct Forces {
     a1: real,
     a2: real,
     travel: real,
     tyre: real,
+    deflection: real,
 }
 
 fn forces(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: real) -> Forces {
@@ -97,12 +114,32 @@ fn forces(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: 
     let fs = fma(d, fma(c.e_s, d * d, c.k_s), c.b_s * (y.y - y.w));
     let e = fma(neg_phi0, s, y.z);
     let ft = fma(e, fma(c.e_t, e * e, c.k_t), c.b_t * fma(neg_pw, co, y.w));
-    return Forces(fs * c.body_ratio, fs - ft, d, ft);
+    return Forces(fs * c.body_ratio, fs - ft, d, ft, e);
 }
 
-fn rate(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: real) -> vec4<real> {
-    let f = forces(c, y, neg_phi0, s, neg_pw, co);
+fn rate(y: vec4<real>, f: Forces) -> vec4<real> {
     return vec4<real>(y.y, f.a1, y.w, f.a2);
+}
+
+// The Jacobian of the rate at one RK4 stage applied to a tangent column v: with the
+// stage's tangent stiffnesses ks = (k_s + 3 e_s d^2)/m and kt = (k_t + 3 e_t e^2)/m,
+// (dv1, -(m/M) dfs, dv2, dfs - dft), dfs = ks (dx1 - dx2) + bs (dv1 - dv2),
+// dft = kt dx2 + bt dv2 (physics.md's J per unit wheel mass).
+fn jacobian_times(c: Vehicle, ks: real, kt: real, v: vec4<real>) -> vec4<real> {
+    let dfs = fma(ks, v.x - v.z, c.b_s * (v.y - v.w));
+    let dft = fma(kt, v.z, c.b_t * v.w);
+    return vec4<real>(v.y, dfs * c.body_ratio, v.w, dfs - dft);
+}
+
+// One tangent column through one RK4 step with the stages' stiffnesses (x, y, z, w:
+// stages 1..4): the exact derivative of the discrete step, the same operations as
+// tangent_column in src/backend/cpu/kernel.rs.
+fn tangent_step(c: Vehicle, ks: vec4<real>, kt: vec4<real>, v: vec4<real>, h: real, hh: real, h6: real) -> vec4<real> {
+    let t1 = jacobian_times(c, ks.x, kt.x, v);
+    let t2 = jacobian_times(c, ks.y, kt.y, fma(vec4<real>(hh), t1, v));
+    let t3 = jacobian_times(c, ks.z, kt.z, fma(vec4<real>(hh), t2, v));
+    let t4 = jacobian_times(c, ks.w, kt.w, fma(vec4<real>(h), t3, v));
+    return fma(vec4<real>(h6), fma(vec4<real>(real(2.0)), t2 + t3, t1) + t4, v);
 }
 
 // Extremum refinement (src/analysis/extrema.rs, parabola_extremum): where the middle of
@@ -163,6 +200,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var prev2 = vec4<real>(state[sb + 19u], state[sb + 20u], state[sb + 21u], state[sb + 22u]);
     var prev2_acc = state[sb + 23u];
 
+    // Tangents (loaded only where carried; the compiler drops them otherwise).
+    let carried = MONODROMY || LYAPUNOV;
+    let tb = member * TANGENT_STRIDE;
+    var m0 = vec4<real>(real(0.0));
+    var m1 = m0;
+    var m2 = m0;
+    var m3 = m0;
+    var lv = m0;
+    var growth = real(1.0);
+    var growth_exp = real(0.0);
+    if carried {
+        m0 = vec4<real>(tangent[tb], tangent[tb + 1u], tangent[tb + 2u], tangent[tb + 3u]);
+        m1 = vec4<real>(tangent[tb + 4u], tangent[tb + 5u], tangent[tb + 6u], tangent[tb + 7u]);
+        m2 = vec4<real>(tangent[tb + 8u], tangent[tb + 9u], tangent[tb + 10u], tangent[tb + 11u]);
+        m3 = vec4<real>(tangent[tb + 12u], tangent[tb + 13u], tangent[tb + 14u], tangent[tb + 15u]);
+        lv = vec4<real>(tangent[tb + 16u], tangent[tb + 17u], tangent[tb + 18u], tangent[tb + 19u]);
+        growth = tangent[tb + 20u];
+        growth_exp = tangent[tb + 21u];
+    }
+    let es3 = real(3.0) * c.e_s;
+    let et3 = real(3.0) * c.e_t;
+    let two_bits = real(f32(1u << GROWTH_BITS));
+    let inv_two_bits = real(1.0) / two_bits;
+
     var diverged = false;
     var diverged_period = 0u;
     for (var p = 0u; p < cfg.periods; p++) {
@@ -176,6 +237,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let i_begin = cfg.split_index * part + min(cfg.split_index, extra);
         let i_end = i_begin + part + select(0u, 1u, cfg.split_index < extra);
         var here = table[table_base + i_begin];
+        let mono = MONODROMY && k == cfg.monodromy_period;
+        let lyap = LYAPUNOV && record;
+        if mono && i_begin == 0u {
+            m0 = vec4<real>(real(1.0), real(0.0), real(0.0), real(0.0));
+            m1 = vec4<real>(real(0.0), real(1.0), real(0.0), real(0.0));
+            m2 = vec4<real>(real(0.0), real(0.0), real(1.0), real(0.0));
+            m3 = vec4<real>(real(0.0), real(0.0), real(0.0), real(1.0));
+        }
         for (var i = i_begin; i < i_end; i++) {
             let next_entry = table[table_base + i + 1u];
             let f = forces(c, y, neg_phi0, here.x, neg_pw, here.y);
@@ -204,12 +273,33 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 prev_acc = acc;
             }
 
-            let k1 = vec4<real>(y.y, f.a1, y.w, f.a2);
-            let k2 = rate(c, fma(vec4<real>(hh), k1, y), neg_phi0, here.z, neg_pw, here.w);
-            let k3 = rate(c, fma(vec4<real>(hh), k2, y), neg_phi0, here.z, neg_pw, here.w);
-            let k4 = rate(c, fma(vec4<real>(h), k3, y), neg_phi0, next_entry.x, neg_pw, next_entry.y);
+            let k1 = rate(y, f);
+            let y2 = fma(vec4<real>(hh), k1, y);
+            let f2 = forces(c, y2, neg_phi0, here.z, neg_pw, here.w);
+            let k2 = rate(y2, f2);
+            let y3 = fma(vec4<real>(hh), k2, y);
+            let f3 = forces(c, y3, neg_phi0, here.z, neg_pw, here.w);
+            let k3 = rate(y3, f3);
+            let y4 = fma(vec4<real>(h), k3, y);
+            let f4 = forces(c, y4, neg_phi0, next_entry.x, neg_pw, next_entry.y);
+            let k4 = rate(y4, f4);
             let next = fma(vec4<real>(h6), fma(vec4<real>(real(2.0)), k2 + k3, k1) + k4, y);
             here = next_entry;
+            if mono || lyap {
+                let d = vec4<real>(f.travel, f2.travel, f3.travel, f4.travel);
+                let e = vec4<real>(f.deflection, f2.deflection, f3.deflection, f4.deflection);
+                let ks = fma(vec4<real>(es3), d * d, vec4<real>(c.k_s));
+                let kt = fma(vec4<real>(et3), e * e, vec4<real>(c.k_t));
+                if mono {
+                    m0 = tangent_step(c, ks, kt, m0, h, hh, h6);
+                    m1 = tangent_step(c, ks, kt, m1, h, hh, h6);
+                    m2 = tangent_step(c, ks, kt, m2, h, hh, h6);
+                    m3 = tangent_step(c, ks, kt, m3, h, hh, h6);
+                }
+                if lyap {
+                    lv = tangent_step(c, ks, kt, lv, h, hh, h6);
+                }
+            }
 
             // Comparisons are false for NaN, so a NaN state fails them too.
             let bounded = abs(next.x) <= c.limit && abs(next.z) <= c.limit
@@ -226,6 +316,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         if i_end < n {
             break;
+        }
+        if lyap {
+            // The end of a recorded period: renormalise the Lyapunov vector and take its
+            // length into the growth (as the CPU backend's renormalise does).
+            let norm = sqrt(lv.x * lv.x + lv.y * lv.y + lv.z * lv.z + lv.w * lv.w);
+            lv = lv * (real(1.0) / norm);
+            growth = growth * norm;
+            for (var j = 0u; j < 16u && growth > two_bits; j++) {
+                growth = growth * inv_two_bits;
+                growth_exp = growth_exp + real(f32(GROWTH_BITS));
+            }
+            for (var j = 0u; j < 16u && growth < inv_two_bits; j++) {
+                growth = growth * two_bits;
+                growth_exp = growth_exp - real(f32(GROWTH_BITS));
+            }
         }
         let slot = (k + 1u) % cfg.strobe_slots;
         let gb = (member * cfg.strobe_slots + slot) * 4u;
@@ -259,6 +364,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     state[sb + 21u] = prev2.z;
     state[sb + 22u] = prev2.w;
     state[sb + 23u] = prev2_acc;
+    if carried {
+        tangent[tb] = m0.x;
+        tangent[tb + 1u] = m0.y;
+        tangent[tb + 2u] = m0.z;
+        tangent[tb + 3u] = m0.w;
+        tangent[tb + 4u] = m1.x;
+        tangent[tb + 5u] = m1.y;
+        tangent[tb + 6u] = m1.z;
+        tangent[tb + 7u] = m1.w;
+        tangent[tb + 8u] = m2.x;
+        tangent[tb + 9u] = m2.y;
+        tangent[tb + 10u] = m2.z;
+        tangent[tb + 11u] = m2.w;
+        tangent[tb + 12u] = m3.x;
+        tangent[tb + 13u] = m3.y;
+        tangent[tb + 14u] = m3.z;
+        tangent[tb + 15u] = m3.w;
+        tangent[tb + 16u] = lv.x;
+        tangent[tb + 17u] = lv.y;
+        tangent[tb + 18u] = lv.z;
+        tangent[tb + 19u] = lv.w;
+        tangent[tb + 20u] = growth;
+        tangent[tb + 21u] = growth_exp;
+    }
     if diverged {
         status[STATUS_STRIDE * member] = 1u;
         status[STATUS_STRIDE * member + 1u] = diverged_period;

@@ -101,6 +101,13 @@ pub enum QcarError {
         missing: &'static str,
     },
 
+    /// A backend cannot carry the tangent dynamics a run asks for.
+    #[error("{backend} cannot carry tangent dynamics (Floquet multipliers, Lyapunov exponents)")]
+    UnsupportedTangents {
+        /// The backend or adapter.
+        backend: String,
+    },
+
     /// One member, or one forcing table, needs more than a device limit allows.
     #[error(
         "{what} needs {needed} bytes in one binding, more than the {limit} bytes {adapter} allows"

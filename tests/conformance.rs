@@ -12,7 +12,13 @@
 //! - the stroboscopic ring: the last K points are the last K of a run that keeps all;
 //! - extremes of members that diverge inside the recorded window;
 //! - independence from chunking and batching: chained runs, split and reordered
-//!   ensembles and a member alone give the same numbers bit for bit.
+//!   ensembles and a member alone give the same numbers bit for bit;
+//! - tangent dynamics (monodromy of the last period, Lyapunov vector over the window):
+//!   they leave the state's results alone bit for bit; the linear model's multipliers are
+//!   `exp(lambda_i T)` of its state matrix and its exponent `ln |exp(A t) v0| / t`; the
+//!   Liouville identity holds for nonlinear orbits to RK4's truncation (fourth order);
+//!   multipliers and exponents agree with the reference's (f64 to 1e-10; f32 by the rule
+//!   in [`tangents_agree_with_the_reference`]).
 //!
 //! An instance whose engine this machine lacks (an instruction set, an adapter, f64 on the
 //! adapter) skips with the reason printed, unless `QCAR_REQUIRE_GPU` demands the GPU.
@@ -23,10 +29,12 @@ use std::sync::OnceLock;
 
 use common::result_bits as bits;
 
+use nalgebra::Complex;
+use qcar::analysis::floquet::multipliers;
 use qcar::analysis::{Extrema, PeriodOptions, detect_period};
 use qcar::backend::cpu::Simd;
 use qcar::backend::{Backend, CpuBackend, GpuOptions, NoProgress, ReferenceBackend};
-use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig, StepRule};
+use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig, StepRule, Tangents};
 use qcar::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
 use qcar::model::{Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams, linear};
 
@@ -197,6 +205,7 @@ fn spread_config(precision: Precision) -> RunConfig {
         record_periods: 4,
         strobe_keep: 64,
         precision,
+        ..RunConfig::default()
     }
 }
 
@@ -668,6 +677,275 @@ fn independent_of_chunking_and_batching(backend: &dyn Backend, precision: Precis
 }
 
 // ---------------------------------------------------------------------------------------
+// Tangent dynamics: the monodromy over the last period and the Lyapunov exponent.
+
+fn with_tangents(config: RunConfig) -> RunConfig {
+    RunConfig {
+        tangents: Tangents {
+            monodromy: true,
+            lyapunov: true,
+        },
+        ..config
+    }
+}
+
+/// Two multiplier lists, matched in order (both sorted by modulus, conjugates together):
+/// the largest error of `b` against the reference `a`, relative to the reference
+/// multiplier's modulus where that is at least 1e-4, and absolute on the scale 1e-4 below
+/// it (so a tolerance `tol` allows `1e-4 tol` there: 1e-14 for 1e-10). Why not the issue's
+/// 1e-6: an eigenvalue of modulus far below the monodromy's norm (~1) is only determined
+/// to about `eps |DP|` = 4e-16 absolutely, whichever solver and backend; at modulus 1e-6
+/// that is 4e-10 relative, which the CPU kernel's FMA rounding reaches (1.04e-10 seen).
+fn multiplier_error(a: &[Complex<f64>; 4], b: &[Complex<f64>; 4]) -> f64 {
+    // Near-equal moduli may come in either order: take the better of each pairing of
+    // neighbours.
+    let err = |p: &Complex<f64>, q: &Complex<f64>| (p - q).norm() / p.norm().max(1e-4);
+    let mut worst = 0.0f64;
+    let mut k = 0;
+    while k < 4 {
+        let straight = err(&a[k], &b[k]);
+        if k + 1 < 4 {
+            let swapped = err(&a[k], &b[k + 1]).max(err(&a[k + 1], &b[k]));
+            let pair = straight.max(err(&a[k + 1], &b[k + 1]));
+            if swapped < pair {
+                worst = worst.max(swapped);
+                k += 2;
+                continue;
+            }
+        }
+        worst = worst.max(straight);
+        k += 1;
+    }
+    worst
+}
+
+/// Carrying tangents changes nothing of the state's results, bit for bit.
+fn tangents_leave_the_state_alone(backend: &dyn Backend, precision: Precision) {
+    let ens = spread_ensemble(300);
+    let config = RunConfig {
+        transient_periods: 20,
+        record_periods: 3,
+        strobe_keep: 4,
+        precision,
+        ..RunConfig::default()
+    };
+    let plain = backend.run(&ens, &config, &NoProgress).unwrap();
+    let carried = backend
+        .run(&ens, &with_tangents(config), &NoProgress)
+        .unwrap();
+    for i in 0..ens.len() {
+        assert_eq!(
+            bits(&plain, i),
+            bits(&carried, i),
+            "{}: member {i}",
+            backend.describe()
+        );
+        assert!(plain.monodromy(i).is_none() && plain.lyapunov(i).is_none());
+        if carried.members[i].status == MemberStatus::Ok {
+            assert!(carried.monodromy(i).is_some() && carried.lyapunov(i).is_some());
+        }
+    }
+}
+
+/// The linear model (`es = et = 0`): the monodromy over one period is `exp(A T)`, so the
+/// multipliers are `exp(lambda_i T)`; the Lyapunov exponent over the window is
+/// `ln |exp(A t_w) v0| / t_w` for the start vector `v0` (renormalising changes nothing
+/// in a linear map). Both independent of the integrator, to its truncation error.
+fn tangents_of_the_linear_model(backend: &dyn Backend, precision: Precision) {
+    let vehicle = VehicleParams {
+        e_s: 0.0,
+        e_t: 0.0,
+        ..VehicleParams::default()
+    };
+    let a = linear::state_matrix(&vehicle);
+    let mut ens = Ensemble::new(vehicle);
+    let freqs = [0.3, 0.7, 1.0, 2.5, 6.0, 11.0, 20.0];
+    for &f in &freqs {
+        ens.push(Excitation { phi0: 0.05, f }, [0.01, 0.0, 0.0, 0.1]);
+    }
+    let config = with_tangents(RunConfig {
+        steps: StepRule::Fixed(8000),
+        transient_periods: 2,
+        record_periods: 6,
+        strobe_keep: 2,
+        precision,
+        ..RunConfig::default()
+    });
+    let r = backend.run(&ens, &config, &NoProgress).unwrap();
+    let (mu_tol, l_tol) = match r.precision {
+        Precision::F64 => (1e-8, 1e-8),
+        Precision::F32 => (2e-2, 2e-3),
+    };
+    let v0 = nalgebra::Vector4::from_row_slice(&qcar::backend::reference::LYAPUNOV_START);
+    let (mut worst_mu, mut worst_l) = (0.0f64, 0.0f64);
+    for (i, &f) in freqs.iter().enumerate() {
+        let period = 1.0 / f;
+        let exact = multipliers(&to_rows(&(a * period).exp()));
+        let got = multipliers(r.monodromy(i).unwrap());
+        worst_mu = worst_mu.max(multiplier_error(&exact, &got));
+        let t_w = config.record_periods as f64 * period;
+        let want = ((a * t_w).exp() * v0).norm().ln() / t_w;
+        let l = r.lyapunov(i).unwrap();
+        worst_l = worst_l.max((l - want).abs() / want.abs());
+    }
+    eprintln!(
+        "{}: linear multipliers within {worst_mu:e}, Lyapunov exponents within {worst_l:e}",
+        backend.describe()
+    );
+    assert!(worst_mu <= mu_tol, "{}: {worst_mu:e}", backend.describe());
+    assert!(worst_l <= l_tol, "{}: {worst_l:e}", backend.describe());
+}
+
+fn to_rows(m: &nalgebra::Matrix4<f64>) -> qcar::model::Matrix {
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+}
+
+/// Liouville: `det DP = exp(trace(J) T)`, `trace(J) = -(bs/M + (bs + bt)/m)` whatever the
+/// orbit, for nonlinear members too, to the truncation error of RK4: in f64 within 1e-6 at
+/// 6000 steps per period and falling at least 8-fold from 3000 (fourth order: 16). In f32
+/// the determinant is only resolved where it is not far below the rounding of the
+/// matrix's O(1) entries: members with `det >= 1e-2`, within 5e-2.
+fn tangents_obey_liouville(backend: &dyn Backend, precision: Precision) {
+    let vehicle = VehicleParams::default();
+    let trace = -(vehicle.b_s / vehicle.m_body + (vehicle.b_s + vehicle.b_t) / vehicle.m_wheel);
+    let mut ens = Ensemble::new(vehicle);
+    for (f, phi0) in [
+        (0.6, 0.8),
+        (1.0, 1.0),
+        (1.5, 1.2),
+        (3.0, 0.5),
+        (12.0, 0.3),
+        (17.0, 2.0),
+        (25.0, 1.0),
+    ] {
+        ens.push(Excitation { phi0, f }, [0.0; 4]);
+    }
+    let error_at = |steps: u32| {
+        let config = with_tangents(RunConfig {
+            steps: StepRule::Fixed(steps),
+            transient_periods: 20,
+            record_periods: 2,
+            strobe_keep: 2,
+            precision,
+            ..RunConfig::default()
+        });
+        let r = backend.run(&ens, &config, &NoProgress).unwrap();
+        let mut worst = 0.0f64;
+        for (i, m) in ens.members.iter().enumerate() {
+            let mono = r.monodromy(i).unwrap();
+            let det = nalgebra::Matrix4::from_fn(|a, b| mono[a][b]).determinant();
+            let want = (trace * m.excitation.period()).exp();
+            if r.precision == Precision::F64 || want >= 1e-2 {
+                worst = worst.max((det / want - 1.0).abs());
+            }
+        }
+        (worst, r.precision)
+    };
+    let what = backend.describe();
+    let (coarse, p) = error_at(3000);
+    match p {
+        Precision::F64 => {
+            let (fine, _) = error_at(6000);
+            eprintln!("{what}: Liouville within {coarse:e} (3000 steps), {fine:e} (6000)");
+            assert!(fine <= 1e-6, "{what}: {fine:e}");
+            assert!(
+                fine <= coarse / 8.0 || coarse < 1e-11,
+                "{what}: {coarse:e} -> {fine:e}"
+            );
+        }
+        Precision::F32 => {
+            eprintln!("{what}: Liouville within {coarse:e}");
+            assert!(coarse <= 5e-2, "{what}: {coarse:e}");
+        }
+    }
+}
+
+/// Multipliers and Lyapunov exponents against the reference over the spread ensemble:
+/// f64 to 1e-10 of each multiplier's modulus (1e-4 its floor, see `multiplier_error`) and 1e-9 of each exponent
+/// (1/s, 1 its floor); f32 by the rule stated in the body.
+fn tangents_agree_with_the_reference(backend: &dyn Backend, precision: Precision) {
+    let ens = spread_ensemble(512);
+    let config = RunConfig {
+        transient_periods: 40,
+        record_periods: 4,
+        strobe_keep: 2,
+        ..RunConfig::default()
+    };
+    let reference = ReferenceBackend::new(None)
+        .run(&ens, &with_tangents(config), &NoProgress)
+        .unwrap();
+    let r = backend
+        .run(
+            &ens,
+            &with_tangents(RunConfig {
+                precision,
+                ..config
+            }),
+            &NoProgress,
+        )
+        .unwrap();
+    let what = backend.describe();
+    let (mut worst_mu, mut worst_l, mut compared) = ((0.0f64, 0), (0.0f64, 0), 0);
+    let mut off = Vec::new();
+    for i in 0..ens.len() {
+        assert_eq!(
+            reference.members[i].status, r.members[i].status,
+            "{what}: member {i}"
+        );
+        let (Some(a), Some(b)) = (reference.monodromy(i), r.monodromy(i)) else {
+            continue;
+        };
+        compared += 1;
+        let e = multiplier_error(&multipliers(a), &multipliers(b));
+        let (la, lb) = (reference.lyapunov(i).unwrap(), r.lyapunov(i).unwrap());
+        let el = (la - lb).abs() / la.abs().max(1.0);
+        if e > worst_mu.0 {
+            worst_mu = (e, i);
+        }
+        if el > worst_l.0 {
+            worst_l = (el, i);
+        }
+        // f32: a member agrees when its multipliers are within 1e-2 of the reference's
+        // (each relative to its modulus, 1e-3 its floor) and its exponent within 1e-2
+        // 1/s (or 1e-2 relative), unless its orbit is sensitive to rounding.
+        if r.precision == Precision::F32 {
+            let em = {
+                let (p, q) = (multipliers(a), multipliers(b));
+                (0..4)
+                    .map(|k| (p[k] - q[k]).norm() / p[k].norm().max(1e-3))
+                    .fold(0.0, f64::max)
+            };
+            if em > 1e-2 || (la - lb).abs() > 1e-2 * la.abs().max(1.0) {
+                off.push(i);
+            }
+        }
+    }
+    eprintln!(
+        "{what}: {compared} members, multipliers within {:e} (member {}), Lyapunov within {:e} (member {})",
+        worst_mu.0, worst_mu.1, worst_l.0, worst_l.1
+    );
+    assert!(compared > ens.len() / 2);
+    match r.precision {
+        Precision::F64 => {
+            assert!(worst_mu.0 <= 1e-10, "{what}: {:e}", worst_mu.0);
+            assert!(worst_l.0 <= 1e-9, "{what}: {:e}", worst_l.0);
+        }
+        Precision::F32 => {
+            eprintln!("{what} f32: {} of {compared} off: {off:?}", off.len());
+            for &i in &off {
+                let m = &ens.members[i];
+                assert!(
+                    sensitive(m, ens.vehicles[m.vehicle], &config),
+                    "{what}: member {i} (f = {} Hz, phi0 = {} m) differs in f32 without being sensitive",
+                    m.excitation.f,
+                    m.excitation.phi0
+                );
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // One instance per engine and precision.
 
 /// One test of the suite for the instance's engine (skipped where it is missing).
@@ -697,6 +975,9 @@ macro_rules! conformance {
             case!(agrees_with_the_linear_closed_form, $precision);
             case!(keeps_the_strobe_ring, $precision);
             case!(independent_of_chunking_and_batching, $precision);
+            case!(tangents_leave_the_state_alone, $precision);
+            case!(tangents_of_the_linear_model, $precision);
+            case!(tangents_obey_liouville, $precision);
         }
     };
     ($name:ident, $precision:expr, $make:expr) => {
@@ -713,6 +994,10 @@ macro_rules! conformance {
             case!(keeps_the_strobe_ring, $precision);
             case!(extremes_of_members_diverging_in_the_window, $precision);
             case!(independent_of_chunking_and_batching, $precision);
+            case!(tangents_leave_the_state_alone, $precision);
+            case!(tangents_of_the_linear_model, $precision);
+            case!(tangents_obey_liouville, $precision);
+            case!(tangents_agree_with_the_reference, $precision);
         }
     };
 }

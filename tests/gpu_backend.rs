@@ -9,7 +9,9 @@
 mod common;
 
 use qcar::backend::{Backend, GpuBackend, GpuOptions, NoProgress, ReferenceBackend};
-use qcar::ensemble::{Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, StepRule};
+use qcar::ensemble::{
+    Ensemble, EnsembleResult, MemberOutcome, Precision, RunConfig, StepRule, Tangents,
+};
 use qcar::integrate::{MemberStatus, strobe_rk4};
 use qcar::model::{Excitation, N_OBSERVABLES, VehicleParams};
 
@@ -178,6 +180,53 @@ fn results_do_not_depend_on_chunking_or_batching() {
     }
 }
 
+/// The tangents (monodromy and Lyapunov growth) survive the dispatch boundaries: whole
+/// runs, one period per dispatch and periods split into parts give the same bits.
+#[test]
+fn tangents_do_not_depend_on_chunking_or_splitting() {
+    let ens = small_ensemble();
+    let config = RunConfig {
+        transient_periods: 6,
+        record_periods: 4,
+        strobe_keep: 4,
+        tangents: Tangents {
+            monodromy: true,
+            lyapunov: true,
+        },
+        ..RunConfig::default()
+    };
+    let run = |options: GpuOptions| {
+        gpu(Precision::F64, options).map(|g| g.run(&ens, &config, &NoProgress).unwrap())
+    };
+    let Some(whole) = run(GpuOptions {
+        chunk_periods: Some(u32::MAX),
+        ..GpuOptions::default()
+    }) else {
+        return;
+    };
+    let bits = |r: &EnsembleResult, i: usize| {
+        let m = r.monodromy(i).map(|m| m.map(|row| row.map(f64::to_bits)));
+        (m, r.lyapunov(i).map(f64::to_bits))
+    };
+    for options in [
+        GpuOptions {
+            chunk_periods: Some(1),
+            ..GpuOptions::default()
+        },
+        GpuOptions {
+            max_steps_per_dispatch: 150,
+            ..GpuOptions::default()
+        },
+    ] {
+        let other = run(options).unwrap();
+        bitwise_equal(&whole, &other);
+        for i in 0..ens.len() {
+            assert_eq!(bits(&whole, i), bits(&other, i), "member {i}");
+            assert!(whole.members[i].status != MemberStatus::Ok || whole.monodromy(i).is_some());
+        }
+    }
+}
+
 #[test]
 fn long_periods_are_split_over_dispatches() {
     // At 0.02..0.05 Hz the default rule asks for up to 35388 steps per period, more than
@@ -314,6 +363,7 @@ fn a_million_members_fit_and_use_the_memory_documented() {
         record_periods: 1,
         strobe_keep: 16,
         precision: Precision::F32,
+        ..RunConfig::default()
     };
     let r = gpu.run(&ens, &config, &NoProgress).unwrap();
     assert_eq!(r.len(), members);
@@ -338,7 +388,7 @@ fn a_million_members_fit_and_use_the_memory_documented() {
             assert!((c.members[0].max[k] - r.members[i].max[k]).abs() <= 1e-3 * big);
         }
     }
-    let per_member = qcar::backend::gpu::member_device_bytes(16, Precision::F32);
+    let per_member = qcar::backend::gpu::member_device_bytes(16, Precision::F32, false);
     assert!(members as u64 * per_member < 1 << 30);
     let Some(peak) = gpu.peak_device_bytes() else {
         eprintln!(
@@ -367,7 +417,7 @@ fn a_million_members_fit_and_use_the_memory_documented() {
 fn peak_batch_members(gpu: &GpuBackend, slots: usize, precision: Precision) -> usize {
     let widest = qcar::backend::gpu::layout::widest_member_record(slots, precision);
     let budget = GpuOptions::default().max_batch_bytes
-        / qcar::backend::gpu::member_device_bytes(slots, precision);
+        / qcar::backend::gpu::member_device_bytes(slots, precision, false);
     (gpu.max_binding_bytes() / widest).min(budget) as usize
 }
 

@@ -67,6 +67,7 @@ pub fn calibration_rate(backend: &dyn Backend, precision: Precision) -> Result<f
         record_periods: 1,
         strobe_keep: 2,
         precision,
+        tangents: Default::default(),
     };
     let seconds = measure(backend, CALIBRATION_MEMBERS, &config, 1)?;
     let work = CALIBRATION_MEMBERS as f64 * CALIBRATION_STEPS as f64 * CALIBRATION_PERIODS as f64;

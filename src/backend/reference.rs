@@ -10,10 +10,13 @@ use rayon::prelude::*;
 
 use super::{Backend, Pool, Progress};
 use crate::analysis::Extrema;
-use crate::ensemble::{Capabilities, EnsembleResult, MemberOutcome, Plan, Precision};
+use crate::ensemble::{
+    Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, TangentResults, Tangents,
+};
 use crate::error::Result;
+use crate::integrate::tangent::IDENTITY;
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus, Rk4Member};
-use crate::model::State;
+use crate::model::{Matrix, State};
 
 /// The reference CPU backend.
 #[derive(Debug, Clone, Default)]
@@ -30,36 +33,99 @@ impl ReferenceBackend {
     }
 }
 
+/// What one member's run produced.
+pub struct MemberRun {
+    /// Final state (or the last good one).
+    pub state: State,
+    /// Extremes over the recorded window.
+    pub extrema: Extrema,
+    /// Whether all periods were integrated.
+    pub status: MemberStatus,
+    /// The monodromy over the last period, when asked for.
+    pub monodromy: Option<Matrix>,
+    /// The largest Lyapunov exponent over the window (1/s), when asked for.
+    pub lyapunov: Option<f64>,
+}
+
+pub use crate::ensemble::LYAPUNOV_START;
+
 /// Integrates one member with the ensemble algorithm over `total` periods, recording
 /// extremes from period `record_start` on. `ring` receives `y(kT)` in slot
-/// `k % ring.len()`, `k = 0..=total`.
+/// `k % ring.len()`, `k = 0..=total`. With `tangents`, the same steps carry the
+/// monodromy's columns through the last period and a Lyapunov vector through the recorded
+/// window, renormalised at every period's end (`period_s` the period, s).
 pub fn run_member(
     member: &Rk4Member<'_>,
     y0: State,
-    total: u64,
-    record_start: u64,
+    (total, record_start): (u64, u64),
+    tangents: Tangents,
+    period_s: f64,
     ring: &mut [State],
-) -> (State, Extrema, MemberStatus) {
+) -> MemberRun {
     let slots = ring.len() as u64;
     let n = member.steps_per_period();
     let mut y = y0;
     let mut extrema = Extrema::new();
+    // Columns 0..4: the monodromy (in the last period); then the Lyapunov vector.
+    let mut columns = [[0.0; 4]; 5];
+    columns[4] = LYAPUNOV_START;
+    let mut log_growth = 0.0;
     ring[0] = y0;
+    let fail = |y, extrema, k| MemberRun {
+        state: y,
+        extrema,
+        status: MemberStatus::Diverged { period: k },
+        monodromy: None,
+        lyapunov: None,
+    };
     for k in 0..total {
         let record = k >= record_start;
+        let monodromy = tangents.monodromy && k + 1 == total;
+        if monodromy {
+            columns[..4].copy_from_slice(&IDENTITY);
+        }
+        // The columns this period carries: the monodromy's, the Lyapunov vector, or both.
+        let lyapunov = tangents.lyapunov && record;
+        let range = match (monodromy, lyapunov) {
+            (true, true) => 0..5,
+            (true, false) => 0..4,
+            (false, true) => 4..5,
+            (false, false) => 0..0,
+        };
         for i in 0..n {
-            let (next, f) = member.step_with_forces(&y, i);
+            let (next, f) =
+                member.step_with_forces_and_tangents(&y, i, &mut columns[range.clone()]);
             if record {
                 extrema.push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
             }
             if member.is_runaway(&next) {
-                return (y, extrema, MemberStatus::Diverged { period: k });
+                return fail(y, extrema, k);
             }
             y = next;
         }
+        if lyapunov {
+            let v = columns[4];
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if !(norm.is_finite() && norm > 0.0) {
+                return fail(y, extrema, k);
+            }
+            log_growth += norm.ln();
+            columns[4] = v.map(|x| x / norm);
+        }
         ring[((k + 1) % slots) as usize] = y;
     }
-    (y, extrema, MemberStatus::Ok)
+    // The columns are those of D P: transposed into the row-major matrix.
+    let monodromy = tangents
+        .monodromy
+        .then(|| std::array::from_fn(|r| std::array::from_fn(|q| columns[q][r])));
+    let window_s = (total - record_start) as f64 * period_s;
+    MemberRun {
+        state: y,
+        extrema,
+        status: MemberStatus::Ok,
+        monodromy,
+        lyapunov: tangents.lyapunov.then(|| log_growth / window_s),
+    }
 }
 
 impl Backend for ReferenceBackend {
@@ -73,6 +139,7 @@ impl Backend for ReferenceBackend {
             precisions: vec![Precision::F64],
             max_steps_per_period: MAX_STEPS_PER_PERIOD,
             adapter: None,
+            tangents: true,
         }
     }
 
@@ -82,7 +149,8 @@ impl Backend for ReferenceBackend {
         let (slots, total, start) = (plan.slots(), plan.total_periods(), plan.record_start());
         let mut rings = vec![[0.0; 4]; plan.len() * slots];
         let rings_out = &mut rings;
-        let work = move || -> Vec<MemberOutcome> {
+        let tangents = plan.tangents();
+        let work = move || -> Vec<(MemberOutcome, Option<Matrix>, Option<f64>)> {
             ensemble
                 .members
                 .par_iter()
@@ -97,28 +165,46 @@ impl Backend for ReferenceBackend {
                         plan.member(i),
                         plan.table(n),
                     );
-                    let (final_state, extrema, status) =
-                        run_member(&member, m.y0, total, start, ring);
+                    let run = run_member(
+                        &member,
+                        m.y0,
+                        (total, start),
+                        tangents,
+                        m.excitation.period(),
+                        ring,
+                    );
                     progress.add(total * n as u64);
-                    MemberOutcome {
-                        final_state,
-                        min: extrema.min,
-                        max: extrema.max,
-                        status,
+                    let outcome = MemberOutcome {
+                        final_state: run.state,
+                        min: run.extrema.min,
+                        max: run.extrema.max,
+                        status: run.status,
                         steps_per_period: n,
                         strobe_first: 0,
                         strobe_len: 0,
-                    }
+                    };
+                    (outcome, run.monodromy, run.lyapunov)
                 })
                 .collect()
         };
-        let outcomes = self.pool.install(work)?;
-        Ok(EnsembleResult::from_rings(
-            plan,
-            self.describe(),
-            precision,
-            outcomes,
-            rings,
-        ))
+        let runs = self.pool.install(work)?;
+        let nan = [[f64::NAN; 4]; 4];
+        let tangent_results = TangentResults {
+            monodromy: if tangents.monodromy {
+                runs.iter().map(|r| r.1.unwrap_or(nan)).collect()
+            } else {
+                Vec::new()
+            },
+            lyapunov: if tangents.lyapunov {
+                runs.iter().map(|r| r.2.unwrap_or(f64::NAN)).collect()
+            } else {
+                Vec::new()
+            },
+        };
+        let outcomes = runs.into_iter().map(|r| r.0).collect();
+        Ok(
+            EnsembleResult::from_rings(plan, self.describe(), precision, outcomes, rings)
+                .with_tangents(tangent_results),
+        )
     }
 }

@@ -189,6 +189,7 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
             record_periods: 1,
             strobe_keep: 4,
             precision,
+            tangents: Default::default(),
         };
         for &m in &args.members {
             let seconds = measure(backend, m, &config, args.repeat)?;
@@ -291,8 +292,8 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
         "memory per member ({slots} stroboscopic slots): host {} B (results, f64); GPU device {} B in f32, {} B in f64",
         std::mem::size_of::<crate::ensemble::MemberOutcome>()
             + slots * std::mem::size_of::<crate::model::State>(),
-        crate::backend::gpu::member_device_bytes(slots, Precision::F32),
-        crate::backend::gpu::member_device_bytes(slots, Precision::F64)
+        crate::backend::gpu::member_device_bytes(slots, Precision::F32, false),
+        crate::backend::gpu::member_device_bytes(slots, Precision::F64, false)
     ));
     if let Some(path) = &args.csv {
         let mut csv = CsvOut::create(path, &BENCH_HEADER, &Provenance::of_this_run())?;

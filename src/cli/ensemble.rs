@@ -108,6 +108,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             record_periods: args.record,
             strobe_keep: args.strobe_keep,
             precision: args.engine.precision(),
+            tangents: Default::default(),
         };
         Ok((ens, config))
     })?;

@@ -14,7 +14,7 @@ mod result;
 pub use axis::{axis, frequency_grid};
 pub use plan::{Capabilities, Plan, VehicleConstants};
 pub(crate) use result::finish_member;
-pub use result::{EnsembleResult, MemberOutcome};
+pub use result::{EnsembleResult, MemberOutcome, TangentResults};
 
 use crate::error::{QcarError, Result};
 use crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD;
@@ -173,6 +173,29 @@ impl Precision {
     }
 }
 
+/// Tangent dynamics a run carries beside the state, per member, with the same RK4
+/// stages (so they are exact derivatives of the discrete map).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Tangents {
+    /// The monodromy over the last period, `D P` at `y((P - 1) T)`: its eigenvalues are
+    /// the Floquet multipliers of a period-1 orbit.
+    pub monodromy: bool,
+    /// The largest Lyapunov exponent over the recorded window (1/s): a tangent vector
+    /// renormalised at the end of every period, its log-growth over the window's time.
+    pub lyapunov: bool,
+}
+
+impl Tangents {
+    /// True when the run carries any tangent.
+    pub fn any(&self) -> bool {
+        self.monodromy || self.lyapunov
+    }
+}
+
+/// The Lyapunov vector's start in every engine: every component excited, unit length
+/// (as `integrate::tangent::largest_lyapunov`).
+pub const LYAPUNOV_START: crate::model::State = [0.5, 0.5, 0.5, 0.5];
+
 /// Largest number of stroboscopic points kept per member.
 pub const MAX_STROBE_KEEP: usize = 1 << 16;
 
@@ -192,6 +215,8 @@ pub struct RunConfig {
     pub strobe_keep: usize,
     /// Floating-point precision.
     pub precision: Precision,
+    /// Tangent dynamics to carry (none by default).
+    pub tangents: Tangents,
 }
 
 impl Default for RunConfig {
@@ -202,6 +227,7 @@ impl Default for RunConfig {
             record_periods: 4,
             strobe_keep: 16,
             precision: Precision::F64,
+            tangents: Tangents::default(),
         }
     }
 }

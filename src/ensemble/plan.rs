@@ -23,6 +23,8 @@ pub struct Capabilities {
     pub max_steps_per_period: u32,
     /// The GPU adapter it runs on (`None` on the CPU).
     pub adapter: Option<String>,
+    /// Whether it carries tangent dynamics ([`super::Tangents`]).
+    pub tangents: bool,
 }
 
 impl Capabilities {
@@ -163,6 +165,11 @@ impl<'a> Plan<'a> {
                 format!("<= {} on {}", caps.max_steps_per_period, caps.name),
             ));
         }
+        if self.config.tangents.any() && !caps.tangents {
+            return Err(QcarError::UnsupportedTangents {
+                backend: caps.name.clone(),
+            });
+        }
         caps.runs(self.config.precision)
             .ok_or_else(|| QcarError::UnsupportedPrecision {
                 backend: caps.name.clone(),
@@ -219,6 +226,11 @@ impl<'a> Plan<'a> {
     /// First period of the recorded window.
     pub fn record_start(&self) -> u64 {
         self.config.transient_periods
+    }
+
+    /// The tangent dynamics to carry.
+    pub fn tangents(&self) -> super::Tangents {
+        self.config.tangents
     }
 
     /// Stroboscopic points kept per member: `min(strobe_keep, P + 1)`.
@@ -362,6 +374,7 @@ mod tests {
             precisions: vec![Precision::F64],
             max_steps_per_period: MAX_STEPS_PER_PERIOD,
             adapter: None,
+            tangents: true,
         };
         assert_eq!(plan.precision_on(&only_f64).unwrap(), Precision::F64);
         let only_f32 = Capabilities {
@@ -369,6 +382,7 @@ mod tests {
             precisions: vec![Precision::F32],
             max_steps_per_period: 500,
             adapter: Some("gl".into()),
+            tangents: false,
         };
         // 708 steps at 1 Hz exceed this engine's limit.
         let e = plan.precision_on(&only_f32).unwrap_err().to_string();

@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use crate::integrate::MemberStatus;
-use crate::model::{N_OBSERVABLES, State};
+use crate::model::{Matrix, N_OBSERVABLES, State};
 
 use super::{Plan, Precision};
 
@@ -51,6 +51,21 @@ pub struct EnsembleResult {
     pub members: Vec<MemberOutcome>,
     /// Kept stroboscopic points, `slots` per member, oldest first.
     strobe: Vec<State>,
+    /// Per member, the monodromy over the last period (empty unless the run carried it).
+    monodromy: Vec<Matrix>,
+    /// Per member, the largest Lyapunov exponent over the window, 1/s (empty unless the
+    /// run carried it).
+    lyapunov: Vec<f64>,
+}
+
+/// Per-member tangent results of a run, in member order: each empty when the run did not
+/// carry it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TangentResults {
+    /// Monodromy over the last period.
+    pub monodromy: Vec<Matrix>,
+    /// Largest Lyapunov exponent over the recorded window, 1/s.
+    pub lyapunov: Vec<f64>,
 }
 
 /// Range of stroboscopic indices a member keeps: the last `slots` valid points. The last
@@ -123,7 +138,30 @@ impl EnsembleResult {
             slots: plan.slots(),
             members,
             strobe,
+            monodromy: Vec::new(),
+            lyapunov: Vec::new(),
         }
+    }
+
+    /// The result with the tangent results of its members.
+    pub(crate) fn with_tangents(mut self, tangents: TangentResults) -> Self {
+        self.monodromy = tangents.monodromy;
+        self.lyapunov = tangents.lyapunov;
+        self
+    }
+
+    /// The monodromy `D P` over the last period of member `i`; `None` when the run did not
+    /// carry it or the member diverged.
+    pub fn monodromy(&self, i: usize) -> Option<&Matrix> {
+        let m = self.monodromy.get(i)?;
+        (self.members[i].status == MemberStatus::Ok).then_some(m)
+    }
+
+    /// The largest Lyapunov exponent of member `i` over the recorded window, 1/s; `None`
+    /// when the run did not carry it or the member diverged.
+    pub fn lyapunov(&self, i: usize) -> Option<f64> {
+        let l = *self.lyapunov.get(i)?;
+        (self.members[i].status == MemberStatus::Ok).then_some(l)
     }
 
     /// Number of members.

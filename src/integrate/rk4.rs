@@ -159,6 +159,52 @@ impl<'a> Rk4Member<'a> {
         (next, next_tangent)
     }
 
+    /// One step like [`Rk4Member::step_with_forces`] (the same state and forces, bit for
+    /// bit), also carrying each tangent column of `columns` (`d y / d y0` applied to a
+    /// direction) through the step's stages as [`Rk4Member::step_with_tangent`] carries
+    /// the columns of its matrix (the same result, column by column). The ensemble
+    /// engines carry the monodromy's four columns and a Lyapunov vector this way.
+    #[inline(always)]
+    pub fn step_with_forces_and_tangents(
+        &self,
+        y: &State,
+        i: u32,
+        columns: &mut [State],
+    ) -> (State, Forces) {
+        let c = &self.coeffs;
+        let m = &self.member;
+        let j = 2 * i as usize;
+        let (phi0, phid0) = self.ground(j);
+        let (phim, phidm) = self.ground(j + 1);
+        let (phi1, phid1) = self.ground(j + 2);
+        let f = c.forces(y, phi0, phid0);
+        let k1 = [y[1], f.body_acc, y[3], f.wheel_acc];
+        let y2 = axpy(y, m.hh, &k1);
+        let k2 = c.derivative(&y2, phim, phidm);
+        let y3 = axpy(y, m.hh, &k2);
+        let k3 = c.derivative(&y3, phim, phidm);
+        let y4 = axpy(y, m.h, &k3);
+        let k4 = c.derivative(&y4, phi1, phid1);
+        let next =
+            std::array::from_fn(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
+        if !columns.is_empty() {
+            let j1 = jacobian_of(c, y, phi0);
+            let j2 = jacobian_of(c, &y2, phim);
+            let j3 = jacobian_of(c, &y3, phim);
+            let j4 = jacobian_of(c, &y4, phi1);
+            for v in columns.iter_mut() {
+                let t1 = mat_vec(&j1, v);
+                let t2 = mat_vec(&j2, &axpy(v, m.hh, &t1));
+                let t3 = mat_vec(&j3, &axpy(v, m.hh, &t2));
+                let t4 = mat_vec(&j4, &axpy(v, m.h, &t3));
+                *v = std::array::from_fn(|r| {
+                    v[r] + m.h6 * (t1[r] + 2.0 * t2[r] + 2.0 * t3[r] + t4[r])
+                });
+            }
+        }
+        (next, f)
+    }
+
     /// True when the state is not finite or |x1| or |x2| exceeds the runaway limit.
     #[inline(always)]
     pub fn is_runaway(&self, y: &State) -> bool {
@@ -231,6 +277,12 @@ pub fn mat_mul(a: &Matrix, b: &Matrix) -> Matrix {
             a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c] + a[r][3] * b[3][c]
         })
     })
+}
+
+/// `m v` for a 4x4 matrix, summed in the order of [`mat_mul`].
+#[inline(always)]
+fn mat_vec(m: &Matrix, v: &State) -> State {
+    std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2] + m[r][3] * v[3])
 }
 
 /// `y + a k` for 4x4 matrices.

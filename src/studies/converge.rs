@@ -157,6 +157,7 @@ pub fn check_lowest_frequency(
         record_periods: 1,
         strobe_keep: 1,
         precision: opts.precision,
+        tangents: Default::default(),
     };
     for v in vehicles {
         let mut probe = Ensemble::new(*v);
@@ -260,6 +261,7 @@ pub fn converge(
             record_periods: opts.record_periods,
             strobe_keep: keep,
             precision: opts.precision,
+            tangents: Default::default(),
         };
         let sub = Ensemble {
             vehicles: ensemble.vehicles.clone(),

@@ -14,6 +14,8 @@ use crate::integrate::{
 };
 use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, linear};
 
+pub use crate::analysis::floquet::multipliers;
+
 /// What orbit to look for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrbitSpec {
@@ -95,16 +97,6 @@ impl Orbit {
     pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
         std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
     }
-}
-
-/// The Floquet multipliers of a monodromy matrix, largest modulus first (ties by
-/// argument, so conjugate pairs keep a fixed order).
-pub fn multipliers(m: &Matrix) -> [Complex<f64>; 4] {
-    let a = Matrix4::from_fn(|r, c| m[r][c]);
-    let e = a.complex_eigenvalues();
-    let mut v: Vec<Complex<f64>> = e.iter().copied().collect();
-    v.sort_by(|p, q| q.norm().total_cmp(&p.norm()).then(q.im.total_cmp(&p.im)));
-    [v[0], v[1], v[2], v[3]]
 }
 
 fn det(m: &Matrix) -> f64 {

@@ -70,6 +70,7 @@ pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<Strobe
         record_periods: 1,
         strobe_keep: keep,
         precision: spec.precision,
+        tangents: Default::default(),
     };
     let r = backend.run(&ens, &config, &NoProgress)?;
     Ok((0..ens.len())

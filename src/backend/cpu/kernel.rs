@@ -13,15 +13,25 @@
 
 use super::simd::Vector;
 use super::{Real, State};
-use crate::ensemble::{MemberOutcome, finish_member};
+use crate::ensemble::{LYAPUNOV_START, MemberOutcome, Tangents, finish_member};
 use crate::integrate::{ForcingTable, MemberStatus};
-use crate::model::N_OBSERVABLES;
+use crate::model::{Matrix, N_OBSERVABLES};
 
-/// The periods of a run: `total_periods` in all, extremes recorded from `record_start`.
+/// The periods of a run: `total_periods` in all, extremes recorded from `record_start`,
+/// and the tangent dynamics to carry.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Window {
     pub total_periods: u64,
     pub record_start: u64,
+    pub tangents: Tangents,
+}
+
+/// What a block's tangents produced, per member: the monodromy over the last period
+/// (when carried; else empty) and the summed log-growth of the Lyapunov vector over the
+/// window (when carried; else empty).
+pub(super) struct TangentOut<'a> {
+    pub monodromy: &'a mut [Matrix],
+    pub log_growth: &'a mut [f64],
 }
 
 /// Vehicle constants of a block, in the kernel's precision, per unit wheel mass (forces
@@ -123,6 +133,9 @@ struct Splat<V> {
     kt: V,
     bt: V,
     et: V,
+    /// 3 e_s/m and 3 e_t/m: the cubic terms' share of the tangent stiffnesses.
+    es3: V,
+    et3: V,
     limit: V,
     max: V,
     zero: V,
@@ -141,9 +154,10 @@ struct StepForcing<V> {
     c1: V,
 }
 
-/// The accelerations of body and wheel, the suspension travel and the tyre force over
-/// m (m/s^2), at a state and the ground input `phi0 sin`, `phi0 omega cos` given as
-/// `-phi0`, `sin`, `-phi0 omega`, `cos` (so that each ground term is one multiply-add).
+/// The accelerations of body and wheel, the suspension travel, the tyre force over m
+/// (m/s^2) and the tyre deflection (m), at a state and the ground input `phi0 sin`,
+/// `phi0 omega cos` given as `-phi0`, `sin`, `-phi0 omega`, `cos` (so that each ground
+/// term is one multiply-add).
 ///
 /// The forces in the factored form of `KernelConstants` (src/model/dynamics.rs), the same
 /// operations as shaders/ensemble.wgsl.
@@ -156,12 +170,47 @@ fn accel<V: Vector>(
     sin: V,
     neg_pw: V,
     cos: V,
-) -> (V, V, V, V) {
+) -> (V, V, V, V, V) {
     let d = x1 - x2;
     let fs = d.mul_add(k.es.mul_add(d * d, k.ks), k.bs * (v1 - v2));
     let e = neg_phi0.mul_add(sin, x2);
     let ft = e.mul_add(k.et.mul_add(e * e, k.kt), k.bt * neg_pw.mul_add(cos, v2));
-    (fs * k.body_ratio, fs - ft, d, ft)
+    (fs * k.body_ratio, fs - ft, d, ft, e)
+}
+
+/// The tangent columns of one vector of lanes: the monodromy's four (columns 0..4, in the
+/// last period) and the Lyapunov vector (column 4, over the recorded window), each
+/// `(dx1, dv1, dx2, dv2)`.
+#[derive(Clone, Copy)]
+struct Tangent<V> {
+    cols: [[V; 4]; 5],
+}
+
+/// One tangent column through one RK4 step, with the stages of the state's step: the
+/// Jacobian at stage `s` has the tangent stiffnesses `ks[s]` = (k_s + 3 e_s d^2)/m and
+/// `kt[s]` = (k_t + 3 e_t e^2)/m of that stage's deflections, and maps a column to
+/// `(dv1, -(m/M) dfs, dv2, dfs - dft)` with `dfs = ks (dx1 - dx2) + bs (dv1 - dv2)`,
+/// `dft = kt dx2 + bt dv2` (the rows of physics.md's J, per unit wheel mass). The same
+/// operations as shaders/ensemble.wgsl.
+#[inline(always)]
+fn tangent_column<V: Vector>(
+    k: &Splat<V>,
+    ks: &[V; 4],
+    kt: &[V; 4],
+    c: [V; 4],
+    (h, hh, h6): (V, V, V),
+) -> [V; 4] {
+    let jv = |s: usize, v: [V; 4]| -> [V; 4] {
+        let dfs = ks[s].mul_add(v[0] - v[2], k.bs * (v[1] - v[3]));
+        let dft = kt[s].mul_add(v[2], k.bt * v[3]);
+        [v[1], dfs * k.body_ratio, v[3], dfs - dft]
+    };
+    let along = |a: V, t: &[V; 4]| -> [V; 4] { std::array::from_fn(|r| a.mul_add(t[r], c[r])) };
+    let t1 = jv(0, c);
+    let t2 = jv(1, along(hh, &t1));
+    let t3 = jv(2, along(hh, &t2));
+    let t4 = jv(3, along(h, &t3));
+    std::array::from_fn(|r| h6.mul_add(k.two.mul_add(t2[r] + t3[r], t1[r]) + t4[r], c[r]))
 }
 
 /// Where a sample lies in the recorded window.
@@ -241,19 +290,27 @@ fn record<V: Vector>(
 }
 
 /// One RK4 step of every vector of lanes; with `RECORD`, the observables at the starting
-/// state enter the extremes (`window` says where this sample lies in the recorded window).
-/// The state, constants and extremes are arrays of vectors, so the loop has no index
-/// arithmetic or bounds checks.
+/// state enter the extremes (`window` says where this sample lies in the recorded window);
+/// with `MONO` the monodromy's columns and with `LYAP` the Lyapunov vector of `tangents`
+/// go through the same stages. The state, constants and extremes are arrays of vectors,
+/// so the loop has no index arithmetic or bounds checks (without tangents).
 #[inline(always)]
-fn step<V: Vector, const RECORD: bool>(
+#[allow(clippy::too_many_arguments)]
+fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
     k: &Splat<V>,
     lanes: &mut [Lanes<V>],
     constants: &[LaneConstants<V>],
     extremes: &mut [Extremes<V>],
+    tangents: &mut [Tangent<V>],
     f: &StepForcing<V>,
     window: Sample,
 ) {
-    for ((s, c), x) in lanes.iter_mut().zip(constants).zip(extremes.iter_mut()) {
+    for (index, ((s, c), x)) in lanes
+        .iter_mut()
+        .zip(constants)
+        .zip(extremes.iter_mut())
+        .enumerate()
+    {
         let Lanes {
             x1,
             v1,
@@ -268,28 +325,39 @@ fn step<V: Vector, const RECORD: bool>(
             hh,
             h6,
         } = *c;
-        let (a11, a21, d, ft) = accel(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
+        let (a11, a21, d, ft, e1) = accel(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
         let (x1b, v1b, x2b, v2b) = (
             hh.mul_add(v1, x1),
             hh.mul_add(a11, v1),
             hh.mul_add(v2, x2),
             hh.mul_add(a21, v2),
         );
-        let (a12, a22, _, _) = accel(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
+        let (a12, a22, d2, _, e2) = accel(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
         let (x1c, v1c, x2c, v2c) = (
             hh.mul_add(v1b, x1),
             hh.mul_add(a12, v1),
             hh.mul_add(v2b, x2),
             hh.mul_add(a22, v2),
         );
-        let (a13, a23, _, _) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
+        let (a13, a23, d3, _, e3) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
         let (x1d, v1d, x2d, v2d) = (
             h.mul_add(v1c, x1),
             h.mul_add(a13, v1),
             h.mul_add(v2c, x2),
             h.mul_add(a23, v2),
         );
-        let (a14, a24, _, _) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
+        let (a14, a24, d4, _, e4) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
+        if MONO || LYAP {
+            let stiff = |a: V, b: V, coeff: V, lin: V| coeff.mul_add(a * b, lin);
+            let ks = [d, d2, d3, d4].map(|v| stiff(v, v, k.es3, k.ks));
+            let kt = [e1, e2, e3, e4].map(|v| stiff(v, v, k.et3, k.kt));
+            let t = &mut tangents[index];
+            let first = if MONO { 0 } else { 4 };
+            let last = if LYAP { 5 } else { 4 };
+            for col in &mut t.cols[first..last] {
+                *col = tangent_column(k, &ks, &kt, *col, (h, hh, h6));
+            }
+        }
         let two = k.two;
         let n1 = h6.mul_add(two.mul_add(v1b + v1c, v1) + v1d, x1);
         let m1 = h6.mul_add(two.mul_add(a12 + a13, a11) + a14, v1);
@@ -334,6 +402,49 @@ fn step<V: Vector, const RECORD: bool>(
     }
 }
 
+/// Renormalises every lane's Lyapunov vector (column 4) to unit length and adds the log of
+/// its length to the lane's `log_growth` (in f64: once a period, so exact logarithms cost
+/// nothing). A lane whose vector is no longer finite gets NaN.
+fn renormalise<V: Vector>(
+    columns: &mut [Tangent<V>],
+    log_growth: &mut [f64],
+    scratch: &mut [V::Scalar],
+) {
+    let width = V::WIDTH;
+    let lanes = columns.len() * width;
+    let mut parts = [
+        vec![0.0f64; lanes],
+        vec![0.0; lanes],
+        vec![0.0; lanes],
+        vec![0.0; lanes],
+    ];
+    for (r, part) in parts.iter_mut().enumerate() {
+        unpack(columns, |t| t.cols[4][r], scratch);
+        for (p, v) in part.iter_mut().zip(scratch.iter()) {
+            *p = v.to_f64();
+        }
+    }
+    let mut scale = vec![V::Scalar::ZERO; lanes];
+    for lane in 0..lanes {
+        let norm = (0..4)
+            .map(|r| parts[r][lane] * parts[r][lane])
+            .sum::<f64>()
+            .sqrt();
+        log_growth[lane] += if norm.is_finite() && norm > 0.0 {
+            norm.ln()
+        } else {
+            f64::NAN
+        };
+        scale[lane] = V::Scalar::of(1.0 / norm);
+    }
+    for (i, t) in columns.iter_mut().enumerate() {
+        let s = V::load(&scale[i * width..]);
+        for r in 0..4 {
+            t.cols[4][r] = t.cols[4][r] * s;
+        }
+    }
+}
+
 /// Per lane of `lanes` (in lane order), the value `f` picks from each vector.
 fn unpack<V: Vector, S>(vectors: &[S], f: impl Fn(&S) -> V, out: &mut [V::Scalar]) {
     for (v, chunk) in vectors.iter().zip(out.chunks_exact_mut(V::WIDTH)) {
@@ -371,6 +482,7 @@ pub(super) fn run_block<V: Vector>(
     window: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
+    tangent_out: TangentOut<'_>,
 ) {
     let (width, m) = (V::WIDTH, b.members.len());
     let slots = strobe.len() / m.max(1);
@@ -414,6 +526,8 @@ pub(super) fn run_block<V: Vector>(
         kt: V::splat(c.k_t),
         bt: V::splat(c.b_t),
         et: V::splat(c.e_t),
+        es3: V::splat(V::Scalar::of(3.0) * c.e_s),
+        et3: V::splat(V::Scalar::of(3.0) * c.e_t),
         limit: V::splat(c.limit),
         max: V::splat(V::Scalar::MAX),
         zero: V::splat(zero),
@@ -430,8 +544,26 @@ pub(super) fn run_block<V: Vector>(
     let total = window.total_periods;
     let record_start = window.record_start;
     let n = b.n as usize;
+    let tangents = window.tangents;
+    let splat = |v: f64| V::splat(V::Scalar::of(v));
+    let mut columns: Vec<Tangent<V>> = if tangents.any() {
+        let start = LYAPUNOV_START.map(splat);
+        vec![Tangent { cols: [start; 5] }; vectors]
+    } else {
+        Vec::new()
+    };
+    let mut log_growth = vec![0.0f64; if tangents.lyapunov { b.lanes } else { 0 }];
     for period in 0..total {
         let record = period >= record_start;
+        let mono = tangents.monodromy && period + 1 == total;
+        let lyap = tangents.lyapunov && record;
+        if mono {
+            for t in &mut columns {
+                for (q, col) in t.cols[..4].iter_mut().enumerate() {
+                    *col = std::array::from_fn(|r| splat(if r == q { 1.0 } else { 0.0 }));
+                }
+            }
+        }
         for i in 0..n {
             let j = 2 * i;
             let f = StepForcing {
@@ -449,15 +581,32 @@ pub(super) fn run_block<V: Vector>(
                     parity: index % 2,
                     force: index < 2 || (period + 1 == total && i + 1 == n),
                 };
-                step::<V, true>(&k, &mut lanes, &constants, &mut extremes, &f, sample);
+                let (l, c, x, t) = (&mut lanes, &constants, &mut extremes, &mut columns);
+                match (mono, lyap) {
+                    (false, false) => step::<V, true, false, false>(&k, l, c, x, t, &f, sample),
+                    (true, false) => step::<V, true, true, false>(&k, l, c, x, t, &f, sample),
+                    (false, true) => step::<V, true, false, true>(&k, l, c, x, t, &f, sample),
+                    (true, true) => step::<V, true, true, true>(&k, l, c, x, t, &f, sample),
+                }
             } else {
                 let sample = Sample {
                     warm: false,
                     parity: 0,
                     force: false,
                 };
-                step::<V, false>(&k, &mut lanes, &constants, &mut extremes, &f, sample);
+                step::<V, false, false, false>(
+                    &k,
+                    &mut lanes,
+                    &constants,
+                    &mut extremes,
+                    &mut columns,
+                    &f,
+                    sample,
+                );
             }
+        }
+        if lyap {
+            renormalise(&mut columns, &mut log_growth, &mut scratch);
         }
         // A lane that stopped in this period diverged in it.
         unpack(&lanes, |s| s.alive, &mut scratch);
@@ -490,6 +639,19 @@ pub(super) fn run_block<V: Vector>(
         for j in 0..m {
             mx[j][c] = scratch[j].to_f64();
         }
+    }
+    if tangents.monodromy {
+        for q in 0..4 {
+            for r in 0..4 {
+                unpack(&columns, |t| t.cols[q][r], &mut scratch);
+                for (mono, v) in tangent_out.monodromy[..m].iter_mut().zip(&scratch[..m]) {
+                    mono[r][q] = v.to_f64();
+                }
+            }
+        }
+    }
+    if tangents.lyapunov {
+        tangent_out.log_growth[..m].copy_from_slice(&log_growth[..m]);
     }
     for j in 0..m {
         out[j] = MemberOutcome {

@@ -19,10 +19,12 @@ use std::fmt;
 
 use rayon::prelude::*;
 
-use self::kernel::{Block, Table, Vehicle, Window};
+use self::kernel::{Block, Table, TangentOut, Vehicle, Window};
 use self::simd::{Portable, Vector};
 use super::{Backend, Pool, Progress};
-use crate::ensemble::{Capabilities, EnsembleResult, MemberOutcome, Plan, Precision};
+use crate::ensemble::{
+    Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, TangentResults,
+};
 use crate::error::{QcarError, Result};
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus};
 use crate::model::{N_OBSERVABLES, State};
@@ -197,7 +199,8 @@ impl Real for f32 {
 
 /// A block kernel: runs one block through every period and writes its members' outcomes
 /// and stroboscopic points.
-type Kernel<T> = fn(&Block<T>, &Table<T>, Window, &mut [MemberOutcome], &mut [State]);
+type Kernel<T> =
+    fn(&Block<T>, &Table<T>, Window, &mut [MemberOutcome], &mut [State], TangentOut<'_>);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
@@ -207,8 +210,9 @@ fn block_avx512<V: Vector>(
     c: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
+    tangents: TangentOut<'_>,
 ) {
-    kernel::run_block::<V>(b, t, c, out, strobe)
+    kernel::run_block::<V>(b, t, c, out, strobe, tangents)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -219,8 +223,9 @@ fn block_avx2<V: Vector>(
     c: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
+    tangents: TangentOut<'_>,
 ) {
-    kernel::run_block::<V>(b, t, c, out, strobe)
+    kernel::run_block::<V>(b, t, c, out, strobe, tangents)
 }
 
 fn block_portable<V: Vector>(
@@ -229,8 +234,9 @@ fn block_portable<V: Vector>(
     c: Window,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
+    tangents: TangentOut<'_>,
 ) {
-    kernel::run_block::<V>(b, t, c, out, strobe)
+    kernel::run_block::<V>(b, t, c, out, strobe, tangents)
 }
 
 /// The block of `chunk` (members sharing `n` and a vehicle) in `lanes` lanes; padding
@@ -276,9 +282,11 @@ impl CpuBackend {
         let steps = plan.all_steps();
         let slots = plan.slots();
         let total = plan.total_periods();
+        let tangents = plan.tangents();
         let window = Window {
             total_periods: total,
             record_start: plan.record_start(),
+            tangents,
         };
         let width = V::WIDTH;
         // Members ordered by (N, vehicle), cut into blocks within each group.
@@ -334,22 +342,46 @@ impl CpuBackend {
             let mut outcomes = Vec::with_capacity(order.len());
             outcomes.par_extend(rayon::iter::repeat_n(blank, order.len()));
             let mut strobe = vec![[0.0; 4]; order.len() * slots];
+            let per_member = |on: bool| if on { order.len() } else { 0 };
+            let mut monodromy = vec![[[0.0; 4]; 4]; per_member(tangents.monodromy)];
+            let mut log_growth = vec![0.0; per_member(tangents.lyapunov)];
             let mut jobs = Vec::with_capacity(chunks.len());
             let (mut rest_out, mut rest_strobe) = (&mut outcomes[..], &mut strobe[..]);
+            let (mut rest_mono, mut rest_log) = (&mut monodromy[..], &mut log_growth[..]);
             for range in &chunks {
-                let (o, r) = std::mem::take(&mut rest_out).split_at_mut(range.len());
-                let (p, q) = std::mem::take(&mut rest_strobe).split_at_mut(range.len() * slots);
-                jobs.push((range.clone(), o, p));
-                (rest_out, rest_strobe) = (r, q);
+                let len = range.len();
+                let (o, r) = std::mem::take(&mut rest_out).split_at_mut(len);
+                let (p, q) = std::mem::take(&mut rest_strobe).split_at_mut(len * slots);
+                let cut = |on: bool| if on { len } else { 0 };
+                let (a, b) = std::mem::take(&mut rest_mono).split_at_mut(cut(tangents.monodromy));
+                let (c, d) = std::mem::take(&mut rest_log).split_at_mut(cut(tangents.lyapunov));
+                jobs.push((
+                    range.clone(),
+                    o,
+                    p,
+                    TangentOut {
+                        monodromy: a,
+                        log_growth: c,
+                    },
+                ));
+                (rest_out, rest_strobe, rest_mono, rest_log) = (r, q, b, d);
             }
-            jobs.into_par_iter().for_each(|(range, out, points)| {
-                let members = &order[range];
-                let (n, vehicle) = key(members[0]);
-                let lanes = members.len().div_ceil(width) * width;
-                let block = make_block(plan, members, n, lanes, vehicles[vehicle]);
-                kernel(&block, &tables[&n], window, out, points);
-                progress.add(total * n as u64 * members.len() as u64);
-            });
+            jobs.into_par_iter()
+                .for_each(|(range, out, points, tangent_out)| {
+                    let members = &order[range];
+                    let (n, vehicle) = key(members[0]);
+                    let lanes = members.len().div_ceil(width) * width;
+                    let block = make_block(plan, members, n, lanes, vehicles[vehicle]);
+                    kernel(&block, &tables[&n], window, out, points, tangent_out);
+                    progress.add(total * n as u64 * members.len() as u64);
+                });
+            // The Lyapunov exponent: the log-growth over the window's time, 1/s.
+            let window_periods = (total - plan.record_start()) as f64;
+            let lyapunov: Vec<f64> = log_growth
+                .iter()
+                .zip(&order)
+                .map(|(g, &i)| g / (window_periods * ensemble.members[i].excitation.period()))
+                .collect();
             if !identity {
                 // Back to ensemble order.
                 let mut position = vec![0; order.len()];
@@ -363,8 +395,36 @@ impl CpuBackend {
                     .zip(&position)
                     .for_each(|(dst, &k)| dst.copy_from_slice(&strobe[k * slots..(k + 1) * slots]));
                 strobe = sorted;
+                let back = |v: &[f64]| -> Vec<f64> {
+                    if v.is_empty() {
+                        Vec::new()
+                    } else {
+                        position.iter().map(|&k| v[k]).collect()
+                    }
+                };
+                let lyapunov = back(&lyapunov);
+                let monodromy = if monodromy.is_empty() {
+                    Vec::new()
+                } else {
+                    position.iter().map(|&k| monodromy[k]).collect()
+                };
+                return EnsembleResult::from_finished(
+                    plan,
+                    self.describe(),
+                    precision,
+                    outcomes,
+                    strobe,
+                )
+                .with_tangents(TangentResults {
+                    monodromy,
+                    lyapunov,
+                });
             }
             EnsembleResult::from_finished(plan, self.describe(), precision, outcomes, strobe)
+                .with_tangents(TangentResults {
+                    monodromy,
+                    lyapunov,
+                })
         };
         self.pool.install(work)
     }
@@ -389,32 +449,32 @@ impl CpuBackend {
             (Simd::Avx512, Precision::F64) => {
                 type V = simd::Avx512F64;
                 // SAFETY: AVX-512F, AVX2 and FMA were detected (is_supported above).
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
-                    block_avx512::<V>(b, t, c, o, s)
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
+                    block_avx512::<V>(b, t, c, o, s, g)
                 })
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx512, Precision::F32) => {
                 type V = simd::Avx512F32;
                 // SAFETY: as above.
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
-                    block_avx512::<V>(b, t, c, o, s)
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
+                    block_avx512::<V>(b, t, c, o, s, g)
                 })
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx2, Precision::F64) => {
                 type V = simd::Avx2F64;
                 // SAFETY: AVX2 and FMA were detected.
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
-                    block_avx2::<V>(b, t, c, o, s)
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
+                    block_avx2::<V>(b, t, c, o, s, g)
                 })
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx2, Precision::F32) => {
                 type V = simd::Avx2F32;
                 // SAFETY: as above.
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s| unsafe {
-                    block_avx2::<V>(b, t, c, o, s)
+                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
+                    block_avx2::<V>(b, t, c, o, s, g)
                 })
             }
             (_, Precision::F64) => {
@@ -440,6 +500,7 @@ impl Backend for CpuBackend {
             precisions: vec![Precision::F32, Precision::F64],
             max_steps_per_period: MAX_STEPS_PER_PERIOD,
             adapter: None,
+            tangents: true,
         }
     }
 

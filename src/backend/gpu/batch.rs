@@ -56,14 +56,15 @@ pub fn plan_batches(
     slots: usize,
     vehicles: usize,
     precision: Precision,
+    tangents: bool,
     limits: &DeviceLimits,
 ) -> Result<Vec<Batch>> {
     let limit = limits.binding_bytes;
     let widest = widest_member_record(slots, precision);
-    let per_member = BatchBytes::new(1, slots, 0, 0, precision).total()
-        - BatchBytes::new(0, slots, 0, 0, precision).total();
+    let bytes = |members: usize| BatchBytes::new(members, slots, 0, 0, precision, tangents);
+    let per_member = bytes(1).total() - bytes(0).total();
     let by_binding = limit / widest;
-    let read_back = BatchBytes::new(1, slots, 0, 0, precision).read_back;
+    let read_back = bytes(1).read_back;
     let by_read_back = limits.buffer_bytes / read_back.max(1);
     let by_budget = limits.max_batch_bytes / per_member.max(1);
     let by_dispatch = limits.max_workgroups * limits.workgroup_size as u64;
@@ -80,7 +81,7 @@ pub fn plan_batches(
             limit,
         });
     }
-    let vehicle_bytes = BatchBytes::new(0, slots, 0, vehicles, precision).bindings[1];
+    let vehicle_bytes = BatchBytes::new(0, slots, 0, vehicles, precision, false).bindings[1];
     if vehicle_bytes > limit {
         return Err(QcarError::DeviceLimit {
             adapter: limits.adapter.clone(),
@@ -102,7 +103,8 @@ pub fn plan_batches(
         let n = steps[i];
         let new_table = current.tables.last().map(|t| t.0) != Some(n);
         let added = if new_table { table_entries(n) } else { 0 };
-        let table_bytes = |entries: usize| BatchBytes::new(0, 0, entries, 0, precision).bindings[4];
+        let table_bytes =
+            |entries: usize| BatchBytes::new(0, 0, entries, 0, precision, false).bindings[4];
         if table_bytes(added) > limit {
             return Err(QcarError::DeviceLimit {
                 adapter: limits.adapter.clone(),
@@ -188,7 +190,7 @@ pub fn dispatches(
                     strobe_slots: slots as u32,
                     split_index: split_index as u32,
                     split_count: split_count as u32,
-                    pad: 0,
+                    monodromy_period: total.saturating_sub(1) as u32,
                 },
                 record: first >= record_start,
                 member_steps: periods * batch_steps / split_count,
@@ -219,12 +221,19 @@ mod tests {
         let steps: Vec<u32> = (0..1000).map(|i| [400, 708, 1000][i % 3]).collect();
         let slots = 12;
         let l = limits(128 << 10, 1 << 30);
-        let batches = plan_batches(&steps, slots, 2, Precision::F64, &l).unwrap();
+        let batches = plan_batches(&steps, slots, 2, Precision::F64, false, &l).unwrap();
         let mut seen: Vec<usize> = batches.iter().flat_map(|b| b.members.clone()).collect();
         seen.sort();
         assert_eq!(seen, (0..1000).collect::<Vec<_>>());
         for b in &batches {
-            let bytes = BatchBytes::new(b.members.len(), slots, b.table_entries, 2, Precision::F64);
+            let bytes = BatchBytes::new(
+                b.members.len(),
+                slots,
+                b.table_entries,
+                2,
+                Precision::F64,
+                false,
+            );
             assert!(
                 bytes.bindings.iter().all(|&x| x <= l.binding_bytes),
                 "{bytes:?}"
@@ -245,41 +254,67 @@ mod tests {
         // fit 128 KiB.
         assert_eq!(batches[0].members.len(), (128 << 10) / (slots * 4 * 8));
         // A memory budget of 100 members' worth gives batches of 100.
-        let per = BatchBytes::new(1, slots, 0, 0, Precision::F32).total()
-            - BatchBytes::new(0, slots, 0, 0, Precision::F32).total();
+        let per = BatchBytes::new(1, slots, 0, 0, Precision::F32, false).total()
+            - BatchBytes::new(0, slots, 0, 0, Precision::F32, false).total();
         let b = plan_batches(
             &steps,
             slots,
             2,
             Precision::F32,
+            false,
             &limits(1 << 30, 100 * per),
         )
         .unwrap();
         assert!(b.iter().all(|b| b.members.len() <= 100));
         assert_eq!(b.len(), 10);
+        // Tangents widen every member: the same budget holds fewer.
+        let with = plan_batches(
+            &steps,
+            slots,
+            2,
+            Precision::F32,
+            true,
+            &limits(1 << 30, 100 * per),
+        )
+        .unwrap();
+        assert!(with.len() > 10 && with.iter().all(|b| b.members.len() < 100));
         // A buffer limit that holds the read-back copy of 50 members.
-        let read_back = BatchBytes::new(1, slots, 0, 0, Precision::F32).read_back;
+        let read_back = BatchBytes::new(1, slots, 0, 0, Precision::F32, false).read_back;
         let small = DeviceLimits {
             buffer_bytes: 50 * read_back,
             ..limits(1 << 30, 1 << 30)
         };
-        let b = plan_batches(&steps, slots, 2, Precision::F32, &small).unwrap();
+        let b = plan_batches(&steps, slots, 2, Precision::F32, false, &small).unwrap();
         assert!(b.iter().all(|b| b.members.len() <= 50));
     }
 
     #[test]
     fn what_cannot_fit_is_an_error_with_the_numbers() {
-        let e = plan_batches(&[400], 1024, 1, Precision::F64, &limits(4096, 1 << 30))
-            .unwrap_err()
-            .to_string();
+        let e = plan_batches(
+            &[400],
+            1024,
+            1,
+            Precision::F64,
+            false,
+            &limits(4096, 1 << 30),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("one member with 1024 stroboscopic slots needs 32768 bytes")
                 && e.contains("4096 bytes test"),
             "{e}"
         );
-        let e = plan_batches(&[1 << 20], 4, 1, Precision::F32, &limits(1 << 20, 1 << 30))
-            .unwrap_err()
-            .to_string();
+        let e = plan_batches(
+            &[1 << 20],
+            4,
+            1,
+            Precision::F32,
+            false,
+            &limits(1 << 20, 1 << 30),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("forcing table of N = 1048576"), "{e}");
     }
 

@@ -7,11 +7,11 @@ use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
 use super::layout::{BINDINGS, DispatchParams, kernel_source};
-use crate::ensemble::Precision;
+use crate::ensemble::{Precision, Tangents};
 use crate::error::{QcarError, Result};
 
 /// Precision, and whether the recorded-window code is compiled in.
-type PipelineKey = (Precision, bool);
+type PipelineKey = (Precision, bool, Tangents);
 
 /// A compiled kernel and its bind group layout.
 pub(super) struct Pipeline {
@@ -123,12 +123,18 @@ impl Device {
 
     /// The kernel for `precision`, with or without the recorded-window code (compiled
     /// once, then cached).
-    pub fn pipeline(&self, precision: Precision, record: bool) -> Result<Arc<Pipeline>> {
+    pub fn pipeline(
+        &self,
+        precision: Precision,
+        record: bool,
+        tangents: Tangents,
+    ) -> Result<Arc<Pipeline>> {
         let mut cache = self
             .pipelines
             .lock()
             .map_err(|_| QcarError::Internal("the GPU pipeline cache is poisoned".into()))?;
-        if let Some((_, p)) = cache.iter().find(|(q, _)| *q == (precision, record)) {
+        let key = (precision, record, tangents);
+        if let Some((_, p)) = cache.iter().find(|(q, _)| *q == key) {
             return Ok(Arc::clone(p));
         }
         let source = kernel_source(precision);
@@ -142,6 +148,8 @@ impl Device {
             let constants = [
                 ("WORKGROUP_SIZE", self.workgroup_size as f64),
                 ("RECORD", if record { 1.0 } else { 0.0 }),
+                ("MONODROMY", if tangents.monodromy { 1.0 } else { 0.0 }),
+                ("LYAPUNOV", if tangents.lyapunov { 1.0 } else { 0.0 }),
             ];
             let pipeline = self
                 .device
@@ -160,7 +168,7 @@ impl Device {
             Pipeline { pipeline, layout }
         })?;
         let p = Arc::new(p);
-        cache.push(((precision, record), Arc::clone(&p)));
+        cache.push((key, Arc::clone(&p)));
         Ok(p)
     }
 

@@ -8,11 +8,12 @@
 //! `(5 + 24 + 4K) r + 20` bytes in the bindings (member constants, state with running
 //! extremes, stroboscopic ring, indices and status) and a read-back copy of the outputs
 //! `(24 + 4K) r + 8`, `(53 + 8K) r + 28` in all; plus `4 (N + 1) r` per distinct step
-//! count `N` for the forcing tables and `10 r` per vehicle.
+//! count `N` for the forcing tables and `10 r` per vehicle. A run that carries tangents
+//! adds `22 r` in the tangent binding and `22 r` in the read-back copy: `(97 + 8K) r + 28`.
 
 use crate::ensemble::{Precision, VehicleConstants};
 use crate::integrate::{ForcingTable, MemberConstants, MemberStatus};
-use crate::model::{N_OBSERVABLES, State};
+use crate::model::{Matrix, N_OBSERVABLES, State};
 
 /// The kernel source, f32 as written.
 pub const KERNEL_SOURCE: &str = include_str!("../../../shaders/ensemble.wgsl");
@@ -41,6 +42,11 @@ pub const STATE_STRIDE: usize = 4 + 4 * N_OBSERVABLES;
 pub const STATUS_STRIDE: usize = 2;
 /// Reals per forcing-table entry: sin and cos at the start and the middle of a step.
 pub const TABLE_ENTRY_REALS: usize = 4;
+/// Reals per member of the tangent binding: the monodromy's columns (16, column `q` at
+/// `4q`), the Lyapunov vector (4), the mantissa and the exponent (bits) of its growth.
+pub const TANGENT_STRIDE: usize = 22;
+/// Offset of the Lyapunov vector in a tangent record.
+pub const TANGENT_LYAPUNOV: usize = 16;
 
 /// What one element of a binding is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -86,10 +92,11 @@ pub mod binding {
     pub const STROBE: usize = 6;
     /// Member status.
     pub const STATUS: usize = 7;
+    pub const TANGENT: usize = 8;
 }
 
 /// Every binding of the kernel, in index order.
-pub const BINDINGS: [Binding; 8] = [
+pub const BINDINGS: [Binding; 9] = [
     Binding {
         index: 0,
         name: "cfg",
@@ -138,6 +145,12 @@ pub const BINDINGS: [Binding; 8] = [
         element: Element::U32,
         writable: true,
     },
+    Binding {
+        index: 8,
+        name: "tangent",
+        element: Element::Real,
+        writable: true,
+    },
 ];
 
 /// Uniform block of one dispatch (`struct Dispatch` in the shader).
@@ -158,28 +171,29 @@ pub struct DispatchParams {
     pub split_index: u32,
     /// Into how many parts each period is split.
     pub split_count: u32,
-    /// Padding to 16 bytes.
-    pub pad: u32,
+    /// The period whose monodromy is kept (the run's last).
+    pub monodromy_period: u32,
 }
 
 /// Bytes of each binding of a batch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BatchBytes {
     /// Per binding, in [`BINDINGS`] order.
-    pub bindings: [u64; 8],
-    /// The read-back copy of state, strobe and status.
+    pub bindings: [u64; 9],
+    /// The read-back copy of state, strobe, status and (when carried) tangents.
     pub read_back: u64,
 }
 
 impl BatchBytes {
     /// Sizes for `members` members with `slots` stroboscopic slots, `table_entries`
-    /// forcing-table entries and `vehicles` vehicles.
+    /// forcing-table entries and `vehicles` vehicles, carrying tangents or not.
     pub fn new(
         members: usize,
         slots: usize,
         table_entries: usize,
         vehicles: usize,
         precision: Precision,
+        tangents: bool,
     ) -> Self {
         let (m, r) = (members as u64, precision.bytes());
         let bindings = [
@@ -191,9 +205,16 @@ impl BatchBytes {
             m * STATE_STRIDE as u64 * r,
             m * slots as u64 * 4 * r,
             m * STATUS_STRIDE as u64 * 4,
+            if tangents {
+                m * TANGENT_STRIDE as u64 * r
+            } else {
+                0
+            },
         ];
-        let read_back =
-            bindings[binding::STATE] + bindings[binding::STROBE] + bindings[binding::STATUS];
+        let read_back = bindings[binding::STATE]
+            + bindings[binding::STROBE]
+            + bindings[binding::STATUS]
+            + bindings[binding::TANGENT];
         BatchBytes {
             bindings,
             read_back,
@@ -206,11 +227,12 @@ impl BatchBytes {
     }
 }
 
-/// Device bytes per member with `slots` stroboscopic slots: `(53 + 8K) r + 28` (see the
-/// module documentation).
-pub fn member_device_bytes(slots: usize, precision: Precision) -> u64 {
+/// Device bytes per member with `slots` stroboscopic slots: `(53 + 8K) r + 28`, with
+/// tangents `(97 + 8K) r + 28` (see the module documentation).
+pub fn member_device_bytes(slots: usize, precision: Precision, tangents: bool) -> u64 {
     let r = precision.bytes();
-    (53 + 8 * slots as u64) * r + 28
+    let tangent = if tangents { 44 } else { 0 };
+    (53 + tangent + 8 * slots as u64) * r + 28
 }
 
 /// Bytes of the widest per-member record of any binding (what one member needs in one
@@ -223,6 +245,7 @@ pub fn widest_member_record(slots: usize, precision: Precision) -> u64 {
         STATE_STRIDE as u64 * r,
         4 * slots as u64 * r,
         STATUS_STRIDE as u64 * 4,
+        TANGENT_STRIDE as u64 * r,
     ]
     .into_iter()
     .max()
@@ -334,6 +357,31 @@ pub fn u32_at(bytes: &[u8], i: usize) -> u32 {
     u32::from_le_bytes([c[0], c[1], c[2], c[3]])
 }
 
+/// The tangent record a member starts with: the Lyapunov vector at
+/// [`LYAPUNOV_START`](crate::ensemble::LYAPUNOV_START), growth `1 * 2^0` (the monodromy's
+/// columns are set to the identity by the kernel at the start of the last period).
+pub fn initial_tangents() -> [f64; TANGENT_STRIDE] {
+    let mut values = [0.0; TANGENT_STRIDE];
+    values[TANGENT_LYAPUNOV..TANGENT_LYAPUNOV + 4]
+        .copy_from_slice(&crate::ensemble::LYAPUNOV_START);
+    values[TANGENT_LYAPUNOV + 4] = 1.0;
+    values
+}
+
+/// What the kernel left of member `b`'s tangents: the monodromy (row-major) and the
+/// natural logarithm of the Lyapunov vector's growth, `ln g + E ln 2` (in f64).
+pub fn read_tangents(tangent: &[u8], b: usize, precision: Precision) -> (Matrix, f64) {
+    let t = |k: usize| real_at(tangent, b * TANGENT_STRIDE + k, precision);
+    let monodromy = std::array::from_fn(|r| std::array::from_fn(|q| t(4 * q + r)));
+    let (g, e) = (t(TANGENT_LYAPUNOV + 4), t(TANGENT_LYAPUNOV + 5));
+    let log_growth = if g.is_finite() && g > 0.0 && e.is_finite() {
+        g.ln() + e * std::f64::consts::LN_2
+    } else {
+        f64::NAN
+    };
+    (monodromy, log_growth)
+}
+
 /// What the kernel left of member `b` of a batch: final state, minima, maxima and
 /// status, from the read-back state and status bindings.
 pub fn read_member(
@@ -438,6 +486,7 @@ mod tests {
                 ("MEMBER_U32_STRIDE", MEMBER_U32_STRIDE),
                 ("STATE_STRIDE", STATE_STRIDE),
                 ("STATUS_STRIDE", STATUS_STRIDE),
+                ("TANGENT_STRIDE", TANGENT_STRIDE),
             ] {
                 assert_eq!(const_u32(&m, name) as usize, stride, "{name}");
             }
@@ -482,7 +531,10 @@ mod tests {
                 "split_count",
                 std::mem::offset_of!(DispatchParams, split_count),
             ),
-            ("_pad", std::mem::offset_of!(DispatchParams, pad)),
+            (
+                "monodromy_period",
+                std::mem::offset_of!(DispatchParams, monodromy_period),
+            ),
         ];
         assert_eq!(members.len(), rust.len());
         for (member, (name, offset)) in members.iter().zip(rust) {
@@ -508,13 +560,15 @@ mod tests {
     fn the_documented_formula_is_the_sum_of_the_bindings() {
         for precision in [Precision::F32, Precision::F64] {
             for slots in [1, 4, 16, 64] {
-                let one = BatchBytes::new(1, slots, 0, 0, precision);
-                let uniform = std::mem::size_of::<DispatchParams>() as u64;
-                assert_eq!(
-                    one.total() - uniform,
-                    member_device_bytes(slots, precision),
-                    "{precision:?}, K = {slots}"
-                );
+                for tangents in [false, true] {
+                    let one = BatchBytes::new(1, slots, 0, 0, precision, tangents);
+                    let uniform = std::mem::size_of::<DispatchParams>() as u64;
+                    assert_eq!(
+                        one.total() - uniform,
+                        member_device_bytes(slots, precision, tangents),
+                        "{precision:?}, K = {slots}, tangents {tangents}"
+                    );
+                }
             }
         }
     }

@@ -22,10 +22,13 @@ use rayon::prelude::*;
 use self::batch::{Batch, DeviceLimits, dispatches, plan_batches};
 use self::device::{Device, Pipeline};
 use self::layout::{
-    BatchBytes, MEMBER_REAL_STRIDE, MEMBER_U32_STRIDE, STATE_STRIDE, TABLE_ENTRY_REALS, binding,
+    BatchBytes, MEMBER_REAL_STRIDE, MEMBER_U32_STRIDE, STATE_STRIDE, TABLE_ENTRY_REALS,
+    TANGENT_STRIDE, binding,
 };
 use super::{Backend, Progress};
-use crate::ensemble::{Capabilities, EnsembleResult, MemberOutcome, Plan, Precision};
+use crate::ensemble::{
+    Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, TangentResults, Tangents,
+};
 use crate::error::{QcarError, Result};
 use crate::integrate::MAX_STEPS_PER_PERIOD;
 use crate::model::State;
@@ -164,6 +167,7 @@ impl Backend for GpuBackend {
             precisions,
             max_steps_per_period: MAX_STEPS_PER_PERIOD,
             adapter: Some(self.device.info.name.clone()),
+            tangents: true,
         }
     }
 
@@ -177,9 +181,13 @@ impl Backend for GpuBackend {
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
         let precision = plan.precision_on(&self.capabilities())?;
         let slots = plan.slots();
+        let tangents = plan.tangents();
+        // Transient periods never carry tangents (the monodromy is the last period's, the
+        // Lyapunov vector the window's).
         let pipelines = [
-            self.device.pipeline(precision, false)?,
-            self.device.pipeline(precision, true)?,
+            self.device
+                .pipeline(precision, false, Tangents::default())?,
+            self.device.pipeline(precision, true, tangents)?,
         ];
         let largest = layout::largest(precision);
         let vehicles: Vec<f64> = plan
@@ -202,11 +210,17 @@ impl Backend for GpuBackend {
         }
         let mut outcomes = vec![None::<MemberOutcome>; plan.len()];
         let mut rings = vec![[0.0; 4]; plan.len() * slots];
+        let per_member = |on: bool| if on { plan.len() } else { 0 };
+        let mut tangent_results = TangentResults {
+            monodromy: vec![[[0.0; 4]; 4]; per_member(tangents.monodromy)],
+            lyapunov: vec![0.0; per_member(tangents.lyapunov)],
+        };
         let batches = plan_batches(
             plan.all_steps(),
             slots,
             plan.vehicles().len(),
             precision,
+            tangents.any(),
             &self.limits(),
         )?;
         for batch in &batches {
@@ -219,6 +233,7 @@ impl Backend for GpuBackend {
                 progress,
                 &mut outcomes,
                 &mut rings,
+                &mut tangent_results,
             )?;
         }
         let outcomes = outcomes
@@ -228,13 +243,10 @@ impl Backend for GpuBackend {
                 o.ok_or_else(|| QcarError::Internal(format!("member {i} was in no GPU batch")))
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(EnsembleResult::from_rings(
-            plan,
-            self.describe(),
-            precision,
-            outcomes,
-            rings,
-        ))
+        Ok(
+            EnsembleResult::from_rings(plan, self.describe(), precision, outcomes, rings)
+                .with_tangents(tangent_results),
+        )
     }
 }
 
@@ -250,6 +262,7 @@ impl GpuBackend {
         progress: &dyn Progress,
         outcomes: &mut [Option<MemberOutcome>],
         rings: &mut [State],
+        tangent_results: &mut TangentResults,
     ) -> Result<()> {
         let device = &self.device;
         let largest = layout::largest(precision);
@@ -262,7 +275,9 @@ impl GpuBackend {
             batch.table_entries,
             plan.vehicles().len(),
             precision,
+            plan.tangents().any(),
         );
+        let tangents = plan.tangents();
 
         let mut table = Vec::with_capacity(batch.table_entries * TABLE_ENTRY_REALS);
         for &(n, _) in &batch.tables {
@@ -304,10 +319,15 @@ impl GpuBackend {
                 .enumerate()
                 .for_each(|(b, d)| layout::put_reals(d, &ensemble.members[member(b)].y0, precision))
         };
+        let fill_tangents = |d: &mut [u8]| {
+            let values = layout::initial_tangents();
+            d.par_chunks_mut(TANGENT_STRIDE * r)
+                .for_each(|d| layout::put_reals(d, &values, precision))
+        };
         let size = |k: usize| bytes.bindings[k] as usize;
         let mut scratch = Vec::new();
-        let (real_buf, u32_buf, table_buf, state_buf, strobe_buf, status_buf) =
-            device.scoped("uploading the ensemble", || {
+        let (real_buf, u32_buf, table_buf, state_buf, strobe_buf, status_buf, tangent_buf) = device
+            .scoped("uploading the ensemble", || {
                 let scratch = &mut scratch;
                 (
                     device.storage_with(
@@ -341,6 +361,14 @@ impl GpuBackend {
                     ),
                     // Zero: every member running.
                     device.storage_with("status", size(binding::STATUS), true, scratch, |_| {}),
+                    // A placeholder where the run carries no tangents.
+                    device.storage_with(
+                        "tangents",
+                        size(binding::TANGENT),
+                        true,
+                        scratch,
+                        fill_tangents,
+                    ),
                 )
             })?;
 
@@ -354,6 +382,7 @@ impl GpuBackend {
             &state_buf,
             &strobe_buf,
             &status_buf,
+            &tangent_buf,
         ];
         let mut in_flight: VecDeque<(wgpu::SubmissionIndex, u64)> = VecDeque::new();
         for d in dispatches(
@@ -381,45 +410,60 @@ impl GpuBackend {
             progress.add(work);
         }
 
-        device.read_back(
-            &[
-                (&state_buf, size(binding::STATE) as u64),
-                (&strobe_buf, size(binding::STROBE) as u64),
-                (&status_buf, size(binding::STATUS) as u64),
-            ],
-            |parts| {
-                let [state, strobe, status] = parts else {
+        let mut read = vec![
+            (&state_buf, size(binding::STATE) as u64),
+            (&strobe_buf, size(binding::STROBE) as u64),
+            (&status_buf, size(binding::STATUS) as u64),
+        ];
+        if tangents.any() {
+            read.push((&tangent_buf, size(binding::TANGENT) as u64));
+        }
+        // The Lyapunov exponent: the log-growth over the window's time, 1/s.
+        let window_periods = (plan.total_periods() - plan.record_start()) as f64;
+        device.read_back(&read, |parts| {
+            let (state, strobe, status, tangent) = match parts {
+                [a, b, c] => (*a, *b, *c, &[][..]),
+                [a, b, c, d] => (*a, *b, *c, *d),
+                _ => {
                     return Err(QcarError::Internal(format!(
-                        "the read-back returned {} parts, not 3",
+                        "the read-back returned {} parts, not 3 or 4",
                         parts.len()
                     )));
-                };
-                if let (Some(now), Ok(mut peak)) =
-                    (device.allocated_bytes(), self.peak_bytes.lock())
-                {
-                    *peak = Some(peak.map_or(now, |p| p.max(now)));
                 }
-                for (b, &i) in batch.members.iter().enumerate() {
-                    let (final_state, min, max, status) =
-                        layout::read_member(state, status, b, precision);
-                    outcomes[i] = Some(MemberOutcome {
-                        final_state,
-                        min,
-                        max,
-                        status,
-                        steps_per_period: plan.steps(i),
-                        strobe_first: 0,
-                        strobe_len: 0,
-                    });
-                    for slot in 0..slots {
-                        let g = (b * slots + slot) * 4;
-                        rings[i * slots + slot] =
-                            std::array::from_fn(|c| layout::real_at(strobe, g + c, precision));
+            };
+            if let (Some(now), Ok(mut peak)) = (device.allocated_bytes(), self.peak_bytes.lock()) {
+                *peak = Some(peak.map_or(now, |p| p.max(now)));
+            }
+            for (b, &i) in batch.members.iter().enumerate() {
+                let (final_state, min, max, status) =
+                    layout::read_member(state, status, b, precision);
+                outcomes[i] = Some(MemberOutcome {
+                    final_state,
+                    min,
+                    max,
+                    status,
+                    steps_per_period: plan.steps(i),
+                    strobe_first: 0,
+                    strobe_len: 0,
+                });
+                for slot in 0..slots {
+                    let g = (b * slots + slot) * 4;
+                    rings[i * slots + slot] =
+                        std::array::from_fn(|c| layout::real_at(strobe, g + c, precision));
+                }
+                if tangents.any() {
+                    let (monodromy, log_growth) = layout::read_tangents(tangent, b, precision);
+                    if tangents.monodromy {
+                        tangent_results.monodromy[i] = monodromy;
+                    }
+                    if tangents.lyapunov {
+                        let period = ensemble.members[i].excitation.period();
+                        tangent_results.lyapunov[i] = log_growth / (window_periods * period);
                     }
                 }
-                Ok(())
-            },
-        )?;
+            }
+            Ok(())
+        })?;
         Ok(())
     }
 }
