@@ -21,8 +21,9 @@ override WORKGROUP_SIZE: u32 = 64u;
 override RECORD: bool = true;
 // Tangent dynamics (src/ensemble/mod.rs, Tangents), compiled in only where a run carries
 // them: the monodromy over the last period (four columns through the same RK4 stages as
-// the state, from the identity), and the Lyapunov vector over the recorded window
-// (renormalised at the end of every period, its growth kept as mantissa and exponent).
+// the state, from the identity), and the Lyapunov vector through every period
+// (renormalised at the end of each, its growth over the recorded window kept as mantissa
+// and exponent).
 override MONODROMY: bool = false;
 override LYAPUNOV: bool = false;
 
@@ -238,7 +239,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let i_end = i_begin + part + select(0u, 1u, cfg.split_index < extra);
         var here = table[table_base + i_begin];
         let mono = MONODROMY && k == cfg.monodromy_period;
-        let lyap = LYAPUNOV && record;
+        // The Lyapunov vector runs through the transient too (the transient pipeline is
+        // compiled with LYAPUNOV where the run carries it), aligning it with the most
+        // expanding direction; its growth counts in the recorded window only.
+        let lyap = LYAPUNOV;
         if mono && i_begin == 0u {
             m0 = vec4<real>(real(1.0), real(0.0), real(0.0), real(0.0));
             m1 = vec4<real>(real(0.0), real(1.0), real(0.0), real(0.0));
@@ -318,11 +322,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             break;
         }
         if lyap {
-            // The end of a recorded period: renormalise the Lyapunov vector and take its
-            // length into the growth (as the CPU backend's renormalise does).
+            // The end of a period: renormalise the Lyapunov vector and, in the recorded
+            // window, take its length into the growth (as the CPU backend's renormalise).
             let norm = sqrt(lv.x * lv.x + lv.y * lv.y + lv.z * lv.z + lv.w * lv.w);
             lv = lv * (real(1.0) / norm);
-            growth = growth * norm;
+            growth = growth * select(real(1.0), norm, record);
             for (var j = 0u; j < 16u && growth > two_bits; j++) {
                 growth = growth * inv_two_bits;
                 growth_exp = growth_exp + real(f32(GROWTH_BITS));

@@ -749,8 +749,9 @@ fn tangents_leave_the_state_alone(backend: &dyn Backend, precision: Precision) {
 
 /// The linear model (`es = et = 0`): the monodromy over one period is `exp(A T)`, so the
 /// multipliers are `exp(lambda_i T)`; the Lyapunov exponent over the window is
-/// `ln |exp(A t_w) v0| / t_w` for the start vector `v0` (renormalising changes nothing
-/// in a linear map). Both independent of the integrator, to its truncation error.
+/// `ln (|exp(A t_end) v0| / |exp(A t_start) v0|) / (t_end - t_start)` for the start vector
+/// `v0`, carried from the run's start (renormalising changes no direction in a linear
+/// map). Both independent of the integrator, to its truncation error.
 fn tangents_of_the_linear_model(backend: &dyn Backend, precision: Precision) {
     let vehicle = VehicleParams {
         e_s: 0.0,
@@ -783,8 +784,10 @@ fn tangents_of_the_linear_model(backend: &dyn Backend, precision: Precision) {
         let exact = multipliers(&to_rows(&(a * period).exp()));
         let got = multipliers(r.monodromy(i).unwrap());
         worst_mu = worst_mu.max(multiplier_error(&exact, &got));
-        let t_w = config.record_periods as f64 * period;
-        let want = ((a * t_w).exp() * v0).norm().ln() / t_w;
+        let t_start = config.transient_periods as f64 * period;
+        let t_end = t_start + config.record_periods as f64 * period;
+        let grown = |t: f64| ((a * t).exp() * v0).norm().ln();
+        let want = (grown(t_end) - grown(t_start)) / (t_end - t_start);
         let l = r.lyapunov(i).unwrap();
         worst_l = worst_l.max((l - want).abs() / want.abs());
     }

@@ -335,3 +335,98 @@ fn bench_writes_its_table() {
         );
     }
 }
+
+/// `--floquet` and `--lyapunov`: the multipliers of settled period-1 members are those of
+/// Newton's orbit (`studies::orbit`, found without the ensemble), and over a long window
+/// the exponent is `ln |mu1| / T` (the growth of the aligned vector per period).
+#[test]
+fn floquet_and_lyapunov_columns_match_the_orbit() {
+    use qcar::model::{Excitation, VehicleParams};
+    use qcar::studies::orbit::{OrbitSpec, find_orbit};
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(
+        &[
+            "ensemble",
+            "--n",
+            "4",
+            "--phi0",
+            "0.3",
+            "--f-min",
+            "0.8",
+            "--f-max",
+            "3",
+            "--periods",
+            "600",
+            "--record",
+            "300",
+            "--steps-per-period",
+            "800",
+            "--floquet",
+            "--lyapunov",
+            "--backend",
+            "cpu",
+            "--out",
+            "e.csv",
+        ],
+        dir.path(),
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("max |mu| < 1 for 4 members, >= 1 for 0"),
+        "{}",
+        stdout(&o)
+    );
+    let path = dir.path().join("e.csv");
+    let header: Vec<String> = csv::Reader::from_path(&path)
+        .unwrap()
+        .headers()
+        .unwrap()
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let tail: Vec<&str> = header[header.len() - 10..]
+        .iter()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(
+        tail,
+        [
+            "mu1_re",
+            "mu1_im",
+            "mu2_re",
+            "mu2_im",
+            "mu3_re",
+            "mu3_im",
+            "mu4_re",
+            "mu4_im",
+            "max_abs_mu",
+            "lyapunov_1_s"
+        ]
+    );
+    for row in rows(&path) {
+        let v = |name: &str| row[col(name)].parse::<f64>().unwrap();
+        let f = v("f_hz");
+        let orbit = find_orbit(&OrbitSpec {
+            vehicle: VehicleParams::default(),
+            excitation: Excitation { phi0: 0.3, f },
+            period: 1,
+            y0: None,
+            steps_per_period: Some(800),
+        })
+        .unwrap();
+        for (k, mu) in orbit.multipliers.iter().enumerate().take(2) {
+            let (re, im) = (v(&format!("mu{}_re", k + 1)), v(&format!("mu{}_im", k + 1)));
+            let err = ((re - mu.re).powi(2) + (im - mu.im).powi(2)).sqrt() / mu.norm();
+            assert!(err < 1e-8, "f = {f}: mu{} {re}{im:+}i vs {mu}", k + 1);
+        }
+        assert!((v("max_abs_mu") - orbit.multipliers[0].norm()).abs() < 1e-8);
+        let want = orbit.multipliers[0].norm().ln() * f;
+        assert!(
+            (v("lyapunov_1_s") - want).abs() < 0.01,
+            "f = {f}: {} vs ln|mu1|/T = {want}",
+            v("lyapunov_1_s")
+        );
+    }
+}

@@ -52,8 +52,11 @@ pub use crate::ensemble::LYAPUNOV_START;
 /// Integrates one member with the ensemble algorithm over `total` periods, recording
 /// extremes from period `record_start` on. `ring` receives `y(kT)` in slot
 /// `k % ring.len()`, `k = 0..=total`. With `tangents`, the same steps carry the
-/// monodromy's columns through the last period and a Lyapunov vector through the recorded
-/// window, renormalised at every period's end (`period_s` the period, s).
+/// monodromy's columns through the last period and a Lyapunov vector through every
+/// period, renormalised at each period's end, whose growth is summed over the recorded
+/// window (`period_s` the period, s). The transient aligns the vector with the most
+/// expanding direction, so that the window measures the exponent and not the start
+/// vector's transient growth (mixing metres and metres per second).
 pub fn run_member(
     member: &Rk4Member<'_>,
     y0: State,
@@ -85,7 +88,7 @@ pub fn run_member(
             columns[..4].copy_from_slice(&IDENTITY);
         }
         // The columns this period carries: the monodromy's, the Lyapunov vector, or both.
-        let lyapunov = tangents.lyapunov && record;
+        let lyapunov = tangents.lyapunov;
         let range = match (monodromy, lyapunov) {
             (true, true) => 0..5,
             (true, false) => 0..4,
@@ -109,8 +112,11 @@ pub fn run_member(
             if !(norm.is_finite() && norm > 0.0) {
                 return fail(y, extrema, k);
             }
-            log_growth += norm.ln();
-            columns[4] = v.map(|x| x / norm);
+            if record {
+                log_growth += norm.ln();
+            }
+            let scale = 1.0 / norm;
+            columns[4] = v.map(|x| x * scale);
         }
         ring[((k + 1) % slots) as usize] = y;
     }

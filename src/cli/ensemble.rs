@@ -7,7 +7,8 @@ use clap::Args;
 use super::engine::{Bar, EngineArgs, provenance};
 use super::flags::with_flags;
 use super::{Console, Scale, VehicleArgs, parse_state, validate_state};
-use crate::ensemble::{Ensemble, Plan, RunConfig, frequency_grid};
+use crate::analysis::floquet::multipliers;
+use crate::ensemble::{Ensemble, Plan, RunConfig, Tangents, frequency_grid};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::model::params::validate_count;
@@ -58,6 +59,15 @@ pub struct EnsembleArgs {
     /// Also write the kept stroboscopic points: member,k,x1_m,v1_m_s,x2_m,v2_m_s.
     #[arg(long, value_name = "FILE.csv")]
     pub strobe_out: Option<PathBuf>,
+    /// Carry the monodromy of the last period and write its eigenvalues per member
+    /// (`mu1_re,mu1_im,...,mu4_im,max_abs_mu`): the Floquet multipliers of a member settled
+    /// on a period-1 orbit.
+    #[arg(long)]
+    pub floquet: bool,
+    /// Carry a tangent vector over the recorded window, renormalised every period, and
+    /// write the largest Lyapunov exponent per member (`lyapunov_1_s`, 1/s).
+    #[arg(long)]
+    pub lyapunov: bool,
     #[command(flatten)]
     pub engine: EngineArgs,
     #[command(flatten)]
@@ -108,7 +118,10 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             record_periods: args.record,
             strobe_keep: args.strobe_keep,
             precision: args.engine.precision(),
-            tangents: Default::default(),
+            tangents: Tangents {
+                monodromy: args.floquet,
+                lyapunov: args.lyapunov,
+            },
         };
         Ok((ens, config))
     })?;
@@ -130,7 +143,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
         None,
     );
     // Both files are complete before either is renamed into place.
-    let members = members_csv(&args.out, &ens, &result, &meta)?;
+    let members = members_csv(&args.out, &ens, &result, config.tangents, &meta)?;
     let strobe = match &args.strobe_out {
         Some(path) => Some(strobe_points_csv(path, &result, &meta)?),
         None => None,
@@ -154,6 +167,32 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
         total_work as f64,
         total_work as f64 / seconds.max(1e-9)
     ));
+    if args.floquet {
+        let (mut stable, mut unstable) = (0, 0);
+        for i in 0..result.len() {
+            if let Some(m) = result.monodromy(i) {
+                if multipliers(m)[0].norm() < 1.0 {
+                    stable += 1;
+                } else {
+                    unstable += 1;
+                }
+            }
+        }
+        out.say(format!(
+            "monodromy of the last period: max |mu| < 1 for {stable} members, >= 1 for {unstable}"
+        ));
+    }
+    if args.lyapunov {
+        let exponents: Vec<f64> = (0..result.len())
+            .filter_map(|i| result.lyapunov(i))
+            .collect();
+        let positive = exponents.iter().filter(|&&l| l > 0.0).count();
+        let largest = exponents.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        out.say(format!(
+            "largest Lyapunov exponent over the window: > 0 for {positive} of {} members (max {largest:.4} 1/s)",
+            exponents.len()
+        ));
+    }
     out.say(format!("wrote {}", written.display()));
     if let Some(s) = strobe {
         out.say(format!("wrote {}", s.finish()?.display()));

@@ -181,7 +181,9 @@ pub struct Tangents {
     /// the Floquet multipliers of a period-1 orbit.
     pub monodromy: bool,
     /// The largest Lyapunov exponent over the recorded window (1/s): a tangent vector
-    /// renormalised at the end of every period, its log-growth over the window's time.
+    /// carried from the run's start (the transient aligns it with the most expanding
+    /// direction), renormalised at the end of every period, its log-growth over the
+    /// window divided by the window's time.
     pub lyapunov: bool,
 }
 

@@ -3,15 +3,18 @@
 use std::path::Path;
 
 use super::{CsvOut, Provenance, fmt_f64};
-use crate::ensemble::{Ensemble, EnsembleResult};
+use crate::analysis::floquet::multipliers;
+use crate::ensemble::{Ensemble, EnsembleResult, Tangents};
 use crate::error::Result;
 use crate::integrate::MemberStatus;
 use crate::model::OBSERVABLE_COLUMNS;
 
 /// Header of the per-member CSV: `member,f_hz,phi0_m,status`, the minimum and maximum
 /// of each observable (`x1_min_m, x1_max_m, ...`), the final state, the member's steps
-/// per period and the period it diverged in.
-pub fn member_header() -> Vec<String> {
+/// per period and the period it diverged in; with the monodromy carried, the eigenvalues
+/// of the last period's monodromy by falling modulus (`mu1_re,mu1_im,...,mu4_im`) and the
+/// largest modulus `max_abs_mu`; with the Lyapunov vector, `lyapunov_1_s` (1/s).
+pub fn member_header(tangents: Tangents) -> Vec<String> {
     let mut h: Vec<String> = ["member", "f_hz", "phi0_m", "status"]
         .map(String::from)
         .to_vec();
@@ -30,20 +33,32 @@ pub fn member_header() -> Vec<String> {
         ]
         .map(String::from),
     );
+    if tangents.monodromy {
+        for k in 1..=4 {
+            h.push(format!("mu{k}_re"));
+            h.push(format!("mu{k}_im"));
+        }
+        h.push("max_abs_mu".into());
+    }
+    if tangents.lyapunov {
+        h.push("lyapunov_1_s".into());
+    }
     h
 }
 
 /// Header of the stroboscopic CSV.
 pub const STROBE_HEADER: [&str; 6] = ["member", "k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"];
 
-/// Writes one row per member, not yet renamed into place.
+/// Writes one row per member, not yet renamed into place. A diverged member's tangent
+/// columns are empty, like its `diverged_in_period` of a member that did not diverge.
 pub fn members_csv(
     path: &Path,
     ens: &Ensemble,
     result: &EnsembleResult,
+    tangents: Tangents,
     meta: &Provenance,
 ) -> Result<CsvOut> {
-    let mut csv = CsvOut::create_owned(path, &member_header(), meta)?;
+    let mut csv = CsvOut::create_owned(path, &member_header(tangents), meta)?;
     for (i, (m, o)) in ens.members.iter().zip(&result.members).enumerate() {
         let mut row = vec![
             i.to_string(),
@@ -61,6 +76,22 @@ pub fn members_csv(
             MemberStatus::Ok => String::new(),
             MemberStatus::Diverged { period } => period.to_string(),
         });
+        if tangents.monodromy {
+            match result.monodromy(i) {
+                Some(m) => {
+                    let mu = multipliers(m);
+                    for z in &mu {
+                        row.push(fmt_f64(z.re));
+                        row.push(fmt_f64(z.im));
+                    }
+                    row.push(fmt_f64(mu[0].norm()));
+                }
+                None => row.extend(std::iter::repeat_n(String::new(), 9)),
+            }
+        }
+        if tangents.lyapunov {
+            row.push(result.lyapunov(i).map(fmt_f64).unwrap_or_default());
+        }
         csv.row(&row)?;
     }
     Ok(csv)

@@ -179,7 +179,7 @@ fn accel<V: Vector>(
 }
 
 /// The tangent columns of one vector of lanes: the monodromy's four (columns 0..4, in the
-/// last period) and the Lyapunov vector (column 4, over the recorded window), each
+/// last period) and the Lyapunov vector (column 4, through every period), each
 /// `(dx1, dv1, dx2, dv2)`.
 #[derive(Clone, Copy)]
 struct Tangent<V> {
@@ -402,12 +402,14 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
     }
 }
 
-/// Renormalises every lane's Lyapunov vector (column 4) to unit length and adds the log of
-/// its length to the lane's `log_growth` (in f64: once a period, so exact logarithms cost
-/// nothing). A lane whose vector is no longer finite gets NaN.
+/// Renormalises every lane's Lyapunov vector (column 4) to unit length and, with
+/// `accumulate`, adds the log of its length to the lane's `log_growth` (in f64: once a
+/// period, so exact logarithms cost nothing). A lane whose vector is no longer finite
+/// gets NaN.
 fn renormalise<V: Vector>(
     columns: &mut [Tangent<V>],
     log_growth: &mut [f64],
+    accumulate: bool,
     scratch: &mut [V::Scalar],
 ) {
     let width = V::WIDTH;
@@ -430,11 +432,11 @@ fn renormalise<V: Vector>(
             .map(|r| parts[r][lane] * parts[r][lane])
             .sum::<f64>()
             .sqrt();
-        log_growth[lane] += if norm.is_finite() && norm > 0.0 {
-            norm.ln()
-        } else {
-            f64::NAN
-        };
+        if !(norm.is_finite() && norm > 0.0) {
+            log_growth[lane] = f64::NAN;
+        } else if accumulate {
+            log_growth[lane] += norm.ln();
+        }
         scale[lane] = V::Scalar::of(1.0 / norm);
     }
     for (i, t) in columns.iter_mut().enumerate() {
@@ -556,7 +558,9 @@ pub(super) fn run_block<V: Vector>(
     for period in 0..total {
         let record = period >= record_start;
         let mono = tangents.monodromy && period + 1 == total;
-        let lyap = tangents.lyapunov && record;
+        // The Lyapunov vector runs through the transient too (aligning it), its growth
+        // counts in the window only.
+        let lyap = tangents.lyapunov;
         if mono {
             for t in &mut columns {
                 for (q, col) in t.cols[..4].iter_mut().enumerate() {
@@ -594,19 +598,16 @@ pub(super) fn run_block<V: Vector>(
                     parity: 0,
                     force: false,
                 };
-                step::<V, false, false, false>(
-                    &k,
-                    &mut lanes,
-                    &constants,
-                    &mut extremes,
-                    &mut columns,
-                    &f,
-                    sample,
-                );
+                let (l, c, x, t) = (&mut lanes, &constants, &mut extremes, &mut columns);
+                if lyap {
+                    step::<V, false, false, true>(&k, l, c, x, t, &f, sample);
+                } else {
+                    step::<V, false, false, false>(&k, l, c, x, t, &f, sample);
+                }
             }
         }
         if lyap {
-            renormalise(&mut columns, &mut log_growth, &mut scratch);
+            renormalise(&mut columns, &mut log_growth, record, &mut scratch);
         }
         // A lane that stopped in this period diverged in it.
         unpack(&lanes, |s| s.alive, &mut scratch);

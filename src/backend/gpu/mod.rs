@@ -182,11 +182,14 @@ impl Backend for GpuBackend {
         let precision = plan.precision_on(&self.capabilities())?;
         let slots = plan.slots();
         let tangents = plan.tangents();
-        // Transient periods never carry tangents (the monodromy is the last period's, the
-        // Lyapunov vector the window's).
+        // Transient periods never carry the monodromy (the last period's); the Lyapunov
+        // vector runs through them.
+        let transient = Tangents {
+            monodromy: false,
+            lyapunov: tangents.lyapunov,
+        };
         let pipelines = [
-            self.device
-                .pipeline(precision, false, Tangents::default())?,
+            self.device.pipeline(precision, false, transient)?,
             self.device.pipeline(precision, true, tangents)?,
         ];
         let largest = layout::largest(precision);
