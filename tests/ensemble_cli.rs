@@ -274,25 +274,29 @@ fn bench_writes_its_table() {
     let text = std::fs::read_to_string(dir.path().join("b.csv")).unwrap();
     assert_eq!(
         text.lines().next().unwrap(),
-        "backend,adapter,precision,members,steps_per_period,periods,seconds,member_steps_per_s"
+        "backend,adapter,precision,kernel,members,steps_per_period,periods,seconds,member_steps_per_s"
     );
     let table = rows(&dir.path().join("b.csv"));
-    // The CPU backend in f32 and f64 at both sizes.
+    // The CPU backend in f32 and f64 at both sizes, each kernel.
     let cpu: Vec<_> = table.iter().filter(|r| &r[0] == "cpu").collect();
-    assert_eq!(cpu.len(), 4);
+    assert_eq!(cpu.len(), 12);
     assert!(cpu.iter().any(|r| &r[2] == "f32") && cpu.iter().any(|r| &r[2] == "f64"));
+    for kernel in ["plain", "floquet", "lyapunov"] {
+        assert_eq!(cpu.iter().filter(|r| r[3] == kernel).count(), 4, "{kernel}");
+    }
+    assert!(stdout(&o).contains("floquet: ") && stdout(&o).contains("x the plain kernel's rate"));
     for r in &table {
-        let rate: f64 = r[7].parse().unwrap();
-        let secs: f64 = r[6].parse().unwrap();
-        let members: f64 = r[3].parse().unwrap();
+        let rate: f64 = r[8].parse().unwrap();
+        let secs: f64 = r[7].parse().unwrap();
+        let members: f64 = r[4].parse().unwrap();
         assert!((rate * secs - members * 32.0 * 2.0).abs() <= 1e-6 * rate * secs);
     }
-    // Both sizes in f32, and in f64 where the adapter has it.
+    // Both sizes in f32, and in f64 where the adapter has it, each kernel.
     let gpu_rows = table.iter().filter(|r| &r[0] == "gpu").count();
     if has_gpu(Precision::F64) {
-        assert_eq!(gpu_rows, 4);
+        assert_eq!(gpu_rows, 12);
     } else if has_gpu(Precision::F32) {
-        assert_eq!(gpu_rows, 2);
+        assert_eq!(gpu_rows, 6);
     } else {
         assert_eq!(gpu_rows, 0);
     }
@@ -315,6 +319,8 @@ fn bench_writes_its_table() {
             "2",
             "--repeat",
             "1",
+            "--kernels",
+            "plain",
             "--csv",
             "s.csv",
         ],

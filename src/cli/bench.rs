@@ -9,7 +9,7 @@ use super::flags::with_flags;
 use crate::backend::calibrate::measure;
 use crate::backend::cpu::Simd;
 use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, ReferenceBackend};
-use crate::ensemble::{Precision, RunConfig, StepRule};
+use crate::ensemble::{Precision, RunConfig, StepRule, Tangents};
 use crate::error::{QcarError, Result};
 use crate::integrate::checked_steps_per_period;
 use crate::model::params::validate_count;
@@ -65,6 +65,34 @@ impl BenchPrecision {
     }
 }
 
+/// Which kernel variant `qcar bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BenchKernel {
+    /// The harmonic ensemble kernel (state, extremes, stroboscopic ring).
+    Plain,
+    /// With the monodromy of the last period (`ensemble --floquet`).
+    Floquet,
+    /// With a Lyapunov vector through every period (`ensemble --lyapunov`).
+    Lyapunov,
+}
+
+impl BenchKernel {
+    fn label(self) -> &'static str {
+        match self {
+            BenchKernel::Plain => "plain",
+            BenchKernel::Floquet => "floquet",
+            BenchKernel::Lyapunov => "lyapunov",
+        }
+    }
+
+    fn tangents(self) -> Tangents {
+        Tangents {
+            monodromy: self == BenchKernel::Floquet,
+            lyapunov: self == BenchKernel::Lyapunov,
+        }
+    }
+}
+
 /// Arguments of `qcar bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -103,16 +131,26 @@ pub struct BenchArgs {
     /// GPU invocations per workgroup.
     #[arg(long, value_name = "W", default_value_t = 64)]
     pub workgroup_size: u32,
+    /// Kernel variants to measure, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_name = "K,K,...",
+        value_delimiter = ',',
+        default_value = "plain,floquet,lyapunov"
+    )]
+    pub kernels: Vec<BenchKernel>,
     /// Also write the table as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub csv: Option<PathBuf>,
 }
 
 /// Header of the benchmark table.
-pub const BENCH_HEADER: [&str; 8] = [
+pub const BENCH_HEADER: [&str; 9] = [
     "backend",
     "adapter",
     "precision",
+    "kernel",
     "members",
     "steps_per_period",
     "periods",
@@ -128,6 +166,8 @@ pub struct BenchRow {
     pub adapter: String,
     /// Precision.
     pub precision: Precision,
+    /// Kernel variant.
+    pub kernel: BenchKernel,
     /// Members.
     pub members: usize,
     /// Steps per period.
@@ -183,39 +223,43 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
                         adapter: String,
                         precision: Precision|
      -> Result<()> {
-        let config = RunConfig {
-            steps: StepRule::Fixed(n),
-            transient_periods: args.periods - 1,
-            record_periods: 1,
-            strobe_keep: 4,
-            precision,
-            tangents: Default::default(),
-        };
-        for &m in &args.members {
-            let seconds = measure(backend, m, &config, args.repeat)?;
-            // The last timed run was of these members.
-            if let Some(bytes) = backend.peak_device_bytes() {
-                measured_gpu.push((precision, bytes, m));
-            }
-            let row = BenchRow {
-                backend: name,
-                adapter: adapter.clone(),
+        for &kernel in &args.kernels {
+            let config = RunConfig {
+                steps: StepRule::Fixed(n),
+                transient_periods: args.periods - 1,
+                record_periods: 1,
+                strobe_keep: 4,
                 precision,
-                members: m,
-                steps_per_period: n,
-                periods: args.periods,
-                seconds,
+                tangents: kernel.tangents(),
             };
-            out.say(format!(
-                "{:<4} {:<40} {} {:>8} members  {:.3} s  {:.3e} member-steps/s",
-                row.backend,
-                row.adapter,
-                row.precision.label(),
-                row.members,
-                row.seconds,
-                row.rate()
-            ));
-            rows.push(row);
+            for &m in &args.members {
+                let seconds = measure(backend, m, &config, args.repeat)?;
+                // The last timed run was of these members.
+                if let Some(bytes) = backend.peak_device_bytes() {
+                    measured_gpu.push((precision, kernel, bytes, m));
+                }
+                let row = BenchRow {
+                    backend: name,
+                    adapter: adapter.clone(),
+                    precision,
+                    kernel,
+                    members: m,
+                    steps_per_period: n,
+                    periods: args.periods,
+                    seconds,
+                };
+                out.say(format!(
+                    "{:<4} {:<40} {} {:<8} {:>8} members  {:.3} s  {:.3e} member-steps/s",
+                    row.backend,
+                    row.adapter,
+                    row.precision.label(),
+                    row.kernel.label(),
+                    row.members,
+                    row.seconds,
+                    row.rate()
+                ));
+                rows.push(row);
+            }
         }
         Ok(())
     };
@@ -257,33 +301,61 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     }
     // How throughput scales with the ensemble size (flat once the machine is full), and
     // what a member costs in memory with the bench's 4 stroboscopic slots.
-    let mut cases: Vec<(&str, &str, Precision)> = rows
+    let mut cases: Vec<(&str, &str, Precision, BenchKernel)> = rows
         .iter()
-        .map(|r| (r.backend, r.adapter.as_str(), r.precision))
+        .map(|r| (r.backend, r.adapter.as_str(), r.precision, r.kernel))
         .collect();
     cases.dedup();
-    for (backend, adapter, precision) in cases {
+    for &(backend, adapter, precision, kernel) in &cases {
         let rates: Vec<&BenchRow> = rows
             .iter()
-            .filter(|r| r.backend == backend && r.adapter == adapter && r.precision == precision)
+            .filter(|r| {
+                r.backend == backend
+                    && r.adapter == adapter
+                    && r.precision == precision
+                    && r.kernel == kernel
+            })
             .collect();
         if let (Some(first), Some(last)) = (rates.first(), rates.last())
             && rates.len() > 1
         {
             out.say(format!(
-                "{} {}: {:.2}x the rate at {} members as at {}",
+                "{} {} {}: {:.2}x the rate at {} members as at {}",
                 adapter,
                 precision.label(),
+                kernel.label(),
                 last.rate() / first.rate(),
                 last.members,
                 first.members
             ));
         }
     }
-    for (precision, bytes, m) in measured_gpu {
+    // Each tangent kernel against the plain one, at the largest size.
+    for r in &rows {
+        if r.kernel == BenchKernel::Plain || Some(&r.members) != args.members.iter().max() {
+            continue;
+        }
+        if let Some(plain) = rows.iter().find(|p| {
+            p.kernel == BenchKernel::Plain
+                && p.backend == r.backend
+                && p.adapter == r.adapter
+                && p.precision == r.precision
+                && p.members == r.members
+        }) {
+            out.say(format!(
+                "{} {} {}: {:.2}x the plain kernel's rate",
+                r.adapter,
+                r.precision.label(),
+                r.kernel.label(),
+                r.rate() / plain.rate()
+            ));
+        }
+    }
+    for (precision, kernel, bytes, m) in measured_gpu {
         out.say(format!(
-            "GPU device memory measured by its allocator, {} run of {m} members: {bytes} B, {:.0} B per member",
+            "GPU device memory measured by its allocator, {} {} run of {m} members: {bytes} B, {:.0} B per member",
             precision.label(),
+            kernel.label(),
             bytes as f64 / m as f64
         ));
     }
@@ -295,6 +367,11 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
         crate::backend::gpu::member_device_bytes(slots, Precision::F32, false),
         crate::backend::gpu::member_device_bytes(slots, Precision::F64, false)
     ));
+    out.say(format!(
+        "with tangents: GPU device {} B in f32, {} B in f64",
+        crate::backend::gpu::member_device_bytes(slots, Precision::F32, true),
+        crate::backend::gpu::member_device_bytes(slots, Precision::F64, true)
+    ));
     if let Some(path) = &args.csv {
         let mut csv = CsvOut::create(path, &BENCH_HEADER, &Provenance::of_this_run())?;
         for r in &rows {
@@ -302,6 +379,7 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
                 r.backend.to_string(),
                 r.adapter.clone(),
                 r.precision.label().to_string(),
+                r.kernel.label().to_string(),
                 r.members.to_string(),
                 r.steps_per_period.to_string(),
                 r.periods.to_string(),
