@@ -31,6 +31,7 @@ const VARIANTS: [(&str, Tangents); 3] = [
         Tangents {
             monodromy: false,
             lyapunov: false,
+            monodromy_periods: 0,
         },
     ),
     (
@@ -38,6 +39,7 @@ const VARIANTS: [(&str, Tangents); 3] = [
         Tangents {
             monodromy: true,
             lyapunov: false,
+            monodromy_periods: 0,
         },
     ),
     (
@@ -45,6 +47,7 @@ const VARIANTS: [(&str, Tangents); 3] = [
         Tangents {
             monodromy: false,
             lyapunov: true,
+            monodromy_periods: 0,
         },
     ),
 ];

@@ -20,7 +20,7 @@ override WORKGROUP_SIZE: u32 = 64u;
 // compiled out, which makes those periods markedly faster (fewer live registers).
 override RECORD: bool = true;
 // Tangent dynamics (src/ensemble/mod.rs, Tangents), compiled in only where a run carries
-// them: the monodromy over the last period (four columns through the same RK4 stages as
+// them: the monodromy over the last K periods (four columns through the same RK4 stages as
 // the state, from the identity), and the Lyapunov vector through every period
 // (renormalised at the end of each, its growth over the recorded window kept as mantissa
 // and exponent).
@@ -66,8 +66,8 @@ struct Dispatch {
     // desktop drivers kill long dispatches, so the host keeps each dispatch short.
     split_index: u32,
     split_count: u32,
-    // The period whose monodromy is kept: the last of the run.
-    monodromy_period: u32,
+    // The first period of the monodromy's span: the last K of the run.
+    monodromy_start: u32,
 }
 
 @group(0) @binding(0) var<uniform> cfg: Dispatch;
@@ -238,12 +238,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let i_begin = cfg.split_index * part + min(cfg.split_index, extra);
         let i_end = i_begin + part + select(0u, 1u, cfg.split_index < extra);
         var here = table[table_base + i_begin];
-        let mono = MONODROMY && k == cfg.monodromy_period;
+        let mono = MONODROMY && k >= cfg.monodromy_start;
         // The Lyapunov vector runs through the transient too (the transient pipeline is
         // compiled with LYAPUNOV where the run carries it), aligning it with the most
         // expanding direction; its growth counts in the recorded window only.
         let lyap = LYAPUNOV;
-        if mono && i_begin == 0u {
+        if mono && k == cfg.monodromy_start && i_begin == 0u {
             m0 = vec4<real>(real(1.0), real(0.0), real(0.0), real(0.0));
             m1 = vec4<real>(real(0.0), real(1.0), real(0.0), real(0.0));
             m2 = vec4<real>(real(0.0), real(0.0), real(1.0), real(0.0));

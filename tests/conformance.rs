@@ -684,9 +684,58 @@ fn with_tangents(config: RunConfig) -> RunConfig {
         tangents: Tangents {
             monodromy: true,
             lyapunov: true,
+            monodromy_periods: 0,
         },
         ..config
     }
+}
+
+/// The monodromy of the last K periods is the product of the K one-period monodromies
+/// of the same steps (chained runs that end one period apart): `DP^3 = M_P M_{P-1}
+/// M_{P-2}`, to rounding (f64 1e-11 of the product's norm, f32 1e-4).
+fn tangents_span_the_last_k_periods(backend: &dyn Backend, precision: Precision) {
+    let ens = spread_ensemble(64);
+    let run = |total: u64, k: u32| {
+        let config = RunConfig {
+            transient_periods: total - 3,
+            record_periods: 3,
+            strobe_keep: 2,
+            precision,
+            tangents: Tangents {
+                monodromy: true,
+                monodromy_periods: k,
+                lyapunov: false,
+            },
+            ..RunConfig::default()
+        };
+        backend.run(&ens, &config, &NoProgress).unwrap()
+    };
+    let spanned = run(12, 3);
+    let singles = [run(10, 1), run(11, 1), run(12, 1)];
+    let as_matrix = |m: &qcar::model::Matrix| nalgebra::Matrix4::from_fn(|r, c| m[r][c]);
+    let tol = match spanned.precision {
+        Precision::F64 => 1e-11,
+        Precision::F32 => 1e-4,
+    };
+    let mut worst = 0.0f64;
+    for i in 0..ens.len() {
+        let (Some(a), Some(p), Some(q), Some(r)) = (
+            spanned.monodromy(i),
+            singles[0].monodromy(i),
+            singles[1].monodromy(i),
+            singles[2].monodromy(i),
+        ) else {
+            continue;
+        };
+        let product = as_matrix(r) * as_matrix(q) * as_matrix(p);
+        let e = (as_matrix(a) - product).norm() / product.norm().max(1e-300);
+        worst = worst.max(e);
+    }
+    eprintln!(
+        "{}: 3-period monodromy within {worst:e} of the product",
+        backend.describe()
+    );
+    assert!(worst <= tol, "{}: {worst:e}", backend.describe());
 }
 
 /// Two multiplier lists, matched in order (both sorted by modulus, conjugates together):
@@ -981,6 +1030,7 @@ macro_rules! conformance {
             case!(tangents_leave_the_state_alone, $precision);
             case!(tangents_of_the_linear_model, $precision);
             case!(tangents_obey_liouville, $precision);
+            case!(tangents_span_the_last_k_periods, $precision);
         }
     };
     ($name:ident, $precision:expr, $make:expr) => {
@@ -1001,6 +1051,7 @@ macro_rules! conformance {
             case!(tangents_of_the_linear_model, $precision);
             case!(tangents_obey_liouville, $precision);
             case!(tangents_agree_with_the_reference, $precision);
+            case!(tangents_span_the_last_k_periods, $precision);
         }
     };
 }

@@ -189,9 +189,11 @@ fn tangents_do_not_depend_on_chunking_or_splitting() {
         transient_periods: 6,
         record_periods: 4,
         strobe_keep: 4,
+        // The monodromy of the last 3 periods: its start falls inside a dispatch.
         tangents: Tangents {
             monodromy: true,
             lyapunov: true,
+            monodromy_periods: 3,
         },
         ..RunConfig::default()
     };

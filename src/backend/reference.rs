@@ -69,7 +69,7 @@ pub fn run_member(
     let n = member.steps_per_period();
     let mut y = y0;
     let mut extrema = Extrema::new();
-    // Columns 0..4: the monodromy (in the last period); then the Lyapunov vector.
+    // Columns 0..4: the monodromy (in the last K periods); then the Lyapunov vector.
     let mut columns = [[0.0; 4]; 5];
     columns[4] = LYAPUNOV_START;
     let mut log_growth = 0.0;
@@ -83,8 +83,8 @@ pub fn run_member(
     };
     for k in 0..total {
         let record = k >= record_start;
-        let monodromy = tangents.monodromy && k + 1 == total;
-        if monodromy {
+        let monodromy = tangents.monodromy && k + tangents.monodromy_window() >= total;
+        if tangents.monodromy && k + tangents.monodromy_window() == total {
             columns[..4].copy_from_slice(&IDENTITY);
         }
         // The columns this period carries: the monodromy's, the Lyapunov vector, or both.

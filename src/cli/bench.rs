@@ -89,6 +89,7 @@ impl BenchKernel {
         Tangents {
             monodromy: self == BenchKernel::Floquet,
             lyapunov: self == BenchKernel::Lyapunov,
+            ..Tangents::default()
         }
     }
 }

@@ -64,6 +64,10 @@ pub struct EnsembleArgs {
     /// on a period-1 orbit.
     #[arg(long)]
     pub floquet: bool,
+    /// With --floquet: the monodromy spans the last K periods (the multipliers of a
+    /// period-K orbit); 1 <= K <= --record.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub floquet_periods: u32,
     /// Carry a tangent vector over the recorded window, renormalised every period, and
     /// write the largest Lyapunov exponent per member (`lyapunov_1_s`, 1/s).
     #[arg(long)]
@@ -75,7 +79,9 @@ pub struct EnsembleArgs {
 }
 
 /// The flags of the fields the library checks.
-const FLAGS: [(&str, &str); 9] = [
+const FLAGS: [(&str, &str); 11] = [
+    ("floquet_periods", "--floquet-periods"),
+    ("monodromy_periods", "--floquet-periods"),
     ("strobe_keep", "--strobe-keep"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
@@ -101,6 +107,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
         validate_state("y0", &args.y0)?;
         validate_count("periods", args.periods, 1)?;
         validate_count("record", args.record, 1)?;
+        validate_count("floquet_periods", args.floquet_periods as u64, 1)?;
         if args.record > args.periods {
             return Err(QcarError::invalid(
                 "record",
@@ -120,6 +127,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             precision: args.engine.precision(),
             tangents: Tangents {
                 monodromy: args.floquet,
+                monodromy_periods: args.floquet_periods,
                 lyapunov: args.lyapunov,
             },
         };
@@ -179,7 +187,11 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             }
         }
         out.say(format!(
-            "monodromy of the last period: max |mu| < 1 for {stable} members, >= 1 for {unstable}"
+            "monodromy of the last {}: max |mu| < 1 for {stable} members, >= 1 for {unstable}",
+            match config.tangents.monodromy_window() {
+                1 => "period".to_string(),
+                k => format!("{k} periods"),
+            }
         ));
     }
     if args.lyapunov {

@@ -177,9 +177,13 @@ impl Precision {
 /// stages (so they are exact derivatives of the discrete map).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Tangents {
-    /// The monodromy over the last period, `D P` at `y((P - 1) T)`: its eigenvalues are
-    /// the Floquet multipliers of a period-1 orbit.
+    /// The monodromy over the last `K` periods ([`Tangents::monodromy_window`]), `D P^K`
+    /// at `y((P - K) T)`: its eigenvalues are the Floquet multipliers of a period-K orbit.
     pub monodromy: bool,
+    /// `K`, the periods the monodromy spans (0 or 1: the last period); at most the
+    /// recorded window.
+    #[serde(default)]
+    pub monodromy_periods: u32,
     /// The largest Lyapunov exponent over the recorded window (1/s): a tangent vector
     /// carried from the run's start (the transient aligns it with the most expanding
     /// direction), renormalised at the end of every period, its log-growth over the
@@ -191,6 +195,11 @@ impl Tangents {
     /// True when the run carries any tangent.
     pub fn any(&self) -> bool {
         self.monodromy || self.lyapunov
+    }
+
+    /// The periods the monodromy spans: `max(1, monodromy_periods)`.
+    pub fn monodromy_window(&self) -> u64 {
+        self.monodromy_periods.max(1) as u64
     }
 }
 

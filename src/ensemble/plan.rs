@@ -77,6 +77,16 @@ impl<'a> Plan<'a> {
                 ">= 1",
             ));
         }
+        if config.tangents.monodromy && config.tangents.monodromy_window() > config.record_periods {
+            return Err(QcarError::invalid(
+                "monodromy_periods",
+                config.tangents.monodromy_periods,
+                format!(
+                    "<= record_periods = {} (the monodromy lies in the recorded window)",
+                    config.record_periods
+                ),
+            ));
+        }
         let total = config.transient_periods as u128 + config.record_periods as u128;
         // Period indices travel as u32 to the GPU.
         if total >= u32::MAX as u128 {

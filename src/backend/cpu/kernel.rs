@@ -557,11 +557,11 @@ pub(super) fn run_block<V: Vector>(
     let mut log_growth = vec![0.0f64; if tangents.lyapunov { b.lanes } else { 0 }];
     for period in 0..total {
         let record = period >= record_start;
-        let mono = tangents.monodromy && period + 1 == total;
+        let mono = tangents.monodromy && period + tangents.monodromy_window() >= total;
         // The Lyapunov vector runs through the transient too (aligning it), its growth
         // counts in the window only.
         let lyap = tangents.lyapunov;
-        if mono {
+        if tangents.monodromy && period + tangents.monodromy_window() == total {
             for t in &mut columns {
                 for (q, col) in t.cols[..4].iter_mut().enumerate() {
                     *col = std::array::from_fn(|r| splat(if r == q { 1.0 } else { 0.0 }));

@@ -147,6 +147,7 @@ pub struct Dispatch {
 /// `options.max_steps_per_dispatch` (about `options.dispatch_member_steps` of work, or
 /// `options.chunk_periods`), else even parts of one period; no dispatch straddles the
 /// start of the recorded window.
+#[allow(clippy::too_many_arguments)]
 pub fn dispatches(
     members: usize,
     max_n: u32,
@@ -154,6 +155,7 @@ pub fn dispatches(
     total: u64,
     record_start: u64,
     slots: usize,
+    monodromy_window: u64,
     options: &GpuOptions,
 ) -> Vec<Dispatch> {
     let max_n = max_n.max(1) as u64;
@@ -190,7 +192,7 @@ pub fn dispatches(
                     strobe_slots: slots as u32,
                     split_index: split_index as u32,
                     split_count: split_count as u32,
-                    monodromy_period: total.saturating_sub(1) as u32,
+                    monodromy_start: total.saturating_sub(monodromy_window) as u32,
                 },
                 record: first >= record_start,
                 member_steps: periods * batch_steps / split_count,
@@ -336,7 +338,7 @@ mod tests {
             (1, 4, 1, 0),
         ] {
             let batch_steps = members as u64 * max_n as u64;
-            let d = dispatches(members, max_n, batch_steps, total, start, 8, &options);
+            let d = dispatches(members, max_n, batch_steps, total, start, 8, 1, &options);
             let mut covered = vec![0u32; (total * max_n as u64) as usize];
             for x in &d {
                 let p = x.params;
@@ -361,6 +363,6 @@ mod tests {
             chunk_periods: Some(1),
             ..options
         };
-        assert_eq!(dispatches(10, 400, 4000, 30, 26, 8, &one).len(), 30);
+        assert_eq!(dispatches(10, 400, 4000, 30, 26, 8, 1, &one).len(), 30);
     }
 }

@@ -171,8 +171,8 @@ pub struct DispatchParams {
     pub split_index: u32,
     /// Into how many parts each period is split.
     pub split_count: u32,
-    /// The period whose monodromy is kept (the run's last).
-    pub monodromy_period: u32,
+    /// The first period of the monodromy's span (the last `K` of the run).
+    pub monodromy_start: u32,
 }
 
 /// Bytes of each binding of a batch.
@@ -532,8 +532,8 @@ mod tests {
                 std::mem::offset_of!(DispatchParams, split_count),
             ),
             (
-                "monodromy_period",
-                std::mem::offset_of!(DispatchParams, monodromy_period),
+                "monodromy_start",
+                std::mem::offset_of!(DispatchParams, monodromy_start),
             ),
         ];
         assert_eq!(members.len(), rust.len());

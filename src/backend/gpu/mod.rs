@@ -187,6 +187,7 @@ impl Backend for GpuBackend {
         let transient = Tangents {
             monodromy: false,
             lyapunov: tangents.lyapunov,
+            ..Tangents::default()
         };
         let pipelines = [
             self.device.pipeline(precision, false, transient)?,
@@ -395,6 +396,7 @@ impl GpuBackend {
             plan.total_periods(),
             plan.record_start(),
             slots,
+            plan.tangents().monodromy_window(),
             &self.options,
         ) {
             let pipeline = &pipelines[usize::from(d.record)];
