@@ -387,3 +387,68 @@ fn the_fold_curve_and_its_cusp() {
     eprintln!("window widths {w1:.3e}, {w2:.3e} in ln f: exponent {exponent:.4}");
     assert!((exponent - 1.5).abs() <= 0.05, "{exponent}");
 }
+
+/// Past the Neimark-Sacker point of the upper body branch at 2 m (6.8643 Hz, located by
+/// `qcar continue --phi0 2`), a member started on the now unstable orbit settles on a
+/// torus: its stroboscopic points never repeat, and a torus's largest Lyapunov exponent
+/// is exactly 0. The ensemble's estimate over 1000 periods is within 0.01 e-folds per
+/// period of it (the map's chaos threshold is 0.1), and the map calls it quasi-periodic;
+/// the same estimate on the stable lower branch is clearly negative.
+#[test]
+fn a_torus_has_a_zero_lyapunov_exponent() {
+    use qcar::analysis::attractors::Kind;
+    use qcar::analysis::{PeriodOptions, detect_period};
+    use qcar::backend::{Backend, CpuBackend, NoProgress};
+    use qcar::ensemble::{Ensemble, RunConfig, Tangents};
+    use qcar::studies::map::CellAttractor;
+    let f = 6.870419959931764;
+    let mut ens = Ensemble::new(VehicleParams::default());
+    // The upper branch's orbit at f (point 2188 of that continuation), and rest.
+    ens.push(
+        Excitation { phi0: 2.0, f },
+        [
+            -177.75480350852442,
+            -705.5852884864745,
+            -56.778766469109215,
+            -6726.098515690316,
+        ],
+    );
+    ens.push(Excitation { phi0: 2.0, f }, [0.0; 4]);
+    let config = RunConfig {
+        transient_periods: 2000,
+        record_periods: 1000,
+        strobe_keep: 256,
+        tangents: Tangents {
+            lyapunov: true,
+            ..Tangents::default()
+        },
+        ..RunConfig::default()
+    };
+    let r = CpuBackend::new(None)
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
+    let opts = PeriodOptions {
+        p_max: 64,
+        tol: 1e-6,
+        window: 128,
+    };
+    assert_eq!(detect_period(r.strobe(0), &opts), None, "the torus");
+    let per_period = r.lyapunov(0).unwrap() / f;
+    eprintln!(
+        "torus: {per_period:e} e-folds per period; lower branch {:e}",
+        r.lyapunov(1).unwrap() / f
+    );
+    assert!(per_period.abs() < 0.01, "{per_period:e}");
+    assert!(detect_period(r.strobe(1), &opts).is_some());
+    assert!(r.lyapunov(1).unwrap() / f < -0.01);
+    let torus = CellAttractor {
+        label: 1,
+        kind: Kind::NonPeriodic,
+        count: 1,
+        seeded: 0,
+        amplitudes: [0.0; 5],
+        max_abs_mu: None,
+        lyapunov_1_s: r.lyapunov(0),
+    };
+    assert_eq!(torus.motion(f), Some("quasiperiodic"));
+}

@@ -9,7 +9,7 @@ use qcar::backend::{CpuBackend, GpuOptions, NoProgress};
 use qcar::ensemble::axis;
 use qcar::model::{Excitation, VehicleParams};
 use qcar::studies::basin::{BasinSpec, Plane, label_basin, run_basin};
-use qcar::studies::map::{AxisSpec, MapSpec, SecondAxis, run_map};
+use qcar::studies::map::{AxisSpec, MapSpec, SecondAxis, Seeding, run_map};
 use qcar::studies::sweep::{Direction, SweepSpec, run_sweep};
 use qcar::studies::{AttractorMapper, ConvergeOptions, IcBox, IcMode};
 
@@ -172,6 +172,7 @@ fn large_amplitude_has_a_hysteresis_window_with_two_attractors() {
         ic_mode: IcMode::Random { seed: 7 },
         ic_box: IcBox::default(),
         mapper: AttractorMapper::default(),
+        seeding: Seeding::None,
     };
     let cells = run_map(
         &CpuBackend::new(None),
@@ -224,6 +225,7 @@ fn parameter_axis_map_varies_the_vehicle() {
         ic_mode: IcMode::Lattice,
         ic_box: IcBox::default(),
         mapper: AttractorMapper::default(),
+        seeding: Seeding::None,
     };
     let cells = run_map(&CpuBackend::new(None), &map, 0..3, &NoProgress).unwrap();
     let t: Vec<f64> = cells.iter().map(|c| c.max_transmissibility(1)).collect();
@@ -381,4 +383,109 @@ fn attractors_match_whatever_point_of_the_orbit_a_member_ended_on() {
             .map(|a| (a.kind, a.count))
             .collect::<Vec<_>>()
     );
+}
+
+/// A seeded map (`Seeding::Orbits`, 2 random states per cell) has two periodic attractors
+/// in every cell inside a hysteresis window: at 1 m the reference folds of
+/// tests/data/folds_phi0_1.csv, at 0.7 and 0.85 m the folds a continuation locates. Outside
+/// the windows one. Random states alone miss cells. Every periodic attractor's largest
+/// multiplier is inside the unit circle (a stable orbit: the attractors the members reach
+/// are stable, a property of the dynamics the tangents know nothing of).
+#[test]
+fn seeded_map_has_two_attractors_in_every_fold_window_cell() {
+    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    let amplitudes = [0.7, 0.85, 1.0];
+    let window = |phi0: f64| -> (f64, f64) {
+        if phi0 == 1.0 {
+            return reference_folds();
+        }
+        let branch = continue_branch(&ContinuationSpec {
+            vehicle: VehicleParams::default(),
+            parameter: Parameter::Frequency { phi0 },
+            range: (0.3, 3.0),
+            period: 1,
+            start: None,
+            steps_per_period: None,
+            max_points: 5000,
+            switch_at_period_doubling: false,
+        })
+        .unwrap();
+        let folds: Vec<f64> = branch
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Fold)
+            .map(|e| e.point.excitation.f)
+            .collect();
+        assert_eq!(folds.len(), 2, "phi0 = {phi0}: {folds:?}");
+        (folds[0].min(folds[1]), folds[0].max(folds[1]))
+    };
+    let spec = |seeding: Seeding| MapSpec {
+        vehicle: VehicleParams::default(),
+        f: AxisSpec {
+            min: 0.4,
+            max: 2.6,
+            n: 40,
+            log: true,
+        },
+        y: AxisSpec {
+            min: 0.7,
+            max: 1.0,
+            n: 3,
+            log: false,
+        },
+        second: SecondAxis::Amplitude,
+        ics: 2,
+        ic_mode: IcMode::Random { seed: 1 },
+        ic_box: IcBox::default(),
+        mapper: AttractorMapper::default(),
+        seeding,
+    };
+    let cpu = CpuBackend::new(None);
+    let seeded = spec(Seeding::Orbits { margin: 2.0 });
+    let cells = run_map(&cpu, &seeded, 0..seeded.cell_count(), &NoProgress).unwrap();
+    let plain = spec(Seeding::None);
+    let random_only = run_map(&cpu, &plain, 0..plain.cell_count(), &NoProgress).unwrap();
+    let periodic = |c: &qcar::studies::map::Cell| {
+        c.attractors
+            .iter()
+            .filter(|a| a.kind.period().is_some())
+            .count()
+    };
+    let windows: Vec<(f64, f64)> = amplitudes.iter().map(|&a| window(a)).collect();
+    let (mut inside, mut missed_by_random) = (0, 0);
+    for (c, r) in cells.iter().zip(&random_only) {
+        let row = amplitudes
+            .iter()
+            .position(|a| (a - c.phi0).abs() < 1e-9)
+            .unwrap();
+        let (phi0, (lo, hi)) = (amplitudes[row], windows[row]);
+        if c.f > lo * 1.001 && c.f < hi * 0.999 {
+            inside += 1;
+            assert!(
+                periodic(c) >= 2,
+                "phi0 = {phi0}, f = {} inside [{lo}, {hi}]: {:?}",
+                c.f,
+                c.attractors
+            );
+            assert!(c.seeds >= 2);
+            if periodic(r) < 2 {
+                missed_by_random += 1;
+            }
+        } else if c.f < lo * 0.97 || c.f > hi * 1.03 {
+            assert_eq!(periodic(c), 1, "phi0 = {phi0}, f = {}", c.f);
+            assert_eq!(c.seeds, 0);
+        }
+        for a in c.attractors.iter().filter(|a| a.kind.period() == Some(1)) {
+            let mu = a.max_abs_mu.unwrap();
+            assert!(mu > 0.0 && mu < 1.0, "f = {}: |mu| = {mu}", c.f);
+            assert_eq!(a.lyapunov_1_s, Some(mu.ln() * c.f));
+            let total: usize = c.attractors.iter().map(|a| a.count).sum();
+            assert_eq!(total, 2, "basin counts are over the random states only");
+        }
+    }
+    eprintln!(
+        "{inside} cells inside the windows; 2 random states alone miss {missed_by_random} of them"
+    );
+    assert!(inside >= 20);
+    assert!(missed_by_random > 0);
 }

@@ -216,4 +216,8 @@ impl crate::studies::StudyProgress for StudyBar {
     fn settled(&self, members: u64) {
         self.0.inc(members);
     }
+
+    fn total(&self, members: u64) {
+        self.0.set_length(members);
+    }
 }

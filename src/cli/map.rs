@@ -12,7 +12,7 @@ use crate::error::Result;
 use crate::output::folds::read_fold_curves;
 use crate::output::map::{MapFiles, write_map};
 use crate::output::shard::{ShardId, shard_path, write_shard};
-use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, run_map, summary};
+use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, Seeding, run_map, summary};
 
 /// Arguments of `qcar map`.
 #[derive(Debug, Args)]
@@ -54,9 +54,18 @@ pub struct MapArgs {
     /// Ground amplitude when the second axis is a parameter, m.
     #[arg(long, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
-    /// Initial conditions per cell.
+    /// Random initial conditions per cell (besides the orbit seeds).
     #[arg(long, value_name = "K", default_value_t = 4)]
     pub ics: usize,
+    /// Where members start besides the random ones: `orbits` adds up to 3 stable orbits
+    /// of a continuation in f at the row's amplitude (and scales the random box by their
+    /// size, --ic-margin); `none`: random states in the --ic-gain box only.
+    #[arg(long, value_enum, default_value_t = SeedingArg::Orbits)]
+    pub seeding: SeedingArg,
+    /// With --seeding orbits: the random box's half-width over the seeds' displacement
+    /// amplitude (x1 and x2 each, at least phi0; velocities 2 pi f times that).
+    #[arg(long, value_name = "M", default_value_t = 2.0)]
+    pub ic_margin: f64,
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
@@ -81,7 +90,17 @@ pub struct MapArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 10] = [
+/// `--seeding` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SeedingArg {
+    /// Stable continuation orbits plus random states in a box scaled by them.
+    Orbits,
+    /// Random states in the --ic-gain box only.
+    None,
+}
+
+const FLAGS: [(&str, &str); 11] = [
+    ("ic_margin", "--ic-margin"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
     ("nf", "--nf"),
@@ -122,6 +141,12 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
         ic_mode,
         ic_box,
         mapper: args.steady.mapper(args.engine.precision())?,
+        seeding: match args.seeding {
+            SeedingArg::Orbits => Seeding::Orbits {
+                margin: args.ic_margin,
+            },
+            SeedingArg::None => Seeding::None,
+        },
     };
     spec.validate()?;
     args.engine.validate()?;
@@ -147,10 +172,15 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     let result = run_map(backend, &spec, cells.clone(), &bar)?;
     bar.finish();
     let seconds = start.elapsed().as_secs_f64();
+    let seeds: usize = result.iter().map(|c| c.seeds).sum();
     out.say(format!(
-        "{} cells x {} initial conditions ({}) in {seconds:.1} s on {}",
+        "{} cells x {} initial conditions{} ({}) in {seconds:.1} s on {}",
         cells.len(),
         spec.ics,
+        match spec.seeding {
+            Seeding::Orbits { .. } => format!(", plus {seeds} stable continuation orbits"),
+            Seeding::None => String::new(),
+        },
         match args.shard {
             Some(s) => format!(
                 "shard {}/{} of {} cells",

@@ -15,19 +15,21 @@ pub struct MapFiles {
     pub cells: PathBuf,
     /// One row per (cell, attractor).
     pub attractors: PathBuf,
-    /// The heatmaps: `<stem>_attractors`, `_transmissibility_x1`, `_transmissibility_x2`
-    /// and `_period`; `None` for no plots.
+    /// The heatmaps: `<stem>_attractors`, `_transmissibility_x1`, `_transmissibility_x2`,
+    /// `_period`, `_max_abs_mu` and `_lyapunov`; `None` for no plots.
     pub figures: Option<Figures>,
     /// Fold curves `(f, phi0)` drawn over the heatmaps (from `qcar folds`).
     pub fold_curves: Vec<Vec<(f64, f64)>>,
 }
 
 /// Suffixes of the map's figures.
-const FIGURES: [&str; 4] = [
+const FIGURES: [&str; 6] = [
     "_attractors",
     "_transmissibility_x1",
     "_transmissibility_x2",
     "_period",
+    "_max_abs_mu",
+    "_lyapunov",
 ];
 
 impl MapFiles {
@@ -89,6 +91,9 @@ pub fn write_map(
             "max_transmissibility_x2",
             "n_unconverged",
             "n_diverged",
+            "max_abs_mu",
+            "max_lyapunov_1_s",
+            "n_chaotic",
         ]
         .map(String::from),
     );
@@ -108,14 +113,36 @@ pub fn write_map(
             opt(c.max_transmissibility(1)),
             c.count_of(Kind::Unconverged).to_string(),
             c.count_of(Kind::Diverged).to_string(),
+            opt(c.max_abs_mu()),
+            opt(c.max_lyapunov()),
+            c.chaotic_count().to_string(),
         ]);
         cell_csv.row(&row)?;
     }
     let mut header = vec!["cell".to_string()];
     header.extend(place_columns(spec));
-    header.extend(["label", "attractor", "period", "count", "basin_fraction"].map(String::from));
+    header.extend(
+        [
+            "label",
+            "attractor",
+            "period",
+            "count",
+            "basin_fraction",
+            "seeded",
+        ]
+        .map(String::from),
+    );
     header.extend(amp_columns());
-    header.extend(["transmissibility_x1", "transmissibility_x2"].map(String::from));
+    header.extend(
+        [
+            "transmissibility_x1",
+            "transmissibility_x2",
+            "max_abs_mu",
+            "lyapunov_1_s",
+            "motion",
+        ]
+        .map(String::from),
+    );
     let mut att_csv = CsvOut::create_owned(&files.attractors, &header, meta)?;
     for c in cells {
         for a in &c.attractors {
@@ -127,10 +154,14 @@ pub fn write_map(
                 a.kind.period().map_or(String::new(), |p| p.to_string()),
                 a.count.to_string(),
                 fmt_f64(a.fraction(c)),
+                a.seeded.to_string(),
             ]);
             row.extend(a.amplitudes.iter().map(|v| fmt_f64(*v)));
             row.push(fmt_f64(a.amplitudes[0] / c.phi0));
             row.push(fmt_f64(a.amplitudes[1] / c.phi0));
+            row.push(a.max_abs_mu.map(fmt_f64).unwrap_or_default());
+            row.push(a.lyapunov_1_s.map(fmt_f64).unwrap_or_default());
+            row.push(a.motion(c.f).unwrap_or_default().to_string());
             att_csv.row(&row)?;
         }
     }
@@ -170,6 +201,8 @@ fn heatmaps(
     let t1 = grid(&|c| c.max_transmissibility(0));
     let t2 = grid(&|c| c.max_transmissibility(1));
     let period = grid(&|c| c.max_period());
+    let mu = grid(&|c| c.max_abs_mu());
+    let lyapunov = grid(&|c| c.max_lyapunov());
     let no_attractor = "no attractor (every member diverged or unconverged)".to_string();
     let maps = [
         (
@@ -201,6 +234,24 @@ fn heatmaps(
             Values::Discrete { values: &period },
             "period [T]",
             "no periodic attractor".to_string(),
+        ),
+        (
+            "Least stable periodic attractor: largest |Floquet multiplier|",
+            Values::Continuous {
+                values: &mu,
+                log: false,
+            },
+            "max |mu|",
+            "no periodic attractor".to_string(),
+        ),
+        (
+            "Largest Lyapunov exponent (> 0: chaos; ~0: quasi-periodic)",
+            Values::Continuous {
+                values: &lyapunov,
+                log: false,
+            },
+            "lambda [1/s]",
+            "no attractor".to_string(),
         ),
     ];
     // Fold curves live in the (f, phi0) plane.

@@ -192,6 +192,9 @@ pub struct SteadyState {
 pub trait StudyProgress: Sync {
     /// `members` more members have settled.
     fn settled(&self, members: u64);
+
+    /// The study now knows it settles `members` in all (a map once its seeds are known).
+    fn total(&self, _members: u64) {}
 }
 
 impl StudyProgress for NoProgress {

@@ -1,6 +1,14 @@
 //! Dense frequency x amplitude maps (or frequency x any vehicle parameter): K initial
 //! conditions per cell, all cells as one ensemble; per cell the distinct attractors with
-//! their periods, amplitudes and basin fractions.
+//! their periods, amplitudes, basin fractions and stability (the largest Floquet
+//! multiplier modulus of a periodic attractor, the largest Lyapunov exponent of every
+//! attractor).
+//!
+//! With [`Seeding::Orbits`] (the default of `qcar map`), each row first continues the
+//! period-1 branch in f at its amplitude (`studies::continuation`); every cell then starts
+//! members on the stable orbits of that branch at its frequency (refined by Newton), so
+//! that no stable branch is missed inside a hysteresis window, and its random states come
+//! from a box scaled by those orbits' own extent instead of a fixed multiple of phi0.
 //!
 //! Cells are independent, so a map splits into shards of whole cells
 //! ([`MapSpec::cells`] of a shard); running the shards and merging their cells gives the
@@ -8,13 +16,20 @@
 
 use serde::{Deserialize, Serialize};
 
+use rayon::prelude::*;
+
+use super::continuation::{ContinuationSpec, Parameter, continue_branch};
+use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
 use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
 use crate::analysis::attractors::Kind;
-use crate::backend::Backend;
-use crate::ensemble::{Ensemble, Member, axis};
+use crate::analysis::floquet::multipliers;
+use crate::backend::{Backend, NoProgress};
+use crate::ensemble::{Ensemble, Member, RunConfig, Tangents, axis};
 use crate::error::{QcarError, Result};
+use crate::integrate::{ForcingTable, Rk4Member};
 use crate::model::{
-    Excitation, N_OBSERVABLES, VEHICLE_PARAM_NAMES, VehicleParams, param_column, param_unit,
+    Coefficients, Excitation, N_OBSERVABLES, State, VEHICLE_PARAM_NAMES, VehicleParams,
+    param_column, param_unit,
 };
 
 /// One axis of a map.
@@ -75,6 +90,42 @@ impl SecondAxis {
     }
 }
 
+/// Where a map's members start besides the random box.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub enum Seeding {
+    /// Random states in the [`IcBox`] only.
+    #[default]
+    None,
+    /// The stable orbits of the row's continuation at the cell's frequency where there are
+    /// two or more (at most [`SEED_SLOTS`]), besides the random states; those come from a
+    /// box `margin` times the largest displacement amplitude of the stable orbits there
+    /// (x1 and x2 each, at least phi0) and `2 pi f` times that in velocity; where no stable
+    /// orbit is known, from the [`IcBox`].
+    Orbits {
+        /// Box half-width over the orbits' displacement amplitude.
+        margin: f64,
+    },
+}
+
+/// Most orbit seeds of a cell (with [`Seeding::Orbits`], where the branch has two or
+/// more stable orbits at the cell's frequency; they come on top of the random states).
+pub const SEED_SLOTS: usize = 3;
+
+/// Most points of each continuation that seeds a row.
+pub const SEED_BRANCH_POINTS: usize = 1500;
+
+/// Periods a representative state of an attractor runs before its Lyapunov window (to
+/// align the tangent vector), and the least length of that window.
+pub const STABILITY_ALIGN_PERIODS: u64 = 16;
+/// See [`STABILITY_ALIGN_PERIODS`].
+pub const STABILITY_WINDOW_PERIODS: u64 = 64;
+
+/// A non-periodic attractor whose largest Lyapunov exponent exceeds this many e-folds per
+/// forcing period is chaotic; below it, quasi-periodic. (Over the 64-period window the
+/// finite-time error of the exponent is about `ln(kappa)/64` per period, `kappa` how
+/// unevenly the tangent norm weighs the leading directions: some 0.05 at `kappa` = 20.)
+pub const CHAOS_THRESHOLD_PER_PERIOD: f64 = 0.1;
+
 /// What to map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MapSpec {
@@ -94,6 +145,9 @@ pub struct MapSpec {
     pub ic_box: IcBox,
     /// Steady-state search and attractor matching.
     pub mapper: AttractorMapper,
+    /// Orbit seeds (absent in shard files of earlier versions: none).
+    #[serde(default)]
+    pub seeding: Seeding,
 }
 
 /// One attractor of one cell.
@@ -103,16 +157,44 @@ pub struct CellAttractor {
     pub label: usize,
     /// Kind of motion.
     pub kind: Kind,
-    /// Initial conditions that reached it.
+    /// Random initial conditions that reached it.
     pub count: usize,
+    /// Orbit seeds that reached it.
+    #[serde(default)]
+    pub seeded: usize,
     /// Amplitudes of x1, x2, travel (m), tyre force (N), body acceleration (m/s^2); NaN
     /// for diverged members (stored as null in shard files).
     #[serde(with = "crate::analysis::serde_nan")]
     pub amplitudes: [f64; N_OBSERVABLES],
+    /// Largest modulus of its Floquet multipliers (period-K monodromy along its
+    /// representative), for periodic attractors.
+    #[serde(default)]
+    pub max_abs_mu: Option<f64>,
+    /// Its largest Lyapunov exponent, 1/s: for a period-K attractor exactly
+    /// `ln(max |mu|) / (K T)`; for a non-periodic one the growth of a tangent vector over
+    /// [`STABILITY_WINDOW_PERIODS`] (or more) periods.
+    #[serde(default)]
+    pub lyapunov_1_s: Option<f64>,
 }
 
 impl CellAttractor {
-    /// The fraction of the cell's initial conditions that reached it.
+    /// For a non-periodic attractor with an exponent, by [`CHAOS_THRESHOLD_PER_PERIOD`]
+    /// at the cell's frequency `f`: `chaotic` above it, `quasiperiodic` within it of 0,
+    /// `contracting` below minus it (every direction contracts: a periodic orbit longer
+    /// than the period search or one still settling); else `None`.
+    pub fn motion(&self, f: f64) -> Option<&'static str> {
+        match (self.kind, self.lyapunov_1_s) {
+            (Kind::NonPeriodic, Some(l)) if l / f > CHAOS_THRESHOLD_PER_PERIOD => Some("chaotic"),
+            (Kind::NonPeriodic, Some(l)) if l / f < -CHAOS_THRESHOLD_PER_PERIOD => {
+                Some("contracting")
+            }
+            (Kind::NonPeriodic, Some(_)) => Some("quasiperiodic"),
+            _ => None,
+        }
+    }
+
+    /// The fraction of the cell's random initial conditions that reached it (an estimate
+    /// of its basin's share of the box; seeds do not count).
     pub fn fraction(&self, cell: &Cell) -> f64 {
         let total: usize = cell.attractors.iter().map(|a| a.count).sum();
         self.count as f64 / total.max(1) as f64
@@ -130,6 +212,9 @@ pub struct Cell {
     pub y: f64,
     /// Ground amplitude of the cell, m.
     pub phi0: f64,
+    /// Orbit seeds among its members (before its random states).
+    #[serde(default)]
+    pub seeds: usize,
     /// Attractors, unconverged and diverged groups included, by label.
     pub attractors: Vec<CellAttractor>,
 }
@@ -159,6 +244,31 @@ impl Cell {
             .filter_map(|a| a.kind.period())
             .map(|p| p as f64)
             .fold(f64::NAN, f64::max)
+    }
+
+    /// The least stable periodic attractor's largest multiplier modulus (NaN if none).
+    pub fn max_abs_mu(&self) -> f64 {
+        self.attractors
+            .iter()
+            .filter_map(|a| a.max_abs_mu)
+            .fold(f64::NAN, f64::max)
+    }
+
+    /// The largest Lyapunov exponent over the cell's attractors, 1/s (NaN if none).
+    pub fn max_lyapunov(&self) -> f64 {
+        self.attractors
+            .iter()
+            .filter(|a| a.kind.is_attractor())
+            .filter_map(|a| a.lyapunov_1_s)
+            .fold(f64::NAN, f64::max)
+    }
+
+    /// Chaotic attractors of the cell ([`CellAttractor::motion`]).
+    pub fn chaotic_count(&self) -> usize {
+        self.attractors
+            .iter()
+            .filter(|a| a.motion(self.f) == Some("chaotic"))
+            .count()
     }
 
     /// Initial conditions whose members are of `kind`'s class (`Unconverged`, `Diverged`).
@@ -195,6 +305,11 @@ impl MapSpec {
             return Err(QcarError::invalid("ics", 0, ">= 1"));
         }
         self.ic_box.validate()?;
+        if let Seeding::Orbits { margin } = self.seeding
+            && !(margin.is_finite() && margin > 0.0)
+        {
+            return Err(QcarError::invalid("ic_margin", margin, "finite and > 0"));
+        }
         self.mapper.validate()?;
         let y_min = ys.first().copied().unwrap_or(self.y.min);
         let mut vehicles = Vec::with_capacity(ys.len());
@@ -256,6 +371,100 @@ pub fn summary(cells: &[Cell]) -> (usize, usize, usize) {
     )
 }
 
+/// The stable period-1 orbits of one row at each of its frequencies: the row's branch in
+/// f (continued over the map's frequency range), each stable stretch that spans a
+/// frequency interpolated there (in log f) and refined by Newton at it. Per frequency the
+/// seeds (at most [`SEED_SLOTS`], distinct) with the largest |x1| and |x2| over their
+/// orbits, m. `None` where the continuation fails (the row then has random states only).
+pub type RowSeeds = Vec<(Vec<State>, [f64; 2])>;
+
+/// See [`RowSeeds`].
+pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSeeds> {
+    let lo = fs.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = fs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0) {
+        return None;
+    }
+    // A one-frequency map continues around its frequency.
+    let (lo, hi) = if lo < hi { (lo, hi) } else { (lo / 1.1, hi * 1.1) };
+    let continued = |range: (f64, f64)| {
+        continue_branch(&ContinuationSpec {
+            vehicle: *vehicle,
+            parameter: Parameter::Frequency { phi0 },
+            range,
+            period: 1,
+            start: None,
+            steps_per_period: None,
+            max_points: SEED_BRANCH_POINTS,
+            switch_at_period_doubling: false,
+        })
+        .ok()
+    };
+    // From the lowest frequency up; where that branch stops short (extreme amplitudes
+    // take many small steps), also from the highest down, so both ends are seeded.
+    let up = continued((lo, hi));
+    let reached = up
+        .as_ref()
+        .and_then(|b| b.points.last())
+        .is_some_and(|p| p.excitation.f >= hi * (1.0 - 1e-9));
+    let down = if reached { None } else { continued((hi, lo)) };
+    if up.is_none() && down.is_none() {
+        return None;
+    }
+    let pieces: Vec<&[super::continuation::BranchPoint]> = [&up, &down]
+        .into_iter()
+        .flatten()
+        .map(|b| &b.points[..])
+        .collect();
+    Some(
+        fs.iter()
+            .map(|&f| {
+                let mut seeds: Vec<State> = Vec::new();
+                let mut extent = [0.0f64; 2];
+                for pair in pieces.iter().flat_map(|p| p.windows(2)) {
+                    let (a, b) = (&pair[0], &pair[1]);
+                    let (fa, fb) = (a.excitation.f, b.excitation.f);
+                    if (fa - f) * (fb - f) > 0.0 || !a.is_stable() || !b.is_stable() {
+                        continue;
+                    }
+                    let t = if fa == fb {
+                        0.0
+                    } else {
+                        (f / fa).ln() / (fb / fa).ln()
+                    };
+                    let guess: State = std::array::from_fn(|c| {
+                        a.fixed_point[c] + t * (b.fixed_point[c] - a.fixed_point[c])
+                    });
+                    let n = a.steps_per_period.max(b.steps_per_period);
+                    let exc = Excitation { phi0, f };
+                    let table = ForcingTable::new(n);
+                    let member = Rk4Member::new(vehicle, &exc, &table);
+                    let Ok((y, mono, residual, _)) =
+                        newton(&member, &guess, 1, NEWTON_TOLERANCE, 20)
+                    else {
+                        continue;
+                    };
+                    if !(residual <= 1e-8 && multipliers(&mono)[0].norm() < 1.0) {
+                        continue;
+                    }
+                    let scale = y.iter().fold(phi0, |m, v| m.max(v.abs()));
+                    let known = seeds.iter().any(|s| {
+                        (0..4).map(|c| (s[c] - y[c]).abs()).fold(0.0, f64::max) <= 1e-6 * scale
+                    });
+                    if known || seeds.len() == SEED_SLOTS {
+                        continue;
+                    }
+                    let e = orbit_extremes(&member, &Coefficients::from(vehicle), &y, 1);
+                    extent[0] = extent[0].max(e.min[0].abs()).max(e.max[0].abs());
+                    extent[1] = extent[1].max(e.min[1].abs()).max(e.max[1].abs());
+                    seeds.push(y);
+                }
+                (seeds, extent)
+            })
+            .collect(),
+    )
+}
+
 /// Runs the cells `cells` of the map (all of them: `0..spec.cell_count()`).
 pub fn run_map(
     backend: &dyn Backend,
@@ -269,6 +478,7 @@ pub fn run_map(
     let k = spec.ics;
     let mut ens = Ensemble::new(spec.vehicle);
     let mut row_vehicle = Vec::with_capacity(ys.len());
+    let mut row_params = Vec::with_capacity(ys.len());
     for &y in &ys {
         let (v, phi0) = spec.cell_setup(y)?;
         let index = match spec.second {
@@ -276,44 +486,179 @@ pub fn run_map(
             SecondAxis::Parameter { .. } => ens.add_vehicle(v),
         };
         row_vehicle.push((index, phi0));
+        row_params.push(v);
     }
+    // The rows this shard touches, continued in parallel (each is one CPU thread's work).
+    let first_row = cells.start / nf;
+    let last_row = if cells.is_empty() {
+        first_row
+    } else {
+        (cells.end - 1) / nf + 1
+    };
+    let seeds: Vec<Option<RowSeeds>> = match spec.seeding {
+        Seeding::None => vec![None; last_row - first_row],
+        Seeding::Orbits { .. } => (first_row..last_row)
+            .into_par_iter()
+            .map(|r| row_seeds(&row_params[r], row_vehicle[r].1, &fs))
+            .collect(),
+    };
+    let mut sizes = Vec::with_capacity(cells.len());
     for c in cells.clone() {
         let (i_f, i_y) = (c % nf, c / nf);
         let (vehicle, phi0) = row_vehicle[i_y];
         let f = fs[i_f];
-        let half = spec.ic_box.half_widths(phi0, f);
+        let row = seeds[i_y - first_row].as_ref();
+        let (orbits, extent) = row.map_or((&[][..], [0.0; 2]), |r| (&r[i_f].0[..], r[i_f].1));
+        let half = match spec.seeding {
+            Seeding::Orbits { margin } if !orbits.is_empty() => {
+                let w = std::f64::consts::TAU * f;
+                let (a1, a2) = (extent[0].max(phi0), extent[1].max(phi0));
+                [margin * a1, margin * w * a1, margin * a2, margin * w * a2]
+            }
+            _ => spec.ic_box.half_widths(phi0, f),
+        };
+        let excitation = Excitation { phi0, f };
+        // Seeds where the branch has several stable orbits at f (a hysteresis window):
+        // elsewhere the random states find the one.
+        let seeded = if orbits.len() > 1 { orbits } else { &[][..] };
+        for y0 in seeded {
+            ens.members.push(Member {
+                excitation,
+                y0: *y0,
+                vehicle,
+            });
+        }
         for j in 0..k {
             ens.members.push(Member {
-                excitation: Excitation { phi0, f },
+                excitation,
                 y0: initial_condition(spec.ic_mode, &half, c as u64, j, k),
                 vehicle,
             });
         }
+        sizes.push(seeded.len() + k);
     }
     if ens.is_empty() {
         return Ok(Vec::new());
     }
-    let groups = spec.mapper.map_groups(backend, &ens, k, progress)?;
-    Ok(cells
-        .zip(groups)
-        .map(|(c, (mapped, _))| {
+    progress.total(ens.len() as u64);
+    let groups = spec
+        .mapper
+        .map_sized_groups(backend, &ens, &sizes, progress)?;
+    let mut cells_out: Vec<Cell> = cells
+        .clone()
+        .zip(&groups)
+        .zip(&sizes)
+        .map(|((c, (mapped, _)), &size)| {
             let (i_f, i_y) = (c % nf, c / nf);
+            let seeds = size - k;
             Cell {
                 index: c,
                 f: fs[i_f],
                 y: ys[i_y],
                 phi0: row_vehicle[i_y].1,
+                seeds,
                 attractors: mapped
                     .attractors
-                    .into_iter()
-                    .map(|a| CellAttractor {
-                        label: a.label,
-                        kind: a.kind,
-                        count: a.count,
-                        amplitudes: a.amplitudes,
+                    .iter()
+                    .map(|a| {
+                        let seeded = mapped.labels[..seeds]
+                            .iter()
+                            .filter(|&&l| l == a.label)
+                            .count();
+                        CellAttractor {
+                            label: a.label,
+                            kind: a.kind,
+                            count: a.count - seeded,
+                            seeded,
+                            amplitudes: a.amplitudes,
+                            max_abs_mu: None,
+                            lyapunov_1_s: None,
+                        }
                     })
                     .collect(),
             }
         })
-        .collect())
+        .collect();
+    stability(backend, spec, &ens, &sizes, &groups, &mut cells_out)?;
+    Ok(cells_out)
+}
+
+/// The stability of every attractor of every cell: its representative's settled state is
+/// integrated again with tangents ([`STABILITY_ALIGN_PERIODS`] to align the Lyapunov
+/// vector, then a window of at least [`STABILITY_WINDOW_PERIODS`] and `K` periods), one
+/// ensemble per period `K`: the monodromy of the last `K` periods gives the multipliers of
+/// a period-K attractor, the window the largest Lyapunov exponent of any.
+fn stability(
+    backend: &dyn Backend,
+    spec: &MapSpec,
+    ens: &Ensemble,
+    sizes: &[usize],
+    groups: &[(super::Mapped, Vec<super::SteadyState>)],
+    cells: &mut [Cell],
+) -> Result<()> {
+    // (period, cell, attractor, member)
+    let mut todo: Vec<(usize, usize, usize, Member)> = Vec::new();
+    let mut offset = 0;
+    for (g, ((mapped, states), &size)) in groups.iter().zip(sizes).enumerate() {
+        let first = offset;
+        offset += size;
+        for (a, att) in mapped.attractors.iter().enumerate() {
+            let period = match att.kind {
+                Kind::Periodic(p) => p,
+                Kind::NonPeriodic => 1,
+                Kind::Unconverged | Kind::Diverged => continue,
+            };
+            let r = att.representative;
+            let Some(state) = states.get(r) else {
+                continue;
+            };
+            let template = &ens.members[first + r];
+            todo.push((
+                period,
+                g,
+                a,
+                Member {
+                    y0: state.final_state,
+                    ..*template
+                },
+            ));
+        }
+    }
+    todo.sort_by_key(|t| t.0);
+    let converge = &spec.mapper.converge;
+    for chunk in todo.chunk_by(|a, b| a.0 == b.0) {
+        let period = chunk[0].0 as u64;
+        let mut run_ens = Ensemble::new(ens.vehicles[0]);
+        run_ens.vehicles = ens.vehicles.clone();
+        run_ens.members = chunk.iter().map(|t| t.3).collect();
+        let config = RunConfig {
+            steps: converge.steps,
+            transient_periods: STABILITY_ALIGN_PERIODS,
+            record_periods: STABILITY_WINDOW_PERIODS.div_ceil(period) * period,
+            strobe_keep: 1,
+            precision: converge.precision,
+            tangents: Tangents {
+                monodromy: true,
+                monodromy_periods: period as u32,
+                lyapunov: true,
+            },
+        };
+        let result = backend.run(&run_ens, &config, &NoProgress)?;
+        for (i, &(_, g, a, _)) in chunk.iter().enumerate() {
+            let cell_f = cells[g].f;
+            let att = &mut cells[g].attractors[a];
+            if att.kind.period().is_some() {
+                // A periodic orbit's exponent is exactly its leading multiplier's growth
+                // rate; the finite window's estimate would carry an error of ln(kappa)/t.
+                att.max_abs_mu = result.monodromy(i).map(|m| multipliers(m)[0].norm());
+                att.lyapunov_1_s = att
+                    .max_abs_mu
+                    .filter(|mu| *mu > 0.0)
+                    .map(|mu| mu.ln() * cell_f / period as f64);
+            } else {
+                att.lyapunov_1_s = result.lyapunov(i).filter(|l| l.is_finite());
+            }
+        }
+    }
+    Ok(())
 }

@@ -69,14 +69,33 @@ impl AttractorMapper {
         group_size: usize,
         progress: &dyn StudyProgress,
     ) -> Result<Vec<(Mapped, Vec<SteadyState>)>> {
+        let groups = ensemble.len().div_ceil(group_size.max(1));
+        let mut sizes = vec![group_size.max(1); groups];
+        if let Some(last) = sizes.last_mut() {
+            *last = ensemble.len() - (groups - 1) * group_size.max(1);
+        }
+        self.map_sized_groups(backend, ensemble, &sizes, progress)
+    }
+
+    /// As [`AttractorMapper::map_groups`], with consecutive groups of the given sizes
+    /// (summing to the ensemble's length).
+    pub fn map_sized_groups(
+        &self,
+        backend: &dyn Backend,
+        ensemble: &Ensemble,
+        sizes: &[usize],
+        progress: &dyn StudyProgress,
+    ) -> Result<Vec<(Mapped, Vec<SteadyState>)>> {
         let states = self.steady_states(backend, ensemble, progress)?;
-        Ok(states
-            .chunks(group_size.max(1))
-            .map(|group| {
-                let features: Vec<Features> = group.iter().map(|s| s.features.clone()).collect();
-                (self.label(&features), group.to_vec())
-            })
-            .collect())
+        let mut rest = &states[..];
+        let mut out = Vec::with_capacity(sizes.len());
+        for &n in sizes {
+            let (group, tail) = rest.split_at(n.min(rest.len()));
+            rest = tail;
+            let features: Vec<Features> = group.iter().map(|s| s.features.clone()).collect();
+            out.push((self.label(&features), group.to_vec()));
+        }
+        Ok(out)
     }
 }
 
