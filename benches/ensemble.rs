@@ -93,5 +93,10 @@ fn ensembles(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, ensembles);
+// No plots: criterion's plotters backend needs system fonts a headless machine may lack.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = ensembles
+}
 criterion_main!(benches);

@@ -23,5 +23,10 @@ fn reference_rk4(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, reference_rk4);
+// No plots: criterion's plotters backend needs system fonts a headless machine may lack.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = reference_rk4
+}
 criterion_main!(benches);

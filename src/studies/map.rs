@@ -386,7 +386,11 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
         return None;
     }
     // A one-frequency map continues around its frequency.
-    let (lo, hi) = if lo < hi { (lo, hi) } else { (lo / 1.1, hi * 1.1) };
+    let (lo, hi) = if lo < hi {
+        (lo, hi)
+    } else {
+        (lo / 1.1, hi * 1.1)
+    };
     let continued = |range: (f64, f64)| {
         continue_branch(&ContinuationSpec {
             vehicle: *vehicle,

@@ -1,0 +1,45 @@
+//! Continuation and fold curves on one CPU thread each (a benchmark, not a timed test):
+//! the period-1 branch over 0.3..30 Hz at phi0 = 1 m (issue target: under 1 s on 2 cores)
+//! and the body resonance's fold curves from the branch at 1 m down to the cusp (target:
+//! a few seconds).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use qcar::model::VehicleParams;
+use qcar::studies::continuation::{ContinuationSpec, Parameter, continue_branch};
+use qcar::studies::folds::{FoldSpec, fold_curves};
+
+fn stability(c: &mut Criterion) {
+    let mut group = c.benchmark_group("stability");
+    group.sample_size(10);
+    let branch = ContinuationSpec {
+        vehicle: VehicleParams::default(),
+        parameter: Parameter::Frequency { phi0: 1.0 },
+        range: (0.3, 30.0),
+        period: 1,
+        start: None,
+        steps_per_period: None,
+        max_points: 5000,
+        switch_at_period_doubling: false,
+    };
+    group.bench_function("branch_0.3_30_hz_at_1_m", |b| {
+        b.iter(|| continue_branch(&branch).unwrap())
+    });
+    let folds = FoldSpec {
+        vehicle: VehicleParams::default(),
+        f_range: (0.3, 3.0),
+        phi0_range: (0.05, 1.0),
+        max_points: 2000,
+    };
+    group.bench_function("fold_curves_to_the_cusp_from_1_m", |b| {
+        b.iter(|| fold_curves(&folds).unwrap())
+    });
+    group.finish();
+}
+
+// No plots: criterion's plotters backend needs system fonts a headless machine may lack.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = stability
+}
+criterion_main!(benches);
