@@ -131,18 +131,49 @@ fn z_of(u: &Vec6) -> State {
     [u[0], u[1], u[2], u[3]]
 }
 
-/// The fold test: `det(DG)` of the scaled map, `DG = S DP S^-1 - I` (zero where a
-/// multiplier is 1), divided by the product of its column norms, its Hadamard bound, so
-/// that it lies in [-1, 1] and one absolute tolerance fits every amplitude and frequency.
-fn fold_test(dg: &Matrix) -> f64 {
-    let m = Matrix4::from_fn(|r, c| dg[r][c]);
-    let bound: f64 = (0..4).map(|c| m.column(c).norm()).product();
-    m.determinant() / bound
+/// The borders of the minimally augmented fold test: unit vectors near the left (`b`)
+/// and right (`c`) null vectors of `DG`, taken at the last converged point of a curve.
+#[derive(Clone, Copy, Debug)]
+struct Borders {
+    b: nalgebra::Vector4<f64>,
+    c: nalgebra::Vector4<f64>,
+}
+
+impl Borders {
+    /// The singular vectors of `dg`'s smallest singular value.
+    fn of(dg: &Matrix) -> Self {
+        let m = Matrix4::from_fn(|r, c| dg[r][c]);
+        let svd = m.svd(true, true);
+        let k = (0..4)
+            .min_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
+            .unwrap_or(3);
+        let fallback = nalgebra::Vector4::new(1.0, 0.0, 0.0, 0.0);
+        Borders {
+            b: svd.u.map_or(fallback, |u| u.column(k).into_owned()),
+            c: svd.v_t.map_or(fallback, |v| v.row(k).transpose()),
+        }
+    }
+}
+
+/// The fold test of the minimally augmented system: `g` of `[DG b; c^T 0] [v; g] = e5`,
+/// with `DG = S DP S^-1 - I` of the scaled map. It vanishes exactly where `DG` is singular
+/// (a multiplier at 1) and, unlike `det(DG)`, stays regular where a second multiplier
+/// nears 1 (a Bogdanov-Takens point, where the fold curve meets a Neimark-Sacker curve):
+/// there `det` has a double zero and the extended system turns singular.
+fn fold_test(dg: &Matrix, borders: &Borders) -> f64 {
+    let m = nalgebra::Matrix5::from_fn(|r, c| match (r, c) {
+        (4, 4) => 0.0,
+        (4, c) => borders.c[c],
+        (r, 4) => borders.b[r],
+        (r, c) => dg[r][c],
+    });
+    let rhs = nalgebra::Vector5::new(0.0, 0.0, 0.0, 0.0, 1.0);
+    m.lu().solve(&rhs).map_or(f64::NAN, |x| x[4])
 }
 
 /// The extended system at `u`; the parameter derivatives by central differences in
 /// parallel.
-fn extended(map: &ScaledMap, u: &Vec6) -> Result<Extended> {
+fn extended(map: &ScaledMap, borders: &Borders, u: &Vec6) -> Result<Extended> {
     let z = z_of(u);
     let d = 1e-6;
     let shifted = |k: usize, h: f64| {
@@ -166,14 +197,14 @@ fn extended(map: &ScaledMap, u: &Vec6) -> Result<Extended> {
         dg: e.dg,
         gf: std::array::from_fn(|c| (fp[c] - fm[c]) / (2.0 * d)),
         gp: std::array::from_fn(|c| (pp[c] - pm[c]) / (2.0 * d)),
-        psi: fold_test(&e.dg),
+        psi: fold_test(&e.dg, borders),
         monodromy: e.monodromy,
     })
 }
 
 /// The gradient of the fold test in `u`, by forward differences (six tangent runs, in
 /// parallel).
-fn fold_gradient(map: &ScaledMap, u: &Vec6, _psi: f64) -> Result<Vec6> {
+fn fold_gradient(map: &ScaledMap, borders: &Borders, u: &Vec6) -> Result<Vec6> {
     let parts: Vec<Result<f64>> = (0..12)
         .into_par_iter()
         .map(|j| {
@@ -182,7 +213,7 @@ fn fold_gradient(map: &ScaledMap, u: &Vec6, _psi: f64) -> Result<Vec6> {
             let mut v = *u;
             v[k] += h;
             let e = map.evaluate_at(&z_of(&v), &excitation(&v))?;
-            Ok(fold_test(&e.dg) / (2.0 * h))
+            Ok(fold_test(&e.dg, borders) / (2.0 * h))
         })
         .collect();
     let mut g = Vec6::zeros();
@@ -218,6 +249,8 @@ struct CurvePoint {
     u: Vec6,
     t: Vec6,
     monodromy: Matrix,
+    /// `DG` at the point, for the next borders.
+    dg: Matrix,
     iterations: usize,
 }
 
@@ -232,28 +265,45 @@ enum Closing<'a> {
 
 /// Newton on the extended system and its closing equation; the fold test's gradient is
 /// taken once, at the prediction (a chord method in that row). `t` orients the tangent.
-fn correct(map: &ScaledMap, predicted: &Vec6, t: &Vec6, closing: Closing) -> Result<CurvePoint> {
+fn correct(
+    map: &ScaledMap,
+    borders: &Borders,
+    predicted: &Vec6,
+    t: &Vec6,
+    closing: Closing,
+) -> Result<CurvePoint> {
     let mut u = *predicted;
-    let first = extended(map, &u)?;
-    let mut grad = fold_gradient(map, &u, first.psi)?;
+    let first = extended(map, borders, &u)?;
+    let mut grad = fold_gradient(map, borders, &u)?;
     let row = match closing {
         Closing::Arclength(t) => *t,
         Closing::Pinned(k, _) => Vec6::from_fn(|i, _| if i == k { 1.0 } else { 0.0 }),
     };
     let mut x = first;
-    let mut last_step = f64::INFINITY;
+    let (mut last_step, mut previous_step) = (f64::INFINITY, f64::INFINITY);
+    let mut previous_psi = f64::NAN;
     for iteration in 0..12 {
         let size = z_of(&u).iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-3);
         let g_norm = x.g.iter().map(|v| v * v).sum::<f64>().sqrt();
         // The fold test's scale varies along a curve: its zero is converged when the last
-        // update moved the point by less than 1e-9.
-        let settled = x.psi.abs() <= 1e-11 || last_step <= 1e-9 * u.norm().max(1.0);
+        // update moved the point by less than 1e-9. At very large amplitude the test's
+        // rounding floor (some 1e-11 at 190 m) stops Newton short of that: the updates
+        // stop shrinking while the test flips sign about its zero, and the point is then
+        // converged to that floor (to the last update, at most 1e-5 in ln f).
+        let scale = u.norm().max(1.0);
+        let at_floor = iteration >= 4
+            && last_step > 0.3 * previous_step
+            && last_step <= 1e-5 * scale
+            && x.psi.signum() != previous_psi.signum();
+        let settled = x.psi.abs() <= 1e-11 || last_step <= 1e-9 * scale || at_floor;
+        previous_psi = x.psi;
         if iteration > 0 && g_norm <= 1e-11 * size && settled {
             let t_new = curve_tangent(&x, &grad, t)?;
             return Ok(CurvePoint {
                 u,
                 t: t_new,
                 monodromy: x.monodromy,
+                dg: x.dg,
                 iterations: iteration,
             });
         }
@@ -271,14 +321,15 @@ fn correct(map: &ScaledMap, predicted: &Vec6, t: &Vec6, closing: Closing) -> Res
             .solve(&rhs)
             .ok_or_else(|| QcarError::Integration("the fold curve's matrix is singular".into()))?;
         u += du;
+        previous_step = last_step;
         last_step = du.norm();
         if !u.iter().all(|v| v.is_finite()) {
             break;
         }
-        x = extended(map, &u)?;
+        x = extended(map, borders, &u)?;
         // A slow chord: the gradient from the prediction is too far off; refresh it once.
         if iteration == 2 {
-            grad = fold_gradient(map, &u, x.psi)?;
+            grad = fold_gradient(map, borders, &u)?;
         }
     }
     Err(QcarError::Integration(
@@ -313,13 +364,15 @@ fn trace(
     // The first tangent: downwards in phi0.
     let mut t = Vec6::zeros();
     t[5] = -1.0;
-    let x = extended(&map, &u)?;
-    let grad = fold_gradient(&map, &u, x.psi)?;
+    let mut borders = Borders::of(&map.evaluate_at(&z_of(&u), &excitation(&u))?.dg);
+    let x = extended(&map, &borders, &u)?;
+    let grad = fold_gradient(&map, &borders, &u)?;
     t = curve_tangent(&x, &grad, &t)?;
     if t[5] > 0.0 {
         t = -t;
     }
-    let mut here = correct(&map, &u, &t, Closing::Pinned(5, u[5]))?;
+    let mut here = correct(&map, &borders, &u, &t, Closing::Pinned(5, u[5]))?;
+    borders = Borders::of(&here.dg);
     u = here.u;
     let mut points = vec![map.point_at(&z_of(&u), &excitation(&u), &here.monodromy)];
     let mut cusps = Vec::new();
@@ -333,6 +386,7 @@ fn trace(
     while points.len() < spec.max_points {
         let next = match correct(
             &map,
+            &borders,
             &(here.u + here.t * ds),
             &here.t,
             Closing::Arclength(&here.t),
@@ -350,7 +404,7 @@ fn trace(
         // A cusp: the amplitude turns from falling to rising along the curve.
         if here.t[5] < 0.0
             && next.t[5] >= 0.0
-            && let Ok(c) = locate_cusp(&map, &here, ds)
+            && let Ok(c) = locate_cusp(&map, &borders, &here, ds)
         {
             cusps.push(map.point_at(&z_of(&c.u), &excitation(&c.u), &c.monodromy));
         }
@@ -369,7 +423,9 @@ fn trace(
             if let Some((k, value)) = edge {
                 let w = (value - here.u[k]) / (next.u[k] - here.u[k]);
                 let guess = here.u + (next.u - here.u) * w;
-                if let Ok(last) = correct(&map, &guess, &here.t, Closing::Pinned(k, value)) {
+                if let Ok(last) =
+                    correct(&map, &borders, &guess, &here.t, Closing::Pinned(k, value))
+                {
                     points.push(map.point_at(
                         &z_of(&last.u),
                         &excitation(&last.u),
@@ -388,7 +444,15 @@ fn trace(
         if needed > n || wanted < n / 2 {
             n = wanted;
             map = map_with(n);
-            here = correct(&map, &next.u, &next.t, Closing::Arclength(&next.t))?;
+            borders = Borders::of(&next.dg);
+            here = correct(
+                &map,
+                &borders,
+                &next.u,
+                &next.t,
+                Closing::Arclength(&next.t),
+            )?;
+            borders = Borders::of(&here.dg);
             points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
             continue;
         }
@@ -401,6 +465,7 @@ fn trace(
         if !straight {
             ds *= 0.7;
         }
+        borders = Borders::of(&next.dg);
         here = next;
         points.push(point);
     }
@@ -410,26 +475,32 @@ fn trace(
 /// The amplitude component of the curve's tangent at a converged point, from the fold
 /// test's gradient there (the corrector's chord gradient, taken at the prediction, tilts
 /// the tangent by the step, which near the cusp shifts its zero).
-fn amplitude_slope(map: &ScaledMap, p: &CurvePoint) -> Result<f64> {
-    let x = extended(map, &p.u)?;
-    let grad = fold_gradient(map, &p.u, x.psi)?;
+fn amplitude_slope(map: &ScaledMap, borders: &Borders, p: &CurvePoint) -> Result<f64> {
+    let x = extended(map, borders, &p.u)?;
+    let grad = fold_gradient(map, borders, &p.u)?;
     Ok(curve_tangent(&x, &grad, &p.t)?[5])
 }
 
 /// The cusp between `here` and the point `ds` further: where the amplitude component of
 /// the curve's tangent vanishes, by the Illinois variant of regula falsi on the step.
-fn locate_cusp(map: &ScaledMap, here: &CurvePoint, ds: f64) -> Result<CurvePoint> {
+fn locate_cusp(
+    map: &ScaledMap,
+    borders: &Borders,
+    here: &CurvePoint,
+    ds: f64,
+) -> Result<CurvePoint> {
     let at = |s: f64| {
         correct(
             map,
+            borders,
             &(here.u + here.t * s),
             &here.t,
             Closing::Arclength(&here.t),
         )
     };
-    let (mut a, mut fa) = (0.0, amplitude_slope(map, here)?);
+    let (mut a, mut fa) = (0.0, amplitude_slope(map, borders, here)?);
     let mut right = at(ds)?;
-    let (mut b, mut fb) = (ds, amplitude_slope(map, &right)?);
+    let (mut b, mut fb) = (ds, amplitude_slope(map, borders, &right)?);
     if fa.signum() == fb.signum() {
         return Ok(right);
     }
@@ -442,7 +513,7 @@ fn locate_cusp(map: &ScaledMap, here: &CurvePoint, ds: f64) -> Result<CurvePoint
             0.5 * (a + b)
         };
         let c = at(s)?;
-        let fc = amplitude_slope(map, &c)?;
+        let fc = amplitude_slope(map, borders, &c)?;
         if fc.signum() == fa.signum() {
             (a, fa) = (s, fc);
             if side == -1 {
