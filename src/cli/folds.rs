@@ -32,7 +32,7 @@ pub struct FoldsArgs {
     #[arg(long, value_name = "M", default_value_t = 1.0)]
     pub phi0_max: f64,
     /// Most points per curve.
-    #[arg(long, value_name = "P", default_value_t = 2000)]
+    #[arg(long, value_name = "P", default_value_t = 5000)]
     pub max_points: usize,
     /// Output prefix (several files): <prefix>_curves.csv, <prefix>_cusps.csv and the plot
     /// <prefix>.png.

@@ -289,12 +289,11 @@ fn correct(
         // update moved the point by less than 1e-9. At very large amplitude the test's
         // rounding floor (some 1e-11 at 190 m) stops Newton short of that: the updates
         // stop shrinking while the test flips sign about its zero, and the point is then
-        // converged to that floor (to the last update, at most 1e-5 in ln f).
+        // converged to that floor (to the last update, at most 1e-6 of the point).
         let scale = u.norm().max(1.0);
-        let at_floor = iteration >= 4
-            && last_step > 0.3 * previous_step
-            && last_step <= 1e-5 * scale
-            && x.psi.signum() != previous_psi.signum();
+        let at_floor = iteration >= 2
+            && last_step <= 1e-6 * scale
+            && (last_step > 0.3 * previous_step || x.psi.signum() != previous_psi.signum());
         let settled = x.psi.abs() <= 1e-11 || last_step <= 1e-9 * scale || at_floor;
         previous_psi = x.psi;
         if iteration > 0 && g_norm <= 1e-11 * size && settled {
@@ -457,8 +456,11 @@ fn trace(
             continue;
         }
         let straight = next.t.dot(&here.t) > 0.998;
+        // (Four or five iterations are the norm where the fold test converges at its
+        // rounding floor, at very large amplitude: the step still grows there, slowly.)
         ds = match (next.iterations, straight) {
             (0..=3, true) => (ds * 1.4).min(0.3),
+            (4..=5, true) => (ds * 1.15).min(0.3),
             (0..=5, _) => ds,
             _ => ds * 0.6,
         };
