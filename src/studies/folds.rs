@@ -383,14 +383,25 @@ fn trace(
     let mut ds = 0.02;
     let mut end = CurveEnd::MaxPoints;
     while points.len() < spec.max_points {
+        // The arclength weighs the scaled state by its own size: where the orbits grow to
+        // a hundred times phi0, their change would otherwise swamp that of (f, phi0) and
+        // keep the steps tiny in the parameters.
+        let w = weights(&here.u);
+        let weighted = |v: &Vec6| v.component_mul(&w).norm();
+        let dir = here.t / weighted(&here.t);
+        let row = dir.component_mul(&w).component_mul(&w);
         let next = match correct(
             &map,
             &borders,
-            &(here.u + here.t * ds),
+            &(here.u + dir * ds),
             &here.t,
-            Closing::Arclength(&here.t),
+            Closing::Arclength(&row),
         ) {
-            Ok(c) if (c.u - here.u).norm() <= 3.0 * ds && c.t.dot(&here.t) > 0.95 => c,
+            Ok(c)
+                if weighted(&(c.u - here.u)) <= 3.0 * ds && unit_dot(&c.t, &here.t, &w) > 0.95 =>
+            {
+                c
+            }
             _ => {
                 ds *= 0.5;
                 if ds < 1e-7 {
@@ -403,7 +414,7 @@ fn trace(
         // A cusp: the amplitude turns from falling to rising along the curve.
         if here.t[5] < 0.0
             && next.t[5] >= 0.0
-            && let Ok(c) = locate_cusp(&map, &borders, &here, ds)
+            && let Ok(c) = locate_cusp(&map, &borders, &here, (&dir, &row), ds)
         {
             cusps.push(map.point_at(&z_of(&c.u), &excitation(&c.u), &c.monodromy));
         }
@@ -455,7 +466,7 @@ fn trace(
             points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
             continue;
         }
-        let straight = next.t.dot(&here.t) > 0.998;
+        let straight = unit_dot(&next.t, &here.t, &w) > 0.998;
         // (Four or five iterations are the norm where the fold test converges at its
         // rounding floor, at very large amplitude: the step still grows there, slowly.)
         ds = match (next.iterations, straight) {
@@ -483,21 +494,36 @@ fn amplitude_slope(map: &ScaledMap, borders: &Borders, p: &CurvePoint) -> Result
     Ok(curve_tangent(&x, &grad, &p.t)?[5])
 }
 
+/// The arclength weights at `u`: 1 for ln f and ln phi0, `1 / max(1, |z|)` for the scaled
+/// state (so that its relative change counts, not its absolute one).
+fn weights(u: &Vec6) -> Vec6 {
+    let z = z_of(u).iter().map(|v| v * v).sum::<f64>().sqrt();
+    let wz = 1.0 / z.max(1.0);
+    Vec6::from_fn(|i, _| if i < 4 { wz } else { 1.0 })
+}
+
+/// The cosine of the angle between two tangents in the weighted norm.
+fn unit_dot(a: &Vec6, b: &Vec6, w: &Vec6) -> f64 {
+    let (a, b) = (a.component_mul(w), b.component_mul(w));
+    a.dot(&b) / (a.norm() * b.norm()).max(1e-300)
+}
+
 /// The cusp between `here` and the point `ds` further: where the amplitude component of
 /// the curve's tangent vanishes, by the Illinois variant of regula falsi on the step.
 fn locate_cusp(
     map: &ScaledMap,
     borders: &Borders,
     here: &CurvePoint,
+    (dir, row): (&Vec6, &Vec6),
     ds: f64,
 ) -> Result<CurvePoint> {
     let at = |s: f64| {
         correct(
             map,
             borders,
-            &(here.u + here.t * s),
+            &(here.u + dir * s),
             &here.t,
-            Closing::Arclength(&here.t),
+            Closing::Arclength(row),
         )
     };
     let (mut a, mut fa) = (0.0, amplitude_slope(map, borders, here)?);
