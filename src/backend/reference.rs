@@ -41,7 +41,7 @@ pub struct MemberRun {
     pub extrema: Extrema,
     /// Whether all periods were integrated.
     pub status: MemberStatus,
-    /// The monodromy over the last period, when asked for.
+    /// The monodromy over the last `K` periods, when asked for.
     pub monodromy: Option<Matrix>,
     /// The largest Lyapunov exponent over the window (1/s), when asked for.
     pub lyapunov: Option<f64>,
@@ -52,9 +52,9 @@ pub use crate::ensemble::LYAPUNOV_START;
 /// Integrates one member with the ensemble algorithm over `total` periods, recording
 /// extremes from period `record_start` on. `ring` receives `y(kT)` in slot
 /// `k % ring.len()`, `k = 0..=total`. With `tangents`, the same steps carry the
-/// monodromy's columns through the last period and a Lyapunov vector through every
+/// monodromy's columns through the last `K` periods and a Lyapunov vector through every
 /// period, renormalised at each period's end, whose growth is summed over the recorded
-/// window (`period_s` the period, s). The transient aligns the vector with the most
+/// window (`window_s` long, s). The transient aligns the vector with the most
 /// expanding direction, so that the window measures the exponent and not the start
 /// vector's transient growth (mixing metres and metres per second).
 pub fn run_member(
@@ -62,7 +62,7 @@ pub fn run_member(
     y0: State,
     (total, record_start): (u64, u64),
     tangents: Tangents,
-    period_s: f64,
+    window_s: f64,
     ring: &mut [State],
 ) -> MemberRun {
     let slots = ring.len() as u64;
@@ -124,7 +124,6 @@ pub fn run_member(
     let monodromy = tangents
         .monodromy
         .then(|| std::array::from_fn(|r| std::array::from_fn(|q| columns[q][r])));
-    let window_s = (total - record_start) as f64 * period_s;
     MemberRun {
         state: y,
         extrema,
@@ -176,7 +175,7 @@ impl Backend for ReferenceBackend {
                         m.y0,
                         (total, start),
                         tangents,
-                        m.excitation.period(),
+                        plan.window_seconds(i),
                         ring,
                     );
                     progress.add(total * n as u64);

@@ -238,6 +238,12 @@ impl<'a> Plan<'a> {
         self.config.transient_periods
     }
 
+    /// The recorded window of member `i` in seconds: `record_periods` of its forcing
+    /// periods (a Lyapunov exponent is the log-growth over it).
+    pub fn window_seconds(&self, i: usize) -> f64 {
+        self.config.record_periods as f64 * self.ensemble.members[i].excitation.period()
+    }
+
     /// The tangent dynamics to carry.
     pub fn tangents(&self) -> super::Tangents {
         self.config.tangents

@@ -51,7 +51,8 @@ pub struct EnsembleResult {
     pub members: Vec<MemberOutcome>,
     /// Kept stroboscopic points, `slots` per member, oldest first.
     strobe: Vec<State>,
-    /// Per member, the monodromy over the last period (empty unless the run carried it).
+    /// Per member, the monodromy over the last `K` periods (empty unless the run carried
+    /// it).
     monodromy: Vec<Matrix>,
     /// Per member, the largest Lyapunov exponent over the window, 1/s (empty unless the
     /// run carried it).
@@ -62,7 +63,7 @@ pub struct EnsembleResult {
 /// carry it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TangentResults {
-    /// Monodromy over the last period.
+    /// Monodromy over the last `K` periods ([`super::Tangents::monodromy_window`]).
     pub monodromy: Vec<Matrix>,
     /// Largest Lyapunov exponent over the recorded window, 1/s.
     pub lyapunov: Vec<f64>,
@@ -150,7 +151,7 @@ impl EnsembleResult {
         self
     }
 
-    /// The monodromy `D P` over the last period of member `i`; `None` when the run did not
+    /// The monodromy `D P^K` over the last `K` periods of member `i`; `None` when the run did not
     /// carry it or the member diverged.
     pub fn monodromy(&self, i: usize) -> Option<&Matrix> {
         let m = self.monodromy.get(i)?;

@@ -132,20 +132,16 @@ impl<'a> Rk4Member<'a> {
     pub fn step_with_tangent(&self, y: &State, tangent: &Matrix, i: u32) -> (State, Matrix) {
         let c = &self.coeffs;
         let m = &self.member;
-        let j = 2 * i as usize;
-        let (phi0, phid0) = self.ground(j);
-        let (phim, phidm) = self.ground(j + 1);
-        let (phi1, phid1) = self.ground(j + 2);
-        // The state's stages, as rk4_step_from_k1 takes them.
+        let (phi0, phid0) = self.ground(2 * i as usize);
         let k1 = c.derivative(y, phi0, phid0);
-        let y2 = axpy(y, m.hh, &k1);
-        let k2 = c.derivative(&y2, phim, phidm);
-        let y3 = axpy(y, m.hh, &k2);
-        let k3 = c.derivative(&y3, phim, phidm);
-        let y4 = axpy(y, m.h, &k3);
-        let k4 = c.derivative(&y4, phi1, phid1);
-        let next =
-            std::array::from_fn(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
+        let Stages {
+            y2,
+            y3,
+            y4,
+            phim,
+            phi1,
+            next,
+        } = self.stages(y, &k1, i);
         // The tangent's, with the Jacobian at each stage state.
         let t1 = mat_mul(&jacobian_of(c, y, phi0), tangent);
         let t2 = mat_mul(&jacobian_of(c, &y2, phim), &mat_axpy(tangent, m.hh, &t1));
@@ -173,20 +169,17 @@ impl<'a> Rk4Member<'a> {
     ) -> (State, Forces) {
         let c = &self.coeffs;
         let m = &self.member;
-        let j = 2 * i as usize;
-        let (phi0, phid0) = self.ground(j);
-        let (phim, phidm) = self.ground(j + 1);
-        let (phi1, phid1) = self.ground(j + 2);
+        let (phi0, phid0) = self.ground(2 * i as usize);
         let f = c.forces(y, phi0, phid0);
         let k1 = [y[1], f.body_acc, y[3], f.wheel_acc];
-        let y2 = axpy(y, m.hh, &k1);
-        let k2 = c.derivative(&y2, phim, phidm);
-        let y3 = axpy(y, m.hh, &k2);
-        let k3 = c.derivative(&y3, phim, phidm);
-        let y4 = axpy(y, m.h, &k3);
-        let k4 = c.derivative(&y4, phi1, phid1);
-        let next =
-            std::array::from_fn(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
+        let Stages {
+            y2,
+            y3,
+            y4,
+            phim,
+            phi1,
+            next,
+        } = self.stages(y, &k1, i);
         if !columns.is_empty() {
             let j1 = jacobian_of(c, y, phi0);
             let j2 = jacobian_of(c, &y2, phim);
@@ -203,6 +196,34 @@ impl<'a> Rk4Member<'a> {
             }
         }
         (next, f)
+    }
+
+    /// The stage states of step `i` from `y` and its first rate `k1`, as
+    /// rk4_step_from_k1 forms them (the same state, bit for bit), for the tangent steps,
+    /// which evaluate the Jacobian at each.
+    #[inline(always)]
+    fn stages(&self, y: &State, k1: &State, i: u32) -> Stages {
+        let c = &self.coeffs;
+        let m = &self.member;
+        let j = 2 * i as usize;
+        let (phim, phidm) = self.ground(j + 1);
+        let (phi1, phid1) = self.ground(j + 2);
+        let y2 = axpy(y, m.hh, k1);
+        let k2 = c.derivative(&y2, phim, phidm);
+        let y3 = axpy(y, m.hh, &k2);
+        let k3 = c.derivative(&y3, phim, phidm);
+        let y4 = axpy(y, m.h, &k3);
+        let k4 = c.derivative(&y4, phi1, phid1);
+        let next =
+            std::array::from_fn(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
+        Stages {
+            y2,
+            y3,
+            y4,
+            phim,
+            phi1,
+            next,
+        }
     }
 
     /// True when the state is not finite or |x1| or |x2| exceeds the runaway limit.
@@ -232,6 +253,17 @@ impl<'a> Rk4Member<'a> {
         }
         MemberStatus::Ok
     }
+}
+
+/// The stage states of one RK4 step, the ground at its middle and end (m), and the state
+/// it ends on.
+struct Stages {
+    y2: State,
+    y3: State,
+    y4: State,
+    phim: f64,
+    phi1: f64,
+    next: State,
 }
 
 /// The classical RK4 step shared by every engine: `rate(y, j)` is the derivative at

@@ -12,7 +12,7 @@ use crate::model::OBSERVABLE_COLUMNS;
 /// Header of the per-member CSV: `member,f_hz,phi0_m,status`, the minimum and maximum
 /// of each observable (`x1_min_m, x1_max_m, ...`), the final state, the member's steps
 /// per period and the period it diverged in; with the monodromy carried, the eigenvalues
-/// of the last period's monodromy by falling modulus (`mu1_re,mu1_im,...,mu4_im`) and the
+/// of the monodromy of the last K periods by falling modulus (`mu1_re,mu1_im,...,mu4_im`) and the
 /// largest modulus `max_abs_mu`; with the Lyapunov vector, `lyapunov_1_s` (1/s).
 pub fn member_header(tangents: Tangents) -> Vec<String> {
     let mut h: Vec<String> = ["member", "f_hz", "phi0_m", "status"]

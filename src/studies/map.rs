@@ -632,9 +632,10 @@ fn stability(
     let converge = &spec.mapper.converge;
     for chunk in todo.chunk_by(|a, b| a.0 == b.0) {
         let period = chunk[0].0 as u64;
-        let mut run_ens = Ensemble::new(ens.vehicles[0]);
-        run_ens.vehicles = ens.vehicles.clone();
-        run_ens.members = chunk.iter().map(|t| t.3).collect();
+        let run_ens = Ensemble {
+            vehicles: ens.vehicles.clone(),
+            members: chunk.iter().map(|t| t.3).collect(),
+        };
         let config = RunConfig {
             steps: converge.steps,
             transient_periods: STABILITY_ALIGN_PERIODS,

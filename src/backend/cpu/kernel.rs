@@ -26,7 +26,7 @@ pub(super) struct Window {
     pub tangents: Tangents,
 }
 
-/// What a block's tangents produced, per member: the monodromy over the last period
+/// What a block's tangents produced, per member: the monodromy over the last K periods
 /// (when carried; else empty) and the summed log-growth of the Lyapunov vector over the
 /// window (when carried; else empty).
 pub(super) struct TangentOut<'a> {
@@ -179,7 +179,7 @@ fn accel<V: Vector>(
 }
 
 /// The tangent columns of one vector of lanes: the monodromy's four (columns 0..4, in the
-/// last period) and the Lyapunov vector (column 4, through every period), each
+/// last K periods) and the Lyapunov vector (column 4, through every period), each
 /// `(dx1, dv1, dx2, dv2)`.
 #[derive(Clone, Copy)]
 struct Tangent<V> {

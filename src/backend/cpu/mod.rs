@@ -239,6 +239,16 @@ fn block_portable<V: Vector>(
     kernel::run_block::<V>(b, t, c, out, strobe, tangents)
 }
 
+/// `v` (one entry per member in block order, or empty when not carried) in ensemble
+/// order: entry `position[i]` for member `i`.
+fn reordered<T: Copy>(v: &[T], position: &[usize]) -> Vec<T> {
+    if v.is_empty() {
+        Vec::new()
+    } else {
+        position.iter().map(|&k| v[k]).collect()
+    }
+}
+
 /// The block of `chunk` (members sharing `n` and a vehicle) in `lanes` lanes; padding
 /// lanes repeat the first member. The constants come from the plan.
 fn make_block<T: Real>(
@@ -376,11 +386,10 @@ impl CpuBackend {
                     progress.add(total * n as u64 * members.len() as u64);
                 });
             // The Lyapunov exponent: the log-growth over the window's time, 1/s.
-            let window_periods = (total - plan.record_start()) as f64;
-            let lyapunov: Vec<f64> = log_growth
+            let mut lyapunov: Vec<f64> = log_growth
                 .iter()
                 .zip(&order)
-                .map(|(g, &i)| g / (window_periods * ensemble.members[i].excitation.period()))
+                .map(|(g, &i)| g / plan.window_seconds(i))
                 .collect();
             if !identity {
                 // Back to ensemble order.
@@ -395,30 +404,8 @@ impl CpuBackend {
                     .zip(&position)
                     .for_each(|(dst, &k)| dst.copy_from_slice(&strobe[k * slots..(k + 1) * slots]));
                 strobe = sorted;
-                let back = |v: &[f64]| -> Vec<f64> {
-                    if v.is_empty() {
-                        Vec::new()
-                    } else {
-                        position.iter().map(|&k| v[k]).collect()
-                    }
-                };
-                let lyapunov = back(&lyapunov);
-                let monodromy = if monodromy.is_empty() {
-                    Vec::new()
-                } else {
-                    position.iter().map(|&k| monodromy[k]).collect()
-                };
-                return EnsembleResult::from_finished(
-                    plan,
-                    self.describe(),
-                    precision,
-                    outcomes,
-                    strobe,
-                )
-                .with_tangents(TangentResults {
-                    monodromy,
-                    lyapunov,
-                });
+                monodromy = reordered(&monodromy, &position);
+                lyapunov = reordered(&lyapunov, &position);
             }
             EnsembleResult::from_finished(plan, self.describe(), precision, outcomes, strobe)
                 .with_tangents(TangentResults {

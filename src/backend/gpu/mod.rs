@@ -423,8 +423,6 @@ impl GpuBackend {
         if tangents.any() {
             read.push((&tangent_buf, size(binding::TANGENT) as u64));
         }
-        // The Lyapunov exponent: the log-growth over the window's time, 1/s.
-        let window_periods = (plan.total_periods() - plan.record_start()) as f64;
         device.read_back(&read, |parts| {
             let (state, strobe, status, tangent) = match parts {
                 [a, b, c] => (*a, *b, *c, &[][..]),
@@ -462,8 +460,8 @@ impl GpuBackend {
                         tangent_results.monodromy[i] = monodromy;
                     }
                     if tangents.lyapunov {
-                        let period = ensemble.members[i].excitation.period();
-                        tangent_results.lyapunov[i] = log_growth / (window_periods * period);
+                        // The exponent: the log-growth over the window's time, 1/s.
+                        tangent_results.lyapunov[i] = log_growth / plan.window_seconds(i);
                     }
                 }
             }
