@@ -1,7 +1,7 @@
 //! Continuation and fold curves on one CPU thread each (a benchmark, not a timed test):
 //! the period-1 branch over 0.3..30 Hz at phi0 = 1 m (issue target: under 1 s on 2 cores)
-//! and the body resonance's fold curves from the branch at 1 m down to the cusp (target:
-//! a few seconds).
+//! and the body resonance's fold curves from the branch at 1 m, and from the one at 2 m,
+//! down to the cusp and back (target: a few seconds from 2 m).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use qcar::model::VehicleParams;
@@ -32,6 +32,16 @@ fn stability(c: &mut Criterion) {
     };
     group.bench_function("fold_curves_to_the_cusp_from_1_m", |b| {
         b.iter(|| fold_curves(&folds).unwrap())
+    });
+    // From 2 m the curve starts on the upper branch's fold at 7.33 Hz (orbits of 190 m).
+    let from_2_m = FoldSpec {
+        f_range: (0.3, 10.0),
+        phi0_range: (0.05, 2.0),
+        max_points: 5000,
+        ..folds
+    };
+    group.bench_function("fold_curves_to_the_cusp_from_2_m", |b| {
+        b.iter(|| fold_curves(&from_2_m).unwrap())
     });
     group.finish();
 }

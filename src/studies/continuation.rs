@@ -476,6 +476,46 @@ const DS_INITIAL: f64 = 0.05;
 const DS_MIN: f64 = 1e-6;
 const DS_MAX: f64 = 0.4;
 
+/// The tangent's turn per step the step control aims at, rad (so that a branch is drawn
+/// smoothly and its bends are taken without rejected steps).
+const TURN_PER_STEP: f64 = 0.05;
+
+/// The next arclength step after one of `ds` whose tangent turned by `acos(cos_turn)` and
+/// whose corrector took `iterations`: the step follows the turn (a target of
+/// [`TURN_PER_STEP`], changing by at most a factor of 2), grows only where Newton took
+/// `quick` iterations or fewer, and shrinks where it took more than `quick + 2`.
+pub(super) fn next_step(ds: f64, cos_turn: f64, iterations: usize, quick: usize, max: f64) -> f64 {
+    let angle = cos_turn.clamp(-1.0, 1.0).acos();
+    let by_angle = (TURN_PER_STEP / angle.max(1e-12)).clamp(0.5, 2.0);
+    let by_iterations = if iterations <= quick {
+        2.0
+    } else if iterations <= quick + 2 {
+        1.3
+    } else {
+        0.6
+    };
+    (ds * by_angle.min(by_iterations)).min(max)
+}
+
+/// The arclength weights at `u` (scaled state, then parameters): `1 / max(1, |z|)` for
+/// the four state components, so that their relative change counts and not their
+/// absolute one, and 1 for the logarithmic parameters.
+pub(super) fn arclength_weights<const D: usize>(u: &SVector<f64, D>) -> SVector<f64, D> {
+    let z = (0..4).map(|i| u[i] * u[i]).sum::<f64>().sqrt();
+    let wz = 1.0 / z.max(1.0);
+    SVector::from_fn(|i, _| if i < 4 { wz } else { 1.0 })
+}
+
+/// The cosine of the angle between two tangents in the norm weighted by `w`.
+pub(super) fn unit_dot<const D: usize>(
+    a: &SVector<f64, D>,
+    b: &SVector<f64, D>,
+    w: &SVector<f64, D>,
+) -> f64 {
+    let (a, b) = (a.component_mul(w), b.component_mul(w));
+    a.dot(&b) / (a.norm() * b.norm()).max(1e-300)
+}
+
 /// Continues the branch of `spec`.
 pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
     spec.validate()?;
@@ -543,10 +583,20 @@ fn continue_from(
     let mut ds = DS_INITIAL;
     let (mut tests, mut pairs) = test_functions(&here.monodromy);
     while points.len() < spec.max_points {
-        let predicted = here.u + here.t * ds;
-        let next = match correct(&map, &predicted, &here.t) {
+        // The arclength weighs the scaled state by its own size: where the orbits grow to
+        // a hundred times phi0, their change would otherwise swamp that of the parameter
+        // and keep the steps tiny in it (at 2 m, 4000 points on the upper branch).
+        let w = arclength_weights(&here.u);
+        let weighted = |v: &Vec5| v.component_mul(&w).norm();
+        let dir = here.t / weighted(&here.t);
+        let row = dir.component_mul(&w).component_mul(&w);
+        let next = match correct(&map, &(here.u + dir * ds), &row) {
             // Not too far, and not around a sharp bend (the tangent turns by < 18 deg).
-            Ok(c) if (c.u - here.u).norm() <= 3.0 * ds && c.t.dot(&here.t) > 0.95 => c,
+            Ok(c)
+                if weighted(&(c.u - here.u)) <= 3.0 * ds && unit_dot(&c.t, &here.t, &w) > 0.95 =>
+            {
+                c
+            }
             _ => {
                 ds *= 0.5;
                 if ds < DS_MIN {
@@ -573,8 +623,15 @@ fn continue_from(
             } else {
                 kind
             };
-            if let Ok(event) = locate(&map, spec, &here, ds, k, kind, points.len() - 1)
-                && inside(lambda_of(spec, &event.point))
+            if let Ok(event) = locate(
+                &map,
+                spec,
+                (&here, &dir, &row),
+                ds,
+                k,
+                kind,
+                points.len() - 1,
+            ) && inside(lambda_of(spec, &event.point))
             {
                 events.push(event);
             }
@@ -620,17 +677,13 @@ fn continue_from(
                 continue;
             }
         }
-        // Longer steps where the corrector is quick and the branch straight, shorter where
-        // it bends (so that the curve is drawn smoothly).
-        let straight = next.t.dot(&here.t) > 0.998;
-        ds = match (next.iterations, straight) {
-            (0..=2, true) => (ds * 1.5).min(DS_MAX),
-            (0..=4, _) => ds,
-            _ => ds * 0.6,
-        };
-        if !straight {
-            ds *= 0.7;
-        }
+        ds = next_step(
+            ds,
+            unit_dot(&next.t, &here.t, &w),
+            next.iterations,
+            2,
+            DS_MAX,
+        );
         here = next;
         (tests, pairs) = (next_tests, next_pairs);
         points.push(point);
@@ -663,14 +716,14 @@ fn lambda_of(spec: &ContinuationSpec, p: &BranchPoint) -> f64 {
 fn locate(
     map: &ScaledMap,
     spec: &ContinuationSpec,
-    here: &Converged,
+    (here, dir, row): (&Converged, &Vec5, &Vec5),
     ds: f64,
     k: usize,
     kind: EventKind,
     after_point: usize,
 ) -> Result<Event> {
     let at = |s: f64| -> Result<(Converged, f64)> {
-        let c = correct(map, &(here.u + here.t * s), &here.t)?;
+        let c = correct(map, &(here.u + dir * s), row)?;
         let value = test_functions(&c.monodromy).0[k];
         Ok((c, value))
     };

@@ -12,7 +12,8 @@ use nalgebra::{Matrix4, SMatrix, SVector};
 use rayon::prelude::*;
 
 use super::continuation::{
-    BranchPoint, ContinuationSpec, EventKind, Parameter, ScaledMap, continue_branch, needed_steps,
+    BranchPoint, ContinuationSpec, EventKind, Parameter, ScaledMap, arclength_weights,
+    continue_branch, needed_steps, next_step, unit_dot,
 };
 use crate::error::{QcarError, Result};
 use crate::model::{Excitation, Matrix, State, VehicleParams};
@@ -161,67 +162,119 @@ impl Borders {
 /// nears 1 (a Bogdanov-Takens point, where the fold curve meets a Neimark-Sacker curve):
 /// there `det` has a double zero and the extended system turns singular.
 fn fold_test(dg: &Matrix, borders: &Borders) -> f64 {
-    let m = nalgebra::Matrix5::from_fn(|r, c| match (r, c) {
-        (4, 4) => 0.0,
-        (4, c) => borders.c[c],
-        (r, 4) => borders.b[r],
-        (r, c) => dg[r][c],
-    });
+    let m = bordered_dg(dg, borders);
     let rhs = nalgebra::Vector5::new(0.0, 0.0, 0.0, 0.0, 1.0);
     m.lu().solve(&rhs).map_or(f64::NAN, |x| x[4])
 }
 
-/// The extended system at `u`; the parameter derivatives by central differences in
-/// parallel.
+/// `[DG b; c^T 0]`.
+fn bordered_dg(dg: &Matrix, borders: &Borders) -> nalgebra::Matrix5<f64> {
+    nalgebra::Matrix5::from_fn(|r, c| match (r, c) {
+        (4, 4) => 0.0,
+        (4, c) => borders.c[c],
+        (r, 4) => borders.b[r],
+        (r, c) => dg[r][c],
+    })
+}
+
+/// The extended system at `u`; the parameter derivatives by forward differences, in
+/// parallel with the tangent run.
 fn extended(map: &ScaledMap, borders: &Borders, u: &Vec6) -> Result<Extended> {
     let z = z_of(u);
-    let d = 1e-6;
+    // Forward differences (two plain runs, not four): with steps of 1e-8 in ln f and
+    // ln phi0, about the square root of the rounding, the columns are good to some 1e-8,
+    // which keeps Newton quadratic down to the tolerances.
+    let d = 1e-8;
     let shifted = |k: usize, h: f64| {
         let mut v = *u;
         v[k] += h;
         map.residual_at(&z, &excitation(&v))
     };
-    let runs: Vec<Result<State>> = [(4, d), (4, -d), (5, d), (5, -d)]
-        .par_iter()
-        .map(|&(k, h)| shifted(k, h))
-        .collect();
-    let e = map.evaluate_at(&z, &excitation(u))?;
-    let mut r = runs.into_iter();
-    let mut next = || {
-        r.next()
-            .unwrap_or_else(|| Err(QcarError::Internal("runs".into())))
-    };
-    let (fp, fm, pp, pm) = (next()?, next()?, next()?, next()?);
+    // The tangent run beside the two plain ones: on two cores that hides the latter.
+    let (e, (fp, pp)) = rayon::join(
+        || map.evaluate_at(&z, &excitation(u)),
+        || rayon::join(|| shifted(4, d), || shifted(5, d)),
+    );
+    let (e, fp, pp) = (e?, fp?, pp?);
     Ok(Extended {
         g: e.g,
         dg: e.dg,
-        gf: std::array::from_fn(|c| (fp[c] - fm[c]) / (2.0 * d)),
-        gp: std::array::from_fn(|c| (pp[c] - pm[c]) / (2.0 * d)),
+        gf: std::array::from_fn(|c| (fp[c] - e.g[c]) / d),
+        gp: std::array::from_fn(|c| (pp[c] - e.g[c]) / d),
         psi: fold_test(&e.dg, borders),
         monodromy: e.monodromy,
     })
 }
 
-/// The gradient of the fold test in `u`, by forward differences (six tangent runs, in
-/// parallel).
-fn fold_gradient(map: &ScaledMap, borders: &Borders, u: &Vec6) -> Result<Vec6> {
-    let parts: Vec<Result<f64>> = (0..12)
+/// The gradient of the fold test in `u`, where `DG` is `dg`. With `M [v; psi] = e5` and
+/// `M^T w = e5` for the bordered matrix `M` of `DG`, `d psi = -w^T d(DG) v`: only `DG`'s
+/// derivative along `v` is needed. For the state that is one second derivative of the map, symmetric in its
+/// two directions (`d/de DG(z + e v)` applied to each unit vector), so the whole gradient
+/// takes three central differences of `DG` (six tangent runs, in parallel) instead of a
+/// difference of the test per coordinate; and it is the derivative of `psi` itself, which
+/// per-coordinate differences at the orbit's size (steps of 1e-3 at 100 m) are not.
+fn fold_gradient(map: &ScaledMap, borders: &Borders, u: &Vec6, dg: &Matrix) -> Result<Vec6> {
+    let m = bordered_dg(dg, borders);
+    let mut e5 = nalgebra::Vector5::zeros();
+    e5[4] = 1.0;
+    let singular = || QcarError::Integration("the fold test's matrix is singular".into());
+    let lu = m.lu();
+    let vg = lu.solve(&e5).ok_or_else(singular)?;
+    let w = m.transpose().lu().solve(&e5).ok_or_else(singular)?;
+    let v = nalgebra::Vector4::new(vg[0], vg[1], vg[2], vg[3]);
+    let w = nalgebra::Vector4::new(w[0], w[1], w[2], w[3]);
+    let size = z_of(u).iter().map(|c| c * c).sum::<f64>().sqrt().max(1e-2);
+    let v_norm = v.norm().max(1e-300);
+    // Steps: along v a relative 1e-6 of the orbit's size; 1e-6 in ln f and ln phi0.
+    let hz = GRADIENT_STEP * size / v_norm;
+    let shifts: [(Vec6, f64); 3] = [
+        (
+            Vec6::from_fn(|i, _| if i < 4 { v[i] * hz } else { 0.0 }),
+            hz,
+        ),
+        (
+            Vec6::from_fn(|i, _| if i == 4 { GRADIENT_STEP } else { 0.0 }),
+            GRADIENT_STEP,
+        ),
+        (
+            Vec6::from_fn(|i, _| if i == 5 { GRADIENT_STEP } else { 0.0 }),
+            GRADIENT_STEP,
+        ),
+    ];
+    let runs: Vec<Result<Matrix>> = (0..6)
         .into_par_iter()
         .map(|j| {
-            let k = j / 2;
-            let h = 1e-5 * u[k].abs().max(1e-2) * if j % 2 == 0 { 1.0 } else { -1.0 };
-            let mut v = *u;
-            v[k] += h;
-            let e = map.evaluate_at(&z_of(&v), &excitation(&v))?;
-            Ok(fold_test(&e.dg, borders) / (2.0 * h))
+            let (shift, _) = &shifts[j / 2];
+            let v = if j % 2 == 0 { u + shift } else { u - shift };
+            Ok(map.evaluate_at(&z_of(&v), &excitation(&v))?.dg)
         })
         .collect();
-    let mut g = Vec6::zeros();
-    for (j, p) in parts.into_iter().enumerate() {
-        g[j / 2] += p?;
-    }
-    Ok(g)
+    let mut runs = runs.into_iter();
+    let mut derivative = |h: f64| -> Result<Matrix4<f64>> {
+        let mut next = || {
+            runs.next()
+                .unwrap_or_else(|| Err(QcarError::Internal("fold gradient runs".into())))
+        };
+        let (plus, minus) = (next()?, next()?);
+        Ok(Matrix4::from_fn(|r, c| {
+            (plus[r][c] - minus[r][c]) / (2.0 * h)
+        }))
+    };
+    let along_v = derivative(1.0)?;
+    let along_f = derivative(GRADIENT_STEP)?;
+    let along_p = derivative(GRADIENT_STEP)?;
+    // d psi/dz_k = -w^T D2G(v, e_k); along_v holds D2G(v hz, .) * 2 hz / 2, i.e. hz times
+    // the directional second derivative, hence the division by hz.
+    let wz = -(w.transpose() * along_v) / hz;
+    Ok(Vec6::from_fn(|i, _| match i {
+        4 => -(w.transpose() * along_f * v)[0],
+        5 => -(w.transpose() * along_p * v)[0],
+        i => wz[i],
+    }))
 }
+
+/// Relative step of the fold test's gradient.
+const GRADIENT_STEP: f64 = 1e-6;
 
 /// The 5 x 6 Jacobian of the extended system with the bordering row `t`.
 fn bordered(x: &Extended, grad: &Vec6, t: &Vec6) -> Mat6 {
@@ -247,10 +300,13 @@ fn curve_tangent(x: &Extended, grad: &Vec6, previous: &Vec6) -> Result<Vec6> {
 
 struct CurvePoint {
     u: Vec6,
+    /// The exact tangent: from the fold test's gradient at the point.
     t: Vec6,
     monodromy: Matrix,
-    /// `DG` at the point, for the next borders.
-    dg: Matrix,
+    /// The borders for the next step: `DG`'s null vectors at the point.
+    borders: Borders,
+    /// The fold test's gradient at the point with those borders.
+    grad: Vec6,
     iterations: usize,
 }
 
@@ -263,18 +319,25 @@ enum Closing<'a> {
     Pinned(usize, f64),
 }
 
-/// Newton on the extended system and its closing equation; the fold test's gradient is
-/// taken once, at the prediction (a chord method in that row). `t` orients the tangent.
+/// Newton on the extended system and its closing equation. The fold test's row is a chord:
+/// `start_grad` (the gradient at the last point, with the same borders) or the gradient at
+/// the prediction, refreshed once where Newton is slow. `t` orients the tangent. The
+/// converged point's tangent comes from the exact gradient there: a chord gradient tilts
+/// it by the step, and near sharp turns of the curve that tilt is as large as the turn.
 fn correct(
     map: &ScaledMap,
     borders: &Borders,
     predicted: &Vec6,
     t: &Vec6,
     closing: Closing,
+    start_grad: Option<&Vec6>,
 ) -> Result<CurvePoint> {
     let mut u = *predicted;
     let first = extended(map, borders, &u)?;
-    let mut grad = fold_gradient(map, borders, &u)?;
+    let mut grad = match start_grad {
+        Some(g) => *g,
+        None => fold_gradient(map, borders, &u, &first.dg)?,
+    };
     let row = match closing {
         Closing::Arclength(t) => *t,
         Closing::Pinned(k, _) => Vec6::from_fn(|i, _| if i == k { 1.0 } else { 0.0 }),
@@ -294,15 +357,20 @@ fn correct(
         let at_floor = iteration >= 2
             && last_step <= 1e-6 * scale
             && (last_step > 0.3 * previous_step || x.psi.signum() != previous_psi.signum());
-        let settled = x.psi.abs() <= 1e-11 || last_step <= 1e-9 * scale || at_floor;
+        // (An absolute bound on the test would depend on its scale, which the borders set:
+        // its Newton step, `psi / |grad psi|`, is the distance that counts.)
+        let settled =
+            x.psi.abs() <= 1e-10 * scale * grad.norm() || last_step <= 1e-9 * scale || at_floor;
         previous_psi = x.psi;
         if iteration > 0 && g_norm <= 1e-11 * size && settled {
-            let t_new = curve_tangent(&x, &grad, t)?;
+            let borders = Borders::of(&x.dg);
+            let grad = fold_gradient(map, &borders, &u, &x.dg)?;
             return Ok(CurvePoint {
                 u,
-                t: t_new,
+                t: curve_tangent(&x, &grad, t)?,
                 monodromy: x.monodromy,
-                dg: x.dg,
+                borders,
+                grad,
                 iterations: iteration,
             });
         }
@@ -328,7 +396,7 @@ fn correct(
         x = extended(map, borders, &u)?;
         // A slow chord: the gradient from the prediction is too far off; refresh it once.
         if iteration == 2 {
-            grad = fold_gradient(map, borders, &u)?;
+            grad = fold_gradient(map, borders, &u, &x.dg)?;
         }
     }
     Err(QcarError::Integration(
@@ -363,15 +431,21 @@ fn trace(
     // The first tangent: downwards in phi0.
     let mut t = Vec6::zeros();
     t[5] = -1.0;
-    let mut borders = Borders::of(&map.evaluate_at(&z_of(&u), &excitation(&u))?.dg);
+    let borders = Borders::of(&map.evaluate_at(&z_of(&u), &excitation(&u))?.dg);
     let x = extended(&map, &borders, &u)?;
-    let grad = fold_gradient(&map, &borders, &u)?;
+    let grad = fold_gradient(&map, &borders, &u, &x.dg)?;
     t = curve_tangent(&x, &grad, &t)?;
     if t[5] > 0.0 {
         t = -t;
     }
-    let mut here = correct(&map, &borders, &u, &t, Closing::Pinned(5, u[5]))?;
-    borders = Borders::of(&here.dg);
+    let mut here = correct(
+        &map,
+        &borders,
+        &u,
+        &t,
+        Closing::Pinned(5, u[5]),
+        Some(&grad),
+    )?;
     u = here.u;
     let mut points = vec![map.point_at(&z_of(&u), &excitation(&u), &here.monodromy)];
     let mut cusps = Vec::new();
@@ -386,16 +460,17 @@ fn trace(
         // The arclength weighs the scaled state by its own size: where the orbits grow to
         // a hundred times phi0, their change would otherwise swamp that of (f, phi0) and
         // keep the steps tiny in the parameters.
-        let w = weights(&here.u);
+        let w = arclength_weights(&here.u);
         let weighted = |v: &Vec6| v.component_mul(&w).norm();
         let dir = here.t / weighted(&here.t);
         let row = dir.component_mul(&w).component_mul(&w);
         let next = match correct(
             &map,
-            &borders,
+            &here.borders,
             &(here.u + dir * ds),
             &here.t,
             Closing::Arclength(&row),
+            None,
         ) {
             Ok(c)
                 if weighted(&(c.u - here.u)) <= 3.0 * ds && unit_dot(&c.t, &here.t, &w) > 0.95 =>
@@ -414,7 +489,7 @@ fn trace(
         // A cusp: the amplitude turns from falling to rising along the curve.
         if here.t[5] < 0.0
             && next.t[5] >= 0.0
-            && let Ok(c) = locate_cusp(&map, &borders, &here, (&dir, &row), ds)
+            && let Ok(c) = locate_cusp(&map, (&here, &next), (&dir, &row), ds)
         {
             cusps.push(map.point_at(&z_of(&c.u), &excitation(&c.u), &c.monodromy));
         }
@@ -433,9 +508,14 @@ fn trace(
             if let Some((k, value)) = edge {
                 let w = (value - here.u[k]) / (next.u[k] - here.u[k]);
                 let guess = here.u + (next.u - here.u) * w;
-                if let Ok(last) =
-                    correct(&map, &borders, &guess, &here.t, Closing::Pinned(k, value))
-                {
+                if let Ok(last) = correct(
+                    &map,
+                    &here.borders,
+                    &guess,
+                    &here.t,
+                    Closing::Pinned(k, value),
+                    Some(&here.grad),
+                ) {
                     points.push(map.point_at(
                         &z_of(&last.u),
                         &excitation(&last.u),
@@ -454,84 +534,50 @@ fn trace(
         if needed > n || wanted < n / 2 {
             n = wanted;
             map = map_with(n);
-            borders = Borders::of(&next.dg);
             here = correct(
                 &map,
-                &borders,
+                &next.borders,
                 &next.u,
                 &next.t,
                 Closing::Arclength(&next.t),
+                None,
             )?;
-            borders = Borders::of(&here.dg);
             points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
             continue;
         }
-        let straight = unit_dot(&next.t, &here.t, &w) > 0.998;
-        // (Four or five iterations are the norm where the fold test converges at its
-        // rounding floor, at very large amplitude: the step still grows there, slowly.)
-        ds = match (next.iterations, straight) {
-            (0..=3, true) => (ds * 1.4).min(0.3),
-            (4..=5, true) => (ds * 1.15).min(0.3),
-            (0..=5, _) => ds,
-            _ => ds * 0.6,
-        };
-        if !straight {
-            ds *= 0.7;
-        }
-        borders = Borders::of(&next.dg);
+        // Four or five iterations are the norm where the fold test converges at its
+        // rounding floor, at very large amplitude: the step still grows there, slowly.
+        ds = next_step(ds, unit_dot(&next.t, &here.t, &w), next.iterations, 3, 0.3);
         here = next;
         points.push(point);
     }
     Ok(FoldCurve { points, cusps, end })
 }
 
-/// The amplitude component of the curve's tangent at a converged point, from the fold
-/// test's gradient there (the corrector's chord gradient, taken at the prediction, tilts
-/// the tangent by the step, which near the cusp shifts its zero).
-fn amplitude_slope(map: &ScaledMap, borders: &Borders, p: &CurvePoint) -> Result<f64> {
-    let x = extended(map, borders, &p.u)?;
-    let grad = fold_gradient(map, borders, &p.u)?;
-    Ok(curve_tangent(&x, &grad, &p.t)?[5])
-}
-
-/// The arclength weights at `u`: 1 for ln f and ln phi0, `1 / max(1, |z|)` for the scaled
-/// state (so that its relative change counts, not its absolute one).
-fn weights(u: &Vec6) -> Vec6 {
-    let z = z_of(u).iter().map(|v| v * v).sum::<f64>().sqrt();
-    let wz = 1.0 / z.max(1.0);
-    Vec6::from_fn(|i, _| if i < 4 { wz } else { 1.0 })
-}
-
-/// The cosine of the angle between two tangents in the weighted norm.
-fn unit_dot(a: &Vec6, b: &Vec6, w: &Vec6) -> f64 {
-    let (a, b) = (a.component_mul(w), b.component_mul(w));
-    a.dot(&b) / (a.norm() * b.norm()).max(1e-300)
-}
-
 /// The cusp between `here` and the point `ds` further: where the amplitude component of
 /// the curve's tangent vanishes, by the Illinois variant of regula falsi on the step.
 fn locate_cusp(
     map: &ScaledMap,
-    borders: &Borders,
-    here: &CurvePoint,
+    (here, next): (&CurvePoint, &CurvePoint),
     (dir, row): (&Vec6, &Vec6),
     ds: f64,
 ) -> Result<CurvePoint> {
     let at = |s: f64| {
         correct(
             map,
-            borders,
+            &here.borders,
             &(here.u + dir * s),
             &here.t,
             Closing::Arclength(row),
+            Some(&here.grad),
         )
     };
-    let (mut a, mut fa) = (0.0, amplitude_slope(map, borders, here)?);
-    let mut right = at(ds)?;
-    let (mut b, mut fb) = (ds, amplitude_slope(map, borders, &right)?);
+    let (mut a, mut fa) = (0.0, here.t[5]);
+    let (mut b, mut fb) = (ds, next.t[5]);
     if fa.signum() == fb.signum() {
-        return Ok(right);
+        return Err(QcarError::Integration("no cusp in the step".into()));
     }
+    let mut right = at(ds)?;
     let mut side = 0;
     for _ in 0..60 {
         let s = (a * fb - b * fa) / (fb - fa);
@@ -541,7 +587,7 @@ fn locate_cusp(
             0.5 * (a + b)
         };
         let c = at(s)?;
-        let fc = amplitude_slope(map, borders, &c)?;
+        let fc = c.t[5];
         if fc.signum() == fa.signum() {
             (a, fa) = (s, fc);
             if side == -1 {
