@@ -664,3 +664,56 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
         curves,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The gradient from `DG`'s derivative along the null vector against central
+    /// differences of the fold test itself, coordinate by coordinate, at an orbit of the
+    /// upper body branch at 1 m (1.5 Hz, where per-coordinate differences are still good:
+    /// the orbits are 40 times smaller than at 2 m). Seen: 2.6e-9 of the gradient's norm.
+    #[test]
+    fn the_fold_gradient_is_the_derivative_of_the_fold_test() {
+        let vehicle = VehicleParams::default();
+        let map = ScaledMap::with(&vehicle, Parameter::Frequency { phi0: 1.0 }, 1200, 1);
+        let exc = Excitation { f: 1.5, phi0: 1.0 };
+        let orbit = crate::studies::orbit::find_orbit(&crate::studies::orbit::OrbitSpec {
+            vehicle,
+            excitation: exc,
+            period: 1,
+            y0: None,
+            steps_per_period: Some(1200),
+        })
+        .unwrap();
+        let z = map.to_scaled_at(&orbit.fixed_point, &exc);
+        let u = Vec6::from_fn(|i, _| match i {
+            4 => exc.f.ln(),
+            5 => exc.phi0.ln(),
+            i => z[i],
+        });
+        let dg = map.evaluate_at(&z, &exc).unwrap().dg;
+        let borders = Borders::of(&dg);
+        let grad = fold_gradient(&map, &borders, &u, &dg).unwrap();
+        let psi_at = |v: &Vec6| {
+            fold_test(
+                &map.evaluate_at(&z_of(v), &excitation(v)).unwrap().dg,
+                &borders,
+            )
+        };
+        for k in 0..6 {
+            let h = 1e-5 * u[k].abs().max(1e-1);
+            let mut plus = u;
+            let mut minus = u;
+            plus[k] += h;
+            minus[k] -= h;
+            let fd = (psi_at(&plus) - psi_at(&minus)) / (2.0 * h);
+            let err = (fd - grad[k]).abs() / grad.norm();
+            assert!(
+                err <= 1e-7,
+                "component {k}: {} against {fd} ({err:e})",
+                grad[k]
+            );
+        }
+    }
+}
