@@ -37,6 +37,18 @@ pub enum QcarError {
         source: std::io::Error,
     },
 
+    /// An output target cannot be written (refused before work starts, or at writing when
+    /// it changed since).
+    #[error("{origin} {path}: {reason}")]
+    Output {
+        /// Who asked for it (a flag, or `output`).
+        origin: String,
+        /// The target.
+        path: PathBuf,
+        /// Why not.
+        reason: String,
+    },
+
     /// Writing CSV failed.
     #[error("writing CSV {path}: {source}")]
     Csv {
@@ -146,6 +158,17 @@ pub enum QcarError {
     },
 }
 
+/// A number as an error message shows it: shortest round-trip text, scientific outside
+/// `1e-4..1e15` (`1e-320`, not three hundred zeros).
+pub fn number(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e15).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 impl QcarError {
     /// Shorthand for [`QcarError::InvalidParameter`].
     pub fn invalid(
@@ -167,6 +190,7 @@ impl QcarError {
             QcarError::InvalidParameter { .. }
                 | QcarError::Config { .. }
                 | QcarError::Shard { .. }
+                | QcarError::Output { .. }
                 | QcarError::UnsupportedSimd { .. }
         )
     }

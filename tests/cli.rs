@@ -312,14 +312,19 @@ fn simulate_rejects_bad_input_before_writing() {
 
 #[test]
 fn failed_run_leaves_no_partial_file() {
-    // The output folder does not exist: nothing can be written, and nothing is.
+    // The output folder does not exist: nothing can be written, and nothing is; that is
+    // bad input, found before any work.
     let dir = tempfile::tempdir().unwrap();
     let o = qcar(
         &["simulate", "--periods", "2", "--out", "missing/x.csv"],
         dir.path(),
     );
-    assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("missing/x.csv"), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--out missing/x.csv: the directory missing does not exist"),
+        "{}",
+        stderr(&o)
+    );
     assert!(files(dir.path()).is_empty());
 }
 

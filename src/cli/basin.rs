@@ -94,7 +94,7 @@ pub struct BasinArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
-    /// Output prefix (several files): <prefix>_pixels.csv, <prefix>_attractors.csv and the
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_pixels.csv, <prefix>_attractors.csv and the
     /// raster <prefix>.png (or the shard file <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "basin")]
     pub out: PathBuf,
@@ -155,6 +155,12 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
     }
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "basin"))?;
     let files = BasinFiles::new(&args.out, figures.map(|f| f.path("")));
+    super::not_stdout("--out", &args.out)?;
+    if args.shard.is_some() {
+        super::check_outputs([("--out", shard_path(&args.out, shard))])?;
+    } else {
+        super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
+    }
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
     let bar = StudyBar::new(out, pixels.len() as u64);

@@ -55,7 +55,7 @@ pub struct ContinueArgs {
     /// Plot the branch over the points of this sweep CSV (from `qcar sweep`).
     #[arg(long, value_name = "SWEEP.csv")]
     pub over: Option<PathBuf>,
-    /// Output prefix (several files): <prefix>_branch.csv, <prefix>_events.csv and the
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_branch.csv, <prefix>_events.csv and the
     /// plot <prefix>.png.
     #[arg(long, value_name = "PREFIX", default_value = "continue")]
     pub out: PathBuf,
@@ -139,6 +139,17 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
         Some(path) => read_sweep_points(path)?,
         None => Vec::new(),
     };
+    super::not_stdout("--out", &args.out)?;
+    let branch_path = prefixed(&args.out, "continue", "_branch.csv");
+    let events_path = prefixed(&args.out, "continue", "_events.csv");
+    super::check_outputs(
+        [
+            ("--out", branch_path.clone()),
+            ("--out", events_path.clone()),
+        ]
+        .into_iter()
+        .chain(super::plot_outputs(figures.as_ref(), &[""])),
+    )?;
     let start = std::time::Instant::now();
     let branch = with_flags(&FLAGS, || continue_branch(&spec))?;
     let seconds = start.elapsed().as_secs_f64();
@@ -150,16 +161,8 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     }
     out.say(format!("continued in {seconds:.2} s"));
     let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), None);
-    let b = write_branch(
-        &prefixed(&args.out, "continue", "_branch.csv"),
-        &branch,
-        &meta,
-    )?;
-    let e = write_events(
-        &prefixed(&args.out, "continue", "_events.csv"),
-        &branch,
-        &meta,
-    )?;
+    let b = write_branch(&branch_path, &branch, &meta)?;
+    let e = write_events(&events_path, &branch, &meta)?;
     out.say(format!("wrote {}", b.display()));
     out.say(format!("wrote {}", e.display()));
     if let Some(fig) = figures {

@@ -90,6 +90,10 @@ fn reason_text(reason: &Reason, choice: BackendArg) -> String {
     }
 }
 
+/// Most worker threads per core `--threads` accepts: the kernel is compute-bound, so more
+/// than a few per core only add start-up time (5000 threads took 30 s).
+const MAX_THREADS_PER_CORE: usize = 4;
+
 impl EngineArgs {
     /// The precision asked for.
     pub fn precision(&self) -> Precision {
@@ -98,8 +102,20 @@ impl EngineArgs {
 
     /// Checks the engine options without opening anything.
     pub fn validate(&self) -> Result<()> {
-        if let Some(0) = self.threads {
-            return Err(QcarError::invalid("--threads", 0, ">= 1"));
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let most = MAX_THREADS_PER_CORE * cores;
+        match self.threads {
+            Some(0) => return Err(QcarError::invalid("--threads", 0, ">= 1")),
+            Some(t) if t > most => {
+                return Err(QcarError::invalid(
+                    "--threads",
+                    t,
+                    format!(
+                        "<= {most} ({MAX_THREADS_PER_CORE} per core on this machine's {cores}; more only cost start-up time)"
+                    ),
+                ));
+            }
+            _ => {}
         }
         Ok(())
     }

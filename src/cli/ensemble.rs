@@ -53,10 +53,11 @@ pub struct EnsembleArgs {
     #[arg(long, value_name = "N")]
     pub steps_per_period: Option<u64>,
     /// Output file (one file): one row per member, member,f_hz,phi0_m,status, the minima
-    /// and maxima, the final state.
+    /// and maxima, the final state (`-`: standard output, the summary then on stderr).
     #[arg(long, value_name = "FILE.csv", default_value = "ensemble.csv")]
     pub out: PathBuf,
-    /// Also write the kept stroboscopic points: member,k,x1_m,v1_m_s,x2_m,v2_m_s.
+    /// Also write the kept stroboscopic points: member,k,x1_m,v1_m_s,x2_m,v2_m_s (`-`:
+    /// standard output).
     #[arg(long, value_name = "FILE.csv")]
     pub strobe_out: Option<PathBuf>,
     /// Carry the monodromy of the last period and write its eigenvalues per member
@@ -95,6 +96,13 @@ const FLAGS: [(&str, &str); 11] = [
 
 /// Runs `qcar ensemble`.
 pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
+    let out = &out.with_stdout_taken(
+        crate::output::is_stdout(&args.out)
+            || args
+                .strobe_out
+                .as_deref()
+                .is_some_and(crate::output::is_stdout),
+    );
     let (ens, config) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, false);
@@ -135,6 +143,10 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
     })?;
     let plan = with_flags(&FLAGS, || Plan::new(&ens, &config))?;
     let total_work = plan.member_steps();
+    super::check_outputs(
+        std::iter::once(("--out", args.out.clone()))
+            .chain(args.strobe_out.iter().map(|p| ("--strobe-out", p.clone()))),
+    )?;
 
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

@@ -34,7 +34,7 @@ pub struct FoldsArgs {
     /// Most points per curve.
     #[arg(long, value_name = "P", default_value_t = 5000)]
     pub max_points: usize,
-    /// Output prefix (several files): <prefix>_curves.csv, <prefix>_cusps.csv and the plot
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_curves.csv, <prefix>_cusps.csv and the plot
     /// <prefix>.png.
     #[arg(long, value_name = "PREFIX", default_value = "folds")]
     pub out: PathBuf,
@@ -65,6 +65,17 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         Ok(spec)
     })?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "folds"))?;
+    super::not_stdout("--out", &args.out)?;
+    let curves_path = prefixed(&args.out, "folds", "_curves.csv");
+    let cusps_path = prefixed(&args.out, "folds", "_cusps.csv");
+    super::check_outputs(
+        [
+            ("--out", curves_path.clone()),
+            ("--out", cusps_path.clone()),
+        ]
+        .into_iter()
+        .chain(super::plot_outputs(figures.as_ref(), &[""])),
+    )?;
     let start = std::time::Instant::now();
     let folds = with_flags(&FLAGS, || fold_curves(&spec))?;
     let seconds = start.elapsed().as_secs_f64();
@@ -112,8 +123,8 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
     }
     out.say(format!("traced in {seconds:.2} s"));
     let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), None);
-    let c = write_curves(&prefixed(&args.out, "folds", "_curves.csv"), &folds, &meta)?;
-    let k = write_cusps(&prefixed(&args.out, "folds", "_cusps.csv"), &folds, &meta)?;
+    let c = write_curves(&curves_path, &folds, &meta)?;
+    let k = write_cusps(&cusps_path, &folds, &meta)?;
     out.say(format!("wrote {}", c.display()));
     out.say(format!("wrote {}", k.display()));
     if let Some(fig) = figures {

@@ -8,7 +8,7 @@ use super::engine::{EngineArgs, StudyBar, provenance};
 use super::flags::with_flags;
 use super::study::{IcArgs, PlotArgs, SteadyArgs};
 use super::{Console, Scale, VehicleArgs};
-use crate::error::Result;
+use crate::error::{QcarError, Result};
 use crate::output::folds::read_fold_curves;
 use crate::output::map::{MapFiles, write_map};
 use crate::output::shard::{ShardId, shard_path, write_shard};
@@ -69,7 +69,7 @@ pub struct MapArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
-    /// Output prefix (several files): <prefix>_cells.csv, <prefix>_attractors.csv and the
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_cells.csv, <prefix>_attractors.csv and the
     /// heatmaps <prefix>_attractors.png, _transmissibility_x1, _transmissibility_x2,
     /// _period (or the shard file <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "map")]
@@ -158,10 +158,28 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || spec_of(args))?;
     let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let cells = spec.shard_cells(shard.index, shard.count);
+    let most = crate::ensemble::MAX_AXIS_POINTS;
+    if cells.len().saturating_mul(spec.ics) > most {
+        return Err(QcarError::invalid(
+            "--shard",
+            format!("{}/{}", shard.index, shard.count),
+            format!(
+                "a run of at most {most} members: {} cells x {} initial states here (use more shards)",
+                cells.len(),
+                spec.ics
+            ),
+        ));
+    }
     let mut files = MapFiles::new(
         &args.out,
         with_flags(&FLAGS, || args.plot.figures(&args.out, "map"))?,
     );
+    super::not_stdout("--out", &args.out)?;
+    if args.shard.is_some() {
+        super::check_outputs([("--out", shard_path(&args.out, shard))])?;
+    } else {
+        super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
+    }
     if let Some(path) = &args.folds {
         files.fold_curves = read_fold_curves(path)?;
     }

@@ -52,9 +52,12 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(study.clone()));
+    super::not_stdout("--out", &prefix)?;
     let figures = args.plot.figures(&prefix, &study)?;
     match study.as_str() {
         "map" => {
+            let files = MapFiles::new(&prefix, figures);
+            super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
             let (spec, engines, cells) = merge_shards::<Cell>(&args.shards, "map")?;
             let spec: MapSpec = serde_json::from_value(spec).map_err(spec_err)?;
             out.say(format!(
@@ -63,7 +66,6 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
                 cells.len()
             ));
             super::map::report(&cells, out);
-            let files = MapFiles::new(&prefix, figures);
             let mut meta = provenance(
                 Some(&spec.vehicle),
                 None,
@@ -80,6 +82,8 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
             }
         }
         "basin" => {
+            let files = BasinFiles::new(&prefix, figures.map(|f| f.path("")));
+            super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
             let (spec, engines, pixels) = merge_shards::<Pixel>(&args.shards, "basin")?;
             let spec: BasinSpec = serde_json::from_value(spec).map_err(spec_err)?;
             out.say(format!(
@@ -87,7 +91,6 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
                 args.shards.len(),
                 pixels.len()
             ));
-            let files = BasinFiles::new(&prefix, figures.map(|f| f.path("")));
             let basin = label_basin(&spec, pixels);
             let mut meta = provenance(
                 Some(&spec.vehicle),

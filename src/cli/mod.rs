@@ -124,12 +124,29 @@ impl VehicleArgs {
 #[derive(Debug, Clone, Copy)]
 pub struct Console {
     quiet: bool,
+    /// A CSV goes to stdout (`--out -`): the summary goes to stderr instead.
+    stdout_taken: bool,
 }
+
+/// The first failure to write the summary to stdout other than a closed pipe (a full
+/// disk): the run then fails with it, as coreutils do, instead of losing lines silently.
+static STDOUT_FAILURE: std::sync::Mutex<Option<std::io::ErrorKind>> = std::sync::Mutex::new(None);
 
 impl Console {
     /// A console that prints unless `quiet`.
     pub fn new(quiet: bool) -> Self {
-        Console { quiet }
+        Console {
+            quiet,
+            stdout_taken: false,
+        }
+    }
+
+    /// The same console for a run that writes its CSV to stdout when `taken`.
+    pub fn with_stdout_taken(self, taken: bool) -> Self {
+        Console {
+            stdout_taken: self.stdout_taken || taken,
+            ..self
+        }
     }
 
     /// Whether it prints.
@@ -140,9 +157,16 @@ impl Console {
     /// A line of the summary (stdout). A closed pipe (`qcar ... | head`) is not an error:
     /// the reader has what it wanted.
     pub fn say(&self, line: impl Display) {
-        if !self.quiet {
+        if self.stdout_taken {
+            self.note(line);
+        } else if !self.quiet {
             use std::io::Write as _;
-            let _ = writeln!(std::io::stdout().lock(), "{line}");
+            if let Err(e) = writeln!(std::io::stdout().lock(), "{line}")
+                && e.kind() != std::io::ErrorKind::BrokenPipe
+                && let Ok(mut first) = STDOUT_FAILURE.lock()
+            {
+                first.get_or_insert(e.kind());
+            }
         }
     }
 
@@ -174,6 +198,23 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Merge(a) => merge::merge(&a, &out),
         Command::Devices(a) => devices::devices(&a, &out),
         Command::Bench(a) => bench::bench(&a, &out),
+    }?;
+    use std::io::Write as _;
+    let flushed = std::io::stdout().flush();
+    let failed = STDOUT_FAILURE
+        .lock()
+        .ok()
+        .and_then(|f| *f)
+        .or(match flushed {
+            Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Some(e.kind()),
+            _ => None,
+        });
+    match failed {
+        Some(kind) => Err(QcarError::Io {
+            path: PathBuf::from("standard output"),
+            source: kind.into(),
+        }),
+        None => Ok(()),
     }
 }
 
@@ -255,6 +296,64 @@ pub(crate) fn step_rule(steps_per_period: Option<u64>) -> Result<crate::ensemble
         )?),
         None => StepRule::default(),
     })
+}
+
+/// Checks a command's outputs before any work starts (see [`crate::output::target`]):
+/// `(flag, path)` pairs, each CSV with its provenance sidecar (`NAME.meta.json`).
+pub(crate) fn check_outputs<'a>(
+    outputs: impl IntoIterator<Item = (&'a str, PathBuf)>,
+) -> Result<()> {
+    use crate::output::{Provenance, Target};
+    let mut targets = Vec::new();
+    let mut to_stdout: Option<&str> = None;
+    for (flag, path) in outputs {
+        if crate::output::is_stdout(&path) {
+            if let Some(first) = to_stdout {
+                return Err(QcarError::invalid(
+                    flag,
+                    "-",
+                    format!("a file: {first} already writes to standard output"),
+                ));
+            }
+            to_stdout = Some(flag);
+            continue;
+        }
+        let csv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+        if csv {
+            let sidecar = Provenance::sidecar(&path);
+            targets.push(Target::new(flag, path));
+            targets.push(Target::new(format!("{flag} (its sidecar)"), sidecar));
+        } else {
+            targets.push(Target::new(flag, path));
+        }
+    }
+    crate::output::check_targets(&targets)
+}
+
+/// Refuses `-` (standard output) as the prefix of a study that writes several files.
+pub(crate) fn not_stdout(flag: &str, prefix: &std::path::Path) -> Result<()> {
+    if crate::output::is_stdout(prefix) {
+        Err(QcarError::invalid(
+            flag,
+            "-",
+            "a file prefix: standard output takes the CSV of a one-file command (ensemble, simulate, orbit, bench --csv), and this one writes several files",
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// The figures' files with these suffixes, as `check_outputs` takes them (none without
+/// figures).
+pub(crate) fn plot_outputs(
+    figures: Option<&crate::output::plot::Figures>,
+    suffixes: &[&str],
+) -> Vec<(&'static str, PathBuf)> {
+    figures
+        .map(|f| suffixes.iter().map(|s| ("--plot", f.path(s))).collect())
+        .unwrap_or_default()
 }
 
 /// Checks that every component of an initial state is finite.

@@ -33,7 +33,8 @@ pub struct OrbitArgs {
     /// fastest mode of the orbit's tangent stiffness).
     #[arg(long, value_name = "N")]
     pub steps_per_period: Option<u64>,
-    /// Output file (one file, one row): the fixed point, amplitudes and multipliers.
+    /// Output file (one file, one row): the fixed point, amplitudes and multipliers (`-`:
+    /// standard output).
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
     #[command(flatten)]
@@ -50,6 +51,7 @@ const FLAGS: [(&str, &str); 5] = [
 
 /// Runs `qcar orbit`.
 pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
+    let out = &out.with_stdout_taken(args.out.as_deref().is_some_and(crate::output::is_stdout));
     let spec = with_flags(&FLAGS, || {
         let spec = OrbitSpec {
             vehicle: args.vehicle.resolve()?,
@@ -67,6 +69,7 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
         spec.validate()?;
         Ok(spec)
     })?;
+    super::check_outputs(args.out.iter().map(|p| ("--out", p.clone())))?;
     let o = with_flags(&FLAGS, || find_orbit(&spec))?;
     let y = o.fixed_point;
     out.say(format!(

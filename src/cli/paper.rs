@@ -51,6 +51,14 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
     })?;
     // Figures are named fig2_transmission_x1.png, ... in the folder unless --plot says.
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out.join("fig"), "fig"))?;
+    super::not_stdout("--out", &args.out)?;
+    crate::output::target::check_folder("--out", &args.out)?;
+    if let Some(f) = &figures {
+        crate::output::target::check_folder(
+            "--plot",
+            crate::output::target::parent_of(&f.path("")),
+        )?;
+    }
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
     let start = std::time::Instant::now();

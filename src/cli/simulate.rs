@@ -55,10 +55,12 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "TOL", default_value = "1e-12")]
     pub rtol: f64,
     /// Output file (one file), the trajectory:
-    /// t_s,x1_m,v1_m_s,x2_m,v2_m_s,phi_m,travel_m,tyre_force_n,body_acc_m_s2.
+    /// t_s,x1_m,v1_m_s,x2_m,v2_m_s,phi_m,travel_m,tyre_force_n,body_acc_m_s2 (`-`: standard
+    /// output, the summary then on stderr).
     #[arg(long, value_name = "FILE.csv", default_value = "simulate.csv")]
     pub out: PathBuf,
-    /// Also write the stroboscopic points: k,x1_m,v1_m_s,x2_m,v2_m_s (y at t = kT).
+    /// Also write the stroboscopic points: k,x1_m,v1_m_s,x2_m,v2_m_s (y at t = kT; `-`:
+    /// standard output).
     #[arg(long, value_name = "FILE.csv")]
     pub strobe_out: Option<PathBuf>,
     /// Largest stroboscopic period tried, in forcing periods.
@@ -89,6 +91,13 @@ const FLAGS: [(&str, &str); 10] = [
 
 /// Runs `qcar simulate`.
 pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
+    let out = &out.with_stdout_taken(
+        crate::output::is_stdout(&args.out)
+            || args
+                .strobe_out
+                .as_deref()
+                .is_some_and(crate::output::is_stdout),
+    );
     // Everything is checked before any file is touched.
     let (params, exc, n) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
@@ -122,6 +131,10 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         };
         Ok((params, exc, n))
     })?;
+    super::check_outputs(
+        std::iter::once(("--out", args.out.clone()))
+            .chain(args.strobe_out.iter().map(|p| ("--strobe-out", p.clone()))),
+    )?;
     let meta = provenance(
         Some(&params),
         None,

@@ -51,7 +51,7 @@ pub struct StrobeArgs {
     /// Periods of the first member's time series plot.
     #[arg(long, value_name = "P", default_value_t = 20)]
     pub time_periods: u64,
-    /// Output prefix (several files): <prefix>.csv and the plots <prefix>_x1v1.png,
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>.csv and the plots <prefix>_x1v1.png,
     /// _x2v2, _time_x1 and _time_x2.
     #[arg(long, value_name = "PREFIX", default_value = "strobe")]
     pub out: PathBuf,
@@ -96,6 +96,18 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
             ));
         }
         validate_count("p_max", args.p_max as u64, 1)?;
+        // Detection compares the last 4 p_max points: a bound keeps that window (and the
+        // search over periods) finite; u64::MAX used to hang.
+        if args.p_max > MAX_STROBE_KEEP / 4 {
+            return Err(QcarError::invalid(
+                "p_max",
+                args.p_max,
+                format!(
+                    "<= {} (period detection keeps the last 4 p_max points)",
+                    MAX_STROBE_KEEP / 4
+                ),
+            ));
+        }
         validate_count("time_periods", args.time_periods, 1)?;
         validate_tolerance("transient_tol", args.transient_tol)?;
         if args.skip as u64 > args.periods {
@@ -137,6 +149,14 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         Ok((spec, n))
     })?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "strobe"))?;
+    super::not_stdout("--out", &args.out)?;
+    let csv_path = prefixed(&args.out, "strobe", ".csv");
+    super::check_outputs(
+        std::iter::once(("--out", csv_path.clone())).chain(super::plot_outputs(
+            figures.as_ref(),
+            &["_x1v1", "_x2v2", "_time_x1", "_time_x2"],
+        )),
+    )?;
 
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
@@ -147,12 +167,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         Some(spec.precision),
         None,
     );
-    let csv = strobe_csv(
-        &prefixed(&args.out, "strobe", ".csv"),
-        &members,
-        args.skip,
-        &meta,
-    )?;
+    let csv = strobe_csv(&csv_path, &members, args.skip, &meta)?;
     let mut plots = Vec::new();
     if let Some(fig) = &figures {
         let title = |plane: &str| {

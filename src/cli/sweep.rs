@@ -61,7 +61,7 @@ pub struct SweepArgs {
     /// Also run K initial conditions at every frequency and report every attractor found.
     #[arg(long, value_name = "K", default_value_t = 0, alias = "multistart")]
     pub ics: usize,
-    /// Output prefix (several files): <prefix>.csv (one row per steady state) and
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>.csv (one row per steady state) and
     /// <prefix>_jumps.csv; a trailing .csv is dropped.
     #[arg(long, value_name = "PREFIX", default_value = "sweep")]
     pub out: PathBuf,
@@ -115,6 +115,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         args.engine.validate()?;
         Ok(spec)
     })?;
+    super::not_stdout("--out", &args.out)?;
     let prefix = prefix_of(&args.out);
     let csv_path = prefixed(&prefix, "sweep", ".csv");
     let jumps_path = args
@@ -122,6 +123,11 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         .clone()
         .unwrap_or_else(|| prefixed(&prefix, "sweep", "_jumps.csv"));
     let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "sweep"))?;
+    super::check_outputs(
+        [("--out", csv_path.clone()), ("--out", jumps_path.clone())]
+            .into_iter()
+            .chain(super::plot_outputs(figures.as_ref(), &[""])),
+    )?;
 
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

@@ -3,6 +3,11 @@
 
 use crate::error::{QcarError, Result};
 
+/// Most values on one axis: 2^28 members at some 250 bytes of host memory each are
+/// 64 GiB already, and a count beyond `usize`'s range must be an error, not an
+/// allocation abort.
+pub const MAX_AXIS_POINTS: usize = 1 << 28;
+
 /// `n` values from `lo` to `hi`, evenly or log-spaced (ends included, exactly). `name`
 /// names the axis (errors speak of `NAME_min`, `NAME_max`) and `count` its number of
 /// values.
@@ -15,6 +20,15 @@ pub fn axis(name: &str, count: &str, lo: f64, hi: f64, n: usize, log: bool) -> R
     }
     if n == 0 {
         return Err(QcarError::invalid(count, n, ">= 1"));
+    }
+    if n > MAX_AXIS_POINTS {
+        return Err(QcarError::invalid(
+            count,
+            n,
+            format!(
+                "<= {MAX_AXIS_POINTS} (2^28: the members alone would need more than 64 GiB; split a larger run into shards)"
+            ),
+        ));
     }
     if n > 1 && hi <= lo {
         return Err(QcarError::invalid(

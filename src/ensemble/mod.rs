@@ -11,7 +11,7 @@ mod axis;
 mod plan;
 mod result;
 
-pub use axis::{axis, frequency_grid};
+pub use axis::{MAX_AXIS_POINTS, axis, frequency_grid};
 pub use plan::{Capabilities, Plan, VehicleConstants};
 pub(crate) use result::finish_member;
 pub use result::{EnsembleResult, MemberOutcome, TangentResults};

@@ -122,6 +122,42 @@ impl VehicleParams {
                 ));
             }
         }
+        // Every coefficient of the equations of motion must be a finite number: a
+        // subnormal mass (1e-320 kg) passes `> 0` but makes `k_s / m_body` infinite, and
+        // the modes, the step count and the runs then never end.
+        for (num_name, num, den_name, den) in [
+            ("k_s", self.k_s, "m_body", self.m_body),
+            ("b_s", self.b_s, "m_body", self.m_body),
+            ("e_s", self.e_s, "m_body", self.m_body),
+            ("k_s", self.k_s, "m_wheel", self.m_wheel),
+            ("k_t", self.k_t, "m_wheel", self.m_wheel),
+            ("b_s", self.b_s, "m_wheel", self.m_wheel),
+            ("b_t", self.b_t, "m_wheel", self.m_wheel),
+            ("e_s", self.e_s, "m_wheel", self.m_wheel),
+            ("e_t", self.e_t, "m_wheel", self.m_wheel),
+        ] {
+            let ratio = num / den;
+            if !ratio.is_finite() {
+                return Err(QcarError::invalid(
+                    den_name,
+                    crate::error::number(den),
+                    format!(
+                        "a mass that keeps {num_name}/{den_name} finite ({num_name} = {}; the ratio is {ratio} here)",
+                        crate::error::number(num)
+                    ),
+                ));
+            }
+        }
+        let scale = self.length_scale();
+        if !(scale.is_finite() && scale > 0.0 && self.runaway_limit().is_finite()) {
+            return Err(QcarError::invalid(
+                if self.e_s != 0.0 { "e_s" } else { "e_t" },
+                crate::error::number(if self.e_s != 0.0 { self.e_s } else { self.e_t }),
+                format!(
+                    "a cubic coefficient whose length scale sqrt(k/|e|) is finite and > 0 ({scale} m here)"
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -175,7 +211,28 @@ impl Excitation {
     /// Checks `f > 0` (finite) and `phi0 >= 0` (finite).
     pub fn validate(&self) -> Result<()> {
         positive("f", self.f, "Hz")?;
-        non_negative("phi0", self.phi0, "m")
+        non_negative("phi0", self.phi0, "m")?;
+        // A frequency of 1e-320 Hz passes `> 0` but has an infinite period (and 1e308 Hz an
+        // infinite angular frequency): the time grid would not exist.
+        if !(self.period().is_finite() && self.omega().is_finite()) {
+            return Err(QcarError::invalid(
+                "f",
+                crate::error::number(self.f),
+                format!(
+                    "a frequency with a finite period 1/f and angular frequency 2 pi f (between {:e} and {:e} Hz)",
+                    1.0 / f64::MAX,
+                    f64::MAX / (2.0 * std::f64::consts::PI)
+                ),
+            ));
+        }
+        if !(self.phi0 * self.omega()).is_finite() {
+            return Err(QcarError::invalid(
+                "phi0",
+                crate::error::number(self.phi0),
+                "an amplitude whose ground velocity 2 pi f phi0 is finite (m)",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -185,7 +242,7 @@ fn positive(name: &str, value: f64, unit: &str) -> Result<()> {
     } else {
         Err(QcarError::invalid(
             name,
-            value,
+            crate::error::number(value),
             format!("finite and > 0 ({unit})"),
         ))
     }
@@ -197,7 +254,7 @@ fn non_negative(name: &str, value: f64, unit: &str) -> Result<()> {
     } else {
         Err(QcarError::invalid(
             name,
-            value,
+            crate::error::number(value),
             format!("finite and >= 0 ({unit})"),
         ))
     }

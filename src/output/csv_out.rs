@@ -1,6 +1,5 @@
 //! Atomic CSV writer.
 
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
@@ -9,15 +8,43 @@ use tempfile::NamedTempFile;
 use super::Provenance;
 use crate::error::{QcarError, Result};
 
-/// A CSV file being written. Rows go to a temporary file in the target's folder;
+/// A CSV file being written. Rows go to a temporary file in the target's folder (or to
+/// standard output, for the path `-`);
 /// [`CsvOut::finish`] renames it into place and writes its provenance sidecar
 /// (`NAME.meta.json`). Dropping it unfinished deletes the temporary file and leaves no
 /// output.
 pub struct CsvOut {
     path: PathBuf,
-    writer: csv::Writer<BufWriter<NamedTempFile>>,
+    writer: csv::Writer<BufWriter<Sink>>,
     rows: u64,
     meta: Provenance,
+}
+
+/// Where a CSV's rows go: a staged file, or standard output for `-`.
+enum Sink {
+    Staged(NamedTempFile),
+    Stdout(std::io::Stdout),
+}
+
+impl std::io::Write for Sink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            Sink::Staged(f) => f.write(buf),
+            Sink::Stdout(s) => s.write(buf),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            Sink::Staged(f) => f.flush(),
+            Sink::Stdout(s) => s.flush(),
+        }
+    }
+}
+
+/// The path that means standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
 }
 
 impl CsvOut {
@@ -41,19 +68,12 @@ impl CsvOut {
                 twice.1
             )));
         }
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
+        let sink = if is_stdout(path) {
+            Sink::Stdout(std::io::stdout())
+        } else {
+            Sink::Staged(super::target::stage(path)?)
         };
-        let tmp = tempfile::Builder::new()
-            .prefix(".qcar-")
-            .suffix(".tmp")
-            .tempfile_in(dir)
-            .map_err(|source| QcarError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        let mut writer = csv::Writer::from_writer(BufWriter::new(tmp));
+        let mut writer = csv::Writer::from_writer(BufWriter::new(sink));
         writer
             .write_record(header)
             .map_err(|source| QcarError::Csv {
@@ -88,7 +108,8 @@ impl CsvOut {
         self.rows
     }
 
-    /// Flushes, syncs and renames the file into place, then writes its sidecar.
+    /// Flushes, syncs and renames the file into place, then writes its sidecar (standard
+    /// output is flushed and has none).
     pub fn finish(self) -> Result<PathBuf> {
         let meta = self.meta;
         let path = self.path;
@@ -97,11 +118,13 @@ impl CsvOut {
             source,
         };
         let buf = self.writer.into_inner().map_err(|e| io(e.into_error()))?;
-        let tmp = buf.into_inner().map_err(|e| io(e.into_error()))?;
-        tmp.as_file().sync_all().map_err(io)?;
-        let file: File = tmp.persist(&path).map_err(|e| io(e.error))?;
-        drop(file);
-        meta.write_for(&path)?;
+        match buf.into_inner().map_err(|e| io(e.into_error()))? {
+            Sink::Staged(tmp) => {
+                super::target::publish(tmp, &path)?;
+                meta.write_for(&path)?;
+            }
+            Sink::Stdout(mut s) => std::io::Write::flush(&mut s).map_err(io)?,
+        }
         Ok(path)
     }
 }

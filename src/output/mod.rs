@@ -17,10 +17,12 @@ pub mod plot;
 pub mod shard;
 pub mod strobe;
 pub mod sweep;
+pub mod target;
 pub mod trajectory;
 
-pub use csv_out::{CsvOut, fmt_f64};
+pub use csv_out::{CsvOut, fmt_f64, is_stdout};
 pub use meta::Provenance;
+pub use target::{Target, check_targets};
 
 use std::path::Path;
 
@@ -36,33 +38,28 @@ pub fn amp_columns() -> Vec<String> {
         .collect()
 }
 
-/// `<name><suffix>` beside `prefix`, where `name` is the prefix's file name (`fallback`
-/// when it has none): the path of one output of a study written under a prefix.
+/// `<name><suffix>` beside `prefix`, where `name` is the prefix's file name: the path of
+/// one output of a study written under a prefix. A prefix that names a folder (`.`,
+/// `out/`, with its trailing separator) puts `<fallback><suffix>` in that folder, as
+/// [`plot::Figures::beside`] does with the figures.
 pub fn prefixed(prefix: &Path, fallback: &str, suffix: &str) -> std::path::PathBuf {
-    let name = prefix
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| fallback.into());
-    prefix.with_file_name(format!("{name}{suffix}"))
+    let text = prefix.as_os_str().to_string_lossy();
+    let folder = text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR);
+    match prefix.file_name() {
+        Some(name) if !folder => {
+            prefix.with_file_name(format!("{}{suffix}", name.to_string_lossy()))
+        }
+        _ => prefix.join(format!("{fallback}{suffix}")),
+    }
 }
 
-/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it into place.
+/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it into place
+/// (see [`target`] for what may be replaced).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let io = |source| QcarError::Io {
+    let mut tmp = target::stage(path)?;
+    std::io::Write::write_all(&mut tmp, bytes).map_err(|source| QcarError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".qcar-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    std::io::Write::write_all(&mut tmp, bytes).map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    })?;
+    target::publish(tmp, path)
 }

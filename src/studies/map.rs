@@ -281,6 +281,10 @@ impl Cell {
     }
 }
 
+/// The members a map may have in all its shards together (a checked bound: each shard
+/// runs at most [`crate::ensemble::MAX_AXIS_POINTS`]).
+pub const MAX_MAP_MEMBERS: usize = 1 << 40;
+
 impl MapSpec {
     /// Frequencies and second-axis values, checked.
     pub fn axes(&self) -> Result<(Vec<f64>, Vec<f64>)> {
@@ -303,6 +307,24 @@ impl MapSpec {
         let (_, ys) = self.axes()?;
         if self.ics == 0 {
             return Err(QcarError::invalid("ics", 0, ">= 1"));
+        }
+        // Checked products: the members of a map are cells x initial states; a shard runs
+        // at most MAX_MEMBERS_PER_RUN of them (see `members_per_run`).
+        let members = self
+            .f
+            .n
+            .checked_mul(self.y.n)
+            .and_then(|c| c.checked_mul(self.ics))
+            .filter(|&m| m <= MAX_MAP_MEMBERS);
+        if members.is_none() {
+            return Err(QcarError::invalid(
+                "ics",
+                self.ics,
+                format!(
+                    "a map of at most 2^40 members in all shards (nf x ny x ics = {} x {} x {} is more)",
+                    self.f.n, self.y.n, self.ics
+                ),
+            ));
         }
         self.ic_box.validate()?;
         if let Seeding::Orbits { margin } = self.seeding

@@ -1,0 +1,333 @@
+//! Reliability of the command line around its results: what it may write to, with which
+//! permissions, and what it checks before any work.
+
+mod common;
+
+use std::path::Path;
+
+use common::{files, qcar, stderr};
+
+/// A quick ensemble writing `out`.
+fn ensemble(out: &str, dir: &Path) -> std::process::Output {
+    qcar(
+        &[
+            "ensemble",
+            "--n",
+            "3",
+            "--periods",
+            "4",
+            "--record",
+            "2",
+            "--out",
+            out,
+        ],
+        dir,
+    )
+}
+
+/// An existing symbolic link, FIFO or directory at `--out` is refused with exit 2 before
+/// work, named in the message, and left as it was (renaming over it would replace it:
+/// as root, `--out /dev/null` would destroy the device node).
+#[cfg(unix)]
+#[test]
+fn outputs_never_replace_what_is_not_a_regular_file() {
+    use std::os::unix::fs::FileTypeExt as _;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("target.txt"), "keep\n").unwrap();
+    std::os::unix::fs::symlink(d.join("target.txt"), d.join("link.csv")).unwrap();
+    let fifo = d.join("fifo.csv");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    std::fs::create_dir(d.join("folder.csv")).unwrap();
+    let before = files(d);
+    for (name, kind) in [
+        ("link.csv", "a symbolic link"),
+        ("fifo.csv", "a FIFO"),
+        ("folder.csv", "a directory"),
+    ] {
+        let o = ensemble(name, d);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!("--out {name}")) && e.contains(kind),
+            "{e}"
+        );
+        assert_eq!(e.matches("error").count(), 1, "printed once: {e}");
+    }
+    assert_eq!(files(d), before, "nothing created, nothing removed");
+    let link = std::fs::symlink_metadata(d.join("link.csv")).unwrap();
+    assert!(link.file_type().is_symlink());
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    assert_eq!(
+        std::fs::read_to_string(d.join("target.txt")).unwrap(),
+        "keep\n"
+    );
+    // A device node too (only looked at: /dev/null is refused, not opened).
+    let o = ensemble("/dev/null", d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a device"), "{}", stderr(&o));
+    assert!(
+        std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+}
+
+/// New files get `0666 & ~umask`, as a shell's `>` gives them; a replaced file keeps its
+/// mode (and the provenance sidecar follows the same rule).
+#[cfg(unix)]
+#[test]
+fn new_files_follow_the_umask_and_replaced_files_keep_their_mode() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mode = |name: &str| {
+        std::fs::metadata(d.join(name))
+            .unwrap()
+            .permissions()
+            .mode()
+            & 0o777
+    };
+    for (umask, expected) in [("022", 0o644), ("027", 0o640), ("077", 0o600)] {
+        let name = format!("u{umask}.csv");
+        let o = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "umask {umask} && exec \"$0\" ensemble --n 3 --periods 4 --record 2 --out {name}"
+            ))
+            .arg(env!("CARGO_BIN_EXE_qcar"))
+            .current_dir(d)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(mode(&name), expected, "umask {umask}");
+        assert_eq!(mode(&name.replace(".csv", ".meta.json")), expected);
+    }
+    std::fs::set_permissions(d.join("u022.csv"), std::fs::Permissions::from_mode(0o604)).unwrap();
+    let o = ensemble("u022.csv", d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(mode("u022.csv"), 0o604, "a replaced file keeps its mode");
+}
+
+/// Outputs are checked before any work: a missing folder, two outputs of one run on one
+/// file, and a study folder that is a file are refused with exit 2 at once (not after the
+/// study), naming the flag and the path, and nothing is written.
+#[test]
+fn outputs_are_checked_before_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let started = std::time::Instant::now();
+    // A map of 400 cells would take minutes: the refusal must come first.
+    let o = qcar(
+        &["map", "--nf", "20", "--ny", "20", "--out", "missing/m"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--out missing/m_cells.csv") && e.contains("does not exist"),
+        "{e}"
+    );
+    assert!(!e.contains(".qcar-"), "no temporary file named: {e}");
+    assert!(started.elapsed().as_secs() < 20);
+    // Two outputs of one run on one file.
+    let o = qcar(
+        &[
+            "ensemble",
+            "--n",
+            "3",
+            "--out",
+            "a.csv",
+            "--strobe-out",
+            "./a.csv",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot share a file"), "{}", stderr(&o));
+    // The paper's folder is a file.
+    std::fs::write(d.join("taken"), "x").unwrap();
+    let o = qcar(&["paper", "--out", "taken"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--out taken: it exists and is not a directory"));
+    assert_eq!(files(d), vec!["taken".to_string()]);
+}
+
+/// `--out DIR/` (a trailing slash) puts a multi-file study's outputs in that folder, named
+/// after the study, as its plots already were; without the slash it is a prefix.
+#[test]
+fn a_trailing_slash_names_a_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("runs")).unwrap();
+    let o = qcar(
+        &[
+            "continue",
+            "--f-min",
+            "1",
+            "--f-max",
+            "2",
+            "--no-plot",
+            "--out",
+            "runs/",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        files(&d.join("runs")),
+        [
+            "continue_branch.csv",
+            "continue_branch.meta.json",
+            "continue_events.csv",
+            "continue_events.meta.json"
+        ]
+    );
+    let o = qcar(
+        &[
+            "continue",
+            "--f-min",
+            "1",
+            "--f-max",
+            "2",
+            "--no-plot",
+            "--out",
+            "runs",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.join("runs_branch.csv").is_file());
+}
+
+/// `--out -` writes a one-file command's CSV to standard output (and its summary to
+/// stderr, so the CSV stays clean); no file is written. A multi-file study refuses it,
+/// and so does a second output to standard output.
+#[test]
+fn a_dash_writes_the_csv_to_standard_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = ensemble("-", d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = common::stdout(&o);
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    assert_eq!(&reader.headers().unwrap()[0], "member");
+    assert_eq!(reader.records().count(), 3);
+    assert!(stderr(&o).contains("member-steps"), "{}", stderr(&o));
+    assert!(files(d).is_empty(), "{:?}", files(d));
+    for args in [
+        &["sweep", "--out", "-"][..],
+        &["ensemble", "--n", "3", "--out", "-", "--strobe-out", "-"][..],
+    ] {
+        let o = qcar(args, d);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
+    assert!(files(d).is_empty(), "{:?}", files(d));
+}
+
+/// A closed pipe (`qcar params | head -1`) ends the run quietly with status 0, as in
+/// coreutils; a full disk behind stdout (`> /dev/full`) is an error (status 1), not lines
+/// lost in silence.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_is_quiet_and_a_full_stdout_is_an_error() {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+        .args(["params", "--f", "1"])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).is_empty(), "{}", stderr(&o));
+    if Path::new("/dev/full").exists() {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+            .arg("modes")
+            .stdout(full)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).contains("standard output"), "{}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    }
+}
+
+/// Counts are checked before anything is allocated or run: a count beyond what memory can
+/// hold is exit 2 with the limit (it was a `capacity overflow` panic, or an allocation
+/// abort at 2^32), so are products of counts (a 10^7 x 10^7 map) and thread counts far
+/// beyond the cores (5000 threads took 30 s to start).
+#[test]
+fn counts_are_checked_before_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (args, flag) in [
+        (&["ensemble", "--n", "18446744073709551615"][..], "--n"),
+        (&["ensemble", "--n", "4294967296"][..], "--n"),
+        (
+            &["map", "--nf", "10000000", "--ny", "10000000"][..],
+            "--ics",
+        ),
+        (&["map", "--nf", "100000", "--ny", "100000"][..], "--shard"),
+        (
+            &["ensemble", "--n", "2", "--threads", "100000"][..],
+            "--threads",
+        ),
+        (
+            &["strobe", "--p-max", "18446744073709551615"][..],
+            "--p-max",
+        ),
+    ] {
+        let started = std::time::Instant::now();
+        let o = qcar(args, d);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(&format!("invalid {flag} = ")), "{args:?}: {e}");
+        assert!(!e.contains("panicked"), "{e}");
+        assert!(started.elapsed().as_secs() < 20, "{args:?} took its time");
+    }
+    assert!(files(d).is_empty(), "{:?}", files(d));
+}
+
+/// Tiny but positive parameters pass `> 0` but make the equations' coefficients or the
+/// time grid infinite: they are refused up front, with the value written shortly
+/// (`1e-320`), instead of hanging `modes`, `params` and `simulate` at 100 % CPU.
+#[test]
+fn tiny_parameters_are_refused_not_hung_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (args, flag) in [
+        (
+            &["modes", "--param", "m_body=1e-320"][..],
+            "m_body = 1e-320",
+        ),
+        (
+            &["params", "--param", "m_wheel=1e-320"][..],
+            "m_wheel = 1e-320",
+        ),
+        (
+            &["simulate", "--param", "m_body=1e-320"][..],
+            "m_body = 1e-320",
+        ),
+        (&["simulate", "--f", "1e-320"][..], "--f = 1e-320"),
+        (&["simulate", "--f", "1e308"][..], "--f = 1e308"),
+        (&["modes", "--param", "e_s=1e-320"][..], "e_s = 1e-320"),
+    ] {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"));
+        cmd.args(args).current_dir(d);
+        let started = std::time::Instant::now();
+        let o = cmd.output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{args:?}: {}", stderr(&o));
+        assert!(started.elapsed().as_secs() < 20);
+    }
+    assert!(files(d).is_empty(), "{:?}", files(d));
+}
