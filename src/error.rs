@@ -146,6 +146,14 @@ pub enum QcarError {
         message: String,
     },
 
+    /// The run was stopped by a signal (SIGINT, SIGTERM) at a chunk boundary; nothing was
+    /// written.
+    #[error("interrupted by {}: stopped, nothing written", signal_name(*signal))]
+    Interrupted {
+        /// The signal's number.
+        signal: usize,
+    },
+
     /// A GPU operation failed (device lost, validation, mapping).
     #[error("{operation} on {adapter}: {message}")]
     Gpu {
@@ -156,6 +164,33 @@ pub enum QcarError {
         /// wgpu's message.
         message: String,
     },
+}
+
+/// The signal that asked the run to stop (0: none). Set from a signal handler (the command
+/// line registers it); the engines and studies look at it between chunks of work.
+pub static INTERRUPT: std::sync::LazyLock<std::sync::Arc<std::sync::atomic::AtomicUsize>> =
+    std::sync::LazyLock::new(|| std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0)));
+
+/// Whether a signal asked the run to stop.
+pub fn interrupted() -> bool {
+    INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) != 0
+}
+
+/// `Err(Interrupted)` once a signal asked the run to stop: called at chunk boundaries.
+pub fn check_interrupt() -> Result<()> {
+    match INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => Ok(()),
+        signal => Err(QcarError::Interrupted { signal }),
+    }
+}
+
+/// `SIGINT`, `SIGTERM` or the number.
+pub fn signal_name(signal: usize) -> String {
+    match signal {
+        2 => "SIGINT".into(),
+        15 => "SIGTERM".into(),
+        s => format!("signal {s}"),
+    }
 }
 
 /// A number as an error message shows it: shortest round-trip text, scientific outside

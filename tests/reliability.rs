@@ -276,7 +276,7 @@ fn counts_are_checked_before_work() {
             &["map", "--nf", "10000000", "--ny", "10000000"][..],
             "--ics",
         ),
-        (&["map", "--nf", "100000", "--ny", "100000"][..], "--shard"),
+        (&["map", "--nf", "100000", "--ny", "10000"][..], "--shard"),
         (
             &["ensemble", "--n", "2", "--threads", "100000"][..],
             "--threads",
@@ -330,4 +330,73 @@ fn tiny_parameters_are_refused_not_hung_on() {
         assert!(started.elapsed().as_secs() < 20);
     }
     assert!(files(d).is_empty(), "{:?}", files(d));
+}
+
+/// SIGTERM or SIGINT in the middle of a run stops it at the next chunk boundary with
+/// status 143 or 130, and removes what it had staged: a long `simulate` streams its
+/// trajectory into a temporary file (it used to leave a 400 MB `.qcar-*.tmp`), a `map`
+/// is interrupted between its chunks.
+#[cfg(unix)]
+#[test]
+fn a_signal_stops_the_run_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (args, signal, status) in [
+        (
+            &["simulate", "--periods", "100000000", "--out", "t.csv"][..],
+            "TERM",
+            143,
+        ),
+        (
+            &[
+                "map",
+                "--nf",
+                "40",
+                "--ny",
+                "40",
+                "--backend",
+                "cpu",
+                "--out",
+                "m",
+            ][..],
+            "INT",
+            130,
+        ),
+    ] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+            .args(args)
+            .current_dir(d)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Well into the run: the trajectory's temporary file exists by then.
+        std::thread::sleep(std::time::Duration::from_millis(2500));
+        if args[0] == "simulate" {
+            assert!(
+                files(d).iter().any(|f| f.starts_with(".qcar-")),
+                "the run has started writing: {:?}",
+                files(d)
+            );
+        }
+        let sent = std::process::Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(child.id().to_string())
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let started = std::time::Instant::now();
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(status), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("interrupted by SIG{signal}")),
+            "{}",
+            stderr(&o)
+        );
+        assert!(
+            started.elapsed().as_secs() < 30,
+            "stopped at a chunk boundary"
+        );
+        assert!(files(d).is_empty(), "{args:?} left {:?}", files(d));
+    }
 }

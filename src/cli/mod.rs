@@ -181,6 +181,7 @@ impl Console {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    watch_signals();
     let out = Console::new(cli.quiet);
     match cli.command {
         Command::Modes(a) => info::modes(&a, &out),
@@ -220,7 +221,37 @@ pub fn run(cli: Cli) -> Result<()> {
 
 /// The exit status of a failed command: 2 for bad input (like a usage error), else 1.
 pub fn exit_code(e: &QcarError) -> u8 {
-    if e.is_input_error() { 2 } else { 1 }
+    match e {
+        // As a shell reports a process a signal ended: 128 + the signal (130, 143).
+        QcarError::Interrupted { signal } => u8::try_from(128 + signal).unwrap_or(1),
+        e if e.is_input_error() => 2,
+        _ => 1,
+    }
+}
+
+/// Makes SIGINT and SIGTERM ask the run to stop at the next chunk boundary (the error
+/// then unwinds, and every staged file is removed); a second one ends it at once.
+fn watch_signals() {
+    #[cfg(unix)]
+    {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        use std::sync::atomic::AtomicBool;
+        let seen = std::sync::Arc::new(AtomicBool::new(false));
+        for signal in [SIGINT, SIGTERM] {
+            // The first signal arms the shutdown the second one triggers.
+            let _ = signal_hook::flag::register_conditional_shutdown(
+                signal,
+                128 + signal,
+                std::sync::Arc::clone(&seen),
+            );
+            let _ = signal_hook::flag::register(signal, std::sync::Arc::clone(&seen));
+            let _ = signal_hook::flag::register_usize(
+                signal,
+                std::sync::Arc::clone(&crate::error::INTERRUPT),
+                signal as usize,
+            );
+        }
+    }
 }
 
 /// The message a user reads for `e`: the error, and what to do about it where that is

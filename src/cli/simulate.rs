@@ -12,7 +12,7 @@ use crate::error::{QcarError, Result};
 use crate::integrate::dop853::run_dop853;
 use crate::integrate::{
     DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus,
-    Rk4Member, checked_steps_per_period, default_steps_per_period,
+    Observer, Rk4Member, checked_steps_per_period, default_steps_per_period,
 };
 use crate::model::params::validate_count;
 use crate::model::{Coefficients, Excitation, State};
@@ -89,6 +89,27 @@ const FLAGS: [(&str, &str); 10] = [
     ("steps_per_period", "--steps-per-period"),
 ];
 
+/// Periods per slice of an RK4 simulation: a signal is looked at between slices.
+const SLICE_PERIODS: u64 = 64;
+
+/// An observer seeing the steps and periods of a slice that starts `steps` steps and
+/// `periods` periods into the run, as the whole run would number them.
+struct Shifted<'a, O> {
+    inner: &'a mut O,
+    steps: u64,
+    periods: u64,
+}
+
+impl<O: Observer> Observer for Shifted<'_, O> {
+    fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
+        self.inner.step(n + self.steps, y, phi, phid);
+    }
+
+    fn period_end(&mut self, k: u64, y: &State) {
+        self.inner.period_end(k + self.periods, y);
+    }
+}
+
 /// Runs `qcar simulate`.
 pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
     let out = &out.with_stdout_taken(
@@ -154,7 +175,28 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
     let status = match args.method {
         Method::Rk4 => {
             let table = ForcingTable::new(n);
-            Rk4Member::new(&params, &exc, &table).run(&mut y, args.periods, &mut recorder)
+            let member = Rk4Member::new(&params, &exc, &table);
+            // In slices of periods, so that a signal stops the run between two (each period
+            // starts at phase 0 of the table: the slices are the whole run, bit for bit).
+            let mut done = 0;
+            let mut status = MemberStatus::Ok;
+            while done < args.periods && status == MemberStatus::Ok {
+                crate::error::check_interrupt()?;
+                let slice = SLICE_PERIODS.min(args.periods - done);
+                let mut shifted = Shifted {
+                    inner: &mut recorder,
+                    steps: done * u64::from(n),
+                    periods: done,
+                };
+                status = match member.run(&mut y, slice, &mut shifted) {
+                    MemberStatus::Diverged { period } => MemberStatus::Diverged {
+                        period: period + done,
+                    },
+                    ok => ok,
+                };
+                done += slice;
+            }
+            status
         }
         Method::Dop853 => {
             let opts = Dop853Options {

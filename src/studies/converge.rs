@@ -257,6 +257,7 @@ pub fn converge(
     let mut active: Vec<usize> = (0..n).collect();
     let mut first = true;
     while !active.is_empty() {
+        crate::error::check_interrupt()?;
         let lead = if first { opts.transient_periods } else { 0 };
         let config = RunConfig {
             steps: opts.steps,

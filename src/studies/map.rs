@@ -378,8 +378,10 @@ impl MapSpec {
 
     /// Cells `[I C / N, (I + 1) C / N)` of shard `I` of `N` (all cells for `(0, 1)`).
     pub fn shard_cells(&self, index: usize, count: usize) -> std::ops::Range<usize> {
-        let c = self.cell_count();
-        (index * c / count)..((index + 1) * c / count)
+        // In u128: index x cells stays exact for any shard count.
+        let c = self.cell_count() as u128;
+        let at = |k: usize| (k as u128 * c / count.max(1) as u128) as usize;
+        at(index)..at(index + 1)
     }
 }
 

@@ -378,6 +378,10 @@ impl CpuBackend {
             }
             jobs.into_par_iter()
                 .for_each(|(range, out, points, tangent_out)| {
+                    // A signal: the blocks not started yet are skipped (the run fails below).
+                    if crate::error::interrupted() {
+                        return;
+                    }
                     let members = &order[range];
                     let (n, vehicle) = key(members[0]);
                     let lanes = members.len().div_ceil(width) * width;
@@ -413,7 +417,10 @@ impl CpuBackend {
                     lyapunov,
                 })
         };
-        self.pool.install(work)
+        let result = self.pool.install(work)?;
+        // Blocks skipped after a signal: the run stops here.
+        crate::error::check_interrupt()?;
+        Ok(result)
     }
 
     /// Picks the vectors and kernel for the instruction set and precision.
