@@ -363,7 +363,7 @@ fn a_signal_stops_the_run_and_leaves_nothing() {
             130,
         ),
     ] {
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
             .args(args)
             .current_dir(d)
             .stdout(std::process::Stdio::null())
