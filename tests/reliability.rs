@@ -400,3 +400,33 @@ fn a_signal_stops_the_run_and_leaves_nothing() {
         assert!(files(d).is_empty(), "{args:?} left {:?}", files(d));
     }
 }
+
+/// A configuration file that is missing, a directory or not UTF-8 is bad input (exit 2),
+/// named by its flag and with the reason in words (not a repeated OS error); a TOML error
+/// gives the line and the key.
+#[test]
+fn configuration_files_fail_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("folder.toml")).unwrap();
+    std::fs::write(d.join("latin1.toml"), b"[vehicle]\nm_body = 400 # \xe9\n").unwrap();
+    std::fs::write(
+        d.join("typo.toml"),
+        "[vehicle]\nm_wheel = 50\nm_body = \"heavy\"\n",
+    )
+    .unwrap();
+    for (file, says) in [
+        ("missing.toml", "--config missing.toml: no such file"),
+        ("folder.toml", "--config folder.toml: it is a directory"),
+        ("latin1.toml", "--config latin1.toml: not UTF-8"),
+        (
+            "typo.toml",
+            "--config typo.toml: line 3, column 10 (key `m_body`)",
+        ),
+    ] {
+        let o = qcar(&["modes", "--config", file], d);
+        assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{file}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("os error"), "{}", stderr(&o));
+    }
+}

@@ -113,6 +113,20 @@ impl VehicleArgs {
                     source_name: format!("--param {source_name}"),
                     message,
                 },
+                // And the file by its flag.
+                QcarError::Config {
+                    source_name,
+                    message,
+                } if self
+                    .config
+                    .as_ref()
+                    .is_some_and(|p| p.display().to_string() == source_name) =>
+                {
+                    QcarError::Config {
+                        source_name: format!("--config {source_name}"),
+                        message,
+                    }
+                }
                 other => other,
             }
         })
@@ -219,7 +233,8 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// The exit status of a failed command: 2 for bad input (like a usage error), else 1.
+/// The exit status of a failed command: 2 for bad input (like a usage error), 128 + the
+/// signal for a run a signal stopped (130, 143), else 1.
 pub fn exit_code(e: &QcarError) -> u8 {
     match e {
         // As a shell reports a process a signal ended: 128 + the signal (130, 143).

@@ -25,16 +25,48 @@ struct ConfigFile {
 pub fn parse_config(text: &str, source_name: &str) -> Result<VehicleParams> {
     let cfg: ConfigFile = toml::from_str(text).map_err(|e| QcarError::Config {
         source_name: source_name.to_string(),
-        message: e.message().to_string(),
+        // Where: the line and column of the error's start, and the key's text there.
+        message: match e.span() {
+            Some(span) => {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                let key = text
+                    .lines()
+                    .nth(line - 1)
+                    .and_then(|l| l.split_once('='))
+                    .map(|(k, _)| format!(" (key `{}`)", k.trim()))
+                    .unwrap_or_default();
+                format!("line {line}, column {column}{key}: {}", e.message())
+            }
+            None => e.message().to_string(),
+        },
     })?;
     Ok(cfg.vehicle)
 }
 
 /// Reads a configuration file.
 pub fn load_config(path: &Path) -> Result<VehicleParams> {
-    let text = std::fs::read_to_string(path).map_err(|source| QcarError::Io {
-        path: path.to_path_buf(),
-        source,
+    // A file that cannot be read is bad input (exit 2), named, with the reason in words.
+    let unreadable = |why: String| QcarError::Config {
+        source_name: path.display().to_string(),
+        message: why,
+    };
+    if path.is_dir() {
+        return Err(unreadable("it is a directory, not a TOML file".into()));
+    }
+    let bytes = std::fs::read(path).map_err(|e| {
+        unreadable(match e.kind() {
+            std::io::ErrorKind::NotFound => "no such file".into(),
+            std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+            kind => format!("cannot read it ({kind})"),
+        })
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        unreadable(format!(
+            "not UTF-8 text (an invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ))
     })?;
     parse_config(&text, &path.display().to_string())
 }
