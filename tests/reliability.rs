@@ -261,6 +261,18 @@ fn a_closed_pipe_is_quiet_and_a_full_stdout_is_an_error() {
     }
 }
 
+/// Runs `args` in `d` and checks that it is refused as bad input at once: exit 2 within
+/// 20 s (no hang, no long allocation), `says` in the message, no panic.
+fn refused_at_once(args: &[&str], says: &str, d: &Path) {
+    let started = std::time::Instant::now();
+    let o = qcar(args, d);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains(says), "{args:?}: {e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(started.elapsed().as_secs() < 20, "{args:?} took its time");
+}
+
 /// Counts are checked before anything is allocated or run: a count beyond what memory can
 /// hold is exit 2 with the limit (it was a `capacity overflow` panic, or an allocation
 /// abort at 2^32), so are products of counts (a 10^7 x 10^7 map) and thread counts far
@@ -286,13 +298,7 @@ fn counts_are_checked_before_work() {
             "--p-max",
         ),
     ] {
-        let started = std::time::Instant::now();
-        let o = qcar(args, d);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        let e = stderr(&o);
-        assert!(e.contains(&format!("invalid {flag} = ")), "{args:?}: {e}");
-        assert!(!e.contains("panicked"), "{e}");
-        assert!(started.elapsed().as_secs() < 20, "{args:?} took its time");
+        refused_at_once(args, &format!("invalid {flag} = "), d);
     }
     assert!(files(d).is_empty(), "{:?}", files(d));
 }
@@ -321,13 +327,7 @@ fn tiny_parameters_are_refused_not_hung_on() {
         (&["simulate", "--f", "1e308"][..], "--f = 1e308"),
         (&["modes", "--param", "e_s=1e-320"][..], "e_s = 1e-320"),
     ] {
-        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"));
-        cmd.args(args).current_dir(d);
-        let started = std::time::Instant::now();
-        let o = cmd.output().unwrap();
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        assert!(stderr(&o).contains(flag), "{args:?}: {}", stderr(&o));
-        assert!(started.elapsed().as_secs() < 20);
+        refused_at_once(args, flag, d);
     }
     assert!(files(d).is_empty(), "{:?}", files(d));
 }

@@ -94,8 +94,9 @@ pub struct BasinArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
-    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_pixels.csv, <prefix>_attractors.csv and the
-    /// raster <prefix>.png (or the shard file <prefix>.shard-I-of-N.json).
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
+    /// <prefix>_pixels.csv, <prefix>_attractors.csv and the raster <prefix>.png (or the shard file
+    /// <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "basin")]
     pub out: PathBuf,
     #[command(flatten)]

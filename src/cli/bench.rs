@@ -190,14 +190,15 @@ const FLAGS: [(&str, &str); 1] = [("workgroup_size", "--workgroup-size")];
 
 /// Runs `qcar bench`.
 pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
-    let out = &out.with_stdout_taken(args.csv.as_deref().is_some_and(crate::output::is_stdout));
+    let outputs: Vec<_> = args.csv.iter().map(|p| ("--csv", p.clone())).collect();
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     let n = checked_steps_per_period("--steps-per-period", args.steps_per_period)?;
     validate_count("--periods", args.periods, 1)?;
     validate_count("--repeat", args.repeat as u64, 1)?;
     if let Some(&m) = args.members.iter().find(|&&m| m == 0) {
         return Err(QcarError::invalid("--members", m, ">= 1"));
     }
-    super::check_outputs(args.csv.iter().map(|p| ("--csv", p.clone())))?;
+    super::check_outputs(outputs)?;
     let levels = match args.simd {
         BenchSimd::Best => vec![Simd::best()],
         BenchSimd::All => Simd::supported().into_iter().rev().collect(),

@@ -55,8 +55,8 @@ pub struct ContinueArgs {
     /// Plot the branch over the points of this sweep CSV (from `qcar sweep`).
     #[arg(long, value_name = "SWEEP.csv")]
     pub over: Option<PathBuf>,
-    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_branch.csv, <prefix>_events.csv and the
-    /// plot <prefix>.png.
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
+    /// <prefix>_branch.csv, <prefix>_events.csv and the plot <prefix>.png.
     #[arg(long, value_name = "PREFIX", default_value = "continue")]
     pub out: PathBuf,
     #[command(flatten)]

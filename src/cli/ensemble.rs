@@ -96,13 +96,8 @@ const FLAGS: [(&str, &str); 11] = [
 
 /// Runs `qcar ensemble`.
 pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
-    let out = &out.with_stdout_taken(
-        crate::output::is_stdout(&args.out)
-            || args
-                .strobe_out
-                .as_deref()
-                .is_some_and(crate::output::is_stdout),
-    );
+    let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     let (ens, config) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, false);
@@ -143,10 +138,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
     })?;
     let plan = with_flags(&FLAGS, || Plan::new(&ens, &config))?;
     let total_work = plan.member_steps();
-    super::check_outputs(
-        std::iter::once(("--out", args.out.clone()))
-            .chain(args.strobe_out.iter().map(|p| ("--strobe-out", p.clone()))),
-    )?;
+    super::check_outputs(outputs)?;
 
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

@@ -34,8 +34,8 @@ pub struct FoldsArgs {
     /// Most points per curve.
     #[arg(long, value_name = "P", default_value_t = 5000)]
     pub max_points: usize,
-    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_curves.csv, <prefix>_cusps.csv and the plot
-    /// <prefix>.png.
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
+    /// <prefix>_curves.csv, <prefix>_cusps.csv and the plot <prefix>.png.
     #[arg(long, value_name = "PREFIX", default_value = "folds")]
     pub out: PathBuf,
     #[command(flatten)]

@@ -69,9 +69,10 @@ pub struct MapArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
-    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>_cells.csv, <prefix>_attractors.csv and the
-    /// heatmaps <prefix>_attractors.png, _transmissibility_x1, _transmissibility_x2,
-    /// _period (or the shard file <prefix>.shard-I-of-N.json).
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
+    /// <prefix>_cells.csv, <prefix>_attractors.csv and the heatmaps <prefix>_attractors.png,
+    /// _transmissibility_x1, _transmissibility_x2, _period (or the shard file
+    /// <prefix>.shard-I-of-N.json).
     #[arg(long, value_name = "PREFIX", default_value = "map")]
     pub out: PathBuf,
     /// Draw the fold curves of this CSV (from `qcar folds`) over the heatmaps; needs the

@@ -378,6 +378,24 @@ pub(crate) fn check_outputs<'a>(
     crate::output::check_targets(&targets)
 }
 
+/// Whether one of a command's outputs is standard output (`-`): its summary then goes to
+/// stderr.
+pub(crate) fn writes_stdout(outputs: &[(&str, PathBuf)]) -> bool {
+    outputs
+        .iter()
+        .any(|(_, path)| crate::output::is_stdout(path))
+}
+
+/// `--out` and, when given, `--strobe-out`: the outputs of `ensemble` and `simulate`.
+pub(crate) fn out_and_strobe_out(
+    out: &std::path::Path,
+    strobe_out: Option<&std::path::Path>,
+) -> Vec<(&'static str, PathBuf)> {
+    std::iter::once(("--out", out.to_path_buf()))
+        .chain(strobe_out.map(|p| ("--strobe-out", p.to_path_buf())))
+        .collect()
+}
+
 /// Refuses `-` (standard output) as the prefix of a study that writes several files.
 pub(crate) fn not_stdout(flag: &str, prefix: &std::path::Path) -> Result<()> {
     if crate::output::is_stdout(prefix) {

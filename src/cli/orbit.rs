@@ -51,7 +51,8 @@ const FLAGS: [(&str, &str); 5] = [
 
 /// Runs `qcar orbit`.
 pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
-    let out = &out.with_stdout_taken(args.out.as_deref().is_some_and(crate::output::is_stdout));
+    let outputs: Vec<_> = args.out.iter().map(|p| ("--out", p.clone())).collect();
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     let spec = with_flags(&FLAGS, || {
         let spec = OrbitSpec {
             vehicle: args.vehicle.resolve()?,
@@ -69,7 +70,7 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
         spec.validate()?;
         Ok(spec)
     })?;
-    super::check_outputs(args.out.iter().map(|p| ("--out", p.clone())))?;
+    super::check_outputs(outputs)?;
     let o = with_flags(&FLAGS, || find_orbit(&spec))?;
     let y = o.fixed_point;
     out.say(format!(

@@ -112,13 +112,8 @@ impl<O: Observer> Observer for Shifted<'_, O> {
 
 /// Runs `qcar simulate`.
 pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
-    let out = &out.with_stdout_taken(
-        crate::output::is_stdout(&args.out)
-            || args
-                .strobe_out
-                .as_deref()
-                .is_some_and(crate::output::is_stdout),
-    );
+    let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     // Everything is checked before any file is touched.
     let (params, exc, n) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
@@ -152,10 +147,7 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         };
         Ok((params, exc, n))
     })?;
-    super::check_outputs(
-        std::iter::once(("--out", args.out.clone()))
-            .chain(args.strobe_out.iter().map(|p| ("--strobe-out", p.clone()))),
-    )?;
+    super::check_outputs(outputs)?;
     let meta = provenance(
         Some(&params),
         None,

@@ -51,8 +51,8 @@ pub struct StrobeArgs {
     /// Periods of the first member's time series plot.
     #[arg(long, value_name = "P", default_value_t = 20)]
     pub time_periods: u64,
-    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>.csv and the plots <prefix>_x1v1.png,
-    /// _x2v2, _time_x1 and _time_x2.
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
+    /// <prefix>.csv and the plots <prefix>_x1v1.png, _x2v2, _time_x1 and _time_x2.
     #[arg(long, value_name = "PREFIX", default_value = "strobe")]
     pub out: PathBuf,
     #[command(flatten)]

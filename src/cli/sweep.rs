@@ -61,8 +61,8 @@ pub struct SweepArgs {
     /// Also run K initial conditions at every frequency and report every attractor found.
     #[arg(long, value_name = "K", default_value_t = 0, alias = "multistart")]
     pub ics: usize,
-    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name): <prefix>.csv (one row per steady state) and
-    /// <prefix>_jumps.csv; a trailing .csv is dropped.
+    /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
+    /// <prefix>.csv (one row per steady state) and <prefix>_jumps.csv; a trailing .csv is dropped.
     #[arg(long, value_name = "PREFIX", default_value = "sweep")]
     pub out: PathBuf,
     /// Old way to name the jumps CSV (default: <prefix>_jumps.csv).

@@ -132,12 +132,9 @@ impl CsvOut {
 /// Shortest round-trip text of `x`: plain notation for moderate magnitudes,
 /// scientific otherwise (both parse back to exactly `x`).
 pub fn fmt_f64(x: f64) -> String {
-    let a = x.abs();
     if x == 0.0 {
         "0".to_string() // also for -0
-    } else if (1e-4..1e15).contains(&a) || !x.is_finite() {
-        format!("{x}")
     } else {
-        format!("{x:e}")
+        crate::error::number(x)
     }
 }

@@ -7,7 +7,7 @@
 //! `/dev/null`. New files get the mode `0666 & ~umask`, as a shell redirection gives; a
 //! file that is replaced keeps its mode.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use tempfile::NamedTempFile;
@@ -98,7 +98,7 @@ fn existing_regular(origin: &str, path: &Path) -> Result<Option<std::fs::Metadat
 /// it), and no two targets the same file.
 pub fn check_targets(targets: &[Target]) -> Result<()> {
     let mut seen: HashMap<PathBuf, &Target> = HashMap::new();
-    let mut probed: HashMap<PathBuf, ()> = HashMap::new();
+    let mut probed: HashSet<PathBuf> = HashSet::new();
     for t in targets {
         if t.path.as_os_str().is_empty() {
             return Err(refused(&t.origin, &t.path, "an empty path"));
@@ -141,7 +141,7 @@ pub fn check_targets(targets: &[Target]) -> Result<()> {
             ));
         }
         seen.insert(key.clone(), t);
-        if probed.insert(key.with_file_name(""), ()).is_none() {
+        if probed.insert(key.with_file_name("")) {
             staged_in(dir).map_err(|e| {
                 refused(
                     &t.origin,

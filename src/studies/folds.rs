@@ -227,24 +227,15 @@ fn fold_gradient(map: &ScaledMap, borders: &Borders, u: &Vec6, dg: &Matrix) -> R
     let v_norm = v.norm().max(1e-300);
     // Steps: along v a relative 1e-6 of the orbit's size; 1e-6 in ln f and ln phi0.
     let hz = GRADIENT_STEP * size / v_norm;
-    let shifts: [(Vec6, f64); 3] = [
-        (
-            Vec6::from_fn(|i, _| if i < 4 { v[i] * hz } else { 0.0 }),
-            hz,
-        ),
-        (
-            Vec6::from_fn(|i, _| if i == 4 { GRADIENT_STEP } else { 0.0 }),
-            GRADIENT_STEP,
-        ),
-        (
-            Vec6::from_fn(|i, _| if i == 5 { GRADIENT_STEP } else { 0.0 }),
-            GRADIENT_STEP,
-        ),
+    let shifts: [Vec6; 3] = [
+        Vec6::from_fn(|i, _| if i < 4 { v[i] * hz } else { 0.0 }),
+        Vec6::from_fn(|i, _| if i == 4 { GRADIENT_STEP } else { 0.0 }),
+        Vec6::from_fn(|i, _| if i == 5 { GRADIENT_STEP } else { 0.0 }),
     ];
     let runs: Vec<Result<Matrix>> = (0..6)
         .into_par_iter()
         .map(|j| {
-            let (shift, _) = &shifts[j / 2];
+            let shift = &shifts[j / 2];
             let v = if j % 2 == 0 { u + shift } else { u - shift };
             Ok(map.evaluate_at(&z_of(&v), &excitation(&v))?.dg)
         })
