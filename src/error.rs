@@ -29,7 +29,7 @@ pub enum QcarError {
     },
 
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", io_reason(source))]
     Io {
         /// The file concerned.
         path: PathBuf,
@@ -250,3 +250,13 @@ impl QcarError {
 
 /// Result alias of the library.
 pub type Result<T> = std::result::Result<T, QcarError>;
+
+/// The reason of an I/O error, without the temporary file's path that `tempfile` appends
+/// (" at path ..."): the user asked for the output, not for its staging name.
+pub fn io_reason(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    match text.find(" at path \"") {
+        Some(at) => text[..at].to_string(),
+        None => text,
+    }
+}

@@ -430,3 +430,100 @@ fn configuration_files_fail_clearly() {
         assert!(!stderr(&o).contains("os error"), "{}", stderr(&o));
     }
 }
+
+/// A study that fails part-way through writing its files (here the file-size limit of
+/// `ulimit -f`, which fails a write as a full disk does) publishes none of them: the
+/// results of an earlier run stay as they were, and no temporary file is left. The
+/// message names the output and the reason, not the temporary file.
+#[cfg(unix)]
+#[test]
+fn a_failure_part_way_publishes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("m")).unwrap();
+    std::fs::write(d.join("m/map_cells.csv"), "an earlier result\n").unwrap();
+    // The CSVs (about 10 kB) fit in 60 blocks of 512 bytes, the figures (35-47 kB) do not.
+    // SIGXFSZ is ignored so that the write fails instead of killing.
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 60; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_qcar"))
+        .args([
+            "map",
+            "--nf",
+            "6",
+            "--ny",
+            "4",
+            "--backend",
+            "cpu",
+            "--out",
+            "m/",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("File too large") && e.contains(".png"), "{e}");
+    assert!(
+        !e.contains(".qcar-"),
+        "names the output, not its staging: {e}"
+    );
+    assert_eq!(files(&d.join("m")), ["map_cells.csv"]);
+    assert_eq!(
+        std::fs::read_to_string(d.join("m/map_cells.csv")).unwrap(),
+        "an earlier result\n"
+    );
+}
+
+/// A run killed outright (SIGKILL: no chance to clean up) leaves its temporary file,
+/// named for its output; the next run writing that output removes it. A temporary file
+/// another running qcar holds (its lock taken) and those of other outputs stay.
+#[cfg(unix)]
+#[test]
+fn leftovers_of_a_killed_run_are_removed_by_the_next_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+        .args(["simulate", "--periods", "100000000", "--out", "t.csv"])
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let leftover = |d: &Path| {
+        files(d)
+            .into_iter()
+            .filter(|f| {
+                f.starts_with(".qcar-t.csv.")
+                    && f.ends_with(".tmp")
+                    && f != ".qcar-t.csv.busy00.tmp"
+            })
+            .collect::<Vec<_>>()
+    };
+    let started = std::time::Instant::now();
+    while leftover(d).is_empty() && started.elapsed().as_secs() < 20 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let mut child = child;
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(leftover(d).len(), 1, "{:?}", files(d));
+    // One a live run holds, and one of another output.
+    let busy = std::fs::File::create(d.join(".qcar-t.csv.busy00.tmp")).unwrap();
+    busy.lock().unwrap();
+    std::fs::write(d.join(".qcar-u.csv.abcdef.tmp"), "").unwrap();
+    let o = qcar(&["simulate", "--periods", "4", "--out", "t.csv"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(leftover(d).is_empty(), "{:?}", files(d));
+    assert_eq!(
+        files(d),
+        [
+            ".qcar-t.csv.busy00.tmp",
+            ".qcar-u.csv.abcdef.tmp",
+            "t.csv",
+            "t.meta.json"
+        ]
+    );
+    drop(busy);
+}

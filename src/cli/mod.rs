@@ -197,23 +197,8 @@ impl Console {
 pub fn run(cli: Cli) -> Result<()> {
     watch_signals();
     let out = Console::new(cli.quiet);
-    match cli.command {
-        Command::Modes(a) => info::modes(&a, &out),
-        Command::Params(a) => info::params(&a, &out),
-        Command::Simulate(a) => simulate::simulate(&a, &out),
-        Command::Ensemble(a) => ensemble::ensemble(&a, &out),
-        Command::Sweep(a) => sweep::sweep(&a, &out),
-        Command::Paper(a) => paper::paper(&a, &out),
-        Command::Strobe(a) => strobe::strobe(&a, &out),
-        Command::Map(a) => map::map(&a, &out),
-        Command::Basin(a) => basin::basin(&a, &out),
-        Command::Orbit(a) => orbit::orbit(&a, &out),
-        Command::Continue(a) => continuation::continuation(&a, &out),
-        Command::Folds(a) => folds::folds(&a, &out),
-        Command::Merge(a) => merge::merge(&a, &out),
-        Command::Devices(a) => devices::devices(&a, &out),
-        Command::Bench(a) => bench::bench(&a, &out),
-    }?;
+    // Every file a command writes appears together when it succeeds, or none does.
+    crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))?;
     use std::io::Write as _;
     let flushed = std::io::stdout().flush();
     let failed = STDOUT_FAILURE
@@ -230,6 +215,27 @@ pub fn run(cli: Cli) -> Result<()> {
             source: kind.into(),
         }),
         None => Ok(()),
+    }
+}
+
+/// Runs one subcommand.
+fn dispatch(command: Command, out: &Console) -> Result<()> {
+    match command {
+        Command::Modes(a) => info::modes(&a, out),
+        Command::Params(a) => info::params(&a, out),
+        Command::Simulate(a) => simulate::simulate(&a, out),
+        Command::Ensemble(a) => ensemble::ensemble(&a, out),
+        Command::Sweep(a) => sweep::sweep(&a, out),
+        Command::Paper(a) => paper::paper(&a, out),
+        Command::Strobe(a) => strobe::strobe(&a, out),
+        Command::Map(a) => map::map(&a, out),
+        Command::Basin(a) => basin::basin(&a, out),
+        Command::Orbit(a) => orbit::orbit(&a, out),
+        Command::Continue(a) => continuation::continuation(&a, out),
+        Command::Folds(a) => folds::folds(&a, out),
+        Command::Merge(a) => merge::merge(&a, out),
+        Command::Devices(a) => devices::devices(&a, out),
+        Command::Bench(a) => bench::bench(&a, out),
     }
 }
 

@@ -10,7 +10,7 @@ use super::strobe::{projection_plot, strobe_csv, time_plot};
 use super::sweep::{jumps_csv, sweep_csv, sweep_panel};
 use super::trajectory::strobe_points_csv;
 use super::{CsvOut, Provenance, fmt_f64, write_atomic};
-use crate::error::{QcarError, Result};
+use crate::error::Result;
 use crate::model::VEHICLE_PARAM_NAMES;
 use crate::studies::paper::{PaperResult, STROBE_PERIODS};
 
@@ -40,10 +40,7 @@ pub fn write_paper(
     figures: Option<&Figures>,
     meta: &Provenance,
 ) -> Result<PaperFiles> {
-    std::fs::create_dir_all(dir).map_err(|source| QcarError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    super::target::create_folder(dir)?;
     let path = |name: &str| dir.join(name);
     let mut files = Vec::new();
     let case = r.spec.case;

@@ -95,7 +95,8 @@ fn existing_regular(origin: &str, path: &Path) -> Result<Option<std::fs::Metadat
 
 /// Checks every target before work starts: each one absent or a regular file, its folder
 /// an existing, writable directory (tried by creating and removing a temporary file in
-/// it), and no two targets the same file.
+/// it), and no two targets the same file. The leftovers of a dead run that wrote the same
+/// targets are removed (see [`remove_leftovers`]).
 pub fn check_targets(targets: &[Target]) -> Result<()> {
     let mut seen: HashMap<PathBuf, &Target> = HashMap::new();
     let mut probed: HashSet<PathBuf> = HashSet::new();
@@ -141,8 +142,9 @@ pub fn check_targets(targets: &[Target]) -> Result<()> {
             ));
         }
         seen.insert(key.clone(), t);
+        remove_leftovers(dir, Some(&name_of(&t.path)));
         if probed.insert(key.with_file_name("")) {
-            staged_in(dir).map_err(|e| {
+            staged_in(dir, "probe").map_err(|e| {
                 refused(
                     &t.origin,
                     &t.path,
@@ -158,18 +160,23 @@ pub fn check_targets(targets: &[Target]) -> Result<()> {
 /// writable directory, or one whose parent is (the study creates it).
 pub fn check_folder(origin: &str, dir: &Path) -> Result<()> {
     match std::fs::metadata(dir) {
-        Ok(m) if m.is_dir() => staged_in(dir).map(drop).map_err(|e| {
-            refused(
-                origin,
-                dir,
-                format!("cannot create files in it: {}", e.kind()),
-            )
-        }),
+        Ok(m) if m.is_dir() => {
+            staged_in(dir, "probe").map_err(|e| {
+                refused(
+                    origin,
+                    dir,
+                    format!("cannot create files in it: {}", e.kind()),
+                )
+            })?;
+            // The folder is the study's own: any dead run's leftovers in it go.
+            remove_leftovers(dir, None);
+            Ok(())
+        }
         Ok(_) => Err(refused(origin, dir, "it exists and is not a directory")),
         Err(_) => {
             let parent = parent_of(dir);
             match std::fs::metadata(parent) {
-                Ok(m) if m.is_dir() => staged_in(parent).map(drop).map_err(|e| {
+                Ok(m) if m.is_dir() => staged_in(parent, "probe").map(drop).map_err(|e| {
                     refused(
                         origin,
                         dir,
@@ -186,18 +193,151 @@ pub fn check_folder(origin: &str, dir: &Path) -> Result<()> {
     }
 }
 
-/// A new temporary file in `dir`, named `.qcar-*.tmp` (what a later run recognises as
-/// left over), created with mode `0666 & ~umask`.
-fn staged_in(dir: &Path) -> std::io::Result<NamedTempFile> {
+/// A new temporary file in `dir` for the output `name`, named `.qcar-NAME.XXXXXX.tmp`
+/// (what a later run recognises as left over), created with mode `0666 & ~umask` and
+/// locked for as long as it is open: a leftover whose lock can be taken belongs to no
+/// running process (the lock goes with the process, even after SIGKILL).
+fn staged_in(dir: &Path, name: &str) -> std::io::Result<NamedTempFile> {
     let mut builder = tempfile::Builder::new();
-    builder.prefix(TEMP_PREFIX).suffix(TEMP_SUFFIX);
+    let prefix = format!("{TEMP_PREFIX}{}.", truncated(name));
+    builder.prefix(&prefix).suffix(TEMP_SUFFIX);
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt as _;
         // open(2) applies the umask to this mode, as it does for `>` in a shell.
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    builder.tempfile_in(dir)
+    let tmp = builder.tempfile_in(dir)?;
+    // A file system without locks only loses the clean-up of leftovers, not the output.
+    let _ = tmp.as_file().try_lock();
+    Ok(tmp)
+}
+
+/// At most 200 bytes of `name` (whole characters), so that the temporary name stays
+/// within the usual 255-byte limit.
+fn truncated(name: &str) -> &str {
+    let mut end = name.len().min(200);
+    while !name.is_char_boundary(end) {
+        end -= 1;
+    }
+    &name[..end]
+}
+
+/// The file name of `path` as text, for its temporary file's name.
+fn name_of(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Removes the temporary files a run that died (SIGKILL, an abort, a power cut) left in
+/// `dir`: those named for the output `name` (every qcar temporary file there for `None`)
+/// whose lock nobody holds. Returns what it removed.
+pub fn remove_leftovers(dir: &Path, name: Option<&str>) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let prefix = match name {
+        Some(n) => format!("{TEMP_PREFIX}{}.", truncated(n)),
+        None => TEMP_PREFIX.to_string(),
+    };
+    let mut removed = Vec::new();
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let file_name = file_name.to_string_lossy();
+        let ours = file_name.starts_with(&prefix)
+            && file_name.ends_with(TEMP_SUFFIX)
+            && entry.file_type().is_ok_and(|t| t.is_file());
+        if !ours {
+            continue;
+        }
+        let path = entry.path();
+        let Ok(file) = std::fs::File::open(&path) else {
+            continue;
+        };
+        // Held: a running qcar is writing it.
+        if file.try_lock().is_ok() && std::fs::remove_file(&path).is_ok() {
+            removed.push(path);
+        }
+    }
+    removed
+}
+
+/// Staged files waiting to be published together, while [`all_or_nothing`] runs.
+struct Batch {
+    files: Vec<(NamedTempFile, PathBuf)>,
+    /// Folders the run created, removed again (when empty) if it fails.
+    folders: Vec<PathBuf>,
+}
+
+static BATCH: std::sync::Mutex<Option<Batch>> = std::sync::Mutex::new(None);
+
+fn batch() -> std::sync::MutexGuard<'static, Option<Batch>> {
+    // A panic elsewhere cannot leave the list half-updated: each change is one push.
+    BATCH
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Runs `work`, holding back every file it publishes until it has succeeded: then they
+/// are all renamed into place, one after another, each already complete and synced. If
+/// `work` fails (a full disk, an unwritable name, a signal), none of them appears: the
+/// staged files are removed and so are the folders it created, where empty. Nested calls
+/// join the outer one.
+pub fn all_or_nothing<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
+    {
+        let mut b = batch();
+        if b.is_some() {
+            drop(b);
+            return work();
+        }
+        *b = Some(Batch {
+            files: Vec::new(),
+            folders: Vec::new(),
+        });
+    }
+    let result = work();
+    let Some(done) = batch().take() else {
+        return Err(QcarError::Internal("the output batch vanished".into()));
+    };
+    match result {
+        Ok(value) => {
+            for (tmp, path) in done.files {
+                rename_into_place(tmp, &path)?;
+            }
+            Ok(value)
+        }
+        Err(e) => {
+            drop(done.files);
+            for dir in done.folders.iter().rev() {
+                let _ = std::fs::remove_dir(dir);
+            }
+            Err(e)
+        }
+    }
+}
+
+/// Creates the folder `dir` (and its missing parents); inside [`all_or_nothing`], a run
+/// that fails removes the folders it created again, where empty.
+pub fn create_folder(dir: &Path) -> Result<()> {
+    let mut missing = Vec::new();
+    let mut d = Some(dir);
+    while let Some(here) = d {
+        if here.as_os_str().is_empty() || here.exists() {
+            break;
+        }
+        missing.push(here.to_path_buf());
+        d = here.parent();
+    }
+    std::fs::create_dir_all(dir).map_err(|source| QcarError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    if let Some(b) = batch().as_mut() {
+        // Outermost first, so that removal in reverse goes innermost first.
+        b.folders.extend(missing.into_iter().rev());
+    }
+    Ok(())
 }
 
 /// The names of qcar's temporary files: `.qcar-XXXXXX.tmp`.
@@ -209,25 +349,78 @@ pub const TEMP_SUFFIX: &str = ".tmp";
 /// exists and is not a regular file.
 pub fn stage(path: &Path) -> Result<NamedTempFile> {
     existing_regular("output", path)?;
-    staged_in(parent_of(path)).map_err(|source| QcarError::Io {
+    staged_in(parent_of(path), &name_of(path)).map_err(|source| QcarError::Io {
         path: path.to_path_buf(),
         source,
     })
 }
 
-/// Syncs a staged file and renames it over `path`: a file that was there keeps its mode;
-/// anything there that is not a regular file is refused (it may have appeared since the
-/// check before work).
+/// Syncs a staged file and renames it over `path` (inside [`all_or_nothing`], once the
+/// whole run has succeeded): a file that was there keeps its mode; anything there that is
+/// not a regular file is refused (it may have appeared since the check before work).
 pub fn publish(tmp: NamedTempFile, path: &Path) -> Result<()> {
+    tmp.as_file().sync_all().map_err(|source| QcarError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    existing_regular("output", path)?;
+    match batch().as_mut() {
+        Some(b) => {
+            b.files.push((tmp, path.to_path_buf()));
+            Ok(())
+        }
+        None => rename_into_place(tmp, path),
+    }
+}
+
+fn rename_into_place(tmp: NamedTempFile, path: &Path) -> Result<()> {
     let io = |source| QcarError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let before = existing_regular("output", path)?;
-    if let Some(meta) = before {
+    if let Some(meta) = existing_regular("output", path)? {
         std::fs::set_permissions(tmp.path(), meta.permissions()).map_err(io)?;
     }
-    tmp.as_file().sync_all().map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A failing run publishes nothing and removes the folders it created; a successful
+    /// one publishes every file at the end, not before.
+    #[test]
+    fn all_or_nothing_publishes_every_file_or_none() {
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("a/b");
+        let file = dir.join("x.csv");
+        let failed: Result<()> = all_or_nothing(|| {
+            create_folder(&dir)?;
+            let mut tmp = stage(&file)?;
+            std::io::Write::write_all(&mut tmp, b"1\n").unwrap();
+            publish(tmp, &file)?;
+            assert!(!file.exists(), "held back until the run succeeds");
+            Err(QcarError::Internal("fails after writing".into()))
+        });
+        assert!(failed.is_err());
+        assert!(
+            !root.path().join("a").exists(),
+            "the folders it made are gone"
+        );
+        all_or_nothing(|| {
+            create_folder(&dir)?;
+            super::super::write_atomic(&file, b"2\n")?;
+            assert!(!file.exists());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "2\n");
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            1,
+            "no temporary file"
+        );
+    }
 }
