@@ -527,3 +527,100 @@ fn leftovers_of_a_killed_run_are_removed_by_the_next_one() {
     );
     drop(busy);
 }
+
+/// A shard that was edited (an amplitude, a count, a label, a cell index, an amplitude
+/// nulled, its range), cut short, or one of another study is refused by `merge` with
+/// exit 2, naming the file, and nothing is written; the untouched shards merge.
+#[test]
+fn merge_refuses_tampered_truncated_and_mixed_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let map = |shard: &str, seed: &str| {
+        let o = qcar(
+            &[
+                "map",
+                "--nf",
+                "4",
+                "--ny",
+                "2",
+                "--ics",
+                "3",
+                "--backend",
+                "cpu",
+                "--seed",
+                seed,
+                "--shard",
+                shard,
+                "--out",
+                "m",
+            ],
+            d,
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    map("0/2", "1");
+    map("1/2", "1");
+    let original = std::fs::read_to_string(d.join("m.shard-1-of-2.json")).unwrap();
+    std::fs::rename(d.join("m.shard-1-of-2.json"), d.join("good.json")).unwrap();
+    map("1/2", "2");
+    std::fs::rename(d.join("m.shard-1-of-2.json"), d.join("other-seed.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&original).unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit); 6] = [
+        ("amplitude", |b| {
+            let a = &mut b["items"][0]["attractors"][0]["amplitudes"][0];
+            *a = serde_json::json!(a.as_f64().unwrap() * 1.001);
+        }),
+        ("count", |b| {
+            let c = &mut b["items"][0]["attractors"][0]["count"];
+            *c = serde_json::json!(c.as_u64().unwrap() + 1);
+        }),
+        ("label", |b| {
+            b["items"][0]["attractors"][0]["label"] = serde_json::json!(7);
+        }),
+        ("index", |b| {
+            b["items"][1]["index"] = serde_json::json!(0);
+        }),
+        ("null", |b| {
+            b["items"][0]["attractors"][0]["amplitudes"][1] = serde_json::Value::Null;
+        }),
+        ("range", |b| {
+            b["end"] = serde_json::json!(b["end"].as_u64().unwrap() - 1);
+            b["items"].as_array_mut().unwrap().pop();
+        }),
+    ];
+    let merge = |second: &str| qcar(&["merge", "m.shard-0-of-2.json", second, "--out", "x"], d);
+    for (what, edit) in edits {
+        let mut tampered = json.clone();
+        edit(&mut tampered["body"]);
+        let name = format!("{what}.json");
+        std::fs::write(d.join(&name), tampered.to_string()).unwrap();
+        let o = merge(&name);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{what}: {e}");
+        assert!(e.contains(&name) && e.contains("checksum"), "{what}: {e}");
+    }
+    std::fs::write(d.join("cut.json"), &original[..original.len() / 2]).unwrap();
+    let o = merge("cut.json");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("cut.json") && stderr(&o).contains("truncated"),
+        "{}",
+        stderr(&o)
+    );
+    let o = merge("other-seed.json");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("other-seed.json") && stderr(&o).contains("another specification"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        !files(d).iter().any(|f| f.starts_with('x')),
+        "{:?}",
+        files(d)
+    );
+    let o = merge("good.json");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.join("x_cells.csv").exists());
+}

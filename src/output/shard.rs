@@ -42,15 +42,15 @@ impl std::str::FromStr for ShardId {
     }
 }
 
-/// The contents of a shard file.
+/// The contents of a shard file (its body; see [`Envelope`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShardFile<T> {
-    /// Always `qcar-shard`.
-    pub format: String,
-    /// Format version.
-    pub version: u32,
     /// `map` or `basin`.
     pub study: String,
+    /// SHA-256 of the specification's canonical JSON (keys sorted): shards of one study
+    /// have equal digests, and a shard whose specification was edited has a digest that
+    /// no longer matches it.
+    pub spec_sha256: String,
     /// The study's full specification: shards merge only with equal specifications.
     pub spec: serde_json::Value,
     /// Engine and precision that computed it.
@@ -65,9 +65,40 @@ pub struct ShardFile<T> {
     pub items: Vec<T>,
 }
 
+/// A shard file: its format, version, and the SHA-256 of its body's exact text, then the
+/// body. Any change to the body (an amplitude, a count, a label, a cell index, the range)
+/// or a cut (a truncated copy) makes the file fail its check at `merge`.
+#[derive(Serialize, Deserialize)]
+struct Envelope<B> {
+    /// Always `qcar-shard`.
+    format: String,
+    /// Format version.
+    version: u32,
+    /// SHA-256 (hex) of the text of `body`, byte for byte as written.
+    body_sha256: String,
+    /// A [`ShardFile`].
+    body: B,
+}
+
 const FORMAT: &str = "qcar-shard";
-// 2: the studies' specifications hold an attractor mapper.
-const VERSION: u32 = 2;
+// 2: the studies' specifications hold an attractor mapper. 3: an envelope with the
+// body's digest, and the specification's digest.
+const VERSION: u32 = 3;
+
+/// Lower-case hex SHA-256 of `bytes`.
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest as _;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The digest of a specification: SHA-256 of its JSON with sorted keys (serde_json's
+/// `Value` keeps its objects sorted), so equal specifications have equal digests.
+fn spec_digest(spec: &serde_json::Value) -> String {
+    sha256_hex(spec.to_string().as_bytes())
+}
 
 /// Default name of a shard file: `<prefix>.shard-I-of-N.json`.
 pub fn shard_path(prefix: &Path, id: ShardId) -> PathBuf {
@@ -89,19 +120,27 @@ pub fn write_shard<T: Serialize, S: Serialize>(
     range: std::ops::Range<usize>,
     items: &[T],
 ) -> Result<()> {
-    let file = ShardFile {
-        format: FORMAT.into(),
-        version: VERSION,
+    let spec = serde_json::to_value(spec).map_err(|e| shard_err(path, e))?;
+    let body = ShardFile {
         study: study.into(),
-        spec: serde_json::to_value(spec).map_err(|e| shard_err(path, e))?,
+        spec_sha256: spec_digest(&spec),
+        spec,
         engine: engine.into(),
         shard,
         start: range.start,
         end: range.end,
         items: items.iter().collect::<Vec<&T>>(),
     };
+    let body = serde_json::to_string(&body).map_err(|e| shard_err(path, e))?;
+    let body = serde_json::value::RawValue::from_string(body).map_err(|e| shard_err(path, e))?;
+    let file = Envelope {
+        format: FORMAT.into(),
+        version: VERSION,
+        body_sha256: sha256_hex(body.get().as_bytes()),
+        body,
+    };
     let text = serde_json::to_string(&file).map_err(|e| shard_err(path, e))?;
-    super::write_atomic(path, text.as_bytes())
+    super::write_atomic(path, format!("{text}\n").as_bytes())
 }
 
 fn shard_err(path: &Path, e: impl std::fmt::Display) -> QcarError {
@@ -111,20 +150,52 @@ fn shard_err(path: &Path, e: impl std::fmt::Display) -> QcarError {
     }
 }
 
-/// Reads one shard file.
-pub fn read_shard<T: DeserializeOwned>(path: &Path) -> Result<ShardFile<T>> {
-    let text = std::fs::read_to_string(path).map_err(|source| QcarError::Io {
-        path: path.to_path_buf(),
-        source,
+/// The checked body of the shard file at `path`, as raw JSON: the envelope's format and
+/// version, and the body's digest.
+fn checked_body(path: &Path) -> Result<Box<serde_json::value::RawValue>> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        shard_err(
+            path,
+            format!("cannot be read: {}", crate::error::io_reason(&e)),
+        )
     })?;
-    let file: ShardFile<T> = serde_json::from_str(&text).map_err(|e| shard_err(path, e))?;
-    if file.format != FORMAT || file.version != VERSION {
+    let envelope: Envelope<Box<serde_json::value::RawValue>> = serde_json::from_str(&text)
+        .map_err(|e| {
+            let why = if e.is_eof() {
+                "is cut short (truncated)".to_string()
+            } else {
+                format!("is not a qcar shard file ({e})")
+            };
+            shard_err(path, why)
+        })?;
+    if envelope.format != FORMAT || envelope.version != VERSION {
         return Err(shard_err(
             path,
             format!(
                 "not a qcar shard of version {VERSION} (format `{}`, version {})",
-                file.format, file.version
+                envelope.format, envelope.version
             ),
+        ));
+    }
+    if sha256_hex(envelope.body.get().as_bytes()) != envelope.body_sha256 {
+        return Err(shard_err(
+            path,
+            "its contents do not match their checksum: the file was changed or damaged \
+             after qcar wrote it; run that shard again",
+        ));
+    }
+    Ok(envelope.body)
+}
+
+/// Reads one shard file, checking its body's digest, its specification's digest and that
+/// its items fill its range.
+pub fn read_shard<T: DeserializeOwned>(path: &Path) -> Result<ShardFile<T>> {
+    let body = checked_body(path)?;
+    let file: ShardFile<T> = serde_json::from_str(body.get()).map_err(|e| shard_err(path, e))?;
+    if spec_digest(&file.spec) != file.spec_sha256 {
+        return Err(shard_err(
+            path,
+            "its specification does not match its digest",
         ));
     }
     if file.end < file.start || file.items.len() != file.end - file.start {
@@ -141,17 +212,14 @@ pub fn read_shard<T: DeserializeOwned>(path: &Path) -> Result<ShardFile<T>> {
     Ok(file)
 }
 
-/// The study name of a shard file, without reading its items.
+/// The study name of a shard file (its digest checked), without reading its items.
 pub fn shard_study(path: &Path) -> Result<String> {
     #[derive(Deserialize)]
     struct Head {
         study: String,
     }
-    let text = std::fs::read_to_string(path).map_err(|source| QcarError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let head: Head = serde_json::from_str(&text).map_err(|e| shard_err(path, e))?;
+    let body = checked_body(path)?;
+    let head: Head = serde_json::from_str(body.get()).map_err(|e| shard_err(path, e))?;
     Ok(head.study)
 }
 
@@ -179,7 +247,7 @@ pub fn merge_shards<T: DeserializeOwned>(
     let spec = files[0].1.spec.clone();
     let count = files[0].1.shard.count;
     for (p, f) in &files {
-        if f.spec != spec {
+        if f.spec_sha256 != files[0].1.spec_sha256 || f.spec != spec {
             return Err(shard_err(
                 p,
                 format!("has another specification than {}", first.display()),

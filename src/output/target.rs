@@ -411,7 +411,7 @@ mod tests {
         );
         all_or_nothing(|| {
             create_folder(&dir)?;
-            super::super::write_atomic(&file, b"2\n")?;
+            crate::output::write_atomic(&file, b"2\n")?;
             assert!(!file.exists());
             Ok(())
         })
