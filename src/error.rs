@@ -28,6 +28,17 @@ pub enum QcarError {
         message: String,
     },
 
+    /// `--strict`: the run finished, its files are written, but members were flagged.
+    #[error(
+        "--strict: {diverged} diverged and {unconverged} unconverged members (the results are written)"
+    )]
+    Flagged {
+        /// Members flagged diverged.
+        diverged: u64,
+        /// Members that did not converge within their budget.
+        unconverged: u64,
+    },
+
     /// Reading or writing a file failed.
     #[error("{path}: {}", io_reason(source))]
     Io {

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{files, qcar, stderr};
+use common::{files, qcar, stderr, stdout};
 
 /// A quick ensemble writing `out`.
 fn ensemble(out: &str, dir: &Path) -> std::process::Output {
@@ -623,4 +623,86 @@ fn merge_refuses_tampered_truncated_and_mixed_shards() {
     let o = merge("good.json");
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(d.join("x_cells.csv").exists());
+}
+
+/// With stderr not a terminal (a batch log), a long run prints a progress line every
+/// `--heartbeat` seconds; `-q` silences it; a bad interval is refused.
+#[test]
+fn batch_logs_get_a_heartbeat() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let map = [
+        "map",
+        "--nf",
+        "6",
+        "--ny",
+        "4",
+        "--backend",
+        "cpu",
+        "--no-plot",
+        "--heartbeat",
+        "0.2",
+        "--out",
+        "m",
+    ];
+    let o = qcar(&map, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let beats: Vec<String> = stderr(&o)
+        .lines()
+        .filter(|l| l.starts_with("progress: "))
+        .map(str::to_string)
+        .collect();
+    assert!(beats.len() >= 2, "{}", stderr(&o));
+    for b in &beats {
+        let (_, rest) = b.split_once(" % (").expect("a percentage");
+        let (counts, rest) = rest.split_once(" members settled), ").expect("counts");
+        let (done, total) = counts.split_once('/').expect("done/total");
+        assert!(done.parse::<u64>().unwrap() <= total.parse::<u64>().unwrap());
+        assert!(
+            rest.contains("/s, ") && rest.contains(" elapsed, ETA "),
+            "{b}"
+        );
+    }
+    let mut quiet = vec!["-q"];
+    quiet.extend(map);
+    let o = qcar(&quiet, d);
+    assert!(o.status.success());
+    assert!(o.stderr.is_empty(), "{}", stderr(&o));
+    refused_at_once(&["map", "--heartbeat", "0.01"], "--heartbeat", d);
+}
+
+/// Exit statuses: 0 for a run whose members all settled, also with `--strict`; a run
+/// with a diverged member exits 0, or 3 with `--strict`, its files written either way.
+#[test]
+fn strict_runs_exit_3_for_flagged_members() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let blows_up = [
+        "simulate",
+        "--param",
+        "e_s=-1e9",
+        "--periods",
+        "50",
+        "--out",
+        "t.csv",
+    ];
+    let o = qcar(&blows_up, d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("diverged"));
+    std::fs::remove_file(d.join("t.csv")).unwrap();
+    let mut strict = vec!["--strict"];
+    strict.extend(blows_up);
+    let o = qcar(&strict, d);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--strict: 1 diverged"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(d.join("t.csv").exists(), "the results are written");
+    let o = qcar(
+        &["--strict", "simulate", "--periods", "5", "--out", "u.csv"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }

@@ -190,6 +190,7 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
         out.say(format!("wrote {}", path.display()));
         return Ok(());
     }
+    super::flag_kinds(result.iter().map(|p| p.kind));
     let basin = label_basin(&spec, result);
     let meta = provenance(
         Some(&spec.vehicle),

@@ -2,10 +2,9 @@
 //! words, provenance, and the progress bar.
 
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::Console;
-use crate::backend::{self, Backend, BackendChoice, GpuOptions, Progress, Reason, Selected};
+use crate::backend::{self, Backend, BackendChoice, GpuOptions, Reason, Selected};
 use crate::ensemble::Precision;
 use crate::error::{QcarError, Result};
 use crate::model::VehicleParams;
@@ -176,64 +175,4 @@ pub fn provenance(
     p
 }
 
-fn bar(out: &Console, total: u64, what: &str) -> ProgressBar {
-    let target = if out.quiet() {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
-    let style = ProgressStyle::with_template(&format!(
-        "{{bar:40}} {{percent:>3}}% {{human_pos}}/{{human_len}} {what}  {{per_sec}}  ETA {{eta}}"
-    ))
-    .unwrap_or_else(|_| ProgressStyle::default_bar());
-    bar.set_style(style);
-    bar
-}
-
-/// A progress bar over member-steps on stderr; drawn only on a terminal and never with
-/// `--quiet`.
-pub struct Bar(ProgressBar);
-
-impl Bar {
-    /// A bar for `total` member-steps.
-    pub fn new(out: &Console, total: u64) -> Self {
-        Bar(bar(out, total, "member-steps"))
-    }
-
-    /// Removes the bar.
-    pub fn finish(&self) {
-        self.0.finish_and_clear();
-    }
-}
-
-impl Progress for Bar {
-    fn add(&self, member_steps: u64) {
-        self.0.inc(member_steps);
-    }
-}
-
-/// A progress bar over settled members (studies).
-pub struct StudyBar(ProgressBar);
-
-impl StudyBar {
-    /// A bar for `total` members.
-    pub fn new(out: &Console, total: u64) -> Self {
-        StudyBar(bar(out, total, "members settled"))
-    }
-
-    /// Removes the bar.
-    pub fn finish(&self) {
-        self.0.finish_and_clear();
-    }
-}
-
-impl crate::studies::StudyProgress for StudyBar {
-    fn settled(&self, members: u64) {
-        self.0.inc(members);
-    }
-
-    fn total(&self, members: u64) {
-        self.0.set_length(members);
-    }
-}
+pub use super::progress::{Bar, StudyBar};

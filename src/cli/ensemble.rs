@@ -166,6 +166,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
         .iter()
         .filter(|m| m.status != MemberStatus::Ok)
         .count();
+    super::flag_members(diverged as u64, 0);
     out.say(format!(
         "{} members, {} periods ({} recorded), {} precision on {}",
         ens.len(),

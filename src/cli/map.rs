@@ -242,6 +242,7 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
 /// Prints what a whole map found.
 pub fn report(cells: &[Cell], out: &Console) {
     let (multi, unconverged, diverged) = summary(cells);
+    super::flag_members(diverged as u64, unconverged as u64);
     out.say(format!(
         "{multi} of {} cells have coexisting attractors; {unconverged} members unconverged, {diverged} diverged",
         cells.len()

@@ -91,6 +91,7 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
                 args.shards.len(),
                 pixels.len()
             ));
+            super::flag_kinds(pixels.iter().map(|p| p.kind));
             let basin = label_basin(&spec, pixels);
             let mut meta = provenance(
                 Some(&spec.vehicle),

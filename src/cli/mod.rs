@@ -16,6 +16,7 @@ mod map;
 mod merge;
 mod orbit;
 mod paper;
+mod progress;
 mod simulate;
 mod strobe;
 mod study;
@@ -37,6 +38,14 @@ pub struct Cli {
     /// Print nothing but errors: no progress bar, no summary, no note on stderr.
     #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// When stderr is not a terminal (a batch log), print a progress line every SECONDS
+    /// during long runs (0: never). On a terminal a progress bar shows instead.
+    #[arg(long, global = true, value_name = "SECONDS", default_value_t = progress::DEFAULT_HEARTBEAT_S)]
+    pub heartbeat: f64,
+    /// Exit with status 3 when the run finished but some members diverged or did not
+    /// converge (the results are written all the same).
+    #[arg(long, global = true)]
+    pub strict: bool,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -140,6 +149,8 @@ pub struct Console {
     quiet: bool,
     /// A CSV goes to stdout (`--out -`): the summary goes to stderr instead.
     stdout_taken: bool,
+    /// How often long runs print a progress line when stderr is not a terminal.
+    heartbeat: Option<std::time::Duration>,
 }
 
 /// The first failure to write the summary to stdout other than a closed pipe (a full
@@ -152,7 +163,21 @@ impl Console {
         Console {
             quiet,
             stdout_taken: false,
+            heartbeat: None,
         }
+    }
+
+    /// The same console with a heartbeat every `every` off a terminal.
+    pub fn with_heartbeat(self, every: Option<std::time::Duration>) -> Self {
+        Console {
+            heartbeat: every,
+            ..self
+        }
+    }
+
+    /// How often long runs print a progress line off a terminal (`None`: never).
+    pub fn heartbeat(&self) -> Option<std::time::Duration> {
+        self.heartbeat
     }
 
     /// The same console for a run that writes its CSV to stdout when `taken`.
@@ -196,9 +221,16 @@ impl Console {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     watch_signals();
-    let out = Console::new(cli.quiet);
+    let out = Console::new(cli.quiet).with_heartbeat(heartbeat(cli.heartbeat)?);
     // Every file a command writes appears together when it succeeds, or none does.
     crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))?;
+    let flagged = *FLAGGED.lock().unwrap_or_else(|p| p.into_inner());
+    if cli.strict && (flagged.diverged > 0 || flagged.unconverged > 0) {
+        return Err(QcarError::Flagged {
+            diverged: flagged.diverged,
+            unconverged: flagged.unconverged,
+        });
+    }
     use std::io::Write as _;
     let flushed = std::io::stdout().flush();
     let failed = STDOUT_FAILURE
@@ -216,6 +248,56 @@ pub fn run(cli: Cli) -> Result<()> {
         }),
         None => Ok(()),
     }
+}
+
+/// `--heartbeat SECONDS`: 0 for none, else at least a tenth of a second and at most a day.
+fn heartbeat(seconds: f64) -> Result<Option<std::time::Duration>> {
+    if seconds == 0.0 {
+        Ok(None)
+    } else if seconds.is_finite() && (0.1..=86400.0).contains(&seconds) {
+        Ok(Some(std::time::Duration::from_secs_f64(seconds)))
+    } else {
+        Err(QcarError::invalid(
+            "--heartbeat",
+            seconds,
+            "0 (none) or 0.1 to 86400 seconds",
+        ))
+    }
+}
+
+/// Members of this run flagged diverged or unconverged, for `--strict`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Flagged {
+    diverged: u64,
+    unconverged: u64,
+}
+
+static FLAGGED: std::sync::Mutex<Flagged> = std::sync::Mutex::new(Flagged {
+    diverged: 0,
+    unconverged: 0,
+});
+
+/// Counts members the run flags as diverged or not converged: with `--strict` the run
+/// then ends with status 3 once its files are written.
+pub(crate) fn flag_members(diverged: u64, unconverged: u64) {
+    let mut f = FLAGGED.lock().unwrap_or_else(|p| p.into_inner());
+    f.diverged += diverged;
+    f.unconverged += unconverged;
+}
+
+/// Counts the diverged and unconverged members among these kinds of motion (see
+/// [`flag_members`]).
+pub(crate) fn flag_kinds(kinds: impl IntoIterator<Item = crate::analysis::attractors::Kind>) {
+    use crate::analysis::attractors::Kind;
+    let (mut diverged, mut unconverged) = (0, 0);
+    for k in kinds {
+        match k {
+            Kind::Diverged => diverged += 1,
+            Kind::Unconverged => unconverged += 1,
+            Kind::Periodic(_) | Kind::NonPeriodic => {}
+        }
+    }
+    flag_members(diverged, unconverged);
 }
 
 /// Runs one subcommand.
@@ -239,12 +321,14 @@ fn dispatch(command: Command, out: &Console) -> Result<()> {
     }
 }
 
-/// The exit status of a failed command: 2 for bad input (like a usage error), 128 + the
-/// signal for a run a signal stopped (130, 143), else 1.
+/// The exit status of a failed command: 2 for bad input (like a usage error), 3 for a run
+/// `--strict` fails for its flagged members, 128 + the signal for a run a signal stopped
+/// (130, 143), else 1.
 pub fn exit_code(e: &QcarError) -> u8 {
     match e {
         // As a shell reports a process a signal ended: 128 + the signal (130, 143).
         QcarError::Interrupted { signal } => u8::try_from(128 + signal).unwrap_or(1),
+        QcarError::Flagged { .. } => 3,
         e if e.is_input_error() => 2,
         _ => 1,
     }

@@ -72,6 +72,7 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
         None,
     );
     let files = write_paper(&args.out, &r, figures.as_ref(), &meta)?;
+    super::flag_kinds(r.sweep.points.iter().map(|p| p.steady.features.kind));
     out.say(format!(
         "body peak {:.4} Hz (amp x1/phi0 {:.3}), wheel peak {:.3} Hz (amp x2/phi0 {:.3})",
         r.body_peak.f, r.body_peak.height, r.wheel_peak.f, r.wheel_peak.height

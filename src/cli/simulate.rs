@@ -235,6 +235,7 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         exc.f, exc.phi0, args.periods
     ));
     if let MemberStatus::Diverged { period } = status {
+        super::flag_members(1, 0);
         out.say(format!(
             "status: diverged in period {period} (|x| above {:e} m or not finite)",
             params.runaway_limit()

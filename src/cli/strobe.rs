@@ -213,6 +213,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
             args.periods, m.steps_per_period
         );
         if let MemberStatus::Diverged { period } = m.status {
+            super::flag_members(1, 0);
             out.say(format!("{head}: diverged in period {period}"));
             continue;
         }

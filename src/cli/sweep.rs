@@ -196,6 +196,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         ));
     }
     let unsettled = result.unsettled();
+    super::flag_kinds(result.points.iter().map(|p| p.steady.features.kind));
     if unsettled > 0 {
         out.say(format!(
             "{unsettled} steady states unconverged or diverged (see the attractor column)"
