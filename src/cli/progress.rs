@@ -228,7 +228,7 @@ mod tests {
 
     #[test]
     fn rates_print_three_significant_digits_at_most() {
-        assert_eq!(rate_text(3.14159), "3.1/s");
+        assert_eq!(rate_text(3.27), "3.3/s");
         assert_eq!(rate_text(412.4), "412/s");
         assert_eq!(rate_text(3100.0), "3.10k/s");
         assert_eq!(rate_text(2_470_000.0), "2.47M/s");
