@@ -28,15 +28,31 @@ pub enum QcarError {
         message: String,
     },
 
-    /// `--strict`: the run finished, its files are written, but members were flagged.
-    #[error(
-        "--strict: {diverged} diverged and {unconverged} unconverged members (the results are written)"
-    )]
+    /// The run finished and its files are written, but members were flagged, and the user
+    /// asked for that to be a failure.
+    #[error("{diverged} diverged and {unconverged} unconverged members (the results are written)")]
     Flagged {
         /// Members flagged diverged.
         diverged: u64,
         /// Members that did not converge within their budget.
         unconverged: u64,
+    },
+
+    /// A run would need more host memory than it may use; refused before work.
+    #[error(
+        "the run needs about {} of host memory ({what}), more than {limit_from}",
+        bytes(*needed)
+    )]
+    Memory {
+        /// Estimated bytes.
+        needed: u64,
+        /// What it is made of, in words.
+        what: String,
+        /// The limit, bytes.
+        limit: u64,
+        /// The limit in words, with where it comes from (the flag's value, or `the 23.0 GiB
+        /// available`).
+        limit_from: String,
     },
 
     /// Reading or writing a file failed.
@@ -236,6 +252,7 @@ impl QcarError {
             QcarError::InvalidParameter { .. }
                 | QcarError::Config { .. }
                 | QcarError::Shard { .. }
+                | QcarError::Memory { .. }
                 | QcarError::Output { .. }
                 | QcarError::UnsupportedSimd { .. }
         )
@@ -269,5 +286,25 @@ pub fn io_reason(e: &std::io::Error) -> String {
     match text.find(" at path \"") {
         Some(at) => text[..at].to_string(),
         None => text,
+    }
+}
+
+/// Bytes in words: `812 B`, `3.4 KiB`, `1.25 GiB` (binary units, three significant digits).
+pub fn bytes(n: u64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    let mut v = n as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < units.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{n} B")
+    } else if v < 10.0 {
+        format!("{v:.2} {}", units[u])
+    } else if v < 100.0 {
+        format!("{v:.1} {}", units[u])
+    } else {
+        format!("{v:.0} {}", units[u])
     }
 }

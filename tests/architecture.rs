@@ -188,7 +188,9 @@ fn no_module_uses_a_layer_above_its_own() {
         // What only some rooms may do.
         let code = code_only(&text);
         let path = relative.to_string_lossy();
-        let writes_files = path.starts_with("output") || path == "model/config.rs";
+        // output writes, config reads the user's file, host reads /proc for the memory.
+        let writes_files =
+            path.starts_with("output") || path == "model/config.rs" || path == "backend/host.rs";
         if !writes_files && (code.contains("std::fs") || code.contains("File::")) {
             violations.push(format!("{path}: touches files outside output"));
         }

@@ -706,3 +706,95 @@ fn strict_runs_exit_3_for_flagged_members() {
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// A run is refused before work, with exit 2 and its estimate, when its host memory
+/// estimate exceeds `--max-memory` (or the memory available); within the limit it runs.
+/// (The estimate for a 10^6-member ensemble, 1.32 GiB, matched its measured peak, 1.25
+/// GiB; for maps and basins it errs high, by about two.)
+#[test]
+fn runs_that_do_not_fit_in_memory_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (args, what) in [
+        (
+            &[
+                "ensemble",
+                "--n",
+                "1000000",
+                "--max-memory",
+                "100M",
+                "--out",
+                "e.csv",
+            ][..],
+            "1000000 members",
+        ),
+        (
+            &[
+                "map",
+                "--nf",
+                "100",
+                "--ny",
+                "100",
+                "--max-memory",
+                "64MiB",
+                "--out",
+                "m",
+            ][..],
+            "10000 cells x 4 initial states",
+        ),
+        (
+            &[
+                "basin",
+                "--res",
+                "400x400",
+                "--max-memory",
+                "0.5G",
+                "--out",
+                "b",
+            ][..],
+            "160000 pixels",
+        ),
+    ] {
+        let o = qcar(args, d);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(
+            e.contains("host memory") && e.contains(what) && e.contains("more than --max-memory"),
+            "{e}"
+        );
+    }
+    // 64 TiB: more than any machine has.
+    let o = qcar(
+        &[
+            "ensemble",
+            "--n",
+            "268435456",
+            "--strobe-keep",
+            "4096",
+            "--periods",
+            "5000",
+            "--out",
+            "e.csv",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("available"), "{}", stderr(&o));
+    assert!(files(d).is_empty(), "{:?}", files(d));
+    let o = qcar(&["--max-memory", "12X", "ensemble"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("K, M, G or T"), "{}", stderr(&o));
+    let o = qcar(
+        &[
+            "ensemble",
+            "--n",
+            "3",
+            "--max-memory",
+            "1G",
+            "--out",
+            "e.csv",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}

@@ -9,6 +9,7 @@
 pub mod calibrate;
 pub mod cpu;
 pub mod gpu;
+pub mod host;
 pub mod reference;
 
 pub use cpu::CpuBackend;

@@ -154,6 +154,18 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
             format!("a shard with pixels: {} pixels in all", spec.pixel_count()),
         ));
     }
+    out.check_memory(
+        spec.host_bytes(pixels.len() as u64),
+        format!(
+            "{} pixels{}",
+            pixels.len(),
+            if args.shard.is_some() {
+                " in this shard"
+            } else {
+                ""
+            }
+        ),
+    )?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "basin"))?;
     let files = BasinFiles::new(&args.out, figures.map(|f| f.path("")));
     super::not_stdout("--out", &args.out)?;

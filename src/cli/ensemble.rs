@@ -101,7 +101,6 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
     let (ens, config) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, false);
-        let freqs = frequency_grid(args.f_min, args.f_max, args.n, scale.is_log())?;
         Excitation {
             phi0: args.phi0,
             f: args.f_min,
@@ -118,10 +117,6 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
                 format!("<= periods = {}", args.periods),
             ));
         }
-        let mut ens = Ensemble::new(params);
-        for &f in &freqs {
-            ens.push(Excitation { phi0: args.phi0, f }, args.y0);
-        }
         let config = RunConfig {
             steps: super::step_rule(args.steps_per_period)?,
             transient_periods: args.periods - args.record,
@@ -134,6 +129,18 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
                 lyapunov: args.lyapunov,
             },
         };
+        // The count and memory first: the frequency grid alone may not fit.
+        crate::ensemble::check_axis_count("n", args.n)?;
+        let per_member = config.host_bytes_per_member().saturating_add(8);
+        out.check_memory(
+            per_member.saturating_mul(args.n as u64),
+            format!("{} members x {}", args.n, crate::error::bytes(per_member)),
+        )?;
+        let freqs = frequency_grid(args.f_min, args.f_max, args.n, scale.is_log())?;
+        let mut ens = Ensemble::new(params);
+        for &f in &freqs {
+            ens.push(Excitation { phi0: args.phi0, f }, args.y0);
+        }
         Ok((ens, config))
     })?;
     let plan = with_flags(&FLAGS, || Plan::new(&ens, &config))?;

@@ -171,6 +171,19 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
             ),
         ));
     }
+    out.check_memory(
+        spec.host_bytes(cells.len() as u64),
+        format!(
+            "{} cells x {} initial states{}",
+            cells.len(),
+            spec.ics,
+            if args.shard.is_some() {
+                " in this shard"
+            } else {
+                ""
+            }
+        ),
+    )?;
     let mut files = MapFiles::new(
         &args.out,
         with_flags(&FLAGS, || args.plot.figures(&args.out, "map"))?,

@@ -46,6 +46,11 @@ pub struct Cli {
     /// converge (the results are written all the same).
     #[arg(long, global = true)]
     pub strict: bool,
+    /// Refuse a run whose estimated host memory exceeds SIZE (bytes, or with K, M, G, T:
+    /// binary units, e.g. 8G, 512MiB). Without it the limit is the memory available (on
+    /// Linux MemAvailable, and a container's or Slurm job's cgroup limit).
+    #[arg(long, global = true, value_name = "SIZE", value_parser = parse_size)]
+    pub max_memory: Option<u64>,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -151,6 +156,8 @@ pub struct Console {
     stdout_taken: bool,
     /// How often long runs print a progress line when stderr is not a terminal.
     heartbeat: Option<std::time::Duration>,
+    /// `--max-memory`, bytes.
+    max_memory: Option<u64>,
 }
 
 /// The first failure to write the summary to stdout other than a closed pipe (a full
@@ -164,7 +171,34 @@ impl Console {
             quiet,
             stdout_taken: false,
             heartbeat: None,
+            max_memory: None,
         }
+    }
+
+    /// The same console with the `--max-memory` limit.
+    pub fn with_max_memory(self, max_memory: Option<u64>) -> Self {
+        Console { max_memory, ..self }
+    }
+
+    /// Refuses a run whose host memory estimate `needed` (bytes; `what` says of what)
+    /// exceeds `--max-memory`, or without it the memory available.
+    pub fn check_memory(&self, needed: u64, what: impl Into<String>) -> Result<()> {
+        let (limit, limit_from) = match self.max_memory {
+            Some(m) => (m, format!("--max-memory {}", crate::error::bytes(m))),
+            None => match crate::backend::host::available_memory() {
+                Some(a) => (a, format!("the {} available", crate::error::bytes(a))),
+                None => return Ok(()),
+            },
+        };
+        if needed > limit {
+            return Err(QcarError::Memory {
+                needed,
+                what: what.into(),
+                limit,
+                limit_from,
+            });
+        }
+        Ok(())
     }
 
     /// The same console with a heartbeat every `every` off a terminal.
@@ -221,7 +255,9 @@ impl Console {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     watch_signals();
-    let out = Console::new(cli.quiet).with_heartbeat(heartbeat(cli.heartbeat)?);
+    let out = Console::new(cli.quiet)
+        .with_heartbeat(heartbeat(cli.heartbeat)?)
+        .with_max_memory(cli.max_memory);
     // Every file a command writes appears together when it succeeds, or none does.
     crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))?;
     let flagged = *FLAGGED.lock().unwrap_or_else(|p| p.into_inner());
@@ -263,6 +299,37 @@ fn heartbeat(seconds: f64) -> Result<Option<std::time::Duration>> {
             "0 (none) or 0.1 to 86400 seconds",
         ))
     }
+}
+
+/// `--max-memory SIZE`: bytes, or a number with K, M, G or T (binary: 1K = 1024 B),
+/// optionally followed by `iB` or `B`.
+pub(crate) fn parse_size(text: &str) -> std::result::Result<u64, String> {
+    let t = text.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let value: f64 = number
+        .parse()
+        .map_err(|_| format!("`{text}` is not a size (bytes, or e.g. 512M, 8G)"))?;
+    let unit = unit.trim().to_ascii_uppercase();
+    let unit = unit
+        .strip_suffix("IB")
+        .or_else(|| unit.strip_suffix('B'))
+        .unwrap_or(&unit);
+    let scale = match unit {
+        "" => 1u64,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        "T" => 1 << 40,
+        _ => return Err(format!("`{text}`: the unit must be K, M, G or T (binary)")),
+    };
+    let bytes = value * scale as f64;
+    if !(bytes >= 1.0 && bytes < 2f64.powi(63)) {
+        return Err(format!("`{text}`: a size from 1 byte to 8 EiB"));
+    }
+    Ok(bytes as u64)
 }
 
 /// Members of this run flagged diverged or unconverged, for `--strict`.
@@ -374,6 +441,10 @@ pub fn explain(e: &QcarError) -> String {
             format!("{e}; keep fewer points (--strobe-keep, or --p-max in the studies)")
         }
         QcarError::DeviceMemory { .. } => format!("{e}; use a smaller ensemble or --backend cpu"),
+        QcarError::Flagged { .. } => format!("--strict: {e}"),
+        QcarError::Memory { .. } => format!(
+            "{e}; use fewer members or points, more shards (--shard) for a map or basin, or set the limit with --max-memory"
+        ),
         other => other.to_string(),
     }
 }

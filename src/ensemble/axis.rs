@@ -8,16 +8,9 @@ use crate::error::{QcarError, Result};
 /// allocation abort.
 pub const MAX_AXIS_POINTS: usize = 1 << 28;
 
-/// `n` values from `lo` to `hi`, evenly or log-spaced (ends included, exactly). `name`
-/// names the axis (errors speak of `NAME_min`, `NAME_max`) and `count` its number of
-/// values.
-pub fn axis(name: &str, count: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64>> {
-    if !lo.is_finite() {
-        return Err(QcarError::invalid(format!("{name}_min"), lo, "finite"));
-    }
-    if !hi.is_finite() {
-        return Err(QcarError::invalid(format!("{name}_max"), hi, "finite"));
-    }
+/// Checks the number of values `n` of an axis (named `count` in errors): 1 to
+/// [`MAX_AXIS_POINTS`].
+pub fn check_axis_count(count: &str, n: usize) -> Result<()> {
     if n == 0 {
         return Err(QcarError::invalid(count, n, ">= 1"));
     }
@@ -30,6 +23,20 @@ pub fn axis(name: &str, count: &str, lo: f64, hi: f64, n: usize, log: bool) -> R
             ),
         ));
     }
+    Ok(())
+}
+
+/// `n` values from `lo` to `hi`, evenly or log-spaced (ends included, exactly). `name`
+/// names the axis (errors speak of `NAME_min`, `NAME_max`) and `count` its number of
+/// values.
+pub fn axis(name: &str, count: &str, lo: f64, hi: f64, n: usize, log: bool) -> Result<Vec<f64>> {
+    if !lo.is_finite() {
+        return Err(QcarError::invalid(format!("{name}_min"), lo, "finite"));
+    }
+    if !hi.is_finite() {
+        return Err(QcarError::invalid(format!("{name}_max"), hi, "finite"));
+    }
+    check_axis_count(count, n)?;
     if n > 1 && hi <= lo {
         return Err(QcarError::invalid(
             format!("{name}_max"),

@@ -11,7 +11,7 @@ mod axis;
 mod plan;
 mod result;
 
-pub use axis::{MAX_AXIS_POINTS, axis, frequency_grid};
+pub use axis::{MAX_AXIS_POINTS, axis, check_axis_count, frequency_grid};
 pub use plan::{Capabilities, Plan, VehicleConstants};
 pub(crate) use result::finish_member;
 pub use result::{EnsembleResult, MemberOutcome, TangentResults};
@@ -228,6 +228,31 @@ pub struct RunConfig {
     pub precision: Precision,
     /// Tangent dynamics to carry (none by default).
     pub tangents: Tangents,
+}
+
+impl RunConfig {
+    /// Host bytes one member of a run under this configuration holds at the run's peak:
+    /// its definition and step count, and its outcome, kept stroboscopic points and
+    /// tangent results twice (the backends sort their results back into member order).
+    /// The studies add what they keep per member besides.
+    pub fn host_bytes_per_member(&self) -> u64 {
+        use std::mem::size_of;
+        let periods = self
+            .transient_periods
+            .saturating_add(self.record_periods)
+            .saturating_add(1);
+        let slots = (self.strobe_keep as u64).min(periods);
+        let tangents = if self.tangents.monodromy {
+            size_of::<crate::model::Matrix>() as u64
+        } else {
+            0
+        } + if self.tangents.lyapunov { 8 } else { 0 };
+        let result = (size_of::<MemberOutcome>() as u64)
+            .saturating_add(slots.saturating_mul(size_of::<State>() as u64))
+            .saturating_add(tangents);
+        // The member, its step count, and the two index lists of the sort.
+        (size_of::<Member>() as u64 + 4 + 16).saturating_add(result.saturating_mul(2))
+    }
 }
 
 impl Default for RunConfig {

@@ -109,6 +109,18 @@ impl Pixel {
 }
 
 impl BasinSpec {
+    /// Host bytes a run of `pixels` pixels of this basin holds at its peak: each pixel's
+    /// member settling, and its result with an orbit of up to `p_max` points.
+    pub fn host_bytes(&self, pixels: u64) -> u64 {
+        use std::mem::size_of;
+        let c = &self.mapper.converge;
+        let per_pixel = c
+            .host_bytes_per_member()
+            .saturating_add(size_of::<Pixel>() as u64)
+            .saturating_add((c.p_max * size_of::<State>()) as u64);
+        pixels.saturating_mul(per_pixel)
+    }
+
     /// Checks everything before any work.
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;

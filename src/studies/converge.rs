@@ -57,6 +57,28 @@ impl Default for ConvergeOptions {
 }
 
 impl ConvergeOptions {
+    /// Host bytes one member of [`converge`] holds at its peak: a chunk's run (its kept
+    /// points, `4 p_max`), its state, count and last amplitudes, and its steady state with
+    /// an orbit of up to `p_max` points (twice: the chunk's and the result's).
+    pub fn host_bytes_per_member(&self) -> u64 {
+        use std::mem::size_of;
+        let run = RunConfig {
+            steps: self.steps,
+            transient_periods: self.chunk_periods,
+            record_periods: self.record_periods,
+            strobe_keep: (4 * self.p_max).max(1),
+            precision: self.precision,
+            tangents: Default::default(),
+        };
+        let orbit = (self.p_max as u64).saturating_mul(size_of::<State>() as u64);
+        run.host_bytes_per_member()
+            .saturating_add(
+                (size_of::<State>() + 8 + size_of::<Option<Previous>>()) as u64
+                    + size_of::<Option<SteadyState>>() as u64,
+            )
+            .saturating_add(orbit.saturating_mul(2))
+    }
+
     /// The amplitude tolerance in effect.
     pub fn amplitude_tolerance(&self) -> f64 {
         self.amplitude_tol.unwrap_or(match self.precision {

@@ -286,6 +286,18 @@ impl Cell {
 pub const MAX_MAP_MEMBERS: usize = 1 << 40;
 
 impl MapSpec {
+    /// Host bytes a run of `cells` cells of this map holds at its peak: each cell's
+    /// members (its initial states and up to [`SEED_SLOTS`] orbit seeds) settling at once,
+    /// and its attractor table.
+    pub fn host_bytes(&self, cells: u64) -> u64 {
+        use std::mem::size_of;
+        let members = (self.ics + SEED_SLOTS) as u64;
+        let per_cell = members
+            .saturating_mul(self.mapper.converge.host_bytes_per_member())
+            .saturating_add((size_of::<Cell>() + self.ics * size_of::<CellAttractor>()) as u64);
+        cells.saturating_mul(per_cell)
+    }
+
     /// Frequencies and second-axis values, checked.
     pub fn axes(&self) -> Result<(Vec<f64>, Vec<f64>)> {
         let f = self.f.values("f", "nf")?;
