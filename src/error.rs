@@ -175,7 +175,7 @@ pub enum QcarError {
 
     /// The run was stopped by a signal (SIGINT, SIGTERM) at a chunk boundary; nothing was
     /// written.
-    #[error("interrupted by {}: stopped, nothing written", signal_name(*signal))]
+    #[error("interrupted by {}: stopped, no result written", signal_name(*signal))]
     Interrupted {
         /// The signal's number.
         signal: usize,

@@ -12,7 +12,7 @@ use crate::error::{QcarError, Result};
 use crate::model::{Excitation, State};
 use crate::output::basin::{BasinFiles, describe, write_basin};
 use crate::output::shard::{ShardId, shard_path, write_shard};
-use crate::studies::basin::{BasinSpec, Plane, label_basin, run_basin};
+use crate::studies::basin::{BasinSpec, Pixel, Plane, label_basin, run_basin};
 
 fn parse_range(s: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = s
@@ -94,6 +94,8 @@ pub struct BasinArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
+    #[command(flatten)]
+    pub checkpoints: super::resume::ResumeArgs,
     /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
     /// <prefix>_pixels.csv, <prefix>_attractors.csv and the raster <prefix>.png (or the shard file
     /// <prefix>.shard-I-of-N.json).
@@ -178,7 +180,21 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
     let backend = selected.backend.as_ref();
     let bar = StudyBar::new(out, pixels.len() as u64);
     let start = std::time::Instant::now();
-    let result = run_basin(backend, &spec, pixels.clone(), &bar)?;
+    let partial = match args.shard {
+        Some(s) => shard_path(&args.out, s).with_extension("partial"),
+        None => crate::output::partial::partial_dir(&args.out, "basin"),
+    };
+    let result = super::resume::run_resumable(
+        out,
+        &args.checkpoints,
+        &partial,
+        "basin",
+        &spec,
+        pixels.clone(),
+        crate::studies::checkpoint::chunk_items(pixels.len(), 1, 1),
+        |kept: &[Pixel]| crate::studies::StudyProgress::settled(&bar, kept.len() as u64),
+        |chunk| run_basin(backend, &spec, chunk, &bar),
+    )?;
     bar.finish();
     out.say(format!(
         "{} pixels at f = {} Hz, phi0 = {} m in {:.1} s on {}",

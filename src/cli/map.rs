@@ -6,13 +6,18 @@ use clap::Args;
 
 use super::engine::{EngineArgs, StudyBar, provenance};
 use super::flags::with_flags;
+use super::progress::ChunkProgress;
+use super::resume::{ResumeArgs, run_resumable};
 use super::study::{IcArgs, PlotArgs, SteadyArgs};
 use super::{Console, Scale, VehicleArgs};
 use crate::error::{QcarError, Result};
 use crate::output::folds::read_fold_curves;
 use crate::output::map::{MapFiles, write_map};
 use crate::output::shard::{ShardId, shard_path, write_shard};
-use crate::studies::map::{AxisSpec, Cell, MapSpec, SecondAxis, Seeding, run_map, summary};
+use crate::studies::checkpoint::chunk_items;
+use crate::studies::map::{
+    AxisSpec, Cell, MapSpec, SEED_SLOTS, SecondAxis, Seeding, run_map, summary,
+};
 
 /// Arguments of `qcar map`.
 #[derive(Debug, Args)]
@@ -69,6 +74,8 @@ pub struct MapArgs {
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
+    #[command(flatten)]
+    pub checkpoints: ResumeArgs,
     /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
     /// <prefix>_cells.csv, <prefix>_attractors.csv and the heatmaps <prefix>_attractors.png,
     /// _transmissibility_x1, _transmissibility_x2, _period (or the shard file
@@ -201,7 +208,28 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     let backend = selected.backend.as_ref();
     let bar = StudyBar::new(out, (cells.len() * spec.ics) as u64);
     let start = std::time::Instant::now();
-    let result = run_map(backend, &spec, cells.clone(), &bar)?;
+    let partial = match args.shard {
+        Some(s) => shard_path(&args.out, s).with_extension("partial"),
+        None => crate::output::partial::partial_dir(&args.out, "map"),
+    };
+    let result = run_resumable(
+        out,
+        &args.checkpoints,
+        &partial,
+        "map",
+        &spec,
+        cells.clone(),
+        chunk_items(cells.len(), spec.ics + SEED_SLOTS, spec.f.n),
+        |kept: &[Cell]| {
+            let seeds: usize = kept.iter().map(|c| c.seeds).sum();
+            bar.grow(seeds as u64);
+            crate::studies::StudyProgress::settled(&bar, (kept.len() * spec.ics + seeds) as u64);
+        },
+        |chunk| {
+            let planned = (chunk.len() * spec.ics) as u64;
+            run_map(backend, &spec, chunk, &ChunkProgress { bar: &bar, planned })
+        },
+    )?;
     bar.finish();
     let seconds = start.elapsed().as_secs_f64();
     let seeds: usize = result.iter().map(|c| c.seeds).sum();

@@ -17,6 +17,7 @@ mod merge;
 mod orbit;
 mod paper;
 mod progress;
+mod resume;
 mod simulate;
 mod strobe;
 mod study;
@@ -259,7 +260,8 @@ pub fn run(cli: Cli) -> Result<()> {
         .with_heartbeat(heartbeat(cli.heartbeat)?)
         .with_max_memory(cli.max_memory);
     // Every file a command writes appears together when it succeeds, or none does.
-    crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))?;
+    crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))
+        .inspect_err(|_| resume::note_kept_work(&out))?;
     let flagged = *FLAGGED.lock().unwrap_or_else(|p| p.into_inner());
     if cli.strict && (flagged.diverged > 0 || flagged.unconverged > 0) {
         return Err(QcarError::Flagged {

@@ -212,6 +212,32 @@ impl StudyBar {
     }
 }
 
+impl StudyBar {
+    /// The run turned out to settle `members` more than planned (a map's orbit seeds).
+    pub fn grow(&self, members: u64) {
+        self.0.1.inc_length(members);
+    }
+}
+
+/// Progress of one chunk of a checkpointed study on the whole run's bar: the chunk's
+/// total (its members and seeds) grows the bar by what the plan did not count.
+pub struct ChunkProgress<'a> {
+    /// The run's bar.
+    pub bar: &'a StudyBar,
+    /// Members the bar counted for this chunk.
+    pub planned: u64,
+}
+
+impl crate::studies::StudyProgress for ChunkProgress<'_> {
+    fn settled(&self, members: u64) {
+        crate::studies::StudyProgress::settled(self.bar, members);
+    }
+
+    fn total(&self, members: u64) {
+        self.bar.grow(members.saturating_sub(self.planned));
+    }
+}
+
 impl crate::studies::StudyProgress for StudyBar {
     fn settled(&self, members: u64) {
         self.0.1.inc(members);

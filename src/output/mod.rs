@@ -13,6 +13,7 @@ pub mod map;
 pub mod meta;
 pub mod orbit;
 pub mod paper;
+pub mod partial;
 pub mod plot;
 pub mod shard;
 pub mod strobe;

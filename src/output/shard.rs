@@ -120,6 +120,21 @@ pub fn write_shard<T: Serialize, S: Serialize>(
     range: std::ops::Range<usize>,
     items: &[T],
 ) -> Result<()> {
+    let text = shard_text(path, study, spec, engine, shard, range, items)?;
+    super::write_atomic(path, text.as_bytes())
+}
+
+/// The text of a shard file (see [`write_shard`]); `path` names it in errors.
+#[allow(clippy::too_many_arguments)]
+pub fn shard_text<T: Serialize, S: Serialize>(
+    path: &Path,
+    study: &str,
+    spec: &S,
+    engine: &str,
+    shard: ShardId,
+    range: std::ops::Range<usize>,
+    items: &[T],
+) -> Result<String> {
     let spec = serde_json::to_value(spec).map_err(|e| shard_err(path, e))?;
     let body = ShardFile {
         study: study.into(),
@@ -140,7 +155,7 @@ pub fn write_shard<T: Serialize, S: Serialize>(
         body,
     };
     let text = serde_json::to_string(&file).map_err(|e| shard_err(path, e))?;
-    super::write_atomic(path, format!("{text}\n").as_bytes())
+    Ok(format!("{text}\n"))
 }
 
 fn shard_err(path: &Path, e: impl std::fmt::Display) -> QcarError {

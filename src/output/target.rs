@@ -268,6 +268,8 @@ struct Batch {
     files: Vec<(NamedTempFile, PathBuf)>,
     /// Folders the run created, removed again (when empty) if it fails.
     folders: Vec<PathBuf>,
+    /// Folders removed with their contents once the run has succeeded.
+    done_with: Vec<PathBuf>,
 }
 
 static BATCH: std::sync::Mutex<Option<Batch>> = std::sync::Mutex::new(None);
@@ -294,6 +296,7 @@ pub fn all_or_nothing<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
         *b = Some(Batch {
             files: Vec::new(),
             folders: Vec::new(),
+            done_with: Vec::new(),
         });
     }
     let result = work();
@@ -304,6 +307,9 @@ pub fn all_or_nothing<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
         Ok(value) => {
             for (tmp, path) in done.files {
                 rename_into_place(tmp, &path)?;
+            }
+            for dir in done.done_with {
+                let _ = std::fs::remove_dir_all(dir);
             }
             Ok(value)
         }
@@ -370,6 +376,30 @@ pub fn publish(tmp: NamedTempFile, path: &Path) -> Result<()> {
             Ok(())
         }
         None => rename_into_place(tmp, path),
+    }
+}
+
+/// Writes `bytes` to `path` through a staged file renamed into place at once, also inside
+/// [`all_or_nothing`]: for what must survive the run's failure (its checkpoints).
+pub fn write_now(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |source| QcarError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut tmp = stage(path)?;
+    std::io::Write::write_all(&mut tmp, bytes).map_err(io)?;
+    tmp.as_file().sync_all().map_err(io)?;
+    rename_into_place(tmp, path)
+}
+
+/// Removes the folder `dir` and everything in it once the run has succeeded (at once
+/// outside [`all_or_nothing`]): its checkpoints, no longer needed.
+pub fn remove_on_success(dir: &Path) {
+    match batch().as_mut() {
+        Some(b) => b.done_with.push(dir.to_path_buf()),
+        None => {
+            let _ = std::fs::remove_dir_all(dir);
+        }
     }
 }
 

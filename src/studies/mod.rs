@@ -4,6 +4,7 @@
 //! the job of `output`.
 
 pub mod basin;
+pub mod checkpoint;
 pub mod continuation;
 pub mod converge;
 pub mod folds;

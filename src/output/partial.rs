@@ -1,0 +1,223 @@
+//! Checkpoints of a long study in `PREFIX.partial/`: a manifest with the study's
+//! specification and chunk size, and one file per finished chunk (in the shard format,
+//! with its checksums). The files are written at once, not held back with the run's
+//! results, so that an interrupted or failed run keeps them; a successful one removes the
+//! folder.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use super::shard::{ShardId, read_shard, shard_text};
+use super::target::{remove_on_success, write_now};
+use crate::error::{QcarError, Result};
+use crate::studies::checkpoint::Checkpoint;
+
+/// The manifest's name in the folder.
+const MANIFEST: &str = "manifest.json";
+
+/// The manifest: what the kept chunks are chunks of.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Manifest {
+    study: String,
+    spec: serde_json::Value,
+    /// The run's items (a shard's range).
+    start: usize,
+    end: usize,
+    per_chunk: usize,
+}
+
+/// How the user asked for the folder: the flags to name in refusals.
+#[derive(Debug, Clone, Copy)]
+pub struct Opening<'a> {
+    /// Go on from a kept folder (else a kept folder is refused).
+    pub resume: bool,
+    /// The flag that named the output (the folder's prefix).
+    pub out_flag: &'a str,
+    /// The flag that asks to resume.
+    pub resume_flag: &'a str,
+}
+
+/// The checkpoint folder of one run.
+pub struct Partial {
+    dir: PathBuf,
+    manifest: Manifest,
+}
+
+/// `PREFIX.partial/` for the output prefix (or shard file stem) `prefix`.
+pub fn partial_dir(prefix: &Path, fallback: &str) -> PathBuf {
+    super::prefixed(prefix, fallback, ".partial")
+}
+
+fn refused(origin: &str, dir: &Path, reason: impl Into<String>) -> QcarError {
+    QcarError::Output {
+        origin: origin.to_string(),
+        path: dir.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+impl Partial {
+    /// Opens the checkpoints of a run of `study` with `spec` over `items` in chunks of
+    /// `per_chunk` items: with `opening.resume`, those an interrupted run with the same
+    /// specification kept in `dir` (a different one is refused; none there is a fresh
+    /// start); without, a fresh folder (an existing one is refused, not thrown away).
+    /// Returns it and the number of chunks already kept.
+    pub fn open<S: Serialize>(
+        dir: &Path,
+        study: &str,
+        spec: &S,
+        items: Range<usize>,
+        per_chunk: usize,
+        opening: Opening<'_>,
+    ) -> Result<(Partial, usize)> {
+        let manifest = Manifest {
+            study: study.to_string(),
+            spec: serde_json::to_value(spec).map_err(|e| QcarError::Internal(e.to_string()))?,
+            start: items.start,
+            end: items.end,
+            per_chunk,
+        };
+        let manifest_path = dir.join(MANIFEST);
+        let exists = std::fs::symlink_metadata(dir).is_ok();
+        if exists && !opening.resume {
+            return Err(refused(
+                opening.out_flag,
+                dir,
+                format!(
+                    "it holds the finished chunks of an interrupted run: add {} to go on from \
+                     them, or remove it to start over",
+                    opening.resume_flag
+                ),
+            ));
+        }
+        if exists {
+            let kept: Manifest = std::fs::read_to_string(&manifest_path)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok())
+                .ok_or_else(|| {
+                    refused(
+                        opening.resume_flag,
+                        dir,
+                        "it has no readable manifest.json: not a qcar checkpoint folder",
+                    )
+                })?;
+            if kept.study != manifest.study
+                || kept.spec != manifest.spec
+                || (kept.start, kept.end) != (manifest.start, manifest.end)
+            {
+                return Err(refused(
+                    opening.resume_flag,
+                    dir,
+                    format!(
+                        "it holds the checkpoints of another {} (its specification or range \
+                         differs from these flags'): resume with the flags of that run, or \
+                         remove the folder to start over",
+                        kept.study
+                    ),
+                ));
+            }
+            let partial = Partial {
+                dir: dir.to_path_buf(),
+                manifest: kept,
+            };
+            let count = partial.kept_count();
+            return Ok((partial, count));
+        }
+        std::fs::create_dir(dir).map_err(|source| QcarError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let text = serde_json::to_string_pretty(&manifest)
+            .map_err(|e| QcarError::Internal(e.to_string()))?;
+        write_now(&manifest_path, format!("{text}\n").as_bytes())?;
+        Ok((
+            Partial {
+                dir: dir.to_path_buf(),
+                manifest,
+            },
+            0,
+        ))
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Items per chunk (the manifest's, on a resume).
+    pub fn per_chunk(&self) -> usize {
+        self.manifest.per_chunk
+    }
+
+    /// Chunks kept so far.
+    pub fn kept_count(&self) -> usize {
+        std::fs::read_dir(&self.dir)
+            .map(|entries| {
+                entries
+                    .flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with("chunk-"))
+                    .count()
+            })
+            .unwrap_or(0)
+    }
+
+    /// Chunks of the whole run.
+    pub fn chunk_count(&self) -> usize {
+        crate::studies::checkpoint::chunks(self.manifest.start..self.manifest.end, self.per_chunk())
+            .len()
+    }
+
+    /// Removes the folder once the run has succeeded.
+    pub fn finish(self) {
+        remove_on_success(&self.dir);
+    }
+
+    /// Removes the folder of a run that failed before it kept any chunk.
+    pub fn discard(self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+
+    fn chunk_path(&self, range: &Range<usize>) -> PathBuf {
+        self.dir
+            .join(format!("chunk-{}-{}.json", range.start, range.end))
+    }
+}
+
+impl<T: Serialize + DeserializeOwned> Checkpoint<T> for Partial {
+    fn load(&self, range: &Range<usize>) -> Result<Option<Vec<T>>> {
+        let path = self.chunk_path(range);
+        if !path.exists() {
+            return Ok(None);
+        }
+        let file = read_shard::<T>(&path)?;
+        if file.spec != self.manifest.spec || (file.start, file.end) != (range.start, range.end) {
+            return Err(QcarError::Shard {
+                path,
+                message: "a checkpoint of another run or range: remove the folder to start over"
+                    .into(),
+            });
+        }
+        Ok(Some(file.items))
+    }
+
+    fn keep(&self, range: &Range<usize>, items: &[T]) -> Result<()> {
+        let path = self.chunk_path(range);
+        let index = range.start / self.per_chunk().max(1);
+        let text = shard_text(
+            &path,
+            &self.manifest.study,
+            &self.manifest.spec,
+            "checkpoint",
+            ShardId {
+                index,
+                count: self.chunk_count().max(index + 1),
+            },
+            range.clone(),
+            items,
+        )?;
+        write_now(&path, text.as_bytes())
+    }
+}
