@@ -221,6 +221,101 @@ fn linear_modes_match_the_documented_values() {
     }
 }
 
+/// Rates far apart (a mass of 1e-30 kg beside 10 kg) are refused, naming the parameter
+/// furthest from the case study: `modes` printed NaN and a negative damping ratio there.
+#[test]
+fn rates_far_apart_are_refused() {
+    for (name, value) in [
+        ("m_body", 1e-30),
+        ("m_wheel", 1e-12),
+        ("b_s", 1e9),
+        ("k_t", 1e15),
+        ("k_s", 1e-9),
+    ] {
+        let err = with(name, value).validate().unwrap_err();
+        let msg = err.to_string();
+        assert_eq!(field_of(err), name, "{name} = {value}: {msg}");
+        assert!(msg.contains("within a factor 1e5"), "{msg}");
+    }
+    // A stiff tyre near rigid contact and a heavy damper are still accepted.
+    with("k_t", 1e9).validate().unwrap();
+    with("b_s", 1e5).validate().unwrap();
+}
+
+/// Wherever the rates are within the accepted spread, the modes are what the closed
+/// form's determinant says: seeded vehicles with log-uniform parameters over 12 decades,
+/// kept when they validate.
+#[test]
+fn modes_are_accurate_over_the_accepted_range() {
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut uniform = || {
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut kept = 0;
+    for _ in 0..4000 {
+        let mut p = VehicleParams::default();
+        for name in ["m_body", "m_wheel", "k_s", "b_s", "k_t", "b_t"] {
+            let v = p.field_mut(name).unwrap();
+            *v *= 10f64.powf(12.0 * uniform() - 6.0);
+        }
+        if p.validate().is_err() {
+            continue;
+        }
+        kept += 1;
+        let modes = linear::modes(&p).unwrap();
+        for mode in &modes {
+            let l = mode.eigenvalue;
+            assert!(l.re.is_finite() && l.im.is_finite(), "{p:?}");
+            assert!(
+                (0.0..=1.0 + 1e-12).contains(&mode.zeta),
+                "zeta {} of {p:?}",
+                mode.zeta
+            );
+            assert!(mode.shape.iter().all(|c| c.norm().is_finite()), "{p:?}");
+            // Newton on the closed form's quartic from the eigenvalue: the root it settles
+            // on is the eigenvalue, and its damping ratio the mode's.
+            let mut root = l;
+            for _ in 0..30 {
+                let step = characteristic(&p, root) / characteristic_derivative(&p, root);
+                if !(step.re.is_finite() && step.im.is_finite()) {
+                    break;
+                }
+                root -= step;
+            }
+            // A backward-stable eigensolver errs by eps times the matrix's norm (here the
+            // fastest rate) times the eigenvectors' condition: at most 1e-11 of the fastest
+            // rate, so a slow mode at the 1e5 spread keeps six digits.
+            let fastest = [
+                (p.k_s / p.m_body).sqrt(),
+                (p.k_s / p.m_wheel).sqrt(),
+                ((p.k_s + p.k_t) / p.m_wheel).sqrt(),
+                p.b_s / p.m_body,
+                (p.b_s + p.b_t) / p.m_wheel,
+            ]
+            .into_iter()
+            .fold(0.0, f64::max);
+            let tol = 1e-12 * l.norm() + 1e-11 * fastest;
+            assert!(
+                (root - l).norm() <= tol,
+                "{}: eigenvalue {l} vs root {root} of {p:?}",
+                mode.name
+            );
+            let zeta = -root.re / root.norm();
+            assert!(
+                (mode.zeta - zeta).abs() <= 2.0 * tol / root.norm(),
+                "{}: zeta {} vs {zeta} of {p:?}",
+                mode.name,
+                mode.zeta
+            );
+        }
+    }
+    assert!(kept > 400, "the range is exercised: {kept} vehicles");
+}
+
 #[test]
 fn closed_form_frf_equals_reference() {
     let p = VehicleParams::default();

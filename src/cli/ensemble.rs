@@ -80,7 +80,7 @@ pub struct EnsembleArgs {
 }
 
 /// The flags of the fields the library checks.
-const FLAGS: [(&str, &str); 11] = [
+const FLAGS: [(&str, &str); 12] = [
     ("floquet_periods", "--floquet-periods"),
     ("monodromy_periods", "--floquet-periods"),
     ("strobe_keep", "--strobe-keep"),
@@ -92,6 +92,8 @@ const FLAGS: [(&str, &str); 11] = [
     ("periods", "--periods"),
     ("record", "--record"),
     ("member.f", "--f-min"),
+    // The lowest frequency is checked as an excitation before the grid is built.
+    ("f", "--f-min"),
 ];
 
 /// Runs `qcar ensemble`.

@@ -147,6 +147,17 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         };
         Ok((params, exc, n))
     })?;
+    // The stroboscopic points are kept for the period search (a Vec: up to twice its
+    // length), the trajectory streams to its file.
+    let per_point = 2 * std::mem::size_of::<State>() as u64;
+    out.check_memory(
+        args.periods.saturating_add(1).saturating_mul(per_point),
+        format!(
+            "{} stroboscopic points x {}",
+            args.periods.saturating_add(1),
+            crate::error::bytes(per_point)
+        ),
+    )?;
     super::check_outputs(outputs)?;
     let meta = provenance(
         Some(&params),

@@ -19,6 +19,33 @@ pub fn state_matrix(p: &VehicleParams) -> Matrix4<f64> {
     a
 }
 
+/// A matrix similar to [`state_matrix`] whose entries are all of the size of its largest
+/// eigenvalue, for accurate eigenvalues: mass-normalised coordinates `q = sqrt(m) x` and
+/// velocities scaled by `c = sqrt(max K~)`. The SI matrix's entries span `k/m` and 1, so
+/// its small eigenvalues lost `eps k/m` absolutely (zeta came out wrong at a 2e-5 kg
+/// wheel); these lose `eps c`.
+fn balanced_state_matrix(p: &VehicleParams) -> Matrix4<f64> {
+    let (sb, sw) = (p.m_body.sqrt(), p.m_wheel.sqrt());
+    // K~ = M^-1/2 K M^-1/2 and B~ likewise.
+    let k = [
+        [p.k_s / p.m_body, -p.k_s / (sb * sw)],
+        [-p.k_s / (sb * sw), (p.k_s + p.k_t) / p.m_wheel],
+    ];
+    let b = [
+        [p.b_s / p.m_body, -p.b_s / (sb * sw)],
+        [-p.b_s / (sb * sw), (p.b_s + p.b_t) / p.m_wheel],
+    ];
+    let c = k[0][0].max(k[1][1]).sqrt();
+    #[rustfmt::skip]
+    let a = Matrix4::new(
+        0.0, 0.0, c, 0.0,
+        0.0, 0.0, 0.0, c,
+        -k[0][0] / c, -k[0][1] / c, -b[0][0], -b[0][1],
+        -k[1][0] / c, -k[1][1] / c, -b[1][0], -b[1][1],
+    );
+    a
+}
+
 /// One mode of the linearised quarter car.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mode {
@@ -40,7 +67,7 @@ pub struct Mode {
 /// an overdamped (real) eigenvalue gives a mode of its own.
 pub fn modes(p: &VehicleParams) -> Result<Vec<Mode>> {
     p.validate()?;
-    let eig = state_matrix(p).complex_eigenvalues();
+    let eig = balanced_state_matrix(p).complex_eigenvalues();
     let mut out: Vec<Mode> = eig
         .iter()
         .filter(|l| l.im >= 0.0)
@@ -77,6 +104,78 @@ pub fn modes(p: &VehicleParams) -> Result<Vec<Mode>> {
 pub fn fastest_mode_hz(p: &VehicleParams) -> Result<f64> {
     let m = modes(p)?;
     Ok(m.iter().map(|m| m.f_undamped_hz).fold(0.0, f64::max))
+}
+
+/// The highest forcing frequency the periodic-orbit studies (orbit, continuation, fold
+/// curves) accept, as a multiple of the fastest natural frequency: 10^4 (118 kHz for the
+/// paper's vehicle). Far above it the response is below 10^-8 of the ground input, so
+/// Newton's method has nothing left to resolve, and a continuation towards 10^308 Hz
+/// never arrives.
+pub const MAX_FORCING_OVER_FASTEST_MODE: f64 = 1e4;
+
+/// Checks that the forcing frequency `f` (Hz), named `field`, is at most
+/// [`MAX_FORCING_OVER_FASTEST_MODE`] times the fastest natural frequency of `p`.
+pub fn check_orbit_frequency(p: &VehicleParams, field: &str, f: f64) -> Result<()> {
+    let most = MAX_FORCING_OVER_FASTEST_MODE * fastest_mode_hz(p)?;
+    if f > most {
+        return Err(QcarError::invalid(
+            field,
+            crate::error::number(f),
+            format!(
+                "<= {} Hz (10^4 times the fastest natural frequency: far above it there is no \
+                 response left to resolve)",
+                crate::error::number(most)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The largest ground amplitude the periodic-orbit studies accept, in units of the
+/// model's length scale `L`: 10^3 L (7.1 km for the paper's vehicle), a thousandth of the
+/// divergence bound. Beyond it a member crosses the bound before it settles, and Newton's
+/// method has no orbit to find.
+pub const MAX_ORBIT_AMPLITUDE_OVER_LENGTH: f64 = 1e3;
+
+/// Checks that the ground amplitude `phi0` (m), named `field`, is at most
+/// [`MAX_ORBIT_AMPLITUDE_OVER_LENGTH`] times the length scale of `p`.
+pub fn check_orbit_amplitude(p: &VehicleParams, field: &str, phi0: f64) -> Result<()> {
+    let most = MAX_ORBIT_AMPLITUDE_OVER_LENGTH * p.length_scale();
+    if phi0 > most {
+        return Err(QcarError::invalid(
+            field,
+            crate::error::number(phi0),
+            format!(
+                "<= {} m (10^3 times the length scale sqrt(k/|e|): a member driven harder \
+                 runs away before it settles)",
+                crate::error::number(most)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that the initial state `y` (m, m/s), named `field`, is inside the divergence
+/// bound: displacements below [`VehicleParams::runaway_limit`], velocities below it times
+/// the fastest natural angular frequency (faster, the mass crosses the bound within a
+/// period of that mode).
+pub fn check_orbit_start(p: &VehicleParams, field: &str, y: &[f64; 4]) -> Result<()> {
+    let limit = p.runaway_limit();
+    let speed = limit * std::f64::consts::TAU * fastest_mode_hz(p)?;
+    let inside =
+        y[0].abs() < limit && y[2].abs() < limit && y[1].abs() < speed && y[3].abs() < speed;
+    if !inside {
+        return Err(QcarError::invalid(
+            field,
+            y.map(crate::error::number).join(","),
+            format!(
+                "|x1|, |x2| < {} m (the divergence bound) and |v1|, |v2| < {} m/s",
+                crate::error::number(limit),
+                crate::error::number(speed)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Largest undamped natural frequency, Hz, of the model linearised about a suspension

@@ -148,6 +148,75 @@ impl VehicleParams {
                 ));
             }
         }
+        // Rates far apart make the modal problem ill-conditioned (eigenvalues of a matrix
+        // whose entries span 1e30 lose the small ones: `modes` printed NaN and negative
+        // damping at m_body = 1e-30 kg) and the step count explode with them.
+        // (rate, its name, the parameters it is made of)
+        let stiffness_rates = [
+            (
+                (self.k_s / self.m_body).sqrt(),
+                "sqrt(k_s/m_body)",
+                ["k_s", "m_body"],
+            ),
+            (
+                (self.k_s / self.m_wheel).sqrt(),
+                "sqrt(k_s/m_wheel)",
+                ["k_s", "m_wheel"],
+            ),
+            (
+                (self.k_t / self.m_wheel).sqrt(),
+                "sqrt(k_t/m_wheel)",
+                ["k_t", "m_wheel"],
+            ),
+        ];
+        let damping_rates = [
+            (self.b_s / self.m_body, "b_s/m_body", ["b_s", "m_body"]),
+            (self.b_s / self.m_wheel, "b_s/m_wheel", ["b_s", "m_wheel"]),
+            (self.b_t / self.m_wheel, "b_t/m_wheel", ["b_t", "m_wheel"]),
+        ];
+        let slowest = stiffness_rates
+            .iter()
+            .fold(&stiffness_rates[0], |a, b| if b.0 < a.0 { b } else { a });
+        let fastest = stiffness_rates
+            .iter()
+            .chain(damping_rates.iter())
+            .fold(&stiffness_rates[0], |a, b| if b.0 > a.0 { b } else { a });
+        // Every rate is finite here (the ratios were checked above).
+        if fastest.0 > MAX_RATE_SPREAD * slowest.0 {
+            // Name the parameter of the two rates furthest from the case study's value:
+            // the one the user most likely mistyped.
+            let value_of = |p: &VehicleParams, name: &str| {
+                VEHICLE_PARAM_NAMES
+                    .iter()
+                    .position(|n| *n == name)
+                    .map_or(1.0, |i| p.values()[i])
+            };
+            let defaults = VehicleParams::default();
+            let blamed = fastest
+                .2
+                .iter()
+                .chain(slowest.2.iter())
+                .copied()
+                .fold(("", -1.0), |a, name| {
+                    let d = (value_of(self, name) / value_of(&defaults, name))
+                        .ln()
+                        .abs();
+                    if d > a.1 { (name, d) } else { a }
+                })
+                .0;
+            let value = value_of(self, blamed);
+            return Err(QcarError::invalid(
+                blamed,
+                crate::error::number(value),
+                format!(
+                    "a value that keeps the model's rates sqrt(k/m) and b/m within a factor \
+                     {MAX_RATE_SPREAD:e} of its slowest stiffness rate (here {} = {:.3e} 1/s \
+                     against {} = {:.3e} 1/s; the modes and the step count lose their meaning \
+                     beyond it)",
+                    fastest.1, fastest.0, slowest.1, slowest.0
+                ),
+            ));
+        }
         let scale = self.length_scale();
         if !(scale.is_finite() && scale > 0.0 && self.runaway_limit().is_finite()) {
             return Err(QcarError::invalid(
@@ -179,6 +248,10 @@ impl VehicleParams {
         RUNAWAY_FACTOR * self.length_scale()
     }
 }
+
+/// The largest ratio of the model's fastest rate (sqrt(k/m) or b/m, 1/s) to its slowest
+/// stiffness rate that [`VehicleParams::validate`] accepts: the case study's is 13.
+pub const MAX_RATE_SPREAD: f64 = 1e5;
 
 /// A member diverges when |x1| or |x2| exceeds `RUNAWAY_FACTOR * L` (or any state is not finite).
 pub const RUNAWAY_FACTOR: f64 = 1e6;

@@ -17,6 +17,7 @@ use super::orbit::{OrbitSpec, find_orbit, multipliers, newton, orbit_extremes, t
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::monodromy;
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
+use crate::model::linear::check_orbit_frequency;
 use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams};
 
 /// What varies along a branch.
@@ -107,8 +108,27 @@ impl ContinuationSpec {
             ));
         }
         match self.parameter {
-            Parameter::Frequency { phi0 } => super::positive_amplitude("phi0", phi0)?,
-            Parameter::Amplitude { f } => Excitation { phi0: 1.0, f }.validate()?,
+            Parameter::Frequency { phi0 } => {
+                super::positive_amplitude("phi0", phi0)?;
+                crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0", phi0)?;
+                for (end, v) in [("min", a), ("max", b)] {
+                    check_orbit_frequency(&self.vehicle, &format!("f_{end}"), v)?;
+                }
+            }
+            Parameter::Amplitude { f } => {
+                Excitation { phi0: 1.0, f }.validate()?;
+                check_orbit_frequency(&self.vehicle, "f", f)?;
+                for (end, v) in [("min", a), ("max", b)] {
+                    crate::model::linear::check_orbit_amplitude(
+                        &self.vehicle,
+                        &format!("phi0_{end}"),
+                        v,
+                    )?;
+                }
+            }
+        }
+        if let Some(y) = &self.start {
+            crate::model::linear::check_orbit_start(&self.vehicle, "y0", y)?;
         }
         if !(1..=32).contains(&self.period) {
             return Err(QcarError::invalid("period", self.period, ">= 1 and <= 32"));

@@ -37,6 +37,8 @@ impl OrbitSpec {
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;
         self.excitation.validate()?;
+        crate::model::linear::check_orbit_frequency(&self.vehicle, "f", self.excitation.f)?;
+        crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0", self.excitation.phi0)?;
         if !(1..=64).contains(&self.period) {
             return Err(QcarError::invalid("period", self.period, ">= 1 and <= 64"));
         }
@@ -48,6 +50,9 @@ impl OrbitSpec {
                 format!("{y:?}"),
                 "four finite numbers x1,v1,x2,v2 (m, m/s)",
             ));
+        }
+        if let Some(y) = &self.y0 {
+            crate::model::linear::check_orbit_start(&self.vehicle, "y0", y)?;
         }
         Ok(())
     }
