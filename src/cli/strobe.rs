@@ -109,6 +109,14 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
             ));
         }
         validate_count("time_periods", args.time_periods, 1)?;
+        // The plotted series is integrated on its own: bound its run like the map's.
+        if args.time_periods >= MAX_STROBE_KEEP as u64 {
+            return Err(QcarError::invalid(
+                "time_periods",
+                args.time_periods,
+                format!("< {MAX_STROBE_KEEP}"),
+            ));
+        }
         validate_tolerance("transient_tol", args.transient_tol)?;
         if args.skip as u64 > args.periods {
             return Err(QcarError::invalid(

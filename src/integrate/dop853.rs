@@ -79,6 +79,8 @@ pub fn run_dop853(
     let limit = params.runaway_limit();
     let (phi0, omega) = (exc.phi0, exc.omega());
     for k in 0..periods {
+        // A signal stops a long run between two periods.
+        crate::error::check_interrupt()?;
         let mut i_prev = 0u64;
         // Output instants of this period: grid points that are multiples of `every`, and its end.
         let first = (k * n).div_ceil(every) * every; // first global multiple of `every` >= kN

@@ -86,8 +86,15 @@ pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<Strobe
         .collect())
 }
 
+/// Most samples [`time_series`] keeps: a plot 1000 pixels wide shows no more, and the
+/// memory stays bounded whatever `--time-periods` asks for.
+pub const MAX_TIME_SAMPLES: usize = 1 << 14;
+
 /// Samples `(t s, x1 m, x2 m)` of the reference RK4 trajectory every `every` steps over
-/// `periods` periods (Figs. 4-5).
+/// `periods` periods (Figs. 4-5). When that is more than [`MAX_TIME_SAMPLES`], the samples
+/// are reduced to the minimum and the maximum of each of `MAX_TIME_SAMPLES / 2` equal
+/// stretches (in that order), so that a plot keeps the envelope (a plain decimation would
+/// alias the oscillation into a stroboscopic map).
 pub fn time_series(
     vehicle: &VehicleParams,
     exc: &Excitation,
@@ -99,24 +106,67 @@ pub fn time_series(
     struct Series {
         every: u64,
         h: f64,
+        /// Samples per stretch (1: every sample is kept).
+        stretch: u64,
+        /// Samples seen so far.
+        seen: u64,
+        /// The current stretch's first time and its minima and maxima of x1 and x2.
+        open: Option<(f64, [f64; 2], [f64; 2])>,
         out: Vec<(f64, f64, f64)>,
+    }
+    impl Series {
+        fn close(&mut self, t_end: f64) {
+            if let Some((t0, lo, hi)) = self.open.take() {
+                self.out.push((t0, lo[0], lo[1]));
+                self.out.push((0.5 * (t0 + t_end), hi[0], hi[1]));
+            }
+        }
     }
     impl Observer for Series {
         fn step(&mut self, n: u64, y: &State, _phi: f64, _phid: f64) {
-            if (n + 1).is_multiple_of(self.every) {
-                self.out.push(((n + 1) as f64 * self.h, y[0], y[2]));
+            if !(n + 1).is_multiple_of(self.every) {
+                return;
+            }
+            let t = (n + 1) as f64 * self.h;
+            if self.stretch == 1 {
+                self.out.push((t, y[0], y[2]));
+                return;
+            }
+            let (_, lo, hi) =
+                self.open
+                    .get_or_insert((t, [f64::INFINITY; 2], [f64::NEG_INFINITY; 2]));
+            for (k, v) in [y[0], y[2]].into_iter().enumerate() {
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+            self.seen += 1;
+            if self.seen.is_multiple_of(self.stretch) {
+                self.close(t);
             }
         }
     }
     let table = ForcingTable::new(steps_per_period);
     let member = Rk4Member::new(vehicle, exc, &table);
+    let every = every.max(1);
+    let samples = periods.saturating_mul(u64::from(steps_per_period)) / every;
+    let stretches = (MAX_TIME_SAMPLES / 2) as u64;
+    let stretch = if samples < MAX_TIME_SAMPLES as u64 {
+        1
+    } else {
+        samples.div_ceil(stretches)
+    };
     let mut s = Series {
-        every: every.max(1),
+        every,
         h: member.step_size(),
+        stretch,
+        seen: 0,
+        open: None,
         out: vec![(0.0, y0[0], y0[2])],
     };
     let mut y = y0;
     member.run(&mut y, periods, &mut s);
+    let t_end = periods as f64 * exc.period();
+    s.close(t_end);
     s.out
 }
 
@@ -157,4 +207,45 @@ pub fn off_grid_samples(
         out.push(y);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A long series keeps at most `MAX_TIME_SAMPLES` points and the extremes of the full
+    /// one; a short one keeps every sample.
+    #[test]
+    fn long_time_series_keep_their_envelope_in_bounded_memory() {
+        let (vehicle, exc) = (VehicleParams::default(), Excitation::case_study());
+        let n = 708;
+        let short = time_series(&vehicle, &exc, [0.0; 4], n, 20, 1);
+        assert_eq!(short.len(), 1 + 20 * n as usize);
+        let long = time_series(&vehicle, &exc, [0.0; 4], n, 200, 1);
+        assert!(long.len() <= MAX_TIME_SAMPLES + 1, "{}", long.len());
+        assert!(long.windows(2).all(|w| w[0].0 <= w[1].0), "in time order");
+        // The full trajectory's extremes, from an observer of every step.
+        struct Extremes([f64; 4]);
+        impl Observer for Extremes {
+            fn step(&mut self, _n: u64, y: &State, _phi: f64, _phid: f64) {
+                self.0 = [
+                    self.0[0].min(y[0]),
+                    self.0[1].max(y[0]),
+                    self.0[2].min(y[2]),
+                    self.0[3].max(y[2]),
+                ];
+            }
+        }
+        let table = ForcingTable::new(n);
+        let member = Rk4Member::new(&vehicle, &exc, &table);
+        let mut e = Extremes([0.0, 0.0, 0.0, 0.0]);
+        member.run(&mut [0.0; 4], 200, &mut e);
+        let lo1 = long.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+        let hi1 = long.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        let lo2 = long.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
+        let hi2 = long.iter().map(|p| p.2).fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!([lo1, hi1, lo2, hi2], e.0);
+        // The last stretch ends at the run's end.
+        assert!(long.last().unwrap().0 <= 200.0 * exc.period());
+    }
 }
