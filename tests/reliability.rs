@@ -326,6 +326,29 @@ fn tiny_parameters_are_refused_not_hung_on() {
         (&["simulate", "--f", "1e-320"][..], "--f = 1e-320"),
         (&["simulate", "--f", "1e308"][..], "--f = 1e308"),
         (&["modes", "--param", "e_s=1e-320"][..], "e_s = 1e-320"),
+        // Rates 1e16 apart: the modes came out NaN with a negative damping ratio.
+        (&["modes", "--param", "m_body=1e-30"][..], "m_body = 1e-30"),
+        // Found by tests/fuzz.rs (seed 777): a continuation to 1e308 Hz never arrived,
+        // ground amplitudes and initial states past the divergence bound ran away in
+        // Newton's method (exit 1), a 2^32-period simulate kept 275 GB of points.
+        (&["folds", "--f-max", "1e308"][..], "--f-max = 1e308"),
+        (
+            &["continue", "--f-min", "4294967295"][..],
+            "--f-min = 4294967295",
+        ),
+        (
+            &["continue", "--phi0", "4294967295"][..],
+            "--phi0 = 4294967295",
+        ),
+        (
+            &["folds", "--phi0-max", "18446744073709551615"][..],
+            "--phi0-max = ",
+        ),
+        (&["orbit", "--y0", "1e300,0,0,0"][..], "--y0 = 1e300,0,0,0"),
+        (
+            &["simulate", "--periods", "4294967296"][..],
+            "4294967297 stroboscopic points",
+        ),
     ] {
         refused_at_once(args, flag, d);
     }
@@ -334,8 +357,9 @@ fn tiny_parameters_are_refused_not_hung_on() {
 
 /// SIGTERM or SIGINT in the middle of a run stops it at the next chunk boundary with
 /// status 143 or 130, and removes what it had staged: a long `simulate` streams its
-/// trajectory into a temporary file (it used to leave a 400 MB `.qcar-*.tmp`), a `map`
-/// is interrupted between its chunks.
+/// trajectory into a temporary file (it used to leave a 400 MB `.qcar-*.tmp`), in RK4
+/// and in DOP853, a `map` is interrupted between its chunks (before its first checkpoint:
+/// nothing to keep).
 #[cfg(unix)]
 #[test]
 fn a_signal_stops_the_run_and_leaves_nothing() {
@@ -343,7 +367,20 @@ fn a_signal_stops_the_run_and_leaves_nothing() {
     let d = dir.path();
     for (args, signal, status) in [
         (
-            &["simulate", "--periods", "100000000", "--out", "t.csv"][..],
+            &["simulate", "--periods", "10000000", "--out", "t.csv"][..],
+            "TERM",
+            143,
+        ),
+        (
+            &[
+                "simulate",
+                "--method",
+                "dop853",
+                "--periods",
+                "10000000",
+                "--out",
+                "t.csv",
+            ][..],
             "TERM",
             143,
         ),
@@ -434,7 +471,8 @@ fn configuration_files_fail_clearly() {
 /// A study that fails part-way through writing its files (here the file-size limit of
 /// `ulimit -f`, which fails a write as a full disk does) publishes none of them: the
 /// results of an earlier run stay as they were, and no temporary file is left. The
-/// message names the output and the reason, not the temporary file.
+/// message names the output and the reason, not the temporary file. The computed chunks
+/// are kept for `--resume`.
 #[cfg(unix)]
 #[test]
 fn a_failure_part_way_publishes_nothing() {
@@ -469,10 +507,43 @@ fn a_failure_part_way_publishes_nothing() {
         !e.contains(".qcar-"),
         "names the output, not its staging: {e}"
     );
-    assert_eq!(files(&d.join("m")), ["map_cells.csv"]);
+    // The finished chunks are kept (a checkpoint folder, not a result), with the way on.
+    assert_eq!(files(&d.join("m")), ["map.partial", "map_cells.csv"]);
     assert_eq!(
         std::fs::read_to_string(d.join("m/map_cells.csv")).unwrap(),
         "an earlier result\n"
+    );
+    assert!(
+        e.contains("keeps all 1 finished chunks") && e.contains("--resume"),
+        "{e}"
+    );
+    // Once there is room, `--resume` writes the results from them and removes the folder.
+    let o = qcar(
+        &[
+            "map",
+            "--nf",
+            "6",
+            "--ny",
+            "4",
+            "--backend",
+            "cpu",
+            "--out",
+            "m/",
+            "--resume",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("resuming: 1 of 1 chunks"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!files(&d.join("m")).contains(&"map.partial".to_string()));
+    assert!(
+        std::fs::read_to_string(d.join("m/map_cells.csv"))
+            .unwrap()
+            .starts_with("cell,i_f,i_y,f_hz,")
     );
 }
 
@@ -485,7 +556,7 @@ fn leftovers_of_a_killed_run_are_removed_by_the_next_one() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
-        .args(["simulate", "--periods", "100000000", "--out", "t.csv"])
+        .args(["simulate", "--periods", "10000000", "--out", "t.csv"])
         .current_dir(d)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -797,4 +868,131 @@ fn runs_that_do_not_fit_in_memory_are_refused() {
         d,
     );
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A `map` interrupted between its checkpoints keeps the finished chunks in
+/// `PREFIX.partial/` and says how to go on; a rerun without `--resume`, or with
+/// `--resume` and another specification, is refused (exit 2) and leaves the folder as it
+/// was; `--resume` finishes the map with the same files, byte for byte, as a run that was
+/// never interrupted, and removes the folder.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_map_resumes_to_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let map = |out: &str, extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = [
+            "map",
+            "--nf",
+            "16",
+            "--ny",
+            "12",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+            "--checkpoint-every",
+            "16",
+            "--out",
+            out,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    std::fs::create_dir(d.join("whole")).unwrap();
+    std::fs::create_dir(d.join("cut")).unwrap();
+    let whole = qcar(
+        &map("whole/", &[])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+        d,
+    );
+    assert_eq!(whole.status.code(), Some(0), "{}", stderr(&whole));
+
+    let args = map("cut/", &[]);
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+        .args(&args)
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let partial = d.join("cut").join("map.partial");
+    let chunks = || -> usize {
+        std::fs::read_dir(&partial)
+            .map(|e| {
+                e.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with("chunk-"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let waited = std::time::Instant::now();
+    while chunks() == 0 {
+        assert!(waited.elapsed().as_secs() < 120, "no chunk was kept");
+        assert!(child.try_wait().unwrap().is_none(), "the map ended early");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(
+        std::process::Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    let kept = chunks();
+    assert!((1..12).contains(&kept), "kept {kept} of 12 chunks: {err}");
+    assert!(
+        err.contains(&format!("keeps {kept} of 12 finished chunks")) && err.contains("--resume"),
+        "{err}"
+    );
+    assert_eq!(
+        files(&d.join("cut")),
+        ["map.partial"],
+        "only the checkpoints"
+    );
+    let snapshot = files(&partial);
+
+    let refused = qcar(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("add --resume"),
+        "{}",
+        stderr(&refused)
+    );
+    let other = map("cut/", &["--transient", "80", "--resume"]);
+    let refused = qcar(&other.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("--resume") && stderr(&refused).contains("specification"),
+        "{}",
+        stderr(&refused)
+    );
+    assert_eq!(files(&partial), snapshot, "the refusals leave the folder");
+
+    let resumed = map("cut/", &["--resume"]);
+    let o = qcar(&resumed.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("resuming: {kept} of 12 chunks")),
+        "{}",
+        stderr(&o)
+    );
+    let names = files(&d.join("whole"));
+    assert_eq!(files(&d.join("cut")), names, "the folder is gone");
+    for name in names.iter().filter(|n| !n.ends_with(".meta.json")) {
+        assert_eq!(
+            std::fs::read(d.join("cut").join(name)).unwrap(),
+            std::fs::read(d.join("whole").join(name)).unwrap(),
+            "{name} differs from the uninterrupted run's"
+        );
+    }
 }
