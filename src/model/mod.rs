@@ -2,11 +2,13 @@
 //! side and the observables users want, the dimensionless form, and the linearised
 //! analysis. Pure functions of parameters and states; nothing here integrates.
 
+pub mod comfort;
 pub mod config;
 pub mod dimensionless;
 pub mod dynamics;
 pub mod linear;
 pub mod params;
+pub mod road;
 
 pub use dimensionless::{Dimensionless, Groups};
 pub use dynamics::{

@@ -1,0 +1,360 @@
+//! Road input: ISO 8608 random road profiles as seeded sums of harmonics.
+//!
+//! The displacement PSD is `Gd(n) = Gd(n0) (n / n0)^-2` over `0.011 <= n <= 2.83`
+//! cycles/m, `n0 = 0.1`; a realisation is `z(x) = sum_i A_i cos(2 pi n_i x + theta_i)`
+//! with `A_i = sqrt(2 Gd(n_i) dn)` and phases from a counter-based generator keyed on
+//! (seed, realisation, harmonic), so that every engine and every shard draws the same road.
+
+use super::comfort::wk;
+use super::linear::frequency_response;
+use super::params::VehicleParams;
+use crate::error::{QcarError, Result};
+
+/// Reference spatial frequency of ISO 8608, cycles/m.
+pub const N0: f64 = 0.1;
+/// The band of ISO 8608's PSD, cycles/m.
+pub const N_MIN: f64 = 0.011;
+/// Upper edge of the band, cycles/m.
+pub const N_MAX: f64 = 2.83;
+
+/// ISO 8608's road classes and their geometric-mean `Gd(n0)`, m^3.
+pub const CLASSES: [(char, f64); 8] = [
+    ('A', 16e-6),
+    ('B', 64e-6),
+    ('C', 256e-6),
+    ('D', 1024e-6),
+    ('E', 4096e-6),
+    ('F', 16384e-6),
+    ('G', 65536e-6),
+    ('H', 262144e-6),
+];
+
+/// `Gd(n0)` of class `class` (A-H, either case), m^3.
+pub fn class_gd0(class: &str) -> Result<f64> {
+    let mut chars = class.trim().chars();
+    let (Some(c), None) = (chars.next(), chars.next()) else {
+        return Err(QcarError::invalid("class", class, "one of A-H (ISO 8608)"));
+    };
+    CLASSES
+        .iter()
+        .find(|(k, _)| k.eq_ignore_ascii_case(&c))
+        .map(|(_, gd0)| *gd0)
+        .ok_or_else(|| QcarError::invalid("class", class, "one of A-H (ISO 8608)"))
+}
+
+/// ISO 8608's displacement PSD at `n` cycles/m for the level `gd0` = `Gd(n0)`, m^3.
+pub fn gd(gd0: f64, n: f64) -> f64 {
+    gd0 * (N0 / n) * (N0 / n)
+}
+
+/// The road's mean square over `n_lo..n_hi` from the continuous PSD: the integral of
+/// `Gd`, m^2.
+pub fn mean_square(gd0: f64, n_lo: f64, n_hi: f64) -> f64 {
+    gd0 * N0 * N0 * (1.0 / n_lo - 1.0 / n_hi)
+}
+
+/// One harmonic of a road realisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Harmonic {
+    /// Spatial frequency, cycles/m.
+    pub n: f64,
+    /// Amplitude `sqrt(2 Gd(n) dn)`, m.
+    pub amplitude: f64,
+    /// Phase, rad.
+    pub phase: f64,
+}
+
+/// A seeded realisation of an ISO 8608 road.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Realisation {
+    /// Its harmonics, by rising `n`.
+    pub harmonics: Vec<Harmonic>,
+}
+
+/// SplitMix64's output function: a well-mixed 64-bit value of a counter.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The phase of harmonic `i` of realisation `r` of seed `seed`, uniform in `[0, 2 pi)`:
+/// a pure function of the three, so it is the same wherever it is drawn.
+pub fn phase(seed: u64, r: u64, i: u64) -> f64 {
+    let key = mix(mix(mix(seed) ^ r) ^ i);
+    (key >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU
+}
+
+impl Realisation {
+    /// Realisation `r` of seed `seed` at level `gd0` (m^3) with `count` harmonics over
+    /// `n_lo..n_hi` (cycles/m), one at the geometric centre of each of `count` bins of
+    /// equal width in `ln n`. Equal relative widths resolve a resonance of damping ratio
+    /// `zeta` (relative half-power width `2 zeta`) equally well at every speed: a vehicle
+    /// at `v` m/s meets its mode at `f` Hz at `n = f / v`.
+    pub fn new(gd0: f64, n_lo: f64, n_hi: f64, count: usize, seed: u64, r: u64) -> Result<Self> {
+        if !(gd0.is_finite() && gd0 > 0.0) {
+            return Err(QcarError::invalid("gd0", gd0, "finite and > 0 (m^3)"));
+        }
+        if !(n_lo.is_finite() && n_lo > 0.0 && n_hi.is_finite() && n_hi > n_lo) {
+            return Err(QcarError::invalid(
+                "n_max",
+                n_hi,
+                format!("finite and > n_min = {n_lo} > 0 (cycles/m)"),
+            ));
+        }
+        if !(1..=1 << 20).contains(&count) {
+            return Err(QcarError::invalid(
+                "harmonics",
+                count,
+                ">= 1 and <= 1048576",
+            ));
+        }
+        let log_width = (n_hi / n_lo).ln() / count as f64;
+        let edge = |k: usize| n_lo * (log_width * k as f64).exp();
+        let harmonics = (0..count)
+            .map(|i| {
+                let (a, b) = (edge(i), if i + 1 == count { n_hi } else { edge(i + 1) });
+                // The geometric centre: there `Gd(n) (b - a)` is the bin's exact share of
+                // the PSD's integral (for `n^-2`, `1/a - 1/b = (b - a) / (a b)`).
+                let n = (a * b).sqrt();
+                Harmonic {
+                    n,
+                    amplitude: (2.0 * gd(gd0, n) * (b - a)).sqrt(),
+                    phase: phase(seed, r, i as u64),
+                }
+            })
+            .collect();
+        Ok(Realisation { harmonics })
+    }
+
+    /// The profile's height at `x` m, m.
+    pub fn height(&self, x: f64) -> f64 {
+        self.harmonics
+            .iter()
+            .map(|h| h.amplitude * (std::f64::consts::TAU * h.n * x + h.phase).cos())
+            .sum()
+    }
+
+    /// The profile's slope `dz/dx` at `x` m.
+    pub fn slope(&self, x: f64) -> f64 {
+        self.harmonics
+            .iter()
+            .map(|h| {
+                let k = std::f64::consts::TAU * h.n;
+                -h.amplitude * k * (k * x + h.phase).sin()
+            })
+            .sum()
+    }
+
+    /// Its mean square over an infinite distance: `sum A_i^2 / 2`, m^2.
+    pub fn mean_square(&self) -> f64 {
+        self.harmonics
+            .iter()
+            .map(|h| 0.5 * h.amplitude * h.amplitude)
+            .sum()
+    }
+}
+
+/// Steady RMS values of the linear vehicle's responses to a road.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResponseRms {
+    /// Body acceleration, m/s^2.
+    pub body_acc_m_s2: f64,
+    /// ISO 2631-1 Wk-weighted body acceleration `a_w`, m/s^2.
+    pub a_w_m_s2: f64,
+    /// Suspension travel, m.
+    pub travel_m: f64,
+    /// Dynamic tyre force, N.
+    pub tyre_force_n: f64,
+}
+
+impl ResponseRms {
+    /// From the mean squares, in the field order.
+    fn from_mean_squares(ms: [f64; 4]) -> Self {
+        ResponseRms {
+            body_acc_m_s2: ms[0].sqrt(),
+            a_w_m_s2: ms[1].sqrt(),
+            travel_m: ms[2].sqrt(),
+            tyre_force_n: ms[3].sqrt(),
+        }
+    }
+}
+
+/// `|H_q(f)|^2` of body acceleration, weighted acceleration, travel and tyre force of the
+/// linear model (`es = et = 0`, smooth contact) at `f` Hz.
+fn response_squares(p: &VehicleParams, f: f64) -> [f64; 4] {
+    let h = frequency_response(p, f);
+    let acc = h.body_acc.norm_sqr();
+    [
+        acc,
+        acc * wk(f).norm_sqr(),
+        h.travel.norm_sqr(),
+        h.tyre_force.norm_sqr(),
+    ]
+}
+
+/// The steady RMS responses of the linear vehicle `p` (its cubic terms ignored) to the
+/// realisation `road` at `speed` m/s: `sqrt(sum_i |H_q(v n_i)|^2 A_i^2 / 2)` over the
+/// road's own harmonics (what a long enough run averages to).
+pub fn linear_response_rms(p: &VehicleParams, road: &Realisation, speed: f64) -> ResponseRms {
+    let mut ms = [0.0; 4];
+    for h in &road.harmonics {
+        let sq = response_squares(p, speed * h.n);
+        for (m, s) in ms.iter_mut().zip(sq) {
+            *m += s * 0.5 * h.amplitude * h.amplitude;
+        }
+    }
+    ResponseRms::from_mean_squares(ms)
+}
+
+/// The same from the continuous spectrum: `sqrt(integral of |H_q(v n)|^2 Gd(n) dn)` over
+/// `n_lo..n_hi`, by Simpson's rule on `ln n` with `panels` (even) panels: the ride
+/// engineer's classic estimate.
+pub fn linear_response_rms_continuous(
+    p: &VehicleParams,
+    gd0: f64,
+    speed: f64,
+    n_lo: f64,
+    n_hi: f64,
+    panels: usize,
+) -> ResponseRms {
+    let panels = panels.max(2).next_multiple_of(2);
+    let h = (n_hi / n_lo).ln() / panels as f64;
+    let mut ms = [0.0; 4];
+    for k in 0..=panels {
+        let weight = if k == 0 || k == panels {
+            1.0
+        } else if k % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
+        let n = n_lo * (h * k as f64).exp();
+        // dn = n d(ln n)
+        let sq = response_squares(p, speed * n);
+        for (m, s) in ms.iter_mut().zip(sq) {
+            *m += weight * s * gd(gd0, n) * n * h / 3.0;
+        }
+    }
+    ResponseRms::from_mean_squares(ms)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sum over a realisation's harmonics and the continuous integral agree (the log
+    /// bins resolve the body mode's half-power band, 2 zeta = 12 % wide, with ~ 45 bins at
+    /// every speed), and the integral converges in its panels.
+    #[test]
+    fn harmonic_sum_and_continuous_integral_agree() {
+        let p = VehicleParams {
+            e_s: 0.0,
+            e_t: 0.0,
+            ..VehicleParams::default()
+        };
+        let gd0 = class_gd0("C").unwrap();
+        let road = Realisation::new(gd0, N_MIN, N_MAX, 2048, 11, 0).unwrap();
+        for speed in [5.0, 15.0, 30.0] {
+            let sum = linear_response_rms(&p, &road, speed);
+            let integral = linear_response_rms_continuous(&p, gd0, speed, N_MIN, N_MAX, 20_000);
+            let finer = linear_response_rms_continuous(&p, gd0, speed, N_MIN, N_MAX, 40_000);
+            for (name, a, b, c) in [
+                (
+                    "body_acc",
+                    sum.body_acc_m_s2,
+                    integral.body_acc_m_s2,
+                    finer.body_acc_m_s2,
+                ),
+                ("a_w", sum.a_w_m_s2, integral.a_w_m_s2, finer.a_w_m_s2),
+                ("travel", sum.travel_m, integral.travel_m, finer.travel_m),
+                (
+                    "tyre_force",
+                    sum.tyre_force_n,
+                    integral.tyre_force_n,
+                    finer.tyre_force_n,
+                ),
+            ] {
+                assert!(
+                    (b / c - 1.0).abs() < 1e-9,
+                    "{name} at {speed} m/s: {b} vs {c}"
+                );
+                assert!(
+                    (a / b - 1.0).abs() < 0.01,
+                    "{name} at {speed} m/s: {a} vs {b}"
+                );
+            }
+            // Comfort weighting only removes: a_w below the unweighted RMS.
+            assert!(sum.a_w_m_s2 < sum.body_acc_m_s2);
+        }
+    }
+
+    #[test]
+    fn classes_are_iso_8608s() {
+        assert_eq!(class_gd0("A").unwrap(), 16e-6);
+        assert_eq!(class_gd0("c").unwrap(), 256e-6);
+        assert_eq!(class_gd0("H").unwrap(), 262144e-6);
+        // Each class is four times the one before: 6 dB apart.
+        for w in CLASSES.windows(2) {
+            assert_eq!(w[1].1 / w[0].1, 4.0);
+        }
+        for bad in ["", "I", "AB", "1"] {
+            assert!(class_gd0(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    /// The harmonics' mean square is the PSD's integral over the band, exactly (at the
+    /// geometric centre `Gd(n_c) (b - a)` is the bin's integral of `n^-2`), and the
+    /// profile's own mean square over a long stretch is the harmonics' to within the
+    /// averaging error ~ 1 / (pi L dn_min) (dn_min the narrowest bin).
+    #[test]
+    fn a_realisation_has_the_spectrums_mean_square() {
+        let gd0 = class_gd0("C").unwrap();
+        let road = Realisation::new(gd0, N_MIN, N_MAX, 4096, 7, 0).unwrap();
+        let exact = mean_square(gd0, N_MIN, N_MAX);
+        let harmonics = road.mean_square();
+        assert!(
+            (harmonics / exact - 1.0).abs() < 1e-12,
+            "{harmonics} vs {exact}"
+        );
+        // 64 harmonics: dn_min = 9.6e-4 /m, over 100 km the averaging error is ~ 3e-3.
+        let road = Realisation::new(gd0, N_MIN, N_MAX, 64, 7, 1).unwrap();
+        let length = 1e5;
+        let samples = 800_000; // dx = 0.125 m: above Nyquist for n_max = 2.83 /m
+        let dx = length / samples as f64;
+        let sampled: f64 = (0..samples)
+            .map(|k| road.height(k as f64 * dx).powi(2))
+            .sum::<f64>()
+            / samples as f64;
+        let harmonics = road.mean_square();
+        assert!(
+            (sampled / harmonics - 1.0).abs() < 0.02,
+            "{sampled} vs {harmonics}"
+        );
+    }
+
+    /// The slope is the height's derivative (central differences).
+    #[test]
+    fn the_slope_is_the_heights_derivative() {
+        let road = Realisation::new(class_gd0("B").unwrap(), N_MIN, N_MAX, 256, 1, 3).unwrap();
+        for x in [0.0, 1.7, 123.4] {
+            let h = 1e-4;
+            let fd = (road.height(x + h) - road.height(x - h)) / (2.0 * h);
+            assert!((fd - road.slope(x)).abs() < 1e-6 * road.slope(x).abs().max(1e-3));
+        }
+    }
+
+    /// Phases are a pure function of (seed, realisation, harmonic), uniform on [0, 2 pi).
+    #[test]
+    fn phases_are_reproducible_and_uniform() {
+        let a = Realisation::new(64e-6, N_MIN, N_MAX, 1000, 42, 5).unwrap();
+        let b = Realisation::new(64e-6, N_MIN, N_MAX, 1000, 42, 5).unwrap();
+        assert_eq!(a, b);
+        let c = Realisation::new(64e-6, N_MIN, N_MAX, 1000, 42, 6).unwrap();
+        assert_ne!(a.harmonics[0].phase, c.harmonics[0].phase);
+        let mean: f64 = (0..100_000).map(|i| phase(1, 2, i)).sum::<f64>() / 100_000.0;
+        assert!((mean - std::f64::consts::PI).abs() < 0.02, "{mean}");
+        assert!((0..1000).all(|i| (0.0..std::f64::consts::TAU).contains(&phase(3, 4, i))));
+    }
+}
