@@ -9,6 +9,7 @@ pub mod dynamics;
 pub mod linear;
 pub mod params;
 pub mod road;
+pub mod seeded;
 
 pub use dimensionless::{Dimensionless, Groups};
 pub use dynamics::{

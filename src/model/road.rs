@@ -8,6 +8,7 @@
 use super::comfort::wk;
 use super::linear::frequency_response;
 use super::params::VehicleParams;
+use super::seeded::{splitmix64, unit};
 use crate::error::{QcarError, Result};
 
 /// Reference spatial frequency of ISO 8608, cycles/m.
@@ -71,19 +72,11 @@ pub struct Realisation {
     pub harmonics: Vec<Harmonic>,
 }
 
-/// SplitMix64's output function: a well-mixed 64-bit value of a counter.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 /// The phase of harmonic `i` of realisation `r` of seed `seed`, uniform in `[0, 2 pi)`:
 /// a pure function of the three, so it is the same wherever it is drawn.
 pub fn phase(seed: u64, r: u64, i: u64) -> f64 {
-    let key = mix(mix(mix(seed) ^ r) ^ i);
-    (key >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU
+    let key = splitmix64(splitmix64(splitmix64(seed) ^ r) ^ i);
+    unit(key) * std::f64::consts::TAU
 }
 
 impl Realisation {

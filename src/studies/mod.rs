@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{QcarError, Result};
 use crate::model::State;
+use crate::model::seeded::{splitmix64, unit};
 
 /// Checks a ground amplitude that transmissibilities are divided by: finite and > 0 (m).
 pub fn positive_amplitude(field: &str, phi0: f64) -> Result<()> {
@@ -82,20 +83,6 @@ impl IcBox {
         let v = std::f64::consts::TAU * f * x;
         [x, v, x, v]
     }
-}
-
-/// SplitMix64: a small, fixed generator, so seeds give the same points in every version
-/// and on every machine.
-fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Uniform in [0, 1) from a 64-bit value.
-fn unit(z: u64) -> f64 {
-    (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// Initial condition `k` of `count` for cell `cell`, inside half-widths `half`.
