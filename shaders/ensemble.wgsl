@@ -29,8 +29,10 @@ override LYAPUNOV: bool = false;
 
 // Per-vehicle constants, VEHICLE_STRIDE reals each, per unit wheel mass (KernelConstants
 // in src/model/dynamics.rs): -m/M, m, ks/m, bs/m, es/m, kt/m, bt/m, et/m, runaway limit
-// on |x|, limit on |v| (largest finite real).
-const VEHICLE_STRIDE: u32 = 10u;
+// on |x|, limit on |v| (largest finite real), W/m (the wheel load over m), the clamp on
+// the tyre force over m (W/m with unilateral contact, the largest finite real otherwise,
+// which leaves every finite force as it is).
+const VEHICLE_STRIDE: u32 = 12u;
 // Per-member reals: -phi0 (m), -phi0 w (m/s), h, h/2, h/6 (s).
 const MEMBER_REAL_STRIDE: u32 = 5u;
 // Per-member u32: vehicle index, steps per period N, offset of its forcing table.
@@ -39,8 +41,10 @@ const MEMBER_U32_STRIDE: u32 = 3u;
 // Observables in order: x1, x2, travel, tyre force, body acceleration; the first four
 // travel as a vec4, the body acceleration as a scalar.
 const STATE_STRIDE: u32 = 24u;
-// Per-member status: 0 running, 1 diverged; then the 0-based period of the divergence.
-const STATUS_STRIDE: u32 = 2u;
+// Per-member status: 0 running, 1 diverged; then the 0-based period of the divergence;
+// then the recorded samples with the tyre force over the wheel load (F_t > W), as low
+// and high 32-bit words.
+const STATUS_STRIDE: u32 = 4u;
 // Per-member tangents: the monodromy's columns 0..3 (4 reals each, column q at 4q), the
 // Lyapunov vector (4), the mantissa g of its accumulated growth and the exponent E (a
 // whole number, in bits): the growth over the window is g 2^E, whose logarithm the host
@@ -96,26 +100,31 @@ struct Vehicle {
     e_t: real,
     limit: real,
     v_limit: real,
+    wheel_load: real,
+    tyre_clamp: real,
 }
 
 // Body acceleration, wheel acceleration, travel, tyre force over m and tyre deflection
-// at state y with the ground input given as -phi0, sin, -phi0 w, cos: the forces of
-// src/model/dynamics.rs in the factored form of KernelConstants, the same operations as
-// the CPU backend (src/backend/cpu/kernel.rs, accel).
+// at state y with the ground input given as -phi0, sin, -phi0 w, cos (and the tyre force
+// over m before its clamp): the forces of src/model/dynamics.rs in the factored form of
+// KernelConstants, the same operations as the CPU backend (src/backend/cpu/kernel.rs,
+// accel).
 struct Forces {
     a1: real,
     a2: real,
     travel: real,
     tyre: real,
     deflection: real,
+    free: real,
 }
 
 fn forces(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: real) -> Forces {
     let d = y.x - y.z;
     let fs = fma(d, fma(c.e_s, d * d, c.k_s), c.b_s * (y.y - y.w));
     let e = fma(neg_phi0, s, y.z);
-    let ft = fma(e, fma(c.e_t, e * e, c.k_t), c.b_t * fma(neg_pw, co, y.w));
-    return Forces(fs * c.body_ratio, fs - ft, d, ft, e);
+    let free = fma(e, fma(c.e_t, e * e, c.k_t), c.b_t * fma(neg_pw, co, y.w));
+    let ft = min(free, c.tyre_clamp);
+    return Forces(fs * c.body_ratio, fs - ft, d, ft, e, free);
 }
 
 fn rate(y: vec4<real>, f: Forces) -> vec4<real> {
@@ -125,21 +134,22 @@ fn rate(y: vec4<real>, f: Forces) -> vec4<real> {
 // The Jacobian of the rate at one RK4 stage applied to a tangent column v: with the
 // stage's tangent stiffnesses ks = (k_s + 3 e_s d^2)/m and kt = (k_t + 3 e_t e^2)/m,
 // (dv1, -(m/M) dfs, dv2, dfs - dft), dfs = ks (dx1 - dx2) + bs (dv1 - dv2),
-// dft = kt dx2 + bt dv2 (physics.md's J per unit wheel mass).
-fn jacobian_times(c: Vehicle, ks: real, kt: real, v: vec4<real>) -> vec4<real> {
+// dft = kt dx2 + bt dv2 (physics.md's J per unit wheel mass; kt and bt are zero at a
+// stage where an unilateral tyre is airborne).
+fn jacobian_times(c: Vehicle, ks: real, kt: real, bt: real, v: vec4<real>) -> vec4<real> {
     let dfs = fma(ks, v.x - v.z, c.b_s * (v.y - v.w));
-    let dft = fma(kt, v.z, c.b_t * v.w);
+    let dft = fma(kt, v.z, bt * v.w);
     return vec4<real>(v.y, dfs * c.body_ratio, v.w, dfs - dft);
 }
 
 // One tangent column through one RK4 step with the stages' stiffnesses (x, y, z, w:
 // stages 1..4): the exact derivative of the discrete step, the same operations as
 // tangent_column in src/backend/cpu/kernel.rs.
-fn tangent_step(c: Vehicle, ks: vec4<real>, kt: vec4<real>, v: vec4<real>, h: real, hh: real, h6: real) -> vec4<real> {
-    let t1 = jacobian_times(c, ks.x, kt.x, v);
-    let t2 = jacobian_times(c, ks.y, kt.y, fma(vec4<real>(hh), t1, v));
-    let t3 = jacobian_times(c, ks.z, kt.z, fma(vec4<real>(hh), t2, v));
-    let t4 = jacobian_times(c, ks.w, kt.w, fma(vec4<real>(h), t3, v));
+fn tangent_step(c: Vehicle, ks: vec4<real>, kt: vec4<real>, bt: vec4<real>, v: vec4<real>, h: real, hh: real, h6: real) -> vec4<real> {
+    let t1 = jacobian_times(c, ks.x, kt.x, bt.x, v);
+    let t2 = jacobian_times(c, ks.y, kt.y, bt.y, fma(vec4<real>(hh), t1, v));
+    let t3 = jacobian_times(c, ks.z, kt.z, bt.z, fma(vec4<real>(hh), t2, v));
+    let t4 = jacobian_times(c, ks.w, kt.w, bt.w, fma(vec4<real>(h), t3, v));
     return fma(vec4<real>(h6), fma(vec4<real>(real(2.0)), t2 + t3, t1) + t4, v);
 }
 
@@ -182,6 +192,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = Vehicle(
         vehicles[vb], vehicles[vb + 1u], vehicles[vb + 2u], vehicles[vb + 3u], vehicles[vb + 4u],
         vehicles[vb + 5u], vehicles[vb + 6u], vehicles[vb + 7u], vehicles[vb + 8u], vehicles[vb + 9u],
+        vehicles[vb + 10u], vehicles[vb + 11u],
     );
     let rb = member * MEMBER_REAL_STRIDE;
     let neg_phi0 = member_real[rb];
@@ -227,6 +238,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     var diverged = false;
     var diverged_period = 0u;
+    // Samples with F_t > W so far (two words: a window may hold more than 2^32 samples).
+    var lost_lo = status[STATUS_STRIDE * member + 2u];
+    var lost_hi = status[STATUS_STRIDE * member + 3u];
     for (var p = 0u; p < cfg.periods; p++) {
         let k = cfg.first_period + p;
         let record = RECORD && k >= cfg.record_start;
@@ -238,6 +252,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let i_begin = cfg.split_index * part + min(cfg.split_index, extra);
         let i_end = i_begin + part + select(0u, 1u, cfg.split_index < extra);
         var here = table[table_base + i_begin];
+        // This part's samples with F_t > W (at most N < 2^32).
+        var lost = 0u;
         let mono = MONODROMY && k >= cfg.monodromy_start;
         // The Lyapunov vector runs through the transient too (the transient pipeline is
         // compiled with LYAPUNOV where the run carries it), aligning it with the most
@@ -275,6 +291,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 prev = obs;
                 prev2_acc = prev_acc;
                 prev_acc = acc;
+                lost += select(0u, 1u, f.free > c.wheel_load);
             }
 
             let k1 = rate(y, f);
@@ -293,15 +310,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let d = vec4<real>(f.travel, f2.travel, f3.travel, f4.travel);
                 let e = vec4<real>(f.deflection, f2.deflection, f3.deflection, f4.deflection);
                 let ks = fma(vec4<real>(es3), d * d, vec4<real>(c.k_s));
-                let kt = fma(vec4<real>(et3), e * e, vec4<real>(c.k_t));
+                // Stages where the tyre force is at its clamp (an airborne unilateral tyre;
+                // never for smooth contact's finite forces) lose the tyre's terms.
+                let airborne = vec4<real>(f.free, f2.free, f3.free, f4.free) > vec4<real>(c.tyre_clamp);
+                let zero4 = vec4<real>(real(0.0));
+                let kt = select(fma(vec4<real>(et3), e * e, vec4<real>(c.k_t)), zero4, airborne);
+                let bt = select(vec4<real>(c.b_t), zero4, airborne);
                 if mono {
-                    m0 = tangent_step(c, ks, kt, m0, h, hh, h6);
-                    m1 = tangent_step(c, ks, kt, m1, h, hh, h6);
-                    m2 = tangent_step(c, ks, kt, m2, h, hh, h6);
-                    m3 = tangent_step(c, ks, kt, m3, h, hh, h6);
+                    m0 = tangent_step(c, ks, kt, bt, m0, h, hh, h6);
+                    m1 = tangent_step(c, ks, kt, bt, m1, h, hh, h6);
+                    m2 = tangent_step(c, ks, kt, bt, m2, h, hh, h6);
+                    m3 = tangent_step(c, ks, kt, bt, m3, h, hh, h6);
                 }
                 if lyap {
-                    lv = tangent_step(c, ks, kt, lv, h, hh, h6);
+                    lv = tangent_step(c, ks, kt, bt, lv, h, hh, h6);
                 }
             }
 
@@ -315,6 +337,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             diverged = diverged || !bounded;
             y = select(y, next, !diverged);
         }
+        let lost_sum = lost_lo + lost;
+        lost_hi += select(0u, 1u, lost_sum < lost_lo);
+        lost_lo = lost_sum;
         if diverged {
             break;
         }
@@ -392,6 +417,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         tangent[tb + 20u] = growth;
         tangent[tb + 21u] = growth_exp;
     }
+    status[STATUS_STRIDE * member + 2u] = lost_lo;
+    status[STATUS_STRIDE * member + 3u] = lost_hi;
     if diverged {
         status[STATUS_STRIDE * member] = 1u;
         status[STATUS_STRIDE * member + 1u] = diverged_period;

@@ -18,7 +18,12 @@
 //!   `exp(lambda_i T)` of its state matrix and its exponent `ln |exp(A t) v0| / t`; the
 //!   Liouville identity holds for nonlinear orbits to RK4's truncation (fourth order);
 //!   multipliers and exponents agree with the reference's (f64 to 1e-10; f32 by the rule
-//!   in [`tangents_agree_with_the_reference`]).
+//!   in [`tangents_agree_with_the_reference`]);
+//! - unilateral tyre contact (physics.md, "Wheel lift-off"): members that never lose
+//!   contact give the smooth model's results bit for bit; members in the wheel-hop band
+//!   at the paper's amplitude, airborne part of each period, agree with the reference
+//!   (state, extremes, airborne samples; tangents with the piecewise Jacobian), and their
+//!   monodromy obeys Liouville with the tyre damping counted only while in contact.
 //!
 //! An instance whose engine this machine lacks (an instruction set, an adapter, f64 on the
 //! adapter) skips with the reason printed, unless `QCAR_REQUIRE_GPU` demands the GPU.
@@ -36,7 +41,7 @@ use qcar::backend::cpu::Simd;
 use qcar::backend::{Backend, CpuBackend, GpuOptions, NoProgress, ReferenceBackend};
 use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig, StepRule, Tangents};
 use qcar::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
-use qcar::model::{Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams, linear};
+use qcar::model::{Coefficients, Contact, Excitation, N_OBSERVABLES, State, VehicleParams, linear};
 
 // ---------------------------------------------------------------------------------------
 // The engines.
@@ -247,6 +252,50 @@ fn softening_config(precision: Precision, transient: u64, record: u64) -> RunCon
         transient_periods: transient,
         record_periods: record,
         strobe_keep: 8,
+        precision,
+        ..RunConfig::default()
+    }
+}
+
+fn unilateral(vehicle: VehicleParams) -> VehicleParams {
+    VehicleParams {
+        contact: Contact::Unilateral,
+        ..vehicle
+    }
+}
+
+/// The wheel-hop band at and around the paper's amplitude, where the smooth model's
+/// dynamic tyre force exceeds the wheel load (`f = 6..20 Hz`, `phi0 = 0.01..0.08 m`):
+/// three vehicles (the case study and a stiffer suspension with unilateral contact, the
+/// case study with smooth contact), so blocks and batches mix contact models.
+fn lift_off_ensemble(n: usize) -> Ensemble {
+    let mut e = Ensemble::new(unilateral(VehicleParams::default()));
+    let stiff = e.add_vehicle(unilateral(VehicleParams {
+        e_s: 400.0,
+        b_t: 40.0,
+        ..VehicleParams::default()
+    }));
+    let smooth = e.add_vehicle(VehicleParams::default());
+    for i in 0..n {
+        let s = i as f64 / (n - 1) as f64;
+        let a = ((i * 2654435761) % n) as f64 / (n - 1) as f64;
+        e.members.push(Member {
+            excitation: Excitation {
+                phi0: 0.01 * 8f64.powf(a),
+                f: 6.0 + 14.0 * s,
+            },
+            y0: [0.0, 0.0, 0.01 * ((i % 3) as f64 - 1.0), 0.0],
+            vehicle: [0, 0, stiff, smooth][i % 4],
+        });
+    }
+    e
+}
+
+fn lift_off_config(precision: Precision) -> RunConfig {
+    RunConfig {
+        transient_periods: 60,
+        record_periods: 4,
+        strobe_keep: 16,
         precision,
         ..RunConfig::default()
     }
@@ -1000,6 +1049,191 @@ fn tangents_agree_with_the_reference(backend: &dyn Backend, precision: Precision
 // ---------------------------------------------------------------------------------------
 // One instance per engine and precision.
 
+/// While the tyre force stays below the wheel load, unilateral contact is the smooth
+/// model bit for bit: small amplitudes (`phi0 = 1..5 mm`) over the whole band, every
+/// member in contact throughout (checked), the same results as with smooth contact.
+fn unilateral_equals_smooth_in_contact(backend: &dyn Backend, precision: Precision) {
+    let build = |contact: Contact| {
+        let mut e = Ensemble::new(VehicleParams {
+            contact,
+            ..VehicleParams::default()
+        });
+        for i in 0..96 {
+            e.push(
+                Excitation {
+                    phi0: 0.001 * (1.0 + (i % 5) as f64),
+                    f: 0.5 * 1.04f64.powi(i),
+                },
+                [0.0; 4],
+            );
+        }
+        e
+    };
+    let config = with_tangents(lift_off_config(precision));
+    let smooth = backend
+        .run(&build(Contact::Smooth), &config, &NoProgress)
+        .unwrap();
+    let one_sided = backend
+        .run(&build(Contact::Unilateral), &config, &NoProgress)
+        .unwrap();
+    for i in 0..smooth.len() {
+        assert_eq!(smooth.members[i].contact_lost_samples, 0, "member {i}");
+        assert_eq!(
+            bits(&smooth, i),
+            bits(&one_sided, i),
+            "{}: member {i}",
+            backend.describe()
+        );
+        assert_eq!(smooth.monodromy(i), one_sided.monodromy(i));
+        assert_eq!(
+            smooth.lyapunov(i).map(f64::to_bits),
+            one_sided.lyapunov(i).map(f64::to_bits)
+        );
+    }
+}
+
+/// Lift-off against the reference: the wheel-hop ensemble with unilateral contact (most
+/// members airborne part of each period, checked), f64 to 1e-12 of each member's scales
+/// with airborne samples equal (up to 2 of a window, for a sample within rounding of the
+/// switch); f32 by the f32 rule, with airborne fractions within 1e-2. The tangents with
+/// the piecewise Jacobian: multipliers f64 within 1e-9, f32 within 1e-2 unless sensitive.
+fn unilateral_agrees_with_the_reference(backend: &dyn Backend, precision: Precision) {
+    let ens = lift_off_ensemble(384);
+    let config = with_tangents(lift_off_config(Precision::F64));
+    let reference = ReferenceBackend::new(None)
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
+    let r = backend
+        .run(
+            &ens,
+            &RunConfig {
+                precision,
+                ..config
+            },
+            &NoProgress,
+        )
+        .unwrap();
+    let what = backend.describe();
+    let airborne = (0..ens.len())
+        .filter(|&i| ens.vehicles[ens.members[i].vehicle].contact == Contact::Unilateral)
+        .filter(|&i| reference.contact_lost_fraction(i) > 0.0)
+        .count();
+    let smooth_lost = (0..ens.len())
+        .filter(|&i| ens.vehicles[ens.members[i].vehicle].contact == Contact::Smooth)
+        .filter(|&i| reference.contact_lost_fraction(i) > 0.0)
+        .count();
+    eprintln!("{what}: {airborne} unilateral members airborne, {smooth_lost} smooth ones over W");
+    assert!(airborne >= ens.len() / 6, "{airborne}");
+    assert!(smooth_lost >= ens.len() / 32, "{smooth_lost}");
+    let mut off = Vec::new();
+    let (mut worst, mut worst_mu) = (0.0f64, 0.0f64);
+    for i in 0..ens.len() {
+        let (a, b) = (&reference.members[i], &r.members[i]);
+        assert_eq!(a.status, b.status, "{what}: member {i}");
+        let lost = (a.contact_lost_samples as i64 - b.contact_lost_samples as i64).abs();
+        let window = (config.record_periods * u64::from(a.steps_per_period)) as f64;
+        match r.precision {
+            Precision::F64 => {
+                worst = worst.max(difference(&reference, &r, i, ens.members[i].excitation.f));
+                assert!(
+                    lost <= 2,
+                    "{what}: member {i}: {lost} airborne samples apart"
+                );
+                if let (Some(p), Some(q)) = (reference.monodromy(i), r.monodromy(i)) {
+                    worst_mu = worst_mu.max(multiplier_error(&multipliers(p), &multipliers(q)));
+                }
+            }
+            Precision::F32 => {
+                let mu_off = match (reference.monodromy(i), r.monodromy(i)) {
+                    (Some(p), Some(q)) => {
+                        let (p, q) = (multipliers(p), multipliers(q));
+                        (0..4).any(|k| (p[k] - q[k]).norm() > 1e-2 * p[k].norm().max(1e-3))
+                    }
+                    _ => false,
+                };
+                if lost as f64 > 1e-2 * window || mu_off {
+                    off.push(i);
+                }
+            }
+        }
+    }
+    match r.precision {
+        Precision::F64 => {
+            eprintln!("{what}: worst {worst:e}, multipliers within {worst_mu:e}");
+            assert!(worst <= 1e-12, "{what}: {worst:e}");
+            assert!(worst_mu <= 1e-9, "{what}: {worst_mu:e}");
+        }
+        Precision::F32 => {
+            off.extend(f32_mismatches(&reference, &r));
+            off.sort_unstable();
+            off.dedup();
+            eprintln!("{what} f32: {} of {} off: {off:?}", off.len(), ens.len());
+            for &i in &off {
+                let m = &ens.members[i];
+                assert!(
+                    sensitive(m, ens.vehicles[m.vehicle], &lift_off_config(Precision::F64)),
+                    "{what}: member {i} (f = {} Hz, phi0 = {} m) differs in f32 without being sensitive",
+                    m.excitation.f,
+                    m.excitation.phi0
+                );
+            }
+        }
+    }
+}
+
+/// Liouville with lift-off: `ln det DP = integral of trace(J)`, the trace losing the tyre
+/// damping `bt/m` while airborne. The airborne time is known from the RK4 samples to
+/// about one step per switch, so f64 must agree within `2 (bt/m) T / N` per switch pair
+/// (two switches a period), f32 within 1e-3 more; the airborne share must be well inside
+/// (0, 1), and the smooth trace must miss by more than twice the tolerance.
+fn tangents_obey_liouville_with_lift_off(backend: &dyn Backend, precision: Precision) {
+    let vehicle = unilateral(VehicleParams::default());
+    let mut ens = Ensemble::new(vehicle);
+    for (f, phi0) in [(10.0, 0.05), (12.0, 0.05), (14.0, 0.04), (16.0, 0.08)] {
+        ens.push(Excitation { phi0, f }, [0.0; 4]);
+    }
+    let steps = 2048;
+    let config = with_tangents(RunConfig {
+        steps: StepRule::Fixed(steps),
+        transient_periods: 40,
+        record_periods: 1,
+        strobe_keep: 2,
+        precision,
+        ..RunConfig::default()
+    });
+    let r = backend.run(&ens, &config, &NoProgress).unwrap();
+    let what = backend.describe();
+    let c = Coefficients::from(&vehicle);
+    for (i, m) in ens.members.iter().enumerate() {
+        let airborne = r.contact_lost_fraction(i);
+        assert!(
+            airborne > 0.02 && airborne < 0.9,
+            "{what}: member {i}: {airborne}"
+        );
+        let mono = r.monodromy(i).unwrap();
+        let det = nalgebra::Matrix4::from_fn(|a, b| mono[a][b]).determinant();
+        let period = m.excitation.period();
+        let want = c.mean_jacobian_trace(airborne) * period;
+        let got = det.ln();
+        let sampling = 2.0 * 2.0 * c.b_t * c.inv_m_wheel * period / steps as f64;
+        let allowed = match r.precision {
+            Precision::F64 => sampling,
+            Precision::F32 => sampling + 1e-3,
+        };
+        eprintln!(
+            "{what}: f = {} Hz airborne {airborne:.4}: ln det {got:.6} vs {want:.6} (allowed {allowed:.1e})",
+            m.excitation.f
+        );
+        assert!((got - want).abs() <= allowed, "{what}: member {i}");
+        // Without the airborne correction the check would fail: the test can tell.
+        let smooth_trace = c.jacobian_trace() * period;
+        assert!(
+            (got - smooth_trace).abs() > 2.0 * allowed,
+            "{what}: member {i}"
+        );
+    }
+}
+
 /// One test of the suite for the instance's engine (skipped where it is missing).
 macro_rules! case {
     ($test:ident, $precision:expr) => {
@@ -1031,6 +1265,8 @@ macro_rules! conformance {
             case!(tangents_of_the_linear_model, $precision);
             case!(tangents_obey_liouville, $precision);
             case!(tangents_span_the_last_k_periods, $precision);
+            case!(unilateral_equals_smooth_in_contact, $precision);
+            case!(tangents_obey_liouville_with_lift_off, $precision);
         }
     };
     ($name:ident, $precision:expr, $make:expr) => {
@@ -1052,6 +1288,9 @@ macro_rules! conformance {
             case!(tangents_obey_liouville, $precision);
             case!(tangents_agree_with_the_reference, $precision);
             case!(tangents_span_the_last_k_periods, $precision);
+            case!(unilateral_equals_smooth_in_contact, $precision);
+            case!(unilateral_agrees_with_the_reference, $precision);
+            case!(tangents_obey_liouville_with_lift_off, $precision);
         }
     };
 }

@@ -140,6 +140,7 @@ fn dimensionless_conversion_round_trips() {
         k_t: 180000.0,
         b_t: 30.0,
         e_t: 4.0e5,
+        ..VehicleParams::default()
     };
     let exc = Excitation { phi0: 0.03, f: 2.7 };
     let d = Dimensionless::from_si(&p, &exc).unwrap();

@@ -447,6 +447,7 @@ fn a_torus_has_a_zero_lyapunov_exponent() {
         count: 1,
         seeded: 0,
         amplitudes: [0.0; 5],
+        contact_lost_fraction: None,
         max_abs_mu: None,
         lyapunov_1_s: r.lyapunov(0),
     };

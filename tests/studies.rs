@@ -319,6 +319,7 @@ fn features(kind: Kind, orbit: Vec<[f64; 4]>, amp: f64) -> Features {
         orbit,
         min: [-amp; 5],
         max: [amp; 5],
+        contact_lost_fraction: 0.0,
     }
 }
 

@@ -56,6 +56,9 @@ pub struct Features {
     pub min: [f64; N_OBSERVABLES],
     /// Maxima of the same.
     pub max: [f64; N_OBSERVABLES],
+    /// Fraction of the recorded window with the tyre force over the wheel load
+    /// (`F_t > W`; airborne with unilateral contact); NaN where not known (diverged).
+    pub contact_lost_fraction: f64,
 }
 
 impl Features {
@@ -137,6 +140,8 @@ pub struct Attractor {
     pub fraction: f64,
     /// Amplitudes of its representative (x1, x2, travel m; tyre force N; body acc. m/s^2).
     pub amplitudes: [f64; N_OBSERVABLES],
+    /// Its representative's contact-lost fraction (NaN where not known).
+    pub contact_lost_fraction: f64,
 }
 
 /// Groups members by attractor. Members are visited in order and join the first group
@@ -186,6 +191,7 @@ pub fn cluster(members: &[Features], opts: &MatchOptions) -> (Vec<usize>, Vec<At
                 count,
                 fraction: count as f64 / total as f64,
                 amplitudes: rep.amplitudes(),
+                contact_lost_fraction: rep.contact_lost_fraction,
             }
         })
         .collect();

@@ -45,6 +45,8 @@ pub struct MemberRun {
     pub monodromy: Option<Matrix>,
     /// The largest Lyapunov exponent over the window (1/s), when asked for.
     pub lyapunov: Option<f64>,
+    /// Samples of the window with `F_t > W` (see `MemberOutcome::contact_lost_samples`).
+    pub contact_lost_samples: u64,
 }
 
 pub use crate::ensemble::LYAPUNOV_START;
@@ -73,13 +75,15 @@ pub fn run_member(
     let mut columns = [[0.0; 4]; 5];
     columns[4] = LYAPUNOV_START;
     let mut log_growth = 0.0;
+    let mut lost = 0u64;
     ring[0] = y0;
-    let fail = |y, extrema, k| MemberRun {
+    let fail = |y, extrema, k, lost| MemberRun {
         state: y,
         extrema,
         status: MemberStatus::Diverged { period: k },
         monodromy: None,
         lyapunov: None,
+        contact_lost_samples: lost,
     };
     for k in 0..total {
         let record = k >= record_start;
@@ -100,9 +104,10 @@ pub fn run_member(
                 member.step_with_forces_and_tangents(&y, i, &mut columns[range.clone()]);
             if record {
                 extrema.push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+                lost += u64::from(f.contact_lost);
             }
             if member.is_runaway(&next) {
-                return fail(y, extrema, k);
+                return fail(y, extrema, k, lost);
             }
             y = next;
         }
@@ -110,7 +115,7 @@ pub fn run_member(
             let v = columns[4];
             let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
             if !(norm.is_finite() && norm > 0.0) {
-                return fail(y, extrema, k);
+                return fail(y, extrema, k, lost);
             }
             if record {
                 log_growth += norm.ln();
@@ -130,6 +135,7 @@ pub fn run_member(
         status: MemberStatus::Ok,
         monodromy,
         lyapunov: tangents.lyapunov.then(|| log_growth / window_s),
+        contact_lost_samples: lost,
     }
 }
 
@@ -187,6 +193,7 @@ impl Backend for ReferenceBackend {
                         steps_per_period: n,
                         strobe_first: 0,
                         strobe_len: 0,
+                        contact_lost_samples: run.contact_lost_samples,
                     };
                     (outcome, run.monodromy, run.lyapunov)
                 })

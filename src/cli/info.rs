@@ -31,7 +31,7 @@ pub struct ParamsArgs {
     pub vehicle: VehicleArgs,
 }
 
-const PARAM_MEANINGS: [&str; 8] = [
+const PARAM_MEANINGS: [&str; 9] = [
     "body (quarter-vehicle) mass",
     "wheel mass",
     "suspension linear stiffness",
@@ -40,6 +40,7 @@ const PARAM_MEANINGS: [&str; 8] = [
     "tyre linear stiffness",
     "tyre damping",
     "tyre cubic stiffness",
+    "gravitational acceleration (sets the wheel load (M + m) g)",
 ];
 
 /// Prints the linear modes.
@@ -101,6 +102,17 @@ fn print_params(args: &ParamsArgs, out: &Console) -> Result<()> {
     {
         out.say(format!("{name:<8} {value:>14} {unit:<7} {meaning}"));
     }
+    out.say(format!(
+        "{:<8} {:>14} {:<7} tyre contact (--contact smooth|unilateral)",
+        "contact",
+        params.contact.label(),
+        ""
+    ));
+    out.say("");
+    out.say(format!(
+        "static wheel load W = (m_body + m_wheel) g = {:.6} N",
+        params.wheel_load()
+    ));
     let f_fast = linear::fastest_mode_hz(&params)?;
     out.say("");
     out.say(format!("fastest linear mode f_fast = {f_fast:.6} Hz"));

@@ -25,12 +25,26 @@ pub struct MemberOutcome {
     pub strobe_first: u64,
     /// Number of kept stroboscopic points.
     pub strobe_len: usize,
+    /// Samples of the recorded window (the start of each RK4 step) at which the dynamic
+    /// tyre force exceeded the static wheel load, `F_t > W`: airborne with unilateral
+    /// contact, where a real tyre would have left the road with smooth contact.
+    pub contact_lost_samples: u64,
 }
 
 impl MemberOutcome {
     /// `(max - min)/2` of each observable over the recorded window.
     pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
         std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
+    }
+
+    /// The fraction of a recorded window of `record_periods` periods in which the tyre
+    /// force exceeded the wheel load (see [`MemberOutcome::contact_lost_samples`]); NaN
+    /// for a member that diverged (its window is incomplete).
+    pub fn contact_lost_fraction(&self, record_periods: u64) -> f64 {
+        if self.status != MemberStatus::Ok {
+            return f64::NAN;
+        }
+        self.contact_lost_samples as f64 / (record_periods as f64 * self.steps_per_period as f64)
     }
 }
 
@@ -149,6 +163,12 @@ impl EnsembleResult {
         self.monodromy = tangents.monodromy;
         self.lyapunov = tangents.lyapunov;
         self
+    }
+
+    /// The contact-lost fraction of member `i`'s recorded window
+    /// ([`MemberOutcome::contact_lost_fraction`]).
+    pub fn contact_lost_fraction(&self, i: usize) -> f64 {
+        self.members[i].contact_lost_fraction(self.total_periods - self.record_start)
     }
 
     /// The monodromy `D P^K` over the last `K` periods of member `i`; `None` when the run did not

@@ -6,6 +6,9 @@
 //! (the forcing is `T`-periodic), so stroboscopic points `y(kT)` are hit exactly and the
 //! phase `w t` never grows large enough to lose digits.
 //!
+//! With unilateral contact every switch of the tyre (`F_t = W`) is located and the run
+//! split there, so the kink in the right-hand side costs no order.
+//!
 //! The system is integrated in autonomous form, with time as a fifth state component:
 //! `ode_solvers` 0.6.2 tabulates the last DOP853 node as `c12 = 0` instead of 1, so it
 //! hands a non-autonomous right-hand side the wrong time at that stage and the step-size
@@ -57,6 +60,134 @@ impl System<f64, Extended> for QuarterCar {
     }
 }
 
+/// One DOP853 integration over part of a period, in the period's local time.
+struct Segment<'a> {
+    coeffs: Coefficients,
+    phi0: f64,
+    omega: f64,
+    opts: &'a Dop853Options,
+    /// The runaway bound on |x1|, |x2| (m).
+    limit: f64,
+    /// With unilateral contact, switches are looked for on pieces at most this long (s):
+    /// the step of the grid.
+    check_step: f64,
+}
+
+/// Bisection-and-secant steps allowed to locate one contact switch.
+const MAX_EVENT_ITERATIONS: usize = 200;
+
+impl Segment<'_> {
+    /// The state at local time `b` from `y` at `a`, with one DOP853 run; `Err` with the
+    /// solver's message, or a runaway state (which the caller flags).
+    fn run(&self, y: &State, a: f64, b: f64) -> std::result::Result<State, String> {
+        if b <= a {
+            return Ok(*y);
+        }
+        let sys = QuarterCar {
+            coeffs: self.coeffs,
+            phi0: self.phi0,
+            omega: self.omega,
+        };
+        let mut solver = ode_solvers::Dop853::from_param(
+            sys,
+            a,
+            b,
+            b - a,
+            Extended::from([y[0], y[1], y[2], y[3], a]),
+            self.opts.rtol,
+            self.opts.atol,
+            0.9,
+            0.0,
+            0.333,
+            6.0,
+            b - a,
+            0.0,
+            10_000_000,
+            u32::MAX,
+            OutputType::Sparse,
+        );
+        let outcome = solver.integrate();
+        let end = solver.y_out().last().map(|v| [v[0], v[1], v[2], v[3]]);
+        match (outcome, end) {
+            (Ok(_), Some(s)) => Ok(s),
+            // A runaway state is the caller's to flag, whatever the solver said.
+            (Err(_), Some(s)) if is_runaway(&s, self.limit) => Ok(s),
+            (Err(e), _) => Err(e.to_string()),
+            (Ok(_), None) => Err("the solver returned no state".into()),
+        }
+    }
+
+    /// `F_t - W` (N, before any clamp) at local time `t` and state `y`: its sign change
+    /// is a contact switch.
+    fn switch(&self, t: f64, y: &State) -> f64 {
+        let (s, c) = (self.omega * t).sin_cos();
+        self.coeffs
+            .free_tyre_force(y, self.phi0 * s, self.phi0 * self.omega * c)
+            - self.coeffs.wheel_load
+    }
+
+    /// The state at `b` from `y` at `a`. With unilateral contact the segment is cut into
+    /// pieces of at most `check_step`, and a switch inside a piece (a sign change of
+    /// [`Segment::switch`] between its ends) is located and the run split there.
+    fn across(&self, y: &State, a: f64, b: f64) -> std::result::Result<State, String> {
+        if !self.coeffs.unilateral {
+            return self.run(y, a, b);
+        }
+        let pieces = ((b - a) / self.check_step).round().max(1.0) as u64;
+        let mut state = *y;
+        for p in 0..pieces {
+            let from = a + (b - a) * p as f64 / pieces as f64;
+            let to = if p + 1 == pieces {
+                b
+            } else {
+                a + (b - a) * (p + 1) as f64 / pieces as f64
+            };
+            state = self.piece(&state, from, to)?;
+            if is_runaway(&state, self.limit) {
+                break;
+            }
+        }
+        Ok(state)
+    }
+
+    /// One piece of [`Segment::across`]: a switch inside it is located by regula falsi
+    /// with bisection safeguards to 1e-14 of the piece, and the run split there, so each
+    /// DOP853 run integrates one smooth piece at its full order. (Two switches within one
+    /// step of the grid would be missed; the grids used are far finer than the airborne
+    /// stretches.)
+    fn piece(&self, y: &State, a: f64, b: f64) -> std::result::Result<State, String> {
+        let end = self.run(y, a, b)?;
+        if is_runaway(&end, self.limit) {
+            return Ok(end);
+        }
+        let (g_a, g_b) = (self.switch(a, y), self.switch(b, &end));
+        if (g_a > 0.0) == (g_b > 0.0) || g_a == 0.0 {
+            return Ok(end);
+        }
+        let (mut lo, mut hi, mut g_lo, mut g_hi) = (a, b, g_a, g_b);
+        for iteration in 0..MAX_EVENT_ITERATIONS {
+            if hi - lo <= 1e-14 * (b - a).max(f64::MIN_POSITIVE) {
+                break;
+            }
+            // Secant point, with a bisection every third try (regula falsi stalls).
+            let secant = lo - g_lo * (hi - lo) / (g_hi - g_lo);
+            let t = if iteration % 3 == 2 || !(secant > lo && secant < hi) {
+                0.5 * (lo + hi)
+            } else {
+                secant
+            };
+            let g = self.switch(t, &self.run(y, a, t)?);
+            if (g > 0.0) == (g_lo > 0.0) {
+                (lo, g_lo) = (t, g);
+            } else {
+                (hi, g_hi) = (t, g);
+            }
+        }
+        let at_switch = self.run(y, a, hi)?;
+        self.run(&at_switch, hi, b)
+    }
+}
+
 /// Integrates `periods` forcing periods from `y0` at `t = 0`. The observer sees the
 /// state after global steps `n` of the `steps_per_period` grid with `(n + 1) % every == 0`
 /// (as [`Observer::step`]) and every stroboscopic point (as [`Observer::period_end`]).
@@ -95,46 +226,25 @@ pub fn run_dop853(
         for i in targets {
             let a = i_prev as f64 * h_grid;
             let b = if i == n { period } else { i as f64 * h_grid };
-            let sys = QuarterCar {
+            let segment = Segment {
                 coeffs,
                 phi0,
                 omega,
+                opts,
+                limit,
+                check_step: h_grid,
             };
-            let mut solver = ode_solvers::Dop853::from_param(
-                sys,
-                a,
-                b,
-                b - a,
-                Extended::from([y[0], y[1], y[2], y[3], a]),
-                opts.rtol,
-                opts.atol,
-                0.9,
-                0.0,
-                0.333,
-                6.0,
-                b - a,
-                0.0,
-                10_000_000,
-                u32::MAX,
-                OutputType::Sparse,
-            );
-            let outcome = solver.integrate();
-            let end = solver.y_out().last().map(|v| [v[0], v[1], v[2], v[3]]);
+            let fail = |e: String| {
+                QcarError::Integration(format!(
+                    "DOP853, period {k}, t = {} s: {e}",
+                    k as f64 * period + a
+                ))
+            };
             let runaway = |s: &State| is_runaway(s, limit);
-            match (outcome, end) {
-                (Ok(_), Some(s)) if !runaway(&s) => *y = s,
-                (_, Some(s)) if runaway(&s) => return Ok(MemberStatus::Diverged { period: k }),
-                (Err(e), _) => {
-                    return Err(QcarError::Integration(format!(
-                        "DOP853, period {k}, t = {} s: {e}",
-                        k as f64 * period + a
-                    )));
-                }
-                _ => {
-                    return Err(QcarError::Integration(format!(
-                        "DOP853, period {k}: the solver returned no state"
-                    )));
-                }
+            match segment.across(y, a, b) {
+                Ok(s) if !runaway(&s) => *y = s,
+                Ok(_) => return Ok(MemberStatus::Diverged { period: k }),
+                Err(e) => return Err(fail(e)),
             }
             let g = k * n + i;
             if g.is_multiple_of(every) {

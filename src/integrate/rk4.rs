@@ -139,14 +139,25 @@ impl<'a> Rk4Member<'a> {
             y3,
             y4,
             phim,
+            phidm,
             phi1,
+            phid1,
             next,
         } = self.stages(y, &k1, i);
         // The tangent's, with the Jacobian at each stage state.
-        let t1 = mat_mul(&jacobian_of(c, y, phi0), tangent);
-        let t2 = mat_mul(&jacobian_of(c, &y2, phim), &mat_axpy(tangent, m.hh, &t1));
-        let t3 = mat_mul(&jacobian_of(c, &y3, phim), &mat_axpy(tangent, m.hh, &t2));
-        let t4 = mat_mul(&jacobian_of(c, &y4, phi1), &mat_axpy(tangent, m.h, &t3));
+        let t1 = mat_mul(&jacobian_of(c, y, phi0, phid0), tangent);
+        let t2 = mat_mul(
+            &jacobian_of(c, &y2, phim, phidm),
+            &mat_axpy(tangent, m.hh, &t1),
+        );
+        let t3 = mat_mul(
+            &jacobian_of(c, &y3, phim, phidm),
+            &mat_axpy(tangent, m.hh, &t2),
+        );
+        let t4 = mat_mul(
+            &jacobian_of(c, &y4, phi1, phid1),
+            &mat_axpy(tangent, m.h, &t3),
+        );
         let next_tangent = std::array::from_fn(|r| {
             std::array::from_fn(|q| {
                 tangent[r][q] + m.h6 * (t1[r][q] + 2.0 * t2[r][q] + 2.0 * t3[r][q] + t4[r][q])
@@ -177,14 +188,16 @@ impl<'a> Rk4Member<'a> {
             y3,
             y4,
             phim,
+            phidm,
             phi1,
+            phid1,
             next,
         } = self.stages(y, &k1, i);
         if !columns.is_empty() {
-            let j1 = jacobian_of(c, y, phi0);
-            let j2 = jacobian_of(c, &y2, phim);
-            let j3 = jacobian_of(c, &y3, phim);
-            let j4 = jacobian_of(c, &y4, phi1);
+            let j1 = jacobian_of(c, y, phi0, phid0);
+            let j2 = jacobian_of(c, &y2, phim, phidm);
+            let j3 = jacobian_of(c, &y3, phim, phidm);
+            let j4 = jacobian_of(c, &y4, phi1, phid1);
             for v in columns.iter_mut() {
                 let t1 = mat_vec(&j1, v);
                 let t2 = mat_vec(&j2, &axpy(v, m.hh, &t1));
@@ -221,7 +234,9 @@ impl<'a> Rk4Member<'a> {
             y3,
             y4,
             phim,
+            phidm,
             phi1,
+            phid1,
             next,
         }
     }
@@ -261,8 +276,11 @@ struct Stages {
     y2: State,
     y3: State,
     y4: State,
+    /// Ground displacement (m) and velocity (m/s) at the step's middle and end.
     phim: f64,
+    phidm: f64,
     phi1: f64,
+    phid1: f64,
     next: State,
 }
 

@@ -108,6 +108,9 @@ impl Dimensionless {
             k_t,
             b_t: g.att * m_wheel / t,
             e_t: g.eps * k_t * e_s.abs() / k_s,
+            // Gravity and contact have no dimensionless group (the smooth model's
+            // dynamics do not depend on them).
+            ..VehicleParams::default()
         };
         (
             params,

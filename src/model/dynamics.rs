@@ -7,11 +7,16 @@
 //! M x1'' = -F_s,   m x2'' = F_s - F_t
 //! ```
 //!
+//! With unilateral contact the tyre force used is `min(F_t, W)`, `W = (M + m) g` the
+//! static wheel load: a tyre can only push (physics.md, "Wheel lift-off"). The
+//! right-hand side stays continuous; its Jacobian loses the tyre's terms while the wheel
+//! is airborne.
+//!
 //! [`Coefficients`] is the textbook form the reference integrator uses. The ensemble
 //! kernels (the CPU backend's and `shaders/ensemble.wgsl`) use the factored
 //! [`KernelConstants`], which round differently by a few ulps.
 
-use super::params::VehicleParams;
+use super::params::{Contact, VehicleParams};
 
 /// State `y = (x1 m, v1 m/s, x2 m, v2 m/s)`: displacements of body and wheel from static
 /// equilibrium and their velocities.
@@ -37,6 +42,10 @@ pub struct Coefficients {
     pub b_t: f64,
     /// `et`, N/m^3.
     pub e_t: f64,
+    /// The static wheel load `W = (M + m) g`, N.
+    pub wheel_load: f64,
+    /// Whether the tyre force is clamped at `W` (unilateral contact).
+    pub unilateral: bool,
 }
 
 impl From<&VehicleParams> for Coefficients {
@@ -50,6 +59,8 @@ impl From<&VehicleParams> for Coefficients {
             k_t: p.k_t,
             b_t: p.b_t,
             e_t: p.e_t,
+            wheel_load: p.wheel_load(),
+            unilateral: p.contact == Contact::Unilateral,
         }
     }
 }
@@ -61,7 +72,10 @@ impl From<&VehicleParams> for Coefficients {
 /// `x2'' = fs/m - ft/m`, `x1'' = (fs/m) (-m/M)`:
 ///
 /// the forces of [`Coefficients::forces`] in fewer operations (four multiply-adds and
-/// two products per force), rounded differently by a few ulps.
+/// two products per force), rounded differently by a few ulps. The tyre force over `m`
+/// used is `min(ft/m, tyre_clamp)`: `W/m` with unilateral contact, the largest finite
+/// real otherwise (so a smooth run's finite forces pass unchanged, bit for bit, with no
+/// branch).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KernelConstants {
     /// `-m/M`.
@@ -80,6 +94,11 @@ pub struct KernelConstants {
     pub b_t: f64,
     /// `e_t/m`, 1/(m^2 s^2).
     pub e_t: f64,
+    /// `W/m`, m/s^2: beyond it the tyre has left the road (or, with smooth contact, would).
+    pub wheel_load: f64,
+    /// Whether the tyre force over `m` is clamped at `wheel_load` (unilateral contact);
+    /// the kernels clamp at the largest finite real otherwise.
+    pub unilateral: bool,
 }
 
 impl From<&VehicleParams> for KernelConstants {
@@ -94,6 +113,8 @@ impl From<&VehicleParams> for KernelConstants {
             k_t: p.k_t / m,
             b_t: p.b_t / m,
             e_t: p.e_t / m,
+            wheel_load: p.wheel_load() / m,
+            unilateral: p.contact == Contact::Unilateral,
         }
     }
 }
@@ -107,8 +128,12 @@ pub struct Forces {
     pub suspension_force: f64,
     /// Tyre deflection `e = x2 - phi`, m.
     pub tyre_deflection: f64,
-    /// Dynamic tyre force `F_t`, N (deviation from the static wheel load).
+    /// Dynamic tyre force `F_t`, N (deviation from the static wheel load): the force the
+    /// wheel feels, `min(F_t, W)` with unilateral contact.
     pub tyre_force: f64,
+    /// `F_t > W` (before any clamp): the wheel is airborne (unilateral contact), or a real
+    /// tyre would be (smooth contact, where the tyre pulls the wheel down instead).
+    pub contact_lost: bool,
     /// Body acceleration `x1''`, m/s^2.
     pub body_acc: f64,
     /// Wheel acceleration `x2''`, m/s^2.
@@ -124,15 +149,30 @@ impl Coefficients {
         let d = x1 - x2;
         let fs = self.k_s * d + self.e_s * d * d * d + self.b_s * (v1 - v2);
         let e = x2 - phi;
-        let ft = self.k_t * e + self.e_t * e * e * e + self.b_t * (v2 - phid);
+        let ft_free = self.k_t * e + self.e_t * e * e * e + self.b_t * (v2 - phid);
+        let contact_lost = ft_free > self.wheel_load;
+        // Not `min`: while in contact the force is the smooth one bit for bit.
+        let ft = if self.unilateral && contact_lost {
+            self.wheel_load
+        } else {
+            ft_free
+        };
         Forces {
             travel: d,
             suspension_force: fs,
             tyre_deflection: e,
             tyre_force: ft,
+            contact_lost,
             body_acc: -fs * self.inv_m_body,
             wheel_acc: (fs - ft) * self.inv_m_wheel,
         }
+    }
+
+    /// The dynamic tyre force before any clamp, `kt e + et e^3 + bt (v2 - phid)` (N): its
+    /// crossing of the wheel load is a contact switch.
+    pub fn free_tyre_force(&self, y: &State, phi: f64, phid: f64) -> f64 {
+        let e = y[2] - phi;
+        self.k_t * e + self.e_t * e * e * e + self.b_t * (y[3] - phid)
     }
 
     /// The time derivative `y' = (v1, x1'', v2, x2'')`.
@@ -144,18 +184,30 @@ impl Coefficients {
 }
 
 /// The Jacobian of the time derivative with respect to the state, `J[r][c] = d y'_r / d y_c`
-/// (1/s^2 and 1/s entries), from the tangent stiffnesses `ks + 3 es d^2` and `kt + 3 et e^2`.
-pub fn jacobian_of(c: &Coefficients, y: &State, phi: f64) -> Matrix {
+/// (1/s^2 and 1/s entries), from the tangent stiffnesses `ks + 3 es d^2` and `kt + 3 et e^2`,
+/// at ground input `phi` (m), `phid` (m/s).
+///
+/// With unilateral contact and the wheel airborne (`F_t > W`) the clamped tyre force is
+/// constant, so the tyre's stiffness and damping drop out: the one-sided Jacobian of the
+/// piece the state is on. The right-hand side is continuous across the switch, so a
+/// transversal crossing adds no saltation term and the monodromy is the product of the
+/// pieces' flows (physics.md, "Wheel lift-off").
+pub fn jacobian_of(c: &Coefficients, y: &State, phi: f64, phid: f64) -> Matrix {
     let d = y[0] - y[2];
     let e = y[2] - phi;
     let ks = c.k_s + 3.0 * c.e_s * d * d;
-    let kt = c.k_t + 3.0 * c.e_t * e * e;
+    let airborne = c.unilateral && c.forces(y, phi, phid).contact_lost;
+    let (kt, bt) = if airborne {
+        (0.0, 0.0)
+    } else {
+        (c.k_t + 3.0 * c.e_t * e * e, c.b_t)
+    };
     let (im, iw) = (c.inv_m_body, c.inv_m_wheel);
     [
         [0.0, 1.0, 0.0, 0.0],
         [-ks * im, -c.b_s * im, ks * im, c.b_s * im],
         [0.0, 0.0, 0.0, 1.0],
-        [ks * iw, c.b_s * iw, -(ks + kt) * iw, -(c.b_s + c.b_t) * iw],
+        [ks * iw, c.b_s * iw, -(ks + kt) * iw, -(c.b_s + bt) * iw],
     ]
 }
 
@@ -167,6 +219,15 @@ impl Coefficients {
     /// by Liouville's formula a flow over a time `t` scales volumes by `exp(trace t)`.
     pub fn jacobian_trace(&self) -> f64 {
         -(self.b_s * self.inv_m_body + (self.b_s + self.b_t) * self.inv_m_wheel)
+    }
+
+    /// The trace's time average over a motion that is airborne a fraction `airborne` of
+    /// the time (1/s): with unilateral contact an airborne wheel loses the tyre damping
+    /// `bt/m` from the trace; with smooth contact the trace never changes. (The fraction is
+    /// sampled at the RK4 steps, so this is exact to O(h) near the switches.)
+    pub fn mean_jacobian_trace(&self, airborne: f64) -> f64 {
+        let lift = if self.unilateral { airborne } else { 0.0 };
+        self.jacobian_trace() + lift * self.b_t * self.inv_m_wheel
     }
 }
 

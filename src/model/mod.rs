@@ -17,5 +17,6 @@ pub use dynamics::{
     is_runaway, jacobian_of, observables,
 };
 pub use params::{
-    Excitation, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams, param_column, param_unit,
+    Contact, Excitation, STANDARD_GRAVITY, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams,
+    param_column, param_unit,
 };

@@ -26,6 +26,43 @@ pub struct VehicleParams {
     pub b_t: f64,
     /// Tyre cubic stiffness `et`, N/m^3 (negative: softening).
     pub e_t: f64,
+    /// Gravitational acceleration `g`, m/s^2: with the masses it sets the static wheel
+    /// load `W = (M + m) g`, the largest dynamic tyre force a tyre that can only push
+    /// transmits (physics.md, "Wheel lift-off").
+    pub g: f64,
+    /// How the tyre meets the road.
+    pub contact: Contact,
+}
+
+/// The tyre's contact model (physics.md, "Wheel lift-off").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Contact {
+    /// The seed paper's model: the tyre force acts in both directions, so the tyre may
+    /// pull the wheel down when the dynamic tyre force exceeds the static wheel load.
+    #[default]
+    Smooth,
+    /// A tyre that can only push: the dynamic tyre force used is `min(F_t, W)`; while
+    /// `F_t > W` the wheel is airborne.
+    Unilateral,
+}
+
+impl Contact {
+    /// Every contact model, in the order of their labels.
+    pub const ALL: [Contact; 2] = [Contact::Smooth, Contact::Unilateral];
+
+    /// The label users type and CSVs record (`smooth`, `unilateral`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Contact::Smooth => "smooth",
+            Contact::Unilateral => "unilateral",
+        }
+    }
+
+    /// The contact model of a label; `None` for anything else.
+    pub fn from_label(label: &str) -> Option<Contact> {
+        Contact::ALL.into_iter().find(|c| c.label() == label)
+    }
 }
 
 impl Default for VehicleParams {
@@ -39,22 +76,29 @@ impl Default for VehicleParams {
             k_t: 50000.0,
             b_t: 10.0,
             e_t: 1000.0,
+            g: STANDARD_GRAVITY,
+            contact: Contact::Smooth,
         }
     }
 }
 
+/// Standard gravity, m/s^2 (physics.md's `g`).
+pub const STANDARD_GRAVITY: f64 = 9.81;
+
 /// Names of the vehicle parameters, in the order of [`VehicleParams::values`].
-pub const VEHICLE_PARAM_NAMES: [&str; 8] = [
-    "m_body", "m_wheel", "k_s", "b_s", "e_s", "k_t", "b_t", "e_t",
+pub const VEHICLE_PARAM_NAMES: [&str; 9] = [
+    "m_body", "m_wheel", "k_s", "b_s", "e_s", "k_t", "b_t", "e_t", "g",
 ];
 
 /// Units of the vehicle parameters, in the same order.
-pub const VEHICLE_PARAM_UNITS: [&str; 8] =
-    ["kg", "kg", "N/m", "N s/m", "N/m^3", "N/m", "N s/m", "N/m^3"];
+pub const VEHICLE_PARAM_UNITS: [&str; 9] = [
+    "kg", "kg", "N/m", "N s/m", "N/m^3", "N/m", "N s/m", "N/m^3", "m/s^2",
+];
 
 /// The same units as CSV column suffixes (`k_t` is written `k_t_n_m`).
-const VEHICLE_PARAM_COLUMN_UNITS: [&str; 8] =
-    ["kg", "kg", "n_m", "n_s_m", "n_m3", "n_m", "n_s_m", "n_m3"];
+const VEHICLE_PARAM_COLUMN_UNITS: [&str; 9] = [
+    "kg", "kg", "n_m", "n_s_m", "n_m3", "n_m", "n_s_m", "n_m3", "m_s2",
+];
 
 /// The CSV column of a vehicle parameter, with its unit (`e_s` -> `e_s_n_m3`); `None`
 /// for an unknown name.
@@ -71,7 +115,7 @@ pub fn param_unit(name: &str) -> Option<&'static str> {
 
 impl VehicleParams {
     /// Values in the order of [`VEHICLE_PARAM_NAMES`].
-    pub fn values(&self) -> [f64; 8] {
+    pub fn values(&self) -> [f64; 9] {
         [
             self.m_body,
             self.m_wheel,
@@ -81,7 +125,14 @@ impl VehicleParams {
             self.k_t,
             self.b_t,
             self.e_t,
+            self.g,
         ]
+    }
+
+    /// The static wheel load `W = (M + m) g`, N: the dynamic tyre force at which a tyre
+    /// that can only push leaves the road.
+    pub fn wheel_load(&self) -> f64 {
+        (self.m_body + self.m_wheel) * self.g
     }
 
     /// Mutable access to a parameter by name; `None` for an unknown name.
@@ -95,11 +146,12 @@ impl VehicleParams {
             "k_t" => &mut self.k_t,
             "b_t" => &mut self.b_t,
             "e_t" => &mut self.e_t,
+            "g" => &mut self.g,
             _ => return None,
         })
     }
 
-    /// Checks every parameter: masses and linear stiffnesses > 0, dampings >= 0,
+    /// Checks every parameter: masses, linear stiffnesses and `g` > 0, dampings >= 0,
     /// everything finite (cubic coefficients may be negative).
     pub fn validate(&self) -> Result<()> {
         for (name, value, unit) in [
@@ -107,8 +159,19 @@ impl VehicleParams {
             ("m_wheel", self.m_wheel, "kg"),
             ("k_s", self.k_s, "N/m"),
             ("k_t", self.k_t, "N/m"),
+            ("g", self.g, "m/s^2"),
         ] {
             positive(name, value, unit)?;
+        }
+        if !self.wheel_load().is_finite() {
+            return Err(QcarError::invalid(
+                "g",
+                crate::error::number(self.g),
+                format!(
+                    "a value that keeps the wheel load (m_body + m_wheel) g finite (m/s^2; {} N here)",
+                    self.wheel_load()
+                ),
+            ));
         }
         for (name, value, unit) in [("b_s", self.b_s, "N s/m"), ("b_t", self.b_t, "N s/m")] {
             non_negative(name, value, unit)?;

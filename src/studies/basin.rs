@@ -94,6 +94,9 @@ pub struct Pixel {
     /// Maxima of the observables.
     #[serde(with = "crate::analysis::serde_nan")]
     pub max: [f64; N_OBSERVABLES],
+    /// Fraction of the recorded window with `F_t > W` (`None`: diverged).
+    #[serde(default)]
+    pub contact_lost_fraction: Option<f64>,
 }
 
 impl Pixel {
@@ -104,6 +107,7 @@ impl Pixel {
             orbit: self.orbit.clone(),
             min: self.min,
             max: self.max,
+            contact_lost_fraction: self.contact_lost_fraction.unwrap_or(f64::NAN),
         }
     }
 }
@@ -213,6 +217,7 @@ pub fn run_basin(
             orbit: s.features.orbit,
             min: s.features.min,
             max: s.features.max,
+            contact_lost_fraction: Some(s.features.contact_lost_fraction).filter(|v| v.is_finite()),
         })
         .collect())
 }

@@ -157,6 +157,8 @@ pub struct BranchPoint {
     pub min: [f64; N_OBSERVABLES],
     /// Maxima.
     pub max: [f64; N_OBSERVABLES],
+    /// Fraction of the orbit with `F_t > W` (airborne with unilateral contact).
+    pub contact_lost_fraction: f64,
     /// Floquet multipliers, largest modulus first.
     pub multipliers: [Complex<f64>; 4],
     /// Steps per forcing period of the map.
@@ -383,13 +385,14 @@ impl ScaledMap {
     pub(super) fn point_at(&self, z: &State, e: &Excitation, monodromy: &Matrix) -> BranchPoint {
         let y = self.to_state_at(z, e);
         let member = Rk4Member::new(&self.vehicle, e, &self.table);
-        let x = orbit_extremes(&member, &self.coeffs, &y, self.period);
+        let (x, contact_lost_fraction) = orbit_extremes(&member, &self.coeffs, &y, self.period);
         BranchPoint {
             excitation: *e,
             period: self.period as usize,
             fixed_point: y,
             min: x.min,
             max: x.max,
+            contact_lost_fraction,
             multipliers: multipliers(monodromy),
             steps_per_period: self.table.steps_per_period(),
         }

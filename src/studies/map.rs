@@ -166,6 +166,11 @@ pub struct CellAttractor {
     /// for diverged members (stored as null in shard files).
     #[serde(with = "crate::analysis::serde_nan")]
     pub amplitudes: [f64; N_OBSERVABLES],
+    /// Fraction of its representative's recorded window with the tyre force over the
+    /// wheel load (`F_t > W`; airborne with unilateral contact); `None` where not known
+    /// (diverged).
+    #[serde(default)]
+    pub contact_lost_fraction: Option<f64>,
     /// Largest modulus of its Floquet multipliers (period-K monodromy along its
     /// representative), for periodic attractors.
     #[serde(default)]
@@ -494,7 +499,7 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
                     if known || seeds.len() == SEED_SLOTS {
                         continue;
                     }
-                    let e = orbit_extremes(&member, &Coefficients::from(vehicle), &y, 1);
+                    let (e, _) = orbit_extremes(&member, &Coefficients::from(vehicle), &y, 1);
                     extent[0] = extent[0].max(e.min[0].abs()).max(e.max[0].abs());
                     extent[1] = extent[1].max(e.min[1].abs()).max(e.max[1].abs());
                     seeds.push(y);
@@ -611,6 +616,8 @@ pub fn run_map(
                             count: a.count - seeded,
                             seeded,
                             amplitudes: a.amplitudes,
+                            contact_lost_fraction: Some(a.contact_lost_fraction)
+                                .filter(|v| v.is_finite()),
                             max_abs_mu: None,
                             lyapunov_1_s: None,
                         }

@@ -75,8 +75,12 @@ pub struct Orbit {
     pub multipliers: [Complex<f64>; 4],
     /// `det DP`.
     pub det_monodromy: f64,
-    /// What Liouville's formula says it must be: `exp(-(bs/M + (bs + bt)/m) K T)`.
+    /// What Liouville's formula says it must be: `exp(-(bs/M + (bs + bt)/m) K T)`; with
+    /// unilateral contact the tyre damping counts only while in contact
+    /// (`Coefficients::mean_jacobian_trace`).
     pub liouville: f64,
+    /// Fraction of the orbit's samples with `F_t > W` (airborne with unilateral contact).
+    pub contact_lost_fraction: f64,
     /// `|P^K(y) - y|` at the fixed point, relative to `|y|` (m and m/s together).
     pub residual: f64,
     /// Newton iterations taken.
@@ -129,25 +133,33 @@ pub fn tangent_steps(vehicle: &VehicleParams, f: f64, d: f64, e: f64) -> Result<
 }
 
 /// The extremes of the observables over `periods` periods from `y` (the step's starting
-/// states, as the ensemble engines sample them).
+/// states, as the ensemble engines sample them), and the fraction of those samples with
+/// the tyre force over the wheel load (`F_t > W`, see `Forces::contact_lost`).
 pub fn orbit_extremes(
     member: &Rk4Member<'_>,
     coeffs: &Coefficients,
     y: &State,
     periods: u64,
-) -> Extrema {
+) -> (Extrema, f64) {
     struct Sampler<'a> {
         coeffs: &'a Coefficients,
         extrema: Extrema,
+        lost: u64,
         last: u64,
+    }
+    impl Sampler<'_> {
+        fn push(&mut self, y: &State, phi: f64, phid: f64) {
+            let f = self.coeffs.forces(y, phi, phid);
+            self.extrema
+                .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+            self.lost += u64::from(f.contact_lost);
+        }
     }
     impl Observer for Sampler<'_> {
         fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
             // The state after step n starts step n + 1 (the last end state is the start).
             if n + 1 < self.last {
-                let f = self.coeffs.forces(y, phi, phid);
-                self.extrema
-                    .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+                self.push(y, phi, phid);
             }
         }
     }
@@ -155,16 +167,16 @@ pub fn orbit_extremes(
     let mut s = Sampler {
         coeffs,
         extrema: Extrema::new(),
+        lost: 0,
         last: periods * n,
     };
     // The first sample is the start state itself.
     let (phi, phid) = member.ground(0);
-    let f = coeffs.forces(y, phi, phid);
-    s.extrema
-        .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+    s.push(y, phi, phid);
     let mut z = *y;
     member.run(&mut z, periods, &mut s);
-    s.extrema
+    let fraction = s.lost as f64 / (periods * n) as f64;
+    (s.extrema, fraction)
 }
 
 /// Newton's method on `G(y) = P^K(y) - y` from `y`, with `G'(y) = D(P^K) - I`: the state,
@@ -257,7 +269,7 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
         // The orbit's deflections stiffen the springs: resolve its fastest tangent mode.
         let table = ForcingTable::new(n);
         let member = Rk4Member::new(&v, &exc, &table);
-        let x = orbit_extremes(&member, &coeffs, &found.0, k);
+        let (x, _) = orbit_extremes(&member, &coeffs, &found.0, k);
         let d = x.max[2].abs().max(x.min[2].abs());
         let e = linear::tyre_deflection_for_force(&v, x.max[3].abs().max(x.min[3].abs()));
         let needed = tangent_steps(&v, exc.f, d, e)?;
@@ -269,7 +281,7 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
     let (y, m, residual, iterations) = found;
     let table = ForcingTable::new(n);
     let member = Rk4Member::new(&v, &exc, &table);
-    let x = orbit_extremes(&member, &coeffs, &y, k);
+    let (x, contact_lost_fraction) = orbit_extremes(&member, &coeffs, &y, k);
     Ok(Orbit {
         excitation: exc,
         period: spec.period,
@@ -278,7 +290,9 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
         monodromy: m,
         multipliers: multipliers(&m),
         det_monodromy: det(&m),
-        liouville: (coeffs.jacobian_trace() * k as f64 * exc.period()).exp(),
+        liouville: (coeffs.mean_jacobian_trace(contact_lost_fraction) * k as f64 * exc.period())
+            .exp(),
+        contact_lost_fraction,
         residual,
         iterations,
         min: x.min,

@@ -50,6 +50,13 @@ pub(super) struct Vehicle<T> {
     pub k_t: T,
     pub b_t: T,
     pub e_t: T,
+    /// W/m (m/s^2): the tyre force over m beyond which contact is lost.
+    pub wheel_load: T,
+    /// The clamp on the tyre force over m: W/m with unilateral contact, the largest
+    /// finite real otherwise (finite forces pass unchanged).
+    pub tyre_clamp: T,
+    /// Unilateral contact (the tangents then drop the tyre's terms while airborne).
+    pub unilateral: bool,
     /// |x1|, |x2| beyond this (m) count as divergence.
     pub limit: T,
 }
@@ -120,6 +127,9 @@ struct Extremes<V> {
     ring: [[V; N_OBSERVABLES]; 2],
     mn: [V; N_OBSERVABLES],
     mx: [V; N_OBSERVABLES],
+    /// Samples of this period with the tyre force over the wheel load (whole numbers
+    /// up to N <= 2^24, exact in f32), moved to the lanes' u64 counts at its end.
+    lost: V,
 }
 
 /// Constants as vectors, made once per block.
@@ -133,6 +143,9 @@ struct Splat<V> {
     kt: V,
     bt: V,
     et: V,
+    wheel_load: V,
+    tyre_clamp: V,
+    unilateral: bool,
     /// 3 e_s/m and 3 e_t/m: the cubic terms' share of the tangent stiffnesses.
     es3: V,
     et3: V,
@@ -155,12 +168,15 @@ struct StepForcing<V> {
 }
 
 /// The accelerations of body and wheel, the suspension travel, the tyre force over m
-/// (m/s^2) and the tyre deflection (m), at a state and the ground input `phi0 sin`,
+/// used (m/s^2), the tyre deflection (m) and the unclamped tyre force over m, at a state
+/// and the ground input `phi0 sin`,
 /// `phi0 omega cos` given as `-phi0`, `sin`, `-phi0 omega`, `cos` (so that each ground
 /// term is one multiply-add).
 ///
 /// The forces in the factored form of `KernelConstants` (src/model/dynamics.rs), the same
-/// operations as shaders/ensemble.wgsl.
+/// operations as shaders/ensemble.wgsl. The tyre force is clamped at `tyre_clamp`
+/// (unilateral contact at W/m; smooth contact's clamp is the largest finite real, which
+/// leaves every finite force as it is).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn accel<V: Vector>(
@@ -170,12 +186,13 @@ fn accel<V: Vector>(
     sin: V,
     neg_pw: V,
     cos: V,
-) -> (V, V, V, V, V) {
+) -> (V, V, V, V, V, V) {
     let d = x1 - x2;
     let fs = d.mul_add(k.es.mul_add(d * d, k.ks), k.bs * (v1 - v2));
     let e = neg_phi0.mul_add(sin, x2);
-    let ft = e.mul_add(k.et.mul_add(e * e, k.kt), k.bt * neg_pw.mul_add(cos, v2));
-    (fs * k.body_ratio, fs - ft, d, ft, e)
+    let ft_free = e.mul_add(k.et.mul_add(e * e, k.kt), k.bt * neg_pw.mul_add(cos, v2));
+    let ft = ft_free.min(k.tyre_clamp);
+    (fs * k.body_ratio, fs - ft, d, ft, e, ft_free)
 }
 
 /// The tangent columns of one vector of lanes: the monodromy's four (columns 0..4, in the
@@ -190,19 +207,20 @@ struct Tangent<V> {
 /// Jacobian at stage `s` has the tangent stiffnesses `ks[s]` = (k_s + 3 e_s d^2)/m and
 /// `kt[s]` = (k_t + 3 e_t e^2)/m of that stage's deflections, and maps a column to
 /// `(dv1, -(m/M) dfs, dv2, dfs - dft)` with `dfs = ks (dx1 - dx2) + bs (dv1 - dv2)`,
-/// `dft = kt dx2 + bt dv2` (the rows of physics.md's J, per unit wheel mass). The same
-/// operations as shaders/ensemble.wgsl.
+/// `dft = kt dx2 + bt dv2` (the rows of physics.md's J, per unit wheel mass; `kt` and
+/// `bt` are zero at a stage where an unilateral tyre is airborne). The same operations as
+/// shaders/ensemble.wgsl.
 #[inline(always)]
 fn tangent_column<V: Vector>(
     k: &Splat<V>,
     ks: &[V; 4],
-    kt: &[V; 4],
+    (kt, bt): (&[V; 4], &[V; 4]),
     c: [V; 4],
     (h, hh, h6): (V, V, V),
 ) -> [V; 4] {
     let jv = |s: usize, v: [V; 4]| -> [V; 4] {
         let dfs = ks[s].mul_add(v[0] - v[2], k.bs * (v[1] - v[3]));
-        let dft = kt[s].mul_add(v[2], k.bt * v[3]);
+        let dft = kt[s].mul_add(v[2], bt[s] * v[3]);
         [v[1], dfs * k.body_ratio, v[3], dfs - dft]
     };
     let along = |a: V, t: &[V; 4]| -> [V; 4] { std::array::from_fn(|r| a.mul_add(t[r], c[r])) };
@@ -325,37 +343,46 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
             hh,
             h6,
         } = *c;
-        let (a11, a21, d, ft, e1) = accel(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
+        let (a11, a21, d, ft, e1, free1) = accel(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
         let (x1b, v1b, x2b, v2b) = (
             hh.mul_add(v1, x1),
             hh.mul_add(a11, v1),
             hh.mul_add(v2, x2),
             hh.mul_add(a21, v2),
         );
-        let (a12, a22, d2, _, e2) = accel(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
+        let (a12, a22, d2, _, e2, free2) = accel(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
         let (x1c, v1c, x2c, v2c) = (
             hh.mul_add(v1b, x1),
             hh.mul_add(a12, v1),
             hh.mul_add(v2b, x2),
             hh.mul_add(a22, v2),
         );
-        let (a13, a23, d3, _, e3) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
+        let (a13, a23, d3, _, e3, free3) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
         let (x1d, v1d, x2d, v2d) = (
             h.mul_add(v1c, x1),
             h.mul_add(a13, v1),
             h.mul_add(v2c, x2),
             h.mul_add(a23, v2),
         );
-        let (a14, a24, d4, _, e4) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
+        let (a14, a24, d4, _, e4, free4) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
         if MONO || LYAP {
             let stiff = |a: V, b: V, coeff: V, lin: V| coeff.mul_add(a * b, lin);
             let ks = [d, d2, d3, d4].map(|v| stiff(v, v, k.es3, k.ks));
-            let kt = [e1, e2, e3, e4].map(|v| stiff(v, v, k.et3, k.kt));
+            let mut kt = [e1, e2, e3, e4].map(|v| stiff(v, v, k.et3, k.kt));
+            let mut bt = [k.bt; 4];
+            if k.unilateral {
+                // Airborne stages (the force at its clamp) lose the tyre's terms.
+                for (s, free) in [free1, free2, free3, free4].into_iter().enumerate() {
+                    let airborne = free.gt(k.tyre_clamp);
+                    kt[s] = V::select(airborne, k.zero, kt[s]);
+                    bt[s] = V::select(airborne, k.zero, bt[s]);
+                }
+            }
             let t = &mut tangents[index];
             let first = if MONO { 0 } else { 4 };
             let last = if LYAP { 5 } else { 4 };
             for col in &mut t.cols[first..last] {
-                *col = tangent_column(k, &ks, &kt, *col, (h, hh, h6));
+                *col = tangent_column(k, &ks, (&kt, &bt), *col, (h, hh, h6));
             }
         }
         let two = k.two;
@@ -380,6 +407,8 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
             };
             let obs = [x1, x2, d, ft * k.m_wheel, a11];
             record(k, x, obs, running, sample);
+            let lost = free1.gt(k.wheel_load) & running;
+            x.lost = x.lost + V::select(lost, k.one, k.zero);
         }
         *s = if all_keep {
             Lanes {
@@ -516,6 +545,7 @@ pub(super) fn run_block<V: Vector>(
         ring: [[V::splat(zero); N_OBSERVABLES]; 2],
         mn: [V::splat(V::Scalar::MAX); N_OBSERVABLES],
         mx: [V::splat(-V::Scalar::MAX); N_OBSERVABLES],
+        lost: V::splat(zero),
     };
     let mut extremes = vec![start; vectors];
     let c = b.vehicle;
@@ -528,6 +558,9 @@ pub(super) fn run_block<V: Vector>(
         kt: V::splat(c.k_t),
         bt: V::splat(c.b_t),
         et: V::splat(c.e_t),
+        wheel_load: V::splat(c.wheel_load),
+        tyre_clamp: V::splat(c.tyre_clamp),
+        unilateral: c.unilateral,
         es3: V::splat(V::Scalar::of(3.0) * c.e_s),
         et3: V::splat(V::Scalar::of(3.0) * c.e_t),
         limit: V::splat(c.limit),
@@ -542,6 +575,7 @@ pub(super) fn run_block<V: Vector>(
     }
     let mut stopped = vec![false; m];
     let mut diverged = vec![0u64; m];
+    let mut lost = vec![0u64; m];
     let mut scratch = vec![zero; b.lanes];
     let total = window.total_periods;
     let record_start = window.record_start;
@@ -609,6 +643,15 @@ pub(super) fn run_block<V: Vector>(
         if lyap {
             renormalise(&mut columns, &mut log_growth, record, &mut scratch);
         }
+        if record {
+            unpack(&extremes, |x| x.lost, &mut scratch);
+            for (total, count) in lost.iter_mut().zip(&scratch[..m]) {
+                *total += count.to_f64() as u64;
+            }
+            for x in &mut extremes {
+                x.lost = V::splat(zero);
+            }
+        }
         // A lane that stopped in this period diverged in it.
         unpack(&lanes, |s| s.alive, &mut scratch);
         let alive: Vec<bool> = scratch[..m].iter().map(|&a| a > zero).collect();
@@ -669,6 +712,7 @@ pub(super) fn run_block<V: Vector>(
             steps_per_period: b.n,
             strobe_first: 0,
             strobe_len: 0,
+            contact_lost_samples: lost[j],
         };
         finish_member(
             &mut out[j],

@@ -334,6 +334,13 @@ impl CpuBackend {
                     k_t: of(c.k_t),
                     b_t: of(c.b_t),
                     e_t: of(c.e_t),
+                    wheel_load: of(c.wheel_load),
+                    tyre_clamp: if c.unilateral {
+                        of(c.wheel_load)
+                    } else {
+                        V::Scalar::MAX
+                    },
+                    unilateral: c.unilateral,
                     limit: of(v.runaway_limit),
                 }
             })
@@ -348,6 +355,7 @@ impl CpuBackend {
                 steps_per_period: 0,
                 strobe_first: 0,
                 strobe_len: 0,
+                contact_lost_samples: 0,
             };
             let mut outcomes = Vec::with_capacity(order.len());
             outcomes.par_extend(rayon::iter::repeat_n(blank, order.len()));

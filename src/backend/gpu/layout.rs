@@ -30,16 +30,18 @@ pub fn kernel_source(precision: Precision) -> String {
 }
 
 /// Reals per vehicle record: -m/M, m, ks/m, bs/m, es/m, kt/m, bt/m, et/m, the runaway
-/// limit on |x| (m) and the limit on |v| (the largest finite real).
-pub const VEHICLE_STRIDE: usize = 10;
+/// limit on |x| (m), the limit on |v| (the largest finite real), W/m (m/s^2) and the
+/// clamp on the tyre force over m (W/m with unilateral contact, else the largest real).
+pub const VEHICLE_STRIDE: usize = 12;
 /// Reals per member record: -phi0 (m), -phi0 w (m/s), h, h/2, h/6 (s).
 pub const MEMBER_REAL_STRIDE: usize = 5;
 /// u32 per member record: vehicle index, steps per period, offset of its forcing table.
 pub const MEMBER_U32_STRIDE: usize = 3;
 /// Reals per member state: y (4), min (5), max (5), previous sample (5), the one before (5).
 pub const STATE_STRIDE: usize = 4 + 4 * N_OBSERVABLES;
-/// u32 per member status: 0 running or 1 diverged, then the period of the divergence.
-pub const STATUS_STRIDE: usize = 2;
+/// u32 per member status: 0 running or 1 diverged, the period of the divergence, and
+/// the low and high words of the recorded samples with `F_t > W`.
+pub const STATUS_STRIDE: usize = 4;
 /// Reals per forcing-table entry: sin and cos at the start and the middle of a step.
 pub const TABLE_ENTRY_REALS: usize = 4;
 /// Reals per member of the tangent binding: the monodromy's columns (16, column `q` at
@@ -284,6 +286,8 @@ pub fn vehicle_record(v: &VehicleConstants, largest: f64) -> [f64; VEHICLE_STRID
         c.e_t,
         v.runaway_limit,
         largest,
+        c.wheel_load,
+        if c.unilateral { c.wheel_load } else { largest },
     ]
 }
 
@@ -382,8 +386,8 @@ pub fn read_tangents(tangent: &[u8], b: usize, precision: Precision) -> (Matrix,
     (monodromy, log_growth)
 }
 
-/// What the kernel left of member `b` of a batch: final state, minima, maxima and
-/// status, from the read-back state and status bindings.
+/// What the kernel left of member `b` of a batch: final state, minima, maxima, status
+/// and the samples with `F_t > W`, from the read-back state and status bindings.
 pub fn read_member(
     state: &[u8],
     status: &[u8],
@@ -394,6 +398,7 @@ pub fn read_member(
     [f64; N_OBSERVABLES],
     [f64; N_OBSERVABLES],
     MemberStatus,
+    u64,
 ) {
     let s = |k: usize| real_at(state, b * STATE_STRIDE + k, precision);
     let member_status = if u32_at(status, STATUS_STRIDE * b) == 0 {
@@ -408,6 +413,8 @@ pub fn read_member(
         std::array::from_fn(|c| s(4 + c)),
         std::array::from_fn(|c| s(4 + N_OBSERVABLES + c)),
         member_status,
+        u64::from(u32_at(status, STATUS_STRIDE * b + 2))
+            | u64::from(u32_at(status, STATUS_STRIDE * b + 3)) << 32,
     )
 }
 

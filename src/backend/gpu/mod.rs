@@ -439,7 +439,7 @@ impl GpuBackend {
                 *peak = Some(peak.map_or(now, |p| p.max(now)));
             }
             for (b, &i) in batch.members.iter().enumerate() {
-                let (final_state, min, max, status) =
+                let (final_state, min, max, status, contact_lost_samples) =
                     layout::read_member(state, status, b, precision);
                 outcomes[i] = Some(MemberOutcome {
                     final_state,
@@ -449,6 +449,7 @@ impl GpuBackend {
                     steps_per_period: plan.steps(i),
                     strobe_first: 0,
                     strobe_len: 0,
+                    contact_lost_samples,
                 });
                 for slot in 0..slots {
                     let g = (b * slots + slot) * 4;
