@@ -1,0 +1,248 @@
+//! Unilateral tyre contact (physics.md, "Wheel lift-off") against independent checks:
+//! the right-hand side equals the smooth one bit for bit while `F_t <= W` and feels only
+//! `W` beyond it; its piecewise Jacobian is the finite-difference one on each side; RK4
+//! trajectories converge to a DOP853 integration that locates every switch (so its
+//! accuracy does not suffer from the kink), and RK4's order when `N` doubles drops from
+//! four to two at the kinks (reported and checked). The engines'
+//! agreement is in the conformance suite (tests/conformance.rs).
+
+use qcar::integrate::dop853::run_dop853;
+use qcar::integrate::{Dop853Options, ForcingTable, Observer, Rk4Member};
+use qcar::model::seeded::{splitmix64, unit};
+use qcar::model::{Coefficients, Contact, Excitation, State, VehicleParams, jacobian_of};
+
+fn unilateral() -> VehicleParams {
+    VehicleParams {
+        contact: Contact::Unilateral,
+        ..VehicleParams::default()
+    }
+}
+
+/// Random states and ground inputs on the scale of the wheel-hop band at the paper's
+/// amplitude (|x| to 0.1 m, |v| to 5 m/s, |phi| to 0.1 m, |phid| to 8 m/s).
+fn samples(n: usize) -> Vec<(State, f64, f64)> {
+    let mut key = 0x5eed_u64;
+    let mut next = |scale: f64| {
+        key = key.wrapping_add(1);
+        scale * (2.0 * unit(splitmix64(key)) - 1.0)
+    };
+    (0..n)
+        .map(|_| {
+            (
+                [next(0.1), next(5.0), next(0.1), next(5.0)],
+                next(0.1),
+                next(8.0),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn unilateral_right_hand_side_is_smooth_in_contact_and_clamped_beyond() {
+    let smooth = Coefficients::from(&VehicleParams::default());
+    let one_sided = Coefficients::from(&unilateral());
+    let w = unilateral().wheel_load();
+    assert!((w - 410.0 * 9.81).abs() < 1e-9, "{w}");
+    let (mut in_contact, mut airborne) = (0, 0);
+    for (y, phi, phid) in samples(20000) {
+        let a = smooth.forces(&y, phi, phid);
+        let b = one_sided.forces(&y, phi, phid);
+        assert_eq!(a.contact_lost, b.contact_lost);
+        assert_eq!(a.contact_lost, a.tyre_force > w);
+        if !a.contact_lost {
+            in_contact += 1;
+            assert_eq!(
+                smooth.derivative(&y, phi, phid).map(f64::to_bits),
+                one_sided.derivative(&y, phi, phid).map(f64::to_bits),
+                "{y:?}"
+            );
+            assert_eq!(a.tyre_force.to_bits(), b.tyre_force.to_bits());
+        } else {
+            airborne += 1;
+            // The wheel feels the suspension and the wheel load only.
+            assert_eq!(b.tyre_force, w);
+            let want = (b.suspension_force - w) / 10.0;
+            assert!((b.wheel_acc - want).abs() <= 1e-12 * want.abs().max(1.0));
+            assert_eq!(a.body_acc.to_bits(), b.body_acc.to_bits());
+        }
+    }
+    assert!(
+        in_contact > 2000 && airborne > 2000,
+        "{in_contact} {airborne}"
+    );
+}
+
+#[test]
+fn piecewise_jacobian_is_the_finite_difference_one_on_each_side() {
+    let c = Coefficients::from(&unilateral());
+    let mut checked = [0, 0];
+    for (y, phi, phid) in samples(2000) {
+        let lost = c.forces(&y, phi, phid).contact_lost;
+        let j = jacobian_of(&c, &y, phi, phid);
+        for col in 0..4 {
+            let h = 1e-7 * y[col].abs().max(1e-3);
+            let (mut up, mut down) = (y, y);
+            up[col] += h;
+            down[col] -= h;
+            // Only where both probes stay on the state's side of the switch.
+            if c.forces(&up, phi, phid).contact_lost != lost
+                || c.forces(&down, phi, phid).contact_lost != lost
+            {
+                continue;
+            }
+            let (fu, fd) = (c.derivative(&up, phi, phid), c.derivative(&down, phi, phid));
+            for row in 0..4 {
+                let fd_entry = (fu[row] - fd[row]) / (2.0 * h);
+                let scale = j[row].iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                assert!(
+                    (fd_entry - j[row][col]).abs() <= 1e-6 * scale,
+                    "J[{row}][{col}] = {} vs {fd_entry} (airborne {lost})",
+                    j[row][col]
+                );
+            }
+        }
+        checked[usize::from(lost)] += 1;
+    }
+    // Airborne, the wheel row has no tyre terms.
+    assert!(checked[0] > 100 && checked[1] > 100, "{checked:?}");
+}
+
+/// The state at every period end.
+struct Ends(Vec<State>);
+
+impl Observer for Ends {
+    fn period_end(&mut self, _k: u64, y: &State) {
+        self.0.push(*y);
+    }
+}
+
+/// Largest difference over the period ends, relative to the largest |x| (displacements)
+/// and 2 pi f times it (velocities).
+fn distance(a: &[State], b: &[State], f: f64) -> f64 {
+    let x = a
+        .iter()
+        .flat_map(|y| [y[0].abs(), y[2].abs()])
+        .fold(1e-300, f64::max);
+    let scale = [
+        x,
+        std::f64::consts::TAU * f * x,
+        x,
+        std::f64::consts::TAU * f * x,
+    ];
+    a.iter()
+        .zip(b)
+        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs() / scale[c]))
+        .fold(0.0, f64::max)
+}
+
+/// The period ends of `periods` periods from rest, DOP853 with switches located.
+fn dop853_ends(v: &VehicleParams, exc: &Excitation, periods: u64, rtol: f64) -> Vec<State> {
+    let mut ends = Ends(Vec::new());
+    let mut y = [0.0; 4];
+    let opts = Dop853Options { rtol, atol: 1e-15 };
+    run_dop853(v, exc, &mut y, 4096, 4096, periods, &opts, &mut ends).expect("DOP853 runs");
+    ends.0
+}
+
+fn rk4_ends(v: &VehicleParams, exc: &Excitation, periods: u64, n: u32) -> Vec<State> {
+    let table = ForcingTable::new(n);
+    let member = Rk4Member::new(v, exc, &table);
+    let mut ends = Ends(Vec::new());
+    let mut y = [0.0; 4];
+    member.run(&mut y, periods, &mut ends);
+    ends.0
+}
+
+/// Lift-off at the paper's amplitude in the wheel-hop band (12 Hz, 0.05 m: airborne about
+/// a third of each period), 12 periods from rest: RK4 converges to the event-located
+/// DOP853 trajectory, with the order when `N` doubles reported. At a switch the
+/// velocity's slope jumps (y'' is discontinuous), and RK4's quadrature of a step that
+/// straddles it is only exact for the linear part: its local error is O(h^2) instead of
+/// O(h^5), so with two switches a period the global order falls from four to two (the
+/// fitted slope over N = 256..4096; single doublings scatter with where the switches fall
+/// within a step). An integrator that stepped across the switches would lose order the
+/// same way,
+/// which is why it locates them (its own accuracy: 1e-12 and 1e-10 relative tolerances
+/// agree to 1e-8 of the scale).
+#[test]
+fn rk4_converges_to_event_located_dop853_with_the_order_falling_at_the_kinks() {
+    let exc = Excitation {
+        phi0: 0.05,
+        f: 12.0,
+    };
+    let periods = 12;
+    let v = unilateral();
+    let reference = dop853_ends(&v, &exc, periods, 1e-12);
+    let coarse_reference = dop853_ends(&v, &exc, periods, 1e-10);
+    let own = distance(&reference, &coarse_reference, exc.f);
+    eprintln!("DOP853 at rtol 1e-12 vs 1e-10: {own:e}");
+    assert!(own <= 1e-8, "{own:e}");
+    // The smooth model's run for comparison: RK4's full order four.
+    let smooth = VehicleParams::default();
+    let smooth_reference = dop853_ends(&smooth, &exc, periods, 1e-12);
+    let ns = [256u32, 512, 1024, 2048, 4096];
+    let errors = |v: &VehicleParams, r: &[State]| -> Vec<f64> {
+        ns.iter()
+            .map(|&n| distance(r, &rk4_ends(v, &exc, periods, n), exc.f))
+            .collect()
+    };
+    let lifted = errors(&v, &reference);
+    let smooth_errors = errors(&smooth, &smooth_reference);
+    let orders = |e: &[f64]| -> Vec<f64> { e.windows(2).map(|w| (w[0] / w[1]).log2()).collect() };
+    eprintln!("N = {ns:?}");
+    let sci = |e: &[f64]| e.iter().map(|v| format!("{v:.3e}")).collect::<Vec<_>>();
+    eprintln!(
+        "unilateral: errors {:?}, orders {:.2?}",
+        sci(&lifted),
+        orders(&lifted)
+    );
+    eprintln!(
+        "smooth:     errors {:?}, orders {:.2?}",
+        sci(&smooth_errors),
+        orders(&smooth_errors)
+    );
+    // Converges, to 1e-6 of the scale at N = 4096.
+    assert!(lifted[4] <= 1e-6, "{lifted:?}");
+    for w in lifted.windows(2) {
+        assert!(w[1] < w[0], "{lifted:?}");
+    }
+    // The smooth run keeps order four; the unilateral one falls to two: the least-squares
+    // slope of log error against log N.
+    let slope = |e: &[f64]| {
+        let xs: Vec<f64> = ns.iter().map(|&n| (n as f64).log2()).collect();
+        let ys: Vec<f64> = e.iter().map(|v| v.log2()).collect();
+        let (mx, my) = (xs.iter().sum::<f64>() / 5.0, ys.iter().sum::<f64>() / 5.0);
+        let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+        let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+        -sxy / sxx
+    };
+    let (lifted_order, smooth_order) = (slope(&lifted), slope(&smooth_errors));
+    eprintln!("fitted order: unilateral {lifted_order:.2}, smooth {smooth_order:.2}");
+    assert!((3.7..=4.4).contains(&smooth_order), "{smooth_order}");
+    assert!((1.4..=2.6).contains(&lifted_order), "{lifted_order}");
+    // And the airborne stretches are real: the wheel leaves the road in every period.
+    let table = ForcingTable::new(1024);
+    let member = Rk4Member::new(&v, &exc, &table);
+    let c = Coefficients::from(&v);
+    struct Airborne<'a> {
+        c: &'a Coefficients,
+        lost: u64,
+        steps: u64,
+    }
+    impl Observer for Airborne<'_> {
+        fn step(&mut self, _n: u64, y: &State, phi: f64, phid: f64) {
+            self.steps += 1;
+            self.lost += u64::from(self.c.forces(y, phi, phid).contact_lost);
+        }
+    }
+    let mut seen = Airborne {
+        c: &c,
+        lost: 0,
+        steps: 0,
+    };
+    let mut y = reference[periods as usize - 2];
+    member.run(&mut y, 1, &mut seen);
+    let share = seen.lost as f64 / seen.steps as f64;
+    eprintln!("airborne share of the last period: {share:.3}");
+    assert!(share > 0.1 && share < 0.6, "{share}");
+}
