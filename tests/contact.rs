@@ -161,9 +161,8 @@ fn rk4_ends(v: &VehicleParams, exc: &Excitation, periods: u64, n: u32) -> Vec<St
 /// O(h^5), so with two switches a period the global order falls from four to two (the
 /// fitted slope over N = 256..4096; single doublings scatter with where the switches fall
 /// within a step). An integrator that stepped across the switches would lose order the
-/// same way,
-/// which is why it locates them (its own accuracy: 1e-12 and 1e-10 relative tolerances
-/// agree to 1e-8 of the scale).
+/// same way, which is why the DOP853 locates them (its own accuracy: 1e-12 and 1e-10
+/// relative tolerances agree to 1e-8 of the scale).
 #[test]
 fn rk4_converges_to_event_located_dop853_with_the_order_falling_at_the_kinks() {
     let exc = Excitation {
@@ -245,4 +244,80 @@ fn rk4_converges_to_event_located_dop853_with_the_order_falling_at_the_kinks() {
     let share = seen.lost as f64 / seen.steps as f64;
     eprintln!("airborne share of the last period: {share:.3}");
     assert!(share > 0.1 && share < 0.6, "{share}");
+}
+
+/// The in-kernel airborne share against the event-located DOP853: at 10, 12 and 16 Hz
+/// (0.05 m) the CPU backend's `contact_lost_fraction` over 4 settled periods (default
+/// steps) equals the share of 4096 DOP853 samples per period with `F_t > W` over the same
+/// periods, within two RK4 steps per switch (two switches a period).
+#[test]
+fn airborne_share_matches_the_event_located_dop853() {
+    use qcar::backend::{Backend, CpuBackend, NoProgress};
+    use qcar::ensemble::{Ensemble, RunConfig};
+    let v = unilateral();
+    let c = Coefficients::from(&v);
+    let frequencies = [10.0, 12.0, 16.0];
+    let mut ens = Ensemble::new(v);
+    for &f in &frequencies {
+        ens.push(Excitation { phi0: 0.05, f }, [0.0; 4]);
+    }
+    let (transient, record) = (60u64, 4u64);
+    let config = RunConfig {
+        transient_periods: transient,
+        record_periods: record,
+        strobe_keep: 2,
+        ..RunConfig::default()
+    };
+    let r = CpuBackend::new(Some(1))
+        .run(&ens, &config, &NoProgress)
+        .unwrap();
+    struct Share<'a> {
+        c: &'a Coefficients,
+        from: u64,
+        lost: u64,
+        seen: u64,
+    }
+    impl Observer for Share<'_> {
+        fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
+            if n + 1 > self.from {
+                self.seen += 1;
+                self.lost += u64::from(self.c.forces(y, phi, phid).contact_lost);
+            }
+        }
+    }
+    for (i, &f) in frequencies.iter().enumerate() {
+        let exc = Excitation { phi0: 0.05, f };
+        let samples = 4096u32;
+        let mut share = Share {
+            c: &c,
+            from: transient * samples as u64,
+            lost: 0,
+            seen: 0,
+        };
+        let mut y = [0.0; 4];
+        let opts = Dop853Options {
+            rtol: 1e-11,
+            atol: 1e-14,
+        };
+        run_dop853(
+            &v,
+            &exc,
+            &mut y,
+            samples,
+            1,
+            transient + record,
+            &opts,
+            &mut share,
+        )
+        .expect("DOP853 runs");
+        let exact = share.lost as f64 / share.seen as f64;
+        let kernel = r.contact_lost_fraction(i);
+        let n = r.members[i].steps_per_period as f64;
+        eprintln!("{f} Hz: airborne {kernel:.5} (RK4, N = {n}) vs {exact:.5} (DOP853)");
+        assert!(exact > 0.1, "{f} Hz: {exact}");
+        assert!(
+            (kernel - exact).abs() <= 4.0 / n,
+            "{f} Hz: {kernel} vs {exact}"
+        );
+    }
 }

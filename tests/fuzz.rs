@@ -46,7 +46,7 @@ fn env_number(name: &str, default: u64) -> u64 {
 }
 
 /// Hostile values for any flag.
-const VALUES: [&str; 40] = [
+const VALUES: [&str; 43] = [
     "",
     "0",
     "-0",
@@ -83,6 +83,9 @@ const VALUES: [&str; 40] = [
     "m_body=0",
     "k_s=1e-320",
     "e_s=-1e9",
+    "g=1e308",
+    "g=5e-324",
+    "unilateral",
     "-",
     "/dev/null",
     "sub/",
@@ -111,6 +114,7 @@ const COMMANDS: [(&str, &[&str], &[&str]); 11] = [
             "--period-tol",
             "--transient-tol",
             "--param",
+            "--contact",
         ],
     ),
     (
@@ -142,6 +146,7 @@ const COMMANDS: [(&str, &[&str], &[&str]); 11] = [
             "--precision",
             "--param",
             "--max-memory",
+            "--contact",
         ],
     ),
     (

@@ -340,7 +340,7 @@ fn paper_case_in_a_large_ensemble_matches_single_run() {
 
 /// A million f32 members with 16 stroboscopic slots run in batches that respect the
 /// adapter's binding limit; the device memory the allocator reports at the peak of a
-/// batch is what the documented `(53 + 8K) r + 28` bytes per member predict.
+/// batch is what the documented `(53 + 8K) r + 44` bytes per member predict.
 #[test]
 fn a_million_members_fit_and_use_the_memory_documented() {
     let Some(gpu) = gpu(Precision::F32, GpuOptions::default()) else {

@@ -163,9 +163,69 @@ fn paper_report_sets_the_claims_beside_the_results() {
             ("transient_34_periods".into(), "confirmed".into()),
             ("hysteresis_onset_body_m".into(), "confirmed".into()),
             ("hysteresis_onset_wheel_m".into(), "not reproduced".into()),
+            ("tyre_contact_at_case_study".into(), "not reproduced".into()),
         ]
     );
+    // Lift-off at the paper's amplitude, from the CSVs: the smooth sweep's tyre force
+    // exceeds the wheel load (M + m) g in the wheel-hop band; the unilateral sweep of
+    // the same band is airborne there, and its wheel peak is lower and earlier.
+    let column = |rows: &[csv::StringRecord], header: &csv::StringRecord, name: &str| {
+        let k = header.iter().position(|h| h == name).unwrap();
+        rows.iter()
+            .filter(|r| &r[2] == "up")
+            .map(|r| (r[0].parse::<f64>().unwrap(), r[k].parse::<f64>().unwrap()))
+            .collect::<Vec<_>>()
+    };
+    let read = |name: &str| {
+        let path = dir.path().join("p").join(name);
+        let header = csv::Reader::from_path(&path)
+            .unwrap()
+            .headers()
+            .unwrap()
+            .clone();
+        (header, rows(&path))
+    };
+    let (sh, smooth) = read("fig2_3_transmission.csv");
+    let (uh, lifted) = read("contact_unilateral_transmission.csv");
+    let w = (400.0 + 10.0) * 9.81;
+    let over: Vec<f64> = column(&smooth, &sh, "contact_lost_fraction")
+        .into_iter()
+        .filter(|p| p.1 > 0.0)
+        .map(|p| p.0)
+        .collect();
+    assert!(!over.is_empty());
+    assert!(over.iter().all(|f| (8.0..20.0).contains(f)), "{over:?}");
+    let largest_amp = column(&smooth, &sh, "amp_tyre_force_n")
+        .iter()
+        .map(|p| p.1)
+        .fold(0.0, f64::max);
+    assert!(largest_amp > w, "{largest_amp}");
+    let peak = |c: Vec<(f64, f64)>| {
+        c.into_iter()
+            .fold((0.0, 0.0), |a, p| if p.1 > a.1 { p } else { a })
+    };
+    let smooth_peak = peak(
+        column(&smooth, &sh, "amp_x2_m")
+            .into_iter()
+            .filter(|p| (6.0..24.0).contains(&p.0))
+            .collect(),
+    );
+    let lifted_peak = peak(column(&lifted, &uh, "amp_x2_m"));
+    assert!(
+        lifted_peak.0 < smooth_peak.0 && lifted_peak.1 < smooth_peak.1,
+        "{lifted_peak:?} vs {smooth_peak:?}"
+    );
+    assert!(
+        column(&lifted, &uh, "contact_lost_fraction")
+            .iter()
+            .any(|p| p.1 > 0.2)
+    );
+    assert!(
+        out.contains("claim tyre_contact_at_case_study: not reproduced"),
+        "{out}"
+    );
     let report = std::fs::read_to_string(dir.path().join("p/report.md")).unwrap();
+    assert!(report.contains("W = (M + m) g = 4022.1 N"), "{report}");
     assert!(report.contains("period 4T"), "{report}");
     assert!(report.contains("stroboscopic period 1 over"), "{report}");
     assert!(report.contains("the paper's case study"), "{report}");
@@ -220,6 +280,7 @@ fn paper_report_sets_the_claims_beside_the_results() {
         ("fig7_strobe_x1v1_skip200.png", (900, 800)),
         ("fig8_strobe_x2v2_skip34.png", (900, 800)),
         ("fig9_strobe_x2v2_skip200.png", (900, 800)),
+        ("fig_lift_off.png", (1000, 650)),
     ] {
         assert_eq!(png_size(&dir.path().join("p").join(name)), size, "{name}");
     }

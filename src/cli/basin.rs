@@ -219,6 +219,16 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
         return Ok(());
     }
     super::flag_kinds(result.iter().map(|p| p.kind));
+    super::report_contact(
+        out,
+        &spec.vehicle,
+        result.iter().map(|p| {
+            (
+                spec.excitation.f,
+                p.contact_lost_fraction.unwrap_or(f64::NAN),
+            )
+        }),
+    );
     let basin = label_basin(&spec, result);
     let meta = provenance(
         Some(&spec.vehicle),

@@ -131,6 +131,11 @@ fn say_branch(out: &Console, b: &Branch) {
     }
 }
 
+/// The branch and the period-doubled branches it switched onto.
+fn branches_of(branch: &Branch) -> impl Iterator<Item = &Branch> {
+    std::iter::successors(Some(branch), |b| b.doubled.as_deref())
+}
+
 /// Runs `qcar continue`.
 pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || spec_of(args))?;
@@ -159,6 +164,15 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     } else if args.switch {
         out.say("no period doubling to switch at");
     }
+    super::report_contact(
+        out,
+        &spec.vehicle,
+        branches_of(&branch).flat_map(|b| {
+            b.points
+                .iter()
+                .map(|p| (p.excitation.f, p.contact_lost_fraction))
+        }),
+    );
     out.say(format!("continued in {seconds:.2} s"));
     let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), None);
     let b = write_branch(&branch_path, &branch, &meta)?;

@@ -219,6 +219,11 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             exponents.len()
         ));
     }
+    super::report_contact(
+        out,
+        &ens.vehicles[0],
+        (0..result.len()).map(|i| (ens.members[i].excitation.f, result.contact_lost_fraction(i))),
+    );
     out.say(format!("wrote {}", written.display()));
     if let Some(s) = strobe {
         out.say(format!("wrote {}", s.finish()?.display()));

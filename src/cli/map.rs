@@ -267,6 +267,11 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
         return Ok(());
     }
     report(&result, out);
+    super::report_contact(
+        out,
+        &spec.vehicle,
+        result.iter().map(|c| (c.f, c.max_contact_lost_fraction())),
+    );
     let meta = provenance(
         Some(&spec.vehicle),
         Some(backend),

@@ -29,7 +29,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::error::{QcarError, Result};
-use crate::model::{State, VehicleParams};
+use crate::model::{Contact, State, VehicleParams};
 
 /// qcar: nonlinear quarter-car ensembles (transmission functions, maps, basins,
 /// stroboscopic maps).
@@ -107,17 +107,33 @@ pub enum Command {
 /// Options that choose the vehicle, shared by every command.
 #[derive(Debug, Clone, Args)]
 pub struct VehicleArgs {
-    /// TOML file with a [vehicle] table (keys m_body, m_wheel, k_s, b_s, e_s, k_t, b_t, e_t).
+    /// TOML file with a [vehicle] table (keys m_body, m_wheel, k_s, b_s, e_s, k_t, b_t, e_t,
+    /// g, contact).
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// Override one vehicle parameter, SI units (repeatable), e.g. --param e_s=250.
+    /// Override one vehicle parameter, SI units (repeatable), e.g. --param e_s=250 or
+    /// --param g=9.81.
     #[arg(long = "param", value_name = "NAME=VALUE", allow_hyphen_values = true)]
     pub params: Vec<String>,
+    /// Tyre contact: smooth (the paper's model, the tyre may pull the wheel down) or
+    /// unilateral (the tyre force is at most the wheel load (M + m) g: the wheel lifts off).
+    /// [default: smooth, or the config file's]
+    #[arg(long, value_name = "MODEL", value_parser = clap::builder::PossibleValuesParser::new(["smooth", "unilateral"]))]
+    pub contact: Option<String>,
 }
 
 impl VehicleArgs {
     /// The validated vehicle these options describe.
     pub fn resolve(&self) -> Result<VehicleParams> {
+        let mut vehicle = self.resolve_parameters()?;
+        if let Some(label) = &self.contact {
+            // clap admits only the labels.
+            vehicle.contact = Contact::from_label(label).unwrap_or_default();
+        }
+        Ok(vehicle)
+    }
+
+    fn resolve_parameters(&self) -> Result<VehicleParams> {
         crate::model::config::resolve_vehicle(self.config.as_deref(), &self.params).map_err(|e| {
             match e {
                 // An override is named by the flag that gave it.
@@ -367,6 +383,52 @@ pub(crate) fn flag_kinds(kinds: impl IntoIterator<Item = crate::analysis::attrac
         }
     }
     flag_members(diverged, unconverged);
+}
+
+/// Reports where a run's tyre force exceeded the wheel load `W` (`points`: frequency in
+/// Hz and contact-lost fraction of each member, point or attractor). With smooth contact
+/// that is where a real tyre would have left the road and the model pulls the wheel
+/// down instead: a warning on stderr, naming the frequency range and `--contact
+/// unilateral`. With unilateral contact it is where the wheel lifts off: a summary line.
+pub(crate) fn report_contact(
+    out: &Console,
+    vehicle: &VehicleParams,
+    points: impl IntoIterator<Item = (f64, f64)>,
+) {
+    let (mut lo, mut hi, mut largest, mut count, mut total) =
+        (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0usize, 0usize);
+    for (f, fraction) in points {
+        total += 1;
+        if fraction > 0.0 {
+            count += 1;
+            lo = lo.min(f);
+            hi = hi.max(f);
+            largest = largest.max(fraction);
+        }
+    }
+    if count == 0 {
+        return;
+    }
+    let range = if lo == hi {
+        format!("at {lo:.4} Hz")
+    } else {
+        format!("between {lo:.4} and {hi:.4} Hz")
+    };
+    let w = vehicle.wheel_load();
+    match vehicle.contact {
+        Contact::Smooth => out.note(format!(
+            "warning: the dynamic tyre force exceeds the static wheel load W = (M + m) g = {w:.1} N \
+             {range} ({count} of {total}; up to {:.1} % of the window): a real tyre would leave \
+             the road there, while the smooth model pulls the wheel down. --contact unilateral \
+             lets it lift off.",
+            100.0 * largest
+        )),
+        Contact::Unilateral => out.say(format!(
+            "lift-off: the wheel leaves the road (tyre force at W = {w:.1} N) {range} ({count} of \
+             {total}; airborne up to {:.1} % of the window)",
+            100.0 * largest
+        )),
+    }
 }
 
 /// Runs one subcommand.

@@ -103,12 +103,38 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
         if o.is_stable() { "stable" } else { "unstable" },
         o.max_abs_multiplier()
     ));
+    let airborne =
+        spec.vehicle.contact == crate::model::Contact::Unilateral && o.contact_lost_fraction > 0.0;
     out.say(format!(
-        "Liouville: det DP = {:.9e}, exp(-(bs/M + (bs+bt)/m) K T) = {:.9e} (relative difference {:.1e}, RK4 truncation)",
+        "Liouville: det DP = {:.9e}, {} = {:.9e} (relative difference {:.1e}, {})",
         o.det_monodromy,
+        if airborne {
+            "exp(integral of the trace; bt counts only in contact)"
+        } else {
+            "exp(-(bs/M + (bs+bt)/m) K T)"
+        },
         o.liouville,
-        (o.det_monodromy / o.liouville - 1.0).abs()
+        (o.det_monodromy / o.liouville - 1.0).abs(),
+        if airborne {
+            "RK4 truncation and the airborne time sampled at the steps"
+        } else {
+            "RK4 truncation"
+        }
     ));
+    if airborne {
+        // The flow is piecewise smooth: the monodromy is the product of the pieces'
+        // flows (the right-hand side is continuous, so no saltation at the switches).
+        out.say(
+            "with lift-off the Jacobian jumps at each switch: the multipliers are those of the \
+             piecewise flow (continuous right-hand side, no saltation term), and RK4 is second \
+             order across the switches (raise --steps-per-period to check them)",
+        );
+    }
+    super::report_contact(
+        out,
+        &spec.vehicle,
+        [(o.excitation.f, o.contact_lost_fraction)],
+    );
     if let Some(path) = &args.out {
         let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), None);
         let written = write_orbit(path, &o, &meta)?;

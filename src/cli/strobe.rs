@@ -215,6 +215,13 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         }
     }
     let written = csv.finish()?;
+    super::report_contact(
+        out,
+        &spec.vehicle,
+        members
+            .iter()
+            .map(|m| (spec.excitation.f, m.contact_lost_fraction)),
+    );
     for (i, m) in members.iter().enumerate() {
         let head = format!(
             "member {i}: {} periods, N = {}",

@@ -195,6 +195,14 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
             result.multistart.len()
         ));
     }
+    super::report_contact(
+        out,
+        &spec.vehicle,
+        result
+            .points
+            .iter()
+            .map(|p| (p.f, p.steady.features.contact_lost_fraction)),
+    );
     let unsettled = result.unsettled();
     super::flag_kinds(result.points.iter().map(|p| p.steady.features.kind));
     if unsettled > 0 {

@@ -4,6 +4,8 @@
 //! [vehicle]
 //! m_body = 400.0   # kg
 //! e_s = 250.0      # N/m^3
+//! g = 9.81         # m/s^2
+//! contact = "unilateral"   # or "smooth" (the default)
 //! ```
 //! Missing keys keep the case-study defaults; unknown keys are an error.
 

@@ -17,7 +17,16 @@ pub fn branch_header() -> Vec<String> {
     .map(String::from)
     .to_vec();
     h.extend(amp_columns());
-    h.extend(["max_abs_mu", "stable", "period", "steps_per_period"].map(String::from));
+    h.extend(
+        [
+            "max_abs_mu",
+            "stable",
+            "period",
+            "steps_per_period",
+            "contact_lost_fraction",
+        ]
+        .map(String::from),
+    );
     h
 }
 
@@ -60,6 +69,7 @@ pub fn write_branch(path: &Path, branch: &Branch, meta: &Provenance) -> Result<P
             row.push(p.is_stable().to_string());
             row.push(p.period.to_string());
             row.push(p.steps_per_period.to_string());
+            row.push(fmt_f64(p.contact_lost_fraction));
             csv.row(&row)?;
             k += 1;
         }

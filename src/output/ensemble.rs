@@ -11,7 +11,9 @@ use crate::model::OBSERVABLE_COLUMNS;
 
 /// Header of the per-member CSV: `member,f_hz,phi0_m,status`, the minimum and maximum
 /// of each observable (`x1_min_m, x1_max_m, ...`), the final state, the member's steps
-/// per period and the period it diverged in; with the monodromy carried, the eigenvalues
+/// per period, the period it diverged in and `contact_lost_fraction` (the share of the
+/// recorded window with the tyre force over the wheel load, `F_t > W`: airborne with
+/// unilateral contact; NaN for a diverged member); with the monodromy carried, the eigenvalues
 /// of the monodromy of the last K periods by falling modulus (`mu1_re,mu1_im,...,mu4_im`) and the
 /// largest modulus `max_abs_mu`; with the Lyapunov vector, `lyapunov_1_s` (1/s).
 pub fn member_header(tangents: Tangents) -> Vec<String> {
@@ -30,6 +32,7 @@ pub fn member_header(tangents: Tangents) -> Vec<String> {
             "v2_m_s",
             "steps_per_period",
             "diverged_in_period",
+            "contact_lost_fraction",
         ]
         .map(String::from),
     );
@@ -76,6 +79,7 @@ pub fn members_csv(
             MemberStatus::Ok => String::new(),
             MemberStatus::Diverged { period } => period.to_string(),
         });
+        row.push(fmt_f64(result.contact_lost_fraction(i)));
         if tangents.monodromy {
             match result.monodromy(i) {
                 Some(m) => {

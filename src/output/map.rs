@@ -23,13 +23,14 @@ pub struct MapFiles {
 }
 
 /// Suffixes of the map's figures.
-const FIGURES: [&str; 6] = [
+const FIGURES: [&str; 7] = [
     "_attractors",
     "_transmissibility_x1",
     "_transmissibility_x2",
     "_period",
     "_max_abs_mu",
     "_lyapunov",
+    "_contact_lost",
 ];
 
 impl MapFiles {
@@ -94,6 +95,7 @@ pub fn write_map(
             "max_abs_mu",
             "max_lyapunov_1_s",
             "n_chaotic",
+            "max_contact_lost_fraction",
         ]
         .map(String::from),
     );
@@ -116,6 +118,7 @@ pub fn write_map(
             opt(c.max_abs_mu()),
             opt(c.max_lyapunov()),
             c.chaotic_count().to_string(),
+            opt(c.max_contact_lost_fraction()),
         ]);
         cell_csv.row(&row)?;
     }
@@ -140,6 +143,7 @@ pub fn write_map(
             "max_abs_mu",
             "lyapunov_1_s",
             "motion",
+            "contact_lost_fraction",
         ]
         .map(String::from),
     );
@@ -162,6 +166,7 @@ pub fn write_map(
             row.push(a.max_abs_mu.map(fmt_f64).unwrap_or_default());
             row.push(a.lyapunov_1_s.map(fmt_f64).unwrap_or_default());
             row.push(a.motion(c.f).unwrap_or_default().to_string());
+            row.push(a.contact_lost_fraction.map(fmt_f64).unwrap_or_default());
             att_csv.row(&row)?;
         }
     }
@@ -203,6 +208,7 @@ fn heatmaps(
     let period = grid(&|c| c.max_period());
     let mu = grid(&|c| c.max_abs_mu());
     let lyapunov = grid(&|c| c.max_lyapunov());
+    let lost = grid(&|c| c.max_contact_lost_fraction());
     let no_attractor = "no attractor (every member diverged or unconverged)".to_string();
     let maps = [
         (
@@ -251,6 +257,15 @@ fn heatmaps(
                 log: false,
             },
             "lambda [1/s]",
+            "no attractor".to_string(),
+        ),
+        (
+            "Contact loss: largest share of the period with F_t > W (0: the tyre stays on the road)",
+            Values::Continuous {
+                values: &lost,
+                log: false,
+            },
+            "share with F_t > W",
             "no attractor".to_string(),
         ),
     ];

@@ -20,7 +20,7 @@ pub fn orbit_header() -> Vec<String> {
         h.push(format!("mu{k}_re"));
         h.push(format!("mu{k}_im"));
     }
-    h.extend(["det_monodromy", "residual"].map(String::from));
+    h.extend(["det_monodromy", "residual", "contact_lost_fraction"].map(String::from));
     h
 }
 
@@ -40,6 +40,7 @@ pub fn orbit_row(o: &Orbit) -> Vec<String> {
     }
     row.push(fmt_f64(o.det_monodromy));
     row.push(fmt_f64(o.residual));
+    row.push(fmt_f64(o.contact_lost_fraction));
     row
 }
 

@@ -5,14 +5,71 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::plot::{Figures, line_plots};
+use super::plot::{Axis, Figures, PALETTE, Panel, Series, Style, line_plots};
 use super::strobe::{projection_plot, strobe_csv, time_plot};
 use super::sweep::{jumps_csv, sweep_csv, sweep_panel};
 use super::trajectory::strobe_points_csv;
 use super::{CsvOut, Provenance, fmt_f64, write_atomic};
 use crate::error::Result;
-use crate::model::VEHICLE_PARAM_NAMES;
+use crate::model::{Contact, VEHICLE_PARAM_NAMES};
 use crate::studies::paper::{PaperResult, STROBE_PERIODS};
+use crate::studies::sweep::{Direction, SweepResult};
+
+/// The contact model of the paper's lift-off sweep: the other one than the vehicle's.
+fn other_contact(r: &PaperResult) -> Contact {
+    match r.spec.vehicle.contact {
+        Contact::Smooth => Contact::Unilateral,
+        Contact::Unilateral => Contact::Smooth,
+    }
+}
+
+/// Wheel transmissibility of the up sweeps with both contact models over the wheel
+/// window.
+fn contact_panel(r: &PaperResult) -> Panel {
+    let phi0 = r.spec.case.phi0;
+    let (lo, hi) = r
+        .lift_off
+        .points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.f), b.max(p.f))
+        });
+    let curve = |sweep: &SweepResult| -> Vec<(f64, f64)> {
+        let mut pts: Vec<(f64, f64)> = sweep
+            .points
+            .iter()
+            .filter(|p| p.direction == Some(Direction::Up) && p.f >= lo && p.f <= hi)
+            .map(|p| (p.f, p.steady.features.amplitudes()[1] / phi0))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        pts
+    };
+    let own = r.spec.vehicle.contact;
+    let other = other_contact(r);
+    Panel {
+        title: format!(
+            "Wheel lift-off at phi0 = {phi0} m (tyre force at most W = {:.0} N)",
+            r.spec.vehicle.wheel_load()
+        ),
+        x: Axis::log("frequency f [Hz]"),
+        y: Axis::log("amp(x2)/phi0 [-]"),
+        series: vec![
+            Series {
+                name: format!("{} contact, up sweep", own.label()),
+                points: curve(&r.sweep),
+                color: PALETTE[0],
+                style: Style::Line,
+            },
+            Series {
+                name: format!("{} contact, up sweep", other.label()),
+                points: curve(&r.lift_off),
+                color: PALETTE[1],
+                style: Style::Line,
+            },
+        ],
+        markers: Vec::new(),
+    }
+}
 
 /// Header of `claims.csv`.
 pub const CLAIMS_HEADER: [&str; 4] = ["claim", "verdict", "measured", "paper"];
@@ -64,6 +121,10 @@ pub fn write_paper(
         let name = format!("hysteresis_{}.csv", h.name);
         files.push(sweep_csv(&path(&name), &h.sweep, meta)?.finish()?);
     }
+    // The wheel window with the other contact model (lift-off for the paper's model).
+    let other = other_contact(r);
+    let lift_off = format!("contact_{}_transmission.csv", other.label());
+    files.push(sweep_csv(&path(&lift_off), &r.lift_off, meta)?.finish()?);
 
     if let Some(fig) = figures {
         let forcing = format!("f = {} Hz, phi0 = {} m", case.f, case.phi0);
@@ -72,6 +133,9 @@ pub fn write_paper(
             line_plots(&p, (1000, 650), &[sweep_panel(&r.sweep, k)])?;
             files.push(p);
         }
+        let p = fig.path("_lift_off");
+        line_plots(&p, (1000, 650), &[contact_panel(r)])?;
+        files.push(p);
         for (name, title, label, x2) in [
             (
                 "4_time_x1",

@@ -7,7 +7,9 @@ use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
 use crate::studies::sweep::{Direction, SweepResult};
 
-/// Header of the sweep CSV.
+/// Header of the sweep CSV. `contact_lost_fraction` is the share of the recorded window
+/// with the tyre force over the wheel load (`F_t > W`; airborne with unilateral contact),
+/// NaN for a diverged member.
 pub fn sweep_header() -> Vec<String> {
     let mut h: Vec<String> = ["f_hz", "phi0_m", "direction", "branch", "period"]
         .map(String::from)
@@ -19,6 +21,7 @@ pub fn sweep_header() -> Vec<String> {
             "transmissibility_x2",
             "attractor",
             "basin_fraction",
+            "contact_lost_fraction",
         ]
         .map(String::from),
     );
@@ -58,6 +61,7 @@ pub fn sweep_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result
         row.push(fmt_f64(a[1] / p.phi0));
         row.push(p.steady.features.kind.label().to_string());
         row.push(p.basin_fraction.map_or(String::new(), fmt_f64));
+        row.push(fmt_f64(p.steady.features.contact_lost_fraction));
         csv.row(&row)?;
     }
     Ok(csv)

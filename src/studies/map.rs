@@ -259,6 +259,16 @@ impl Cell {
             .fold(f64::NAN, f64::max)
     }
 
+    /// The largest contact-lost fraction over the cell's attractors (the share of the
+    /// period with `F_t > W`; NaN if none is known).
+    pub fn max_contact_lost_fraction(&self) -> f64 {
+        self.attractors
+            .iter()
+            .filter(|a| a.kind.is_attractor())
+            .filter_map(|a| a.contact_lost_fraction)
+            .fold(f64::NAN, f64::max)
+    }
+
     /// The largest Lyapunov exponent over the cell's attractors, 1/s (NaN if none).
     pub fn max_lyapunov(&self) -> f64 {
         self.attractors

@@ -15,7 +15,7 @@ use crate::ensemble::{Precision, StepRule, axis};
 use crate::error::Result;
 use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, default_steps_per_period};
 use crate::model::linear::{self, Mode};
-use crate::model::{Excitation, State, VehicleParams};
+use crate::model::{Contact, Excitation, State, VehicleParams};
 
 /// What to regenerate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,6 +154,10 @@ pub struct PaperResult {
     pub off_grid_period: Option<usize>,
     /// Where hysteresis appears at the body and wheel resonances.
     pub hysteresis: Vec<HysteresisOnset>,
+    /// The sweeps up and down at the case amplitude over the wheel window with the other
+    /// contact model than the vehicle's (unilateral for the paper's smooth model): what
+    /// lift-off does to the upper peak (physics.md, "Wheel lift-off").
+    pub lift_off: SweepResult,
     /// The claims with their verdicts.
     pub claims: Vec<Claim>,
 }
@@ -162,6 +166,8 @@ pub struct PaperResult {
 pub const SWEEP_FREQUENCIES: usize = 150;
 /// Stroboscopic points of Figs. 6-9.
 pub const STROBE_PERIODS: u64 = 5000;
+/// Frequencies of the sweep with the other contact model, over the wheel window.
+pub const LIFT_OFF_FREQUENCIES: usize = 60;
 /// Steps per forcing period of the off-grid sampling.
 pub const OFF_GRID_RATIO: f64 = 100.25;
 
@@ -397,7 +403,8 @@ fn exact_window(spec: &PaperSpec, f_range: (f64, f64), phi0: f64) -> Option<(f64
 /// Members the study settles, for a progress bar: sweeps, peak refinements and the
 /// hysteresis scans.
 pub fn settled_members() -> u64 {
-    (2 * SWEEP_FREQUENCIES * 2 + 2 * 33 * 2 + 2 * 36 * 2 * (14 + 12)) as u64
+    (2 * SWEEP_FREQUENCIES * 2 + 2 * LIFT_OFF_FREQUENCIES * 2 + 2 * 33 * 2 + 2 * 36 * 2 * (14 + 12))
+        as u64
 }
 
 /// Runs the paper's study.
@@ -547,6 +554,33 @@ pub fn run_paper(
         )?,
     ];
 
+    // Lift-off: the other contact model over the wheel window, where the smooth model's
+    // tyre force exceeds the wheel load at the paper's amplitude.
+    let other = VehicleParams {
+        contact: match vehicle.contact {
+            Contact::Smooth => Contact::Unilateral,
+            Contact::Unilateral => Contact::Smooth,
+        },
+        ..vehicle
+    };
+    let lift_off = run_sweep(
+        backend,
+        &sweep_spec(
+            other,
+            axis(
+                "f",
+                "n",
+                wheel_window.0,
+                wheel_window.1,
+                LIFT_OFF_FREQUENCIES,
+                true,
+            )?,
+            vec![case.phi0],
+            spec.precision,
+        ),
+        progress,
+    )?;
+
     let mut result = PaperResult {
         spec: *spec,
         engine: backend.describe(),
@@ -563,6 +597,7 @@ pub fn run_paper(
         off_grid,
         off_grid_period,
         hysteresis,
+        lift_off,
         claims: Vec::new(),
     };
     result.claims = claims(&result, body_window, wheel_window);
@@ -783,5 +818,87 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
     let mut all = vec![two_peaks, jump, period_claim, transient];
     all.extend(onset_claim("body"));
     all.extend(onset_claim("wheel"));
+    all.push(contact_claim(r, wheel_window));
     all
+}
+
+/// Where the up sweep's tyre force exceeds the wheel load: the lowest and highest such
+/// frequency (Hz) and the largest share of the window; `None` where it never does.
+fn contact_lost_range(sweep: &SweepResult) -> Option<(f64, f64, f64)> {
+    sweep
+        .points
+        .iter()
+        .filter(|p| p.direction == Some(Direction::Up))
+        .filter(|p| p.steady.features.contact_lost_fraction > 0.0)
+        .fold(None, |acc, p| {
+            let (f, share) = (p.f, p.steady.features.contact_lost_fraction);
+            Some(match acc {
+                None => (f, f, share),
+                Some((lo, hi, m)) => (lo.min(f), hi.max(f), m.max(share)),
+            })
+        })
+}
+
+/// `tyre_contact_at_case_study`: the paper's model lets the tyre pull the wheel down; does
+/// the case study need that, and what does lift-off make of the upper peak?
+fn contact_claim(r: &PaperResult, wheel_window: (f64, f64)) -> Claim {
+    let phi0 = r.spec.case.phi0;
+    let vehicle = r.spec.vehicle;
+    let w = vehicle.wheel_load();
+    let (smooth, unilateral) = match vehicle.contact {
+        Contact::Smooth => (&r.sweep, &r.lift_off),
+        Contact::Unilateral => (&r.lift_off, &r.sweep),
+    };
+    let smooth_peak = peak_of(smooth, 1, wheel_window);
+    let lifted_peak = peak_of(unilateral, 1, wheel_window);
+    let largest_force = smooth
+        .points
+        .iter()
+        .filter(|p| p.direction == Some(Direction::Up))
+        .map(|p| p.steady.features.max[3])
+        .fold(f64::NAN, f64::max);
+    let lost = contact_lost_range(smooth);
+    let airborne = contact_lost_range(unilateral);
+    // The smooth peak is physical when the tyre stays on the road at it.
+    let at_peak = smooth
+        .points
+        .iter()
+        .filter(|p| p.direction == Some(Direction::Up))
+        .min_by(|a, b| {
+            (a.f / smooth_peak.f)
+                .ln()
+                .abs()
+                .total_cmp(&(b.f / smooth_peak.f).ln().abs())
+        })
+        .is_some_and(|p| p.steady.features.contact_lost_fraction > 0.0);
+    let measured = match lost {
+        None => format!(
+            "with smooth contact the dynamic tyre force stays below the wheel load W = (M + m) g = {w:.1} N over the whole sweep (largest {largest_force:.1} N)"
+        ),
+        Some((lo, hi, share)) => format!(
+            "with smooth contact the dynamic tyre force exceeds the wheel load W = (M + m) g = {w:.1} N from {lo:.3} to {hi:.3} Hz (largest {largest_force:.1} N, up to {:.1} % of each period): there the tyre pulls the wheel down. With unilateral contact the wheel lifts off{}; the wheel peak moves from {:.3} Hz (amp(x2)/phi0 = {:.3}) to {:.3} Hz ({:.3})",
+            100.0 * share,
+            airborne.map_or(String::new(), |(a, b, s)| format!(
+                " from {a:.3} to {b:.3} Hz (airborne up to {:.1} % of each period)",
+                100.0 * s
+            )),
+            smooth_peak.f,
+            smooth_peak.height,
+            lifted_peak.f,
+            lifted_peak.height
+        ),
+    };
+    Claim {
+        id: "tyre_contact_at_case_study",
+        paper: format!(
+            "the transmission functions at phi0 = {phi0} m (Figs. 2, 3) are those of a tyre that stays on the road (the model's tyre force acts both ways)"
+        ),
+        measured,
+        rule: "confirmed when the smooth model's tyre force never exceeds the wheel load; partly when it does only away from the wheel peak; not reproduced when it does at the wheel peak (that peak is then not physical; the unilateral model's is)".into(),
+        verdict: match (lost, at_peak) {
+            (None, _) => Verdict::Confirmed,
+            (Some(_), false) => Verdict::Partly,
+            (Some(_), true) => Verdict::NotReproduced,
+        },
+    }
 }

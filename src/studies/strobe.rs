@@ -40,6 +40,9 @@ pub struct StrobeMember {
     pub status: MemberStatus,
     /// Steps per period used.
     pub steps_per_period: u32,
+    /// Share of the last period with `F_t > W` (airborne with unilateral contact; NaN
+    /// when it diverged).
+    pub contact_lost_fraction: f64,
 }
 
 /// Integrates the members and keeps every stroboscopic point.
@@ -81,6 +84,7 @@ pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<Strobe
                 points,
                 status: r.members[i].status,
                 steps_per_period: r.members[i].steps_per_period,
+                contact_lost_fraction: r.contact_lost_fraction(i),
             }
         })
         .collect())

@@ -5,11 +5,12 @@
 //! drift apart.
 //!
 //! Device memory per member, `r` bytes per real (4 or 8) and `K` stroboscopic slots:
-//! `(5 + 24 + 4K) r + 20` bytes in the bindings (member constants, state with running
-//! extremes, stroboscopic ring, indices and status) and a read-back copy of the outputs
-//! `(24 + 4K) r + 8`, `(53 + 8K) r + 28` in all; plus `4 (N + 1) r` per distinct step
-//! count `N` for the forcing tables and `10 r` per vehicle. A run that carries tangents
-//! adds `22 r` in the tangent binding and `22 r` in the read-back copy: `(97 + 8K) r + 28`.
+//! `(5 + 24 + 4K) r + 28` bytes in the bindings (member constants, state with running
+//! extremes, stroboscopic ring, indices and status with the contact-loss count) and a
+//! read-back copy of the outputs `(24 + 4K) r + 16`, `(53 + 8K) r + 44` in all; plus
+//! `4 (N + 1) r` per distinct step count `N` for the forcing tables and `12 r` per
+//! vehicle. A run that carries tangents adds `22 r` in the tangent binding and `22 r` in
+//! the read-back copy: `(97 + 8K) r + 44`.
 
 use crate::ensemble::{Precision, VehicleConstants};
 use crate::integrate::{ForcingTable, MemberConstants, MemberStatus};
@@ -229,12 +230,12 @@ impl BatchBytes {
     }
 }
 
-/// Device bytes per member with `slots` stroboscopic slots: `(53 + 8K) r + 28`, with
-/// tangents `(97 + 8K) r + 28` (see the module documentation).
+/// Device bytes per member with `slots` stroboscopic slots: `(53 + 8K) r + 44`, with
+/// tangents `(97 + 8K) r + 44` (see the module documentation).
 pub fn member_device_bytes(slots: usize, precision: Precision, tangents: bool) -> u64 {
     let r = precision.bytes();
     let tangent = if tangents { 44 } else { 0 };
-    (53 + tangent + 8 * slots as u64) * r + 28
+    (53 + tangent + 8 * slots as u64) * r + 44
 }
 
 /// Bytes of the widest per-member record of any binding (what one member needs in one
