@@ -996,3 +996,135 @@ fn an_interrupted_map_resumes_to_the_same_bytes() {
         );
     }
 }
+
+/// The sweep's checkpoints (one amplitude a chunk here): interrupted after its first
+/// chunk, a rerun without `--resume` is refused, `--resume` finishes it, and every CSV and
+/// plot is the same, byte for byte, as an uninterrupted run's (multistart included, whose
+/// initial conditions are keyed on the amplitude's index in the whole sweep).
+#[test]
+fn an_interrupted_sweep_resumes_to_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sweep = |out: &str, extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = [
+            "sweep",
+            "--phi0",
+            "0.05,0.3,0.6,0.9,1.2,1.5",
+            "--f-min",
+            "0.3",
+            "--f-max",
+            "3",
+            "--n",
+            "40",
+            "--ics",
+            "4",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+            "--checkpoint-every",
+            "1",
+            "--out",
+            out,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    fn strs(a: &[String]) -> Vec<&str> {
+        a.iter().map(String::as_str).collect()
+    }
+    std::fs::create_dir(d.join("whole")).unwrap();
+    std::fs::create_dir(d.join("cut")).unwrap();
+    let whole = qcar(&strs(&sweep("whole/", &[])), d);
+    assert_eq!(whole.status.code(), Some(0), "{}", stderr(&whole));
+    // One chunk of all six amplitudes gives the same bytes as six chunks of one.
+    std::fs::create_dir(d.join("one")).unwrap();
+    let mut together = sweep("one/", &[]);
+    let at = together
+        .iter()
+        .position(|a| a == "--checkpoint-every")
+        .unwrap();
+    together[at + 1] = "6".into();
+    let one = qcar(&strs(&together), d);
+    assert_eq!(one.status.code(), Some(0), "{}", stderr(&one));
+    for name in files(&d.join("whole"))
+        .iter()
+        .filter(|n| !n.ends_with(".meta.json"))
+    {
+        assert_eq!(
+            std::fs::read(d.join("one").join(name)).unwrap(),
+            std::fs::read(d.join("whole").join(name)).unwrap(),
+            "{name}: one chunk and six differ"
+        );
+    }
+
+    let args = sweep("cut/", &[]);
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+        .args(&args)
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let partial = d.join("cut").join("sweep.partial");
+    let chunks = || -> usize {
+        std::fs::read_dir(&partial)
+            .map(|e| {
+                e.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with("chunk-"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let waited = std::time::Instant::now();
+    while chunks() == 0 {
+        assert!(waited.elapsed().as_secs() < 120, "no chunk was kept");
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended early");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(
+        std::process::Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    let kept = chunks();
+    assert!((1..6).contains(&kept), "kept {kept} of 6 chunks: {err}");
+    assert!(err.contains("--resume"), "{err}");
+    assert_eq!(
+        files(&d.join("cut")),
+        ["sweep.partial"],
+        "only the checkpoints"
+    );
+
+    let refused = qcar(&strs(&args), d);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    let other = sweep("cut/", &["--n", "41", "--resume"]);
+    let refused = qcar(&strs(&other), d);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+
+    let o = qcar(&strs(&sweep("cut/", &["--resume"])), d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("resuming: {kept} of 6 chunks")),
+        "{}",
+        stderr(&o)
+    );
+    let names = files(&d.join("whole"));
+    assert_eq!(files(&d.join("cut")), names, "the folder is gone");
+    for name in names.iter().filter(|n| !n.ends_with(".meta.json")) {
+        assert_eq!(
+            std::fs::read(d.join("cut").join(name)).unwrap(),
+            std::fs::read(d.join("whole").join(name)).unwrap(),
+            "{name} differs from the uninterrupted run's"
+        );
+    }
+}

@@ -45,19 +45,23 @@ impl Kind {
     }
 }
 
-/// The features of one member's steady state.
-#[derive(Debug, Clone, PartialEq)]
+/// The features of one member's steady state (NaN values travel as `null` in
+/// checkpoint files).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Features {
     /// Kind of motion.
     pub kind: Kind,
     /// The stroboscopic orbit: the last `p` points for period `p` (empty otherwise).
     pub orbit: Vec<State>,
     /// Minima of x1, x2, travel, tyre force, body acceleration over the recorded window.
+    #[serde(with = "crate::analysis::serde_nan")]
     pub min: [f64; N_OBSERVABLES],
     /// Maxima of the same.
+    #[serde(with = "crate::analysis::serde_nan")]
     pub max: [f64; N_OBSERVABLES],
     /// Fraction of the recorded window with the tyre force over the wheel load
     /// (`F_t > W`; airborne with unilateral contact); NaN where not known (diverged).
+    #[serde(with = "crate::analysis::serde_nan::scalar")]
     pub contact_lost_fraction: f64,
 }
 
@@ -126,7 +130,7 @@ pub fn same_attractor(a: &Features, b: &Features, opts: &MatchOptions) -> bool {
 }
 
 /// One distinct attractor of a set of members.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Attractor {
     /// Stable label: attractors sorted by kind, then period, then amplitude of x1.
     pub label: usize,
@@ -139,8 +143,10 @@ pub struct Attractor {
     /// `count` over the number of members.
     pub fraction: f64,
     /// Amplitudes of its representative (x1, x2, travel m; tyre force N; body acc. m/s^2).
+    #[serde(with = "crate::analysis::serde_nan")]
     pub amplitudes: [f64; N_OBSERVABLES],
     /// Its representative's contact-lost fraction (NaN where not known).
+    #[serde(with = "crate::analysis::serde_nan::scalar")]
     pub contact_lost_fraction: f64,
 }
 

@@ -21,3 +21,19 @@ pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f
     }
     Ok(std::array::from_fn(|i| o[i].unwrap_or(f64::NAN)))
 }
+
+/// The same for one f64: NaN travels as `null`. Use with
+/// `#[serde(with = "crate::analysis::serde_nan::scalar")]`.
+pub mod scalar {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Serializes NaN as null.
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        (!v.is_nan()).then_some(*v).serialize(s)
+    }
+
+    /// Deserializes null as NaN.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}

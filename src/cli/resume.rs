@@ -1,4 +1,4 @@
-//! `--resume` and `--checkpoint-every`: long studies (map, basin) keep each finished chunk
+//! `--resume` and `--checkpoint-every`: long studies (map, basin, sweep) keep each finished chunk
 //! in `PREFIX.partial/`; an interrupted or failed run keeps the folder and says how to go
 //! on; `--resume` goes on from it, with a result identical to an uninterrupted run's.
 
@@ -22,8 +22,9 @@ pub struct ResumeArgs {
     /// afresh). The result is the same, byte for byte, as an uninterrupted run's.
     #[arg(long)]
     pub resume: bool,
-    /// Items (cells or pixels) per checkpoint: a chunk is kept in PREFIX.partial/ as it
-    /// finishes (default: a twentieth of the run, at least 65536 members a chunk).
+    /// Items (map cells, basin pixels, sweep amplitudes) per checkpoint: a chunk is kept
+    /// in PREFIX.partial/ as it finishes (default: a twentieth of the run, at least 65536
+    /// members a chunk for maps and basins, 4096 for sweeps).
     #[arg(long, value_name = "N")]
     pub checkpoint_every: Option<usize>,
 }

@@ -12,7 +12,10 @@ use crate::ensemble::axis;
 use crate::error::Result;
 use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
-use crate::studies::sweep::{Direction, SweepSpec, exact_folds, run_sweep};
+use crate::studies::sweep::{
+    Direction, SweepPart, SweepSpec, assemble_sweep, chunk_amplitudes, exact_folds,
+    members_per_amplitude, run_sweep_parts,
+};
 
 /// `--direction` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -77,6 +80,8 @@ pub struct SweepArgs {
     #[command(flatten)]
     pub engine: EngineArgs,
     #[command(flatten)]
+    pub checkpoints: super::resume::ResumeArgs,
+    #[command(flatten)]
     pub vehicle: VehicleArgs,
 }
 
@@ -135,7 +140,22 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let members = spec.frequencies.len() * (2 * sweeps + spec.amplitudes.len() * spec.multistart);
     let bar = StudyBar::new(out, members as u64);
     let start = std::time::Instant::now();
-    let result = run_sweep(backend, &spec, &bar)?;
+    // Checkpointed by amplitude (each amplitude's sweeps are independent of the others').
+    let per_amplitude = members_per_amplitude(&spec);
+    let parts = super::resume::run_resumable(
+        out,
+        &args.checkpoints,
+        &crate::output::partial::partial_dir(&prefix, "sweep"),
+        "sweep",
+        &spec,
+        0..spec.amplitudes.len(),
+        chunk_amplitudes(spec.amplitudes.len(), per_amplitude),
+        |kept: &[SweepPart]| {
+            crate::studies::StudyProgress::settled(&bar, (kept.len() * per_amplitude) as u64)
+        },
+        |chunk| run_sweep_parts(backend, &spec, chunk, &bar),
+    )?;
+    let result = assemble_sweep(&spec, parts);
     bar.finish();
     let folds = exact_folds(&spec, &result);
 

@@ -196,7 +196,7 @@ pub fn check_lowest_frequency(
 }
 
 /// A member's steady state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SteadyState {
     /// Kind, orbit and extremes.
     pub features: Features,

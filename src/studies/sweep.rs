@@ -37,7 +37,7 @@ impl Direction {
 }
 
 /// What to sweep.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepSpec {
     /// The vehicle.
     pub vehicle: VehicleParams,
@@ -98,7 +98,7 @@ impl SweepSpec {
 }
 
 /// One steady state of a sweep or of the multistart search.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepPoint {
     /// Frequency, Hz.
     pub f: f64,
@@ -116,7 +116,7 @@ pub struct SweepPoint {
 }
 
 /// Where a sweep left a branch.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Jump {
     /// Ground amplitude, m.
     pub phi0: f64,
@@ -127,13 +127,15 @@ pub struct Jump {
     /// First frequency on the new branch, Hz.
     pub f_to: f64,
     /// x1 amplitude before, m.
+    #[serde(with = "crate::analysis::serde_nan::scalar")]
     pub amp_x1_before: f64,
     /// x1 amplitude after, m.
+    #[serde(with = "crate::analysis::serde_nan::scalar")]
     pub amp_x1_after: f64,
 }
 
 /// A frequency interval where the up and down sweeps settle on different attractors.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HysteresisWindow {
     /// Ground amplitude, m.
     pub phi0: f64,
@@ -210,12 +212,88 @@ pub fn run_sweep(
     progress: &dyn StudyProgress,
 ) -> Result<SweepResult> {
     spec.validate()?;
+    let parts = run_sweep_parts(backend, spec, 0..spec.amplitudes.len(), progress)?;
+    Ok(assemble_sweep(spec, parts))
+}
+
+/// What one amplitude of a sweep found: its sweeps' points, jumps and hysteresis
+/// windows, and its multistart attractors. The amplitudes of a sweep are independent
+/// (each member's result depends on nothing but its own forcing and start), so a sweep
+/// run in parts, one or several amplitudes at a time, assembles to the same result, bit
+/// for bit: what a checkpoint keeps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepPart {
+    /// The sweeps' points, up then down (as the directions are given).
+    pub swept: Vec<SweepPoint>,
+    /// The jumps along those sweeps.
+    pub jumps: Vec<Jump>,
+    /// Where up and down differ.
+    pub windows: Vec<HysteresisWindow>,
+    /// Multistart points (one per attractor and frequency).
+    pub multistart_points: Vec<SweepPoint>,
+    /// Multistart attractors per (amplitude index, frequency index).
+    pub multistart: Vec<((usize, usize), Vec<Attractor>)>,
+}
+
+/// A sweep from its parts, in amplitude order.
+pub fn assemble_sweep(spec: &SweepSpec, parts: Vec<SweepPart>) -> SweepResult {
+    let mut result = SweepResult {
+        points: Vec::new(),
+        jumps: Vec::new(),
+        windows: Vec::new(),
+        multistart: Vec::new(),
+        linear: Vec::new(),
+    };
+    let mut multistart_points = Vec::new();
+    for part in parts {
+        result.points.extend(part.swept);
+        result.jumps.extend(part.jumps);
+        result.windows.extend(part.windows);
+        multistart_points.extend(part.multistart_points);
+        result.multistart.extend(part.multistart);
+    }
+    result.points.extend(multistart_points);
     let n = spec.frequencies.len();
-    let sweeps: Vec<Sweep> = spec
-        .amplitudes
-        .iter()
-        .enumerate()
-        .flat_map(|(a, _)| {
+    if n > 0 {
+        let (lo, hi) = (spec.frequencies[0], spec.frequencies[n - 1]);
+        result.linear = linear_curve(&spec.vehicle, lo, hi.max(lo), 400);
+    }
+    result
+}
+
+/// Members a checkpointed chunk of a sweep holds at least: fewer amplitudes a chunk mean
+/// fewer members in each lockstep step of the ensemble, so a chunk is a few thousand
+/// members (and at most a twentieth of the run).
+pub const MIN_CHUNK_MEMBERS: usize = 4096;
+
+/// Amplitudes per checkpointed chunk of a sweep of `amplitudes` amplitudes with
+/// `per_amplitude` members each.
+pub fn chunk_amplitudes(amplitudes: usize, per_amplitude: usize) -> usize {
+    amplitudes
+        .div_ceil(super::checkpoint::MAX_CHUNKS)
+        .max(MIN_CHUNK_MEMBERS.div_ceil(per_amplitude.max(1)))
+        .max(1)
+}
+
+/// Members a sweep part of one amplitude settles: per direction a forward and a
+/// back-check member at every frequency, and the multistart initial conditions.
+pub fn members_per_amplitude(spec: &SweepSpec) -> usize {
+    spec.frequencies.len() * (2 * spec.directions.len() + spec.multistart)
+}
+
+/// Runs the amplitudes `amplitudes` (indices into `spec.amplitudes`) of a sweep, all
+/// their sweeps advancing together as one ensemble, and returns one part per amplitude.
+pub fn run_sweep_parts(
+    backend: &dyn Backend,
+    spec: &SweepSpec,
+    amplitudes: std::ops::Range<usize>,
+    progress: &dyn StudyProgress,
+) -> Result<Vec<SweepPart>> {
+    spec.validate()?;
+    let n = spec.frequencies.len();
+    let sweeps: Vec<Sweep> = amplitudes
+        .clone()
+        .flat_map(|a| {
             spec.directions.iter().map(move |&d| Sweep {
                 amplitude: a,
                 direction: d,
@@ -268,16 +346,26 @@ pub fn run_sweep(
         }
     }
 
-    let mut points = Vec::new();
-    let mut jumps = Vec::new();
+    let mut parts: Vec<SweepPart> = amplitudes
+        .clone()
+        .map(|_| SweepPart {
+            swept: Vec::new(),
+            jumps: Vec::new(),
+            windows: Vec::new(),
+            multistart_points: Vec::new(),
+            multistart: Vec::new(),
+        })
+        .collect();
+    let first = amplitudes.start;
     for (s, sw) in sweeps.iter().enumerate() {
+        let part = &mut parts[sw.amplitude - first];
         let mut branch = 0;
         for step in 0..n {
             let Some(here) = forward[s][step].clone() else {
                 continue;
             };
             let e = exc(sw, step);
-            points.push(SweepPoint {
+            part.swept.push(SweepPoint {
                 f: e.f,
                 phi0: e.phi0,
                 direction: Some(sw.direction),
@@ -289,7 +377,7 @@ pub fn run_sweep(
                 && let (Some(b), Some(next)) = (&back[s][step], &forward[s][step + 1])
                 && !same_attractor(&b.features, &here.features, &spec.mapper.matching)
             {
-                jumps.push(Jump {
+                part.jumps.push(Jump {
                     phi0: e.phi0,
                     direction: sw.direction,
                     f_from: e.f,
@@ -302,8 +390,8 @@ pub fn run_sweep(
         }
     }
 
-    let mut windows = Vec::new();
-    for (a, &phi0) in spec.amplitudes.iter().enumerate() {
+    for a in amplitudes.clone() {
+        let phi0 = spec.amplitudes[a];
         let find = |d: Direction| {
             sweeps
                 .iter()
@@ -324,7 +412,7 @@ pub fn run_sweep(
             match (differs, open) {
                 (true, None) => open = Some(i),
                 (false, Some(start)) => {
-                    windows.push(HysteresisWindow {
+                    parts[a - first].windows.push(HysteresisWindow {
                         phi0,
                         f_lo: spec.frequencies[start],
                         f_hi: spec.frequencies[i - 1],
@@ -336,13 +424,15 @@ pub fn run_sweep(
         }
     }
 
-    let mut multistart = Vec::new();
     if spec.multistart > 0 {
         let k = spec.multistart;
         let mut ens = Ensemble::new(spec.vehicle);
-        for (a, &phi0) in spec.amplitudes.iter().enumerate() {
+        for a in amplitudes.clone() {
+            let phi0 = spec.amplitudes[a];
             for (i, &f) in spec.frequencies.iter().enumerate() {
                 let half = spec.ic_box.half_widths(phi0, f);
+                // Keyed on the amplitude's index in the whole sweep: the same initial
+                // conditions whichever part runs it.
                 let cell = (a * n + i) as u64;
                 for j in 0..k {
                     ens.members.push(Member {
@@ -355,7 +445,9 @@ pub fn run_sweep(
         }
         let groups = spec.mapper.map_groups(backend, &ens, k, progress)?;
         let mut groups = groups.into_iter();
-        for (a, &phi0) in spec.amplitudes.iter().enumerate() {
+        for a in amplitudes.clone() {
+            let phi0 = spec.amplitudes[a];
+            let part = &mut parts[a - first];
             for (i, &f) in spec.frequencies.iter().enumerate() {
                 let Some((mapped, cell)) = groups.next() else {
                     return Err(QcarError::Internal(
@@ -363,7 +455,7 @@ pub fn run_sweep(
                     ));
                 };
                 for at in &mapped.attractors {
-                    points.push(SweepPoint {
+                    part.multistart_points.push(SweepPoint {
                         f,
                         phi0,
                         direction: None,
@@ -372,18 +464,11 @@ pub fn run_sweep(
                         basin_fraction: Some(at.fraction),
                     });
                 }
-                multistart.push(((a, i), mapped.attractors));
+                part.multistart.push(((a, i), mapped.attractors));
             }
         }
     }
-    let (lo, hi) = (spec.frequencies[0], spec.frequencies[n - 1]);
-    Ok(SweepResult {
-        points,
-        jumps,
-        windows,
-        multistart,
-        linear: linear_curve(&spec.vehicle, lo, hi.max(lo), 400),
-    })
+    Ok(parts)
 }
 
 /// The exact end of the branch each jump leaves: the fold, located by continuing the
