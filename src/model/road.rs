@@ -149,6 +149,213 @@ impl Realisation {
     }
 }
 
+/// Default spacing of a road table, m: seven samples on the shortest ISO 8608 wavelength
+/// (`1 / N_MAX` = 0.35 m), where cubic Hermite interpolation errs by `(k dx)^4 / 384` =
+/// 1.6e-3 of that harmonic's (small) amplitude.
+pub const DEFAULT_SPACING: f64 = 0.05;
+
+/// The most samples one road table holds (16 Mi: 256 MiB of f64 heights and slopes).
+pub const MAX_TABLE_SAMPLES: usize = 1 << 24;
+
+/// A road as the ensemble kernels read it: heights `z_j` and slopes `z'_j` at
+/// `x_j = j dx`, `j = 0..=M`, shared by every member on that road; between samples the
+/// profile is the cubic Hermite interpolant of both, so height and slope are continuous
+/// and a member at speed `v` sees `phi = z(x0 + v t)` and `phid = v z'(x0 + v t)`.
+/// Memory: `16 (M + 1)` bytes per road in f64 (half in f32), 320 kB per km at the default
+/// spacing; nothing per member but its road, speed and start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadTable {
+    /// Sample spacing `dx`, m.
+    pub spacing: f64,
+    /// Heights `z_j`, m.
+    pub heights: Vec<f64>,
+    /// Slopes `dz/dx` at the samples.
+    pub slopes: Vec<f64>,
+}
+
+impl RoadTable {
+    /// Checks a table's length and spacing before it is built: `length` m at `spacing` m.
+    fn samples_for(length: f64, spacing: f64) -> Result<usize> {
+        if !(spacing.is_finite() && spacing > 0.0) {
+            return Err(QcarError::invalid("spacing", spacing, "finite and > 0 (m)"));
+        }
+        if !(length.is_finite() && length > 0.0) {
+            return Err(QcarError::invalid("distance", length, "finite and > 0 (m)"));
+        }
+        let samples = (length / spacing).ceil() + 1.0;
+        if samples > MAX_TABLE_SAMPLES as f64 {
+            return Err(QcarError::invalid(
+                "distance",
+                length,
+                format!(
+                    "at most {} m at a spacing of {spacing} m ({MAX_TABLE_SAMPLES} samples)",
+                    (MAX_TABLE_SAMPLES - 1) as f64 * spacing
+                ),
+            ));
+        }
+        Ok(samples as usize)
+    }
+
+    /// The realisation `road` over `0..=length` m, sampled every `spacing` m.
+    pub fn from_realisation(road: &Realisation, length: f64, spacing: f64) -> Result<Self> {
+        let m = Self::samples_for(length, spacing)?;
+        let x = |j: usize| j as f64 * spacing;
+        Ok(RoadTable {
+            spacing,
+            heights: (0..m).map(|j| road.height(x(j))).collect(),
+            slopes: (0..m).map(|j| road.slope(x(j))).collect(),
+        })
+    }
+
+    /// A half-sine obstacle `z = height sin(pi (x - start) / length)` on
+    /// `start..start + length` (a bump for `height > 0`, a pothole for `height < 0`), flat
+    /// elsewhere, over `0..=total` m.
+    pub fn bump(height: f64, length: f64, start: f64, total: f64, spacing: f64) -> Result<Self> {
+        if !height.is_finite() {
+            return Err(QcarError::invalid("bump height", height, "finite (m)"));
+        }
+        if !(length.is_finite() && length >= 2.0 * spacing) {
+            return Err(QcarError::invalid(
+                "bump length",
+                length,
+                format!(
+                    "finite and >= 2 samples of the road table ({} m)",
+                    2.0 * spacing
+                ),
+            ));
+        }
+        let m = Self::samples_for(total, spacing)?;
+        let k = std::f64::consts::PI / length;
+        let on = |x: f64| x >= start && x <= start + length;
+        let x = |j: usize| j as f64 * spacing;
+        Ok(RoadTable {
+            spacing,
+            heights: (0..m)
+                .map(|j| {
+                    if on(x(j)) {
+                        height * (k * (x(j) - start)).sin()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            slopes: (0..m)
+                .map(|j| {
+                    if on(x(j)) {
+                        height * k * (k * (x(j) - start)).cos()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        })
+    }
+
+    /// A measured profile (`xs` m, strictly increasing, `zs` m, finite) resampled every
+    /// `spacing` m from its first point by linear interpolation, slopes by central
+    /// differences of the resampled heights (one-sided at the ends). Its points must be
+    /// at most `max_gap` m apart: a longer gap would be bridged by a straight line the
+    /// kernels then read as road.
+    pub fn from_profile(xs: &[f64], zs: &[f64], spacing: f64, max_gap: f64) -> Result<Self> {
+        if xs.len() != zs.len() || xs.len() < 2 {
+            return Err(QcarError::invalid(
+                "profile",
+                format!("{} points", xs.len().min(zs.len())),
+                "at least 2 rows x_m,z_m",
+            ));
+        }
+        for (i, (&x, &z)) in xs.iter().zip(zs).enumerate() {
+            if !x.is_finite() || !z.is_finite() {
+                return Err(QcarError::invalid(
+                    "profile",
+                    format!("row {} (x = {x}, z = {z})", i + 1),
+                    "finite x_m and z_m",
+                ));
+            }
+            if i > 0 {
+                let gap = x - xs[i - 1];
+                if gap <= 0.0 {
+                    return Err(QcarError::invalid(
+                        "profile",
+                        format!("row {} (x = {x} after {})", i + 1, xs[i - 1]),
+                        "x_m strictly increasing",
+                    ));
+                }
+                if gap > max_gap {
+                    return Err(QcarError::invalid(
+                        "profile",
+                        format!("row {} (x = {x}, {gap} m after the row before)", i + 1),
+                        format!("points at most {max_gap} m apart"),
+                    ));
+                }
+            }
+        }
+        let (x0, length) = (xs[0], xs[xs.len() - 1] - xs[0]);
+        let m = Self::samples_for(length, spacing)?;
+        let mut heights = Vec::with_capacity(m);
+        let mut k = 0;
+        for j in 0..m {
+            let x = (x0 + j as f64 * spacing).min(xs[xs.len() - 1]);
+            while k + 2 < xs.len() && xs[k + 1] < x {
+                k += 1;
+            }
+            let t = ((x - xs[k]) / (xs[k + 1] - xs[k])).clamp(0.0, 1.0);
+            heights.push(zs[k] + t * (zs[k + 1] - zs[k]));
+        }
+        let slopes = (0..m)
+            .map(|j| match (j.checked_sub(1), (j + 1 < m).then_some(j + 1)) {
+                (Some(a), Some(b)) => (heights[b] - heights[a]) / (2.0 * spacing),
+                (None, Some(b)) => (heights[b] - heights[j]) / spacing,
+                (Some(a), None) => (heights[j] - heights[a]) / spacing,
+                (None, None) => 0.0,
+            })
+            .collect();
+        Ok(RoadTable {
+            spacing,
+            heights,
+            slopes,
+        })
+    }
+
+    /// The table's length, m.
+    pub fn length(&self) -> f64 {
+        (self.heights.len().saturating_sub(1)) as f64 * self.spacing
+    }
+
+    /// Bytes of the table in f64.
+    pub fn bytes(&self) -> u64 {
+        16 * self.heights.len() as u64
+    }
+
+    /// Height (m) and slope at `x` m by cubic Hermite interpolation of the samples
+    /// (clamped to the table's ends). The same arithmetic the kernels use.
+    pub fn at(&self, x: f64) -> (f64, f64) {
+        let last = self.heights.len() - 1;
+        let u = (x / self.spacing).clamp(0.0, last as f64);
+        let j = (u.floor() as usize).min(last.saturating_sub(1));
+        if last == 0 {
+            return (self.heights[0], self.slopes[0]);
+        }
+        let t = u - j as f64;
+        let (z0, z1) = (self.heights[j], self.heights[j + 1]);
+        let (m0, m1) = (
+            self.slopes[j] * self.spacing,
+            self.slopes[j + 1] * self.spacing,
+        );
+        // Hermite basis on [0, 1] and its derivative.
+        let (t2, t3) = (t * t, t * t * t);
+        let z = (2.0 * t3 - 3.0 * t2 + 1.0) * z0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * z1
+            + (t3 - t2) * m1;
+        let dz = (6.0 * t2 - 6.0 * t) * z0
+            + (3.0 * t2 - 4.0 * t + 1.0) * m0
+            + (-6.0 * t2 + 6.0 * t) * z1
+            + (3.0 * t2 - 2.0 * t) * m1;
+        (z, dz / self.spacing)
+    }
+}
+
 /// Steady RMS values of the linear vehicle's responses to a road.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ResponseRms {
@@ -336,6 +543,88 @@ mod tests {
             let fd = (road.height(x + h) - road.height(x - h)) / (2.0 * h);
             assert!((fd - road.slope(x)).abs() < 1e-6 * road.slope(x).abs().max(1e-3));
         }
+    }
+
+    /// The table reproduces the realisation between its samples: at the default spacing
+    /// a class C road's height within 1e-3 of its RMS and its slope within 2e-2 of the
+    /// slope's RMS (the shortest waves carry the slope); halving the spacing divides the
+    /// height error by about 16 (cubic Hermite: fourth order).
+    #[test]
+    fn the_table_interpolates_the_realisation() {
+        let road = Realisation::new(class_gd0("C").unwrap(), N_MIN, N_MAX, 512, 5, 0).unwrap();
+        let length = 200.0;
+        let errors = |dx: f64| {
+            let t = RoadTable::from_realisation(&road, length, dx).unwrap();
+            let (mut ez, mut es, mut rz, mut rs) = (0.0f64, 0.0f64, 0.0, 0.0);
+            let samples = 20_000;
+            for k in 0..samples {
+                // Off the samples: an irrational stride.
+                let x = (k as f64 * 0.618_034 * length / samples as f64) % length;
+                let (z, s) = t.at(x);
+                ez = ez.max((z - road.height(x)).abs());
+                es = es.max((s - road.slope(x)).abs());
+                rz += road.height(x).powi(2);
+                rs += road.slope(x).powi(2);
+            }
+            let (rz, rs) = ((rz / samples as f64).sqrt(), (rs / samples as f64).sqrt());
+            (ez / rz, es / rs)
+        };
+        let (ez, es) = errors(DEFAULT_SPACING);
+        assert!(ez < 1e-3 && es < 2e-2, "{ez:e} {es:e}");
+        let (fine, _) = errors(DEFAULT_SPACING / 2.0);
+        eprintln!(
+            "dx = {DEFAULT_SPACING} m: height {ez:.2e}, slope {es:.2e} of RMS; dx/2: height {fine:.2e}"
+        );
+        assert!(ez / fine > 10.0, "{ez:e} -> {fine:e}");
+        let t = RoadTable::from_realisation(&road, 1000.0, DEFAULT_SPACING).unwrap();
+        assert_eq!(t.bytes(), 16 * 20_001);
+        assert_eq!(t.length(), 1000.0);
+    }
+
+    /// A bump's table is the half sine at its samples, with continuous slope, flat beyond.
+    #[test]
+    fn a_bump_is_a_half_sine() {
+        let t = RoadTable::bump(0.1, 2.0, 5.0, 20.0, 0.01).unwrap();
+        for x in [5.5, 6.0, 6.3] {
+            let (z, s) = t.at(x);
+            let k = std::f64::consts::PI / 2.0;
+            assert!((z - 0.1 * (k * (x - 5.0)).sin()).abs() < 1e-8, "{x}: {z}");
+            assert!(
+                (s - 0.1 * k * (k * (x - 5.0)).cos()).abs() < 1e-5,
+                "{x}: {s}"
+            );
+        }
+        assert_eq!(t.at(3.0), (0.0, 0.0));
+        assert_eq!(t.at(15.0), (0.0, 0.0));
+        let pothole = RoadTable::bump(-0.05, 1.0, 1.0, 5.0, 0.01).unwrap();
+        assert!(pothole.at(1.5).0 < -0.049);
+        assert!(RoadTable::bump(0.1, 0.01, 0.0, 1.0, 0.01).is_err());
+        assert!(RoadTable::bump(f64::NAN, 1.0, 0.0, 1.0, 0.01).is_err());
+    }
+
+    /// A measured profile is resampled on the table's grid and checked: strictly rising,
+    /// finite, gaps within the bound (each refusal names the row).
+    #[test]
+    fn a_measured_profile_is_checked_and_resampled() {
+        let xs: Vec<f64> = (0..=100).map(|i| i as f64 * 0.1).collect();
+        let zs: Vec<f64> = xs.iter().map(|x| 0.01 * x).collect();
+        let t = RoadTable::from_profile(&xs, &zs, 0.05, 0.5).unwrap();
+        assert_eq!(t.heights.len(), 201);
+        let (z, s) = t.at(3.33);
+        assert!(
+            (z - 0.0333).abs() < 1e-12 && (s - 0.01).abs() < 1e-12,
+            "{z} {s}"
+        );
+        let err = |xs: &[f64], zs: &[f64]| {
+            RoadTable::from_profile(xs, zs, 0.05, 0.5)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err(&[0.0, 0.2, 0.1], &[0.0; 3]).contains("row 3"));
+        assert!(err(&[0.0, 0.1, 0.2], &[0.0, f64::NAN, 0.0]).contains("row 2"));
+        let e = err(&[0.0, 0.1, 1.0], &[0.0; 3]);
+        assert!(e.contains("row 3") && e.contains("0.5 m apart"), "{e}");
+        assert!(err(&[0.0], &[0.0]).contains("at least 2"));
     }
 
     /// Phases are a pure function of (seed, realisation, harmonic), uniform on [0, 2 pi).
