@@ -1,11 +1,13 @@
 //! Integrators: the f64 reference RK4 on the phase grid every member with the same `N`
-//! shares (SI and dimensionless forms), the rule that picks `N`, and an adaptive DOP853
-//! used as an independent accuracy reference.
+//! shares (SI and dimensionless forms), the rule that picks `N`, an adaptive DOP853
+//! used as an independent accuracy reference, and RK4 on a road table with the ride
+//! metrics (`road`).
 
 pub mod dimensionless;
 pub mod dop853;
 pub mod forcing;
 pub mod rk4;
+pub mod road;
 pub mod tangent;
 
 pub use dop853::Dop853Options;

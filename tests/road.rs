@@ -1,0 +1,147 @@
+//! Road input against closed forms (physics.md, "Road input", "Ride comfort"): the linear
+//! vehicle (`es = et = 0`, smooth contact) on an ISO 8608 class C realisation, integrated
+//! by the reference road integrator (RK4 on the road table, `Wk` as extra states), has the
+//! RMS body acceleration, `a_w`, travel and tyre force of the realisation's own harmonics,
+//! `sqrt(sum_i |H_q(v n_i)|^2 A_i^2 / 2)`, within an averaging error that shrinks with the
+//! run's length; and the Wk filter's states, the dynamic load coefficient and the peaks
+//! are consistent with them.
+
+use qcar::integrate::road::{RoadMember, road_step};
+use qcar::model::comfort::wk;
+use qcar::model::road::{
+    DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadTable, class_gd0, linear_response_rms,
+};
+use qcar::model::{Coefficients, VehicleParams, linear};
+
+fn linear_vehicle() -> VehicleParams {
+    VehicleParams {
+        e_s: 0.0,
+        e_t: 0.0,
+        ..VehicleParams::default()
+    }
+}
+
+/// The averaging error of a window of `seconds` s, stated: a response
+/// `sum_i c_i cos(w_i t + theta_i)` has mean square `sum c_i^2 / 2` over a long run; over
+/// a window `T` each cross term's mean is at most `min(1, 2 / (|w_i -+ w_j| T))` of its
+/// amplitude `c_i c_j` (and each square's oscillating part `min(1, 2 / (2 w_i T))` of
+/// `c_i^2 / 2`), so the RMS differs by at most that sum over `sum c_i^2 / 2`: a bound that
+/// falls as `1/T`. Returned per metric (body acceleration, a_w, travel, tyre force), with
+/// `c_i = |H_q(v n_i)| A_i`.
+///
+/// With the phases random (as they are), the cross terms add like a random walk: the
+/// second array is the standard deviation that gives, the square root of the squared
+/// terms' sum over 2, the error one expects rather than the worst.
+fn averaging_bound(road: &Realisation, speed: f64, seconds: f64) -> ([f64; 4], [f64; 4]) {
+    let p = linear_vehicle();
+    let parts: Vec<(f64, [f64; 4])> = road
+        .harmonics
+        .iter()
+        .map(|h| {
+            let f = speed * h.n;
+            let r = linear::frequency_response(&p, f);
+            let acc = r.body_acc.norm();
+            (
+                std::f64::consts::TAU * f,
+                [
+                    acc,
+                    acc * wk(f).norm(),
+                    r.travel.norm(),
+                    r.tyre_force.norm(),
+                ]
+                .map(|g| g * h.amplitude),
+            )
+        })
+        .collect();
+    let mean = |w: f64| (2.0 / (w.abs() * seconds)).min(1.0);
+    let mut worst = [0.0; 4];
+    let mut sigma = [0.0; 4];
+    for q in 0..4 {
+        let ms: f64 = parts.iter().map(|(_, c)| 0.5 * c[q] * c[q]).sum();
+        let (mut dev, mut var) = (0.0, 0.0);
+        for (i, (wi, ci)) in parts.iter().enumerate() {
+            let own = 0.5 * ci[q] * ci[q] * mean(2.0 * wi);
+            dev += own;
+            var += own * own / 2.0;
+            for (wj, cj) in &parts[i + 1..] {
+                let cross = ci[q] * cj[q] * (mean(wi - wj) + mean(wi + wj));
+                dev += cross;
+                var += cross * cross / 2.0;
+            }
+        }
+        worst[q] = dev / ms;
+        sigma[q] = var.sqrt() / ms;
+    }
+    (worst, sigma)
+}
+
+/// The relative difference of the four RMS metrics from the closed form, at `speed` m/s
+/// over `distance` m (after a 30 s transient).
+fn rms_error(road: &Realisation, table: &RoadTable, speed: f64, distance: f64) -> [f64; 4] {
+    let p = linear_vehicle();
+    let f_fast = linear::fastest_mode_hz(&p).unwrap();
+    let step = road_step(f_fast, speed, N_MAX);
+    let transient = (30.0 / step).ceil() as u64;
+    let record = (distance / speed / step).ceil() as u64;
+    let member = RoadMember {
+        coeffs: Coefficients::from(&p),
+        runaway_limit: p.runaway_limit(),
+        table,
+        speed,
+        start: 0.0,
+        step,
+        transient_steps: transient,
+        record_steps: record,
+    };
+    let (status, m) = member.run();
+    assert_eq!(status, qcar::integrate::MemberStatus::Ok);
+    let want = linear_response_rms(&p, road, speed);
+    // Internal consistency: dlc is RMS(F_t) / W; the peaks bound the RMS from above.
+    assert!((m.dlc - m.tyre_force_rms_n / p.wheel_load()).abs() < 1e-15);
+    assert!(m.body_acc_peak_m_s2 > m.body_acc_rms_m_s2 && m.travel_peak_m > m.travel_rms_m);
+    assert_eq!(
+        m.contact_lost_fraction, 0.0,
+        "class C at {speed} m/s keeps contact"
+    );
+    [
+        (m.body_acc_rms_m_s2, want.body_acc_m_s2),
+        (m.a_w_m_s2, want.a_w_m_s2),
+        (m.travel_rms_m, want.travel_m),
+        (m.tyre_force_rms_n, want.tyre_force_n),
+    ]
+    .map(|(got, want)| (got / want - 1.0).abs())
+}
+
+/// Two run lengths, 4 km and 16 km, at 10 and 25 m/s: every metric within the stated
+/// averaging bound and within four times the expected averaging error
+/// ([`averaging_bound`]; both fall as 1/T), plus 2e-3 for RK4, the road table's
+/// interpolation and the transient's remnant; and within 1 % outright at 16 km.
+#[test]
+fn linear_vehicle_on_a_random_road_matches_the_harmonic_sum() {
+    let gd0 = class_gd0("C").unwrap();
+    let road = Realisation::new(gd0, N_MIN, N_MAX, 128, 2026, 0).unwrap();
+    for speed in [10.0, 25.0] {
+        let longest = 16_000.0;
+        let table =
+            RoadTable::from_realisation(&road, longest + 30.0 * speed + 10.0, DEFAULT_SPACING)
+                .unwrap();
+        for distance in [4_000.0, longest] {
+            let error = rms_error(&road, &table, speed, distance);
+            let (bound, sigma) = averaging_bound(&road, speed, distance / speed);
+            eprintln!(
+                "{speed} m/s, {} km: relative errors (body acc, a_w, travel, tyre force) {error:.4?}, averaging bound {bound:.4?}, expected {sigma:.4?}",
+                distance / 1000.0
+            );
+            for q in 0..4 {
+                assert!(error[q] <= bound[q] + 2e-3, "{q}: {error:?} {bound:?}");
+                assert!(
+                    error[q] <= 4.0 * sigma[q] + 2e-3,
+                    "{q}: {error:?} {sigma:?}"
+                );
+            }
+            if distance == longest {
+                assert!(error.iter().all(|e| *e < 0.01), "{error:?}");
+            }
+        }
+    }
+}
