@@ -145,3 +145,140 @@ fn linear_vehicle_on_a_random_road_matches_the_harmonic_sum() {
         }
     }
 }
+
+/// A half-sine bump (8 cm high, 0.6 m long, at 15 m/s) against a direct DOP853 integration
+/// of the same vehicle with the bump's analytic profile (its height and slope at every
+/// stage, no table), split at the bump's two edges, where the ground velocity jumps:
+/// peak body acceleration, peak travel and RMS tyre force over the passage, sampled on the
+/// same time grid, agree within 2e-3 (the table at 5 mm holds the edge's slope jump over
+/// one cell), for the case-study vehicle with smooth and with unilateral contact (which
+/// leaves the road for about 9 ms after the bump's crest: the tyre force's RMS differs by
+/// 1.2 % from the smooth model's, and both integrators see the same).
+#[test]
+fn a_bump_matches_a_direct_dop853_integration() {
+    use ode_solvers::{OutputType, SVector, System};
+    type Extended = SVector<f64, 5>;
+    let (height, length, start, speed) = (0.08, 0.6, 5.0, 15.0);
+    let total = start + length + 25.0;
+    let spacing = 0.005;
+    let table = RoadTable::bump(height, length, start, total, spacing).unwrap();
+    struct Bumpy {
+        coeffs: Coefficients,
+        height: f64,
+        length: f64,
+        start: f64,
+        speed: f64,
+    }
+    impl Bumpy {
+        fn ground(&self, t: f64) -> (f64, f64) {
+            let x = self.speed * t;
+            if x < self.start || x > self.start + self.length {
+                return (0.0, 0.0);
+            }
+            let k = std::f64::consts::PI / self.length;
+            let u = k * (x - self.start);
+            (
+                self.height * u.sin(),
+                self.speed * self.height * k * u.cos(),
+            )
+        }
+    }
+    impl System<f64, Extended> for Bumpy {
+        fn system(&self, _t: f64, y: &Extended, dy: &mut Extended) {
+            let (phi, phid) = self.ground(y[4]);
+            let d = self.coeffs.derivative(&[y[0], y[1], y[2], y[3]], phi, phid);
+            *dy = Extended::from([d[0], d[1], d[2], d[3], 1.0]);
+        }
+    }
+    for contact in [
+        qcar::model::Contact::Smooth,
+        qcar::model::Contact::Unilateral,
+    ] {
+        let p = VehicleParams {
+            contact,
+            ..VehicleParams::default()
+        };
+        let coeffs = Coefficients::from(&p);
+        let f_fast = linear::fastest_mode_hz(&p).unwrap();
+        let step = road_step(f_fast, speed, 1.0 / length);
+        let steps = ((total - 1.0) / speed / step).floor() as u64;
+        let member = RoadMember {
+            coeffs,
+            runaway_limit: p.runaway_limit(),
+            table: &table,
+            speed,
+            start: 0.0,
+            step,
+            transient_steps: 0,
+            record_steps: steps,
+        };
+        let (_, m) = member.run();
+        // DOP853 from grid point to grid point (segments split at the edges).
+        let edges = [start / speed, (start + length) / speed];
+        let mut y = [0.0f64; 4];
+        let bumpy = Bumpy {
+            coeffs,
+            height,
+            length,
+            start,
+            speed,
+        };
+        let (mut acc_peak, mut travel_peak, mut ft2) = (0.0f64, 0.0f64, 0.0);
+        for i in 0..steps {
+            let (a, b) = (i as f64 * step, (i + 1) as f64 * step);
+            let (phi, phid) = bumpy.ground(a);
+            let f = coeffs.forces(&y, phi, phid);
+            acc_peak = acc_peak.max(f.body_acc.abs());
+            travel_peak = travel_peak.max(f.travel.abs());
+            ft2 += f.tyre_force * f.tyre_force;
+            let mut cuts = vec![a];
+            cuts.extend(edges.iter().copied().filter(|&e| e > a && e < b));
+            cuts.push(b);
+            for w in cuts.windows(2) {
+                let mut solver = ode_solvers::Dop853::from_param(
+                    Bumpy { ..bumpy },
+                    w[0],
+                    w[1],
+                    w[1] - w[0],
+                    Extended::from([y[0], y[1], y[2], y[3], w[0]]),
+                    1e-12,
+                    1e-15,
+                    0.9,
+                    0.0,
+                    0.333,
+                    6.0,
+                    w[1] - w[0],
+                    0.0,
+                    1_000_000,
+                    u32::MAX,
+                    OutputType::Sparse,
+                );
+                solver.integrate().expect("DOP853 runs");
+                let end = solver.y_out().last().copied().unwrap();
+                y = [end[0], end[1], end[2], end[3]];
+            }
+        }
+        let ft_rms = (ft2 / steps as f64).sqrt();
+        let pairs = [
+            ("body acc peak", m.body_acc_peak_m_s2, acc_peak),
+            ("travel peak", m.travel_peak_m, travel_peak),
+            ("tyre force rms", m.tyre_force_rms_n, ft_rms),
+        ];
+        eprintln!(
+            "{contact:?}: {}; airborne {:.4}",
+            pairs
+                .iter()
+                .map(|(n, a, b)| format!("{n} {a:.6} vs {b:.6} (DOP853)"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.contact_lost_fraction
+        );
+        for (name, a, b) in pairs {
+            assert!((a / b - 1.0).abs() < 2e-3, "{contact:?} {name}: {a} vs {b}");
+        }
+        assert!(
+            m.contact_lost_fraction > 0.0,
+            "the bump lifts the wheel off"
+        );
+    }
+}
