@@ -312,7 +312,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let ks = fma(vec4<real>(es3), d * d, vec4<real>(c.k_s));
                 // Stages where the tyre force is at its clamp (an airborne unilateral tyre;
                 // never for smooth contact's finite forces) lose the tyre's terms.
-                let airborne = vec4<real>(f.free, f2.free, f3.free, f4.free) > vec4<real>(c.tyre_clamp);
+                let one_sided = vec4<bool>(c.tyre_clamp < c.v_limit);
+                let airborne = (vec4<real>(f.free, f2.free, f3.free, f4.free) > vec4<real>(c.tyre_clamp)) & one_sided;
                 let zero4 = vec4<real>(real(0.0));
                 let kt = select(fma(vec4<real>(et3), e * e, vec4<real>(c.k_t)), zero4, airborne);
                 let bt = select(vec4<real>(c.b_t), zero4, airborne);

@@ -18,6 +18,7 @@ mod orbit;
 mod paper;
 mod progress;
 mod resume;
+mod road;
 mod simulate;
 mod strobe;
 mod study;
@@ -96,6 +97,9 @@ pub enum Command {
     /// Fold curves in the (f, phi0) plane and their cusps: where hysteresis begins.
     #[command(allow_negative_numbers = true)]
     Folds(folds::FoldsArgs),
+    /// Ride comfort and road holding on ISO 8608 roads, an obstacle or a measured profile.
+    #[command(allow_negative_numbers = true)]
+    Road(road::RoadArgs),
     /// Merge the shard files of a map or basin into the outputs of a whole run.
     Merge(merge::MergeArgs),
     /// List the GPU adapters wgpu reaches.
@@ -395,6 +399,17 @@ pub(crate) fn report_contact(
     vehicle: &VehicleParams,
     points: impl IntoIterator<Item = (f64, f64)>,
 ) {
+    report_contact_over(out, vehicle, points, "Hz");
+}
+
+/// [`report_contact`] over another variable than the frequency (`unit`: `m/s` for the
+/// speeds of `qcar road`).
+pub(crate) fn report_contact_over(
+    out: &Console,
+    vehicle: &VehicleParams,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    unit: &str,
+) {
     let (mut lo, mut hi, mut largest, mut count, mut total) =
         (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0usize, 0usize);
     for (f, fraction) in points {
@@ -410,9 +425,9 @@ pub(crate) fn report_contact(
         return;
     }
     let range = if lo == hi {
-        format!("at {lo:.4} Hz")
+        format!("at {lo:.4} {unit}")
     } else {
-        format!("between {lo:.4} and {hi:.4} Hz")
+        format!("between {lo:.4} and {hi:.4} {unit}")
     };
     let w = vehicle.wheel_load();
     match vehicle.contact {
@@ -440,6 +455,7 @@ fn dispatch(command: Command, out: &Console) -> Result<()> {
         Command::Ensemble(a) => ensemble::ensemble(&a, out),
         Command::Sweep(a) => sweep::sweep(&a, out),
         Command::Paper(a) => paper::paper(&a, out),
+        Command::Road(a) => road::road(&a, out),
         Command::Strobe(a) => strobe::strobe(&a, out),
         Command::Map(a) => map::map(&a, out),
         Command::Basin(a) => basin::basin(&a, out),

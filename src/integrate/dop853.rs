@@ -165,8 +165,11 @@ impl Segment<'_> {
             return Ok(end);
         }
         let (mut lo, mut hi, mut g_lo, mut g_hi) = (a, b, g_a, g_b);
+        // The bracket is as narrow as the times can be told apart (1e-14 of the piece, or
+        // a few ulps of t where that is coarser).
+        let tolerance = (1e-14 * (b - a)).max(4.0 * f64::EPSILON * b.abs());
         for iteration in 0..MAX_EVENT_ITERATIONS {
-            if hi - lo <= 1e-14 * (b - a).max(f64::MIN_POSITIVE) {
+            if hi - lo <= tolerance {
                 break;
             }
             // Secant point, with a bisection every third try (regula falsi stalls).
@@ -176,7 +179,14 @@ impl Segment<'_> {
             } else {
                 secant
             };
-            let g = self.switch(t, &self.run(y, a, t)?);
+            if t <= lo || t >= hi {
+                break;
+            }
+            let at = self.run(y, a, t)?;
+            if is_runaway(&at, self.limit) {
+                return Ok(at);
+            }
+            let g = self.switch(t, &at);
             if (g > 0.0) == (g_lo > 0.0) {
                 (lo, g_lo) = (t, g);
             } else {
@@ -184,6 +194,9 @@ impl Segment<'_> {
             }
         }
         let at_switch = self.run(y, a, hi)?;
+        if is_runaway(&at_switch, self.limit) {
+            return Ok(at_switch);
+        }
         self.run(&at_switch, hi, b)
     }
 }

@@ -18,8 +18,8 @@ pub const STEPS_PER_ROAD_PERIOD: f64 = 20.0;
 
 /// The step (s) for a vehicle whose fastest mode is `f_fast` Hz at `speed` m/s on a road
 /// whose content reaches `n_max` cycles/m: the finer of 60 steps a fast-mode period and
-/// 20 a period of `v n_max`, and always within RK4's stability for the `Wk` filter's
-/// 100 Hz low-pass (`h < 4.4 ms`).
+/// 20 a period of `v n_max`, and never above 1 ms (well within RK4's stability for the
+/// `Wk` filter's 100 Hz low-pass, `h < 4.3 ms`).
 pub fn road_step(f_fast: f64, speed: f64, n_max: f64) -> f64 {
     let rate = (STEPS_PER_FAST_PERIOD * f_fast)
         .max(STEPS_PER_ROAD_PERIOD * speed * n_max)

@@ -64,7 +64,8 @@ impl Biquad {
 /// the vehicle's, through the same RK4 stages. (An exact discretisation would need the
 /// input held over a step; the body acceleration changes within each RK4 step, so the
 /// filter is integrated with the state instead, to the same order.) The 100 Hz low-pass
-/// is its fastest pole: RK4 needs `h < 2.8 / (2 pi 100 Hz)` = 4.4 ms.
+/// is its fastest pole (at 135 degrees, where RK4's stability limit is about 2.7): RK4
+/// needs `h < 2.7 / (2 pi 100 Hz)` = 4.3 ms.
 pub fn wk_sections() -> [Biquad; 4] {
     let w = |f: f64| std::f64::consts::TAU * f;
     let sqrt2 = std::f64::consts::SQRT_2;

@@ -173,6 +173,46 @@ pub struct RoadTable {
     pub slopes: Vec<f64>,
 }
 
+/// Checks a measured profile (`xs`, `zs` m): at least two points, finite, `xs` strictly
+/// increasing, at most `max_gap` m apart; an error names the first row at fault (rows
+/// counted from 1).
+pub fn check_profile(xs: &[f64], zs: &[f64], max_gap: f64) -> Result<()> {
+    if xs.len() != zs.len() || xs.len() < 2 {
+        return Err(QcarError::invalid(
+            "profile",
+            format!("{} points", xs.len().min(zs.len())),
+            "at least 2 rows x_m,z_m",
+        ));
+    }
+    for (i, (&x, &z)) in xs.iter().zip(zs).enumerate() {
+        if !x.is_finite() || !z.is_finite() {
+            return Err(QcarError::invalid(
+                "profile",
+                format!("row {} (x = {x}, z = {z})", i + 1),
+                "finite x_m and z_m",
+            ));
+        }
+        if i > 0 {
+            let gap = x - xs[i - 1];
+            if gap <= 0.0 {
+                return Err(QcarError::invalid(
+                    "profile",
+                    format!("row {} (x = {x} after {})", i + 1, xs[i - 1]),
+                    "x_m strictly increasing",
+                ));
+            }
+            if gap > max_gap {
+                return Err(QcarError::invalid(
+                    "profile",
+                    format!("row {} (x = {x}, {gap} m after the row before)", i + 1),
+                    format!("points at most {max_gap} m apart"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 impl RoadTable {
     /// Checks a table's length and spacing before it is built: `length` m at `spacing` m.
     fn samples_for(length: f64, spacing: f64) -> Result<usize> {
@@ -196,20 +236,45 @@ impl RoadTable {
         Ok(samples as usize)
     }
 
-    /// The realisation `road` over `0..=length` m, sampled every `spacing` m.
+    /// The realisation `road` over `0..=length` m, sampled every `spacing` m. Each
+    /// harmonic's phasor is rotated from sample to sample (two multiply-adds instead of a
+    /// cosine and a sine) and set exactly at the start of every block of 256 samples, so
+    /// the rounding never accumulates over more than 256 rotations (1e-14 relative).
     pub fn from_realisation(road: &Realisation, length: f64, spacing: f64) -> Result<Self> {
+        const BLOCK: usize = 256;
         let m = Self::samples_for(length, spacing)?;
-        let x = |j: usize| j as f64 * spacing;
+        let mut heights = vec![0.0; m];
+        let mut slopes = vec![0.0; m];
+        for (b, (hs, ss)) in heights
+            .chunks_mut(BLOCK)
+            .zip(slopes.chunks_mut(BLOCK))
+            .enumerate()
+        {
+            let x0 = (b * BLOCK) as f64 * spacing;
+            for h in &road.harmonics {
+                let k = std::f64::consts::TAU * h.n;
+                let (mut sin, mut cos) = (k * x0 + h.phase).sin_cos();
+                let (ds, dc) = (k * spacing).sin_cos();
+                let (a, ak) = (h.amplitude, h.amplitude * k);
+                for (z, slope) in hs.iter_mut().zip(ss.iter_mut()) {
+                    *z += a * cos;
+                    *slope -= ak * sin;
+                    (cos, sin) = (cos * dc - sin * ds, sin * dc + cos * ds);
+                }
+            }
+        }
         Ok(RoadTable {
             spacing,
-            heights: (0..m).map(|j| road.height(x(j))).collect(),
-            slopes: (0..m).map(|j| road.slope(x(j))).collect(),
+            heights,
+            slopes,
         })
     }
 
     /// A half-sine obstacle `z = height sin(pi (x - start) / length)` on
     /// `start..start + length` (a bump for `height > 0`, a pothole for `height < 0`), flat
-    /// elsewhere, over `0..=total` m.
+    /// elsewhere, over `0..=total` m. The slope jumps at the edges; the table holds the
+    /// jump over one cell, where the interpolant departs from the corner by about
+    /// `(4/27) height (pi / length) spacing`.
     pub fn bump(height: f64, length: f64, start: f64, total: f64, spacing: f64) -> Result<Self> {
         if !height.is_finite() {
             return Err(QcarError::invalid("bump height", height, "finite (m)"));
@@ -252,44 +317,13 @@ impl RoadTable {
     }
 
     /// A measured profile (`xs` m, strictly increasing, `zs` m, finite) resampled every
-    /// `spacing` m from its first point by linear interpolation, slopes by central
+    /// `spacing` m from its first point (which becomes the table's `x = 0`) by linear
+    /// interpolation, slopes by central
     /// differences of the resampled heights (one-sided at the ends). Its points must be
     /// at most `max_gap` m apart: a longer gap would be bridged by a straight line the
     /// kernels then read as road.
     pub fn from_profile(xs: &[f64], zs: &[f64], spacing: f64, max_gap: f64) -> Result<Self> {
-        if xs.len() != zs.len() || xs.len() < 2 {
-            return Err(QcarError::invalid(
-                "profile",
-                format!("{} points", xs.len().min(zs.len())),
-                "at least 2 rows x_m,z_m",
-            ));
-        }
-        for (i, (&x, &z)) in xs.iter().zip(zs).enumerate() {
-            if !x.is_finite() || !z.is_finite() {
-                return Err(QcarError::invalid(
-                    "profile",
-                    format!("row {} (x = {x}, z = {z})", i + 1),
-                    "finite x_m and z_m",
-                ));
-            }
-            if i > 0 {
-                let gap = x - xs[i - 1];
-                if gap <= 0.0 {
-                    return Err(QcarError::invalid(
-                        "profile",
-                        format!("row {} (x = {x} after {})", i + 1, xs[i - 1]),
-                        "x_m strictly increasing",
-                    ));
-                }
-                if gap > max_gap {
-                    return Err(QcarError::invalid(
-                        "profile",
-                        format!("row {} (x = {x}, {gap} m after the row before)", i + 1),
-                        format!("points at most {max_gap} m apart"),
-                    ));
-                }
-            }
-        }
+        check_profile(xs, zs, max_gap)?;
         let (x0, length) = (xs[0], xs[xs.len() - 1] - xs[0]);
         let m = Self::samples_for(length, spacing)?;
         let mut heights = Vec::with_capacity(m);
@@ -327,10 +361,17 @@ impl RoadTable {
         16 * self.heights.len() as u64
     }
 
-    /// Height (m) and slope at `x` m by cubic Hermite interpolation of the samples
-    /// (clamped to the table's ends). The same arithmetic the kernels use.
+    /// Height (m) and slope at `x` m by cubic Hermite interpolation of the samples; before
+    /// the table's start and beyond its end the road is flat at the end's height (slope
+    /// 0). The same arithmetic the kernels use.
     pub fn at(&self, x: f64) -> (f64, f64) {
         let last = self.heights.len() - 1;
+        if x.is_nan() || x < 0.0 {
+            return (self.heights[0], 0.0);
+        }
+        if x > self.length() {
+            return (self.heights[last], 0.0);
+        }
         let u = (x / self.spacing).clamp(0.0, last as f64);
         let j = (u.floor() as usize).min(last.saturating_sub(1));
         if last == 0 {

@@ -260,7 +260,7 @@ fn heatmaps(
             "no attractor".to_string(),
         ),
         (
-            "Contact loss: largest share of the period with F_t > W (0: the tyre stays on the road)",
+            "Contact loss: largest share of the recorded window with F_t > W (0: the tyre stays on the road)",
             Values::Continuous {
                 values: &lost,
                 log: false,

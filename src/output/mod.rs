@@ -15,6 +15,7 @@ pub mod orbit;
 pub mod paper;
 pub mod partial;
 pub mod plot;
+pub mod road;
 pub mod shard;
 pub mod strobe;
 pub mod sweep;

@@ -12,6 +12,7 @@ pub mod map;
 pub mod mapper;
 pub mod orbit;
 pub mod paper;
+pub mod road;
 pub mod strobe;
 pub mod sweep;
 

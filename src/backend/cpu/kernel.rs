@@ -191,7 +191,9 @@ fn accel<V: Vector>(
     let fs = d.mul_add(k.es.mul_add(d * d, k.ks), k.bs * (v1 - v2));
     let e = neg_phi0.mul_add(sin, x2);
     let ft_free = e.mul_add(k.et.mul_add(e * e, k.kt), k.bt * neg_pw.mul_add(cos, v2));
-    let ft = ft_free.min(k.tyre_clamp);
+    // Clamp first: min returns its second operand unless the first is smaller, so a NaN
+    // force stays NaN, as it was before the clamp existed.
+    let ft = k.tyre_clamp.min(ft_free);
     (fs * k.body_ratio, fs - ft, d, ft, e, ft_free)
 }
 

@@ -1,0 +1,247 @@
+//! `qcar road`: ride comfort and road holding over (road realisation, speed) members.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::engine::{StudyBar, provenance};
+use super::flags::with_flags;
+use super::study::{PlotArgs, prefix_of};
+use super::{Console, VehicleArgs};
+use crate::ensemble::Precision;
+use crate::error::{QcarError, Result};
+use crate::model::comfort::comfort_words;
+use crate::model::road::{DEFAULT_SPACING, class_gd0};
+use crate::output::prefixed;
+use crate::output::road::{RoadFiles, read_profile, write_road};
+use crate::studies::road::{RoadSource, RoadSpec, RunLength, run_road};
+
+/// Arguments of `qcar road`.
+#[derive(Debug, Args)]
+pub struct RoadArgs {
+    /// ISO 8608 road class, A (best) to H (worst).
+    #[arg(long, value_name = "A-H", default_value = "C", conflicts_with_all = ["gd0", "bump", "profile"])]
+    pub class: String,
+    /// A custom road level instead of a class: Gd(n0) at n0 = 0.1 cycles/m, m^3.
+    #[arg(long, value_name = "M3", conflicts_with_all = ["bump", "profile"])]
+    pub gd0: Option<f64>,
+    /// Seed of the random roads' phases: the same seed draws the same roads everywhere.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Independent road realisations (members per speed).
+    #[arg(long, value_name = "R", default_value_t = 8)]
+    pub realizations: usize,
+    /// Harmonics per realisation, on bins of equal width in ln n over 0.011..2.83
+    /// cycles/m (2048 resolve the body mode's half-power band at every speed).
+    #[arg(long, value_name = "K", default_value_t = 2048)]
+    pub harmonics: usize,
+    /// A half-sine obstacle instead of a random road: height H (m; negative: a pothole)
+    /// and length L (m), met 2 m after the start.
+    #[arg(
+        long,
+        value_name = "H,L",
+        allow_hyphen_values = true,
+        conflicts_with = "profile"
+    )]
+    pub bump: Option<String>,
+    /// A measured profile instead: a CSV with columns x_m, z_m (x rising, points at most
+    /// 0.5 m apart).
+    #[arg(long, value_name = "FILE.csv")]
+    pub profile: Option<PathBuf>,
+    /// Speeds, m/s: a list (10,20,30) or a range FROM:TO:COUNT (5:30:6).
+    #[arg(long, value_name = "V,V,...|FROM:TO:COUNT", default_value = "10,20,30")]
+    pub speed: String,
+    /// Recorded distance per member, m [default: 1000; an obstacle: 30].
+    #[arg(long, value_name = "M", conflicts_with = "duration")]
+    pub distance: Option<f64>,
+    /// Recorded duration per member instead, s.
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Seconds skipped before recording [default: five decay times of the vehicle's
+    /// slowest-decaying mode (25 s for the case study); 0 for an obstacle].
+    #[arg(long, value_name = "S")]
+    pub transient: Option<f64>,
+    /// Road table spacing, m.
+    #[arg(long, value_name = "M", default_value_t = DEFAULT_SPACING)]
+    pub spacing: f64,
+    /// Output prefix: <prefix>_members.csv, <prefix>_summary.csv and the plot <prefix>.png.
+    #[arg(long, value_name = "PREFIX", default_value = "road")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+    #[command(flatten)]
+    pub vehicle: VehicleArgs,
+}
+
+const FLAGS: [(&str, &str); 11] = [
+    ("class", "--class"),
+    ("gd0", "--gd0"),
+    ("realizations", "--realizations"),
+    ("harmonics", "--harmonics"),
+    ("bump", "--bump"),
+    ("speed", "--speed"),
+    ("distance", "--distance"),
+    ("duration", "--duration"),
+    ("transient", "--transient"),
+    ("spacing", "--spacing"),
+    ("profile", "--profile"),
+];
+
+/// `10,20,30` or `FROM:TO:COUNT`.
+fn parse_speeds(text: &str) -> Result<Vec<f64>> {
+    let bad = |why: &str| QcarError::invalid("speed", text, why.to_string());
+    if let Some((from, rest)) = text.split_once(':') {
+        let (to, count) = rest
+            .split_once(':')
+            .ok_or_else(|| bad("a list V,V,... or a range FROM:TO:COUNT (m/s)"))?;
+        let (from, to): (f64, f64) = (
+            from.trim()
+                .parse()
+                .map_err(|_| bad("FROM:TO:COUNT with numbers"))?,
+            to.trim()
+                .parse()
+                .map_err(|_| bad("FROM:TO:COUNT with numbers"))?,
+        );
+        let count: usize = count
+            .trim()
+            .parse()
+            .map_err(|_| bad("FROM:TO:COUNT with a whole COUNT >= 2"))?;
+        if !(2..=10_000).contains(&count) || from.is_nan() || to.is_nan() || to <= from {
+            return Err(bad("FROM < TO and 2 <= COUNT <= 10000"));
+        }
+        return Ok((0..count)
+            .map(|i| from + (to - from) * i as f64 / (count - 1) as f64)
+            .collect());
+    }
+    text.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .map_err(|_| bad("a list V,V,... or a range FROM:TO:COUNT (m/s)"))
+        })
+        .collect()
+}
+
+/// `H,L`.
+fn parse_bump(text: &str) -> Result<(f64, f64)> {
+    let bad = || QcarError::invalid("bump", text, "H,L: height and length, m");
+    let (h, l) = text.split_once(',').ok_or_else(bad)?;
+    Ok((
+        h.trim().parse().map_err(|_| bad())?,
+        l.trim().parse().map_err(|_| bad())?,
+    ))
+}
+
+/// Runs `qcar road`.
+pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || {
+        let source = match (&args.bump, &args.profile, args.gd0) {
+            (Some(b), _, _) => {
+                let (height, length) = parse_bump(b)?;
+                RoadSource::Bump { height, length }
+            }
+            (None, Some(path), _) => {
+                let (xs, zs) = read_profile(path)?;
+                RoadSource::Profile { xs, zs }
+            }
+            (None, None, gd0) => RoadSource::Iso {
+                gd0: match gd0 {
+                    Some(g) => g,
+                    None => class_gd0(&args.class)?,
+                },
+                class: gd0
+                    .is_none()
+                    .then(|| args.class.trim().to_ascii_uppercase().chars().next())
+                    .flatten(),
+                seed: args.seed,
+                realizations: args.realizations,
+                harmonics: args.harmonics,
+            },
+        };
+        let obstacle = matches!(source, RoadSource::Bump { .. });
+        let spec = RoadSpec {
+            vehicle: args.vehicle.resolve()?,
+            source,
+            speeds: parse_speeds(&args.speed)?,
+            length: match (args.distance, args.duration) {
+                (_, Some(t)) => RunLength::Duration(t),
+                (Some(d), None) => RunLength::Distance(d),
+                (None, None) => RunLength::Distance(if obstacle { 30.0 } else { 1000.0 }),
+            },
+            transient_s: args.transient,
+            spacing: args.spacing,
+        };
+        spec.validate()?;
+        Ok(spec)
+    })?;
+    let prefix = prefix_of(&args.out);
+    super::not_stdout("--out", &args.out)?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "road"))?;
+    let files = RoadFiles {
+        members: prefixed(&prefix, "road", "_members.csv"),
+        summary: prefixed(&prefix, "road", "_summary.csv"),
+        plot: figures.as_ref().map(|f| f.path("")),
+    };
+    super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
+    let tables = with_flags(&FLAGS, || spec.table_bytes())?;
+    let members = spec.member_count();
+    out.check_memory(
+        tables.saturating_add(members as u64 * 256),
+        format!(
+            "{} of road tables, {members} members",
+            crate::error::bytes(tables)
+        ),
+    )?;
+    out.note(format!(
+        "road: {members} members on the f64 reference road integrator (all cores)"
+    ));
+    let bar = StudyBar::new(out, members as u64);
+    let start = std::time::Instant::now();
+    let result = with_flags(&FLAGS, || run_road(&spec, &bar))?;
+    bar.finish();
+    let seed = matches!(spec.source, RoadSource::Iso { .. }).then_some(args.seed);
+    let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), seed);
+    write_road(&files, &result, &meta)?;
+    let diverged: usize = result.summary.iter().map(|s| s.diverged).sum();
+    super::flag_members(diverged as u64, 0);
+    out.say(format!(
+        "{members} members ({} realisation(s) x {} speed(s)), {:.0} s transient skipped, road tables {} in {:.1} s",
+        spec.realizations(),
+        spec.speeds.len(),
+        result.transient_s,
+        crate::error::bytes(result.table_bytes),
+        start.elapsed().as_secs_f64()
+    ));
+    if let Some(rms) = result.road_rms_m {
+        out.say(format!(
+            "road: RMS height {:.2} mm over 0.011-2.83 cycles/m (ISO 8608)",
+            1e3 * rms
+        ));
+    }
+    for s in &result.summary {
+        out.say(format!(
+            "v = {} m/s: a_w = {:.3} m/s^2 ({}), body acc RMS {:.3} m/s^2, dlc {:.3}, travel RMS {:.1} mm (peak {:.1} mm), contact lost {:.1} %",
+            s.speed,
+            s.mean[2],
+            comfort_words(s.mean[2]),
+            s.mean[0],
+            s.mean[4],
+            1e3 * s.mean[5],
+            1e3 * s.mean[6],
+            100.0 * s.mean[7]
+        ));
+    }
+    super::report_contact_over(
+        out,
+        &spec.vehicle,
+        result
+            .members
+            .iter()
+            .map(|m| (m.speed, m.metrics.contact_lost_fraction)),
+        "m/s",
+    );
+    for f in files.all() {
+        out.say(format!("wrote {}", f.display()));
+    }
+    Ok(())
+}

@@ -1,0 +1,231 @@
+//! Files of `qcar road`: `<prefix>_members.csv` (one row per member),
+//! `<prefix>_summary.csv` (per speed: the mean and the 95 % interval over realisations),
+//! the plot of `a_w` and `dlc` against speed with ISO 2631-1's comfort bands, and the
+//! reading of a measured profile.
+
+use std::path::{Path, PathBuf};
+
+use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
+use super::{CsvOut, Provenance, fmt_f64};
+use crate::error::{QcarError, Result};
+use crate::integrate::MemberStatus;
+use crate::model::comfort::COMFORT_BANDS;
+use crate::studies::road::{METRIC_COLUMNS, RoadResult, metric_values};
+
+/// The files of one run.
+#[derive(Debug, Clone)]
+pub struct RoadFiles {
+    /// `<prefix>_members.csv`.
+    pub members: PathBuf,
+    /// `<prefix>_summary.csv`.
+    pub summary: PathBuf,
+    /// The plot, unless `--no-plot`.
+    pub plot: Option<PathBuf>,
+}
+
+impl RoadFiles {
+    /// Every file, in the order written.
+    pub fn all(&self) -> Vec<PathBuf> {
+        let mut v = vec![self.members.clone(), self.summary.clone()];
+        v.extend(self.plot.clone());
+        v
+    }
+}
+
+/// Header of the members CSV.
+pub fn members_header() -> Vec<String> {
+    let mut h: Vec<String> = ["member", "realization", "speed_m_s", "status", "step_s"]
+        .map(String::from)
+        .to_vec();
+    h.extend(METRIC_COLUMNS.map(String::from));
+    h
+}
+
+/// Header of the summary CSV: per metric its mean and the interval's ends.
+pub fn summary_header() -> Vec<String> {
+    let mut h: Vec<String> = ["speed_m_s", "realizations", "diverged"]
+        .map(String::from)
+        .to_vec();
+    for m in METRIC_COLUMNS {
+        h.push(format!("{m}_mean"));
+        h.push(format!("{m}_ci95_low"));
+        h.push(format!("{m}_ci95_high"));
+    }
+    h
+}
+
+/// Writes every file of a run.
+pub fn write_road(files: &RoadFiles, r: &RoadResult, meta: &Provenance) -> Result<()> {
+    let mut members = CsvOut::create_owned(&files.members, &members_header(), meta)?;
+    for (i, m) in r.members.iter().enumerate() {
+        let mut row = vec![
+            i.to_string(),
+            m.realization.to_string(),
+            fmt_f64(m.speed),
+            match m.status {
+                MemberStatus::Ok => "ok".to_string(),
+                MemberStatus::Diverged { .. } => "diverged".to_string(),
+            },
+            fmt_f64(m.step_s),
+        ];
+        row.extend(metric_values(&m.metrics).iter().map(|v| fmt_f64(*v)));
+        members.row(&row)?;
+    }
+    let mut summary = CsvOut::create_owned(&files.summary, &summary_header(), meta)?;
+    for s in &r.summary {
+        let mut row = vec![
+            fmt_f64(s.speed),
+            s.finished.to_string(),
+            s.diverged.to_string(),
+        ];
+        for k in 0..METRIC_COLUMNS.len() {
+            row.push(fmt_f64(s.mean[k]));
+            // With one realisation there is no interval: empty, not NaN.
+            for v in [s.low[k], s.high[k]] {
+                row.push(if v.is_nan() {
+                    String::new()
+                } else {
+                    fmt_f64(v)
+                });
+            }
+        }
+        summary.row(&row)?;
+    }
+    if let Some(p) = &files.plot {
+        road_plot(p, r)?;
+    }
+    members.finish()?;
+    summary.finish()?;
+    Ok(())
+}
+
+/// `a_w` against speed (mean, 95 % interval dashed, every member as dots) over ISO
+/// 2631-1's comfort bands (their edges as grey lines, named), and `dlc` below.
+fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
+    let mut speeds: Vec<f64> = r.summary.iter().map(|s| s.speed).collect();
+    speeds.sort_by(f64::total_cmp);
+    let panel = |k: usize, title: &str, label: &str, bands: bool| -> Panel {
+        let mut sorted: Vec<_> = r.summary.iter().collect();
+        sorted.sort_by(|a, b| a.speed.total_cmp(&b.speed));
+        let line = |f: &dyn Fn(&crate::studies::road::SpeedSummary) -> f64| -> Vec<(f64, f64)> {
+            sorted
+                .iter()
+                .map(|s| (s.speed, f(s)))
+                .filter(|p| p.1.is_finite())
+                .collect()
+        };
+        let mut series = vec![
+            Series {
+                name: "mean over realisations".into(),
+                points: line(&|s| s.mean[k]),
+                color: PALETTE[0],
+                style: Style::Line,
+            },
+            Series {
+                name: "95 % interval of the mean".into(),
+                points: line(&|s| s.low[k]),
+                color: PALETTE[0],
+                style: Style::Dashed,
+            },
+            Series {
+                name: String::new(),
+                points: line(&|s| s.high[k]),
+                color: PALETTE[0],
+                style: Style::Dashed,
+            },
+            Series {
+                name: "members".into(),
+                points: r
+                    .members
+                    .iter()
+                    .map(|m| (m.speed, metric_values(&m.metrics)[k]))
+                    .filter(|p| p.1.is_finite())
+                    .collect(),
+                color: PALETTE[1],
+                style: Style::Points,
+            },
+        ];
+        if bands && let (Some(lo), Some(hi)) = (speeds.first(), speeds.last()) {
+            let top = r
+                .members
+                .iter()
+                .map(|m| metric_values(&m.metrics)[k])
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
+            for (i, (edge, _, words)) in COMFORT_BANDS.iter().enumerate().skip(1) {
+                // The bands up to the one above the largest value.
+                if *edge > 2.0 * top.max(0.1) {
+                    break;
+                }
+                series.push(Series {
+                    name: format!("from {edge} m/s^2: {words} (ISO 2631-1)"),
+                    points: vec![(*lo, *edge), (*hi, *edge)],
+                    color: if i % 2 == 0 { GREY } else { PALETTE[3] },
+                    style: Style::Dotted,
+                });
+            }
+        }
+        Panel {
+            title: title.into(),
+            x: Axis::linear("speed v [m/s]"),
+            y: Axis::linear(label),
+            series,
+            markers: Vec::new(),
+        }
+    };
+    let panels = [
+        panel(
+            2,
+            "Ride comfort: ISO 2631-1 weighted RMS body acceleration a_w",
+            "a_w [m/s^2]",
+            true,
+        ),
+        panel(
+            4,
+            "Road holding: dynamic load coefficient RMS(F_t)/W",
+            "dlc [-]",
+            false,
+        ),
+    ];
+    line_plots(path, (1000, 1100), &panels)
+}
+
+/// Reads a measured profile: a CSV with columns `x_m` and `z_m` (others ignored), every
+/// value a number; the profile's own checks (rising x, finite z, gaps) follow in the
+/// study.
+pub fn read_profile(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
+    let bad = |message: String| QcarError::Config {
+        source_name: path.display().to_string(),
+        message,
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h.trim() == name)
+            .ok_or_else(|| bad(format!("no column {name} (a profile has x_m,z_m)")))
+    };
+    let (xi, zi) = (column("x_m")?, column("z_m")?);
+    let (mut xs, mut zs) = (Vec::new(), Vec::new());
+    for (line, record) in reader.records().enumerate() {
+        let r = record.map_err(|e| bad(e.to_string()))?;
+        let num = |i: usize, name: &str| -> Result<f64> {
+            r.get(i)
+                .and_then(|s| s.trim().parse().ok())
+                .ok_or_else(|| bad(format!("row {}: {name} is not a number", line + 2)))
+        };
+        xs.push(num(xi, "x_m")?);
+        zs.push(num(zi, "z_m")?);
+        if xs.len() > crate::model::road::MAX_TABLE_SAMPLES {
+            return Err(bad(format!(
+                "more than {} rows",
+                crate::model::road::MAX_TABLE_SAMPLES
+            )));
+        }
+    }
+    Ok((xs, zs))
+}
