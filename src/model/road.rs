@@ -589,7 +589,8 @@ mod tests {
     /// The table reproduces the realisation between its samples: at the default spacing
     /// a class C road's height within 1e-3 of its RMS and its slope within 2e-2 of the
     /// slope's RMS (the shortest waves carry the slope); halving the spacing divides the
-    /// height error by about 16 (cubic Hermite: fourth order).
+    /// height error by about 16 (cubic Hermite: fourth order). Seen: 1.4e-4 and 7.1e-3 at
+    /// 0.05 m, 8.7e-6 for the height at 0.025 m.
     #[test]
     fn the_table_interpolates_the_realisation() {
         let road = Realisation::new(class_gd0("C").unwrap(), N_MIN, N_MAX, 512, 5, 0).unwrap();
@@ -613,9 +614,6 @@ mod tests {
         let (ez, es) = errors(DEFAULT_SPACING);
         assert!(ez < 1e-3 && es < 2e-2, "{ez:e} {es:e}");
         let (fine, _) = errors(DEFAULT_SPACING / 2.0);
-        eprintln!(
-            "dx = {DEFAULT_SPACING} m: height {ez:.2e}, slope {es:.2e} of RMS; dx/2: height {fine:.2e}"
-        );
         assert!(ez / fine > 10.0, "{ez:e} -> {fine:e}");
         let t = RoadTable::from_realisation(&road, 1000.0, DEFAULT_SPACING).unwrap();
         assert_eq!(t.bytes(), 16 * 20_001);
