@@ -282,3 +282,103 @@ fn a_bump_matches_a_direct_dop853_integration() {
         );
     }
 }
+
+/// In-place radix-2 FFT (length a power of two).
+fn fft(re: &mut [f64], im: &mut [f64]) {
+    let n = re.len();
+    let mut j = 0;
+    for i in 1..n {
+        let mut bit = n >> 1;
+        while j & bit != 0 {
+            j ^= bit;
+            bit >>= 1;
+        }
+        j |= bit;
+        if i < j {
+            re.swap(i, j);
+            im.swap(i, j);
+        }
+    }
+    let mut len = 2;
+    while len <= n {
+        let angle = -std::f64::consts::TAU / len as f64;
+        for start in (0..n).step_by(len) {
+            for k in 0..len / 2 {
+                let (s, c) = (angle * k as f64).sin_cos();
+                let (a, b) = (start + k, start + k + len / 2);
+                let (tr, ti) = (re[b] * c - im[b] * s, re[b] * s + im[b] * c);
+                re[b] = re[a] - tr;
+                im[b] = im[a] - ti;
+                re[a] += tr;
+                im[a] += ti;
+            }
+        }
+        len <<= 1;
+    }
+}
+
+/// The road's own spectrum: a Welch estimate (Hann window, segments of 4096 samples at
+/// 0.05 m, half overlapping) of a class C road table 26 km long, integrated over octave
+/// bands from 0.05 to 2.4 cycles/m, equals ISO 8608's `Gd(n)` integrated over the same
+/// bands (its closed form) within 6 % (the estimate's scatter over some 250 segments and
+/// the harmonics' leakage at the band edges; seen: 0.4-3.9 %), and the table's RMS
+/// equals the spectrum's over the whole band within 1 % (seen: 0.3 %).
+#[test]
+fn the_roads_welch_spectrum_is_iso_8608s() {
+    use qcar::model::road::mean_square;
+    let gd0 = class_gd0("C").unwrap();
+    let road = Realisation::new(gd0, N_MIN, N_MAX, 512, 77, 0).unwrap();
+    let samples = 1usize << 19;
+    let dx = DEFAULT_SPACING;
+    let table = RoadTable::from_realisation(&road, (samples - 1) as f64 * dx, dx).unwrap();
+    let z = &table.heights;
+    assert_eq!(z.len(), samples);
+    let rms = (z.iter().map(|v| v * v).sum::<f64>() / samples as f64).sqrt();
+    let want_rms = mean_square(gd0, N_MIN, N_MAX).sqrt();
+    eprintln!("road RMS {rms:.6} m, spectrum {want_rms:.6} m");
+    assert!((rms / want_rms - 1.0).abs() < 0.01, "{rms} vs {want_rms}");
+    let seg = 4096usize;
+    let window: Vec<f64> = (0..seg)
+        .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / seg as f64).cos())
+        .collect();
+    let u = window.iter().map(|w| w * w).sum::<f64>() / seg as f64;
+    let mut psd = vec![0.0; seg / 2 + 1];
+    let mut count = 0;
+    let mut start = 0;
+    while start + seg <= samples {
+        let mut re: Vec<f64> = (0..seg).map(|i| z[start + i] * window[i]).collect();
+        let mut im = vec![0.0; seg];
+        fft(&mut re, &mut im);
+        for (k, p) in psd.iter_mut().enumerate() {
+            let one_sided = if k == 0 || k == seg / 2 { 1.0 } else { 2.0 };
+            *p += one_sided * (re[k] * re[k] + im[k] * im[k]) * dx / (seg as f64 * u);
+        }
+        count += 1;
+        start += seg / 2;
+    }
+    let dn = 1.0 / (seg as f64 * dx);
+    for p in &mut psd {
+        *p /= count as f64;
+    }
+    for (lo, hi) in [
+        (0.05, 0.1),
+        (0.1, 0.2),
+        (0.2, 0.4),
+        (0.4, 0.8),
+        (0.8, 1.6),
+        (1.6, 2.4),
+    ] {
+        let estimated: f64 = psd
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| (*k as f64 * dn) >= lo && (*k as f64 * dn) < hi)
+            .map(|(_, p)| p * dn)
+            .sum();
+        let exact = mean_square(gd0, lo, hi);
+        eprintln!("{lo}-{hi} cycles/m: Welch {estimated:.4e} m^2, Gd {exact:.4e} m^2");
+        assert!(
+            (estimated / exact - 1.0).abs() < 0.06,
+            "{lo}-{hi}: {estimated} vs {exact}"
+        );
+    }
+}
