@@ -115,6 +115,17 @@ impl RoadSpec {
         Ok(speed * (self.transient()? + self.record_seconds(speed)))
     }
 
+    /// Road length the longest run needs, m: the largest [`RoadSpec::needed_length`]
+    /// over the speeds (the transient computed once).
+    fn longest_run(&self) -> Result<f64> {
+        let transient = self.transient()?;
+        Ok(self
+            .speeds
+            .iter()
+            .map(|&v| v * (transient + self.record_seconds(v)))
+            .fold(0.0, f64::max))
+    }
+
     /// Realisations (1 for an obstacle or a profile).
     pub fn realizations(&self) -> usize {
         match self.source {
@@ -229,13 +240,7 @@ impl RoadSpec {
             ));
         }
         // The tables' size before they are built.
-        let longest = self
-            .speeds
-            .iter()
-            .map(|&v| self.needed_length(v))
-            .collect::<Result<Vec<f64>>>()?
-            .into_iter()
-            .fold(0.0, f64::max);
+        let longest = self.longest_run()?;
         let samples = (longest / self.spacing).ceil() + 2.0;
         if samples > crate::model::road::MAX_TABLE_SAMPLES as f64 {
             return Err(QcarError::invalid(
@@ -266,27 +271,14 @@ impl RoadSpec {
 
     /// Bytes the road tables take (f64), before they are built.
     pub fn table_bytes(&self) -> Result<u64> {
-        let longest = self
-            .speeds
-            .iter()
-            .map(|&v| self.needed_length(v))
-            .collect::<Result<Vec<f64>>>()?
-            .into_iter()
-            .fold(0.0, f64::max);
+        let longest = self.longest_run()?;
         let samples = (longest / self.spacing).ceil() as u64 + 2;
         Ok(16 * samples * self.realizations() as u64)
     }
 
     /// The road tables, one per realisation.
     pub fn tables(&self) -> Result<Vec<RoadTable>> {
-        let longest = self
-            .speeds
-            .iter()
-            .map(|&v| self.needed_length(v))
-            .collect::<Result<Vec<f64>>>()?
-            .into_iter()
-            .fold(0.0, f64::max)
-            + self.spacing;
+        let longest = self.longest_run()? + self.spacing;
         match &self.source {
             RoadSource::Iso {
                 gd0,
