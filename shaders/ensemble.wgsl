@@ -8,11 +8,8 @@
 // (src/analysis/extrema.rs), stroboscopic points in a ring of K slots.
 //
 // The bindings, strides and the Dispatch block are mirrored in src/backend/gpu/layout.rs;
-// a test there parses this file and checks the two agree.
-//
-// One source serves both precisions: for f64 runs the host substitutes f64 for f32 in
-// the next line, and only there.
-alias real = f32;
+// a test there parses this file and checks the two agree. The vehicle's constants and
+// forces come first, from vehicle.wgsl, which also selects the precision.
 
 // The workgroup size, set by the host through pipeline-overridable constants.
 override WORKGROUP_SIZE: u32 = 64u;
@@ -27,12 +24,6 @@ override RECORD: bool = true;
 override MONODROMY: bool = false;
 override LYAPUNOV: bool = false;
 
-// Per-vehicle constants, VEHICLE_STRIDE reals each, per unit wheel mass (KernelConstants
-// in src/model/dynamics.rs): -m/M, m, ks/m, bs/m, es/m, kt/m, bt/m, et/m, runaway limit
-// on |x|, limit on |v| (largest finite real), W/m (the wheel load over m), the clamp on
-// the tyre force over m (W/m with unilateral contact, the largest finite real otherwise,
-// which leaves every finite force as it is).
-const VEHICLE_STRIDE: u32 = 12u;
 // Per-member reals: -phi0 (m), -phi0 w (m/s), h, h/2, h/6 (s).
 const MEMBER_REAL_STRIDE: u32 = 5u;
 // Per-member u32: vehicle index, steps per period N, offset of its forcing table.
@@ -89,43 +80,6 @@ struct Dispatch {
 // TANGENT_STRIDE reals per member where the run carries tangents (else a placeholder).
 @group(0) @binding(8) var<storage, read_write> tangent: array<real>;
 
-struct Vehicle {
-    body_ratio: real,
-    m_wheel: real,
-    k_s: real,
-    b_s: real,
-    e_s: real,
-    k_t: real,
-    b_t: real,
-    e_t: real,
-    limit: real,
-    v_limit: real,
-    wheel_load: real,
-    tyre_clamp: real,
-}
-
-// Body acceleration, wheel acceleration, travel, tyre force over m and tyre deflection
-// at state y with the ground input given as -phi0, sin, -phi0 w, cos (and the tyre force
-// over m before its clamp): the forces of src/model/dynamics.rs in the factored form of
-// KernelConstants, the same operations as the CPU backend (src/backend/cpu/kernel.rs,
-// accel).
-struct Forces {
-    a1: real,
-    a2: real,
-    travel: real,
-    tyre: real,
-    deflection: real,
-    free: real,
-}
-
-fn forces(c: Vehicle, y: vec4<real>, neg_phi0: real, s: real, neg_pw: real, co: real) -> Forces {
-    let d = y.x - y.z;
-    let fs = fma(d, fma(c.e_s, d * d, c.k_s), c.b_s * (y.y - y.w));
-    let e = fma(neg_phi0, s, y.z);
-    let free = fma(e, fma(c.e_t, e * e, c.k_t), c.b_t * fma(neg_pw, co, y.w));
-    let ft = min(free, c.tyre_clamp);
-    return Forces(fs * c.body_ratio, fs - ft, d, ft, e, free);
-}
 
 fn rate(y: vec4<real>, f: Forces) -> vec4<real> {
     return vec4<real>(y.y, f.a1, y.w, f.a2);

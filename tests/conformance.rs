@@ -23,7 +23,11 @@
 //!   contact give the smooth model's results bit for bit; members in the wheel-hop band
 //!   at the paper's amplitude, airborne part of each period, agree with the reference
 //!   (state, extremes, airborne samples; tangents with the piecewise Jacobian), and their
-//!   monodromy obeys Liouville with the tyre damping counted only while in contact.
+//!   monodromy obeys Liouville with the tyre damping counted only while in contact;
+//! - roads: the road kernels' ride metrics against the reference road integrator on
+//!   random roads (smooth contact, and unilateral with the wheel airborne), divergence on
+//!   bumps flagged at the reference's step without touching the other members, and each
+//!   member's outcome independent of the members run beside it.
 //!
 //! An instance whose engine this machine lacks (an instruction set, an adapter, f64 on the
 //! adapter) skips with the reason printed, unless `QCAR_REQUIRE_GPU` demands the GPU.
@@ -39,9 +43,15 @@ use qcar::analysis::floquet::multipliers;
 use qcar::analysis::{Extrema, PeriodOptions, detect_period};
 use qcar::backend::cpu::Simd;
 use qcar::backend::{Backend, CpuBackend, GpuOptions, NoProgress, ReferenceBackend};
+use qcar::ensemble::road::{ROAD_COLUMN_MULTIPLE, RoadGroup, RoadPlan, RoadRun};
 use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig, StepRule, Tangents};
+use qcar::integrate::road::{RoadGrid, road_step};
 use qcar::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
+use qcar::model::road::{DEFAULT_SPACING, RoadColumns, RoadTable};
 use qcar::model::{Coefficients, Contact, Excitation, N_OBSERVABLES, State, VehicleParams, linear};
+use qcar::studies::road::{
+    METRIC_COLUMNS, RoadSource, RoadSpec, RunLength, metric_values, prepare_road,
+};
 
 // ---------------------------------------------------------------------------------------
 // The engines.
@@ -1234,6 +1244,240 @@ fn tangents_obey_liouville_with_lift_off(backend: &dyn Backend, precision: Preci
     }
 }
 
+// ---------------------------------------------------------------------------------------
+// Roads (physics.md, "Road input", "Ride comfort"): the road kernels against the
+// reference road integrator.
+
+/// A road study's plan: class `class` roads (`realizations` of them) at `speeds`, 200 m
+/// recorded after a 2 s transient.
+fn iso_road_plan(
+    vehicle: VehicleParams,
+    gd0: f64,
+    realizations: usize,
+    speeds: &[f64],
+    precision: Precision,
+) -> RoadPlan {
+    let spec = RoadSpec {
+        vehicle,
+        source: RoadSource::Iso {
+            gd0,
+            class: None,
+            seed: 7,
+            realizations,
+            harmonics: 512,
+        },
+        speeds: speeds.to_vec(),
+        length: RunLength::Distance(200.0),
+        transient_s: Some(2.0),
+        ..RoadSpec::default()
+    };
+    prepare_road(&spec, precision).unwrap().plan
+}
+
+/// Half-sine bumps of the given heights (m, 2 m long, 2 m after the start) crossed at
+/// `speeds` for 6 s by the softening vehicle (`e_s = -1e6 N/m^3`): the small ones stay
+/// bounded, the large ones escape.
+fn bump_road_plan(heights: &[f64], speeds: &[f64], precision: Precision) -> RoadPlan {
+    let vehicle = VehicleParams {
+        e_s: -1e6,
+        ..VehicleParams::default()
+    };
+    let spacing = DEFAULT_SPACING;
+    let f_fast = linear::fastest_mode_hz(&vehicle).unwrap();
+    let groups: Vec<RoadGroup> = speeds
+        .iter()
+        .map(|&v| {
+            let grid = RoadGrid::new(v, spacing, road_step(f_fast, v, 1.0));
+            let record_steps = (6.0 / grid.step).round() as u64;
+            RoadGroup {
+                grid,
+                transient_steps: 0,
+                record_steps,
+            }
+        })
+        .collect();
+    let samples = groups
+        .iter()
+        .map(|g| g.grid.samples_read(0, g.total_steps()))
+        .max()
+        .unwrap();
+    let tables: Vec<RoadTable> = heights
+        .iter()
+        .map(|&h| RoadTable::bump(h, 2.0, 2.0, samples as f64 * spacing, spacing).unwrap())
+        .collect();
+    let roads = RoadColumns::new(&tables, samples, ROAD_COLUMN_MULTIPLE).unwrap();
+    RoadPlan::new(&vehicle, roads, groups, precision).unwrap()
+}
+
+/// Each member's metrics against the reference's: every metric but the contact-loss
+/// fraction to `relative` of the reference's value, that fraction within `samples`
+/// samples of the window; returns the worst relative error and the most samples apart.
+fn compare_road(
+    plan: &RoadPlan,
+    reference: &RoadRun,
+    got: &RoadRun,
+    relative: f64,
+    samples: f64,
+) -> (f64, f64) {
+    let (mut worst, mut apart) = (0.0f64, 0.0f64);
+    for (i, (r, g)) in reference.outcomes.iter().zip(&got.outcomes).enumerate() {
+        assert_eq!(r.status, g.status, "{}: member {i}", got.backend);
+        if r.status != MemberStatus::Ok {
+            continue;
+        }
+        let window = plan.groups[plan.members[i].group].record_steps as f64;
+        let (a, b) = (metric_values(&r.metrics), metric_values(&g.metrics));
+        for k in 0..7 {
+            let e = (a[k] - b[k]).abs() / a[k].abs().max(1e-300);
+            assert!(
+                e <= relative,
+                "{}: member {i} {}: {} vs the reference's {} ({e:e})",
+                got.backend,
+                METRIC_COLUMNS[k],
+                b[k],
+                a[k]
+            );
+            worst = worst.max(e);
+        }
+        let off = (a[7] - b[7]).abs() * window;
+        assert!(
+            off <= samples,
+            "{}: member {i}: contact lost in {} samples, the reference {}",
+            got.backend,
+            b[7] * window,
+            a[7] * window
+        );
+        apart = apart.max(off);
+    }
+    (worst, apart)
+}
+
+/// Class C roads with smooth contact (5 roads: a partial vector everywhere) and class F
+/// roads at 25 m/s with unilateral contact (the wheel airborne 2-10 % of the time): every
+/// metric agrees with the reference road integrator, f64 to 1e-11 relative, f32 to 2e-4;
+/// the airborne samples within 2 (f64) or 40 (f32) of some 10^5.
+fn road_agrees_with_the_reference(backend: &dyn Backend, precision: Precision) {
+    let (relative, samples) = match precision {
+        Precision::F64 => (1e-11, 2.0),
+        Precision::F32 => (2e-4, 40.0),
+    };
+    let plans = [
+        iso_road_plan(
+            VehicleParams::default(),
+            256e-6,
+            5,
+            &[7.0, 18.0, 33.0],
+            precision,
+        ),
+        iso_road_plan(
+            unilateral(VehicleParams::default()),
+            16384e-6,
+            3,
+            &[12.0, 25.0],
+            precision,
+        ),
+    ];
+    for plan in &plans {
+        let reference = ReferenceBackend::new(None)
+            .run_road(plan, &NoProgress)
+            .unwrap();
+        let got = backend.run_road(plan, &NoProgress).unwrap();
+        assert_eq!(got.outcomes.len(), plan.members.len());
+        let (worst, apart) = compare_road(plan, &reference, &got, relative, samples);
+        eprintln!(
+            "{}: road metrics within {worst:e} of the reference, contact samples within {apart}",
+            got.backend
+        );
+    }
+    let airborne = ReferenceBackend::new(None)
+        .run_road(&plans[1], &NoProgress)
+        .unwrap()
+        .outcomes
+        .iter()
+        .map(|o| o.metrics.contact_lost_fraction)
+        .fold(0.0, f64::max);
+    assert!(
+        airborne > 0.02,
+        "the rough road lifts the wheel ({airborne})"
+    );
+}
+
+/// The softening vehicle over bumps: the members that escape are flagged at the
+/// reference's step (f64) or within 1 % of it (f32), with NaN metrics, and the others are
+/// finite and agree with the reference.
+fn road_flags_divergence_like_the_reference(backend: &dyn Backend, precision: Precision) {
+    let plan = bump_road_plan(
+        &[0.02, 0.3, 0.01, 0.5, 0.015],
+        &[5.0, 10.0, 20.0],
+        precision,
+    );
+    let reference = ReferenceBackend::new(None)
+        .run_road(&plan, &NoProgress)
+        .unwrap();
+    let got = backend.run_road(&plan, &NoProgress).unwrap();
+    let mut diverged = 0;
+    for (i, (r, g)) in reference.outcomes.iter().zip(&got.outcomes).enumerate() {
+        let big = [0.3, 0.5].contains(&[0.02, 0.3, 0.01, 0.5, 0.015][plan.members[i].road]);
+        match (r.status, g.status) {
+            (MemberStatus::Diverged { period: a }, MemberStatus::Diverged { period: b }) => {
+                assert!(big, "{}: member {i} escaped on a small bump", got.backend);
+                diverged += 1;
+                let allowed = if precision == Precision::F64 {
+                    0
+                } else {
+                    a / 100
+                };
+                assert!(
+                    a.abs_diff(b) <= allowed,
+                    "{}: member {i} at step {b}, the reference {a}",
+                    got.backend
+                );
+                assert!(metric_values(&g.metrics).iter().all(|v| v.is_nan()));
+            }
+            (MemberStatus::Ok, MemberStatus::Ok) => {
+                assert!(metric_values(&g.metrics).iter().all(|v| v.is_finite()));
+            }
+            (a, b) => panic!("{}: member {i} {b:?}, the reference {a:?}", got.backend),
+        }
+    }
+    assert_eq!(diverged, 6, "the two large bumps at every speed");
+    let (relative, samples) = match precision {
+        Precision::F64 => (1e-11, 2.0),
+        Precision::F32 => (2e-4, 40.0),
+    };
+    compare_road(&plan, &reference, &got, relative, samples);
+}
+
+/// A subset of a road plan's members, in reverse order, gives each member's outcome bit
+/// for bit as in the whole plan: members are independent of their neighbours in blocks,
+/// workgroups and batches.
+fn road_independent_of_member_order(backend: &dyn Backend, precision: Precision) {
+    let plan = iso_road_plan(
+        VehicleParams::default(),
+        1024e-6,
+        19,
+        &[9.0, 21.0],
+        precision,
+    );
+    let whole = backend.run_road(&plan, &NoProgress).unwrap();
+    let mut part = plan.clone();
+    part.members = plan.members.iter().rev().step_by(3).copied().collect();
+    let got = backend.run_road(&part, &NoProgress).unwrap();
+    let picked: Vec<usize> = (0..plan.members.len()).rev().step_by(3).collect();
+    for (k, &i) in picked.iter().enumerate() {
+        let (a, b) = (
+            metric_values(&whole.outcomes[i].metrics),
+            metric_values(&got.outcomes[k].metrics),
+        );
+        assert_eq!(
+            a.map(f64::to_bits),
+            b.map(f64::to_bits),
+            "{}: member {i} alone differs",
+            got.backend
+        );
+    }
+}
+
 /// One test of the suite for the instance's engine (skipped where it is missing).
 macro_rules! case {
     ($test:ident, $precision:expr) => {
@@ -1267,6 +1511,7 @@ macro_rules! conformance {
             case!(tangents_span_the_last_k_periods, $precision);
             case!(unilateral_equals_smooth_in_contact, $precision);
             case!(tangents_obey_liouville_with_lift_off, $precision);
+            case!(road_independent_of_member_order, $precision);
         }
     };
     ($name:ident, $precision:expr, $make:expr) => {
@@ -1291,6 +1536,9 @@ macro_rules! conformance {
             case!(unilateral_equals_smooth_in_contact, $precision);
             case!(unilateral_agrees_with_the_reference, $precision);
             case!(tangents_obey_liouville_with_lift_off, $precision);
+            case!(road_agrees_with_the_reference, $precision);
+            case!(road_flags_divergence_like_the_reference, $precision);
+            case!(road_independent_of_member_order, $precision);
         }
     };
 }

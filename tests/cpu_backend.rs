@@ -100,6 +100,16 @@ impl Backend for Slowed {
         std::thread::sleep(self.sleep);
         Ok(r)
     }
+
+    fn run_road(
+        &self,
+        plan: &qcar::ensemble::road::RoadPlan,
+        progress: &dyn Progress,
+    ) -> qcar::Result<qcar::ensemble::road::RoadRun> {
+        let r = self.inner.run_road(plan, progress)?;
+        std::thread::sleep(self.sleep);
+        Ok(r)
+    }
 }
 
 /// `auto` picks between a hardware GPU and the CPU backend by a calibration run; here

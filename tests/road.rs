@@ -6,10 +6,11 @@
 //! run's length; and the Wk filter's states, the dynamic load coefficient and the peaks
 //! are consistent with them.
 
-use qcar::integrate::road::{RoadMember, road_step};
+use qcar::integrate::road::{RoadGrid, RoadMember, road_step};
 use qcar::model::comfort::wk;
 use qcar::model::road::{
-    DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadTable, class_gd0, linear_response_rms,
+    DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadColumns, RoadTable, class_gd0,
+    linear_response_rms,
 };
 use qcar::model::{Coefficients, VehicleParams, linear};
 
@@ -80,16 +81,19 @@ fn averaging_bound(road: &Realisation, speed: f64, seconds: f64) -> ([f64; 4], [
 fn rms_error(road: &Realisation, table: &RoadTable, speed: f64, distance: f64) -> [f64; 4] {
     let p = linear_vehicle();
     let f_fast = linear::fastest_mode_hz(&p).unwrap();
-    let step = road_step(f_fast, speed, N_MAX);
+    let grid = RoadGrid::new(speed, table.spacing, road_step(f_fast, speed, N_MAX));
+    let step = grid.step;
     let transient = (30.0 / step).ceil() as u64;
     let record = (distance / speed / step).ceil() as u64;
+    let samples = grid.samples_read(0, transient + record);
+    let roads = RoadColumns::new(std::slice::from_ref(table), samples, 16).unwrap();
     let member = RoadMember {
         coeffs: Coefficients::from(&p),
         runaway_limit: p.runaway_limit(),
-        table,
-        speed,
-        start: 0.0,
-        step,
+        roads: &roads,
+        road: 0,
+        grid: &grid,
+        start: 0,
         transient_steps: transient,
         record_steps: record,
     };
@@ -200,15 +204,18 @@ fn a_bump_matches_a_direct_dop853_integration() {
         };
         let coeffs = Coefficients::from(&p);
         let f_fast = linear::fastest_mode_hz(&p).unwrap();
-        let step = road_step(f_fast, speed, 1.0 / length);
+        let grid = RoadGrid::new(speed, table.spacing, road_step(f_fast, speed, 1.0 / length));
+        let step = grid.step;
         let steps = ((total - 1.0) / speed / step).floor() as u64;
+        let samples = grid.samples_read(0, steps);
+        let roads = RoadColumns::new(std::slice::from_ref(&table), samples, 16).unwrap();
         let member = RoadMember {
             coeffs,
             runaway_limit: p.runaway_limit(),
-            table: &table,
-            speed,
-            start: 0.0,
-            step,
+            roads: &roads,
+            road: 0,
+            grid: &grid,
+            start: 0,
             transient_steps: 0,
             record_steps: steps,
         };

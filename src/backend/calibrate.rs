@@ -5,8 +5,11 @@
 use std::time::Instant;
 
 use super::{Backend, NoProgress};
+use crate::ensemble::road::{ROAD_COLUMN_MULTIPLE, RoadGroup, RoadPlan};
 use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule};
 use crate::error::Result;
+use crate::integrate::road::RoadGrid;
+use crate::model::road::{DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadColumns, RoadTable};
 use crate::model::{Excitation, VehicleParams};
 
 /// The benchmark workload: `members` members from rest, forced with `amplitude` (m) at
@@ -45,6 +48,61 @@ pub fn measure(
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
         let r = backend.run(&ens, config, &NoProgress)?;
+        times.push(t.elapsed().as_secs_f64());
+        std::hint::black_box(r);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+/// Roads of the road benchmark: its members are these roads at `members / roads` speeds.
+pub const BENCH_ROADS: usize = 256;
+
+/// The road benchmark workload: `members` members of `steps` RK4 steps each, the case
+/// study on class C roads (64 harmonics; the kernel's cost does not depend on them) at
+/// speeds spread over 10..30 m/s, every step recorded.
+pub fn road_workload(members: usize, steps: u64, precision: Precision) -> Result<RoadPlan> {
+    let roads = members.clamp(1, BENCH_ROADS);
+    let speeds = members.div_ceil(roads);
+    let max_step = 1e-3;
+    let groups: Vec<RoadGroup> = (0..speeds)
+        .map(|s| {
+            let speed = 10.0 + 20.0 * s as f64 / speeds.max(2).saturating_sub(1) as f64;
+            RoadGroup {
+                grid: RoadGrid::new(speed, DEFAULT_SPACING, max_step),
+                transient_steps: 0,
+                record_steps: steps.max(1),
+            }
+        })
+        .collect();
+    let samples = groups
+        .iter()
+        .map(|g| g.grid.samples_read(0, g.total_steps()))
+        .max()
+        .unwrap_or(2);
+    let length = samples as f64 * DEFAULT_SPACING;
+    let tables = (0..roads as u64)
+        .map(|r| {
+            let road = Realisation::new(256e-6, N_MIN, N_MAX, 64, 1, r)?;
+            RoadTable::from_realisation(&road, length, DEFAULT_SPACING)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let columns = RoadColumns::new(&tables, samples, ROAD_COLUMN_MULTIPLE)?;
+    let mut plan = RoadPlan::new(&VehicleParams::default(), columns, groups, precision)?;
+    plan.members.truncate(members);
+    Ok(plan)
+}
+
+/// Median wall time (s) of `repeat` runs of `backend` on `plan`, after one untimed
+/// warm-up run.
+pub fn measure_road(backend: &dyn Backend, plan: &RoadPlan, repeat: usize) -> Result<f64> {
+    let mut warm = plan.clone();
+    warm.members.truncate(64);
+    backend.run_road(&warm, &NoProgress)?;
+    let mut times = Vec::with_capacity(repeat);
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        let r = backend.run_road(plan, &NoProgress)?;
         times.push(t.elapsed().as_secs_f64());
         std::hint::black_box(r);
     }

@@ -18,6 +18,7 @@ pub use reference::ReferenceBackend;
 
 use std::sync::{Arc, OnceLock};
 
+use crate::ensemble::road::{RoadPlan, RoadRun};
 use crate::ensemble::{Capabilities, Ensemble, EnsembleResult, Plan, Precision, RunConfig};
 use crate::error::{QcarError, Result};
 
@@ -90,6 +91,10 @@ pub trait Backend {
 
     /// Integrates every member of `plan`.
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult>;
+
+    /// Runs a road ensemble (`qcar road`): one outcome per member, in plan order.
+    /// `progress` counts member-steps.
+    fn run_road(&self, plan: &RoadPlan, progress: &dyn Progress) -> Result<RoadRun>;
 
     /// The most device memory the last run held, bytes, where the engine can measure it
     /// (a GPU whose graphics API reports its allocations); `None` otherwise.

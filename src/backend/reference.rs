@@ -10,10 +10,12 @@ use rayon::prelude::*;
 
 use super::{Backend, Pool, Progress};
 use crate::analysis::Extrema;
+use crate::ensemble::road::{RoadOutcome, RoadPlan, RoadRun};
 use crate::ensemble::{
     Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, TangentResults, Tangents,
 };
 use crate::error::Result;
+use crate::integrate::road::RoadMember;
 use crate::integrate::tangent::IDENTITY;
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus, Rk4Member};
 use crate::model::{Matrix, State};
@@ -152,6 +154,37 @@ impl Backend for ReferenceBackend {
             adapter: None,
             tangents: true,
         }
+    }
+
+    fn run_road(&self, plan: &RoadPlan, progress: &dyn Progress) -> Result<RoadRun> {
+        let precision = plan.precision_on(&self.capabilities())?;
+        let work = || -> Result<Vec<RoadOutcome>> {
+            plan.members
+                .par_iter()
+                .map(|m| {
+                    crate::error::check_interrupt()?;
+                    let g = &plan.groups[m.group];
+                    let member = RoadMember {
+                        coeffs: plan.vehicle.coefficients,
+                        runaway_limit: plan.vehicle.runaway_limit,
+                        roads: &plan.roads,
+                        road: m.road,
+                        grid: &g.grid,
+                        start: plan.start,
+                        transient_steps: g.transient_steps,
+                        record_steps: g.record_steps,
+                    };
+                    let (status, metrics) = member.run();
+                    progress.add(g.total_steps());
+                    Ok(RoadOutcome { status, metrics })
+                })
+                .collect()
+        };
+        Ok(RoadRun {
+            outcomes: self.pool.install(work)??,
+            backend: self.describe(),
+            precision,
+        })
     }
 
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {

@@ -74,6 +74,9 @@ pub enum BenchKernel {
     Floquet,
     /// With a Lyapunov vector through every period (`ensemble --lyapunov`).
     Lyapunov,
+    /// The road kernel (`qcar road`): class C roads at 10..30 m/s, the Wk filter and
+    /// the ride metrics; as many steps per member as the harmonic rows.
+    Road,
 }
 
 impl BenchKernel {
@@ -82,6 +85,7 @@ impl BenchKernel {
             BenchKernel::Plain => "plain",
             BenchKernel::Floquet => "floquet",
             BenchKernel::Lyapunov => "lyapunov",
+            BenchKernel::Road => "road",
         }
     }
 
@@ -138,7 +142,7 @@ pub struct BenchArgs {
         value_enum,
         value_name = "K,K,...",
         value_delimiter = ',',
-        default_value = "plain,floquet,lyapunov"
+        default_value = "plain,floquet,lyapunov,road"
     )]
     pub kernels: Vec<BenchKernel>,
     /// Also write the table as CSV (`-`: standard output).
@@ -237,7 +241,13 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
                 tangents: kernel.tangents(),
             };
             for &m in &args.members {
-                let seconds = measure(backend, m, &config, args.repeat)?;
+                let seconds = if kernel == BenchKernel::Road {
+                    let steps = n as u64 * args.periods;
+                    let plan = crate::backend::calibrate::road_workload(m, steps, precision)?;
+                    crate::backend::calibrate::measure_road(backend, &plan, args.repeat)?
+                } else {
+                    measure(backend, m, &config, args.repeat)?
+                };
                 // The last timed run was of these members.
                 if let Some(bytes) = backend.peak_device_bytes() {
                     measured_gpu.push((precision, kernel, bytes, m));

@@ -4,17 +4,16 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::engine::{StudyBar, provenance};
+use super::engine::{Bar, EngineArgs, provenance};
 use super::flags::with_flags;
 use super::study::{PlotArgs, prefix_of};
 use super::{Console, VehicleArgs};
-use crate::ensemble::Precision;
 use crate::error::{QcarError, Result};
 use crate::model::comfort::comfort_words;
 use crate::model::road::{DEFAULT_SPACING, class_gd0};
 use crate::output::prefixed;
 use crate::output::road::{RoadFiles, read_profile, write_road};
-use crate::studies::road::{RoadSource, RoadSpec, RunLength, run_road};
+use crate::studies::road::{RoadSource, RoadSpec, RunLength, prepare_road, run_road};
 
 /// Arguments of `qcar road`.
 #[derive(Debug, Args)]
@@ -71,6 +70,8 @@ pub struct RoadArgs {
     pub plot: PlotArgs,
     #[command(flatten)]
     pub vehicle: VehicleArgs,
+    #[command(flatten)]
+    pub engine: EngineArgs,
 }
 
 const FLAGS: [(&str, &str); 11] = [
@@ -192,15 +193,17 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
             crate::error::bytes(tables)
         ),
     )?;
-    out.note(format!(
-        "road: {members} members on the f64 reference road integrator (all cores)"
-    ));
-    let bar = StudyBar::new(out, members as u64);
+    args.engine.validate()?;
+    let precision = args.engine.precision();
+    let prepared = with_flags(&FLAGS, || prepare_road(&spec, precision))?;
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
+    let bar = Bar::new(out, prepared.plan.member_steps());
     let start = std::time::Instant::now();
-    let result = with_flags(&FLAGS, || run_road(&spec, &bar))?;
+    let result = with_flags(&FLAGS, || run_road(&spec, &prepared, backend, &bar))?;
     bar.finish();
     let seed = matches!(spec.source, RoadSource::Iso { .. }).then_some(args.seed);
-    let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), seed);
+    let meta = provenance(Some(&spec.vehicle), Some(backend), Some(precision), seed);
     write_road(&files, &result, &meta)?;
     let diverged: usize = result.summary.iter().map(|s| s.diverged).sum();
     super::flag_members(diverged as u64, 0);

@@ -10,6 +10,7 @@
 mod axis;
 mod plan;
 mod result;
+pub mod road;
 
 pub use axis::{MAX_AXIS_POINTS, axis, check_axis_count, frequency_grid};
 pub use plan::{Capabilities, Plan, VehicleConstants};

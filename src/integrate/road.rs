@@ -1,6 +1,7 @@
 //! The reference integrator of a vehicle on a road (physics.md, "Road input" and "Ride
-//! comfort"): classical RK4 in time with the ground read from a [`RoadTable`] at each
-//! stage (`phi = z(x0 + v t)`, `phid = v z'(x0 + v t)`), the ISO 2631-1 `Wk` filter
+//! comfort"): classical RK4 in time with the ground read from a [`RoadColumns`] (the road tables side by side) at each
+//! stage (`phi = z(x0 + v t)`, `phid = v z'(x0 + v t)`, on the whole-step-per-sample grid of
+//! [`RoadGrid`]), the ISO 2631-1 `Wk` filter
 //! integrated as eight extra states through the same stages (its input, the body
 //! acceleration, changes within a step, so an exact discretisation with a held input would
 //! be less accurate, not more), and the ride and road-holding metrics collected at every
@@ -8,7 +9,7 @@
 
 use super::MemberStatus;
 use crate::model::comfort::{Biquad, wk_rate, wk_sections};
-use crate::model::road::RoadTable;
+use crate::model::road::RoadColumns;
 use crate::model::{Coefficients, State, is_runaway};
 
 /// RK4 steps per period of the vehicle's fastest mode (as for harmonic input).
@@ -16,15 +17,104 @@ pub const STEPS_PER_FAST_PERIOD: f64 = 60.0;
 /// RK4 steps per period of the road's highest temporal frequency `v n_max`.
 pub const STEPS_PER_ROAD_PERIOD: f64 = 20.0;
 
-/// The step (s) for a vehicle whose fastest mode is `f_fast` Hz at `speed` m/s on a road
-/// whose content reaches `n_max` cycles/m: the finer of 60 steps a fast-mode period and
-/// 20 a period of `v n_max`, and never above 1 ms (well within RK4's stability for the
-/// `Wk` filter's 100 Hz low-pass, `h < 4.3 ms`).
+/// The largest step (s) for a vehicle whose fastest mode is `f_fast` Hz at `speed` m/s on
+/// a road whose content reaches `n_max` cycles/m: the finer of 60 steps a fast-mode
+/// period and 20 a period of `v n_max`, and never above 1 ms (well within RK4's stability
+/// for the `Wk` filter's 100 Hz low-pass, `h < 4.3 ms`). [`RoadGrid`] refines it to a
+/// whole number of steps per road sample.
 pub fn road_step(f_fast: f64, speed: f64, n_max: f64) -> f64 {
     let rate = (STEPS_PER_FAST_PERIOD * f_fast)
         .max(STEPS_PER_ROAD_PERIOD * speed * n_max)
         .max(1000.0);
     1.0 / rate
+}
+
+/// The most RK4 steps per road sample (a speed of 1 mm/s at 1 ms steps and 5 cm spacing
+/// needs 50 000).
+pub const MAX_STEPS_PER_SAMPLE: u32 = 1 << 20;
+
+/// The time grid of the members at one speed: `p` whole RK4 steps per road sample, so
+/// every RK4 stage (start, middle, end of a step: half-step `H = 2 j + 0, 1, 2`) falls on
+/// sample `H div 2p` at the fraction `(H mod 2p) / 2p` exactly, the same on every engine
+/// and in any precision (a position `v t` in f32 would be off by centimetres after a few
+/// kilometres). The Hermite weights of the `2p` fractions are computed here once, in f64,
+/// with the speed folded in: entry `k` holds the weights of `(z_j, dx z'_j, z_j+1,
+/// dx z'_j+1)` for the height and then for the ground velocity `v dz/dx`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadGrid {
+    /// Speed, m/s.
+    pub speed: f64,
+    /// RK4 steps per road sample, `p`.
+    pub steps_per_sample: u32,
+    /// The step `dx / (v p)`, s.
+    pub step: f64,
+    /// Per half-step fraction `k = 0..2p`: four height weights, four velocity weights.
+    pub weights: Vec<[f64; 8]>,
+}
+
+impl RoadGrid {
+    /// The grid at `speed` m/s on samples `spacing` m apart with steps of at most
+    /// `max_step` s.
+    pub fn new(speed: f64, spacing: f64, max_step: f64) -> Self {
+        let p = (spacing / (speed * max_step))
+            .ceil()
+            .clamp(1.0, MAX_STEPS_PER_SAMPLE as f64) as u32;
+        let weights = (0..2 * p)
+            .map(|k| {
+                let (wz, wd) = crate::model::road::hermite_basis(k as f64 / (2 * p) as f64);
+                let per_second = speed / spacing;
+                [
+                    wz[0],
+                    wz[1],
+                    wz[2],
+                    wz[3],
+                    wd[0] * per_second,
+                    wd[1] * per_second,
+                    wd[2] * per_second,
+                    wd[3] * per_second,
+                ]
+            })
+            .collect();
+        RoadGrid {
+            speed,
+            steps_per_sample: p,
+            step: spacing / (speed * p as f64),
+            weights,
+        }
+    }
+
+    /// The sample and the weights' entry of half-step `half` (`2 j` starts step `j`).
+    #[inline(always)]
+    pub fn locate(&self, half: u64) -> (usize, usize) {
+        let per = 2 * self.steps_per_sample as u64;
+        ((half / per) as usize, (half % per) as usize)
+    }
+
+    /// Samples a run of `steps` steps from sample `start` reads (the last one's end and
+    /// the sample after it).
+    pub fn samples_read(&self, start: usize, steps: u64) -> usize {
+        start + self.locate(2 * steps).0 + 2
+    }
+}
+
+/// Ground displacement (m) and velocity (m/s) of road `r` at half-step `half` of `grid`,
+/// from sample `start`: the weights of [`RoadGrid`] applied to two samples.
+#[inline(always)]
+pub fn ground(
+    roads: &RoadColumns,
+    r: usize,
+    grid: &RoadGrid,
+    start: usize,
+    half: u64,
+) -> (f64, f64) {
+    let (j, k) = grid.locate(half);
+    let w = &grid.weights[k];
+    let (z0, s0) = roads.sample(r, start + j);
+    let (z1, s1) = roads.sample(r, start + j + 1);
+    (
+        w[0] * z0 + w[1] * s0 + w[2] * z1 + w[3] * s1,
+        w[4] * z0 + w[5] * s0 + w[6] * z1 + w[7] * s1,
+    )
 }
 
 /// One member on a road.
@@ -34,14 +124,14 @@ pub struct RoadMember<'a> {
     pub coeffs: Coefficients,
     /// |x1| or |x2| beyond this counts as divergence, m.
     pub runaway_limit: f64,
-    /// The road.
-    pub table: &'a RoadTable,
-    /// Speed `v`, m/s.
-    pub speed: f64,
-    /// Where on the road the run starts, m.
-    pub start: f64,
-    /// The RK4 step, s.
-    pub step: f64,
+    /// The roads.
+    pub roads: &'a RoadColumns,
+    /// Which road.
+    pub road: usize,
+    /// The time grid of its speed.
+    pub grid: &'a RoadGrid,
+    /// The sample the run starts at.
+    pub start: usize,
     /// Steps skipped before the metrics are collected (the transient).
     pub transient_steps: u64,
     /// Steps of the recorded window.
@@ -84,6 +174,26 @@ impl RideMetrics {
             contact_lost_fraction: f64::NAN,
         }
     }
+
+    /// The metrics of a recorded window of `samples` samples from its sums of squares of
+    /// body acceleration, weighted acceleration, tyre force (N) and travel, its peaks of
+    /// |body acceleration| and |travel| (in that order), and its samples with `F_t > W`
+    /// (`wheel_load_n` = W, N). Every engine finishes with this.
+    pub fn from_sums(sums: [f64; 6], lost: u64, samples: u64, wheel_load_n: f64) -> Self {
+        let [acc2, acc_peak, aw2, ft2, travel2, travel_peak] = sums;
+        let n = samples.max(1) as f64;
+        let tyre_force_rms = (ft2 / n).sqrt();
+        RideMetrics {
+            body_acc_rms_m_s2: (acc2 / n).sqrt(),
+            body_acc_peak_m_s2: acc_peak,
+            a_w_m_s2: (aw2 / n).sqrt(),
+            tyre_force_rms_n: tyre_force_rms,
+            dlc: tyre_force_rms / wheel_load_n,
+            travel_rms_m: (travel2 / n).sqrt(),
+            travel_peak_m: travel_peak,
+            contact_lost_fraction: lost as f64 / n,
+        }
+    }
 }
 
 /// The vehicle's and the filter's states together.
@@ -103,18 +213,16 @@ struct Sums {
 }
 
 impl RoadMember<'_> {
-    /// Ground displacement (m) and velocity (m/s) at time `t` s.
+    /// The rate of the full state at half-step `half`, the forces there and the
+    /// weighted acceleration.
     #[inline(always)]
-    fn ground(&self, t: f64) -> (f64, f64) {
-        let (z, slope) = self.table.at(self.start + self.speed * t);
-        (z, self.speed * slope)
-    }
-
-    /// The rate of the full state at `t`, the forces there and the weighted
-    /// acceleration.
-    #[inline(always)]
-    fn rate(&self, sections: &[Biquad; 4], y: &Full, t: f64) -> (Full, crate::model::Forces, f64) {
-        let (phi, phid) = self.ground(t);
+    fn rate(
+        &self,
+        sections: &[Biquad; 4],
+        y: &Full,
+        half: u64,
+    ) -> (Full, crate::model::Forces, f64) {
+        let (phi, phid) = ground(self.roads, self.road, self.grid, self.start, half);
         let v: State = [y[0], y[1], y[2], y[3]];
         let f = self.coeffs.forces(&v, phi, phid);
         let q: [f64; 8] = std::array::from_fn(|k| y[4 + k]);
@@ -131,16 +239,15 @@ impl RoadMember<'_> {
     /// having no forcing period).
     pub fn run(&self) -> (MemberStatus, RideMetrics) {
         let sections = wk_sections();
-        let h = self.step;
-        let z0 = self.table.at(self.start).0;
+        let h = self.grid.step;
+        let z0 = self.roads.sample(self.road, self.start).0;
         let mut y: Full = [0.0; 12];
         y[0] = z0;
         y[2] = z0;
         let mut sums = Sums::default();
         let total = self.transient_steps + self.record_steps;
         for i in 0..total {
-            let t = i as f64 * h;
-            let (k1, f, weighted) = self.rate(&sections, &y, t);
+            let (k1, f, weighted) = self.rate(&sections, &y, 2 * i);
             if i >= self.transient_steps {
                 sums.acc2 += f.body_acc * f.body_acc;
                 sums.acc_peak = sums.acc_peak.max(f.body_acc.abs());
@@ -152,9 +259,9 @@ impl RoadMember<'_> {
                 sums.samples += 1;
             }
             let along = |c: f64, k: &Full| -> Full { std::array::from_fn(|j| y[j] + c * k[j]) };
-            let (k2, _, _) = self.rate(&sections, &along(0.5 * h, &k1), t + 0.5 * h);
-            let (k3, _, _) = self.rate(&sections, &along(0.5 * h, &k2), t + 0.5 * h);
-            let (k4, _, _) = self.rate(&sections, &along(h, &k3), t + h);
+            let (k2, _, _) = self.rate(&sections, &along(0.5 * h, &k1), 2 * i + 1);
+            let (k3, _, _) = self.rate(&sections, &along(0.5 * h, &k2), 2 * i + 1);
+            let (k4, _, _) = self.rate(&sections, &along(h, &k3), 2 * i + 2);
             let next: Full = std::array::from_fn(|j| {
                 y[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             });
@@ -165,20 +272,21 @@ impl RoadMember<'_> {
             }
             y = next;
         }
-        let n = sums.samples.max(1) as f64;
-        let tyre_force_rms = (sums.ft2 / n).sqrt();
         (
             MemberStatus::Ok,
-            RideMetrics {
-                body_acc_rms_m_s2: (sums.acc2 / n).sqrt(),
-                body_acc_peak_m_s2: sums.acc_peak,
-                a_w_m_s2: (sums.aw2 / n).sqrt(),
-                tyre_force_rms_n: tyre_force_rms,
-                dlc: tyre_force_rms / self.coeffs.wheel_load,
-                travel_rms_m: (sums.travel2 / n).sqrt(),
-                travel_peak_m: sums.travel_peak,
-                contact_lost_fraction: sums.lost as f64 / n,
-            },
+            RideMetrics::from_sums(
+                [
+                    sums.acc2,
+                    sums.acc_peak,
+                    sums.aw2,
+                    sums.ft2,
+                    sums.travel2,
+                    sums.travel_peak,
+                ],
+                sums.lost,
+                sums.samples,
+                self.coeffs.wheel_load,
+            ),
         )
     }
 }

@@ -6,16 +6,22 @@
 //! metrics are collected over its recorded window, and summarised per speed by the mean
 //! and a 95 % interval over the realisations.
 //!
-//! The members run on the f64 reference road integrator (`integrate::road`), all cores.
+//! The members run on any engine: the f64 reference road integrator (`integrate::road`),
+//! the CPU SIMD road kernel or the WGSL road kernel, all reading the same road tables
+//! side by side ([`RoadColumns`]) on the same time grids ([`RoadGrid`]).
 
 use rayon::prelude::*;
 
-use super::StudyProgress;
+use crate::backend::{Backend, Progress};
+use crate::ensemble::Precision;
+use crate::ensemble::road::{ROAD_COLUMN_MULTIPLE, RoadGroup, RoadPlan};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
-use crate::integrate::road::{RideMetrics, RoadMember, road_step};
-use crate::model::road::{DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadTable, mean_square};
-use crate::model::{Coefficients, VehicleParams, linear};
+use crate::integrate::road::{RideMetrics, RoadGrid, road_step};
+use crate::model::road::{
+    DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadColumns, RoadTable, mean_square,
+};
+use crate::model::{VehicleParams, linear};
 
 /// Where the road comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -269,11 +275,14 @@ impl RoadSpec {
         Ok(())
     }
 
-    /// Bytes the road tables take (f64), before they are built.
+    /// Bytes the road tables take (f64, side by side in columns padded to a multiple of
+    /// 16), before they are built; while they are built, the tables of each realisation
+    /// exist once more.
     pub fn table_bytes(&self) -> Result<u64> {
         let longest = self.longest_run()?;
-        let samples = (longest / self.spacing).ceil() as u64 + 2;
-        Ok(16 * samples * self.realizations() as u64)
+        let samples = (longest / self.spacing).ceil() as u64 + 3;
+        let columns = self.realizations().div_ceil(ROAD_COLUMN_MULTIPLE) * ROAD_COLUMN_MULTIPLE;
+        Ok(16 * samples * columns as u64)
     }
 
     /// The road tables, one per realisation.
@@ -422,50 +431,93 @@ pub struct RoadResult {
     pub transient_s: f64,
     /// Bytes of the road tables.
     pub table_bytes: u64,
+    /// The engine that ran it, in words.
+    pub backend: String,
+    /// The precision it ran in.
+    pub precision: Precision,
     /// For ISO roads: the RMS height of the realisations' spectrum over the band, m
     /// (`sqrt` of the integral of `Gd`).
     pub road_rms_m: Option<f64>,
 }
 
-/// Runs the study.
-pub fn run_road(spec: &RoadSpec, progress: &dyn StudyProgress) -> Result<RoadResult> {
+/// A road study ready to run: its plan for the engines and what the report needs.
+#[derive(Debug, Clone)]
+pub struct PreparedRoad {
+    /// The plan every engine runs.
+    pub plan: RoadPlan,
+    /// The transient skipped, s.
+    pub transient_s: f64,
+    /// Bytes of the road tables (f64, side by side).
+    pub table_bytes: u64,
+}
+
+/// Checks the spec, builds the roads and the time grids (nothing runs yet).
+pub fn prepare_road(spec: &RoadSpec, precision: Precision) -> Result<PreparedRoad> {
     spec.validate()?;
     let transient = spec.transient()?;
     let tables = spec.tables()?;
-    let table_bytes = tables.iter().map(|t| t.bytes()).sum();
     let f_fast = linear::fastest_mode_hz(&spec.vehicle)?;
-    let coeffs = Coefficients::from(&spec.vehicle);
-    let limit = spec.vehicle.runaway_limit();
     let n_max = spec.n_max();
-    let jobs: Vec<(usize, f64)> = (0..spec.realizations())
-        .flat_map(|r| spec.speeds.iter().map(move |&v| (r, v)))
-        .collect();
-    let members: Vec<RoadMemberResult> = jobs
-        .par_iter()
-        .map(|&(r, speed)| -> Result<RoadMemberResult> {
-            crate::error::check_interrupt()?;
-            let step = road_step(f_fast, speed, n_max);
-            let member = RoadMember {
-                coeffs,
-                runaway_limit: limit,
-                table: &tables[r],
-                speed,
-                start: 0.0,
-                step,
-                transient_steps: (transient / step).round() as u64,
-                record_steps: (spec.record_seconds(speed) / step).round().max(1.0) as u64,
-            };
-            let (status, metrics) = member.run();
-            progress.settled(1);
-            Ok(RoadMemberResult {
-                realization: r,
-                speed,
-                status,
-                metrics,
-                step_s: step,
-            })
+    let groups: Vec<RoadGroup> = spec
+        .speeds
+        .iter()
+        .map(|&speed| {
+            let grid = RoadGrid::new(speed, spec.spacing, road_step(f_fast, speed, n_max));
+            let h = grid.step;
+            RoadGroup {
+                transient_steps: (transient / h).round() as u64,
+                record_steps: (spec.record_seconds(speed) / h).round().max(1.0) as u64,
+                grid,
+            }
         })
-        .collect::<Result<_>>()?;
+        .collect();
+    let samples = groups
+        .iter()
+        .map(|g| g.grid.samples_read(0, g.total_steps()))
+        .max()
+        .unwrap_or(2);
+    let roads = RoadColumns::new(&tables, samples, ROAD_COLUMN_MULTIPLE)?;
+    drop(tables);
+    let table_bytes = roads.bytes();
+    Ok(PreparedRoad {
+        plan: RoadPlan::new(&spec.vehicle, roads, groups, precision)?,
+        transient_s: transient,
+        table_bytes,
+    })
+}
+
+/// Runs the study on `backend` (`progress` counts member-steps).
+pub fn run_road(
+    spec: &RoadSpec,
+    prepared: &PreparedRoad,
+    backend: &dyn Backend,
+    progress: &dyn Progress,
+) -> Result<RoadResult> {
+    let plan = &prepared.plan;
+    let run = backend.run_road(plan, progress)?;
+    if run.outcomes.len() != plan.members.len() {
+        return Err(QcarError::Internal(format!(
+            "{} returned {} road outcomes for {} members",
+            run.backend,
+            run.outcomes.len(),
+            plan.members.len()
+        )));
+    }
+    let members: Vec<RoadMemberResult> = plan
+        .members
+        .iter()
+        .zip(&run.outcomes)
+        .map(|(m, o)| {
+            let g = &plan.groups[m.group];
+            RoadMemberResult {
+                realization: m.road,
+                speed: g.grid.speed,
+                status: o.status,
+                metrics: o.metrics,
+                step_s: g.grid.step,
+            }
+        })
+        .collect();
     let summary = spec
         .speeds
         .iter()
@@ -504,8 +556,10 @@ pub fn run_road(spec: &RoadSpec, progress: &dyn StudyProgress) -> Result<RoadRes
     Ok(RoadResult {
         members,
         summary,
-        transient_s: transient,
-        table_bytes,
+        transient_s: prepared.transient_s,
+        table_bytes: prepared.table_bytes,
+        backend: run.backend,
+        precision: run.precision,
         road_rms_m: match spec.source {
             RoadSource::Iso { gd0, .. } => Some(mean_square(gd0, N_MIN, N_MAX).sqrt()),
             _ => None,

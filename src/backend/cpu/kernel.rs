@@ -134,27 +134,56 @@ struct Extremes<V> {
 
 /// Constants as vectors, made once per block.
 #[derive(Clone, Copy)]
-struct Splat<V> {
-    body_ratio: V,
-    m_wheel: V,
-    ks: V,
-    bs: V,
-    es: V,
-    kt: V,
-    bt: V,
-    et: V,
-    wheel_load: V,
-    tyre_clamp: V,
-    unilateral: bool,
+pub(super) struct Splat<V> {
+    pub(super) body_ratio: V,
+    pub(super) m_wheel: V,
+    pub(super) ks: V,
+    pub(super) bs: V,
+    pub(super) es: V,
+    pub(super) kt: V,
+    pub(super) bt: V,
+    pub(super) et: V,
+    pub(super) wheel_load: V,
+    pub(super) tyre_clamp: V,
+    pub(super) unilateral: bool,
     /// 3 e_s/m and 3 e_t/m: the cubic terms' share of the tangent stiffnesses.
-    es3: V,
-    et3: V,
-    limit: V,
-    max: V,
-    zero: V,
-    one: V,
-    two: V,
-    eight: V,
+    pub(super) es3: V,
+    pub(super) et3: V,
+    pub(super) limit: V,
+    pub(super) max: V,
+    pub(super) zero: V,
+    pub(super) one: V,
+    pub(super) two: V,
+    pub(super) eight: V,
+}
+
+impl<V: Vector> Splat<V> {
+    /// The vehicle's constants as vectors.
+    #[inline(always)]
+    pub(super) fn new(c: &Vehicle<V::Scalar>) -> Self {
+        let (zero, one) = (V::Scalar::ZERO, V::Scalar::ONE);
+        Splat {
+            body_ratio: V::splat(c.body_ratio),
+            m_wheel: V::splat(c.m_wheel),
+            ks: V::splat(c.k_s),
+            bs: V::splat(c.b_s),
+            es: V::splat(c.e_s),
+            kt: V::splat(c.k_t),
+            bt: V::splat(c.b_t),
+            et: V::splat(c.e_t),
+            wheel_load: V::splat(c.wheel_load),
+            tyre_clamp: V::splat(c.tyre_clamp),
+            unilateral: c.unilateral,
+            es3: V::splat(V::Scalar::of(3.0) * c.e_s),
+            et3: V::splat(V::Scalar::of(3.0) * c.e_t),
+            limit: V::splat(c.limit),
+            max: V::splat(V::Scalar::MAX),
+            zero: V::splat(zero),
+            one: V::splat(one),
+            two: V::splat(one + one),
+            eight: V::splat(V::Scalar::of(8.0)),
+        }
+    }
 }
 
 /// The forcing of one step as vectors: sin and cos at its start, middle and end.
@@ -179,7 +208,7 @@ struct StepForcing<V> {
 /// leaves every finite force as it is).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn accel<V: Vector>(
+pub(super) fn accel<V: Vector>(
     k: &Splat<V>,
     (x1, v1, x2, v2): (V, V, V, V),
     neg_phi0: V,
@@ -550,28 +579,7 @@ pub(super) fn run_block<V: Vector>(
         lost: V::splat(zero),
     };
     let mut extremes = vec![start; vectors];
-    let c = b.vehicle;
-    let k = Splat {
-        body_ratio: V::splat(c.body_ratio),
-        m_wheel: V::splat(c.m_wheel),
-        ks: V::splat(c.k_s),
-        bs: V::splat(c.b_s),
-        es: V::splat(c.e_s),
-        kt: V::splat(c.k_t),
-        bt: V::splat(c.b_t),
-        et: V::splat(c.e_t),
-        wheel_load: V::splat(c.wheel_load),
-        tyre_clamp: V::splat(c.tyre_clamp),
-        unilateral: c.unilateral,
-        es3: V::splat(V::Scalar::of(3.0) * c.e_s),
-        et3: V::splat(V::Scalar::of(3.0) * c.e_t),
-        limit: V::splat(c.limit),
-        max: V::splat(V::Scalar::MAX),
-        zero: V::splat(zero),
-        one: V::splat(one),
-        two: V::splat(one + one),
-        eight: V::splat(V::Scalar::of(8.0)),
-    };
+    let k = Splat::new(&b.vehicle);
     for j in 0..m {
         strobe[j * slots] = b.y0[j];
     }

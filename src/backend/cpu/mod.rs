@@ -10,6 +10,7 @@
 //! against the reference.
 
 mod kernel;
+mod road;
 // Private: its x86 vector types are sound only inside the kernels `dispatch` runs
 // under `#[target_feature]` after detecting the features.
 mod simd;
@@ -20,8 +21,10 @@ use std::fmt;
 use rayon::prelude::*;
 
 use self::kernel::{Block, Table, TangentOut, Vehicle, Window};
+use self::road::RoadBlock;
 use self::simd::{Portable, Vector};
 use super::{Backend, Pool, Progress};
+use crate::ensemble::road::{RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants};
 use crate::ensemble::{
     Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, TangentResults,
 };
@@ -249,6 +252,49 @@ fn reordered<T: Copy>(v: &[T], position: &[usize]) -> Vec<T> {
     }
 }
 
+/// A vehicle's kernel constants in the kernel's precision.
+fn kernel_vehicle<T: Real>(v: &crate::ensemble::VehicleConstants) -> Vehicle<T> {
+    let c = &v.kernel;
+    let of = T::of;
+    Vehicle {
+        body_ratio: of(c.body_ratio),
+        m_wheel: of(c.m_wheel),
+        k_s: of(c.k_s),
+        b_s: of(c.b_s),
+        e_s: of(c.e_s),
+        k_t: of(c.k_t),
+        b_t: of(c.b_t),
+        e_t: of(c.e_t),
+        wheel_load: of(c.wheel_load),
+        tyre_clamp: if c.unilateral {
+            of(c.wheel_load)
+        } else {
+            T::MAX
+        },
+        unilateral: c.unilateral,
+        limit: of(v.runaway_limit),
+    }
+}
+
+/// A road block kernel.
+type RoadKernel<T> = fn(&RoadBlock<'_, T>, &mut [RoadOutcome]);
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+fn road_avx512<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut [RoadOutcome]) {
+    road::run_road_block::<V>(b, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn road_avx2<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut [RoadOutcome]) {
+    road::run_road_block::<V>(b, out)
+}
+
+fn road_portable<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut [RoadOutcome]) {
+    road::run_road_block::<V>(b, out)
+}
+
 /// The block of `chunk` (members sharing `n` and a vehicle) in `lanes` lanes; padding
 /// lanes repeat the first member. The constants come from the plan.
 fn make_block<T: Real>(
@@ -319,32 +365,8 @@ impl CpuBackend {
             .iter()
             .map(|t| (t.steps_per_period(), Table::new(t)))
             .collect();
-        let vehicles: Vec<Vehicle<V::Scalar>> = plan
-            .vehicles()
-            .iter()
-            .map(|v| {
-                let c = &v.kernel;
-                let of = V::Scalar::of;
-                Vehicle {
-                    body_ratio: of(c.body_ratio),
-                    m_wheel: of(c.m_wheel),
-                    k_s: of(c.k_s),
-                    b_s: of(c.b_s),
-                    e_s: of(c.e_s),
-                    k_t: of(c.k_t),
-                    b_t: of(c.b_t),
-                    e_t: of(c.e_t),
-                    wheel_load: of(c.wheel_load),
-                    tyre_clamp: if c.unilateral {
-                        of(c.wheel_load)
-                    } else {
-                        V::Scalar::MAX
-                    },
-                    unilateral: c.unilateral,
-                    limit: of(v.runaway_limit),
-                }
-            })
-            .collect();
+        let vehicles: Vec<Vehicle<V::Scalar>> =
+            plan.vehicles().iter().map(kernel_vehicle).collect();
         let work = || -> EnsembleResult {
             // Outcomes and points in block order, written in place by the blocks.
             let blank = MemberOutcome {
@@ -431,8 +453,152 @@ impl CpuBackend {
         Ok(result)
     }
 
-    /// Picks the vectors and kernel for the instruction set and precision.
-    fn dispatch(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
+    /// Runs a road plan with vectors `V` and the road kernel made for them: blocks of up
+    /// to [`BLOCK`] consecutive roads at one speed, spread over the worker threads.
+    fn run_road_vectors<V: Vector>(
+        &self,
+        plan: &RoadPlan,
+        precision: Precision,
+        progress: &dyn Progress,
+        kernel: RoadKernel<V::Scalar>,
+    ) -> Result<RoadRun> {
+        let width = V::WIDTH;
+        let roads = &plan.roads;
+        let of = V::Scalar::of;
+        let work = || -> Vec<(Vec<usize>, Vec<RoadOutcome>)> {
+            let heights: Vec<V::Scalar> = roads.heights.par_iter().map(|&v| of(v)).collect();
+            let slopes: Vec<V::Scalar> = roads.scaled_slopes.par_iter().map(|&v| of(v)).collect();
+            let weights: Vec<Vec<[V::Scalar; 8]>> = plan
+                .groups
+                .iter()
+                .map(|g| g.grid.weights.iter().map(|w| w.map(of)).collect())
+                .collect();
+            let filter = wk_kernel_constants().map(of);
+            let vehicle = kernel_vehicle::<V::Scalar>(&plan.vehicle);
+            // Members ordered by (speed group, road), cut into blocks of consecutive roads.
+            let mut order: Vec<usize> = (0..plan.members.len()).collect();
+            order.sort_by_key(|&i| (plan.members[i].group, plan.members[i].road));
+            let mut jobs: Vec<&[usize]> = Vec::new();
+            let mut rest = &order[..];
+            while let Some(&first) = rest.first() {
+                let m0 = plan.members[first];
+                let len = rest
+                    .iter()
+                    .enumerate()
+                    .take(BLOCK)
+                    .take_while(|&(j, &i)| {
+                        let m = plan.members[i];
+                        m.group == m0.group && m.road == m0.road + j
+                    })
+                    .count();
+                let (block, tail) = rest.split_at(len);
+                jobs.push(block);
+                rest = tail;
+            }
+            jobs.into_par_iter()
+                .map(|indices| {
+                    let m0 = plan.members[indices[0]];
+                    let group = &plan.groups[m0.group];
+                    let members = indices.len();
+                    let h = group.grid.step;
+                    let block = RoadBlock {
+                        heights: &heights,
+                        slopes: &slopes,
+                        columns: roads.columns,
+                        first_road: m0.road,
+                        members,
+                        lanes: members.div_ceil(width) * width,
+                        weights: &weights[m0.group],
+                        steps_per_sample: group.grid.steps_per_sample as u64,
+                        start: plan.start,
+                        h: of(h),
+                        hh: of(0.5 * h),
+                        h6: of(h / 6.0),
+                        transient_steps: group.transient_steps,
+                        record_steps: group.record_steps,
+                        vehicle,
+                        filter,
+                        wheel_load_n: plan.vehicle.coefficients.wheel_load,
+                    };
+                    let blank = RoadOutcome {
+                        status: MemberStatus::Ok,
+                        metrics: crate::integrate::road::RideMetrics::nan(),
+                    };
+                    let mut out = vec![blank; members];
+                    if !crate::error::interrupted() {
+                        kernel(&block, &mut out);
+                        progress.add(group.total_steps() * members as u64);
+                    }
+                    (indices.to_vec(), out)
+                })
+                .collect()
+        };
+        let blocks = self.pool.install(work)?;
+        crate::error::check_interrupt()?;
+        let blank = RoadOutcome {
+            status: MemberStatus::Ok,
+            metrics: crate::integrate::road::RideMetrics::nan(),
+        };
+        let mut outcomes = vec![blank; plan.members.len()];
+        for (indices, out) in blocks {
+            for (&i, o) in indices.iter().zip(out) {
+                outcomes[i] = o;
+            }
+        }
+        Ok(RoadRun {
+            outcomes,
+            backend: self.describe(),
+            precision,
+        })
+    }
+
+    /// Picks the vectors and road kernel for the instruction set and precision.
+    fn dispatch_road(&self, plan: &RoadPlan, progress: &dyn Progress) -> Result<RoadRun> {
+        let simd = self.checked_simd()?;
+        let precision = plan.precision_on(&self.capabilities())?;
+        let (e, c, p) = (plan, precision, progress);
+        match (simd, precision) {
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx512, Precision::F64) => {
+                type V = simd::Avx512F64;
+                // SAFETY: AVX-512F, AVX2 and FMA were detected (checked_simd).
+                self.run_road_vectors::<V>(e, c, p, |b, o| unsafe { road_avx512::<V>(b, o) })
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx512, Precision::F32) => {
+                type V = simd::Avx512F32;
+                // SAFETY: as above.
+                self.run_road_vectors::<V>(e, c, p, |b, o| unsafe { road_avx512::<V>(b, o) })
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx2, Precision::F64) => {
+                type V = simd::Avx2F64;
+                // SAFETY: AVX2 and FMA were detected.
+                self.run_road_vectors::<V>(e, c, p, |b, o| unsafe { road_avx2::<V>(b, o) })
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx2, Precision::F32) => {
+                type V = simd::Avx2F32;
+                // SAFETY: as above.
+                self.run_road_vectors::<V>(e, c, p, |b, o| unsafe { road_avx2::<V>(b, o) })
+            }
+            (_, Precision::F64) => self.run_road_vectors::<Portable<f64, 4>>(
+                e,
+                c,
+                p,
+                road_portable::<Portable<f64, 4>>,
+            ),
+            (_, Precision::F32) => self.run_road_vectors::<Portable<f32, 8>>(
+                e,
+                c,
+                p,
+                road_portable::<Portable<f32, 8>>,
+            ),
+        }
+    }
+
+    /// The instruction set, or an error when this machine lacks it.
+    fn checked_simd(&self) -> Result<Simd> {
         let simd = self.simd();
         if !simd.is_supported() {
             return Err(QcarError::UnsupportedSimd {
@@ -444,6 +610,12 @@ impl CpuBackend {
                     .join(", "),
             });
         }
+        Ok(simd)
+    }
+
+    /// Picks the vectors and kernel for the instruction set and precision.
+    fn dispatch(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
+        let simd = self.checked_simd()?;
         let precision = plan.precision_on(&self.capabilities())?;
         let (e, c, p) = (plan, precision, progress);
         match (simd, precision) {
@@ -508,5 +680,9 @@ impl Backend for CpuBackend {
 
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
         self.dispatch(plan, progress)
+    }
+
+    fn run_road(&self, plan: &RoadPlan, progress: &dyn Progress) -> Result<RoadRun> {
+        self.dispatch_road(plan, progress)
     }
 }

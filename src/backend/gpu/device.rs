@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use wgpu::util::DeviceExt;
 
-use super::layout::{BINDINGS, DispatchParams, kernel_source};
+use super::layout::{BINDINGS, DispatchParams, ROAD_KERNEL_SOURCE, kernel_source, with_precision};
 use crate::ensemble::{Precision, Tangents};
 use crate::error::{QcarError, Result};
 
@@ -29,6 +29,7 @@ pub(super) struct Device {
     lost: Arc<Mutex<Option<String>>>,
     /// Compiled kernels by (precision, with the recorded-window code).
     pipelines: Mutex<Vec<(PipelineKey, Arc<Pipeline>)>>,
+    road_pipelines: Mutex<Vec<(Precision, Arc<Pipeline>)>>,
     workgroup_size: u32,
 }
 
@@ -81,6 +82,7 @@ impl Device {
             shader_f64,
             lost,
             pipelines: Mutex::new(Vec::new()),
+            road_pipelines: Mutex::new(Vec::new()),
             workgroup_size,
         })
     }
@@ -137,39 +139,59 @@ impl Device {
         if let Some((_, p)) = cache.iter().find(|(q, _)| *q == key) {
             return Ok(Arc::clone(p));
         }
-        let source = kernel_source(precision);
-        let p = self.scoped("compiling the ensemble kernel", || {
+        let constants = [
+            ("WORKGROUP_SIZE", self.workgroup_size as f64),
+            ("RECORD", if record { 1.0 } else { 0.0 }),
+            ("MONODROMY", if tangents.monodromy { 1.0 } else { 0.0 }),
+            ("LYAPUNOV", if tangents.lyapunov { 1.0 } else { 0.0 }),
+        ];
+        let p = self.compile("ensemble", &kernel_source(precision), &constants)?;
+        let p = Arc::new(p);
+        cache.push((key, Arc::clone(&p)));
+        Ok(p)
+    }
+
+    /// The road kernel for `precision` (compiled once per device and precision).
+    pub fn road_pipeline(&self, precision: Precision) -> Result<Arc<Pipeline>> {
+        let mut cache = self
+            .road_pipelines
+            .lock()
+            .map_err(|_| QcarError::Internal("the GPU pipeline cache is poisoned".into()))?;
+        if let Some((_, p)) = cache.iter().find(|(q, _)| *q == precision) {
+            return Ok(Arc::clone(p));
+        }
+        let source = with_precision(ROAD_KERNEL_SOURCE, precision);
+        let constants = [("WORKGROUP_SIZE", self.workgroup_size as f64)];
+        let p = Arc::new(self.compile("road", &source, &constants)?);
+        cache.push((precision, Arc::clone(&p)));
+        Ok(p)
+    }
+
+    /// Compiles `source`'s `main` with the overridable `constants`.
+    fn compile(&self, label: &str, source: &str, constants: &[(&str, f64)]) -> Result<Pipeline> {
+        self.scoped(&format!("compiling the {label} kernel"), || {
             let module = self
                 .device
                 .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("ensemble.wgsl"),
+                    label: Some(label),
                     source: wgpu::ShaderSource::Wgsl(source.into()),
                 });
-            let constants = [
-                ("WORKGROUP_SIZE", self.workgroup_size as f64),
-                ("RECORD", if record { 1.0 } else { 0.0 }),
-                ("MONODROMY", if tangents.monodromy { 1.0 } else { 0.0 }),
-                ("LYAPUNOV", if tangents.lyapunov { 1.0 } else { 0.0 }),
-            ];
             let pipeline = self
                 .device
                 .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some("ensemble"),
+                    label: Some(label),
                     layout: None,
                     module: &module,
                     entry_point: Some("main"),
                     compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &constants,
+                        constants,
                         zero_initialize_workgroup_memory: false,
                     },
                     cache: None,
                 });
             let layout = pipeline.get_bind_group_layout(0);
             Pipeline { pipeline, layout }
-        })?;
-        let p = Arc::new(p);
-        cache.push((key, Arc::clone(&p)));
-        Ok(p)
+        })
     }
 
     /// A storage buffer of `len` bytes whose contents `fill` writes, in `scratch` (reused
@@ -208,24 +230,46 @@ impl Device {
         buffers: &[&wgpu::Buffer; BINDINGS.len() - 1],
         groups: u32,
     ) -> Result<wgpu::SubmissionIndex> {
-        self.scoped("dispatching the ensemble kernel", || {
+        let indices: Vec<u32> = BINDINGS.iter().map(|b| b.index).collect();
+        self.dispatch_bytes(
+            "ensemble",
+            pipeline,
+            bytemuck::bytes_of(params),
+            buffers,
+            &indices,
+            groups,
+        )
+    }
+
+    /// Binds `uniform` at `indices[0]` and `buffers` at the rest, and submits `groups`
+    /// workgroups of `pipeline`.
+    pub fn dispatch_bytes(
+        &self,
+        label: &str,
+        pipeline: &Pipeline,
+        uniform: &[u8],
+        buffers: &[&wgpu::Buffer],
+        indices: &[u32],
+        groups: u32,
+    ) -> Result<wgpu::SubmissionIndex> {
+        self.scoped(&format!("dispatching the {label} kernel"), || {
             let uniform = self
                 .device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                     label: Some("dispatch"),
-                    contents: bytemuck::bytes_of(params),
+                    contents: uniform,
                     usage: wgpu::BufferUsages::UNIFORM,
                 });
             let entries: Vec<wgpu::BindGroupEntry> = std::iter::once(&uniform)
                 .chain(buffers.iter().copied())
-                .zip(&BINDINGS)
-                .map(|(buf, b)| wgpu::BindGroupEntry {
-                    binding: b.index,
+                .zip(indices)
+                .map(|(buf, &index)| wgpu::BindGroupEntry {
+                    binding: index,
                     resource: buf.as_entire_binding(),
                 })
                 .collect();
             let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("ensemble"),
+                label: Some(label),
                 layout: &pipeline.layout,
                 entries: &entries,
             });
@@ -234,7 +278,7 @@ impl Device {
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("ensemble"),
+                    label: Some(label),
                     timestamp_writes: None,
                 });
                 pass.set_pipeline(&pipeline.pipeline);

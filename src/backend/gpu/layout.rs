@@ -16,18 +16,34 @@ use crate::ensemble::{Precision, VehicleConstants};
 use crate::integrate::{ForcingTable, MemberConstants, MemberStatus};
 use crate::model::{Matrix, N_OBSERVABLES, State};
 
-/// The kernel source, f32 as written.
-pub const KERNEL_SOURCE: &str = include_str!("../../../shaders/ensemble.wgsl");
+/// The ensemble kernel's source, f32 as written: the vehicle (its constants, its forces
+/// and the precision line) and the kernel.
+pub const KERNEL_SOURCE: &str = concat!(
+    include_str!("../../../shaders/vehicle.wgsl"),
+    include_str!("../../../shaders/ensemble.wgsl")
+);
 
-/// The one line of [`KERNEL_SOURCE`] that selects the precision.
+/// The road kernel's source, f32 as written: the same vehicle and the road kernel.
+pub const ROAD_KERNEL_SOURCE: &str = concat!(
+    include_str!("../../../shaders/vehicle.wgsl"),
+    include_str!("../../../shaders/road.wgsl")
+);
+
+/// The one line of [`KERNEL_SOURCE`] (and [`ROAD_KERNEL_SOURCE`]) that selects the
+/// precision.
 pub const PRECISION_LINE_F32: &str = "alias real = f32;";
 
-/// The kernel for `precision`: the source with its precision line substituted.
-pub fn kernel_source(precision: Precision) -> String {
+/// `source` for `precision`: its precision line substituted.
+pub fn with_precision(source: &str, precision: Precision) -> String {
     match precision {
-        Precision::F32 => KERNEL_SOURCE.to_string(),
-        Precision::F64 => KERNEL_SOURCE.replacen(PRECISION_LINE_F32, "alias real = f64;", 1),
+        Precision::F32 => source.to_string(),
+        Precision::F64 => source.replacen(PRECISION_LINE_F32, "alias real = f64;", 1),
     }
+}
+
+/// The ensemble kernel for `precision`.
+pub fn kernel_source(precision: Precision) -> String {
+    with_precision(KERNEL_SOURCE, precision)
 }
 
 /// Reals per vehicle record: -m/M, m, ks/m, bs/m, es/m, kt/m, bt/m, et/m, the runaway

@@ -13,6 +13,7 @@ pub mod adapters;
 pub mod batch;
 mod device;
 pub mod layout;
+pub mod road;
 
 use std::collections::VecDeque;
 use std::sync::Mutex;
@@ -176,6 +177,14 @@ impl Backend for GpuBackend {
     /// API does not report it (GL, Metal).
     fn peak_device_bytes(&self) -> Option<u64> {
         self.peak_bytes.lock().ok().and_then(|p| *p)
+    }
+
+    fn run_road(
+        &self,
+        plan: &crate::ensemble::road::RoadPlan,
+        progress: &dyn Progress,
+    ) -> Result<crate::ensemble::road::RoadRun> {
+        self.run_road_plan(plan, progress)
     }
 
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {

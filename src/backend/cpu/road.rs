@@ -1,0 +1,357 @@
+//! The CPU road kernel: one block of lanes on consecutive roads at one speed, written
+//! once over the [`Vector`] trait and instantiated per instruction set by
+//! `super::run_road`.
+//!
+//! Step for step it is the reference road integrator (src/integrate/road.rs) and
+//! shaders/road.wgsl: classical RK4 on the vehicle's four states and the `Wk` filter's
+//! eight, the ground at each stage from two samples of the road table with the
+//! [`RoadGrid`](crate::integrate::road::RoadGrid)'s Hermite weights (the lanes of a block
+//! share the speed, so they share the sample and the weights: one broadcast per stage,
+//! and the roads side by side make each vector's samples one load), the forces of
+//! [`accel`], and the metrics summed at each step's start over the recorded window:
+//! partial sums over [`ROAD_SUM_CHUNK`] steps in the kernel's precision, their totals in
+//! f64.
+
+use super::Real;
+use super::kernel::{Splat, Vehicle, accel};
+use super::simd::Vector;
+use crate::ensemble::road::{ROAD_SUM_CHUNK, RoadOutcome};
+use crate::integrate::MemberStatus;
+use crate::integrate::road::RideMetrics;
+
+/// One block: lanes on roads `first_road..` at one speed.
+pub(super) struct RoadBlock<'a, T> {
+    /// Heights, m, and slopes times the spacing, m, sample-major, `columns` wide.
+    pub heights: &'a [T],
+    pub slopes: &'a [T],
+    pub columns: usize,
+    /// The first lane's road (the block's lanes are on consecutive roads).
+    pub first_road: usize,
+    /// Members (real lanes).
+    pub members: usize,
+    /// Lanes, a multiple of the vector width (`first_road + lanes <= columns`).
+    pub lanes: usize,
+    /// Hermite weights per half-step fraction (height, then ground velocity).
+    pub weights: &'a [[T; 8]],
+    /// RK4 steps per road sample.
+    pub steps_per_sample: u64,
+    /// The sample the run starts at.
+    pub start: usize,
+    /// h, h/2, h/6, s.
+    pub h: T,
+    pub hh: T,
+    pub h6: T,
+    /// Steps before recording, and recorded.
+    pub transient_steps: u64,
+    pub record_steps: u64,
+    pub vehicle: Vehicle<T>,
+    /// `Wk` per section: a0, a1, b0 - a0 b2, b1 - a1 b2, b2.
+    pub filter: [T; 20],
+    /// W, N (the dynamic load coefficient's denominator).
+    pub wheel_load_n: f64,
+}
+
+/// The running state of one vector of lanes: the vehicle's, the filter's, whether the
+/// lane runs (1) or has diverged (0), and the ground where its next step starts.
+#[derive(Clone, Copy)]
+struct RoadLanes<V> {
+    y: [V; 4],
+    q: [V; 8],
+    alive: V,
+    /// The ground (displacement, velocity) at the start of the next step: the end of the
+    /// previous one, the same sample and weights, so it is computed once.
+    ground: (V, V),
+}
+
+/// Partial sums of one vector of lanes: squares of body acceleration, weighted
+/// acceleration, tyre force (N) and travel; peaks of |body acceleration| and |travel|;
+/// samples with `F_t > W`.
+#[derive(Clone, Copy)]
+struct Sums<V> {
+    acc2: V,
+    acc_peak: V,
+    aw2: V,
+    ft2: V,
+    travel2: V,
+    travel_peak: V,
+    lost: V,
+}
+
+/// The `Wk` filter's rate and output at filter state `q` and input `u` (the body
+/// acceleration), section after section: `q0' = q1`, `q1' = x - a0 q0 - a1 q1`, output
+/// `c0 q0 + c1 q1 + b2 x` feeding the next section.
+#[inline(always)]
+fn wk_rate<V: Vector>(f: &[[V; 5]; 4], q: &[V; 8], u: V) -> ([V; 8], V) {
+    let mut dq = [u; 8];
+    let mut x = u;
+    for (s, [neg_a0, neg_a1, c0, c1, b2]) in f.iter().enumerate() {
+        let (q0, q1) = (q[2 * s], q[2 * s + 1]);
+        dq[2 * s] = q1;
+        dq[2 * s + 1] = neg_a0.mul_add(q0, neg_a1.mul_add(q1, x));
+        x = c0.mul_add(q0, c1.mul_add(q1, *b2 * x));
+    }
+    (dq, x)
+}
+
+/// The ground's displacement and velocity for the vector of lanes at `i` (its first
+/// lane's index into the tables) with the stage's weights `w`.
+#[inline(always)]
+fn ground<V: Vector>(
+    heights: &[V::Scalar],
+    slopes: &[V::Scalar],
+    columns: usize,
+    i: usize,
+    w: &[V; 8],
+) -> (V, V) {
+    let (z0, s0) = (V::load(&heights[i..]), V::load(&slopes[i..]));
+    let j = i + columns;
+    let (z1, s1) = (V::load(&heights[j..]), V::load(&slopes[j..]));
+    (
+        w[3].mul_add(s1, w[2].mul_add(z1, w[1].mul_add(s0, w[0] * z0))),
+        w[7].mul_add(s1, w[6].mul_add(z1, w[5].mul_add(s0, w[4] * z0))),
+    )
+}
+
+/// The first lane's index into the tables and the weights (as vectors) of the ground at
+/// half-step `half` for a block.
+#[inline(always)]
+fn locate<V: Vector>(b: &RoadBlock<'_, V::Scalar>, half: u64) -> (usize, [V; 8]) {
+    let per = 2 * b.steps_per_sample;
+    let (sample, frac) = ((half / per) as usize, (half % per) as usize);
+    let w = &b.weights[frac];
+    let splats = [
+        V::splat(w[0]),
+        V::splat(w[1]),
+        V::splat(w[2]),
+        V::splat(w[3]),
+        V::splat(w[4]),
+        V::splat(w[5]),
+        V::splat(w[6]),
+        V::splat(w[7]),
+    ];
+    ((b.start + sample) * b.columns + b.first_road, splats)
+}
+
+/// One RK4 stage's rates: of the vehicle, of the filter, and the stage's travel, tyre
+/// force over m (used and free) and weighted acceleration.
+#[inline(always)]
+fn stage<V: Vector>(
+    k: &Splat<V>,
+    f: &[[V; 5]; 4],
+    neg_one: V,
+    y: &[V; 4],
+    q: &[V; 8],
+    (phi, phid): (V, V),
+) -> ([V; 4], [V; 8], [V; 4]) {
+    let (a1, a2, d, ft, _, free) = accel(k, (y[0], y[1], y[2], y[3]), neg_one, phi, neg_one, phid);
+    let (dq, weighted) = wk_rate(f, q, a1);
+    ([y[1], a1, y[3], a2], dq, [d, ft, free, weighted])
+}
+
+/// `y + c dy` and `q + c dq`.
+#[inline(always)]
+fn along<V: Vector>(c: V, y: &[V; 4], dy: &[V; 4], q: &[V; 8], dq: &[V; 8]) -> ([V; 4], [V; 8]) {
+    let (mut ny, mut nq) = (*y, *q);
+    for r in 0..4 {
+        ny[r] = c.mul_add(dy[r], y[r]);
+    }
+    for r in 0..8 {
+        nq[r] = c.mul_add(dq[r], q[r]);
+    }
+    (ny, nq)
+}
+
+/// Runs one block through every step and writes its members' outcomes to `out`.
+#[inline(always)]
+pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut [RoadOutcome]) {
+    let width = V::WIDTH;
+    let vectors = b.lanes / width;
+    let zero = V::Scalar::ZERO;
+    let one = V::Scalar::ONE;
+    let k = Splat::<V>::new(&b.vehicle);
+    let splat = V::splat;
+    let mut f = [[k.zero; 5]; 4];
+    for (s, section) in f.iter_mut().enumerate() {
+        let c = &b.filter[5 * s..5 * s + 5];
+        *section = [
+            splat(-c[0]),
+            splat(-c[1]),
+            splat(c[2]),
+            splat(c[3]),
+            splat(c[4]),
+        ];
+    }
+    let neg_one = splat(-one);
+    let (h, hh, h6) = (splat(b.h), splat(b.hh), splat(b.h6));
+    // At rest on the road's height at the start, the filter empty.
+    let mut lanes: Vec<RoadLanes<V>> = (0..vectors)
+        .map(|v| {
+            let g0 = locate::<V>(b, 0);
+            let i = g0.0 + v * width;
+            let z = V::load(&b.heights[i..]);
+            RoadLanes {
+                y: [z, k.zero, z, k.zero],
+                q: [k.zero; 8],
+                alive: k.one,
+                ground: ground::<V>(b.heights, b.slopes, b.columns, i, &g0.1),
+            }
+        })
+        .collect();
+    let blank = Sums {
+        acc2: k.zero,
+        acc_peak: k.zero,
+        aw2: k.zero,
+        ft2: k.zero,
+        travel2: k.zero,
+        travel_peak: k.zero,
+        lost: k.zero,
+    };
+    let mut sums = vec![blank; vectors];
+    let mut totals = vec![[0.0f64; 6]; b.lanes];
+    let mut lost = vec![0u64; b.lanes];
+    let mut diverged_at: Vec<Option<u64>> = vec![None; b.lanes];
+    let mut scratch = vec![zero; b.lanes];
+    let mut pair = vec![zero; 2 * width];
+    let total = b.transient_steps + b.record_steps;
+    let mut chunk_start = 0u64;
+    while chunk_start < total {
+        if crate::error::interrupted() {
+            return;
+        }
+        let chunk_end = (chunk_start + ROAD_SUM_CHUNK).min(total);
+        for i in chunk_start..chunk_end {
+            let record = i >= b.transient_steps;
+            let (gm, g1) = (locate::<V>(b, 2 * i + 1), locate::<V>(b, 2 * i + 2));
+            for (v, (s, x)) in lanes.iter_mut().zip(sums.iter_mut()).enumerate() {
+                let RoadLanes {
+                    y,
+                    q,
+                    alive,
+                    ground: ground_0,
+                } = *s;
+                let (hs, sl, cols) = (b.heights, b.slopes, b.columns);
+                let offset = v * width;
+                let (dy1, dq1, [d, ft, free, weighted]) = stage(&k, &f, neg_one, &y, &q, ground_0);
+                let (yb, qb) = along(hh, &y, &dy1, &q, &dq1);
+                let ground_m = ground::<V>(hs, sl, cols, gm.0 + offset, &gm.1);
+                let (dy2, dq2, _) = stage(&k, &f, neg_one, &yb, &qb, ground_m);
+                let (yc, qc) = along(hh, &y, &dy2, &q, &dq2);
+                let (dy3, dq3, _) = stage(&k, &f, neg_one, &yc, &qc, ground_m);
+                let (yd, qd) = along(h, &y, &dy3, &q, &dq3);
+                let ground_1 = ground::<V>(hs, sl, cols, g1.0 + offset, &g1.1);
+                let (dy4, dq4, _) = stage(&k, &f, neg_one, &yd, &qd, ground_1);
+                let two = k.two;
+                let (mut ny, mut nq) = (y, q);
+                for r in 0..4 {
+                    ny[r] = h6.mul_add(two.mul_add(dy2[r] + dy3[r], dy1[r]) + dy4[r], y[r]);
+                }
+                for r in 0..8 {
+                    nq[r] = h6.mul_add(two.mul_add(dq2[r] + dq3[r], dq1[r]) + dq4[r], q[r]);
+                }
+                let running = alive.gt(k.zero);
+                if record {
+                    // (A lane that has diverged sums its frozen state: its metrics are
+                    // NaN in the end, whatever the sums.)
+                    let acc = dy1[1];
+                    let force = ft * k.m_wheel;
+                    x.acc2 = acc.mul_add(acc, x.acc2);
+                    x.acc_peak = x.acc_peak.max(acc.abs());
+                    x.aw2 = weighted.mul_add(weighted, x.aw2);
+                    x.ft2 = force.mul_add(force, x.ft2);
+                    x.travel2 = d.mul_add(d, x.travel2);
+                    x.travel_peak = x.travel_peak.max(d.abs());
+                    x.lost = x.lost + V::select(free.gt(k.wheel_load), k.one, k.zero);
+                }
+                // Comparisons are false for NaN: a NaN state fails them too. The filter's
+                // sections are a cascade, each fed by the one before within the stage, so
+                // a non-finite state anywhere reaches the last section's in the same
+                // step: its two states stand for all eight.
+                let filter_size = nq[6].abs() + nq[7].abs();
+                let keep = ny[0].abs().le_and(k.limit, running);
+                let keep = ny[2].abs().le_and(k.limit, keep);
+                let keep = ny[1].abs().le_and(k.max, keep);
+                let keep = ny[3].abs().le_and(k.max, keep);
+                let keep = filter_size.le_and(k.max, keep);
+                if V::all(keep) {
+                    *s = RoadLanes {
+                        y: ny,
+                        q: nq,
+                        alive,
+                        ground: ground_1,
+                    };
+                } else {
+                    if !V::same(keep, running) {
+                        // Some lane stops at this step: note which.
+                        V::select(keep, k.one, k.zero).store(&mut pair[..width]);
+                        alive.store(&mut pair[width..]);
+                        for lane in 0..width {
+                            if pair[lane] == zero && pair[width + lane] > zero {
+                                diverged_at[v * width + lane].get_or_insert(i);
+                            }
+                        }
+                    }
+                    // Lanes that stop keep their last good state.
+                    for r in 0..4 {
+                        ny[r] = V::select(keep, ny[r], y[r]);
+                    }
+                    for r in 0..8 {
+                        nq[r] = V::select(keep, nq[r], q[r]);
+                    }
+                    *s = RoadLanes {
+                        y: ny,
+                        q: nq,
+                        alive: V::select(keep, k.one, k.zero),
+                        ground: ground_1,
+                    };
+                }
+            }
+        }
+        // The chunk's partial sums into the f64 totals (peaks: the larger).
+        let parts: [fn(&Sums<V>) -> V; 6] = [
+            |x| x.acc2,
+            |x| x.acc_peak,
+            |x| x.aw2,
+            |x| x.ft2,
+            |x| x.travel2,
+            |x| x.travel_peak,
+        ];
+        for (c, part) in parts.iter().enumerate() {
+            for (v, x) in sums.iter().enumerate() {
+                part(x).store(&mut scratch[v * width..(v + 1) * width]);
+            }
+            for (t, p) in totals.iter_mut().zip(&scratch) {
+                let p = p.to_f64();
+                t[c] = if c == 1 || c == 5 {
+                    t[c].max(p)
+                } else {
+                    t[c] + p
+                };
+            }
+        }
+        for (v, x) in sums.iter().enumerate() {
+            x.lost.store(&mut scratch[v * width..(v + 1) * width]);
+        }
+        for (t, p) in lost.iter_mut().zip(&scratch) {
+            *t += p.to_f64() as u64;
+        }
+        sums.iter_mut().for_each(|x| *x = blank);
+        chunk_start = chunk_end;
+    }
+    for (lane, o) in out.iter_mut().enumerate().take(b.members) {
+        *o = match diverged_at[lane] {
+            Some(step) => RoadOutcome {
+                status: MemberStatus::Diverged { period: step },
+                metrics: RideMetrics::nan(),
+            },
+            None => RoadOutcome {
+                status: MemberStatus::Ok,
+                metrics: RideMetrics::from_sums(
+                    totals[lane],
+                    lost[lane],
+                    b.record_steps,
+                    b.wheel_load_n,
+                ),
+            },
+        };
+    }
+}
