@@ -93,7 +93,7 @@ const VALUES: [&str; 43] = [
 ];
 
 /// Each subcommand with a small valid run, and the flags that take a value.
-const COMMANDS: [(&str, &[&str], &[&str]); 11] = [
+const COMMANDS: [(&str, &[&str], &[&str]); 12] = [
     ("modes", &[], &["--param", "--max-memory"]),
     ("params", &[], &["--f", "--phi0", "--param"]),
     (
@@ -300,6 +300,43 @@ const COMMANDS: [(&str, &[&str], &[&str]); 11] = [
         "folds",
         &["--max-points", "30", "--no-plot"],
         &["--f-min", "--f-max", "--phi0-min", "--phi0-max", "--out"],
+    ),
+    (
+        "road",
+        &[
+            "--realizations",
+            "2",
+            "--harmonics",
+            "64",
+            "--speed",
+            "20",
+            "--distance",
+            "40",
+            "--transient",
+            "1",
+            "--backend",
+            "cpu",
+            "--no-plot",
+        ],
+        &[
+            "--class",
+            "--gd0",
+            "--seed",
+            "--realizations",
+            "--harmonics",
+            "--bump",
+            "--profile",
+            "--speed",
+            "--distance",
+            "--duration",
+            "--transient",
+            "--spacing",
+            "--out",
+            "--contact",
+            "--param",
+            "--precision",
+            "--threads",
+        ],
     ),
 ];
 

@@ -461,3 +461,69 @@ fn gpu_and_fast_cpu_kernels_agree_step_for_step() {
         assert!(worst <= tolerance, "{precision:?}: {worst:e}");
     }
 }
+
+/// The road kernel's knobs: spans of a few hundred steps per dispatch and batches of a
+/// few members give the state's path bit for bit (the divergence steps are equal) and
+/// metrics equal to rounding (the partial sums are cut at other steps: 1e-13 relative in
+/// f64, 1e-5 in f32), against one long span per dispatch and one batch.
+#[test]
+fn road_results_do_not_depend_on_spans_or_batches() {
+    use qcar::ensemble::road::RoadRun;
+    use qcar::studies::road::{RoadSource, RoadSpec, RunLength, metric_values, prepare_road};
+    for (precision, tolerance) in [(Precision::F64, 1e-13), (Precision::F32, 1e-5)] {
+        let Some(whole) = gpu(precision, GpuOptions::default()) else {
+            continue;
+        };
+        let Some(cut) = gpu(
+            precision,
+            GpuOptions {
+                max_steps_per_dispatch: 777,
+                dispatch_member_steps: 777 * 24,
+                max_batch_bytes: 3000,
+                ..GpuOptions::default()
+            },
+        ) else {
+            continue;
+        };
+        let spec = RoadSpec {
+            source: RoadSource::Iso {
+                gd0: 1024e-6,
+                class: None,
+                seed: 3,
+                realizations: 13,
+                harmonics: 256,
+            },
+            speeds: vec![8.0, 27.0],
+            length: RunLength::Distance(60.0),
+            transient_s: Some(1.0),
+            ..RoadSpec::default()
+        };
+        let plan = prepare_road(&spec, precision).unwrap().plan;
+        let runs: Vec<RoadRun> = [&whole, &cut]
+            .iter()
+            .map(|g| g.run_road(&plan, &NoProgress).unwrap())
+            .collect();
+        let mut worst = 0.0f64;
+        for (i, (a, b)) in runs[0].outcomes.iter().zip(&runs[1].outcomes).enumerate() {
+            assert_eq!(a.status, b.status, "member {i}");
+            let (x, y) = (metric_values(&a.metrics), metric_values(&b.metrics));
+            for k in 0..8 {
+                let e = (x[k] - y[k]).abs() / x[k].abs().max(1e-30);
+                assert!(
+                    e <= tolerance,
+                    "member {i} metric {k}: {} vs {}",
+                    x[k],
+                    y[k]
+                );
+                worst = worst.max(e);
+            }
+            // The peaks are maxima of the same samples: equal.
+            assert_eq!(x[1], y[1], "member {i}");
+            assert_eq!(x[6], y[6], "member {i}");
+        }
+        eprintln!(
+            "{}: spans and batches change the road metrics by {worst:e}",
+            precision.label()
+        );
+    }
+}

@@ -194,6 +194,12 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
         ),
     )?;
     args.engine.validate()?;
+    let work = with_flags(&FLAGS, || spec.member_steps())?;
+    out.note(format!(
+        "road: {members} members ({} realisation(s) x {} speed(s)), {work:.3e} RK4 member-steps",
+        spec.realizations(),
+        spec.speeds.len()
+    ));
     let precision = args.engine.precision();
     let prepared = with_flags(&FLAGS, || prepare_road(&spec, precision))?;
     let selected = args.engine.open(out)?;

@@ -34,7 +34,7 @@ pub struct RoadGroup {
 impl RoadGroup {
     /// All steps of a member of the group.
     pub fn total_steps(&self) -> u64 {
-        self.transient_steps + self.record_steps
+        self.transient_steps.saturating_add(self.record_steps)
     }
 }
 

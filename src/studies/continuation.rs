@@ -107,6 +107,30 @@ impl ContinuationSpec {
                 format!("!= {name}_min = {a}"),
             ));
         }
+        // The slowest forcing's period must fit the RK4 step rule's bound (a subnormal
+        // frequency asked for 2^32 steps a period, and their memory).
+        let f_fast = crate::model::linear::fastest_mode_hz(&self.vehicle)?;
+        let frequencies: Vec<(String, f64)> = match self.parameter {
+            Parameter::Frequency { .. } => vec![("f_min".into(), a), ("f_max".into(), b)],
+            Parameter::Amplitude { f } => vec![("f".into(), f)],
+        };
+        for (field, f) in frequencies {
+            let n = crate::integrate::STEPS_PER_FAST_PERIOD * f_fast / f;
+            if !(n <= crate::integrate::MAX_STEPS_PER_PERIOD as f64) {
+                return Err(QcarError::invalid(
+                    field,
+                    crate::error::number(f),
+                    format!(
+                        "a frequency whose period takes at most {} RK4 steps (>= {} Hz for this vehicle)",
+                        crate::integrate::MAX_STEPS_PER_PERIOD,
+                        crate::error::number(
+                            crate::integrate::STEPS_PER_FAST_PERIOD * f_fast
+                                / crate::integrate::MAX_STEPS_PER_PERIOD as f64
+                        )
+                    ),
+                ));
+            }
+        }
         match self.parameter {
             Parameter::Frequency { phi0 } => {
                 super::positive_amplitude("phi0", phi0)?;
@@ -119,6 +143,7 @@ impl ContinuationSpec {
                 Excitation { phi0: 1.0, f }.validate()?;
                 check_orbit_frequency(&self.vehicle, "f", f)?;
                 for (end, v) in [("min", a), ("max", b)] {
+                    super::positive_amplitude(&format!("phi0_{end}"), v)?;
                     crate::model::linear::check_orbit_amplitude(
                         &self.vehicle,
                         &format!("phi0_{end}"),

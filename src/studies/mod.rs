@@ -25,15 +25,23 @@ use crate::error::{QcarError, Result};
 use crate::model::State;
 use crate::model::seeded::{splitmix64, unit};
 
-/// Checks a ground amplitude that transmissibilities are divided by: finite and > 0 (m).
+/// The smallest ground amplitude the studies accept, m: a nanometre. (At subnormal
+/// amplitudes the orbit solvers' tolerances, relative to the amplitude, lose their
+/// meaning; the response there is linear, so nothing is lost.)
+pub const MIN_AMPLITUDE: f64 = 1e-9;
+
+/// Checks a ground amplitude that transmissibilities are divided by: finite and at least
+/// [`MIN_AMPLITUDE`] (m).
 pub fn positive_amplitude(field: &str, phi0: f64) -> Result<()> {
-    if phi0.is_finite() && phi0 > 0.0 {
+    if phi0.is_finite() && phi0 >= MIN_AMPLITUDE {
         Ok(())
     } else {
         Err(QcarError::invalid(
             field,
-            phi0,
-            "finite and > 0 (m): transmissibilities are amplitudes over phi0",
+            crate::error::number(phi0),
+            format!(
+                "finite and >= {MIN_AMPLITUDE} (m): transmissibilities are amplitudes over phi0"
+            ),
         ))
     }
 }

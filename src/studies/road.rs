@@ -92,6 +92,12 @@ pub struct RoadSpec {
 /// The most members one run holds.
 pub const MAX_MEMBERS: usize = 1 << 20;
 
+/// The slowest speed, m/s (a crawl: the road's content then lies below the body mode).
+pub const MIN_SPEED: f64 = 0.1;
+
+/// The most RK4 steps one member takes (the kernels count steps in 32 bits).
+pub const MAX_MEMBER_STEPS: u64 = u32::MAX as u64;
+
 impl RoadSpec {
     /// The transient, s.
     pub fn transient(&self) -> Result<f64> {
@@ -165,8 +171,12 @@ impl RoadSpec {
             ));
         }
         for &v in &self.speeds {
-            if !(v.is_finite() && v > 0.0 && v <= 100.0) {
-                return Err(QcarError::invalid("speed", v, "> 0 and <= 100 (m/s)"));
+            if !(v.is_finite() && (MIN_SPEED..=100.0).contains(&v)) {
+                return Err(QcarError::invalid(
+                    "speed",
+                    v,
+                    format!(">= {MIN_SPEED} and <= 100 (m/s)"),
+                ));
             }
         }
         if !(self.spacing.is_finite() && self.spacing > 0.0 && self.spacing <= 0.5) {
@@ -259,6 +269,24 @@ impl RoadSpec {
                 ),
             ));
         }
+        for group in self.groups()? {
+            if group.total_steps() > MAX_MEMBER_STEPS {
+                let (flag, value) = match self.length {
+                    RunLength::Distance(d) => ("distance", d),
+                    RunLength::Duration(t) => ("duration", t),
+                };
+                return Err(QcarError::invalid(
+                    flag,
+                    value,
+                    format!(
+                        "a run of at most {MAX_MEMBER_STEPS} RK4 steps per member, transient included (at {} m/s it takes {} steps of {:.3e} s)",
+                        group.grid.speed,
+                        group.total_steps(),
+                        group.grid.step
+                    ),
+                ));
+            }
+        }
         if let RoadSource::Profile { xs, .. } = &self.source
             && let (Some(first), Some(last)) = (xs.first(), xs.last())
             && last - first < longest
@@ -273,6 +301,32 @@ impl RoadSpec {
             ));
         }
         Ok(())
+    }
+
+    /// The time grid and step counts of each speed.
+    pub fn groups(&self) -> Result<Vec<RoadGroup>> {
+        let transient = self.transient()?;
+        let f_fast = linear::fastest_mode_hz(&self.vehicle)?;
+        let n_max = self.n_max();
+        Ok(self
+            .speeds
+            .iter()
+            .map(|&speed| {
+                let grid = RoadGrid::new(speed, self.spacing, road_step(f_fast, speed, n_max));
+                let h = grid.step;
+                RoadGroup {
+                    transient_steps: (transient / h).round() as u64,
+                    record_steps: (self.record_seconds(speed) / h).round().max(1.0) as u64,
+                    grid,
+                }
+            })
+            .collect())
+    }
+
+    /// RK4 member-steps of the whole run (the work), before anything is built.
+    pub fn member_steps(&self) -> Result<u64> {
+        let per_road: u64 = self.groups()?.iter().map(|g| g.total_steps()).sum();
+        Ok(per_road.saturating_mul(self.realizations() as u64))
     }
 
     /// Bytes the road tables take (f64, side by side in columns padded to a multiple of
@@ -456,21 +510,7 @@ pub fn prepare_road(spec: &RoadSpec, precision: Precision) -> Result<PreparedRoa
     spec.validate()?;
     let transient = spec.transient()?;
     let tables = spec.tables()?;
-    let f_fast = linear::fastest_mode_hz(&spec.vehicle)?;
-    let n_max = spec.n_max();
-    let groups: Vec<RoadGroup> = spec
-        .speeds
-        .iter()
-        .map(|&speed| {
-            let grid = RoadGrid::new(speed, spec.spacing, road_step(f_fast, speed, n_max));
-            let h = grid.step;
-            RoadGroup {
-                transient_steps: (transient / h).round() as u64,
-                record_steps: (spec.record_seconds(speed) / h).round().max(1.0) as u64,
-                grid,
-            }
-        })
-        .collect();
+    let groups = spec.groups()?;
     let samples = groups
         .iter()
         .map(|g| g.grid.samples_read(0, g.total_steps()))

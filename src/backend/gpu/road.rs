@@ -126,7 +126,7 @@ impl GpuBackend {
         let most = (limits.binding_bytes / per_member_state)
             .min(limits.max_workgroups * wg)
             .min(limits.max_batch_bytes / road_member_device_bytes(precision).max(1))
-            .max(wg) as usize;
+            .max(1) as usize;
         let mut outcomes = Vec::with_capacity(plan.members.len());
         for batch in plan.members.chunks(most) {
             let count = batch.len();
