@@ -116,7 +116,7 @@ impl ContinuationSpec {
         };
         for (field, f) in frequencies {
             let n = crate::integrate::STEPS_PER_FAST_PERIOD * f_fast / f;
-            if !(n <= crate::integrate::MAX_STEPS_PER_PERIOD as f64) {
+            if n.is_nan() || n > crate::integrate::MAX_STEPS_PER_PERIOD as f64 {
                 return Err(QcarError::invalid(
                     field,
                     crate::error::number(f),
