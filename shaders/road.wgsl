@@ -6,7 +6,7 @@
 // filter's eight through the same RK4 stages, the ground at each stage from two samples
 // of the member's road with the Hermite weights of its speed's grid (p whole steps per
 // sample: half-step 2j + s lies on sample (2j + s) div 2p at fraction (2j + s) mod 2p,
-// exact in integers, so f32 positions never drift), the forces of vehicle.wgsl, and the
+// counted in integers, so f32 positions never drift), the forces of vehicle.wgsl, and the
 // ride metrics summed at each step's start over the recorded window (partial sums per
 // dispatch, then added to the member's totals, so f32 sums of squares keep their digits).
 //
@@ -55,13 +55,9 @@ struct RoadDispatch {
 @group(0) @binding(6) var<storage, read_write> state: array<real>;
 @group(0) @binding(7) var<storage, read_write> status: array<u32>;
 
-// Ground displacement and velocity of `column` at half-step 2 j + s, from sample
-// `start`, with `p` steps per sample and the weights at `woff`.
-fn ground(column: u32, start: u32, p: u32, woff: u32, j: u32, s: u32) -> vec2<real> {
-    let per = 2u * p;
-    let within = 2u * (j % p) + s;
-    let sample = start + j / p + within / per;
-    let frac = within % per;
+// Ground displacement and velocity of `column` at sample `sample` and half-step fraction
+// `frac` (0 <= frac < 2p), with the weights at `woff`.
+fn ground(column: u32, sample: u32, frac: u32, woff: u32) -> vec2<real> {
     let k = sample * cfg.columns + column;
     let r0 = road[k];
     let r1 = road[k + cfg.columns];
@@ -151,11 +147,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var lost = 0u;
     var diverged = false;
     var diverged_step = 0u;
-    // The ground where a step starts is where the previous one ended: computed once.
-    var g0 = ground(column, start, p, woff, cfg.first_step, 0u);
+    // Step j starts at sample start + j div p, fraction 2 (j mod p) of 2p: one division
+    // here, then counters (integer division is slow on every GPU, and emulated where
+    // vectors have none). The ground where a step starts is where the previous one ended:
+    // computed once.
+    var sample = start + cfg.first_step / p;
+    var within = cfg.first_step % p;
+    var g0 = ground(column, sample, 2u * within, woff);
     for (var j = cfg.first_step; j < last; j++) {
-        let gm = ground(column, start, p, woff, j, 1u);
-        let g1 = ground(column, start, p, woff, j, 2u);
+        let gm = ground(column, sample, 2u * within + 1u, woff);
+        let crosses = within + 1u == p;
+        let next_sample = select(sample, sample + 1u, crosses);
+        let next_within = select(within + 1u, 0u, crosses);
+        let g1 = ground(column, next_sample, 2u * next_within, woff);
 
         let f1 = forces(c, y, neg_one, g0.x, neg_one, g0.y);
         let w1 = wk_rate(f, qa, qb, f1.a1);
@@ -208,6 +212,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         qa = nqa;
         qb = nqb;
         g0 = g1;
+        sample = next_sample;
+        within = next_within;
     }
     state[sb] = y.x;
     state[sb + 1u] = y.y;

@@ -201,11 +201,11 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
         spec.speeds.len()
     ));
     let precision = args.engine.precision();
-    let prepared = with_flags(&FLAGS, || prepare_road(&spec, precision))?;
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
-    let bar = Bar::new(out, prepared.plan.member_steps());
     let start = std::time::Instant::now();
+    let prepared = with_flags(&FLAGS, || prepare_road(&spec, precision))?;
+    let bar = Bar::new(out, prepared.plan.member_steps());
     let result = with_flags(&FLAGS, || run_road(&spec, &prepared, backend, &bar))?;
     bar.finish();
     let seed = matches!(spec.source, RoadSource::Iso { .. }).then_some(args.seed);

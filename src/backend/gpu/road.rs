@@ -85,6 +85,9 @@ impl GpuBackend {
             ));
         }
         let pipeline = device.road_pipeline(precision)?;
+        if let Ok(mut p) = self.peak_bytes.lock() {
+            *p = None;
+        }
         let big = largest(precision);
         let mut constants: Vec<f64> = vehicle_record(&plan.vehicle, big).to_vec();
         constants.extend_from_slice(&wk_kernel_constants());
@@ -127,8 +130,18 @@ impl GpuBackend {
             .min(limits.max_workgroups * wg)
             .min(limits.max_batch_bytes / road_member_device_bytes(precision).max(1))
             .max(1) as usize;
-        let mut outcomes = Vec::with_capacity(plan.members.len());
-        for batch in plan.members.chunks(most) {
+        // Neighbouring invocations at one speed on consecutive roads: they read one sample
+        // and one set of weights, and the roads' columns side by side.
+        let mut order: Vec<usize> = (0..plan.members.len()).collect();
+        order.sort_by_key(|&i| (plan.members[i].group, plan.members[i].road));
+        let blank = RoadOutcome {
+            status: MemberStatus::Ok,
+            metrics: RideMetrics::nan(),
+        };
+        let mut outcomes = vec![blank; plan.members.len()];
+        for indices in order.chunks(most) {
+            let batch: Vec<_> = indices.iter().map(|&i| plan.members[i]).collect();
+            let batch = &batch[..];
             let count = batch.len();
             let fill_reals = |d: &mut [u8]| {
                 d.par_chunks_mut(ROAD_MEMBER_REAL_STRIDE * r)
@@ -249,17 +262,22 @@ impl GpuBackend {
                 (&status_buf, status_bytes as u64),
             ];
             device.read_back(&read, |parts| {
+                if let (Some(now), Ok(mut peak)) =
+                    (device.allocated_bytes(), self.peak_bytes.lock())
+                {
+                    *peak = Some(peak.map_or(now, |p| p.max(now)));
+                }
                 let [state, status] = parts else {
                     return Err(QcarError::Internal(format!(
                         "the road read-back returned {} parts, not 2",
                         parts.len()
                     )));
                 };
-                for (b, m) in batch.iter().enumerate() {
+                for (b, (m, &i)) in batch.iter().zip(indices).enumerate() {
                     let s = |k: usize| real_at(state, b * ROAD_STATE_STRIDE + k, precision);
                     let st = |k: usize| u32_at(status, b * ROAD_STATUS_STRIDE + k);
                     let g = &plan.groups[m.group];
-                    outcomes.push(if st(0) != 0 {
+                    outcomes[i] = if st(0) != 0 {
                         RoadOutcome {
                             status: MemberStatus::Diverged {
                                 period: st(1) as u64,
@@ -276,7 +294,7 @@ impl GpuBackend {
                                 plan.vehicle.coefficients.wheel_load,
                             ),
                         }
-                    });
+                    };
                 }
                 Ok(())
             })?;
