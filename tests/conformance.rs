@@ -1287,7 +1287,7 @@ fn bump_road_plan(heights: &[f64], speeds: &[f64], precision: Precision) -> Road
     let groups: Vec<RoadGroup> = speeds
         .iter()
         .map(|&v| {
-            let grid = RoadGrid::new(v, spacing, road_step(f_fast, v, 1.0));
+            let grid = RoadGrid::new(v, spacing, road_step(f_fast, v, 1.0)).unwrap();
             let record_steps = (6.0 / grid.step).round() as u64;
             RoadGroup {
                 grid,
@@ -1321,7 +1321,15 @@ fn compare_road(
 ) -> (f64, f64) {
     let (mut worst, mut apart) = (0.0f64, 0.0f64);
     for (i, (r, g)) in reference.outcomes.iter().zip(&got.outcomes).enumerate() {
-        assert_eq!(r.status, g.status, "{}: member {i}", got.backend);
+        // (Where members diverge, the caller compares the steps.)
+        assert_eq!(
+            r.status == MemberStatus::Ok,
+            g.status == MemberStatus::Ok,
+            "{}: member {i}: {:?}, the reference {:?}",
+            got.backend,
+            g.status,
+            r.status
+        );
         if r.status != MemberStatus::Ok {
             continue;
         }
@@ -1452,10 +1460,12 @@ fn road_flags_divergence_like_the_reference(backend: &dyn Backend, precision: Pr
 /// for bit as in the whole plan: members are independent of their neighbours in blocks,
 /// workgroups and batches.
 fn road_independent_of_member_order(backend: &dyn Backend, precision: Precision) {
+    // 30 roads in 32 columns: the subset leaves road 29 alone in its block, whose
+    // vectors must still stay inside the columns.
     let plan = iso_road_plan(
         VehicleParams::default(),
         1024e-6,
-        19,
+        30,
         &[9.0, 21.0],
         precision,
     );
@@ -1465,6 +1475,10 @@ fn road_independent_of_member_order(backend: &dyn Backend, precision: Precision)
     let got = backend.run_road(&part, &NoProgress).unwrap();
     let picked: Vec<usize> = (0..plan.members.len()).rev().step_by(3).collect();
     for (k, &i) in picked.iter().enumerate() {
+        assert_eq!(
+            whole.outcomes[i].status, got.outcomes[k].status,
+            "member {i}"
+        );
         let (a, b) = (
             metric_values(&whole.outcomes[i].metrics),
             metric_values(&got.outcomes[k].metrics),

@@ -279,12 +279,13 @@ fn bench_writes_its_table() {
     let table = rows(&dir.path().join("b.csv"));
     // The CPU backend in f32 and f64 at both sizes, each kernel.
     let cpu: Vec<_> = table.iter().filter(|r| &r[0] == "cpu").collect();
-    assert_eq!(cpu.len(), 12);
+    assert_eq!(cpu.len(), 16);
     assert!(cpu.iter().any(|r| &r[2] == "f32") && cpu.iter().any(|r| &r[2] == "f64"));
-    for kernel in ["plain", "floquet", "lyapunov"] {
+    for kernel in ["plain", "floquet", "lyapunov", "road"] {
         assert_eq!(cpu.iter().filter(|r| r[3] == kernel).count(), 4, "{kernel}");
     }
     assert!(stdout(&o).contains("floquet: ") && stdout(&o).contains("x the plain kernel's rate"));
+    assert!(stdout(&o).contains("road: "));
     for r in &table {
         let rate: f64 = r[8].parse().unwrap();
         let secs: f64 = r[7].parse().unwrap();
@@ -294,9 +295,9 @@ fn bench_writes_its_table() {
     // Both sizes in f32, and in f64 where the adapter has it, each kernel.
     let gpu_rows = table.iter().filter(|r| &r[0] == "gpu").count();
     if has_gpu(Precision::F64) {
-        assert_eq!(gpu_rows, 12);
+        assert_eq!(gpu_rows, 16);
     } else if has_gpu(Precision::F32) {
-        assert_eq!(gpu_rows, 6);
+        assert_eq!(gpu_rows, 8);
     } else {
         assert_eq!(gpu_rows, 0);
     }

@@ -81,7 +81,7 @@ fn averaging_bound(road: &Realisation, speed: f64, seconds: f64) -> ([f64; 4], [
 fn rms_error(road: &Realisation, table: &RoadTable, speed: f64, distance: f64) -> [f64; 4] {
     let p = linear_vehicle();
     let f_fast = linear::fastest_mode_hz(&p).unwrap();
-    let grid = RoadGrid::new(speed, table.spacing, road_step(f_fast, speed, N_MAX));
+    let grid = RoadGrid::new(speed, table.spacing, road_step(f_fast, speed, N_MAX)).unwrap();
     let step = grid.step;
     let transient = (30.0 / step).ceil() as u64;
     let record = (distance / speed / step).ceil() as u64;
@@ -204,7 +204,8 @@ fn a_bump_matches_a_direct_dop853_integration() {
         };
         let coeffs = Coefficients::from(&p);
         let f_fast = linear::fastest_mode_hz(&p).unwrap();
-        let grid = RoadGrid::new(speed, table.spacing, road_step(f_fast, speed, 1.0 / length));
+        let grid =
+            RoadGrid::new(speed, table.spacing, road_step(f_fast, speed, 1.0 / length)).unwrap();
         let step = grid.step;
         let steps = ((total - 1.0) / speed / step).floor() as u64;
         let samples = grid.samples_read(0, steps);

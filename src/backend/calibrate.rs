@@ -68,13 +68,13 @@ pub fn road_workload(members: usize, steps: u64, precision: Precision) -> Result
     let groups: Vec<RoadGroup> = (0..speeds)
         .map(|s| {
             let speed = 10.0 + 20.0 * s as f64 / speeds.max(2).saturating_sub(1) as f64;
-            RoadGroup {
-                grid: RoadGrid::new(speed, DEFAULT_SPACING, max_step),
+            Ok(RoadGroup {
+                grid: RoadGrid::new(speed, DEFAULT_SPACING, max_step)?,
                 transient_steps: 0,
                 record_steps: steps.max(1),
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let samples = groups
         .iter()
         .map(|g| g.grid.samples_read(0, g.total_steps()))

@@ -82,7 +82,7 @@ impl Progress for NoProgress {
 }
 
 /// An engine that integrates ensembles.
-pub trait Backend {
+pub trait Backend: Sync {
     /// The engine in words (backend, device, threads).
     fn describe(&self) -> String;
 

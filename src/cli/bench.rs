@@ -198,6 +198,19 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     let n = checked_steps_per_period("--steps-per-period", args.steps_per_period)?;
     validate_count("--periods", args.periods, 1)?;
+    if args.kernels.contains(&BenchKernel::Road)
+        && (n as u64).saturating_mul(args.periods) > u32::MAX as u64
+    {
+        return Err(QcarError::invalid(
+            "--periods",
+            args.periods,
+            format!(
+                "at most {} with the road kernel (steps per period x periods <= {}, the road kernel's steps per member)",
+                u32::MAX as u64 / n as u64,
+                u32::MAX
+            ),
+        ));
+    }
     validate_count("--repeat", args.repeat as u64, 1)?;
     if let Some(&m) = args.members.iter().find(|&&m| m == 0) {
         return Err(QcarError::invalid("--members", m, ">= 1"));

@@ -186,11 +186,19 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
     super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
     let tables = with_flags(&FLAGS, || spec.table_bytes())?;
     let members = spec.member_count();
+    // While the roads are laid out side by side the realisations' own tables exist too,
+    // and an engine keeps one more copy in its precision (the CPU in f32, the GPU's
+    // upload): three times the tables at the peak, and the speeds' weights.
+    let weights = with_flags(&FLAGS, || spec.weight_bytes())?;
     out.check_memory(
-        tables.saturating_add(members as u64 * 256),
+        tables
+            .saturating_mul(3)
+            .saturating_add(weights)
+            .saturating_add(members as u64 * 256),
         format!(
-            "{} of road tables, {members} members",
-            crate::error::bytes(tables)
+            "{} of road tables (three copies at the peak), {} of interpolation weights, {members} members",
+            crate::error::bytes(tables),
+            crate::error::bytes(weights)
         ),
     )?;
     args.engine.validate()?;

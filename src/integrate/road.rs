@@ -8,6 +8,7 @@
 //! step's start over the recorded window, as the ensemble kernels collect extremes.
 
 use super::MemberStatus;
+use crate::error::{QcarError, Result};
 use crate::model::comfort::{Biquad, wk_rate, wk_sections};
 use crate::model::road::RoadColumns;
 use crate::model::{Coefficients, State, is_runaway};
@@ -53,16 +54,38 @@ pub struct RoadGrid {
 }
 
 impl RoadGrid {
+    /// Steps per sample `p` and the step (s) at `speed` m/s on samples `spacing` m apart
+    /// with steps of at most `max_step` s (without building the weights); an error for a
+    /// speed, spacing or step that is not finite and positive, or a `p` beyond
+    /// [`MAX_STEPS_PER_SAMPLE`].
+    pub fn size(speed: f64, spacing: f64, max_step: f64) -> Result<(u32, f64)> {
+        for (name, v) in [("speed", speed), ("spacing", spacing), ("step", max_step)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(QcarError::invalid(name, v, "finite and > 0"));
+            }
+        }
+        let p = (spacing / (speed * max_step)).ceil();
+        if p > MAX_STEPS_PER_SAMPLE as f64 {
+            return Err(QcarError::invalid(
+                "speed",
+                speed,
+                format!(
+                    "at most {MAX_STEPS_PER_SAMPLE} RK4 steps of {max_step:e} s per {spacing} m road sample"
+                ),
+            ));
+        }
+        let p = p.max(1.0) as u32;
+        Ok((p, spacing / (speed * p as f64)))
+    }
+
     /// The grid at `speed` m/s on samples `spacing` m apart with steps of at most
-    /// `max_step` s.
-    pub fn new(speed: f64, spacing: f64, max_step: f64) -> Self {
-        let p = (spacing / (speed * max_step))
-            .ceil()
-            .clamp(1.0, MAX_STEPS_PER_SAMPLE as f64) as u32;
+    /// `max_step` s (errors as [`RoadGrid::size`]).
+    pub fn new(speed: f64, spacing: f64, max_step: f64) -> Result<Self> {
+        let (p, step) = Self::size(speed, spacing, max_step)?;
+        let per_second = speed / spacing;
         let weights = (0..2 * p)
             .map(|k| {
                 let (wz, wd) = crate::model::road::hermite_basis(k as f64 / (2 * p) as f64);
-                let per_second = speed / spacing;
                 [
                     wz[0],
                     wz[1],
@@ -75,12 +98,17 @@ impl RoadGrid {
                 ]
             })
             .collect();
-        RoadGrid {
+        Ok(RoadGrid {
             speed,
             steps_per_sample: p,
-            step: spacing / (speed * p as f64),
+            step,
             weights,
-        }
+        })
+    }
+
+    /// Bytes of the weights of a grid with `p` steps per sample (f64).
+    pub fn weight_bytes(p: u32) -> u64 {
+        2 * p as u64 * 64
     }
 
     /// The sample and the weights' entry of half-step `half` (`2 j` starts step `j`).
@@ -93,8 +121,15 @@ impl RoadGrid {
     /// Samples a run of `steps` steps from sample `start` reads (the last one's end and
     /// the sample after it).
     pub fn samples_read(&self, start: usize, steps: u64) -> usize {
-        start + self.locate(2 * steps).0 + 2
+        samples_read(self.steps_per_sample, start, steps)
     }
+}
+
+/// Samples a run of `steps` steps from sample `start` reads with `p` steps per sample.
+pub fn samples_read(p: u32, start: usize, steps: u64) -> usize {
+    start
+        .saturating_add((steps / p as u64) as usize)
+        .saturating_add(2)
 }
 
 /// Ground displacement (m) and velocity (m/s) of road `r` at half-step `half` of `grid`,
@@ -175,9 +210,9 @@ impl RideMetrics {
         }
     }
 
-    /// The metrics of a recorded window of `samples` samples from its sums of squares of
-    /// body acceleration, weighted acceleration, tyre force (N) and travel, its peaks of
-    /// |body acceleration| and |travel| (in that order), and its samples with `F_t > W`
+    /// The metrics of a recorded window of `samples` samples from `sums` =
+    /// `[sum a^2, max |a|, sum a_w^2, sum F_t^2, sum travel^2, max |travel|]` (body
+    /// acceleration `a`, weighted `a_w`, tyre force in N) and its samples with `F_t > W`
     /// (`wheel_load_n` = W, N). Every engine finishes with this.
     pub fn from_sums(sums: [f64; 6], lost: u64, samples: u64, wheel_load_n: f64) -> Self {
         let [acc2, acc_peak, aw2, ft2, travel2, travel_peak] = sums;
@@ -266,7 +301,11 @@ impl RoadMember<'_> {
                 y[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             });
             let vehicle = [next[0], next[1], next[2], next[3]];
-            if is_runaway(&vehicle, self.runaway_limit) || !next[4..].iter().all(|v| v.is_finite())
+            // The filter's sections are a cascade fed within each stage, so a non-finite
+            // state anywhere reaches the last section's two in the same step: the kernels'
+            // test, kept the same here.
+            if is_runaway(&vehicle, self.runaway_limit)
+                || !((next[10].abs() + next[11].abs()) <= f64::MAX)
             {
                 return (MemberStatus::Diverged { period: i }, RideMetrics::nan());
             }

@@ -253,7 +253,7 @@ impl RoadTable {
         {
             let x0 = (b * BLOCK) as f64 * spacing;
             // Eight harmonics at a time: eight independent rotations per sample keep the
-            // multipliers busy where one would wait on its own latency (5x faster).
+            // multipliers busy where one would wait on its own latency (2x faster here).
             for group in road.harmonics.chunks(LANES) {
                 let mut cos = [0.0; LANES];
                 let mut sin = [0.0; LANES];
@@ -432,9 +432,10 @@ pub fn hermite_basis(t: f64) -> ([f64; 4], [f64; 4]) {
 /// Road tables side by side as every engine reads them: sample-major (`heights[j *
 /// columns + r]` is road `r`'s height at `x_j`), so that lanes or invocations on
 /// consecutive roads at one position read consecutive memory. Each road is extended
-/// beyond its end to `samples` samples at its last height with slope 0 (flat, as
-/// [`RoadTable::at`]), and the roads to `columns` (a multiple of the widest vector) with
-/// flat zero roads that no member reads. Memory: `16 samples columns` bytes in f64.
+/// beyond its end to `samples` samples at its last height with slope 0 (flat from the
+/// sample after its last on; the validated runs never reach its end), and the roads to
+/// `columns` (a multiple of the widest vector) with flat zero roads, which only the
+/// discarded padding lanes of a vector read. Memory: `16 samples columns` bytes in f64.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RoadColumns {
     /// Sample spacing, m.

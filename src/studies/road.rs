@@ -98,6 +98,9 @@ pub const MIN_SPEED: f64 = 0.1;
 /// The most RK4 steps one member takes (the kernels count steps in 32 bits).
 pub const MAX_MEMBER_STEPS: u64 = u32::MAX as u64;
 
+/// The most bytes the speeds' Hermite weights may take (`128 p` bytes a speed).
+pub const MAX_WEIGHT_BYTES: u64 = 256 << 20;
+
 impl RoadSpec {
     /// The transient, s.
     pub fn transient(&self) -> Result<f64> {
@@ -269,8 +272,10 @@ impl RoadSpec {
                 ),
             ));
         }
-        for group in self.groups()? {
-            if group.total_steps() > MAX_MEMBER_STEPS {
+        let sizes = self.sizes()?;
+        for (&speed, &(_, h, transient, record)) in self.speeds.iter().zip(&sizes) {
+            let total = transient.saturating_add(record);
+            if total > MAX_MEMBER_STEPS {
                 let (flag, value) = match self.length {
                     RunLength::Distance(d) => ("distance", d),
                     RunLength::Duration(t) => ("duration", t),
@@ -279,13 +284,32 @@ impl RoadSpec {
                     flag,
                     value,
                     format!(
-                        "a run of at most {MAX_MEMBER_STEPS} RK4 steps per member, transient included (at {} m/s it takes {} steps of {:.3e} s)",
-                        group.grid.speed,
-                        group.total_steps(),
-                        group.grid.step
+                        "a run of at most {MAX_MEMBER_STEPS} RK4 steps per member, transient included (at {speed} m/s it takes {total} steps of {h:.3e} s)"
                     ),
                 ));
             }
+        }
+        let weights = self.weight_bytes()?;
+        if weights > MAX_WEIGHT_BYTES {
+            return Err(QcarError::invalid(
+                "speed",
+                format!("{} speeds", self.speeds.len()),
+                format!(
+                    "speeds whose interpolation weights take at most {} ({} here: slow speeds take many RK4 steps per {} m road sample, each with its weights)",
+                    crate::error::bytes(MAX_WEIGHT_BYTES),
+                    crate::error::bytes(weights),
+                    self.spacing
+                ),
+            ));
+        }
+        let mut sorted = self.speeds.clone();
+        sorted.sort_by(f64::total_cmp);
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(QcarError::invalid(
+                "speed",
+                w[0],
+                "each speed once (the summary is per speed)",
+            ));
         }
         if let RoadSource::Profile { xs, .. } = &self.source
             && let (Some(first), Some(last)) = (xs.first(), xs.last())
@@ -303,30 +327,61 @@ impl RoadSpec {
         Ok(())
     }
 
-    /// The time grid and step counts of each speed.
-    pub fn groups(&self) -> Result<Vec<RoadGroup>> {
+    /// Per speed: steps per sample, the step (s), transient and recorded steps (without
+    /// building the grids' weights).
+    fn sizes(&self) -> Result<Vec<(u32, f64, u64, u64)>> {
         let transient = self.transient()?;
         let f_fast = linear::fastest_mode_hz(&self.vehicle)?;
         let n_max = self.n_max();
-        Ok(self
-            .speeds
+        self.speeds
             .iter()
             .map(|&speed| {
-                let grid = RoadGrid::new(speed, self.spacing, road_step(f_fast, speed, n_max));
-                let h = grid.step;
-                RoadGroup {
-                    transient_steps: (transient / h).round() as u64,
-                    record_steps: (self.record_seconds(speed) / h).round().max(1.0) as u64,
-                    grid,
-                }
+                let (p, h) = RoadGrid::size(speed, self.spacing, road_step(f_fast, speed, n_max))?;
+                Ok((
+                    p,
+                    h,
+                    (transient / h).round() as u64,
+                    (self.record_seconds(speed) / h).round().max(1.0) as u64,
+                ))
             })
-            .collect())
+            .collect()
+    }
+
+    /// The time grid and step counts of each speed.
+    pub fn groups(&self) -> Result<Vec<RoadGroup>> {
+        let f_fast = linear::fastest_mode_hz(&self.vehicle)?;
+        let n_max = self.n_max();
+        self.speeds
+            .iter()
+            .zip(self.sizes()?)
+            .map(|(&speed, (_, _, transient_steps, record_steps))| {
+                let grid = RoadGrid::new(speed, self.spacing, road_step(f_fast, speed, n_max))?;
+                Ok(RoadGroup {
+                    transient_steps,
+                    record_steps,
+                    grid,
+                })
+            })
+            .collect()
     }
 
     /// RK4 member-steps of the whole run (the work), before anything is built.
     pub fn member_steps(&self) -> Result<u64> {
-        let per_road: u64 = self.groups()?.iter().map(|g| g.total_steps()).sum();
+        let per_road: u64 = self
+            .sizes()?
+            .iter()
+            .map(|&(_, _, t, r)| t.saturating_add(r))
+            .fold(0u64, u64::saturating_add);
         Ok(per_road.saturating_mul(self.realizations() as u64))
+    }
+
+    /// Bytes of the speeds' Hermite weights (f64).
+    pub fn weight_bytes(&self) -> Result<u64> {
+        Ok(self
+            .sizes()?
+            .iter()
+            .map(|&(p, ..)| RoadGrid::weight_bytes(p))
+            .sum())
     }
 
     /// Bytes the road tables take (f64, side by side in columns padded to a multiple of

@@ -154,6 +154,10 @@ pub trait Real:
     fn abs(self) -> Self;
     /// Fused multiply-add `self * a + b`.
     fn fused(self, a: Self, b: Self) -> Self;
+    /// `v` in this precision: borrowed where it already is, else converted (in parallel).
+    fn from_f64_slice(v: &[f64]) -> std::borrow::Cow<'_, [Self]>
+    where
+        Self: Clone;
 }
 
 impl Real for f64 {
@@ -176,6 +180,9 @@ impl Real for f64 {
     fn fused(self, a: Self, b: Self) -> Self {
         self.mul_add(a, b)
     }
+    fn from_f64_slice(v: &[f64]) -> std::borrow::Cow<'_, [Self]> {
+        std::borrow::Cow::Borrowed(v)
+    }
 }
 
 impl Real for f32 {
@@ -197,6 +204,9 @@ impl Real for f32 {
     #[inline(always)]
     fn fused(self, a: Self, b: Self) -> Self {
         self.mul_add(a, b)
+    }
+    fn from_f64_slice(v: &[f64]) -> std::borrow::Cow<'_, [Self]> {
+        std::borrow::Cow::Owned(v.par_iter().map(|&x| x as f32).collect())
     }
 }
 
@@ -250,6 +260,13 @@ fn reordered<T: Copy>(v: &[T], position: &[usize]) -> Vec<T> {
     } else {
         position.iter().map(|&k| v[k]).collect()
     }
+}
+
+/// Members per block for `members` members on `threads` threads with vectors of
+/// `width` lanes: [`BLOCK`], or fewer (whole vectors) so that every thread gets a block.
+fn block_size(members: usize, threads: usize, width: usize) -> usize {
+    let share = members.div_ceil(threads.max(1)).div_ceil(width) * width;
+    share.clamp(width, BLOCK.max(width))
 }
 
 /// A vehicle's kernel constants in the kernel's precision.
@@ -352,10 +369,14 @@ impl CpuBackend {
         if !identity {
             order.sort_by_key(|&i| key(i));
         }
+        // Small ensembles (a continuation or sweep step holds a few dozen members) are cut
+        // into as many blocks as there are threads, so they use every core; large ones
+        // into blocks of BLOCK. (Lanes are independent: the cut changes no result.)
+        let block = block_size(order.len(), self.thread_count(), width);
         let mut chunks: Vec<std::ops::Range<usize>> = Vec::new();
         let mut start = 0;
         for end in 1..=order.len() {
-            if end == order.len() || end - start == BLOCK || key(order[end]) != key(order[start]) {
+            if end == order.len() || end - start == block || key(order[end]) != key(order[start]) {
                 chunks.push(start..end);
                 start = end;
             }
@@ -466,8 +487,9 @@ impl CpuBackend {
         let roads = &plan.roads;
         let of = V::Scalar::of;
         let work = || -> Vec<(Vec<usize>, Vec<RoadOutcome>)> {
-            let heights: Vec<V::Scalar> = roads.heights.par_iter().map(|&v| of(v)).collect();
-            let slopes: Vec<V::Scalar> = roads.scaled_slopes.par_iter().map(|&v| of(v)).collect();
+            // In f64 the plan's tables themselves; in f32 one copy.
+            let heights = V::Scalar::from_f64_slice(&roads.heights);
+            let slopes = V::Scalar::from_f64_slice(&roads.scaled_slopes);
             let weights: Vec<Vec<[V::Scalar; 8]>> = plan
                 .groups
                 .iter()
@@ -475,7 +497,9 @@ impl CpuBackend {
                 .collect();
             let filter = wk_kernel_constants().map(of);
             let vehicle = kernel_vehicle::<V::Scalar>(&plan.vehicle);
-            // Members ordered by (speed group, road), cut into blocks of consecutive roads.
+            // Members ordered by (speed group, road), cut into blocks of consecutive roads
+            // (fewer than BLOCK where that gives every thread a block).
+            let road_block = block_size(plan.members.len(), self.thread_count(), width);
             let mut order: Vec<usize> = (0..plan.members.len()).collect();
             order.sort_by_key(|&i| (plan.members[i].group, plan.members[i].road));
             let mut jobs: Vec<&[usize]> = Vec::new();
@@ -485,7 +509,7 @@ impl CpuBackend {
                 let len = rest
                     .iter()
                     .enumerate()
-                    .take(BLOCK)
+                    .take(road_block)
                     .take_while(|&(j, &i)| {
                         let m = plan.members[i];
                         m.group == m0.group && m.road == m0.road + j
@@ -501,13 +525,17 @@ impl CpuBackend {
                     let group = &plan.groups[m0.group];
                     let members = indices.len();
                     let h = group.grid.step;
+                    // Lanes start at a column that is a multiple of the width, so every
+                    // vector's load stays within the columns (a multiple of 16).
+                    let base = m0.road - m0.road % width;
                     let block = RoadBlock {
                         heights: &heights,
                         slopes: &slopes,
                         columns: roads.columns,
-                        first_road: m0.road,
+                        first_lane: base,
+                        first_member_lane: m0.road - base,
                         members,
-                        lanes: members.div_ceil(width) * width,
+                        lanes: (m0.road + members - base).div_ceil(width) * width,
                         weights: &weights[m0.group],
                         steps_per_sample: group.grid.steps_per_sample as u64,
                         start: plan.start,

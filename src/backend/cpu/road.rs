@@ -19,17 +19,22 @@ use crate::ensemble::road::{ROAD_SUM_CHUNK, RoadOutcome};
 use crate::integrate::MemberStatus;
 use crate::integrate::road::RideMetrics;
 
-/// One block: lanes on roads `first_road..` at one speed.
+/// One block: lanes on consecutive road columns at one speed, some of them members.
 pub(super) struct RoadBlock<'a, T> {
     /// Heights, m, and slopes times the spacing, m, sample-major, `columns` wide.
     pub heights: &'a [T],
     pub slopes: &'a [T],
     pub columns: usize,
-    /// The first lane's road (the block's lanes are on consecutive roads).
-    pub first_road: usize,
-    /// Members (real lanes).
+    /// The first lane's road column, a multiple of the vector width (lanes are on
+    /// consecutive columns).
+    pub first_lane: usize,
+    /// The lane of the first member: members are lanes `first_member_lane..` on
+    /// consecutive roads; the lanes around them run on neighbouring (or padding) roads and
+    /// are discarded.
+    pub first_member_lane: usize,
+    /// Members.
     pub members: usize,
-    /// Lanes, a multiple of the vector width (`first_road + lanes <= columns`).
+    /// Lanes, a multiple of the vector width (`first_lane + lanes <= columns`).
     pub lanes: usize,
     /// Hermite weights per half-step fraction (height, then ground velocity).
     pub weights: &'a [[T; 8]],
@@ -129,7 +134,7 @@ fn locate<V: Vector>(b: &RoadBlock<'_, V::Scalar>, half: u64) -> (usize, [V; 8])
         V::splat(w[6]),
         V::splat(w[7]),
     ];
-    ((b.start + sample) * b.columns + b.first_road, splats)
+    ((b.start + sample) * b.columns + b.first_lane, splats)
 }
 
 /// One RK4 stage's rates: of the vehicle, of the filter, and the stage's travel, tyre
@@ -337,7 +342,8 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
         sums.iter_mut().for_each(|x| *x = blank);
         chunk_start = chunk_end;
     }
-    for (lane, o) in out.iter_mut().enumerate().take(b.members) {
+    for (k, o) in out.iter_mut().enumerate().take(b.members) {
+        let lane = b.first_member_lane + k;
         *o = match diverged_at[lane] {
             Some(step) => RoadOutcome {
                 status: MemberStatus::Diverged { period: step },

@@ -15,7 +15,7 @@ use super::GpuBackend;
 use super::layout::{VEHICLE_STRIDE, largest, put_reals, put_u32, real_at, u32_at, vehicle_record};
 use crate::backend::Progress;
 use crate::ensemble::Precision;
-use crate::ensemble::road::{RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants};
+use crate::ensemble::road::{ROAD_SUM_CHUNK, RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::integrate::road::RideMetrics;
@@ -218,8 +218,11 @@ impl GpuBackend {
                 .map(|m| plan.groups[m.group].total_steps())
                 .collect();
             let longest = totals.iter().copied().max().unwrap_or(0);
+            // At most ROAD_SUM_CHUNK steps a dispatch, as the CPU kernel's partial sums: the
+            // totals then take a few dozen partials, not one square per step.
             let span = (self.options.dispatch_member_steps / count as u64)
-                .clamp(1, self.options.max_steps_per_dispatch as u64);
+                .clamp(1, self.options.max_steps_per_dispatch as u64)
+                .min(ROAD_SUM_CHUNK);
             let groups = (count as u32).div_ceil(self.options.workgroup_size);
             let mut in_flight: VecDeque<(wgpu::SubmissionIndex, u64)> = VecDeque::new();
             let mut first = 0u64;
