@@ -304,9 +304,8 @@ impl RoadMember<'_> {
             // The filter's sections are a cascade fed within each stage, so a non-finite
             // state anywhere reaches the last section's two in the same step: the kernels'
             // test, kept the same here.
-            if is_runaway(&vehicle, self.runaway_limit)
-                || !((next[10].abs() + next[11].abs()) <= f64::MAX)
-            {
+            let filter_size = next[10].abs() + next[11].abs();
+            if is_runaway(&vehicle, self.runaway_limit) || !filter_size.is_finite() {
                 return (MemberStatus::Diverged { period: i }, RideMetrics::nan());
             }
             y = next;
