@@ -674,6 +674,22 @@ pub(crate) fn validate_state(name: &str, y: &State) -> Result<()> {
     }
 }
 
+/// Checks `--p-max`: at least 1, and at most a quarter of the stroboscopic points a run
+/// keeps (detection compares the last 4 p_max points; the bound keeps that window and the
+/// search over periods finite: u64::MAX used to hang `strobe` and overflow `simulate`).
+pub(crate) fn validate_p_max(p_max: usize) -> Result<()> {
+    crate::model::params::validate_count("p_max", p_max as u64, 1)?;
+    let most = crate::ensemble::MAX_STROBE_KEEP / 4;
+    if p_max > most {
+        return Err(QcarError::invalid(
+            "p_max",
+            p_max,
+            format!("<= {most} (period detection keeps the last 4 p_max points)"),
+        ));
+    }
+    Ok(())
+}
+
 /// Checks that a tolerance is finite and in `(0, 1)`.
 pub(crate) fn validate_tolerance(name: &str, tol: f64) -> Result<()> {
     if tol.is_finite() && tol > 0.0 && tol < 1.0 {

@@ -8,7 +8,6 @@ use super::engine::provenance;
 use super::flags::with_flags;
 use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::{PeriodOptions, summarize};
-use crate::ensemble::MAX_STROBE_KEEP;
 use crate::error::{QcarError, Result};
 use crate::integrate::dop853::run_dop853;
 use crate::integrate::{
@@ -129,19 +128,7 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         crate::model::linear::check_orbit_start(&params, "y0", &args.y0)?;
         validate_count("periods", args.periods, 1)?;
         validate_count("every", args.every, 1)?;
-        validate_count("p_max", args.p_max as u64, 1)?;
-        // Detection compares the last 4 p_max points: as in `strobe`, a bound keeps that
-        // window finite (u64::MAX overflowed it).
-        if args.p_max > MAX_STROBE_KEEP / 4 {
-            return Err(QcarError::invalid(
-                "p_max",
-                args.p_max,
-                format!(
-                    "<= {} (period detection keeps the last 4 p_max points)",
-                    MAX_STROBE_KEEP / 4
-                ),
-            ));
-        }
+        super::validate_p_max(args.p_max)?;
         validate_tolerance("period_tol", args.period_tol)?;
         validate_tolerance("transient_tol", args.transient_tol)?;
         validate_tolerance("rtol", args.rtol)?;

@@ -95,19 +95,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
                 format!("< {MAX_STROBE_KEEP}"),
             ));
         }
-        validate_count("p_max", args.p_max as u64, 1)?;
-        // Detection compares the last 4 p_max points: a bound keeps that window (and the
-        // search over periods) finite; u64::MAX used to hang.
-        if args.p_max > MAX_STROBE_KEEP / 4 {
-            return Err(QcarError::invalid(
-                "p_max",
-                args.p_max,
-                format!(
-                    "<= {} (period detection keeps the last 4 p_max points)",
-                    MAX_STROBE_KEEP / 4
-                ),
-            ));
-        }
+        super::validate_p_max(args.p_max)?;
         validate_count("time_periods", args.time_periods, 1)?;
         // The plotted series is integrated on its own: bound its run like the map's.
         if args.time_periods >= MAX_STROBE_KEEP as u64 {

@@ -436,15 +436,16 @@ pub fn read_member(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use naga::{AddressSpace, Expression, Literal, StorageAccess, TypeInner};
 
-    fn module(precision: Precision) -> naga::Module {
-        let source = kernel_source(precision);
+    /// `source` (f32 as written) in `precision`, parsed and validated by naga: the whole
+    /// kernel validates in both precisions, without any adapter.
+    pub(in crate::backend::gpu) fn parsed(source: &str, precision: Precision) -> naga::Module {
+        let source = with_precision(source, precision);
         let module = naga::front::wgsl::parse_str(&source)
             .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
-        // The whole kernel validates in both precisions, without any adapter.
         naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
             naga::valid::Capabilities::all(),
@@ -454,7 +455,12 @@ mod tests {
         module
     }
 
-    fn const_u32(module: &naga::Module, name: &str) -> u32 {
+    fn module(precision: Precision) -> naga::Module {
+        parsed(KERNEL_SOURCE, precision)
+    }
+
+    /// The value of the shader's `u32` constant `name`.
+    pub(in crate::backend::gpu) fn const_u32(module: &naga::Module, name: &str) -> u32 {
         let (_, c) = module
             .constants
             .iter()

@@ -313,32 +313,12 @@ impl GpuBackend {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::gpu::layout::{ROAD_KERNEL_SOURCE, with_precision};
-    use naga::{AddressSpace, Expression, Literal, StorageAccess};
+    use crate::backend::gpu::layout::ROAD_KERNEL_SOURCE;
+    use crate::backend::gpu::layout::tests::{const_u32, parsed};
+    use naga::{AddressSpace, StorageAccess};
 
     fn module(precision: Precision) -> naga::Module {
-        let source = with_precision(ROAD_KERNEL_SOURCE, precision);
-        let module = naga::front::wgsl::parse_str(&source)
-            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::all(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{precision:?}: {}", e.emit_to_string(&source)));
-        module
-    }
-
-    fn const_u32(module: &naga::Module, name: &str) -> u32 {
-        let (_, c) = module
-            .constants
-            .iter()
-            .find(|(_, c)| c.name.as_deref() == Some(name))
-            .unwrap_or_else(|| panic!("the road shader has no constant {name}"));
-        match module.global_expressions[c.init] {
-            Expression::Literal(Literal::U32(v)) => v,
-            ref other => panic!("{name} = {other:?}"),
-        }
+        parsed(ROAD_KERNEL_SOURCE, precision)
     }
 
     #[test]
