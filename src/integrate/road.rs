@@ -13,8 +13,8 @@ use crate::model::comfort::{Biquad, wk_rate, wk_sections};
 use crate::model::road::RoadColumns;
 use crate::model::{Coefficients, State, is_runaway};
 
-/// RK4 steps per period of the vehicle's fastest mode (as for harmonic input).
-pub const STEPS_PER_FAST_PERIOD: f64 = 60.0;
+/// RK4 steps per period of the vehicle's fastest mode: the harmonic input's rule.
+pub use super::STEPS_PER_FAST_PERIOD;
 /// RK4 steps per period of the road's highest temporal frequency `v n_max`.
 pub const STEPS_PER_ROAD_PERIOD: f64 = 20.0;
 
