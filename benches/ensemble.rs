@@ -2,7 +2,9 @@
 //! its accessories (extremes over the last period, stroboscopic ring), members from rest
 //! spread over 0.5..20 Hz, 256 steps per period; plain, with the monodromy of the last
 //! period (`--floquet`) and with the Lyapunov vector over the window (`--lyapunov`).
-//! `qcar bench` measures the same workloads at larger sizes.
+//! `qcar bench` measures the same workloads at larger sizes. The `fixed_cost` group
+//! times runs so small (64 members, one period of 16 steps) that what it measures is a
+//! run's fixed host cost: planning, set-up, buffers, dispatch and read-back.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use qcar::backend::calibrate::workload;
@@ -93,10 +95,44 @@ fn ensembles(c: &mut Criterion) {
     group.finish();
 }
 
+/// A run's fixed cost: 64 members through one period of 16 steps, on each backend (the
+/// studies' converge loops make thousands of such small runs).
+fn fixed_cost(c: &mut Criterion) {
+    let ens = workload(64, 0.05);
+    let config = |precision| RunConfig {
+        steps: StepRule::Fixed(16),
+        transient_periods: 0,
+        record_periods: 1,
+        strobe_keep: 4,
+        precision,
+        ..RunConfig::default()
+    };
+    let mut group = c.benchmark_group("fixed_cost");
+    group.sample_size(20);
+    let cpu = CpuBackend::new(None);
+    let f64_config = config(Precision::F64);
+    group.bench_function("cpu_f64_64", |b| {
+        b.iter(|| cpu.run(&ens, &f64_config, &NoProgress).unwrap())
+    });
+    if let Ok(Some(gpu)) = GpuBackend::open(None, false, GpuOptions::default()) {
+        let mut precisions = vec![Precision::F32];
+        if gpu.supports_f64() {
+            precisions.push(Precision::F64);
+        }
+        for p in precisions {
+            let c = config(p);
+            group.bench_function(format!("gpu_{}_64", p.label()), |b| {
+                b.iter(|| gpu.run(&ens, &c, &NoProgress).unwrap())
+            });
+        }
+    }
+    group.finish();
+}
+
 // No plots: criterion's plotters backend needs system fonts a headless machine may lack.
 criterion_group! {
     name = benches;
     config = Criterion::default().without_plots();
-    targets = ensembles
+    targets = ensembles, fixed_cost
 }
 criterion_main!(benches);

@@ -527,3 +527,73 @@ fn road_results_do_not_depend_on_spans_or_batches() {
         );
     }
 }
+
+/// A run on a backend whose small buffers were left by earlier runs (a softening vehicle
+/// whose members escape, so the status buffer held divergence flags, and a different
+/// ring length) gives the same bits and statuses as on a fresh backend: reused buffers
+/// carry nothing over.
+#[test]
+fn reused_buffers_carry_nothing_between_runs() {
+    let Some(used) = gpu(Precision::F32, GpuOptions::default()) else {
+        return;
+    };
+    let Some(fresh) = gpu(Precision::F32, GpuOptions::default()) else {
+        return;
+    };
+    let mut escaping = Ensemble::new(VehicleParams::default());
+    let soft = escaping.add_vehicle(VehicleParams {
+        e_s: -1000.0,
+        ..VehicleParams::default()
+    });
+    for i in 0..48 {
+        escaping.members.push(qcar::ensemble::Member {
+            excitation: Excitation {
+                phi0: 1.5,
+                f: 0.3 + 0.03 * i as f64,
+            },
+            y0: [0.3; 4],
+            vehicle: soft,
+        });
+    }
+    let escape = RunConfig {
+        transient_periods: 36,
+        record_periods: 4,
+        strobe_keep: 8,
+        ..RunConfig::default()
+    };
+    let first = used.run(&escaping, &escape, &NoProgress).unwrap();
+    let escaped = first
+        .members
+        .iter()
+        .filter(|m| matches!(m.status, MemberStatus::Diverged { .. }))
+        .count();
+    assert!(
+        escaped >= 24,
+        "{escaped} of 48 escaped: too few to leave divergence flags behind"
+    );
+    // A few members fewer, of the default vehicle, from rest: the buffers of the same
+    // size classes as the first run's, so they are reused.
+    let mut calm = Ensemble::new(VehicleParams::default());
+    for i in 0..44 {
+        calm.push(
+            Excitation {
+                phi0: 0.05,
+                f: 1.0 + 0.1 * i as f64,
+            },
+            [0.0; 4],
+        );
+    }
+    let config = RunConfig {
+        transient_periods: 6,
+        record_periods: 2,
+        strobe_keep: 8,
+        ..RunConfig::default()
+    };
+    let again = used.run(&calm, &config, &NoProgress).unwrap();
+    let once = fresh.run(&calm, &config, &NoProgress).unwrap();
+    assert!(again.members.iter().all(|m| m.status == MemberStatus::Ok));
+    bitwise_equal(&again, &once);
+    for i in 0..calm.len() {
+        assert_eq!(again.strobe(i), once.strobe(i), "member {i}");
+    }
+}

@@ -19,6 +19,48 @@ pub(super) struct Pipeline {
     layout: wgpu::BindGroupLayout,
 }
 
+/// Buffers of at most this many bytes go back to the device's free list when a run is
+/// done with them, for the next run to reuse: the studies' converge loops and
+/// continuations make thousands of small runs, whose fixed cost is mostly buffer set-up.
+/// Bigger buffers are made to size for each run (their work amortises them, and holding
+/// them would keep device memory a later, smaller run does not need).
+const REUSED_BUFFER_BYTES: u64 = 1 << 20;
+
+/// Most buffers the free list holds (the oldest go first).
+const FREE_BUFFERS: usize = 64;
+
+/// Bytes of a reusable buffer for `len` bytes of contents: a power of two of at least
+/// 256, so that runs of similar sizes share buffers.
+fn size_class(len: u64) -> u64 {
+    len.max(256).next_power_of_two()
+}
+
+/// A buffer in use by a run: back to the device's free list when dropped, if small.
+pub(super) struct Leased<'a> {
+    device: &'a Device,
+    buffer: wgpu::Buffer,
+}
+
+impl std::ops::Deref for Leased<'_> {
+    type Target = wgpu::Buffer;
+    fn deref(&self) -> &wgpu::Buffer {
+        &self.buffer
+    }
+}
+
+impl Drop for Leased<'_> {
+    fn drop(&mut self) {
+        if self.buffer.size() <= REUSED_BUFFER_BYTES
+            && let Ok(mut free) = self.device.free.lock()
+        {
+            if free.len() >= FREE_BUFFERS {
+                free.remove(0);
+            }
+            free.push(self.buffer.clone());
+        }
+    }
+}
+
 /// A wgpu device ready to run the ensemble kernel.
 pub(super) struct Device {
     device: wgpu::Device,
@@ -30,6 +72,8 @@ pub(super) struct Device {
     /// Compiled kernels by (precision, with the recorded-window code).
     pipelines: Mutex<Vec<(PipelineKey, Arc<Pipeline>)>>,
     road_pipelines: Mutex<Vec<(Precision, Arc<Pipeline>)>>,
+    /// Small buffers no run is using, for the next to reuse ([`Leased`]).
+    free: Mutex<Vec<wgpu::Buffer>>,
     workgroup_size: u32,
 }
 
@@ -83,6 +127,7 @@ impl Device {
             lost,
             pipelines: Mutex::new(Vec::new()),
             road_pipelines: Mutex::new(Vec::new()),
+            free: Mutex::new(Vec::new()),
             workgroup_size,
         })
     }
@@ -194,9 +239,41 @@ impl Device {
         })
     }
 
+    /// A free buffer of exactly `size` bytes and `usage`, if the free list has one.
+    fn reuse(&self, size: u64, usage: wgpu::BufferUsages) -> Option<wgpu::Buffer> {
+        let mut free = self.free.lock().ok()?;
+        let at = free
+            .iter()
+            .position(|b| b.size() == size && b.usage() == usage)?;
+        Some(free.remove(at))
+    }
+
+    /// A buffer of `usage` holding `contents` (a small one reused from an earlier run,
+    /// its whole size overwritten).
+    fn upload(&self, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> Leased<'_> {
+        let usage = usage | wgpu::BufferUsages::COPY_DST;
+        let buffer = match self.reuse(contents.len() as u64, usage) {
+            Some(b) => {
+                self.queue.write_buffer(&b, 0, contents);
+                b
+            }
+            None => self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents,
+                    usage,
+                }),
+        };
+        Leased {
+            device: self,
+            buffer,
+        }
+    }
+
     /// A storage buffer of `len` bytes whose contents `fill` writes, in `scratch` (reused
     /// from buffer to buffer: for big ensembles fresh host memory, and so page faults, are
-    /// a good part of a run's fixed cost).
+    /// a good part of a run's fixed cost). The bytes past `len` are zero.
     pub fn storage_with(
         &self,
         label: &str,
@@ -204,21 +281,26 @@ impl Device {
         writable: bool,
         scratch: &mut Vec<u8>,
         fill: impl FnOnce(&mut [u8]),
-    ) -> wgpu::Buffer {
+    ) -> Leased<'_> {
         let mut usage = wgpu::BufferUsages::STORAGE;
         if writable {
             usage |= wgpu::BufferUsages::COPY_SRC;
         }
         scratch.clear();
-        // wgpu rejects empty bindings; a zero pad keeps every binding valid.
-        scratch.resize(len.max(16), 0);
+        // wgpu rejects empty bindings; a zero pad keeps every binding valid. A small
+        // buffer is padded to its size class, so that later runs can reuse it.
+        let padded = (len.max(16) as u64).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
+        let class = size_class(padded);
+        scratch.resize(
+            if class <= REUSED_BUFFER_BYTES {
+                class
+            } else {
+                padded
+            } as usize,
+            0,
+        );
         fill(&mut scratch[..len]);
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: scratch,
-                usage,
-            })
+        self.upload(label, scratch, usage)
     }
 
     /// Submits one dispatch of `pipeline` over `groups` workgroups, with the storage
@@ -253,14 +335,13 @@ impl Device {
         groups: u32,
     ) -> Result<wgpu::SubmissionIndex> {
         self.scoped(&format!("dispatching the {label} kernel"), || {
-            let uniform = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("dispatch"),
-                    contents: uniform,
-                    usage: wgpu::BufferUsages::UNIFORM,
-                });
-            let entries: Vec<wgpu::BindGroupEntry> = std::iter::once(&uniform)
+            // Padded to a size class, so that every dispatch after the first reuses one.
+            // (A queued write lands after the submissions before it: a dispatch in
+            // flight keeps its own parameters.)
+            let mut contents = uniform.to_vec();
+            contents.resize(size_class(uniform.len() as u64) as usize, 0);
+            let uniform = self.upload("dispatch", &contents, wgpu::BufferUsages::UNIFORM);
+            let entries: Vec<wgpu::BindGroupEntry> = std::iter::once(&*uniform)
                 .chain(buffers.iter().copied())
                 .zip(indices)
                 .map(|(buf, &index)| wgpu::BindGroupEntry {
@@ -308,14 +389,28 @@ impl Device {
         read: impl FnOnce(&[&[u8]]) -> Result<()>,
     ) -> Result<()> {
         let total: u64 = buffers.iter().map(|(_, s)| s).sum();
-        let staging = self.scoped("allocating the read-back buffer", || {
-            self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("read-back"),
-                size: total,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        })?;
+        let usage = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
+        let class = size_class(total);
+        let size = if class <= REUSED_BUFFER_BYTES {
+            class
+        } else {
+            total
+        };
+        let staging = match self.reuse(size, usage) {
+            Some(buffer) => Leased {
+                device: self,
+                buffer,
+            },
+            None => self.scoped("allocating the read-back buffer", || Leased {
+                device: self,
+                buffer: self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("read-back"),
+                    size,
+                    usage,
+                    mapped_at_creation: false,
+                }),
+            })?,
+        };
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
@@ -324,16 +419,18 @@ impl Device {
             encoder.copy_buffer_to_buffer(b, 0, &staging, offset, *size);
             offset += size;
         }
-        let index = self.queue.submit([encoder.finish()]);
-        self.wait(index)?;
+        // One wait for the kernels before, the copies and the mapping: the queue runs
+        // them in order, and the mapping completes after the copies.
+        self.queue.submit([encoder.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
-        let slice = staging.slice(..);
+        let slice = staging.slice(..total);
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| self.error("mapping the read-back buffer", e))?;
+        self.check_lost()?;
         rx.recv()
             .map_err(|e| self.error("mapping the read-back buffer", e))?
             .map_err(|e| self.error("mapping the read-back buffer", e))?;

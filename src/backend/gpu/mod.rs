@@ -37,6 +37,11 @@ use crate::model::State;
 pub use adapters::{AdapterSummary, list_adapters};
 pub use layout::{KERNEL_SOURCE, kernel_source, member_device_bytes};
 
+/// Records (members, road samples) below which a buffer is written on the calling
+/// thread: waking the worker pool costs more than writing a few hundred records, and the
+/// studies make thousands of runs of a few dozen members.
+const PARALLEL_FILL_RECORDS: usize = 256;
+
 /// Tuning and test knobs of the GPU backend.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GpuOptions {
@@ -301,6 +306,7 @@ impl GpuBackend {
         let member = |b: usize| batch.members[b];
         let fill_reals = |d: &mut [u8]| {
             d.par_chunks_mut(MEMBER_REAL_STRIDE * r)
+                .with_min_len(PARALLEL_FILL_RECORDS)
                 .enumerate()
                 .for_each(|(b, d)| {
                     let values = layout::member_reals(&plan.member(member(b)));
@@ -309,6 +315,7 @@ impl GpuBackend {
         };
         let fill_u32 = |d: &mut [u8]| {
             d.par_chunks_mut(MEMBER_U32_STRIDE * 4)
+                .with_min_len(PARALLEL_FILL_RECORDS)
                 .enumerate()
                 .for_each(|(b, d)| {
                     let i = member(b);
@@ -320,6 +327,7 @@ impl GpuBackend {
         };
         let fill_state = |d: &mut [u8]| {
             d.par_chunks_mut(STATE_STRIDE * r)
+                .with_min_len(PARALLEL_FILL_RECORDS)
                 .enumerate()
                 .for_each(|(b, d)| {
                     let values = layout::initial_state(&ensemble.members[member(b)].y0, largest);
@@ -329,12 +337,14 @@ impl GpuBackend {
         // The ring starts with y(0) in slot 0 (the rest of the mapping is zero).
         let fill_strobe = |d: &mut [u8]| {
             d.par_chunks_mut(slots * 4 * r)
+                .with_min_len(PARALLEL_FILL_RECORDS)
                 .enumerate()
                 .for_each(|(b, d)| layout::put_reals(d, &ensemble.members[member(b)].y0, precision))
         };
         let fill_tangents = |d: &mut [u8]| {
             let values = layout::initial_tangents();
             d.par_chunks_mut(TANGENT_STRIDE * r)
+                .with_min_len(PARALLEL_FILL_RECORDS)
                 .for_each(|d| layout::put_reals(d, &values, precision))
         };
         let size = |k: usize| bytes.bindings[k] as usize;
@@ -387,7 +397,7 @@ impl GpuBackend {
 
         let groups = (count as u32).div_ceil(self.options.workgroup_size);
         let batch_steps: u64 = batch.members.iter().map(|&i| plan.steps(i) as u64).sum();
-        let buffers = [
+        let buffers: [&wgpu::Buffer; 8] = [
             vehicle_buf,
             &real_buf,
             &u32_buf,
@@ -420,12 +430,10 @@ impl GpuBackend {
                 }
             }
         }
-        while let Some((idx, work)) = in_flight.pop_front() {
-            device.wait(idx)?;
-            progress.add(work);
-        }
+        // The read-back waits for the dispatches still in flight.
+        let unreported: u64 = in_flight.iter().map(|(_, work)| work).sum();
 
-        let mut read = vec![
+        let mut read: Vec<(&wgpu::Buffer, u64)> = vec![
             (&state_buf, size(binding::STATE) as u64),
             (&strobe_buf, size(binding::STROBE) as u64),
             (&status_buf, size(binding::STATUS) as u64),
@@ -478,6 +486,7 @@ impl GpuBackend {
             }
             Ok(())
         })?;
+        progress.add(unreported);
         Ok(())
     }
 }

@@ -11,8 +11,8 @@ use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
-use super::GpuBackend;
 use super::layout::{VEHICLE_STRIDE, largest, put_reals, put_u32, real_at, u32_at, vehicle_record};
+use super::{GpuBackend, PARALLEL_FILL_RECORDS};
 use crate::backend::Progress;
 use crate::ensemble::Precision;
 use crate::ensemble::road::{ROAD_SUM_CHUNK, RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants};
@@ -110,9 +110,12 @@ impl GpuBackend {
                     |d| put_reals(d, &constants, precision),
                 ),
                 device.storage_with("roads", road_bytes as usize, false, &mut scratch, |d| {
-                    d.par_chunks_mut(2 * r).enumerate().for_each(|(k, d)| {
-                        put_reals(d, &[road.heights[k], road.scaled_slopes[k]], precision)
-                    })
+                    d.par_chunks_mut(2 * r)
+                        .with_min_len(PARALLEL_FILL_RECORDS)
+                        .enumerate()
+                        .for_each(|(k, d)| {
+                            put_reals(d, &[road.heights[k], road.scaled_slopes[k]], precision)
+                        })
                 }),
                 device.storage_with(
                     "road weights",
@@ -204,7 +207,7 @@ impl GpuBackend {
                         device.storage_with("road status", status_bytes, true, s, |_| {}),
                     )
                 })?;
-            let buffers = [
+            let buffers: [&wgpu::Buffer; 7] = [
                 &constant_buf,
                 &real_buf,
                 &u32_buf,
@@ -256,11 +259,9 @@ impl GpuBackend {
                 }
                 first += steps;
             }
-            while let Some((idx, work)) = in_flight.pop_front() {
-                device.wait(idx)?;
-                progress.add(work);
-            }
-            let read = [
+            // The read-back waits for the dispatches still in flight.
+            let unreported: u64 = in_flight.iter().map(|(_, work)| work).sum();
+            let read: [(&wgpu::Buffer, u64); 2] = [
                 (&state_buf, state_bytes as u64),
                 (&status_buf, status_bytes as u64),
             ];
@@ -301,6 +302,7 @@ impl GpuBackend {
                 }
                 Ok(())
             })?;
+            progress.add(unreported);
         }
         Ok(RoadRun {
             outcomes,
