@@ -37,15 +37,15 @@ for t in "$threads" 1; do
             "$work/c_rk4" "$members" "$steps" "$periods" "$p" shared "$t" 3 |
                 awk -v t="$t" -v p="$p" '{print t, p, $7}' >>"$work/peer"
         done
-        "$qcar" bench --backend cpu --members "$members" --steps-per-period "$steps" \
+        "$qcar" bench --backend cpu --kernels plain --members "$members" --steps-per-period "$steps" \
             --periods "$periods" --threads "$t" --csv "$work/q.csv" >/dev/null
-        # CSV: backend,adapter,precision,members,steps_per_period,periods,seconds,rate
+        # CSV: backend,adapter,precision,kernel,members,steps_per_period,periods,seconds,rate
         # (the adapter is quoted and holds a comma: count from the end).
-        tail -n +2 "$work/q.csv" | awk -F, -v t="$t" '{print t, $(NF - 5), $NF}' >>"$work/qcar"
+        tail -n +2 "$work/q.csv" | awk -F, -v t="$t" '{print t, $(NF - 6), $NF}' >>"$work/qcar"
     done
 done
 
-simd=$("$qcar" bench --backend cpu --members 4096 --periods 1 --repeat 1 --precision f64 |
+simd=$("$qcar" bench --backend cpu --kernels plain --members 4096 --periods 1 --repeat 1 --precision f64 |
     sed -n 's/^cpu *cpu (\([^,]*\),.*/\1/p')
 echo "members $members, $steps steps per period, $periods periods, $rounds rounds; qcar cpu ($simd)"
 printf '%-8s %-9s %12s %12s %7s\n' threads precision peer qcar ratio
@@ -53,6 +53,11 @@ for t in "$threads" 1; do
     for p in f64 f32; do
         a=$(awk -v t="$t" -v p="$p" '$1 == t && $2 == p {print $3}' "$work/peer" | median)
         b=$(awk -v t="$t" -v p="$p" '$1 == t && $2 == p {print $3}' "$work/qcar" | median)
+        # A changed output format must stop the script, not print a ratio of zero.
+        if [[ -z $a || -z $b || $a == 0 || $b == 0 ]]; then
+            echo "vs_peer.sh: no $p rate for $t threads (peer '$a', qcar '$b')" >&2
+            exit 1
+        fi
         awk -v t="$t" -v p="$p" -v a="$a" -v b="$b" \
             'BEGIN {printf "%-8s %-9s %12.3e %12.3e %6.2fx\n", t, p, a, b, b / a}'
     done

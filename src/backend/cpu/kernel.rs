@@ -303,13 +303,31 @@ fn record<V: Vector>(
     } else {
         (r1, &*r0)
     };
+    // A peak or trough at `pb` needs pb - pa and pb - v of one sign (or a zero): a
+    // cheap test that passes every lane the exact test below can pass. (Only running
+    // lanes count: a diverged lane's frozen samples are flat.) One branch for the five
+    // observables: on most steps none of them turns in any lane.
+    let mut turning = [false; N_OBSERVABLES];
+    if sample.warm {
+        let t0 = turns(k, older[0], newer[0], obs[0]);
+        let t1 = turns(k, older[1], newer[1], obs[1]);
+        let t2 = turns(k, older[2], newer[2], obs[2]);
+        let t3 = turns(k, older[3], newer[3], obs[3]);
+        let t4 = turns(k, older[4], newer[4], obs[4]);
+        if V::any((t0 | t1 | t2 | t3 | t4) & alive) {
+            turning = [
+                V::any(t0 & alive),
+                V::any(t1 & alive),
+                V::any(t2 & alive),
+                V::any(t3 & alive),
+                V::any(t4 & alive),
+            ];
+        }
+    }
     for c in 0..N_OBSERVABLES {
         let (pa, pb, v) = (older[c], newer[c], obs[c]);
         older[c] = v;
-        // A peak or trough at `pb` needs pb - pa and pb - v of one sign (or a zero): a
-        // cheap test that passes every lane the exact test below can pass.
-        // (Only running lanes count: a diverged lane's frozen samples are flat.)
-        let turning = sample.warm && V::any(((pb - pa) * (pb - v)).ge(k.zero) & alive);
+        let turning = turning[c];
         if !(turning || sample.force) {
             continue;
         }
@@ -336,6 +354,12 @@ fn record<V: Vector>(
             x.mn[c] = V::select(alive, mn.min(lo), mn);
         }
     }
+}
+
+/// The lanes where the sample `pb` between `pa` and `v` may be a peak or trough.
+#[inline(always)]
+fn turns<V: Vector>(k: &Splat<V>, pa: V, pb: V, v: V) -> V::Mask {
+    ((pb - pa) * (pb - v)).ge(k.zero)
 }
 
 /// One RK4 step of every vector of lanes; with `RECORD`, the observables at the starting
