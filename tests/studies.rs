@@ -490,3 +490,51 @@ fn seeded_map_has_two_attractors_in_every_fold_window_cell() {
     assert!(inside >= 20);
     assert!(missed_by_random > 0);
 }
+
+/// Newton's jump shortens a slowly decaying transient (the body mode at 12 Hz forcing,
+/// started 0.2 m off its orbit) without changing where it ends: the same period-1
+/// attractor, amplitudes within the amplitude tolerance's reach, in fewer periods.
+#[test]
+fn newton_jumps_end_where_the_integrated_transient_ends() {
+    let vehicle = VehicleParams::default();
+    let mut ens = qcar::ensemble::Ensemble::new(vehicle);
+    for (f, y0) in [
+        (12.0, [0.2, 0.0, 0.0, 0.0]),
+        (20.0, [-0.1, 0.5, 0.01, 0.0]),
+        (3.0, [0.05, 0.0, 0.0, 0.0]),
+    ] {
+        ens.push(Excitation { phi0: 0.05, f }, y0);
+    }
+    let cpu = CpuBackend::new(Some(2));
+    let with = ConvergeOptions::default();
+    let without = ConvergeOptions {
+        newton: false,
+        ..with
+    };
+    let jumped = qcar::studies::converge(&cpu, &ens, &with, &NoProgress).unwrap();
+    let integrated = qcar::studies::converge(&cpu, &ens, &without, &NoProgress).unwrap();
+    let mut saved = 0;
+    for (a, b) in jumped.iter().zip(&integrated) {
+        assert_eq!(a.features.kind, Kind::Periodic(1));
+        assert_eq!(b.features.kind, Kind::Periodic(1));
+        for c in 0..qcar::model::N_OBSERVABLES {
+            let amp = 0.5 * (b.features.max[c] - b.features.min[c]);
+            for (x, y) in [
+                (a.features.max[c], b.features.max[c]),
+                (a.features.min[c], b.features.min[c]),
+            ] {
+                assert!((x - y).abs() <= 1e-5 * amp, "observable {c}: {x} vs {y}");
+            }
+        }
+        assert!(a.periods <= b.periods, "{} > {}", a.periods, b.periods);
+        saved += b.periods - a.periods;
+    }
+    // The 12 and 20 Hz members decay over many chunks without the jump.
+    assert!(
+        jumped[0].periods * 2 <= integrated[0].periods,
+        "{} vs {}",
+        jumped[0].periods,
+        integrated[0].periods
+    );
+    assert!(saved > 0);
+}

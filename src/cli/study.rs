@@ -35,6 +35,10 @@ pub struct SteadyArgs {
     /// max(400, ceil(60 f_fast / f))).
     #[arg(long, value_name = "N")]
     pub steps_per_period: Option<u64>,
+    /// Integrate every transient to its end: no jump to the stable periodic orbit that
+    /// Newton's method finds next to a member whose stroboscopic points nearly repeat.
+    #[arg(long)]
+    pub no_newton: bool,
 }
 
 impl SteadyArgs {
@@ -50,6 +54,7 @@ impl SteadyArgs {
             max_periods: self.max_periods,
             amplitude_tol: self.tol,
             p_max: self.p_max,
+            newton: !self.no_newton,
             ..ConvergeOptions::default()
         };
         let mapper = AttractorMapper {

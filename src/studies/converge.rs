@@ -3,13 +3,24 @@
 //! leave the ensemble; the others go on from where they stopped (runs restart at forcing
 //! phase 0, which is where every chunk ends, so chaining chunks is exact). Members that
 //! exhaust the period budget are reported as unconverged, never silently counted.
+//!
+//! A member whose first comparison failed but whose stroboscopic points already nearly
+//! repeat (within [`NEWTON_START_TOL`]) jumps, once, to the stable periodic orbit that
+//! Newton's method finds next to it ([`ConvergeOptions::newton`]): a lightly damped
+//! transient (the body mode at high forcing frequencies) otherwise takes dozens of chunks
+//! to fall below the amplitude tolerance. The jump only shortens the transient: the member
+//! is then integrated on, and converges by the same comparison of two chunks as any other.
 
+use rayon::prelude::*;
+
+use super::orbit::{NEWTON_TOLERANCE, newton};
 use crate::analysis::attractors::{Features, Kind};
+use crate::analysis::floquet::multipliers;
 use crate::analysis::{PeriodOptions, detect_period};
 use crate::backend::{Backend, NoProgress};
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Member, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
-use crate::integrate::MemberStatus;
+use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
 use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams};
 
 /// How steady states are found.
@@ -37,7 +48,26 @@ pub struct ConvergeOptions {
     /// Relative amplitude change between chunks below which a member without a period
     /// counts as converged (quasi-periodic or chaotic motion never repeats exactly).
     pub nonperiodic_tol: f64,
+    /// Members near a periodic orbit jump to it by Newton's method (see the module's
+    /// documentation); `false`: every transient is integrated to its end.
+    #[serde(default = "newton_default")]
+    pub newton: bool,
 }
+
+fn newton_default() -> bool {
+    true
+}
+
+/// Stroboscopic points that repeat within this relative tolerance (over the window of
+/// period detection) mark a member near enough to a periodic orbit to try Newton's method.
+pub const NEWTON_START_TOL: f64 = 1e-3;
+
+/// Largest distance, relative to the member's state, of the orbit it may jump to: the
+/// orbit must be the one the member is already closing in on.
+pub const NEWTON_JUMP_TOL: f64 = 1e-2;
+
+/// Newton iterations tried before a member goes on without a jump.
+const NEWTON_ITERATIONS: usize = 8;
 
 impl Default for ConvergeOptions {
     fn default() -> Self {
@@ -52,13 +82,14 @@ impl Default for ConvergeOptions {
             p_max: 16,
             period_tol: None,
             nonperiodic_tol: 5e-2,
+            newton: true,
         }
     }
 }
 
 impl ConvergeOptions {
     /// Host bytes one member of [`converge`] holds at its peak: a chunk's run (its kept
-    /// points, `4 p_max`), its state, count and last amplitudes, and its steady state with
+    /// points, `4 p_max`), its state, count, last amplitudes and jump flag, and its steady state with
     /// an orbit of up to `p_max` points (twice: the chunk's and the result's).
     pub fn host_bytes_per_member(&self) -> u64 {
         use std::mem::size_of;
@@ -73,7 +104,8 @@ impl ConvergeOptions {
         let orbit = (self.p_max as u64).saturating_mul(size_of::<State>() as u64);
         run.host_bytes_per_member()
             .saturating_add(
-                (size_of::<State>() + 8 + size_of::<Option<Previous>>()) as u64
+                // State, period count, last amplitudes, whether it tried a jump.
+                (size_of::<State>() + 8 + size_of::<Option<Previous>>() + 1) as u64
                     + size_of::<Option<SteadyState>>() as u64,
             )
             .saturating_add(orbit.saturating_mul(2))
@@ -259,6 +291,32 @@ fn contracting(points: &[State]) -> bool {
     mean(&steps[half..]) < 0.9 * mean(&steps[..half])
 }
 
+/// The stable period-`period` orbit next to `y` (forcing phase 0) of the RK4 map with
+/// `steps` steps per period, found by Newton's method, or `None` where Newton fails, the
+/// orbit is not stable or lies farther than [`NEWTON_JUMP_TOL`] from `y`.
+fn newton_jump(
+    vehicle: &VehicleParams,
+    excitation: &Excitation,
+    steps: u32,
+    y: &State,
+    period: usize,
+) -> Option<State> {
+    let table = ForcingTable::new(steps);
+    let member = Rk4Member::new(vehicle, excitation, &table);
+    let (orbit, monodromy, _, _) = newton(
+        &member,
+        y,
+        period as u64,
+        NEWTON_TOLERANCE,
+        NEWTON_ITERATIONS,
+    )
+    .ok()?;
+    let norm = |v: &State| v.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let moved: State = std::array::from_fn(|c| orbit[c] - y[c]);
+    let stable = multipliers(&monodromy).iter().all(|mu| mu.norm() < 1.0);
+    (stable && norm(&moved) <= NEWTON_JUMP_TOL * norm(y)).then_some(orbit)
+}
+
 /// Integrates every member of `ensemble` to its steady state.
 pub fn converge(
     backend: &dyn Backend,
@@ -277,6 +335,11 @@ pub fn converge(
     let mut previous: Vec<Option<Previous>> = vec![None; n];
     let mut results: Vec<Option<SteadyState>> = vec![None; n];
     let mut active: Vec<usize> = (0..n).collect();
+    let mut jumped = vec![false; n];
+    let near = PeriodOptions {
+        tol: NEWTON_START_TOL.max(popts.tol),
+        ..popts
+    };
     let mut first = true;
     while !active.is_empty() {
         crate::error::check_interrupt()?;
@@ -301,6 +364,8 @@ pub fn converge(
         };
         let r = backend.run(&sub, &config, &NoProgress)?;
         let mut still = Vec::new();
+        // (member, period, steps per period) of the members that try a jump.
+        let mut candidates: Vec<(usize, usize, u32)> = Vec::new();
         let mut settled = 0u64;
         for (j, &i) in active.iter().enumerate() {
             let m = &r.members[j];
@@ -362,9 +427,31 @@ pub fn converge(
                 });
                 settled += 1;
             } else {
+                // A member whose comparison failed (not its first chunk) tries once.
+                if opts.newton && previous[i].is_some() && !jumped[i] {
+                    if let Some(p) = detect_period(points, &near) {
+                        candidates.push((i, p, m.steps_per_period));
+                    }
+                }
                 previous[i] = Some((m.min, m.max, kind));
                 state[i] = m.final_state;
                 still.push(i);
+            }
+        }
+        let jumps: Vec<Option<State>> = candidates
+            .par_iter()
+            .map(|&(i, p, steps)| {
+                let member = &ensemble.members[i];
+                let vehicle = &ensemble.vehicles[member.vehicle];
+                newton_jump(vehicle, &member.excitation, steps, &state[i], p)
+            })
+            .collect();
+        for (&(i, _, _), jump) in candidates.iter().zip(jumps) {
+            jumped[i] = true;
+            if let Some(y) = jump {
+                // Two chunks from the orbit decide, as for any member.
+                state[i] = y;
+                previous[i] = None;
             }
         }
         progress.settled(settled);
