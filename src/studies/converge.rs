@@ -428,10 +428,12 @@ pub fn converge(
                 settled += 1;
             } else {
                 // A member whose comparison failed (not its first chunk) tries once.
-                if opts.newton && previous[i].is_some() && !jumped[i] {
-                    if let Some(p) = detect_period(points, &near) {
-                        candidates.push((i, p, m.steps_per_period));
-                    }
+                if opts.newton
+                    && previous[i].is_some()
+                    && !jumped[i]
+                    && let Some(p) = detect_period(points, &near)
+                {
+                    candidates.push((i, p, m.steps_per_period));
                 }
                 previous[i] = Some((m.min, m.max, kind));
                 state[i] = m.final_state;
