@@ -158,8 +158,8 @@ impl<'a> Rk4Member<'a> {
             &jacobian_of(c, &y4, phi1, phid1),
             &mat_axpy(tangent, m.h, &t3),
         );
-        let next_tangent = std::array::from_fn(|r| {
-            std::array::from_fn(|q| {
+        let next_tangent = each4(|r| {
+            each4(|q| {
                 tangent[r][q] + m.h6 * (t1[r][q] + 2.0 * t2[r][q] + 2.0 * t3[r][q] + t4[r][q])
             })
         });
@@ -203,9 +203,7 @@ impl<'a> Rk4Member<'a> {
                 let t2 = mat_vec(&j2, &axpy(v, m.hh, &t1));
                 let t3 = mat_vec(&j3, &axpy(v, m.hh, &t2));
                 let t4 = mat_vec(&j4, &axpy(v, m.h, &t3));
-                *v = std::array::from_fn(|r| {
-                    v[r] + m.h6 * (t1[r] + 2.0 * t2[r] + 2.0 * t3[r] + t4[r])
-                });
+                *v = each4(|r| v[r] + m.h6 * (t1[r] + 2.0 * t2[r] + 2.0 * t3[r] + t4[r]));
             }
         }
         (next, f)
@@ -227,8 +225,7 @@ impl<'a> Rk4Member<'a> {
         let k3 = c.derivative(&y3, phim, phidm);
         let y4 = axpy(y, m.h, &k3);
         let k4 = c.derivative(&y4, phi1, phid1);
-        let next =
-            std::array::from_fn(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
+        let next = each4(|r| y[r] + m.h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r]));
         Stages {
             y2,
             y3,
@@ -316,29 +313,27 @@ pub fn rk4_step_from_k1(
     let k2 = rate(&axpy(y, hh, k1), j + 1);
     let k3 = rate(&axpy(y, hh, &k2), j + 1);
     let k4 = rate(&axpy(y, h, &k3), j + 2);
-    std::array::from_fn(|c| y[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c]))
+    each4(|c| y[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c]))
 }
 
 /// `a b` for 4x4 matrices.
 #[inline(always)]
 pub fn mat_mul(a: &Matrix, b: &Matrix) -> Matrix {
-    std::array::from_fn(|r| {
-        std::array::from_fn(|c| {
-            a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c] + a[r][3] * b[3][c]
-        })
+    each4(|r| {
+        each4(|c| a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c] + a[r][3] * b[3][c])
     })
 }
 
 /// `m v` for a 4x4 matrix, summed in the order of [`mat_mul`].
 #[inline(always)]
 fn mat_vec(m: &Matrix, v: &State) -> State {
-    std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2] + m[r][3] * v[3])
+    each4(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2] + m[r][3] * v[3])
 }
 
 /// `y + a k` for 4x4 matrices.
 #[inline(always)]
 fn mat_axpy(y: &Matrix, a: f64, k: &Matrix) -> Matrix {
-    std::array::from_fn(|r| std::array::from_fn(|c| y[r][c] + a * k[r][c]))
+    each4(|r| each4(|c| y[r][c] + a * k[r][c]))
 }
 
 #[inline(always)]
@@ -349,4 +344,12 @@ fn axpy(y: &State, a: f64, k: &State) -> State {
         y[2] + a * k[2],
         y[3] + a * k[3],
     ]
+}
+
+/// `[f(0), f(1), f(2), f(3)]`: `std::array::from_fn` for the four state components,
+/// written out so that it always inlines (`from_fn` stayed an out-of-line call in the
+/// tangent steps, a tenth of a map's profile).
+#[inline(always)]
+fn each4<T>(f: impl Fn(usize) -> T) -> [T; 4] {
+    [f(0), f(1), f(2), f(3)]
 }
