@@ -145,16 +145,16 @@ impl<'a> Rk4Member<'a> {
             next,
         } = self.stages(y, &k1, i);
         // The tangent's, with the Jacobian at each stage state.
-        let t1 = mat_mul(&jacobian_of(c, y, phi0, phid0), tangent);
-        let t2 = mat_mul(
+        let t1 = jac_mul(&jacobian_of(c, y, phi0, phid0), tangent);
+        let t2 = jac_mul(
             &jacobian_of(c, &y2, phim, phidm),
             &mat_axpy(tangent, m.hh, &t1),
         );
-        let t3 = mat_mul(
+        let t3 = jac_mul(
             &jacobian_of(c, &y3, phim, phidm),
             &mat_axpy(tangent, m.hh, &t2),
         );
-        let t4 = mat_mul(
+        let t4 = jac_mul(
             &jacobian_of(c, &y4, phi1, phid1),
             &mat_axpy(tangent, m.h, &t3),
         );
@@ -199,10 +199,10 @@ impl<'a> Rk4Member<'a> {
             let j3 = jacobian_of(c, &y3, phim, phidm);
             let j4 = jacobian_of(c, &y4, phi1, phid1);
             for v in columns.iter_mut() {
-                let t1 = mat_vec(&j1, v);
-                let t2 = mat_vec(&j2, &axpy(v, m.hh, &t1));
-                let t3 = mat_vec(&j3, &axpy(v, m.hh, &t2));
-                let t4 = mat_vec(&j4, &axpy(v, m.h, &t3));
+                let t1 = jac_vec(&j1, v);
+                let t2 = jac_vec(&j2, &axpy(v, m.hh, &t1));
+                let t3 = jac_vec(&j3, &axpy(v, m.hh, &t2));
+                let t4 = jac_vec(&j4, &axpy(v, m.h, &t3));
                 *v = each4(|r| v[r] + m.h6 * (t1[r] + 2.0 * t2[r] + 2.0 * t3[r] + t4[r]));
             }
         }
@@ -324,10 +324,25 @@ pub fn mat_mul(a: &Matrix, b: &Matrix) -> Matrix {
     })
 }
 
-/// `m v` for a 4x4 matrix, summed in the order of [`mat_mul`].
+/// `j b` for a Jacobian of the model's shape ([`jacobian_of`]: rows 0 and 2 are the unit
+/// rows e1 and e3, the rates of x1 and x2 being v1 and v2): rows 0 and 2 are rows 1 and 3
+/// of `b`, rows 1 and 3 summed as [`mat_mul`] sums them. The same values as `mat_mul` for
+/// finite `b` (its products with the zeros add nothing), at half its cost.
 #[inline(always)]
-fn mat_vec(m: &Matrix, v: &State) -> State {
-    each4(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2] + m[r][3] * v[3])
+fn jac_mul(j: &Matrix, b: &Matrix) -> Matrix {
+    debug_assert!(j[0] == [0.0, 1.0, 0.0, 0.0] && j[2] == [0.0, 0.0, 0.0, 1.0]);
+    let row = |r: usize| {
+        each4(|c| j[r][0] * b[0][c] + j[r][1] * b[1][c] + j[r][2] * b[2][c] + j[r][3] * b[3][c])
+    };
+    [b[1], row(1), b[3], row(3)]
+}
+
+/// `j v` for a Jacobian of the model's shape, as [`jac_mul`] for one column.
+#[inline(always)]
+fn jac_vec(j: &Matrix, v: &State) -> State {
+    debug_assert!(j[0] == [0.0, 1.0, 0.0, 0.0] && j[2] == [0.0, 0.0, 0.0, 1.0]);
+    let row = |r: usize| j[r][0] * v[0] + j[r][1] * v[1] + j[r][2] * v[2] + j[r][3] * v[3];
+    [v[1], row(1), v[3], row(3)]
 }
 
 /// `y + a k` for 4x4 matrices.
