@@ -555,10 +555,12 @@ fn reused_buffers_carry_nothing_between_runs() {
             vehicle: soft,
         });
     }
+    // f32: the GL adapter has no f64.
     let escape = RunConfig {
         transient_periods: 36,
         record_periods: 4,
         strobe_keep: 8,
+        precision: Precision::F32,
         ..RunConfig::default()
     };
     let first = used.run(&escaping, &escape, &NoProgress).unwrap();
@@ -587,6 +589,7 @@ fn reused_buffers_carry_nothing_between_runs() {
         transient_periods: 6,
         record_periods: 2,
         strobe_keep: 8,
+        precision: Precision::F32,
         ..RunConfig::default()
     };
     let again = used.run(&calm, &config, &NoProgress).unwrap();
