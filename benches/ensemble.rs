@@ -74,11 +74,7 @@ fn ensembles(c: &mut Criterion) {
     match GpuBackend::open(None, false, GpuOptions::default()) {
         Ok(Some(gpu)) => {
             eprintln!("GPU adapter: {}", gpu.adapter_info().name);
-            let mut precisions = vec![Precision::F32];
-            if gpu.supports_f64() {
-                precisions.push(Precision::F64);
-            }
-            for p in precisions {
+            for p in gpu.capabilities().precisions {
                 for (name, tangents) in VARIANTS {
                     let c = RunConfig {
                         tangents,
@@ -115,11 +111,7 @@ fn fixed_cost(c: &mut Criterion) {
         b.iter(|| cpu.run(&ens, &f64_config, &NoProgress).unwrap())
     });
     if let Ok(Some(gpu)) = GpuBackend::open(None, false, GpuOptions::default()) {
-        let mut precisions = vec![Precision::F32];
-        if gpu.supports_f64() {
-            precisions.push(Precision::F64);
-        }
-        for p in precisions {
+        for p in gpu.capabilities().precisions {
             let c = config(p);
             group.bench_function(format!("gpu_{}_64", p.label()), |b| {
                 b.iter(|| gpu.run(&ens, &c, &NoProgress).unwrap())

@@ -555,15 +555,15 @@ fn reused_buffers_carry_nothing_between_runs() {
             vehicle: soft,
         });
     }
-    // f32: the GL adapter has no f64.
-    let escape = RunConfig {
-        transient_periods: 36,
-        record_periods: 4,
+    // f32: the GL adapter has no f64. The same ring length for both runs.
+    let config = |transient_periods, record_periods| RunConfig {
+        transient_periods,
+        record_periods,
         strobe_keep: 8,
         precision: Precision::F32,
         ..RunConfig::default()
     };
-    let first = used.run(&escaping, &escape, &NoProgress).unwrap();
+    let first = used.run(&escaping, &config(36, 4), &NoProgress).unwrap();
     let escaped = first
         .members
         .iter()
@@ -585,13 +585,7 @@ fn reused_buffers_carry_nothing_between_runs() {
             [0.0; 4],
         );
     }
-    let config = RunConfig {
-        transient_periods: 6,
-        record_periods: 2,
-        strobe_keep: 8,
-        precision: Precision::F32,
-        ..RunConfig::default()
-    };
+    let config = config(6, 2);
     let again = used.run(&calm, &config, &NoProgress).unwrap();
     let once = fresh.run(&calm, &config, &NoProgress).unwrap();
     assert!(again.members.iter().all(|m| m.status == MemberStatus::Ok));

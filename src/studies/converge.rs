@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use super::orbit::{NEWTON_TOLERANCE, newton};
+use super::orbit::{NEWTON_TOLERANCE, newton, norm};
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::floquet::multipliers;
 use crate::analysis::{PeriodOptions, detect_period};
@@ -311,7 +311,6 @@ fn newton_jump(
         NEWTON_ITERATIONS,
     )
     .ok()?;
-    let norm = |v: &State| v.iter().map(|c| c * c).sum::<f64>().sqrt();
     let moved: State = std::array::from_fn(|c| orbit[c] - y[c]);
     let stable = multipliers(&monodromy).iter().all(|mu| mu.norm() < 1.0);
     (stable && norm(&moved) <= NEWTON_JUMP_TOL * norm(y)).then_some(orbit)

@@ -112,7 +112,8 @@ fn det(m: &Matrix) -> f64 {
     Matrix4::from_fn(|r, c| m[r][c]).determinant()
 }
 
-fn norm(y: &State) -> f64 {
+/// The Euclidean norm of a state (mixed units: for relative distances).
+pub(super) fn norm(y: &State) -> f64 {
     y.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 

@@ -29,10 +29,15 @@ const REUSED_BUFFER_BYTES: u64 = 1 << 20;
 /// Most buffers the free list holds (the oldest go first).
 const FREE_BUFFERS: usize = 64;
 
-/// Bytes of a reusable buffer for `len` bytes of contents: a power of two of at least
-/// 256, so that runs of similar sizes share buffers.
-fn size_class(len: u64) -> u64 {
-    len.max(256).next_power_of_two()
+/// Bytes of the buffer for `len` bytes of contents: for a small one (reusable), a power
+/// of two of at least 256, so that runs of similar sizes share buffers; else `len`.
+fn buffer_bytes(len: u64) -> u64 {
+    let class = len.max(256).next_power_of_two();
+    if class <= REUSED_BUFFER_BYTES {
+        class
+    } else {
+        len
+    }
 }
 
 /// A buffer in use by a run: back to the device's free list when dropped, if small.
@@ -290,15 +295,7 @@ impl Device {
         // wgpu rejects empty bindings; a zero pad keeps every binding valid. A small
         // buffer is padded to its size class, so that later runs can reuse it.
         let padded = (len.max(16) as u64).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
-        let class = size_class(padded);
-        scratch.resize(
-            if class <= REUSED_BUFFER_BYTES {
-                class
-            } else {
-                padded
-            } as usize,
-            0,
-        );
+        scratch.resize(buffer_bytes(padded) as usize, 0);
         fill(&mut scratch[..len]);
         self.upload(label, scratch, usage)
     }
@@ -339,7 +336,7 @@ impl Device {
             // (A queued write lands after the submissions before it: a dispatch in
             // flight keeps its own parameters.)
             let mut contents = uniform.to_vec();
-            contents.resize(size_class(uniform.len() as u64) as usize, 0);
+            contents.resize(buffer_bytes(uniform.len() as u64) as usize, 0);
             let uniform = self.upload("dispatch", &contents, wgpu::BufferUsages::UNIFORM);
             let entries: Vec<wgpu::BindGroupEntry> = std::iter::once(&*uniform)
                 .chain(buffers.iter().copied())
@@ -390,12 +387,7 @@ impl Device {
     ) -> Result<()> {
         let total: u64 = buffers.iter().map(|(_, s)| s).sum();
         let usage = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
-        let class = size_class(total);
-        let size = if class <= REUSED_BUFFER_BYTES {
-            class
-        } else {
-            total
-        };
+        let size = buffer_bytes(total);
         let staging = match self.reuse(size, usage) {
             Some(buffer) => Leased {
                 device: self,
