@@ -9,11 +9,13 @@
 //! Newton's method finds next to it ([`ConvergeOptions::newton`]): a lightly damped
 //! transient (the body mode at high forcing frequencies) otherwise takes dozens of chunks
 //! to fall below the amplitude tolerance. The jump only shortens the transient: the member
-//! is then integrated on, and converges by the same comparison of two chunks as any other.
+//! is then integrated on, and its next chunk's extremes must agree with those of the
+//! orbit it jumped to (sampled as the engines sample them) within the same tolerance as
+//! two chunks of any other member, or it goes on from there like any other.
 
 use rayon::prelude::*;
 
-use super::orbit::{NEWTON_TOLERANCE, newton, norm};
+use super::orbit::{NEWTON_TOLERANCE, newton, norm, orbit_extremes};
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::floquet::multipliers;
 use crate::analysis::{PeriodOptions, detect_period};
@@ -21,7 +23,7 @@ use crate::backend::{Backend, NoProgress};
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Member, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
-use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams};
+use crate::model::{Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams};
 
 /// How steady states are found.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -292,15 +294,16 @@ fn contracting(points: &[State]) -> bool {
 }
 
 /// The stable period-`period` orbit next to `y` (forcing phase 0) of the RK4 map with
-/// `steps` steps per period, found by Newton's method, or `None` where Newton fails, the
-/// orbit is not stable or lies farther than [`NEWTON_JUMP_TOL`] from `y`.
+/// `steps` steps per period, found by Newton's method, with the extremes a record window
+/// of `record_periods` on it holds, or `None` where Newton fails, the orbit is not stable
+/// or lies farther than [`NEWTON_JUMP_TOL`] from `y`.
 fn newton_jump(
     vehicle: &VehicleParams,
     excitation: &Excitation,
     steps: u32,
     y: &State,
-    period: usize,
-) -> Option<State> {
+    (period, record_periods): (usize, u64),
+) -> Option<(State, Previous)> {
     let table = ForcingTable::new(steps);
     let member = Rk4Member::new(vehicle, excitation, &table);
     let (orbit, monodromy, _, _) = newton(
@@ -313,7 +316,16 @@ fn newton_jump(
     .ok()?;
     let moved: State = std::array::from_fn(|c| orbit[c] - y[c]);
     let stable = multipliers(&monodromy).iter().all(|mu| mu.norm() < 1.0);
-    (stable && norm(&moved) <= NEWTON_JUMP_TOL * norm(y)).then_some(orbit)
+    if !(stable && norm(&moved) <= NEWTON_JUMP_TOL * norm(y)) {
+        return None;
+    }
+    // A window's first two and last samples have no parabola through them (see
+    // `Extrema`); over two orbits each phase also lies inside, as in a window of two
+    // orbits or more. A shorter window (at least one orbit) is sampled as it is.
+    let periods = (2 * period as u64).min(record_periods);
+    let coeffs = Coefficients::from(vehicle);
+    let (extremes, _) = orbit_extremes(&member, &coeffs, &orbit, periods);
+    Some((orbit, (extremes.min, extremes.max, Kind::Periodic(period))))
 }
 
 /// Integrates every member of `ensemble` to its steady state.
@@ -439,20 +451,26 @@ pub fn converge(
                 still.push(i);
             }
         }
-        let jumps: Vec<Option<State>> = candidates
+        let jumps: Vec<Option<(State, Previous)>> = candidates
             .par_iter()
             .map(|&(i, p, steps)| {
                 let member = &ensemble.members[i];
                 let vehicle = &ensemble.vehicles[member.vehicle];
-                newton_jump(vehicle, &member.excitation, steps, &state[i], p)
+                newton_jump(
+                    vehicle,
+                    &member.excitation,
+                    steps,
+                    &state[i],
+                    (p, opts.record_periods),
+                )
             })
             .collect();
         for (&(i, _, _), jump) in candidates.iter().zip(jumps) {
             jumped[i] = true;
-            if let Some(y) = jump {
-                // Two chunks from the orbit decide, as for any member.
+            if let Some((y, orbit)) = jump {
+                // The next chunk is compared with the orbit itself.
                 state[i] = y;
-                previous[i] = None;
+                previous[i] = Some(orbit);
             }
         }
         progress.settled(settled);
@@ -463,4 +481,68 @@ pub fn converge(
         .into_iter()
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| QcarError::Internal("a member was left without a steady state".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::CpuBackend;
+
+    /// What lets one chunk decide after a jump: the extremes `newton_jump` gives its
+    /// orbit are those the engine's record window finds when it runs on that orbit. At
+    /// 0.5412 and 3.7687 Hz an extreme falls on the window's first samples, where a
+    /// single orbit's samples would miss its refinement (changes of 1e-6 and 1e-5).
+    #[test]
+    fn a_jumps_extremes_are_those_of_a_chunk_on_its_orbit() {
+        let vehicle = VehicleParams::default();
+        let opts = ConvergeOptions::default();
+        let cpu = CpuBackend::new(Some(1));
+        let cases = [
+            (0.54121608, 1, 16),
+            (3.7686649, 1, 16),
+            (3.7686649, 1, 1),
+            (3.7686649, 2, 16),
+            (12.0, 1, 16),
+        ];
+        for (f, period, record) in cases {
+            let excitation = Excitation { phi0: 0.05, f };
+            let mut ens = Ensemble::new(vehicle);
+            ens.push(excitation, [0.0; 4]);
+            let config = RunConfig {
+                steps: opts.steps,
+                transient_periods: 256,
+                record_periods: record,
+                strobe_keep: 1,
+                precision: Precision::F64,
+                tangents: Default::default(),
+            };
+            let settled = &cpu.run(&ens, &config, &NoProgress).unwrap().members[0];
+            let (orbit, previous) = newton_jump(
+                &vehicle,
+                &excitation,
+                settled.steps_per_period,
+                &settled.final_state,
+                (period, record),
+            )
+            .unwrap();
+            assert_eq!(previous.2, Kind::Periodic(period));
+            let on_orbit = Ensemble {
+                members: vec![Member {
+                    y0: orbit,
+                    ..ens.members[0]
+                }],
+                ..ens.clone()
+            };
+            let config = RunConfig {
+                transient_periods: opts.chunk_periods - record,
+                ..config
+            };
+            let chunk = &cpu.run(&on_orbit, &config, &NoProgress).unwrap().members[0];
+            let d = change(&previous, &chunk.min, &chunk.max);
+            assert!(
+                d <= 1e-9,
+                "f = {f}, K = {period}, window {record}: change {d}"
+            );
+        }
+    }
 }
