@@ -180,9 +180,11 @@ fn both_stable_branches_of_the_hysteresis_window() {
 /// branch between them is unstable, and doubling the steps per period moves them little.
 #[test]
 fn continuation_finds_the_folds_of_the_reference() {
-    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    use qcar::studies::continuation::{
+        ContinuationSpec, EventKind, Parameter, continue_branch, continue_points,
+    };
     let t = std::time::Instant::now();
-    let branch = continue_branch(&ContinuationSpec {
+    let spec = ContinuationSpec {
         vehicle: VehicleParams::default(),
         parameter: Parameter::Frequency { phi0: 1.0 },
         range: (0.3, 3.0),
@@ -191,8 +193,8 @@ fn continuation_finds_the_folds_of_the_reference() {
         steps_per_period: None,
         max_points: 2000,
         switch_at_period_doubling: false,
-    })
-    .unwrap();
+    };
+    let branch = continue_branch(&spec).unwrap();
     eprintln!(
         "{} points, {} events in {:.2} s",
         branch.points.len(),
@@ -230,6 +232,10 @@ fn continuation_finds_the_folds_of_the_reference() {
             .unwrap();
         assert!(change <= 1e-5, "{change:e}");
     }
+    // Locating the events leaves the path where it was: the points alone are the same.
+    let points = continue_points(&spec).unwrap();
+    assert!(points.events.is_empty());
+    assert_eq!(points.points, branch.points);
     // Between the folds (on the middle branch) the orbits are unstable, elsewhere stable.
     let i_high = branch.events[0].after_point;
     let i_low = branch.events[1].after_point;

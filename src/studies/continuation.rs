@@ -566,6 +566,24 @@ pub(super) fn unit_dot<const D: usize>(
 
 /// Continues the branch of `spec`.
 pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
+    continue_start(spec, Events::Locate)
+}
+
+/// The points of the branch of `spec` alone, the same as [`continue_branch`]'s (events
+/// are located off the path, which they do not move), without its events and without
+/// switching at a period doubling: for callers that need the orbits only (a map's seeds).
+pub fn continue_points(spec: &ContinuationSpec) -> Result<Branch> {
+    continue_start(spec, Events::Skip)
+}
+
+/// Whether a continuation locates its events.
+#[derive(Clone, Copy, PartialEq)]
+enum Events {
+    Locate,
+    Skip,
+}
+
+fn continue_start(spec: &ContinuationSpec, events: Events) -> Result<Branch> {
     spec.validate()?;
     let (p_start, p_end) = spec.range;
     let start = find_orbit(&OrbitSpec {
@@ -577,10 +595,9 @@ pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
     })?;
     continue_from(
         spec,
-        spec.period,
+        (spec.period, events),
         start.fixed_point,
-        p_start,
-        p_end,
+        (p_start, p_end),
         start.steps_per_period,
     )
 }
@@ -597,10 +614,9 @@ pub(super) fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Resu
 
 fn continue_from(
     spec: &ContinuationSpec,
-    period: usize,
+    (period, events_wanted): (usize, Events),
     y0: State,
-    p_start: f64,
-    p_end: f64,
+    (p_start, p_end): (f64, f64),
     first_n: u32,
 ) -> Result<Branch> {
     let (l_start, l_end) = (p_start.ln(), p_end.ln());
@@ -663,7 +679,10 @@ fn continue_from(
             (2, EventKind::NeimarkSacker),
         ] {
             let crossed = tests[k].signum() != next_tests[k].signum();
-            if !crossed || (kind == EventKind::NeimarkSacker && pairs != next_pairs) {
+            if events_wanted == Events::Skip
+                || !crossed
+                || (kind == EventKind::NeimarkSacker && pairs != next_pairs)
+            {
                 continue;
             }
             // A multiplier through +1 is a fold only where the branch turns back.
@@ -744,6 +763,7 @@ fn continue_from(
         doubled: None,
     };
     if spec.switch_at_period_doubling
+        && events_wanted == Events::Locate
         && let Some(pd) = branch
             .events
             .iter()
@@ -915,7 +935,7 @@ fn switch_branch(spec: &ContinuationSpec, pd: &Event, p_end: f64, n: u32) -> Res
                     start: Some(y2),
                     ..*spec
                 };
-                return continue_from(&doubled, 2 * k, y2, p, p_end, n);
+                return continue_from(&doubled, (2 * k, Events::Locate), y2, (p, p_end), n);
             }
         }
     }

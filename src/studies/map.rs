@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
-use super::continuation::{ContinuationSpec, Parameter, continue_branch};
+use super::continuation::{ContinuationSpec, Parameter, continue_points};
 use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
 use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
 use crate::analysis::attractors::Kind;
@@ -443,7 +443,7 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
         (lo / 1.1, hi * 1.1)
     };
     let continued = |range: (f64, f64)| {
-        continue_branch(&ContinuationSpec {
+        continue_points(&ContinuationSpec {
             vehicle: *vehicle,
             parameter: Parameter::Frequency { phi0 },
             range,
