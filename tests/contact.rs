@@ -9,7 +9,9 @@
 use qcar::integrate::dop853::run_dop853;
 use qcar::integrate::{Dop853Options, ForcingTable, Observer, Rk4Member};
 use qcar::model::seeded::{splitmix64, unit};
-use qcar::model::{Coefficients, Contact, Excitation, State, VehicleParams, jacobian_of};
+use qcar::model::{
+    Coefficients, Contact, Excitation, State, VehicleParams, ground_sensitivity_of, jacobian_of,
+};
 
 fn unilateral() -> VehicleParams {
     VehicleParams {
@@ -104,6 +106,48 @@ fn piecewise_jacobian_is_the_finite_difference_one_on_each_side() {
         checked[usize::from(lost)] += 1;
     }
     // Airborne, the wheel row has no tyre terms.
+    assert!(checked[0] > 100 && checked[1] > 100, "{checked:?}");
+}
+
+/// The derivatives of the rates by the ground input (what the continuation's exact
+/// parameter derivatives add to the tangent steps): the finite-difference ones on each
+/// side of the switch; only the wheel's acceleration sees the ground.
+#[test]
+fn ground_sensitivity_is_the_finite_difference_one_on_each_side() {
+    let c = Coefficients::from(&unilateral());
+    let mut checked = [0, 0];
+    for (y, phi, phid) in samples(2000) {
+        let lost = c.forces(&y, phi, phid).contact_lost;
+        let sensitivity = ground_sensitivity_of(&c, &y, phi, phid);
+        let mut each_side = true;
+        for (k, exact) in [sensitivity.0, sensitivity.1].into_iter().enumerate() {
+            let base = if k == 0 { phi } else { phid };
+            let h = 1e-7 * base.abs().max(1e-3);
+            let at = |g: f64| {
+                let (p, pd) = if k == 0 { (g, phid) } else { (phi, g) };
+                (c.forces(&y, p, pd).contact_lost, c.derivative(&y, p, pd))
+            };
+            let ((lu, fu), (ld, fd)) = (at(base + h), at(base - h));
+            if lu != lost || ld != lost {
+                each_side = false;
+                continue;
+            }
+            for row in 0..4 {
+                let fd_entry = (fu[row] - fd[row]) / (2.0 * h);
+                let want = if row == 3 { exact } else { 0.0 };
+                let scale = jacobian_of(&c, &y, phi, phid)[3]
+                    .iter()
+                    .fold(1.0f64, |m, v| m.max(v.abs()));
+                assert!(
+                    (fd_entry - want).abs() <= 1e-6 * scale,
+                    "d rate[{row}] / d ground[{k}] = {want} vs {fd_entry} (airborne {lost})"
+                );
+            }
+        }
+        if each_side {
+            checked[usize::from(lost)] += 1;
+        }
+    }
     assert!(checked[0] > 100 && checked[1] > 100, "{checked:?}");
 }
 

@@ -124,6 +124,68 @@ fn the_monodromy_is_the_jacobian_of_the_stroboscopic_map() {
     }
 }
 
+/// The exact parameter derivatives of the stroboscopic map (`d P / d ln f`, `d P / d ln
+/// phi0`, with the start's own dependence carried in) are its central finite differences
+/// in the parameters, on orbits in contact and, with unilateral contact, airborne for
+/// part of the period; the state and monodromy they come with are those of `monodromy`.
+#[test]
+fn the_parameter_derivatives_are_those_of_the_stroboscopic_map() {
+    use qcar::integrate::tangent::{
+        ForcingParameter, monodromy_with_parameters, parameter_derivatives,
+    };
+    use qcar::model::Contact;
+    let smooth = VehicleParams::default();
+    let lifting = VehicleParams {
+        contact: Contact::Unilateral,
+        ..smooth
+    };
+    let params = [ForcingParameter::Frequency, ForcingParameter::Amplitude];
+    for (v, f, phi0) in [(smooth, 0.8, 1.0), (smooth, 6.0, 0.4), (lifting, 12.0, 0.05)] {
+        let orbit = find_orbit(&spec(v, f, phi0)).unwrap();
+        if v.contact == Contact::Unilateral {
+            assert!(orbit.contact_lost_fraction > 0.05, "{orbit:?}");
+        }
+        let table = ForcingTable::new(orbit.steps_per_period);
+        let y = orbit.fixed_point;
+        // A start that moves with the parameters (as a scaled state does).
+        let s0 = [[0.0, y[1], 0.0, y[3]], y];
+        let start = |q: usize, dl: f64| -> [f64; 4] {
+            std::array::from_fn(|c| y[c] + dl * s0[q][c])
+        };
+        let member = Rk4Member::new(&v, &Excitation { phi0, f }, &table);
+        let (p, m, s, status) = monodromy_with_parameters(&member, &y, 2, s0, &params);
+        assert_eq!(status, qcar::integrate::MemberStatus::Ok);
+        let (p_plain, m_plain, _) = monodromy(&member, &y, 2);
+        assert_eq!((p, m), (p_plain, m_plain));
+        assert_eq!(
+            parameter_derivatives(&member, &y, 2, s0, &params),
+            (p, s, status)
+        );
+        for (q, param) in params.iter().enumerate() {
+            let dl = 1e-6;
+            let end = |dl: f64| {
+                let exc = match param {
+                    ForcingParameter::Frequency => Excitation { phi0, f: f * dl.exp() },
+                    ForcingParameter::Amplitude => Excitation { phi0: phi0 * dl.exp(), f },
+                };
+                let mut z = start(q, dl);
+                Rk4Member::new(&v, &exc, &table).run(&mut z, 2, &mut ());
+                z
+            };
+            let (up, down) = (end(dl), end(-dl));
+            let scale = s[q].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let worst = (0..4)
+                .map(|r| ((up[r] - down[r]) / (2.0 * dl) - s[q][r]).abs() / scale)
+                .fold(0.0, f64::max);
+            eprintln!(
+                "{:?} f = {f}, phi0 = {phi0}, {param:?}: vs differences {worst:.1e}",
+                v.contact
+            );
+            assert!(worst <= 1e-6, "{param:?} at f = {f}: {worst:e}");
+        }
+    }
+}
+
 /// At the paper's case (1 Hz, 0.05 m) the orbit is period 1 and stable, its fixed point
 /// the one the reference data settles on, its body pair of modulus about 0.81.
 #[test]

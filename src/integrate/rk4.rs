@@ -8,8 +8,10 @@
 
 use super::forcing::ForcingTable;
 use super::{MemberStatus, Observer};
+use super::tangent::ForcingParameter;
 use crate::model::{
-    Coefficients, Excitation, Forces, Matrix, State, VehicleParams, is_runaway, jacobian_of,
+    Coefficients, Excitation, Forces, Matrix, State, VehicleParams, ground_sensitivity_of,
+    is_runaway, jacobian_of,
 };
 
 /// What RK4 on the phase grid needs of one member's forcing: its amplitudes and step
@@ -130,40 +132,127 @@ impl<'a> Rk4Member<'a> {
     /// stage states `y_s` of the step.
     #[inline(always)]
     pub fn step_with_tangent(&self, y: &State, tangent: &Matrix, i: u32) -> (State, Matrix) {
+        let (_, stages, j) = self.stages_and_jacobians(y, i);
+        (stages.next, self.carry_tangent(tangent, &j))
+    }
+
+    /// The first rate, the stages of step `i` from `y` and the Jacobians at the four stage
+    /// states.
+    #[inline(always)]
+    fn stages_and_jacobians(&self, y: &State, i: u32) -> (State, Stages, [Matrix; 4]) {
         let c = &self.coeffs;
-        let m = &self.member;
         let (phi0, phid0) = self.ground(2 * i as usize);
         let k1 = c.derivative(y, phi0, phid0);
-        let Stages {
-            y2,
-            y3,
-            y4,
-            phim,
-            phidm,
-            phi1,
-            phid1,
-            next,
-        } = self.stages(y, &k1, i);
-        // The tangent's, with the Jacobian at each stage state.
-        let t1 = jac_mul(&jacobian_of(c, y, phi0, phid0), tangent);
-        let t2 = jac_mul(
-            &jacobian_of(c, &y2, phim, phidm),
-            &mat_axpy(tangent, m.hh, &t1),
-        );
-        let t3 = jac_mul(
-            &jacobian_of(c, &y3, phim, phidm),
-            &mat_axpy(tangent, m.hh, &t2),
-        );
-        let t4 = jac_mul(
-            &jacobian_of(c, &y4, phi1, phid1),
-            &mat_axpy(tangent, m.h, &t3),
-        );
-        let next_tangent = each4(|r| {
+        let st = self.stages(y, &k1, i);
+        let j = [
+            jacobian_of(c, y, phi0, phid0),
+            jacobian_of(c, &st.y2, st.phim, st.phidm),
+            jacobian_of(c, &st.y3, st.phim, st.phidm),
+            jacobian_of(c, &st.y4, st.phi1, st.phid1),
+        ];
+        (k1, st, j)
+    }
+
+    /// The tangent `tangent` through one step whose stage Jacobians are `j`.
+    #[inline(always)]
+    fn carry_tangent(&self, tangent: &Matrix, j: &[Matrix; 4]) -> Matrix {
+        let m = &self.member;
+        let t1 = jac_mul(&j[0], tangent);
+        let t2 = jac_mul(&j[1], &mat_axpy(tangent, m.hh, &t1));
+        let t3 = jac_mul(&j[2], &mat_axpy(tangent, m.hh, &t2));
+        let t4 = jac_mul(&j[3], &mat_axpy(tangent, m.h, &t3));
+        each4(|r| {
             each4(|q| {
                 tangent[r][q] + m.h6 * (t1[r][q] + 2.0 * t2[r][q] + 2.0 * t3[r][q] + t4[r][q])
             })
-        });
-        (next, next_tangent)
+        })
+    }
+
+    /// One step like [`Rk4Member::step_with_tangent`] (the same state and tangent, bit for
+    /// bit), also carrying the derivatives `sensitivities` of the state by logarithmic
+    /// forcing parameters (`d y / d ln f`, `d y / d ln phi0`) through the same stages:
+    /// each stage's `J(y_s)` applied to the stage state's derivative, plus the stage
+    /// rate's own dependence on the parameter (the ground input and, for the frequency,
+    /// the step `h = T/N`), so the result is the exact derivative of the discrete step.
+    #[inline(always)]
+    pub fn step_with_tangent_and_parameters<const P: usize>(
+        &self,
+        y: &State,
+        tangent: &Matrix,
+        sensitivities: &[State; P],
+        parameters: &[ForcingParameter; P],
+        i: u32,
+    ) -> (State, Matrix, [State; P]) {
+        let (k1, st, j) = self.stages_and_jacobians(y, i);
+        let next_tangent = self.carry_tangent(tangent, &j);
+        let next_sensitivities = self.carry_parameters(y, &k1, &st, &j, sensitivities, parameters);
+        (st.next, next_tangent, next_sensitivities)
+    }
+
+    /// [`Rk4Member::step_with_tangent_and_parameters`] without the tangent matrix (the same
+    /// state and derivatives, bit for bit).
+    #[inline(always)]
+    pub fn step_with_parameters<const P: usize>(
+        &self,
+        y: &State,
+        sensitivities: &[State; P],
+        parameters: &[ForcingParameter; P],
+        i: u32,
+    ) -> (State, [State; P]) {
+        let (k1, st, j) = self.stages_and_jacobians(y, i);
+        let next_sensitivities = self.carry_parameters(y, &k1, &st, &j, sensitivities, parameters);
+        (st.next, next_sensitivities)
+    }
+
+    /// The parameter derivatives through one step from `y` with first rate `k1`, stages
+    /// `st` and stage Jacobians `j`.
+    #[inline(always)]
+    fn carry_parameters<const P: usize>(
+        &self,
+        y: &State,
+        k1: &State,
+        st: &Stages,
+        j: &[Matrix; 4],
+        sensitivities: &[State; P],
+        parameters: &[ForcingParameter; P],
+    ) -> [State; P] {
+        let c = &self.coeffs;
+        let m = &self.member;
+        // The ground at the stages: the step's start, middle (twice) and end.
+        let (phi0, phid0) = (st.phi0, st.phid0);
+        let ground = [
+            (phi0, phid0),
+            (st.phim, st.phidm),
+            (st.phim, st.phidm),
+            (st.phi1, st.phid1),
+        ];
+        let states = [y, &st.y2, &st.y3, &st.y4];
+        let g: [(f64, f64); 4] =
+            each4(|s| ground_sensitivity_of(c, states[s], ground[s].0, ground[s].1));
+        let rates = [k1, &st.k2, &st.k3, &st.k4];
+        std::array::from_fn(|q| {
+            let s = &sensitivities[q];
+            let (dh, dphi0, dphid) = parameters[q].log_rates();
+            // A stage's derivative: J applied to its state's, plus the rate's own
+            // dependence on the parameter (the ground input, through the wheel's
+            // acceleration).
+            let stage = |k: usize, v: &State| {
+                let mut d = jac_vec(&j[k], v);
+                d[3] += g[k].0 * dphi0 * ground[k].0 + g[k].1 * dphid * ground[k].1;
+                d
+            };
+            // d(a k)/dq = a (dh k + dk/dq) for the stage steps a = h/2, h, h/6 (all
+            // proportional to h).
+            let d1 = stage(0, s);
+            let d2 = stage(1, &each4(|r| s[r] + m.hh * (dh * rates[0][r] + d1[r])));
+            let d3 = stage(2, &each4(|r| s[r] + m.hh * (dh * rates[1][r] + d2[r])));
+            let d4 = stage(3, &each4(|r| s[r] + m.h * (dh * rates[2][r] + d3[r])));
+            each4(|r| {
+                s[r] + m.h6
+                    * (dh * (k1[r] + 2.0 * st.k2[r] + 2.0 * st.k3[r] + st.k4[r])
+                        + (d1[r] + 2.0 * d2[r] + 2.0 * d3[r] + d4[r]))
+            })
+        })
     }
 
     /// One step like [`Rk4Member::step_with_forces`] (the same state and forces, bit for
@@ -192,6 +281,7 @@ impl<'a> Rk4Member<'a> {
             phi1,
             phid1,
             next,
+            ..
         } = self.stages(y, &k1, i);
         if !columns.is_empty() {
             let j1 = jacobian_of(c, y, phi0, phid0);
@@ -217,6 +307,7 @@ impl<'a> Rk4Member<'a> {
         let c = &self.coeffs;
         let m = &self.member;
         let j = 2 * i as usize;
+        let (phi0, phid0) = self.ground(j);
         let (phim, phidm) = self.ground(j + 1);
         let (phi1, phid1) = self.ground(j + 2);
         let y2 = axpy(y, m.hh, k1);
@@ -230,6 +321,11 @@ impl<'a> Rk4Member<'a> {
             y2,
             y3,
             y4,
+            k2,
+            k3,
+            k4,
+            phi0,
+            phid0,
             phim,
             phidm,
             phi1,
@@ -273,7 +369,13 @@ struct Stages {
     y2: State,
     y3: State,
     y4: State,
-    /// Ground displacement (m) and velocity (m/s) at the step's middle and end.
+    /// The rates at the second, third and fourth stage states.
+    k2: State,
+    k3: State,
+    k4: State,
+    /// Ground displacement (m) and velocity (m/s) at the step's start, middle and end.
+    phi0: f64,
+    phid0: f64,
     phim: f64,
     phidm: f64,
     phi1: f64,

@@ -37,6 +37,78 @@ pub fn monodromy(
     (y, t, MemberStatus::Ok)
 }
 
+/// A forcing parameter the stroboscopic map is differentiated by, in logarithm (so that
+/// the derivative is relative): `ln f` at fixed `phi0`, or `ln phi0` at fixed `f`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForcingParameter {
+    /// `ln f`: the step `h = 1/(f N)` and the ground velocity's amplitude `phi0 w` change.
+    Frequency,
+    /// `ln phi0`: the ground displacement and velocity scale with it.
+    Amplitude,
+}
+
+impl ForcingParameter {
+    /// `(d ln h, d ln phi0, d ln(phi0 w))` per unit of the parameter.
+    #[inline(always)]
+    pub fn log_rates(self) -> (f64, f64, f64) {
+        match self {
+            ForcingParameter::Frequency => (-1.0, 0.0, 1.0),
+            ForcingParameter::Amplitude => (0.0, 1.0, 1.0),
+        }
+    }
+}
+
+/// [`monodromy`] that also carries the derivatives of the state by forcing parameters:
+/// from `d y0 / d q = sensitivities[k]` at the start (what the caller's start depends on
+/// the parameter `parameters[k]` by), the exact derivative `d P^k(y0) / d q` of the
+/// discrete map at the end. The state and the monodromy are those of [`monodromy`], bit
+/// for bit.
+pub fn monodromy_with_parameters<const P: usize>(
+    member: &Rk4Member<'_>,
+    y0: &State,
+    periods: u64,
+    sensitivities: [State; P],
+    parameters: &[ForcingParameter; P],
+) -> (State, Matrix, [State; P], MemberStatus) {
+    let n = member.steps_per_period();
+    let (mut y, mut t, mut s) = (*y0, IDENTITY, sensitivities);
+    for k in 0..periods {
+        for i in 0..n {
+            let (next, next_t, next_s) =
+                member.step_with_tangent_and_parameters(&y, &t, &s, parameters, i);
+            if member.is_runaway(&next) {
+                return (y, t, s, MemberStatus::Diverged { period: k });
+            }
+            (y, t, s) = (next, next_t, next_s);
+        }
+    }
+    (y, t, s, MemberStatus::Ok)
+}
+
+/// [`monodromy_with_parameters`] without the monodromy: the state (bit for bit that of
+/// [`monodromy`]) and the parameter derivatives, for a caller that runs the monodromy
+/// beside it on another core.
+pub fn parameter_derivatives<const P: usize>(
+    member: &Rk4Member<'_>,
+    y0: &State,
+    periods: u64,
+    sensitivities: [State; P],
+    parameters: &[ForcingParameter; P],
+) -> (State, [State; P], MemberStatus) {
+    let n = member.steps_per_period();
+    let (mut y, mut s) = (*y0, sensitivities);
+    for k in 0..periods {
+        for i in 0..n {
+            let (next, next_s) = member.step_with_parameters(&y, &s, parameters, i);
+            if member.is_runaway(&next) {
+                return (y, s, MemberStatus::Diverged { period: k });
+            }
+            (y, s) = (next, next_s);
+        }
+    }
+    (y, s, MemberStatus::Ok)
+}
+
 /// `m v` for a 4x4 matrix.
 pub fn mat_vec(m: &Matrix, v: &State) -> State {
     std::array::from_fn(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2] + m[r][3] * v[3])

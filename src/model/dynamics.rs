@@ -211,6 +211,20 @@ pub fn jacobian_of(c: &Coefficients, y: &State, phi: f64, phid: f64) -> Matrix {
     ]
 }
 
+/// How the wheel's acceleration depends on the ground input at state `y`, ground `phi`
+/// (m) and `phid` (m/s): `(d x2''/d phi, d x2''/d phid)` = `((kt + 3 et e^2)/m, bt/m)`
+/// (1/s^2, 1/s), the tyre's tangent stiffness and damping as [`jacobian_of`] takes
+/// them; zero while airborne with unilateral contact (the clamped force does not see the
+/// ground). The body's acceleration does not depend on the ground.
+pub fn ground_sensitivity_of(c: &Coefficients, y: &State, phi: f64, phid: f64) -> (f64, f64) {
+    if c.unilateral && c.forces(y, phi, phid).contact_lost {
+        return (0.0, 0.0);
+    }
+    let e = y[2] - phi;
+    let kt = c.k_t + 3.0 * c.e_t * e * e;
+    (kt * c.inv_m_wheel, c.b_t * c.inv_m_wheel)
+}
+
 /// A 4x4 matrix, row-major (the tangent of the state, `Y[r][c] = d y_r / d y0_c`).
 pub type Matrix = [[f64; 4]; 4];
 

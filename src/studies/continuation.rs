@@ -11,11 +11,12 @@
 //! parameter is `lambda = ln f` or `ln phi0`.
 
 use nalgebra::{Complex, Matrix4, SMatrix, SVector};
-use rayon::join;
 
 use super::orbit::{OrbitSpec, find_orbit, multipliers, newton, orbit_extremes, tangent_steps};
 use crate::error::{QcarError, Result};
-use crate::integrate::tangent::monodromy;
+use crate::integrate::tangent::{
+    ForcingParameter, monodromy, monodromy_with_parameters, parameter_derivatives,
+};
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
 use crate::model::linear::check_orbit_frequency;
 use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams};
@@ -49,6 +50,14 @@ impl Parameter {
         match self {
             Parameter::Frequency { .. } => e.f,
             Parameter::Amplitude { .. } => e.phi0,
+        }
+    }
+
+    /// The forcing parameter it varies, for the map's derivatives.
+    pub fn forcing_parameter(&self) -> ForcingParameter {
+        match self {
+            Parameter::Frequency { .. } => ForcingParameter::Frequency,
+            Parameter::Amplitude { .. } => ForcingParameter::Amplitude,
         }
     }
 
@@ -281,6 +290,20 @@ pub(super) struct ScaledMap {
     parameter: Parameter,
     pub(super) period: u64,
     pub(super) table: ForcingTable,
+    /// How the parameter derivatives are run.
+    pub(super) derivatives: Derivatives,
+}
+
+/// How [`ScaledMap::evaluate_with_derivatives`] runs: both give the same values, bit for
+/// bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Derivatives {
+    /// The monodromy in one run, the state with the parameter derivatives in another,
+    /// side by side: on idle cores it takes the monodromy's time (for a lone branch).
+    Beside,
+    /// One run carries the state, the monodromy and the derivatives: the least work, for
+    /// callers that keep every core busy with other branches (a map's rows).
+    Fused,
 }
 
 /// `G`, its Jacobian in `z` and the orbit's monodromy at one point.
@@ -305,6 +328,7 @@ impl ScaledMap {
             parameter,
             period: period as u64,
             table: ForcingTable::new(n),
+            derivatives: Derivatives::Beside,
         }
     }
 
@@ -343,18 +367,6 @@ impl ScaledMap {
         ))
     }
 
-    /// `G(z)` alone at a forcing.
-    pub(super) fn residual_at(&self, z: &State, e: &Excitation) -> Result<State> {
-        let y = self.to_state_at(z, e);
-        let member = Rk4Member::new(&self.vehicle, e, &self.table);
-        let mut p = y;
-        if member.run(&mut p, self.period, &mut ()) != MemberStatus::Ok {
-            return Err(Self::ran_away(e));
-        }
-        let zp = self.to_scaled_at(&p, e);
-        Ok(std::array::from_fn(|c| zp[c] - z[c]))
-    }
-
     /// `G`, `dG/dz` and the monodromy at a forcing.
     pub(super) fn evaluate_at(&self, z: &State, e: &Excitation) -> Result<Evaluation> {
         let y = self.to_state_at(z, e);
@@ -376,34 +388,78 @@ impl ScaledMap {
         })
     }
 
-    fn residual(&self, z: &State, lambda: f64) -> Result<State> {
-        self.residual_at(z, &self.excitation(lambda))
-    }
-
     fn evaluate(&self, z: &State, lambda: f64) -> Result<Evaluation> {
         self.evaluate_at(z, &self.excitation(lambda))
     }
 
-    /// `dG/dlambda` by central differences (the map depends on lambda through T, w and
-    /// the scales), in parallel with the evaluation at the point.
+    /// `G`, `dG/dz`, the monodromy and `dG/dq` for each logarithmic forcing parameter `q`
+    /// of `parameters`, at a forcing, in one tangent run: the derivatives of the discrete
+    /// map itself (`monodromy_with_parameters`), with the scales' own dependence on `q`.
+    pub(super) fn evaluate_with_derivatives<const P: usize>(
+        &self,
+        z: &State,
+        e: &Excitation,
+        parameters: &[ForcingParameter; P],
+    ) -> Result<(Evaluation, [State; P])> {
+        // d ln S / d q of the scales (phi0, phi0 w, phi0, phi0 w).
+        let scale_rates = |q: ForcingParameter| match q {
+            ForcingParameter::Frequency => [0.0, 1.0, 0.0, 1.0],
+            ForcingParameter::Amplitude => [1.0; 4],
+        };
+        let y = self.to_state_at(z, e);
+        let starts = std::array::from_fn(|k| {
+            let r = scale_rates(parameters[k]);
+            std::array::from_fn(|c| r[c] * y[c])
+        });
+        let member = Rk4Member::new(&self.vehicle, e, &self.table);
+        let (p, m, dp, status) = match self.derivatives {
+            Derivatives::Fused => {
+                monodromy_with_parameters(&member, &y, self.period, starts, parameters)
+            }
+            Derivatives::Beside => {
+                let ((p, m, status), (_, dp, _)) = rayon::join(
+                    || monodromy(&member, &y, self.period),
+                    || parameter_derivatives(&member, &y, self.period, starts, parameters),
+                );
+                (p, m, dp, status)
+            }
+        };
+        if status != MemberStatus::Ok {
+            return Err(Self::ran_away(e));
+        }
+        let s = Self::scales_at(e);
+        let zp: State = std::array::from_fn(|c| p[c] / s[c]);
+        let g = std::array::from_fn(|c| zp[c] - z[c]);
+        let dg = std::array::from_fn(|r| {
+            std::array::from_fn(|c| m[r][c] * s[c] / s[r] - if r == c { 1.0 } else { 0.0 })
+        });
+        // G = S^-1 P(S z) - z: dG/dq = S^-1 (dP/dq - (d ln S/dq) P).
+        let dq = std::array::from_fn(|k| {
+            let r = scale_rates(parameters[k]);
+            std::array::from_fn(|c| (dp[k][c] - r[c] * p[c]) / s[c])
+        });
+        Ok((
+            Evaluation {
+                g,
+                dg,
+                monodromy: m,
+            },
+            dq,
+        ))
+    }
+
+    /// `G`, `dG/dz`, the monodromy and `dG/dlambda` at `lambda`.
     fn evaluate_with_parameter_derivative(
         &self,
         z: &State,
         lambda: f64,
     ) -> Result<(Evaluation, State)> {
-        let delta = 1e-6;
-        let (at, (plus, minus)) = join(
-            || self.evaluate(z, lambda),
-            || {
-                join(
-                    || self.residual(z, lambda + delta),
-                    || self.residual(z, lambda - delta),
-                )
-            },
-        );
-        let (at, plus, minus) = (at?, plus?, minus?);
-        let gl = std::array::from_fn(|c| (plus[c] - minus[c]) / (2.0 * delta));
-        Ok((at, gl))
+        let (e, [gl]) = self.evaluate_with_derivatives(
+            z,
+            &self.excitation(lambda),
+            &[self.parameter.forcing_parameter()],
+        )?;
+        Ok((e, gl))
     }
 
     /// A branch point from a converged `z` at a forcing.
@@ -566,24 +622,39 @@ pub(super) fn unit_dot<const D: usize>(
 
 /// Continues the branch of `spec`.
 pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
-    continue_start(spec, Events::Locate)
+    continue_start(spec, ALONE)
 }
 
 /// The points of the branch of `spec` alone, the same as [`continue_branch`]'s (events
 /// are located off the path, which they do not move), without its events and without
-/// switching at a period doubling: for callers that need the orbits only (a map's seeds).
+/// switching at a period doubling, in the least work rather than the least time on idle
+/// cores: for callers that continue many branches at once and need their orbits only (a
+/// map's seeds).
 pub fn continue_points(spec: &ContinuationSpec) -> Result<Branch> {
-    continue_start(spec, Events::Skip)
+    continue_start(spec, POINTS_AMONG_MANY)
 }
 
-/// Whether a continuation locates its events.
-#[derive(Clone, Copy, PartialEq)]
-enum Events {
-    Locate,
-    Skip,
+/// How a continuation runs: whether it locates its events, and how its map's parameter
+/// derivatives are run.
+#[derive(Clone, Copy)]
+struct Mode {
+    locate_events: bool,
+    derivatives: Derivatives,
 }
 
-fn continue_start(spec: &ContinuationSpec, events: Events) -> Result<Branch> {
+/// A branch continued on its own, with its events.
+const ALONE: Mode = Mode {
+    locate_events: true,
+    derivatives: Derivatives::Beside,
+};
+
+/// The points of one of many branches continued at once.
+const POINTS_AMONG_MANY: Mode = Mode {
+    locate_events: false,
+    derivatives: Derivatives::Fused,
+};
+
+fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
     spec.validate()?;
     let (p_start, p_end) = spec.range;
     let start = find_orbit(&OrbitSpec {
@@ -595,7 +666,7 @@ fn continue_start(spec: &ContinuationSpec, events: Events) -> Result<Branch> {
     })?;
     continue_from(
         spec,
-        (spec.period, events),
+        (spec.period, mode),
         start.fixed_point,
         (p_start, p_end),
         start.steps_per_period,
@@ -614,7 +685,7 @@ pub(super) fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Resu
 
 fn continue_from(
     spec: &ContinuationSpec,
-    (period, events_wanted): (usize, Events),
+    (period, mode): (usize, Mode),
     y0: State,
     (p_start, p_end): (f64, f64),
     first_n: u32,
@@ -632,6 +703,7 @@ fn continue_from(
         (None, Parameter::Amplitude { .. }) => first_n,
     };
     let mut map = ScaledMap::new(spec, n, period);
+    map.derivatives = mode.derivatives;
     let z0 = map.to_scaled(&y0, l_start);
     let mut t = Vec5::zeros();
     t[4] = if up { 1.0 } else { -1.0 };
@@ -679,8 +751,7 @@ fn continue_from(
             (2, EventKind::NeimarkSacker),
         ] {
             let crossed = tests[k].signum() != next_tests[k].signum();
-            if events_wanted == Events::Skip
-                || !crossed
+            if !mode.locate_events || !crossed
                 || (kind == EventKind::NeimarkSacker && pairs != next_pairs)
             {
                 continue;
@@ -735,6 +806,7 @@ fn continue_from(
             if needed > n || wanted < n / 2 {
                 n = wanted;
                 map = ScaledMap::new(spec, n, period);
+                map.derivatives = mode.derivatives;
                 here = correct(&map, &next.u, &next.t)?;
                 (tests, pairs) = test_functions(&here.monodromy);
                 points.push(map.point(
@@ -763,7 +835,7 @@ fn continue_from(
         doubled: None,
     };
     if spec.switch_at_period_doubling
-        && events_wanted == Events::Locate
+        && mode.locate_events
         && let Some(pd) = branch
             .events
             .iter()
@@ -935,7 +1007,7 @@ fn switch_branch(spec: &ContinuationSpec, pd: &Event, p_end: f64, n: u32) -> Res
                     start: Some(y2),
                     ..*spec
                 };
-                return continue_from(&doubled, (2 * k, Events::Locate), y2, (p, p_end), n);
+                return continue_from(&doubled, (2 * k, ALONE), y2, (p, p_end), n);
             }
         }
     }

@@ -16,6 +16,7 @@ use super::continuation::{
     continue_branch, needed_steps, next_step, unit_dot,
 };
 use crate::error::{QcarError, Result};
+use crate::integrate::tangent::ForcingParameter;
 use crate::model::{Excitation, Matrix, State, VehicleParams};
 
 /// What to trace.
@@ -179,30 +180,19 @@ fn bordered_dg(dg: &Matrix, borders: &Borders) -> nalgebra::Matrix5<f64> {
     })
 }
 
-/// The extended system at `u`; the parameter derivatives by forward differences, in
-/// parallel with the tangent run.
+/// The extended system at `u`, with the map's exact derivatives in `ln f` and `ln phi0`
+/// (run beside its monodromy).
 fn extended(map: &ScaledMap, borders: &Borders, u: &Vec6) -> Result<Extended> {
-    let z = z_of(u);
-    // Forward differences (two plain runs, not four): with steps of 1e-8 in ln f and
-    // ln phi0, about the square root of the rounding, the columns are good to some 1e-8,
-    // which keeps Newton quadratic down to the tolerances.
-    let d = 1e-8;
-    let shifted = |k: usize, h: f64| {
-        let mut v = *u;
-        v[k] += h;
-        map.residual_at(&z, &excitation(&v))
-    };
-    // The tangent run beside the two plain ones: on two cores that hides the latter.
-    let (e, (fp, pp)) = rayon::join(
-        || map.evaluate_at(&z, &excitation(u)),
-        || rayon::join(|| shifted(4, d), || shifted(5, d)),
-    );
-    let (e, fp, pp) = (e?, fp?, pp?);
+    let (e, [gf, gp]) = map.evaluate_with_derivatives(
+        &z_of(u),
+        &excitation(u),
+        &[ForcingParameter::Frequency, ForcingParameter::Amplitude],
+    )?;
     Ok(Extended {
         g: e.g,
         dg: e.dg,
-        gf: std::array::from_fn(|c| (fp[c] - e.g[c]) / d),
-        gp: std::array::from_fn(|c| (pp[c] - e.g[c]) / d),
+        gf,
+        gp,
         psi: fold_test(&e.dg, borders),
         monodromy: e.monodromy,
     })
