@@ -140,7 +140,11 @@ fn the_parameter_derivatives_are_those_of_the_stroboscopic_map() {
         ..smooth
     };
     let params = [ForcingParameter::Frequency, ForcingParameter::Amplitude];
-    for (v, f, phi0) in [(smooth, 0.8, 1.0), (smooth, 6.0, 0.4), (lifting, 12.0, 0.05)] {
+    for (v, f, phi0) in [
+        (smooth, 0.8, 1.0),
+        (smooth, 6.0, 0.4),
+        (lifting, 12.0, 0.05),
+    ] {
         let orbit = find_orbit(&spec(v, f, phi0)).unwrap();
         if v.contact == Contact::Unilateral {
             assert!(orbit.contact_lost_fraction > 0.05, "{orbit:?}");
@@ -149,9 +153,8 @@ fn the_parameter_derivatives_are_those_of_the_stroboscopic_map() {
         let y = orbit.fixed_point;
         // A start that moves with the parameters (as a scaled state does).
         let s0 = [[0.0, y[1], 0.0, y[3]], y];
-        let start = |q: usize, dl: f64| -> [f64; 4] {
-            std::array::from_fn(|c| y[c] + dl * s0[q][c])
-        };
+        let start =
+            |q: usize, dl: f64| -> [f64; 4] { std::array::from_fn(|c| y[c] + dl * s0[q][c]) };
         let member = Rk4Member::new(&v, &Excitation { phi0, f }, &table);
         let (p, m, s, status) = monodromy_with_parameters(&member, &y, 2, s0, &params);
         assert_eq!(status, qcar::integrate::MemberStatus::Ok);
@@ -165,8 +168,14 @@ fn the_parameter_derivatives_are_those_of_the_stroboscopic_map() {
             let dl = 1e-6;
             let end = |dl: f64| {
                 let exc = match param {
-                    ForcingParameter::Frequency => Excitation { phi0, f: f * dl.exp() },
-                    ForcingParameter::Amplitude => Excitation { phi0: phi0 * dl.exp(), f },
+                    ForcingParameter::Frequency => Excitation {
+                        phi0,
+                        f: f * dl.exp(),
+                    },
+                    ForcingParameter::Amplitude => Excitation {
+                        phi0: phi0 * dl.exp(),
+                        f,
+                    },
                 };
                 let mut z = start(q, dl);
                 Rk4Member::new(&v, &exc, &table).run(&mut z, 2, &mut ());
@@ -243,7 +252,7 @@ fn both_stable_branches_of_the_hysteresis_window() {
 #[test]
 fn continuation_finds_the_folds_of_the_reference() {
     use qcar::studies::continuation::{
-        ContinuationSpec, EventKind, Parameter, continue_branch, continue_points,
+        ContinuationSpec, EventKind, Parameter, continue_branch, continue_seeds,
     };
     let t = std::time::Instant::now();
     let spec = ContinuationSpec {
@@ -294,10 +303,38 @@ fn continuation_finds_the_folds_of_the_reference() {
             .unwrap();
         assert!(change <= 1e-5, "{change:e}");
     }
-    // Locating the events leaves the path where it was: the points alone are the same.
-    let points = continue_points(&spec).unwrap();
-    assert!(points.events.is_empty());
-    assert_eq!(points.points, branch.points);
+    // The seeds' branch, at its coarser resolution: no events, and orbits that Newton at
+    // the studies' resolution moves by little (except next to a fold, which the
+    // resolution shifts: 1.2e-3 within 0.03 % of it), stable where the branch is.
+    let seeds = continue_seeds(&spec).unwrap();
+    assert!(seeds.events.is_empty());
+    let mut worst = 0.0f64;
+    for p in seeds.points.iter().step_by(5) {
+        let fine = find_orbit(&OrbitSpec {
+            y0: Some(p.fixed_point),
+            ..spec_at(spec.vehicle, p.excitation.f, 1.0)
+        })
+        .unwrap();
+        let size = p.fixed_point.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let moved = (0..4)
+            .map(|c| (fine.fixed_point[c] - p.fixed_point[c]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let near_fold = folds
+            .iter()
+            .any(|f| (p.excitation.f / f - 1.0).abs() < 1e-2);
+        if !near_fold {
+            worst = worst.max(moved / size);
+        }
+        assert_eq!(fine.is_stable(), p.is_stable(), "at f = {}", p.excitation.f);
+    }
+    eprintln!(
+        "seeds: {} points (full: {}), orbits off the folds within {worst:.1e} of the full \
+         resolution's",
+        seeds.points.len(),
+        branch.points.len()
+    );
+    assert!(worst <= 1e-4, "{worst:e}");
     // Between the folds (on the middle branch) the orbits are unstable, elsewhere stable.
     let i_high = branch.events[0].after_point;
     let i_low = branch.events[1].after_point;

@@ -7,8 +7,8 @@
 //! (`KernelConstants`), so they agree with it to rounding.
 
 use super::forcing::ForcingTable;
-use super::{MemberStatus, Observer};
 use super::tangent::ForcingParameter;
+use super::{MemberStatus, Observer};
 use crate::model::{
     Coefficients, Excitation, Forces, Matrix, State, VehicleParams, ground_sensitivity_of,
     is_runaway, jacobian_of,

@@ -12,7 +12,10 @@
 
 use nalgebra::{Complex, Matrix4, SMatrix, SVector};
 
-use super::orbit::{OrbitSpec, find_orbit, multipliers, newton, orbit_extremes, tangent_steps};
+use super::orbit::{
+    FULL_RESOLUTION, OrbitSpec, Resolution, find_orbit, multipliers, newton, orbit_extremes,
+    tangent_steps_at,
+};
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::{
     ForcingParameter, monodromy, monodromy_with_parameters, parameter_derivatives,
@@ -625,33 +628,46 @@ pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
     continue_start(spec, ALONE)
 }
 
-/// The points of the branch of `spec` alone, the same as [`continue_branch`]'s (events
-/// are located off the path, which they do not move), without its events and without
-/// switching at a period doubling, in the least work rather than the least time on idle
-/// cores: for callers that continue many branches at once and need their orbits only (a
-/// map's seeds).
-pub fn continue_points(spec: &ContinuationSpec) -> Result<Branch> {
-    continue_start(spec, POINTS_AMONG_MANY)
+/// The points of the branch of `spec` as starting states for integrations that settle
+/// them (a map's seeds): at [`SEED_RESOLUTION`] where `spec` gives no steps per period
+/// (cheaper, the orbits a little less exact: within 1e-4 of the studies' resolution's
+/// away from folds, tested), without events and without switching at a period doubling,
+/// in the least work rather than the least time on idle cores.
+pub fn continue_seeds(spec: &ContinuationSpec) -> Result<Branch> {
+    continue_start(spec, SEEDS)
 }
 
-/// How a continuation runs: whether it locates its events, and how its map's parameter
-/// derivatives are run.
+/// How a continuation runs: whether it locates its events, how its map's parameter
+/// derivatives are run, and how finely its orbits are resolved (where the steps per
+/// period are not given).
 #[derive(Clone, Copy)]
 struct Mode {
     locate_events: bool,
     derivatives: Derivatives,
+    resolution: Resolution,
 }
 
 /// A branch continued on its own, with its events.
 const ALONE: Mode = Mode {
     locate_events: true,
     derivatives: Derivatives::Beside,
+    resolution: FULL_RESOLUTION,
 };
 
-/// The points of one of many branches continued at once.
-const POINTS_AMONG_MANY: Mode = Mode {
+/// The time resolution of seeds: half the studies' steps per fastest tangent period and
+/// at least 100 per forcing period instead of 400. On the case study's branch at 1 m the
+/// orbits lie within 5e-5 of the full resolution's, except within a few 1e-4 of a fold
+/// (which the resolution shifts a little).
+pub const SEED_RESOLUTION: Resolution = Resolution {
+    per_fast_period: 30.0,
+    min_per_period: 100,
+};
+
+/// Seeds: one of many branches continued at once, its points only.
+const SEEDS: Mode = Mode {
     locate_events: false,
     derivatives: Derivatives::Fused,
+    resolution: SEED_RESOLUTION,
 };
 
 fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
@@ -675,12 +691,21 @@ fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
 
 /// Steps per period a point needs (its tangent stiffness), for the branch's map.
 pub(super) fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Result<u32> {
+    needed_steps_at(spec, point, FULL_RESOLUTION)
+}
+
+/// [`needed_steps`] at resolution `resolution`.
+fn needed_steps_at(
+    spec: &ContinuationSpec,
+    point: &BranchPoint,
+    resolution: Resolution,
+) -> Result<u32> {
     let d = point.max[2].abs().max(point.min[2].abs());
     let e = crate::model::linear::tyre_deflection_for_force(
         &spec.vehicle,
         point.max[3].abs().max(point.min[3].abs()),
     );
-    tangent_steps(&spec.vehicle, point.excitation.f, d, e)
+    tangent_steps_at(&spec.vehicle, point.excitation.f, (d, e), resolution)
 }
 
 fn continue_from(
@@ -751,7 +776,8 @@ fn continue_from(
             (2, EventKind::NeimarkSacker),
         ] {
             let crossed = tests[k].signum() != next_tests[k].signum();
-            if !mode.locate_events || !crossed
+            if !mode.locate_events
+                || !crossed
                 || (kind == EventKind::NeimarkSacker && pairs != next_pairs)
             {
                 continue;
@@ -801,7 +827,7 @@ fn continue_from(
         // Where the branch stiffens, more steps per period (and fewer where it relaxes
         // again): the point again with them.
         if spec.steps_per_period.is_none() {
-            let needed = needed_steps(spec, &point)?;
+            let needed = needed_steps_at(spec, &point, mode.resolution)?;
             let wanted = (needed as f64 * 1.25).ceil() as u32;
             if needed > n || wanted < n / 2 {
                 n = wanted;

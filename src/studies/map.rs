@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
-use super::continuation::{ContinuationSpec, Parameter, continue_points};
+use super::continuation::{ContinuationSpec, Parameter, continue_seeds};
 use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
 use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
 use crate::analysis::attractors::Kind;
@@ -424,7 +424,8 @@ pub fn summary(cells: &[Cell]) -> (usize, usize, usize) {
 
 /// The stable period-1 orbits of one row at each of its frequencies: the row's branch in
 /// f (continued over the map's frequency range), each stable stretch that spans a
-/// frequency interpolated there (in log f) and refined by Newton at it. Per frequency the
+/// frequency interpolated there (in log f) and refined by Newton at it; a step across a
+/// fold from its stable end (the stable orbit may reach the frequency). Per frequency the
 /// seeds (at most [`SEED_SLOTS`], distinct) with the largest |x1| and |x2| over their
 /// orbits, m. `None` where the continuation fails (the row then has random states only).
 pub type RowSeeds = Vec<(Vec<State>, [f64; 2])>;
@@ -443,7 +444,7 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
         (lo / 1.1, hi * 1.1)
     };
     let continued = |range: (f64, f64)| {
-        continue_points(&ContinuationSpec {
+        continue_seeds(&ContinuationSpec {
             vehicle: *vehicle,
             parameter: Parameter::Frequency { phi0 },
             range,
@@ -479,10 +480,14 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
                 for pair in pieces.iter().flat_map(|p| p.windows(2)) {
                     let (a, b) = (&pair[0], &pair[1]);
                     let (fa, fb) = (a.excitation.f, b.excitation.f);
-                    if (fa - f) * (fb - f) > 0.0 || !a.is_stable() || !b.is_stable() {
+                    if (fa - f) * (fb - f) > 0.0 || !(a.is_stable() || b.is_stable()) {
                         continue;
                     }
-                    let t = if fa == fb {
+                    // Between two stable points, their interpolation; where the stretch
+                    // ends in a fold between them, the stable end (its orbit may reach f).
+                    let t = if !a.is_stable() {
+                        1.0
+                    } else if !b.is_stable() || fa == fb {
                         0.0
                     } else {
                         (f / fa).ln() / (fb / fa).ln()

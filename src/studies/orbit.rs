@@ -121,8 +121,35 @@ pub(super) fn norm(y: &State) -> f64 {
 /// and `e` (m): `max(400, ceil(60 f_fast / f))` with `f_fast` the fastest mode of the
 /// tangent stiffnesses there, which at large amplitude is well above the linear one.
 pub fn tangent_steps(vehicle: &VehicleParams, f: f64, d: f64, e: f64) -> Result<u32> {
+    tangent_steps_at(vehicle, f, (d, e), FULL_RESOLUTION)
+}
+
+/// How finely an orbit is resolved in time: RK4 steps per period of the fastest tangent
+/// mode, and the fewest steps per forcing period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resolution {
+    /// Steps per period of the fastest tangent mode.
+    pub per_fast_period: f64,
+    /// Fewest steps per forcing period.
+    pub min_per_period: u32,
+}
+
+/// The studies' resolution, [`tangent_steps`]'s: 60 steps per fastest period, at least 400
+/// per forcing period (for extremes sampled to 3e-5 before their refinement).
+pub const FULL_RESOLUTION: Resolution = Resolution {
+    per_fast_period: STEPS_PER_FAST_PERIOD,
+    min_per_period: DEFAULT_MIN_STEPS_PER_PERIOD,
+};
+
+/// [`tangent_steps`] at resolution `resolution`, for deflections `(d, e)` (m).
+pub fn tangent_steps_at(
+    vehicle: &VehicleParams,
+    f: f64,
+    (d, e): (f64, f64),
+    resolution: Resolution,
+) -> Result<u32> {
     let f_fast = linear::fastest_tangent_mode_hz(vehicle, d, e)?;
-    let n = (STEPS_PER_FAST_PERIOD * f_fast / f).ceil();
+    let n = (resolution.per_fast_period * f_fast / f).ceil();
     if !(n.is_finite() && n <= MAX_STEPS_PER_PERIOD as f64) {
         return Err(QcarError::invalid(
             "f",
@@ -130,7 +157,7 @@ pub fn tangent_steps(vehicle: &VehicleParams, f: f64, d: f64, e: f64) -> Result<
             format!("a frequency whose period takes at most {MAX_STEPS_PER_PERIOD} RK4 steps"),
         ));
     }
-    Ok((n as u32).max(DEFAULT_MIN_STEPS_PER_PERIOD))
+    Ok((n as u32).max(resolution.min_per_period))
 }
 
 /// The extremes of the observables over `periods` periods from `y` (the step's starting
