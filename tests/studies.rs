@@ -538,3 +538,37 @@ fn newton_jumps_end_where_the_integrated_transient_ends() {
     );
     assert!(saved > 0);
 }
+
+/// A map row's seeds next to a fold: at 0.674 Hz in the row at 1.11 m of the default map
+/// the small-amplitude orbit is stable (|mu| 0.75) but the row's branch turns onto it in a
+/// step that ends beyond 0.674 Hz; the step's stable end still seeds it, so both
+/// coexisting orbits are seeds (each a stable orbit at the studies' resolution).
+#[test]
+fn a_rows_seeds_reach_across_a_fold() {
+    use qcar::studies::orbit::{OrbitSpec, find_orbit};
+    let vehicle = VehicleParams::default();
+    let phi0 = 1.1100946155696227;
+    let fs = axis("f", "nf", 0.3, 30.0, 200, true).unwrap();
+    let seeds = qcar::studies::map::row_seeds(&vehicle, phi0, &fs).unwrap();
+    let (orbits, _) = &seeds[35];
+    assert!((fs[35] - 0.6743417500646177).abs() < 1e-12, "{}", fs[35]);
+    let mut amplitudes: Vec<f64> = orbits
+        .iter()
+        .map(|y| {
+            let orbit = find_orbit(&OrbitSpec {
+                vehicle,
+                excitation: Excitation { phi0, f: fs[35] },
+                period: 1,
+                y0: Some(*y),
+                steps_per_period: None,
+            })
+            .unwrap();
+            assert!(orbit.is_stable(), "{orbit:?}");
+            orbit.amplitudes()[0]
+        })
+        .collect();
+    amplitudes.sort_by(f64::total_cmp);
+    assert_eq!(amplitudes.len(), 2, "{amplitudes:?}");
+    assert!((amplitudes[0] - 3.30).abs() < 0.01, "{amplitudes:?}");
+    assert!((amplitudes[1] - 9.89).abs() < 0.01, "{amplitudes:?}");
+}
