@@ -230,7 +230,9 @@ impl<'a> Rk4Member<'a> {
         let g: [(f64, f64); 4] =
             each4(|s| ground_sensitivity_of(c, states[s], ground[s].0, ground[s].1));
         let rates = [k1, &st.k2, &st.k3, &st.k4];
-        std::array::from_fn(|q| {
+        // A loop, not `std::array::from_fn`, whose closure stays an out-of-line call here.
+        let mut next = *sensitivities;
+        for (q, out) in next.iter_mut().enumerate() {
             let s = &sensitivities[q];
             let (dh, dphi0, dphid) = parameters[q].log_rates();
             // A stage's derivative: J applied to its state's, plus the rate's own
@@ -247,12 +249,13 @@ impl<'a> Rk4Member<'a> {
             let d2 = stage(1, &each4(|r| s[r] + m.hh * (dh * rates[0][r] + d1[r])));
             let d3 = stage(2, &each4(|r| s[r] + m.hh * (dh * rates[1][r] + d2[r])));
             let d4 = stage(3, &each4(|r| s[r] + m.h * (dh * rates[2][r] + d3[r])));
-            each4(|r| {
+            *out = each4(|r| {
                 s[r] + m.h6
                     * (dh * (k1[r] + 2.0 * st.k2[r] + 2.0 * st.k3[r] + st.k4[r])
                         + (d1[r] + 2.0 * d2[r] + 2.0 * d3[r] + d4[r]))
-            })
-        })
+            });
+        }
+        next
     }
 
     /// One step like [`Rk4Member::step_with_forces`] (the same state and forces, bit for

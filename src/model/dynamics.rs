@@ -216,6 +216,7 @@ pub fn jacobian_of(c: &Coefficients, y: &State, phi: f64, phid: f64) -> Matrix {
 /// (1/s^2, 1/s), the tyre's tangent stiffness and damping as [`jacobian_of`] takes
 /// them; zero while airborne with unilateral contact (the clamped force does not see the
 /// ground). The body's acceleration does not depend on the ground.
+#[inline(always)]
 pub fn ground_sensitivity_of(c: &Coefficients, y: &State, phi: f64, phid: f64) -> (f64, f64) {
     if c.unilateral && c.forces(y, phi, phid).contact_lost {
         return (0.0, 0.0);
