@@ -8,7 +8,8 @@
 //!
 //! The unknowns are scaled, `z = y / (phi0, phi0 w, phi0, phi0 w)`, so that displacements
 //! and velocities weigh alike in the arclength whatever the frequency and amplitude; the
-//! parameter is `lambda = ln f` or `ln phi0`.
+//! parameter is `lambda = ln f` or `ln phi0`, and the corrector's `dG/dlambda` is the
+//! discrete map's exact derivative (`integrate::tangent::monodromy_with_parameters`).
 
 use nalgebra::{Complex, Matrix4, SMatrix, SVector};
 
@@ -396,8 +397,9 @@ impl ScaledMap {
     }
 
     /// `G`, `dG/dz`, the monodromy and `dG/dq` for each logarithmic forcing parameter `q`
-    /// of `parameters`, at a forcing, in one tangent run: the derivatives of the discrete
-    /// map itself (`monodromy_with_parameters`), with the scales' own dependence on `q`.
+    /// of `parameters`, at a forcing: the derivatives of the discrete map itself (carried
+    /// through the RK4 stages, in the monodromy's run or beside it, see [`Derivatives`]),
+    /// with the scales' own dependence on `q`.
     pub(super) fn evaluate_with_derivatives<const P: usize>(
         &self,
         z: &State,
