@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::{N_OBSERVABLES, State};
+use crate::model::{N_OBSERVABLES, State, state_distance, state_norm};
 
 /// What a member's steady state is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -93,27 +93,21 @@ impl Default for MatchOptions {
     }
 }
 
-fn norm(y: &State) -> f64 {
-    y.iter().map(|v| v * v).sum::<f64>().sqrt()
-}
-
-fn distance(a: &State, b: &State) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f64>()
-        .sqrt()
-}
-
 /// Whether two members are on the same attractor. Periodic orbits are compared as sets,
 /// so the point of the orbit each member ended on does not matter.
 pub fn same_attractor(a: &Features, b: &Features, opts: &MatchOptions) -> bool {
     match (a.kind, b.kind) {
         (Kind::Periodic(p), Kind::Periodic(q)) if p == q => {
-            let scale = a.orbit.iter().chain(&b.orbit).map(norm).fold(0.0, f64::max);
+            let scale = a
+                .orbit
+                .iter()
+                .chain(&b.orbit)
+                .map(state_norm)
+                .fold(0.0, f64::max);
             let tol = opts.orbit_tol * scale;
             let covered = |x: &[State], y: &[State]| {
-                x.iter().all(|p| y.iter().any(|q| distance(p, q) <= tol))
+                x.iter()
+                    .all(|p| y.iter().any(|q| state_distance(p, q) <= tol))
             };
             covered(&a.orbit, &b.orbit) && covered(&b.orbit, &a.orbit)
         }

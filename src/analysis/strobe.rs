@@ -4,7 +4,7 @@
 //! to the largest norm among the points compared, the measure docs/model.md uses for the
 //! 1 Hz transient (1e-3 after ~29 periods, 1e-6 after ~60).
 
-use crate::model::State;
+use crate::model::{State, state_distance, state_norm};
 
 /// Settings of period detection.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,20 +27,8 @@ impl Default for PeriodOptions {
     }
 }
 
-fn norm(y: &State) -> f64 {
-    y.iter().map(|v| v * v).sum::<f64>().sqrt()
-}
-
-fn distance(a: &State, b: &State) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f64>()
-        .sqrt()
-}
-
 fn scale_of(points: &[State]) -> f64 {
-    points.iter().map(norm).fold(0.0, f64::max)
+    points.iter().map(state_norm).fold(0.0, f64::max)
 }
 
 /// The smallest `p <= p_max` with `|y(k+p) - y(k)| <= tol * scale` for every pair in
@@ -54,7 +42,7 @@ pub fn detect_period(points: &[State], opts: &PeriodOptions) -> Option<usize> {
             && tail
                 .iter()
                 .zip(&tail[p..])
-                .all(|(a, b)| distance(a, b) <= opts.tol * scale)
+                .all(|(a, b)| state_distance(a, b) <= opts.tol * scale)
     })
 }
 
@@ -66,7 +54,7 @@ pub fn transient_length(points: &[State], period: usize, tol: f64) -> Option<usi
     }
     let orbit = &points[points.len() - period..];
     let scale = scale_of(orbit);
-    let far = |y: &State| orbit.iter().all(|o| distance(y, o) > tol * scale);
+    let far = |y: &State| orbit.iter().all(|o| state_distance(y, o) > tol * scale);
     Some(points.iter().rposition(far).map_or(0, |k| k + 1))
 }
 

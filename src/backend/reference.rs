@@ -18,7 +18,7 @@ use crate::error::Result;
 use crate::integrate::road::RoadMember;
 use crate::integrate::tangent::IDENTITY;
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus, Rk4Member};
-use crate::model::{Matrix, State};
+use crate::model::{Matrix, State, state_norm};
 
 /// The reference CPU backend.
 #[derive(Debug, Clone, Default)]
@@ -115,7 +115,7 @@ pub fn run_member(
         }
         if lyapunov {
             let v = columns[4];
-            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let norm = state_norm(&v);
             if !(norm.is_finite() && norm > 0.0) {
                 return fail(y, extrema, k, lost);
             }

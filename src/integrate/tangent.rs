@@ -5,7 +5,7 @@
 
 use super::MemberStatus;
 use super::rk4::Rk4Member;
-use crate::model::{Matrix, State};
+use crate::model::{Matrix, State, state_norm};
 
 /// The 4x4 identity.
 pub const IDENTITY: Matrix = [
@@ -139,7 +139,7 @@ pub fn largest_lyapunov(
             (y, t) = (next, next_t);
         }
         let w = mat_vec(&t, &v);
-        let norm = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let norm = state_norm(&w);
         if !(norm.is_finite() && norm > 0.0) {
             return None;
         }

@@ -22,6 +22,20 @@ use super::params::{Contact, VehicleParams};
 /// equilibrium and their velocities.
 pub type State = [f64; 4];
 
+/// The Euclidean norm of a state (mixed units: for relative sizes and distances only).
+pub fn state_norm(y: &State) -> f64 {
+    y.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// The Euclidean distance between two states (mixed units, as [`state_norm`]).
+pub fn state_distance(a: &State, b: &State) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// Model constants in the form the integrators use (reciprocal masses, so a step has
 /// no division).
 #[derive(Debug, Clone, Copy, PartialEq)]

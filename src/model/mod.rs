@@ -14,7 +14,7 @@ pub mod seeded;
 pub use dimensionless::{Dimensionless, Groups};
 pub use dynamics::{
     Coefficients, Forces, KernelConstants, Matrix, N_OBSERVABLES, OBSERVABLE_COLUMNS, State,
-    ground_sensitivity_of, is_runaway, jacobian_of, observables,
+    ground_sensitivity_of, is_runaway, jacobian_of, observables, state_distance, state_norm,
 };
 pub use params::{
     Contact, Excitation, STANDARD_GRAVITY, VEHICLE_PARAM_NAMES, VEHICLE_PARAM_UNITS, VehicleParams,

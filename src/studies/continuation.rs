@@ -23,7 +23,9 @@ use crate::integrate::tangent::{
 };
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
 use crate::model::linear::check_orbit_frequency;
-use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams};
+use crate::model::{
+    Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, state_norm,
+};
 
 /// What varies along a branch.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -498,10 +500,6 @@ fn augmented(dg: &Matrix, gl: &State, t: &Vec5) -> Mat5 {
     })
 }
 
-fn norm4(v: &State) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
-
 /// The unit tangent of the branch at a point, oriented along `previous`.
 fn tangent(dg: &Matrix, gl: &State, previous: &Vec5) -> Result<Vec5> {
     let a = augmented(dg, gl, previous);
@@ -533,8 +531,8 @@ fn correct(map: &ScaledMap, predicted: &Vec5, t: &Vec5) -> Result<Converged> {
     for iteration in 0..10 {
         let z: State = [u[0], u[1], u[2], u[3]];
         let (e, gl) = map.evaluate_with_parameter_derivative(&z, u[4])?;
-        let size = norm4(&z).max(1e-3);
-        if norm4(&e.g) <= CORRECTOR_TOLERANCE * size {
+        let size = state_norm(&z).max(1e-3);
+        if state_norm(&e.g) <= CORRECTOR_TOLERANCE * size {
             let t_new = tangent(&e.dg, &gl, t)?;
             return Ok(Converged {
                 u,
@@ -1016,7 +1014,7 @@ fn switch_branch(spec: &ContinuationSpec, pd: &Event, p_end: f64, n: u32) -> Res
         .ok_or_else(|| QcarError::Internal("no singular values".into()))?;
     let v: State = std::array::from_fn(|c| v_t[(i_min, c)]);
     let y = pd.point.fixed_point;
-    let size = norm4(&y).max(1e-6);
+    let size = state_norm(&y).max(1e-6);
     let p0 = spec.parameter.value(&exc);
     for (dp, eps) in [(1e-3, 1e-2), (-1e-3, 1e-2), (1e-2, 3e-2), (-1e-2, 3e-2)] {
         let p = p0 * (1.0 + dp);
@@ -1027,7 +1025,7 @@ fn switch_branch(spec: &ContinuationSpec, pd: &Event, p_end: f64, n: u32) -> Res
             // A new orbit, not the period-K one taken twice.
             let mut once = y2;
             trial_member.run(&mut once, k as u64, &mut ());
-            let apart: f64 = norm4(&std::array::from_fn(|c| once[c] - y2[c])) / size;
+            let apart: f64 = state_norm(&std::array::from_fn(|c| once[c] - y2[c])) / size;
             if apart > 1e-4 {
                 let doubled = ContinuationSpec {
                     switch_at_period_doubling: false,

@@ -15,7 +15,7 @@
 
 use rayon::prelude::*;
 
-use super::orbit::{NEWTON_TOLERANCE, newton, norm, orbit_extremes};
+use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::floquet::multipliers;
 use crate::analysis::{PeriodOptions, detect_period};
@@ -23,7 +23,9 @@ use crate::backend::{Backend, NoProgress};
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Member, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
-use crate::model::{Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams};
+use crate::model::{
+    Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams, state_distance, state_norm,
+};
 
 /// How steady states are found.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -277,13 +279,7 @@ fn change(old: &Previous, min: &[f64; N_OBSERVABLES], max: &[f64; N_OBSERVABLES]
 fn contracting(points: &[State]) -> bool {
     let steps: Vec<f64> = points
         .windows(2)
-        .map(|w| {
-            w[0].iter()
-                .zip(&w[1])
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-                .sqrt()
-        })
+        .map(|w| state_distance(&w[0], &w[1]))
         .collect();
     if steps.len() < 4 {
         return true;
@@ -316,7 +312,7 @@ fn newton_jump(
     .ok()?;
     let moved: State = std::array::from_fn(|c| orbit[c] - y[c]);
     let stable = multipliers(&monodromy).iter().all(|mu| mu.norm() < 1.0);
-    if !(stable && norm(&moved) <= NEWTON_JUMP_TOL * norm(y)) {
+    if !(stable && state_norm(&moved) <= NEWTON_JUMP_TOL * state_norm(y)) {
         return None;
     }
     // A window's first two and last samples have no parabola through them (see

@@ -17,7 +17,7 @@ use super::continuation::{
 };
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::ForcingParameter;
-use crate::model::{Excitation, Matrix, State, VehicleParams};
+use crate::model::{Excitation, Matrix, State, VehicleParams, state_norm};
 
 /// What to trace.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -215,7 +215,7 @@ fn fold_gradient(map: &ScaledMap, borders: &Borders, u: &Vec6, dg: &Matrix) -> R
     let w = m.transpose().lu().solve(&e5).ok_or_else(singular)?;
     let v = nalgebra::Vector4::new(vg[0], vg[1], vg[2], vg[3]);
     let w = nalgebra::Vector4::new(w[0], w[1], w[2], w[3]);
-    let size = z_of(u).iter().map(|c| c * c).sum::<f64>().sqrt().max(1e-2);
+    let size = state_norm(&z_of(u)).max(1e-2);
     let v_norm = v.norm().max(1e-300);
     // Steps: along v a relative 1e-6 of the orbit's size; 1e-6 in ln f and ln phi0.
     let hz = GRADIENT_STEP * size / v_norm;
@@ -329,8 +329,8 @@ fn correct(
     let (mut last_step, mut previous_step) = (f64::INFINITY, f64::INFINITY);
     let mut previous_psi = f64::NAN;
     for iteration in 0..12 {
-        let size = z_of(&u).iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-3);
-        let g_norm = x.g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let size = state_norm(&z_of(&u)).max(1e-3);
+        let g_norm = state_norm(&x.g);
         // The fold test's scale varies along a curve: its zero is converged when the last
         // update moved the point by less than 1e-9. At very large amplitude the test's
         // rounding floor (some 1e-11 at 190 m) stops Newton short of that: the updates

@@ -12,7 +12,9 @@ use crate::integrate::{
     DEFAULT_MIN_STEPS_PER_PERIOD, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus, Observer,
     Rk4Member, STEPS_PER_FAST_PERIOD,
 };
-use crate::model::{Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, linear};
+use crate::model::{
+    Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, linear, state_norm,
+};
 
 pub use crate::analysis::floquet::multipliers;
 
@@ -110,11 +112,6 @@ impl Orbit {
 
 fn det(m: &Matrix) -> f64 {
     Matrix4::from_fn(|r, c| m[r][c]).determinant()
-}
-
-/// The Euclidean norm of a state (mixed units: for relative distances).
-pub(super) fn norm(y: &State) -> f64 {
-    y.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 /// Steps per forcing period for an orbit whose suspension and tyre deflections reach `d`
@@ -226,7 +223,7 @@ pub fn newton(
             )));
         }
         let g: State = std::array::from_fn(|c| p[c] - y[c]);
-        Ok((g, m, norm(&g) / norm(y).max(1e-300)))
+        Ok((g, m, state_norm(&g) / state_norm(y).max(1e-300)))
     };
     let (mut g, mut m, mut r) = residual_of(&y)?;
     for iteration in 0..max_iterations {
@@ -348,7 +345,7 @@ fn settle(v: &VehicleParams, exc: &Excitation, n: u32, k: u64, y0: State) -> Res
             .map(|(a, b)| (a - b) * (a - b))
             .sum::<f64>()
             .sqrt();
-        if moved <= 1e-6 * norm(&y).max(1e-300) {
+        if moved <= 1e-6 * state_norm(&y).max(1e-300) {
             return Ok(y);
         }
         previous = y;

@@ -15,7 +15,7 @@ use crate::ensemble::{Precision, StepRule, axis};
 use crate::error::Result;
 use crate::integrate::{DEFAULT_MIN_STEPS_PER_PERIOD, default_steps_per_period};
 use crate::model::linear::{self, Mode};
-use crate::model::{Contact, Excitation, State, VehicleParams};
+use crate::model::{Contact, Excitation, State, VehicleParams, state_norm};
 
 /// What to regenerate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -512,7 +512,7 @@ fn strobe_part(backend: &dyn Backend, spec: &PaperSpec) -> Result<StrobePart> {
     );
     let spread_after_200 = match points.last() {
         Some(last) if points.len() > 200 => {
-            let norm = last.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let norm = state_norm(last);
             points[200..]
                 .iter()
                 .map(|p| {
