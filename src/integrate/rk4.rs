@@ -185,7 +185,8 @@ impl<'a> Rk4Member<'a> {
     ) -> (State, Matrix, [State; P]) {
         let (k1, st, j) = self.stages_and_jacobians(y, i);
         let next_tangent = self.carry_tangent(tangent, &j);
-        let next_sensitivities = self.carry_parameters(y, &k1, &st, &j, sensitivities, parameters);
+        let next_sensitivities =
+            self.carry_parameters((y, &k1, i), &st, &j, sensitivities, parameters);
         (st.next, next_tangent, next_sensitivities)
     }
 
@@ -200,17 +201,17 @@ impl<'a> Rk4Member<'a> {
         i: u32,
     ) -> (State, [State; P]) {
         let (k1, st, j) = self.stages_and_jacobians(y, i);
-        let next_sensitivities = self.carry_parameters(y, &k1, &st, &j, sensitivities, parameters);
+        let next_sensitivities =
+            self.carry_parameters((y, &k1, i), &st, &j, sensitivities, parameters);
         (st.next, next_sensitivities)
     }
 
-    /// The parameter derivatives through one step from `y` with first rate `k1`, stages
+    /// The parameter derivatives through step `i` from `y` with first rate `k1`, stages
     /// `st` and stage Jacobians `j`.
     #[inline(always)]
     fn carry_parameters<const P: usize>(
         &self,
-        y: &State,
-        k1: &State,
+        (y, k1, i): (&State, &State, u32),
         st: &Stages,
         j: &[Matrix; 4],
         sensitivities: &[State; P],
@@ -219,9 +220,8 @@ impl<'a> Rk4Member<'a> {
         let c = &self.coeffs;
         let m = &self.member;
         // The ground at the stages: the step's start, middle (twice) and end.
-        let (phi0, phid0) = (st.phi0, st.phid0);
         let ground = [
-            (phi0, phid0),
+            self.ground(2 * i as usize),
             (st.phim, st.phidm),
             (st.phim, st.phidm),
             (st.phi1, st.phid1),
@@ -310,7 +310,6 @@ impl<'a> Rk4Member<'a> {
         let c = &self.coeffs;
         let m = &self.member;
         let j = 2 * i as usize;
-        let (phi0, phid0) = self.ground(j);
         let (phim, phidm) = self.ground(j + 1);
         let (phi1, phid1) = self.ground(j + 2);
         let y2 = axpy(y, m.hh, k1);
@@ -327,8 +326,6 @@ impl<'a> Rk4Member<'a> {
             k2,
             k3,
             k4,
-            phi0,
-            phid0,
             phim,
             phidm,
             phi1,
@@ -376,9 +373,7 @@ struct Stages {
     k2: State,
     k3: State,
     k4: State,
-    /// Ground displacement (m) and velocity (m/s) at the step's start, middle and end.
-    phi0: f64,
-    phid0: f64,
+    /// Ground displacement (m) and velocity (m/s) at the step's middle and end.
     phim: f64,
     phidm: f64,
     phi1: f64,

@@ -381,17 +381,22 @@ impl ScaledMap {
         if status != MemberStatus::Ok {
             return Err(Self::ran_away(e));
         }
+        Ok(Self::scaled(z, e, &p, m))
+    }
+
+    /// The evaluation at `z` from the end state `p` and monodromy `m` of its run.
+    fn scaled(z: &State, e: &Excitation, p: &State, m: Matrix) -> Evaluation {
         let s = Self::scales_at(e);
         let zp: State = std::array::from_fn(|c| p[c] / s[c]);
         let g = std::array::from_fn(|c| zp[c] - z[c]);
         let dg = std::array::from_fn(|r| {
             std::array::from_fn(|c| m[r][c] * s[c] / s[r] - if r == c { 1.0 } else { 0.0 })
         });
-        Ok(Evaluation {
+        Evaluation {
             g,
             dg,
             monodromy: m,
-        })
+        }
     }
 
     fn evaluate(&self, z: &State, lambda: f64) -> Result<Evaluation> {
@@ -434,25 +439,13 @@ impl ScaledMap {
         if status != MemberStatus::Ok {
             return Err(Self::ran_away(e));
         }
-        let s = Self::scales_at(e);
-        let zp: State = std::array::from_fn(|c| p[c] / s[c]);
-        let g = std::array::from_fn(|c| zp[c] - z[c]);
-        let dg = std::array::from_fn(|r| {
-            std::array::from_fn(|c| m[r][c] * s[c] / s[r] - if r == c { 1.0 } else { 0.0 })
-        });
         // G = S^-1 P(S z) - z: dG/dq = S^-1 (dP/dq - (d ln S/dq) P).
+        let s = Self::scales_at(e);
         let dq = std::array::from_fn(|k| {
             let r = scale_rates(parameters[k]);
             std::array::from_fn(|c| (dp[k][c] - r[c] * p[c]) / s[c])
         });
-        Ok((
-            Evaluation {
-                g,
-                dg,
-                monodromy: m,
-            },
-            dq,
-        ))
+        Ok((Self::scaled(z, e, &p, m), dq))
     }
 
     /// `G`, `dG/dz`, the monodromy and `dG/dlambda` at `lambda`.
