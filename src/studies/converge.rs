@@ -4,28 +4,28 @@
 //! phase 0, which is where every chunk ends, so chaining chunks is exact). Members that
 //! exhaust the period budget are reported as unconverged, never silently counted.
 //!
-//! A member whose first comparison failed but whose stroboscopic points already nearly
-//! repeat (within [`NEWTON_START_TOL`]) jumps, once, to the stable periodic orbit that
-//! Newton's method finds next to it ([`ConvergeOptions::newton`]): a lightly damped
-//! transient (the body mode at high forcing frequencies) otherwise takes dozens of chunks
-//! to fall below the amplitude tolerance. The jump only shortens the transient: the member
-//! is then integrated on, and its next chunk's extremes must agree with those of the
-//! orbit it jumped to (sampled as the engines sample them) within the same tolerance as
-//! two chunks of any other member, or it goes on from there like any other.
+//! A member that has not converged after a chunk (its first included) but whose
+//! stroboscopic points already nearly repeat (within [`NEWTON_START_TOL`]) jumps, once, to
+//! the stable periodic orbit that Newton's method finds next to it
+//! ([`ConvergeOptions::newton`]): a lightly damped transient (the body mode at high forcing
+//! frequencies) otherwise takes dozens of chunks to fall below the amplitude tolerance. The
+//! jump only shortens the transient: the member is then integrated on, and its next
+//! chunk's extremes must agree with those of the orbit it jumped to (sampled as the
+//! engines sample them) within the same tolerance as two chunks of any other member, or it
+//! goes on from there like any other. The jumps of a chunk are solved together through the
+//! engine where it runs f64 tangents (see `jumps`), so that a jump costs a few
+//! member-periods: it pays already after the first chunk, whose comparison it replaces.
 
 use rayon::prelude::*;
 
-use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
+use super::jumps::{Candidate, batched_on, newton_jump, newton_jumps};
 use crate::analysis::attractors::{Features, Kind};
-use crate::analysis::floquet::multipliers;
 use crate::analysis::{PeriodOptions, detect_period};
 use crate::backend::{Backend, NoProgress};
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Member, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
-use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
-use crate::model::{
-    Coefficients, Excitation, N_OBSERVABLES, State, VehicleParams, state_distance, state_norm,
-};
+use crate::integrate::MemberStatus;
+use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams, state_distance};
 
 /// How steady states are found.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -70,9 +70,6 @@ pub const NEWTON_START_TOL: f64 = 1e-3;
 /// orbit must be the one the member is already closing in on.
 pub const NEWTON_JUMP_TOL: f64 = 1e-2;
 
-/// Newton iterations tried before a member goes on without a jump.
-const NEWTON_ITERATIONS: usize = 8;
-
 impl Default for ConvergeOptions {
     fn default() -> Self {
         ConvergeOptions {
@@ -93,8 +90,9 @@ impl Default for ConvergeOptions {
 
 impl ConvergeOptions {
     /// Host bytes one member of [`converge`] holds at its peak: a chunk's run (its kept
-    /// points, `4 p_max`), its state, count, last amplitudes and jump flag, and its steady state with
-    /// an orbit of up to `p_max` points (twice: the chunk's and the result's).
+    /// points, `4 p_max`), its state, count, last amplitudes and jump flag, its steady state with
+    /// an orbit of up to `p_max` points (twice: the chunk's and the result's), and, beside the
+    /// chunk's run, a Newton jump's run and search (`jumps`).
     pub fn host_bytes_per_member(&self) -> u64 {
         use std::mem::size_of;
         let run = RunConfig {
@@ -113,6 +111,7 @@ impl ConvergeOptions {
                     + size_of::<Option<SteadyState>>() as u64,
             )
             .saturating_add(orbit.saturating_mul(2))
+            .saturating_add(super::jumps::host_bytes_per_candidate())
     }
 
     /// The amplitude tolerance in effect.
@@ -260,7 +259,7 @@ impl StudyProgress for NoProgress {
 }
 
 /// Extremes and kind of a member's previous chunk.
-type Previous = ([f64; N_OBSERVABLES], [f64; N_OBSERVABLES], Kind);
+pub(super) type Previous = ([f64; N_OBSERVABLES], [f64; N_OBSERVABLES], Kind);
 
 /// Largest change of a minimum or maximum relative to the observable's amplitude.
 fn change(old: &Previous, min: &[f64; N_OBSERVABLES], max: &[f64; N_OBSERVABLES]) -> f64 {
@@ -289,41 +288,6 @@ fn contracting(points: &[State]) -> bool {
     mean(&steps[half..]) < 0.9 * mean(&steps[..half])
 }
 
-/// The stable period-`period` orbit next to `y` (forcing phase 0) of the RK4 map with
-/// `steps` steps per period, found by Newton's method, with the extremes a record window
-/// of `record_periods` on it holds, or `None` where Newton fails, the orbit is not stable
-/// or lies farther than [`NEWTON_JUMP_TOL`] from `y`.
-fn newton_jump(
-    vehicle: &VehicleParams,
-    excitation: &Excitation,
-    steps: u32,
-    y: &State,
-    (period, record_periods): (usize, u64),
-) -> Option<(State, Previous)> {
-    let table = ForcingTable::new(steps);
-    let member = Rk4Member::new(vehicle, excitation, &table);
-    let (orbit, monodromy, _, _) = newton(
-        &member,
-        y,
-        period as u64,
-        NEWTON_TOLERANCE,
-        NEWTON_ITERATIONS,
-    )
-    .ok()?;
-    let moved: State = std::array::from_fn(|c| orbit[c] - y[c]);
-    let stable = multipliers(&monodromy).iter().all(|mu| mu.norm() < 1.0);
-    if !(stable && state_norm(&moved) <= NEWTON_JUMP_TOL * state_norm(y)) {
-        return None;
-    }
-    // A window's first two and last samples have no parabola through them (see
-    // `Extrema`); over two orbits each phase also lies inside, as in a window of two
-    // orbits or more. A shorter window (at least one orbit) is sampled as it is.
-    let periods = (2 * period as u64).min(record_periods);
-    let coeffs = Coefficients::from(vehicle);
-    let (extremes, _) = orbit_extremes(&member, &coeffs, &orbit, periods);
-    Some((orbit, (extremes.min, extremes.max, Kind::Periodic(period))))
-}
-
 /// Integrates every member of `ensemble` to its steady state.
 pub fn converge(
     backend: &dyn Backend,
@@ -347,6 +311,8 @@ pub fn converge(
         tol: NEWTON_START_TOL.max(popts.tol),
         ..popts
     };
+    // Jumps through the engine where it runs f64 tangents, else one member at a time.
+    let batched = opts.newton && batched_on(backend);
     let mut first = true;
     while !active.is_empty() {
         crate::error::check_interrupt()?;
@@ -371,8 +337,7 @@ pub fn converge(
         };
         let r = backend.run(&sub, &config, &NoProgress)?;
         let mut still = Vec::new();
-        // (member, period, steps per period) of the members that try a jump.
-        let mut candidates: Vec<(usize, usize, u32)> = Vec::new();
+        let mut candidates: Vec<Candidate> = Vec::new();
         let mut settled = 0u64;
         for (j, &i) in active.iter().enumerate() {
             let m = &r.members[j];
@@ -434,34 +399,43 @@ pub fn converge(
                 });
                 settled += 1;
             } else {
-                // A member whose comparison failed (not its first chunk) tries once.
+                // A member not yet converged tries once (after its first chunk too: a
+                // jump is cheaper than the chunk its first comparison would take).
                 if opts.newton
-                    && previous[i].is_some()
                     && !jumped[i]
                     && let Some(p) = detect_period(points, &near)
                 {
-                    candidates.push((i, p, m.steps_per_period));
+                    candidates.push(Candidate {
+                        member: i,
+                        period: p,
+                        steps: m.steps_per_period,
+                    });
                 }
                 previous[i] = Some((m.min, m.max, kind));
                 state[i] = m.final_state;
                 still.push(i);
             }
         }
-        let jumps: Vec<Option<(State, Previous)>> = candidates
-            .par_iter()
-            .map(|&(i, p, steps)| {
-                let member = &ensemble.members[i];
-                let vehicle = &ensemble.vehicles[member.vehicle];
-                newton_jump(
-                    vehicle,
-                    &member.excitation,
-                    steps,
-                    &state[i],
-                    (p, opts.record_periods),
-                )
-            })
-            .collect();
-        for (&(i, _, _), jump) in candidates.iter().zip(jumps) {
+        let jumps: Vec<Option<(State, Previous)>> = if batched && !candidates.is_empty() {
+            newton_jumps(backend, ensemble, opts, &candidates, &state)?
+        } else {
+            candidates
+                .par_iter()
+                .map(|c| {
+                    let member = &ensemble.members[c.member];
+                    let vehicle = &ensemble.vehicles[member.vehicle];
+                    newton_jump(
+                        vehicle,
+                        &member.excitation,
+                        c.steps,
+                        &state[c.member],
+                        (c.period, opts.record_periods),
+                    )
+                })
+                .collect()
+        };
+        for (c, jump) in candidates.iter().zip(jumps) {
+            let i = c.member;
             jumped[i] = true;
             if let Some((y, orbit)) = jump {
                 // The next chunk is compared with the orbit itself.

@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod continuation;
 pub mod converge;
 pub mod folds;
+mod jumps;
 pub mod map;
 pub mod mapper;
 pub mod orbit;

@@ -230,9 +230,7 @@ pub fn newton(
         if r <= tolerance {
             return Ok((y, m, r, iteration));
         }
-        let jac = Matrix4::from_fn(|a, b| m[a][b] - IDENTITY[a][b]);
-        let rhs = Vector4::from_fn(|a, _| -g[a]);
-        let delta = jac.lu().solve(&rhs).ok_or_else(|| {
+        let delta = newton_step(&m, &g).ok_or_else(|| {
             QcarError::Integration("Newton's matrix DP - I is singular (a fold?)".into())
         })?;
         let mut step = 1.0;
@@ -255,6 +253,15 @@ pub fn newton(
     Err(QcarError::Integration(format!(
         "Newton's method did not converge in {max_iterations} iterations (residual {r:.1e})"
     )))
+}
+
+/// Newton's step for `G(y) = P^K(y) - y` with residual `g` and monodromy `m`:
+/// `(m - I)^-1 (-g)`; `None` where `m - I` is singular (a fold).
+pub fn newton_step(m: &Matrix, g: &State) -> Option<State> {
+    let jac = Matrix4::from_fn(|a, b| m[a][b] - IDENTITY[a][b]);
+    let rhs = Vector4::from_fn(|a, _| -g[a]);
+    let delta = jac.lu().solve(&rhs)?;
+    Some(std::array::from_fn(|c| delta[c]))
 }
 
 /// Relative residual at which Newton stops.
