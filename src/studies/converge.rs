@@ -5,14 +5,15 @@
 //! exhaust the period budget are reported as unconverged, never silently counted.
 //!
 //! A member that has not converged after a chunk (its first included) but whose
-//! stroboscopic points already nearly repeat (within [`NEWTON_START_TOL`]) jumps, once, to
-//! the stable periodic orbit that Newton's method finds next to it
+//! stroboscopic points already nearly repeat (within the first of [`NEWTON_START_TOLS`])
+//! jumps, once, to the stable periodic orbit that Newton's method finds next to it
 //! ([`ConvergeOptions::newton`]): a lightly damped transient (the body mode at high forcing
 //! frequencies) otherwise takes dozens of chunks to fall below the amplitude tolerance. The
 //! jump only shortens the transient: the member is then integrated on, and its next
 //! chunk's extremes must agree with those of the orbit it jumped to (sampled as the
 //! engines sample them) within the same tolerance as two chunks of any other member, or it
-//! goes on from there like any other. The jumps of a chunk are solved together through the
+//! goes on from there like any other. Where Newton finds no such orbit, the member tries
+//! again once its points repeat within the next, tighter tolerance. The jumps of a chunk are solved together through the
 //! engine where it runs f64 tangents (see `jumps`), so that a jump costs a few
 //! member-periods: it pays already after the first chunk, whose comparison it replaces.
 
@@ -62,9 +63,13 @@ fn newton_default() -> bool {
     true
 }
 
-/// Stroboscopic points that repeat within this relative tolerance (over the window of
-/// period detection) mark a member near enough to a periodic orbit to try Newton's method.
-pub const NEWTON_START_TOL: f64 = 1e-3;
+/// Stroboscopic points that repeat within these relative tolerances (over the window of
+/// period detection) mark a member near enough to a periodic orbit to try Newton's method:
+/// its first try within the first, and after a try that found no orbit to jump to, one
+/// more within the second. (Trying early is cheap, but a try that fails for being too far
+/// must not cost the member the jump it would get nearer the orbit: from 1e-2 alone a
+/// 100 x 50 map took 24 s instead of 18 s.)
+pub const NEWTON_START_TOLS: [f64; 2] = [1e-2, 1e-3];
 
 /// Largest distance, relative to the member's state, of the orbit it may jump to: the
 /// orbit must be the one the member is already closing in on.
@@ -90,7 +95,7 @@ impl Default for ConvergeOptions {
 
 impl ConvergeOptions {
     /// Host bytes one member of [`converge`] holds at its peak: a chunk's run (its kept
-    /// points, `4 p_max`), its state, count, last amplitudes and jump flag, its steady state with
+    /// points, `4 p_max`), its state, count, last amplitudes and jumps tried, its steady state with
     /// an orbit of up to `p_max` points (twice: the chunk's and the result's), and, beside the
     /// chunk's run, a Newton jump's run and search (`jumps`).
     pub fn host_bytes_per_member(&self) -> u64 {
@@ -106,8 +111,9 @@ impl ConvergeOptions {
         let orbit = (self.p_max as u64).saturating_mul(size_of::<State>() as u64);
         run.host_bytes_per_member()
             .saturating_add(
-                // State, period count, last amplitudes, whether it tried a jump.
-                (size_of::<State>() + 8 + size_of::<Option<Previous>>() + 1) as u64
+                // State, period count, last amplitudes, its jumps tried.
+                (size_of::<State>() + 8 + size_of::<Option<Previous>>() + size_of::<usize>())
+                    as u64
                     + size_of::<Option<SteadyState>>() as u64,
             )
             .saturating_add(orbit.saturating_mul(2))
@@ -306,11 +312,14 @@ pub fn converge(
     let mut previous: Vec<Option<Previous>> = vec![None; n];
     let mut results: Vec<Option<SteadyState>> = vec![None; n];
     let mut active: Vec<usize> = (0..n).collect();
-    let mut jumped = vec![false; n];
-    let near = PeriodOptions {
-        tol: NEWTON_START_TOL.max(popts.tol),
-        ..popts
-    };
+    let mut tries = vec![0usize; n];
+    let near: Vec<PeriodOptions> = NEWTON_START_TOLS
+        .iter()
+        .map(|&t| PeriodOptions {
+            tol: t.max(popts.tol),
+            ..popts
+        })
+        .collect();
     // Jumps through the engine where it runs f64 tangents, else one member at a time.
     let batched = opts.newton && batched_on(backend);
     let mut first = true;
@@ -399,11 +408,11 @@ pub fn converge(
                 });
                 settled += 1;
             } else {
-                // A member not yet converged tries once (after its first chunk too: a
-                // jump is cheaper than the chunk its first comparison would take).
+                // A member not yet converged tries (after its first chunk too: a jump is
+                // cheaper than the chunk its first comparison would take).
                 if opts.newton
-                    && !jumped[i]
-                    && let Some(p) = detect_period(points, &near)
+                    && let Some(near) = near.get(tries[i])
+                    && let Some(p) = detect_period(points, near)
                 {
                     candidates.push(Candidate {
                         member: i,
@@ -436,7 +445,11 @@ pub fn converge(
         };
         for (c, jump) in candidates.iter().zip(jumps) {
             let i = c.member;
-            jumped[i] = true;
+            tries[i] = if jump.is_some() {
+                near.len()
+            } else {
+                tries[i] + 1
+            };
             if let Some((y, orbit)) = jump {
                 // The next chunk is compared with the orbit itself.
                 state[i] = y;

@@ -23,7 +23,7 @@ use crate::model::{Coefficients, Excitation, Matrix, State, VehicleParams, state
 pub(super) const NEWTON_ITERATIONS: usize = 8;
 
 /// A member that tries a jump: its index in the ensemble, the period it nearly repeats
-/// with (within [`super::converge::NEWTON_START_TOL`]) and its steps per period.
+/// with (within [`super::converge::NEWTON_START_TOLS`]) and its steps per period.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Candidate {
     pub member: usize,
