@@ -6,16 +6,17 @@
 //!
 //! A member that has not converged after a chunk (its first included) but whose
 //! stroboscopic points already nearly repeat (within the first of [`NEWTON_START_TOLS`])
-//! jumps, once, to the stable periodic orbit that Newton's method finds next to it
+//! jumps to the stable periodic orbit that Newton's method finds next to it
 //! ([`ConvergeOptions::newton`]): a lightly damped transient (the body mode at high forcing
 //! frequencies) otherwise takes dozens of chunks to fall below the amplitude tolerance. The
 //! jump only shortens the transient: the member is then integrated on, and its next
 //! chunk's extremes must agree with those of the orbit it jumped to (sampled as the
 //! engines sample them) within the same tolerance as two chunks of any other member, or it
 //! goes on from there like any other. Where Newton finds no such orbit, the member tries
-//! again once its points repeat within the next, tighter tolerance. The jumps of a chunk are solved together through the
-//! engine where it runs f64 tangents (see `jumps`), so that a jump costs a few
-//! member-periods: it pays already after the first chunk, whose comparison it replaces.
+//! once more when its points repeat within the next, tighter tolerance; a member jumps at
+//! most once. The jumps of a chunk are solved together through the engine where it runs
+//! f64 tangents (see `jumps`), so that a jump costs a few member-periods: it pays already
+//! after the first chunk, whose comparison it replaces.
 
 use rayon::prelude::*;
 
