@@ -594,3 +594,80 @@ fn reused_buffers_carry_nothing_between_runs() {
         assert_eq!(again.strobe(i), once.strobe(i), "member {i}");
     }
 }
+
+/// Steady states on the GPU agree with the fast CPU engine's: with f64 on the adapter the
+/// Newton jumps of `converge` run through the GPU's own tangent kernel, without it one
+/// member at a time on the CPU. Both land on the same attractors with the same amplitudes,
+/// and the slowly decaying transients at 12 and 20 Hz are cut short as on the CPU.
+#[test]
+fn steady_states_and_their_jumps_agree_with_the_cpu() {
+    use qcar::analysis::attractors::Kind;
+    use qcar::studies::{ConvergeOptions, converge};
+    let mut ens = Ensemble::new(VehicleParams::default());
+    for (f, phi0, y0) in [
+        (12.0, 0.05, [0.2, 0.0, 0.0, 0.0]),
+        (20.0, 0.05, [-0.1, 0.5, 0.01, 0.0]),
+        (0.8, 1.0, [0.0; 4]),
+        (0.8, 1.0, [-20.0, -128.57142857142858, 0.0, 0.0]),
+        (3.0, 0.5, [0.0; 4]),
+    ] {
+        ens.push(Excitation { phi0, f }, y0);
+    }
+    let cpu = qcar::backend::CpuBackend::new(Some(2));
+    for (precision, tolerance) in [(Precision::F64, 1e-6), (Precision::F32, 1e-3)] {
+        let Some(gpu) = gpu(precision, GpuOptions::default()) else {
+            continue;
+        };
+        let opts = ConvergeOptions {
+            precision,
+            ..ConvergeOptions::default()
+        };
+        let integrated = ConvergeOptions {
+            newton: false,
+            ..opts
+        };
+        let g = converge(&gpu, &ens, &opts, &NoProgress).unwrap();
+        let c = converge(&cpu, &ens, &opts, &NoProgress).unwrap();
+        let slow = converge(&cpu, &ens, &integrated, &NoProgress).unwrap();
+        for (i, (a, b)) in g.iter().zip(&c).enumerate() {
+            assert_eq!(
+                a.features.kind,
+                Kind::Periodic(1),
+                "{precision:?} member {i}"
+            );
+            assert_eq!(
+                b.features.kind,
+                Kind::Periodic(1),
+                "{precision:?} member {i}"
+            );
+            for k in 0..N_OBSERVABLES {
+                let amp = 0.5 * (b.features.max[k] - b.features.min[k]);
+                for (x, y) in [
+                    (a.features.max[k], b.features.max[k]),
+                    (a.features.min[k], b.features.min[k]),
+                ] {
+                    assert!(
+                        (x - y).abs() <= tolerance * amp,
+                        "{precision:?} member {i}, observable {k}: {x} vs {y}"
+                    );
+                }
+            }
+        }
+        // The two coexisting attractors at 0.8 Hz stay apart.
+        let big = |s: &qcar::studies::SteadyState| s.features.max[0] - s.features.min[0];
+        assert!(
+            big(&g[3]) > 5.0 * big(&g[2]),
+            "{} vs {}",
+            big(&g[3]),
+            big(&g[2])
+        );
+        for i in [0, 1] {
+            assert!(
+                2 * g[i].periods <= slow[i].periods,
+                "{precision:?} member {i}: {} periods with the jumps, {} without",
+                g[i].periods,
+                slow[i].periods
+            );
+        }
+    }
+}
