@@ -66,6 +66,22 @@ impl Ensemble {
         self.vehicles.len() - 1
     }
 
+    /// The ensemble of members `i` of this one (with their vehicles) started from `y0`,
+    /// for each `(i, y0)` of `starts` in order: the members a study runs on from where
+    /// they stopped.
+    pub fn restarted(&self, starts: impl IntoIterator<Item = (usize, State)>) -> Ensemble {
+        Ensemble {
+            vehicles: self.vehicles.clone(),
+            members: starts
+                .into_iter()
+                .map(|(i, y0)| Member {
+                    y0,
+                    ..self.members[i]
+                })
+                .collect(),
+        }
+    }
+
     /// Number of members.
     pub fn len(&self) -> usize {
         self.members.len()

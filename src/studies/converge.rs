@@ -24,7 +24,7 @@ use super::jumps::{Candidate, batched_on, newton_jump, newton_jumps};
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::{PeriodOptions, detect_period};
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Member, Plan, Precision, RunConfig, StepRule};
+use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Plan, Precision, RunConfig, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams, state_distance};
@@ -335,16 +335,7 @@ pub fn converge(
             precision: opts.precision,
             tangents: Default::default(),
         };
-        let sub = Ensemble {
-            vehicles: ensemble.vehicles.clone(),
-            members: active
-                .iter()
-                .map(|&i| Member {
-                    y0: state[i],
-                    ..ensemble.members[i]
-                })
-                .collect(),
-        };
+        let sub = ensemble.restarted(active.iter().map(|&i| (i, state[i])));
         let r = backend.run(&sub, &config, &NoProgress)?;
         let mut still = Vec::new();
         let mut candidates: Vec<Candidate> = Vec::new();
@@ -510,13 +501,7 @@ mod tests {
             )
             .unwrap();
             assert_eq!(previous.2, Kind::Periodic(period));
-            let on_orbit = Ensemble {
-                members: vec![Member {
-                    y0: orbit,
-                    ..ens.members[0]
-                }],
-                ..ens.clone()
-            };
+            let on_orbit = ens.restarted([(0, orbit)]);
             let config = RunConfig {
                 transient_periods: opts.chunk_periods - record,
                 ..config

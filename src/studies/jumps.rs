@@ -14,7 +14,7 @@ use super::orbit::{NEWTON_TOLERANCE, newton, newton_step, orbit_extremes};
 use crate::analysis::attractors::Kind;
 use crate::analysis::floquet::multipliers;
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, Member, Precision, RunConfig, Tangents};
+use crate::ensemble::{Ensemble, Precision, RunConfig, Tangents};
 use crate::error::Result;
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
 use crate::model::{Coefficients, Excitation, Matrix, State, VehicleParams, state_norm};
@@ -167,16 +167,7 @@ fn run_from(
     periods: u64,
     monodromy: bool,
 ) -> Result<Vec<Evaluation>> {
-    let sub = Ensemble {
-        vehicles: ensemble.vehicles.clone(),
-        members: members
-            .iter()
-            .map(|&(i, y0)| Member {
-                y0,
-                ..ensemble.members[i]
-            })
-            .collect(),
-    };
+    let sub = ensemble.restarted(members.iter().copied());
     let config = RunConfig {
         steps: opts.steps,
         transient_periods: 0,
