@@ -509,6 +509,122 @@ fn flags_divergence_like_the_reference(backend: &dyn Backend, precision: Precisi
     );
 }
 
+/// The runaway test holds at every step, not only where the engines look (a period's
+/// end): a linear vehicle (runaway limit 1e6 m) thrown upwards so hard that the body
+/// passes the limit a quarter period in and is back below it at the period's end is
+/// diverged in period 0, its last state and its extremes those before the crossing; one
+/// thrown half as hard runs on. (The CPU kernel checks once a period and runs a period again, checked,
+/// only when a lane looks bad at its end: this is the case its `worst` is for.)
+fn flags_an_excursion_that_returns_within_a_period(backend: &dyn Backend, precision: Precision) {
+    let linear = VehicleParams {
+        e_s: 0.0,
+        e_t: 0.0,
+        ..VehicleParams::default()
+    };
+    assert_eq!(linear.runaway_limit(), 1e6);
+    // Body mode about 0.54 Hz: one forcing period of 0.54 Hz is about one oscillation.
+    let excitation = Excitation {
+        phi0: 0.05,
+        f: 0.54,
+    };
+    let throws = [5e6, 2.5e6, 4.8e6];
+    let ensemble = |vehicle: VehicleParams| {
+        let mut ens = Ensemble::new(vehicle);
+        for (j, &v) in throws.iter().enumerate() {
+            // Lanes beside them that run quietly, so the thrown ones share vectors.
+            for _ in 0..5 {
+                ens.push(excitation, [0.0; 4]);
+            }
+            ens.push(excitation, [0.0, v, 0.0, if j == 2 { v } else { 0.0 }]);
+        }
+        ens
+    };
+    let config = RunConfig {
+        transient_periods: 0,
+        record_periods: 3,
+        strobe_keep: 4,
+        precision,
+        ..RunConfig::default()
+    };
+    // The premise, on a vehicle whose limit is out of reach (a cubic term of 1e-30 N/m^3
+    // changes nothing here): the thrown bodies pass 1e6 m inside the first period and
+    // are back below it at its end.
+    let unlimited = ReferenceBackend::new(None)
+        .run(
+            &ensemble(VehicleParams {
+                e_t: 1e-30,
+                ..linear
+            }),
+            &RunConfig {
+                record_periods: 1,
+                precision: Precision::F64,
+                ..config
+            },
+            &NoProgress,
+        )
+        .unwrap();
+    for (j, &v) in throws.iter().enumerate() {
+        let m = &unlimited.members[6 * j + 5];
+        let peak = m.max[0].max(-m.min[0]);
+        let end = m.final_state[0].abs().max(m.final_state[2].abs());
+        if v > 4e6 {
+            assert!(
+                peak > 1.2e6 && end < 0.5e6,
+                "throw {v}: peak {peak}, end {end}"
+            );
+        } else {
+            assert!(peak < 0.9e6, "throw {v}: peak {peak}");
+        }
+    }
+    let ens = ensemble(linear);
+    let reference = ReferenceBackend::new(None)
+        .run(
+            &ens,
+            &RunConfig {
+                precision: Precision::F64,
+                ..config
+            },
+            &NoProgress,
+        )
+        .unwrap();
+    let r = backend.run(&ens, &config, &NoProgress).unwrap();
+    let what = backend.describe();
+    for i in 0..ens.len() {
+        let (c, m) = (&reference.members[i], &r.members[i]);
+        let thrown = i % 6 == 5 && throws[i / 6] > 4e6;
+        let expected = if thrown {
+            MemberStatus::Diverged { period: 0 }
+        } else {
+            MemberStatus::Ok
+        };
+        assert_eq!(c.status, expected, "reference, member {i}");
+        assert_eq!(m.status, expected, "{what}: member {i}");
+        if thrown {
+            // The last good state: below the limit, a few steps before the peak.
+            let tol = match precision {
+                Precision::F64 => 1e-12,
+                Precision::F32 => 1e-5,
+            };
+            for (a, b) in c.final_state.iter().zip(&m.final_state) {
+                assert!((a - b).abs() <= tol * 1e7, "{what}: member {i}: {a} vs {b}");
+            }
+            assert!(m.final_state[0] > 0.9e6 && m.final_state[0] <= 1e6);
+            // The extremes end there too: the peak beyond the limit is not among them.
+            for k in 0..N_OBSERVABLES {
+                let scale = c.max[k].abs().max(c.min[k].abs());
+                assert!(
+                    (c.max[k] - m.max[k]).abs() <= tol * scale
+                        && (c.min[k] - m.min[k]).abs() <= tol * scale,
+                    "{what}: member {i} observable {k}: {:?} vs {:?}",
+                    (c.min[k], c.max[k]),
+                    (m.min[k], m.max[k])
+                );
+            }
+            assert!(m.max[0] <= 1e6);
+        }
+    }
+}
+
 /// With K slots the kept points are the last K of a run that keeps them all (the last
 /// valid ones for a member that diverged), bit for bit.
 fn keeps_the_strobe_ring(backend: &dyn Backend, precision: Precision) {
@@ -1539,6 +1655,7 @@ macro_rules! conformance {
             case!(agrees_with_the_reference, $precision);
             case!(agrees_with_the_linear_closed_form, $precision);
             case!(flags_divergence_like_the_reference, $precision);
+            case!(flags_an_excursion_that_returns_within_a_period, $precision);
             case!(keeps_the_strobe_ring, $precision);
             case!(extremes_of_members_diverging_in_the_window, $precision);
             case!(independent_of_chunking_and_batching, $precision);

@@ -9,7 +9,11 @@
 //! Work that cannot change the result is skipped per vector, not per lane: samples on
 //! strictly monotone stretches (see [`record`]), parabola vertices unless some lane of
 //! the vector has a turning point, and blends for diverged lanes unless some lane of the
-//! vector has diverged.
+//! vector has diverged. The divergence test itself runs once a period while every lane
+//! of the block runs: a period's steps go unchecked, carrying only the largest |x1|,
+//! |x2|, and a period at whose end some lane is out of bounds runs again from its start
+//! with the per-step test (a non-finite state stays non-finite), so the results are
+//! those of the per-step test, bit for bit.
 
 use super::simd::Vector;
 use super::{Real, State};
@@ -108,6 +112,9 @@ struct Lanes<V> {
     v2: V,
     /// 1 while the lane runs, 0 once it has diverged.
     alive: V,
+    /// The largest |x1|, |x2| (m) after the unchecked steps of this period (see
+    /// [`run_block`]); unused by checked steps.
+    worst: V,
 }
 
 /// Per-lane constants of one vector of lanes: -phi0 (m), -phi0 omega (m/s), h, h/2, h/6 (s).
@@ -284,16 +291,17 @@ struct Sample {
 /// (the next non-monotone step passes the filter, and the window's last sample is
 /// forced), and a falling one by an earlier one (symmetrically for the minimum). So the
 /// maxima and minima are exactly the reference's, and the common step costs only the
-/// filter. `alive`: lanes that were running at this sample.
+/// filter. `alive`: lanes that were running at this sample (`None`: all of them).
 #[inline(always)]
 fn record<V: Vector>(
     k: &Splat<V>,
     x: &mut Extremes<V>,
     obs: [V; N_OBSERVABLES],
-    alive: V::Mask,
+    alive: Option<V::Mask>,
     sample: Sample,
 ) {
-    let all_alive = V::all(alive);
+    let all_alive = alive.is_none_or(V::all);
+    let running = |m: V::Mask| alive.map_or(m, |a| m & a);
     let [r0, r1] = &mut x.ring;
     // Slot `parity` holds the sample two steps back (and takes this one); the other the
     // previous sample. Diverged lanes never update their extremes again, so their samples
@@ -314,13 +322,13 @@ fn record<V: Vector>(
         let t2 = turns(k, older[2], newer[2], obs[2]);
         let t3 = turns(k, older[3], newer[3], obs[3]);
         let t4 = turns(k, older[4], newer[4], obs[4]);
-        if V::any((t0 | t1 | t2 | t3 | t4) & alive) {
+        if V::any(running(t0 | t1 | t2 | t3 | t4)) {
             turning = [
-                V::any(t0 & alive),
-                V::any(t1 & alive),
-                V::any(t2 & alive),
-                V::any(t3 & alive),
-                V::any(t4 & alive),
+                V::any(running(t0)),
+                V::any(running(t1)),
+                V::any(running(t2)),
+                V::any(running(t3)),
+                V::any(running(t4)),
             ];
         }
     }
@@ -346,12 +354,15 @@ fn record<V: Vector>(
             }
         }
         let (mx, mn) = (x.mx[c], x.mn[c]);
-        if all_alive {
-            x.mx[c] = mx.max(hi);
-            x.mn[c] = mn.min(lo);
-        } else {
-            x.mx[c] = V::select(alive, mx.max(hi), mx);
-            x.mn[c] = V::select(alive, mn.min(lo), mn);
+        match alive {
+            Some(alive) if !all_alive => {
+                x.mx[c] = V::select(alive, mx.max(hi), mx);
+                x.mn[c] = V::select(alive, mn.min(lo), mn);
+            }
+            _ => {
+                x.mx[c] = mx.max(hi);
+                x.mn[c] = mn.min(lo);
+            }
         }
     }
 }
@@ -367,9 +378,13 @@ fn turns<V: Vector>(k: &Splat<V>, pa: V, pb: V, v: V) -> V::Mask {
 /// with `MONO` the monodromy's columns and with `LYAP` the Lyapunov vector of `tangents`
 /// go through the same stages. The state, constants and extremes are arrays of vectors,
 /// so the loop has no index arithmetic or bounds checks (without tangents).
+///
+/// `CHECKED` steps test every lane for divergence and stop it at its last good state.
+/// Unchecked steps (every lane running) only carry the largest |x1|, |x2| in `worst`, for
+/// [`run_block`]'s test at the period's end.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
+fn step<V: Vector, const CHECKED: bool, const RECORD: bool, const MONO: bool, const LYAP: bool>(
     k: &Splat<V>,
     lanes: &mut [Lanes<V>],
     constants: &[LaneConstants<V>],
@@ -390,6 +405,7 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
             x2,
             v2,
             alive,
+            worst,
         } = *s;
         let LaneConstants {
             neg_phi0: np,
@@ -412,13 +428,20 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
             hh.mul_add(v2b, x2),
             hh.mul_add(a22, v2),
         );
+        // The final combination's partial sums are formed as soon as their terms exist
+        // (the same operations in the same order as `h6 (k1 + 2 (k2 + k3) + k4)`): fewer
+        // values live across the stages, so fewer spills in the hot loop.
+        let two = k.two;
+        let (sv1, sv2) = (v1b + v1c, v2b + v2c);
         let (a13, a23, d3, _, e3, free3) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
+        let (sa1, sa2) = (two.mul_add(a12 + a13, a11), two.mul_add(a22 + a23, a21));
         let (x1d, v1d, x2d, v2d) = (
             h.mul_add(v1c, x1),
             h.mul_add(a13, v1),
             h.mul_add(v2c, x2),
             h.mul_add(a23, v2),
         );
+        let (sv1, sv2) = (two.mul_add(sv1, v1), two.mul_add(sv2, v2));
         let (a14, a24, d4, _, e4, free4) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
         if MONO || LYAP {
             let stiff = |a: V, b: V, coeff: V, lin: V| coeff.mul_add(a * b, lin);
@@ -440,11 +463,27 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
                 *col = tangent_column(k, &ks, (&kt, &bt), *col, (h, hh, h6));
             }
         }
-        let two = k.two;
-        let n1 = h6.mul_add(two.mul_add(v1b + v1c, v1) + v1d, x1);
-        let m1 = h6.mul_add(two.mul_add(a12 + a13, a11) + a14, v1);
-        let n2 = h6.mul_add(two.mul_add(v2b + v2c, v2) + v2d, x2);
-        let m2 = h6.mul_add(two.mul_add(a22 + a23, a21) + a24, v2);
+        let n1 = h6.mul_add(sv1 + v1d, x1);
+        let m1 = h6.mul_add(sa1 + a14, v1);
+        let n2 = h6.mul_add(sv2 + v2d, x2);
+        let m2 = h6.mul_add(sa2 + a24, v2);
+        if !CHECKED {
+            if RECORD {
+                let obs = [x1, x2, d, ft * k.m_wheel, a11];
+                record(k, x, obs, None, window);
+                let lost = free1.gt(k.wheel_load);
+                x.lost = x.lost + V::select(lost, k.one, k.zero);
+            }
+            *s = Lanes {
+                x1: n1,
+                v1: m1,
+                x2: n2,
+                v2: m2,
+                alive,
+                worst: worst.max(n1.abs().max(n2.abs())),
+            };
+            continue;
+        }
         // Comparisons are false for NaN: a NaN state fails them too. (A chain of masked
         // comparisons: no separate mask operations on the FMA ports.)
         let running = alive.gt(k.zero);
@@ -461,7 +500,7 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
                 ..window
             };
             let obs = [x1, x2, d, ft * k.m_wheel, a11];
-            record(k, x, obs, running, sample);
+            record(k, x, obs, Some(running), sample);
             let lost = free1.gt(k.wheel_load) & running;
             x.lost = x.lost + V::select(lost, k.one, k.zero);
         }
@@ -472,6 +511,7 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
                 x2: n2,
                 v2: m2,
                 alive,
+                worst,
             }
         } else {
             // Lanes that stop keep their last good state.
@@ -481,6 +521,7 @@ fn step<V: Vector, const RECORD: bool, const MONO: bool, const LYAP: bool>(
                 x2: V::select(keep, n2, x2),
                 v2: V::select(keep, m2, v2),
                 alive: V::select(keep, k.one, k.zero),
+                worst,
             }
         };
     }
@@ -531,7 +572,10 @@ fn renormalise<V: Vector>(
     }
 }
 
-/// Per lane of `lanes` (in lane order), the value `f` picks from each vector.
+/// Per lane of `lanes` (in lane order), the value `f` picks from each vector. (Inlined
+/// into the kernel's `#[target_feature]` function: an out-of-line copy would call the
+/// vector store as a function.)
+#[inline(always)]
 fn unpack<V: Vector, S>(vectors: &[S], f: impl Fn(&S) -> V, out: &mut [V::Scalar]) {
     for (v, chunk) in vectors.iter().zip(out.chunks_exact_mut(V::WIDTH)) {
         f(v).store(chunk);
@@ -539,6 +583,7 @@ fn unpack<V: Vector, S>(vectors: &[S], f: impl Fn(&S) -> V, out: &mut [V::Scalar
 }
 
 /// The states (f64) of the first `m` lanes.
+#[inline(always)]
 fn states<V: Vector>(lanes: &[Lanes<V>], scratch: &mut [V::Scalar], m: usize) -> Vec<State> {
     let mut out = vec![[0.0; 4]; m];
     for (c, get) in [
@@ -556,6 +601,76 @@ fn states<V: Vector>(lanes: &[Lanes<V>], scratch: &mut [V::Scalar], m: usize) ->
         }
     }
     out
+}
+
+/// Which work a period's steps do: record the extremes, carry the monodromy's columns,
+/// carry the Lyapunov vector.
+#[derive(Clone, Copy)]
+struct StepKinds {
+    record: bool,
+    mono: bool,
+    lyap: bool,
+}
+
+/// A copy of what a period's steps change, taken at its start.
+struct Saved<V> {
+    lanes: Vec<Lanes<V>>,
+    extremes: Vec<Extremes<V>>,
+    columns: Vec<Tangent<V>>,
+}
+
+/// The `n` steps of one period. `first_sample`: the index in the recorded window of the
+/// period's first sample (when it records), and whether it is the last period (whose
+/// last sample is forced).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn period_steps<V: Vector, const CHECKED: bool>(
+    k: &Splat<V>,
+    table: &Table<V::Scalar>,
+    n: usize,
+    kinds: StepKinds,
+    (first_sample, last_period): (Option<usize>, bool),
+    l: &mut [Lanes<V>],
+    c: &[LaneConstants<V>],
+    x: &mut [Extremes<V>],
+    t: &mut [Tangent<V>],
+) {
+    for i in 0..n {
+        let j = 2 * i;
+        let f = StepForcing {
+            s0: V::splat(table.sin[j]),
+            c0: V::splat(table.cos[j]),
+            sm: V::splat(table.sin[j + 1]),
+            cm: V::splat(table.cos[j + 1]),
+            s1: V::splat(table.sin[j + 2]),
+            c1: V::splat(table.cos[j + 2]),
+        };
+        if let (true, Some(first)) = (kinds.record, first_sample) {
+            let index = first + i;
+            let sample = Sample {
+                warm: index >= 2,
+                parity: index % 2,
+                force: index < 2 || (last_period && i + 1 == n),
+            };
+            match (kinds.mono, kinds.lyap) {
+                (false, false) => step::<V, CHECKED, true, false, false>(k, l, c, x, t, &f, sample),
+                (true, false) => step::<V, CHECKED, true, true, false>(k, l, c, x, t, &f, sample),
+                (false, true) => step::<V, CHECKED, true, false, true>(k, l, c, x, t, &f, sample),
+                (true, true) => step::<V, CHECKED, true, true, true>(k, l, c, x, t, &f, sample),
+            }
+        } else {
+            let sample = Sample {
+                warm: false,
+                parity: 0,
+                force: false,
+            };
+            if kinds.lyap {
+                step::<V, CHECKED, false, false, true>(k, l, c, x, t, &f, sample);
+            } else {
+                step::<V, CHECKED, false, false, false>(k, l, c, x, t, &f, sample);
+            }
+        }
+    }
 }
 
 /// Runs one block through every period with vectors `V` (inlined into the
@@ -585,6 +700,7 @@ pub(super) fn run_block<V: Vector>(
             x2: load(&y2, i),
             v2: load(&w2, i),
             alive: V::splat(one),
+            worst: V::splat(zero),
         })
         .collect();
     let constants: Vec<LaneConstants<V>> = (0..vectors)
@@ -623,6 +739,12 @@ pub(super) fn run_block<V: Vector>(
         Vec::new()
     };
     let mut log_growth = vec![0.0f64; if tangents.lyapunov { b.lanes } else { 0 }];
+    // The state at a period's start, to run the period again checked (see below).
+    let mut saved = Saved {
+        lanes: lanes.clone(),
+        extremes: extremes.clone(),
+        columns: columns.clone(),
+    };
     for period in 0..total {
         let record = period >= record_start;
         let mono = tangents.monodromy && period + tangents.monodromy_window() >= total;
@@ -636,43 +758,41 @@ pub(super) fn run_block<V: Vector>(
                 }
             }
         }
-        for i in 0..n {
-            let j = 2 * i;
-            let f = StepForcing {
-                s0: V::splat(table.sin[j]),
-                c0: V::splat(table.cos[j]),
-                sm: V::splat(table.sin[j + 1]),
-                cm: V::splat(table.cos[j + 1]),
-                s1: V::splat(table.sin[j + 2]),
-                c1: V::splat(table.cos[j + 2]),
-            };
+        let kinds = StepKinds { record, mono, lyap };
+        let first_sample = (
+            record.then(|| (period - record_start) as usize * n),
+            period + 1 == total,
+        );
+        let (l, x, t) = (&mut lanes, &mut extremes, &mut columns);
+        if l.iter().all(|s| V::all(s.alive.gt(k.zero))) {
+            // Every lane runs: the period's steps go unchecked, and only if some lane
+            // left the limits or stopped being finite is the period run again, checked,
+            // from its start. Either way the result is that of checked steps throughout
+            // (a non-finite state stays non-finite; `worst` holds every step's |x1|, |x2|).
+            saved.lanes.copy_from_slice(l);
             if record {
-                let index = (period - record_start) as usize * n + i;
-                let sample = Sample {
-                    warm: index >= 2,
-                    parity: index % 2,
-                    force: index < 2 || (period + 1 == total && i + 1 == n),
-                };
-                let (l, c, x, t) = (&mut lanes, &constants, &mut extremes, &mut columns);
-                match (mono, lyap) {
-                    (false, false) => step::<V, true, false, false>(&k, l, c, x, t, &f, sample),
-                    (true, false) => step::<V, true, true, false>(&k, l, c, x, t, &f, sample),
-                    (false, true) => step::<V, true, false, true>(&k, l, c, x, t, &f, sample),
-                    (true, true) => step::<V, true, true, true>(&k, l, c, x, t, &f, sample),
-                }
-            } else {
-                let sample = Sample {
-                    warm: false,
-                    parity: 0,
-                    force: false,
-                };
-                let (l, c, x, t) = (&mut lanes, &constants, &mut extremes, &mut columns);
-                if lyap {
-                    step::<V, false, false, true>(&k, l, c, x, t, &f, sample);
-                } else {
-                    step::<V, false, false, false>(&k, l, c, x, t, &f, sample);
-                }
+                saved.extremes.copy_from_slice(x);
             }
+            saved.columns.copy_from_slice(t);
+            for s in l.iter_mut() {
+                s.worst = V::splat(zero);
+            }
+            period_steps::<V, false>(&k, table, n, kinds, first_sample, l, &constants, x, t);
+            let healthy = l.iter().all(|s| {
+                let x_ok = s.x1.abs().le_and(k.limit, s.x2.abs().le(k.limit));
+                let v_ok = s.v1.abs().le_and(k.max, s.v2.abs().le(k.max));
+                V::all(s.worst.le_and(k.limit, x_ok & v_ok))
+            });
+            if !healthy {
+                l.copy_from_slice(&saved.lanes);
+                if record {
+                    x.copy_from_slice(&saved.extremes);
+                }
+                t.copy_from_slice(&saved.columns);
+                period_steps::<V, true>(&k, table, n, kinds, first_sample, l, &constants, x, t);
+            }
+        } else {
+            period_steps::<V, true>(&k, table, n, kinds, first_sample, l, &constants, x, t);
         }
         if lyap {
             renormalise(&mut columns, &mut log_growth, record, &mut scratch);
