@@ -217,6 +217,21 @@ struct StepForcing<V> {
 #[allow(clippy::too_many_arguments)]
 pub(super) fn accel<V: Vector>(
     k: &Splat<V>,
+    y: (V, V, V, V),
+    neg_phi0: V,
+    sin: V,
+    neg_pw: V,
+    cos: V,
+) -> (V, V, V, V, V, V) {
+    accel_with::<V, true>(k, y, neg_phi0, sin, neg_pw, cos)
+}
+
+/// [`accel`], with the tyre clamp only when `CLAMP`. Without it the result differs only
+/// where the free tyre force is +infinity, and there the state turns non-finite (see
+/// [`run_block`]).
+#[inline(always)]
+fn accel_with<V: Vector, const CLAMP: bool>(
+    k: &Splat<V>,
     (x1, v1, x2, v2): (V, V, V, V),
     neg_phi0: V,
     sin: V,
@@ -229,7 +244,11 @@ pub(super) fn accel<V: Vector>(
     let ft_free = e.mul_add(k.et.mul_add(e * e, k.kt), k.bt * neg_pw.mul_add(cos, v2));
     // Clamp first: min returns its second operand unless the first is smaller, so a NaN
     // force stays NaN, as it was before the clamp existed.
-    let ft = k.tyre_clamp.min(ft_free);
+    let ft = if CLAMP {
+        k.tyre_clamp.min(ft_free)
+    } else {
+        ft_free
+    };
     (fs * k.body_ratio, fs - ft, d, ft, e, ft_free)
 }
 
@@ -381,10 +400,19 @@ fn turns<V: Vector>(k: &Splat<V>, pa: V, pb: V, v: V) -> V::Mask {
 ///
 /// `CHECKED` steps test every lane for divergence and stop it at its last good state.
 /// Unchecked steps (every lane running) only carry the largest |x1|, |x2| in `worst`, for
-/// [`run_block`]'s test at the period's end.
+/// [`run_block`]'s test at the period's end. Without `CLAMP` the tyre force is not
+/// clamped (only for unchecked steps with smooth contact, whose clamp is the largest
+/// finite real).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn step<V: Vector, const CHECKED: bool, const RECORD: bool, const MONO: bool, const LYAP: bool>(
+fn step<
+    V: Vector,
+    const CHECKED: bool,
+    const CLAMP: bool,
+    const RECORD: bool,
+    const MONO: bool,
+    const LYAP: bool,
+>(
     k: &Splat<V>,
     lanes: &mut [Lanes<V>],
     constants: &[LaneConstants<V>],
@@ -414,14 +442,16 @@ fn step<V: Vector, const CHECKED: bool, const RECORD: bool, const MONO: bool, co
             hh,
             h6,
         } = *c;
-        let (a11, a21, d, ft, e1, free1) = accel(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
+        let (a11, a21, d, ft, e1, free1) =
+            accel_with::<V, CLAMP>(k, (x1, v1, x2, v2), np, f.s0, nw, f.c0);
         let (x1b, v1b, x2b, v2b) = (
             hh.mul_add(v1, x1),
             hh.mul_add(a11, v1),
             hh.mul_add(v2, x2),
             hh.mul_add(a21, v2),
         );
-        let (a12, a22, d2, _, e2, free2) = accel(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
+        let (a12, a22, d2, _, e2, free2) =
+            accel_with::<V, CLAMP>(k, (x1b, v1b, x2b, v2b), np, f.sm, nw, f.cm);
         let (x1c, v1c, x2c, v2c) = (
             hh.mul_add(v1b, x1),
             hh.mul_add(a12, v1),
@@ -433,7 +463,8 @@ fn step<V: Vector, const CHECKED: bool, const RECORD: bool, const MONO: bool, co
         // values live across the stages, so fewer spills in the hot loop.
         let two = k.two;
         let (sv1, sv2) = (v1b + v1c, v2b + v2c);
-        let (a13, a23, d3, _, e3, free3) = accel(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
+        let (a13, a23, d3, _, e3, free3) =
+            accel_with::<V, CLAMP>(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
         let (sa1, sa2) = (two.mul_add(a12 + a13, a11), two.mul_add(a22 + a23, a21));
         let (x1d, v1d, x2d, v2d) = (
             h.mul_add(v1c, x1),
@@ -442,7 +473,8 @@ fn step<V: Vector, const CHECKED: bool, const RECORD: bool, const MONO: bool, co
             h.mul_add(a23, v2),
         );
         let (sv1, sv2) = (two.mul_add(sv1, v1), two.mul_add(sv2, v2));
-        let (a14, a24, d4, _, e4, free4) = accel(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
+        let (a14, a24, d4, _, e4, free4) =
+            accel_with::<V, CLAMP>(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
         if MONO || LYAP {
             let stiff = |a: V, b: V, coeff: V, lin: V| coeff.mul_add(a * b, lin);
             let ks = [d, d2, d3, d4].map(|v| stiff(v, v, k.es3, k.ks));
@@ -635,6 +667,8 @@ fn period_steps<V: Vector, const CHECKED: bool>(
     x: &mut [Extremes<V>],
     t: &mut [Tangent<V>],
 ) {
+    // Unchecked steps of smooth contact skip the clamp (see `run_block`).
+    let free_tyre = !CHECKED && !k.unilateral;
     for i in 0..n {
         let j = 2 * i;
         let f = StepForcing {
@@ -653,10 +687,21 @@ fn period_steps<V: Vector, const CHECKED: bool>(
                 force: index < 2 || (last_period && i + 1 == n),
             };
             match (kinds.mono, kinds.lyap) {
-                (false, false) => step::<V, CHECKED, true, false, false>(k, l, c, x, t, &f, sample),
-                (true, false) => step::<V, CHECKED, true, true, false>(k, l, c, x, t, &f, sample),
-                (false, true) => step::<V, CHECKED, true, false, true>(k, l, c, x, t, &f, sample),
-                (true, true) => step::<V, CHECKED, true, true, true>(k, l, c, x, t, &f, sample),
+                (false, false) if free_tyre => {
+                    step::<V, false, false, true, false, false>(k, l, c, x, t, &f, sample)
+                }
+                (false, false) => {
+                    step::<V, CHECKED, true, true, false, false>(k, l, c, x, t, &f, sample)
+                }
+                (true, false) => {
+                    step::<V, CHECKED, true, true, true, false>(k, l, c, x, t, &f, sample)
+                }
+                (false, true) => {
+                    step::<V, CHECKED, true, true, false, true>(k, l, c, x, t, &f, sample)
+                }
+                (true, true) => {
+                    step::<V, CHECKED, true, true, true, true>(k, l, c, x, t, &f, sample)
+                }
             }
         } else {
             let sample = Sample {
@@ -665,9 +710,11 @@ fn period_steps<V: Vector, const CHECKED: bool>(
                 force: false,
             };
             if kinds.lyap {
-                step::<V, CHECKED, false, false, true>(k, l, c, x, t, &f, sample);
+                step::<V, CHECKED, true, false, false, true>(k, l, c, x, t, &f, sample);
+            } else if free_tyre {
+                step::<V, false, false, false, false, false>(k, l, c, x, t, &f, sample);
             } else {
-                step::<V, CHECKED, false, false, false>(k, l, c, x, t, &f, sample);
+                step::<V, CHECKED, true, false, false, false>(k, l, c, x, t, &f, sample);
             }
         }
     }
@@ -769,6 +816,10 @@ pub(super) fn run_block<V: Vector>(
             // left the limits or stopped being finite is the period run again, checked,
             // from its start. Either way the result is that of checked steps throughout
             // (a non-finite state stays non-finite; `worst` holds every step's |x1|, |x2|).
+            // Unchecked steps of smooth contact also skip its clamp at the largest finite
+            // real: it changes only a free tyre force of +infinity, and that makes the
+            // wheel's acceleration -infinity (or NaN), so the lane ends the period
+            // non-finite and the period runs again with the clamp.
             saved.lanes.copy_from_slice(l);
             if record {
                 saved.extremes.copy_from_slice(x);
