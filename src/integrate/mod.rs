@@ -10,6 +10,27 @@ pub mod rk4;
 pub mod road;
 pub mod tangent;
 
+/// Runs `$body` (an expression over the arguments) compiled for AVX2 where the CPU has
+/// it, else for the build's baseline. AVX2 without FMA: the same IEEE operations in the
+/// same order (Rust never fuses a multiply and an add by itself), so the results are
+/// the same bit for bit; the three-operand instructions and wider registers only cut the
+/// register traffic of these long scalar loops (half the baseline build's instructions
+/// were register moves).
+macro_rules! with_avx2 {
+    (fn $name:ident $(<$(const $c:ident: $ct:ty),*>)? ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block) => {{
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $name $(<$(const $c: $ct),*>)? ($($arg: $ty),*) -> $ret $body
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (just detected).
+            return unsafe { $name $(::<$($c),*>)? ($($arg),*) };
+        }
+        $body
+    }};
+}
+pub(crate) use with_avx2;
+
 pub use dop853::Dop853Options;
 pub use forcing::ForcingTable;
 pub use rk4::{MemberConstants, Rk4Member};

@@ -343,6 +343,7 @@ impl<'a> Rk4Member<'a> {
     /// Integrates `periods` forcing periods from `y0` at `t = 0`, calling `observer` after
     /// every step and at every period end. Stops at the first runaway state; `y` then
     /// holds the last good state.
+    #[inline]
     pub fn run(&self, y: &mut State, periods: u64, observer: &mut impl Observer) -> MemberStatus {
         let n = self.steps_per_period();
         let mut step_index: u64 = 0;

@@ -3,8 +3,8 @@
 //! is exact for that map, not an approximation of the flow's) and the largest Lyapunov
 //! exponent from a tangent vector renormalised every period.
 
-use super::MemberStatus;
 use super::rk4::Rk4Member;
+use super::{MemberStatus, with_avx2};
 use crate::model::{Matrix, State, state_norm};
 
 /// The 4x4 identity.
@@ -23,18 +23,22 @@ pub fn monodromy(
     y0: &State,
     periods: u64,
 ) -> (State, Matrix, MemberStatus) {
-    let n = member.steps_per_period();
-    let (mut y, mut t) = (*y0, IDENTITY);
-    for k in 0..periods {
-        for i in 0..n {
-            let (next, next_t) = member.step_with_tangent(&y, &t, i);
-            if member.is_runaway(&next) {
-                return (y, t, MemberStatus::Diverged { period: k });
+    with_avx2!(
+        fn avx2(member: &Rk4Member<'_>, y0: &State, periods: u64) -> (State, Matrix, MemberStatus) {
+            let n = member.steps_per_period();
+            let (mut y, mut t) = (*y0, IDENTITY);
+            for k in 0..periods {
+                for i in 0..n {
+                    let (next, next_t) = member.step_with_tangent(&y, &t, i);
+                    if member.is_runaway(&next) {
+                        return (y, t, MemberStatus::Diverged { period: k });
+                    }
+                    (y, t) = (next, next_t);
+                }
             }
-            (y, t) = (next, next_t);
+            (y, t, MemberStatus::Ok)
         }
-    }
-    (y, t, MemberStatus::Ok)
+    )
 }
 
 /// A forcing parameter the stroboscopic map is differentiated by, in logarithm (so that
@@ -70,19 +74,29 @@ pub fn monodromy_with_parameters<const P: usize>(
     sensitivities: [State; P],
     parameters: &[ForcingParameter; P],
 ) -> (State, Matrix, [State; P], MemberStatus) {
-    let n = member.steps_per_period();
-    let (mut y, mut t, mut s) = (*y0, IDENTITY, sensitivities);
-    for k in 0..periods {
-        for i in 0..n {
-            let (next, next_t, next_s) =
-                member.step_with_tangent_and_parameters(&y, &t, &s, parameters, i);
-            if member.is_runaway(&next) {
-                return (y, t, s, MemberStatus::Diverged { period: k });
+    with_avx2!(
+        fn avx2<const P: usize>(
+            member: &Rk4Member<'_>,
+            y0: &State,
+            periods: u64,
+            sensitivities: [State; P],
+            parameters: &[ForcingParameter; P],
+        ) -> (State, Matrix, [State; P], MemberStatus) {
+            let n = member.steps_per_period();
+            let (mut y, mut t, mut s) = (*y0, IDENTITY, sensitivities);
+            for k in 0..periods {
+                for i in 0..n {
+                    let (next, next_t, next_s) =
+                        member.step_with_tangent_and_parameters(&y, &t, &s, parameters, i);
+                    if member.is_runaway(&next) {
+                        return (y, t, s, MemberStatus::Diverged { period: k });
+                    }
+                    (y, t, s) = (next, next_t, next_s);
+                }
             }
-            (y, t, s) = (next, next_t, next_s);
+            (y, t, s, MemberStatus::Ok)
         }
-    }
-    (y, t, s, MemberStatus::Ok)
+    )
 }
 
 /// [`monodromy_with_parameters`] without the monodromy: the state (bit for bit that of
@@ -95,18 +109,28 @@ pub fn parameter_derivatives<const P: usize>(
     sensitivities: [State; P],
     parameters: &[ForcingParameter; P],
 ) -> (State, [State; P], MemberStatus) {
-    let n = member.steps_per_period();
-    let (mut y, mut s) = (*y0, sensitivities);
-    for k in 0..periods {
-        for i in 0..n {
-            let (next, next_s) = member.step_with_parameters(&y, &s, parameters, i);
-            if member.is_runaway(&next) {
-                return (y, s, MemberStatus::Diverged { period: k });
+    with_avx2!(
+        fn avx2<const P: usize>(
+            member: &Rk4Member<'_>,
+            y0: &State,
+            periods: u64,
+            sensitivities: [State; P],
+            parameters: &[ForcingParameter; P],
+        ) -> (State, [State; P], MemberStatus) {
+            let n = member.steps_per_period();
+            let (mut y, mut s) = (*y0, sensitivities);
+            for k in 0..periods {
+                for i in 0..n {
+                    let (next, next_s) = member.step_with_parameters(&y, &s, parameters, i);
+                    if member.is_runaway(&next) {
+                        return (y, s, MemberStatus::Diverged { period: k });
+                    }
+                    (y, s) = (next, next_s);
+                }
             }
-            (y, s) = (next, next_s);
+            (y, s, MemberStatus::Ok)
         }
-    }
-    (y, s, MemberStatus::Ok)
+    )
 }
 
 /// `m v` for a 4x4 matrix.
@@ -124,27 +148,36 @@ pub fn largest_lyapunov(
     periods: u64,
     period_s: f64,
 ) -> Option<(f64, State)> {
-    let n = member.steps_per_period();
-    let mut y = *y0;
-    // A direction no special orbit picks: every component excited.
-    let mut v: State = [0.5, 0.5, 0.5, 0.5];
-    let mut sum = 0.0;
-    for _ in 0..periods {
-        let mut t = IDENTITY;
-        for i in 0..n {
-            let (next, next_t) = member.step_with_tangent(&y, &t, i);
-            if member.is_runaway(&next) {
-                return None;
+    with_avx2!(
+        fn avx2(
+            member: &Rk4Member<'_>,
+            y0: &State,
+            periods: u64,
+            period_s: f64,
+        ) -> Option<(f64, State)> {
+            let n = member.steps_per_period();
+            let mut y = *y0;
+            // A direction no special orbit picks: every component excited.
+            let mut v: State = [0.5, 0.5, 0.5, 0.5];
+            let mut sum = 0.0;
+            for _ in 0..periods {
+                let mut t = IDENTITY;
+                for i in 0..n {
+                    let (next, next_t) = member.step_with_tangent(&y, &t, i);
+                    if member.is_runaway(&next) {
+                        return None;
+                    }
+                    (y, t) = (next, next_t);
+                }
+                let w = mat_vec(&t, &v);
+                let norm = state_norm(&w);
+                if !(norm.is_finite() && norm > 0.0) {
+                    return None;
+                }
+                sum += norm.ln();
+                v = w.map(|x| x / norm);
             }
-            (y, t) = (next, next_t);
+            Some((sum / (periods as f64 * period_s), y))
         }
-        let w = mat_vec(&t, &v);
-        let norm = state_norm(&w);
-        if !(norm.is_finite() && norm > 0.0) {
-            return None;
-        }
-        sum += norm.ln();
-        v = w.map(|x| x / norm);
-    }
-    Some((sum / (periods as f64 * period_s), y))
+    )
 }

@@ -8,6 +8,7 @@ use nalgebra::{Complex, Matrix4, Vector4};
 use crate::analysis::Extrema;
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::{IDENTITY, monodromy};
+use crate::integrate::with_avx2;
 use crate::integrate::{
     DEFAULT_MIN_STEPS_PER_PERIOD, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus, Observer,
     Rk4Member, STEPS_PER_FAST_PERIOD,
@@ -173,6 +174,7 @@ pub fn orbit_extremes(
         last: u64,
     }
     impl Sampler<'_> {
+        #[inline(always)]
         fn push(&mut self, y: &State, phi: f64, phid: f64) {
             let f = self.coeffs.forces(y, phi, phid);
             self.extrema
@@ -188,20 +190,29 @@ pub fn orbit_extremes(
             }
         }
     }
-    let n = member.steps_per_period() as u64;
-    let mut s = Sampler {
-        coeffs,
-        extrema: Extrema::new(),
-        lost: 0,
-        last: periods * n,
-    };
-    // The first sample is the start state itself.
-    let (phi, phid) = member.ground(0);
-    s.push(y, phi, phid);
-    let mut z = *y;
-    member.run(&mut z, periods, &mut s);
-    let fraction = s.lost as f64 / (periods * n) as f64;
-    (s.extrema, fraction)
+    with_avx2!(
+        fn avx2(
+            member: &Rk4Member<'_>,
+            coeffs: &Coefficients,
+            y: &State,
+            periods: u64,
+        ) -> (Extrema, f64) {
+            let n = member.steps_per_period() as u64;
+            let mut s = Sampler {
+                coeffs,
+                extrema: Extrema::new(),
+                lost: 0,
+                last: periods * n,
+            };
+            // The first sample is the start state itself.
+            let (phi, phid) = member.ground(0);
+            s.push(y, phi, phid);
+            let mut z = *y;
+            member.run(&mut z, periods, &mut s);
+            let fraction = s.lost as f64 / (periods * n) as f64;
+            (s.extrema, fraction)
+        }
+    )
 }
 
 /// Newton's method on `G(y) = P^K(y) - y` from `y`, with `G'(y) = D(P^K) - I`: the state,
