@@ -513,8 +513,10 @@ fn flags_divergence_like_the_reference(backend: &dyn Backend, precision: Precisi
 /// end): a linear vehicle (runaway limit 1e6 m) thrown upwards so hard that the body
 /// passes the limit a quarter period in and is back below it at the period's end is
 /// diverged in period 0, its last state and its extremes those before the crossing; one
-/// thrown half as hard runs on. (The CPU kernel checks once a period and runs a period again, checked,
-/// only when a lane looks bad at its end: this is the case its `worst` is for.)
+/// thrown half as hard runs on. The members beside them (in the same vectors) come out as
+/// they do alone, bit for bit, tangents and contact counts included. (The CPU kernel
+/// checks once a period and runs a period again, checked, only when a lane looks bad at
+/// its end: this is the case its `worst` is for, and the redo must restore all it ran.)
 fn flags_an_excursion_that_returns_within_a_period(backend: &dyn Backend, precision: Precision) {
     let linear = VehicleParams {
         e_s: 0.0,
@@ -623,6 +625,49 @@ fn flags_an_excursion_that_returns_within_a_period(backend: &dyn Backend, precis
             assert!(m.max[0] <= 1e6);
         }
     }
+    // The same with tangents: the quiet members (every one but the hard throws) beside the
+    // throws and alone.
+    let with_tangents = RunConfig {
+        tangents: Tangents {
+            monodromy: true,
+            monodromy_periods: 1,
+            lyapunov: true,
+        },
+        ..config
+    };
+    let quiet: Vec<usize> = (0..ens.len())
+        .filter(|&i| !(i % 6 == 5 && throws[i / 6] > 4e6))
+        .collect();
+    let alone = Ensemble {
+        vehicles: ens.vehicles.clone(),
+        members: quiet.iter().map(|&i| ens.members[i]).collect(),
+    };
+    let beside = backend.run(&ens, &with_tangents, &NoProgress).unwrap();
+    let apart = backend.run(&alone, &with_tangents, &NoProgress).unwrap();
+    for (a, &i) in quiet.iter().enumerate() {
+        assert!(bits(&beside, i) == bits(&apart, a), "{what}: member {i}");
+        let (b, c) = (&beside.members[i], &apart.members[a]);
+        assert_eq!(
+            b.contact_lost_samples, c.contact_lost_samples,
+            "{what}: member {i}"
+        );
+        let mono = |r: &EnsembleResult, j: usize| -> Vec<u64> {
+            r.monodromy(j)
+                .expect("a running member has its monodromy")
+                .iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        assert_eq!(mono(&beside, i), mono(&apart, a), "{what}: member {i}");
+        let lyapunov = |r: &EnsembleResult, j: usize| r.lyapunov(j).map(f64::to_bits);
+        assert_eq!(
+            lyapunov(&beside, i),
+            lyapunov(&apart, a),
+            "{what}: member {i}"
+        );
+    }
+    assert!(beside.members[5].status != MemberStatus::Ok);
 }
 
 /// With K slots the kept points are the last K of a run that keeps them all (the last

@@ -37,7 +37,9 @@ impl Extrema {
         }
     }
 
-    /// Adds one sample of every observable.
+    /// Adds one sample of every observable. (`#[inline]`, so that it may inline into the
+    /// scalar integrators' AVX2 copies, see `integrate::with_avx2`.)
+    #[inline]
     pub fn push(&mut self, value: &[f64; N_OBSERVABLES]) {
         for (c, &v) in value.iter().enumerate() {
             let (a, b) = (self.prev2[c], self.prev[c]);

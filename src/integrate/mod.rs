@@ -10,14 +10,16 @@ pub mod rk4;
 pub mod road;
 pub mod tangent;
 
-/// Runs `$body` (an expression over the arguments) compiled for AVX2 where the CPU has
-/// it, else for the build's baseline. AVX2 without FMA: the same IEEE operations in the
+/// Runs `$body` (the whole body of the function it stands in, over that function's
+/// arguments, and its tail expression: the AVX2 copy's result is returned from it)
+/// compiled for AVX2 where the CPU has it, else for the build's baseline. AVX2 without FMA: the same IEEE operations in the
 /// same order (Rust never fuses a multiply and an add by itself), so the results are
 /// the same bit for bit; the three-operand instructions and wider registers only cut the
 /// register traffic of these long scalar loops (half the baseline build's instructions
 /// were register moves).
 macro_rules! with_avx2 {
-    (fn $name:ident $(<$(const $c:ident: $ct:ty),*>)? ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block) => {{
+    (fn $name:ident $(<$(const $c:ident: $ct:ty),*>)? ($($arg:ident: $ty:ty),* $(,)?)
+        -> $ret:ty $body:block) => {{
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2")]
         fn $name $(<$(const $c: $ct),*>)? ($($arg: $ty),*) -> $ret $body

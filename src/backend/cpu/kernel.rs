@@ -113,7 +113,8 @@ struct Lanes<V> {
     /// 1 while the lane runs, 0 once it has diverged.
     alive: V,
     /// The largest |x1|, |x2| (m) after the unchecked steps of this period (see
-    /// [`run_block`]); unused by checked steps.
+    /// [`run_block`]; once x2 is NaN it may lose earlier values, but NaN lasts to the
+    /// period's end, where the state itself is tested); unused by checked steps.
     worst: V,
 }
 
@@ -226,9 +227,10 @@ pub(super) fn accel<V: Vector>(
     accel_with::<V, true>(k, y, neg_phi0, sin, neg_pw, cos)
 }
 
-/// [`accel`], with the tyre clamp only when `CLAMP`. Without it the result differs only
-/// where the free tyre force is +infinity, and there the state turns non-finite (see
-/// [`run_block`]).
+/// [`accel`], with the tyre clamp only when `CLAMP`. With smooth contact (the clamp at
+/// the largest finite real) the result without it differs only where the free tyre force
+/// is +infinity, and there the state turns non-finite (see [`run_block`]); unilateral
+/// contact always clamps.
 #[inline(always)]
 fn accel_with<V: Vector, const CLAMP: bool>(
     k: &Splat<V>,
@@ -815,7 +817,8 @@ pub(super) fn run_block<V: Vector>(
             // Every lane runs: the period's steps go unchecked, and only if some lane
             // left the limits or stopped being finite is the period run again, checked,
             // from its start. Either way the result is that of checked steps throughout
-            // (a non-finite state stays non-finite; `worst` holds every step's |x1|, |x2|).
+            // (a non-finite state stays non-finite; `worst` holds every step's |x1|, |x2|
+            // until x2 turns NaN, which then lasts to the end).
             // Unchecked steps of smooth contact also skip its clamp at the largest finite
             // real: it changes only a free tyre force of +infinity, and that makes the
             // wheel's acceleration -infinity (or NaN), so the lane ends the period
