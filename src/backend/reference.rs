@@ -53,105 +53,96 @@ pub struct MemberRun {
 
 pub use crate::ensemble::LYAPUNOV_START;
 
-/// Integrates one member with the ensemble algorithm over `total` periods, recording
-/// extremes from period `record_start` on (`periods = (total, record_start)`; compiled for
-/// AVX2 where the CPU has it, the same operations bit for bit). `ring` receives `y(kT)` in
-/// slot `k % ring.len()`, `k = 0..=total`. With `tangents`, the same steps carry the
-/// monodromy's columns through the last `K` periods and a Lyapunov vector through every
-/// period, renormalised at each period's end, whose growth is summed over the recorded
-/// window (`window_s` long, s). The transient aligns the vector with the most
-/// expanding direction, so that the window measures the exponent and not the start
-/// vector's transient growth (mixing metres and metres per second).
-pub fn run_member(
-    member: &Rk4Member<'_>,
-    y0: State,
-    periods: (u64, u64),
-    tangents: Tangents,
-    window_s: f64,
-    ring: &mut [State],
-) -> MemberRun {
-    with_avx2!(
-        fn avx2(
-            member: &Rk4Member<'_>,
-            y0: State,
-            periods: (u64, u64),
-            tangents: Tangents,
-            window_s: f64,
-            ring: &mut [State],
-        ) -> MemberRun {
-            let (total, record_start) = periods;
-            let slots = ring.len() as u64;
-            let n = member.steps_per_period();
-            let mut y = y0;
-            let mut extrema = Extrema::new();
-            // Columns 0..4: the monodromy (in the last K periods); then the Lyapunov vector.
-            let mut columns = [[0.0; 4]; 5];
-            columns[4] = LYAPUNOV_START;
-            let mut log_growth = 0.0;
-            let mut lost = 0u64;
-            ring[0] = y0;
-            let fail = |y, extrema, k, lost| MemberRun {
-                state: y,
-                extrema,
-                status: MemberStatus::Diverged { period: k },
-                monodromy: None,
-                lyapunov: None,
-                contact_lost_samples: lost,
+with_avx2! {
+    /// Integrates one member with the ensemble algorithm over `total` periods, recording
+    /// extremes from period `record_start` on (`periods = (total, record_start)`; compiled for
+    /// AVX2 where the CPU has it, the same operations bit for bit). `ring` receives `y(kT)` in
+    /// slot `k % ring.len()`, `k = 0..=total`. With `tangents`, the same steps carry the
+    /// monodromy's columns through the last `K` periods and a Lyapunov vector through every
+    /// period, renormalised at each period's end, whose growth is summed over the recorded
+    /// window (`window_s` long, s). The transient aligns the vector with the most
+    /// expanding direction, so that the window measures the exponent and not the start
+    /// vector's transient growth (mixing metres and metres per second).
+    pub fn run_member(
+        member: &Rk4Member<'_>,
+        y0: State,
+        periods: (u64, u64),
+        tangents: Tangents,
+        window_s: f64,
+        ring: &mut [State],
+    ) -> MemberRun {
+        let (total, record_start) = periods;
+        let slots = ring.len() as u64;
+        let n = member.steps_per_period();
+        let mut y = y0;
+        let mut extrema = Extrema::new();
+        // Columns 0..4: the monodromy (in the last K periods); then the Lyapunov vector.
+        let mut columns = [[0.0; 4]; 5];
+        columns[4] = LYAPUNOV_START;
+        let mut log_growth = 0.0;
+        let mut lost = 0u64;
+        ring[0] = y0;
+        let fail = |y, extrema, k, lost| MemberRun {
+            state: y,
+            extrema,
+            status: MemberStatus::Diverged { period: k },
+            monodromy: None,
+            lyapunov: None,
+            contact_lost_samples: lost,
+        };
+        for k in 0..total {
+            let record = k >= record_start;
+            let monodromy = tangents.monodromy && k + tangents.monodromy_window() >= total;
+            if tangents.monodromy && k + tangents.monodromy_window() == total {
+                columns[..4].copy_from_slice(&IDENTITY);
+            }
+            // The columns this period carries: the monodromy's, the Lyapunov vector, or both.
+            let lyapunov = tangents.lyapunov;
+            let range = match (monodromy, lyapunov) {
+                (true, true) => 0..5,
+                (true, false) => 0..4,
+                (false, true) => 4..5,
+                (false, false) => 0..0,
             };
-            for k in 0..total {
-                let record = k >= record_start;
-                let monodromy = tangents.monodromy && k + tangents.monodromy_window() >= total;
-                if tangents.monodromy && k + tangents.monodromy_window() == total {
-                    columns[..4].copy_from_slice(&IDENTITY);
+            for i in 0..n {
+                let (next, f) =
+                    member.step_with_forces_and_tangents(&y, i, &mut columns[range.clone()]);
+                if record {
+                    extrema.push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+                    lost += u64::from(f.contact_lost);
                 }
-                // The columns this period carries: the monodromy's, the Lyapunov vector, or both.
-                let lyapunov = tangents.lyapunov;
-                let range = match (monodromy, lyapunov) {
-                    (true, true) => 0..5,
-                    (true, false) => 0..4,
-                    (false, true) => 4..5,
-                    (false, false) => 0..0,
-                };
-                for i in 0..n {
-                    let (next, f) =
-                        member.step_with_forces_and_tangents(&y, i, &mut columns[range.clone()]);
-                    if record {
-                        extrema.push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
-                        lost += u64::from(f.contact_lost);
-                    }
-                    if member.is_runaway(&next) {
-                        return fail(y, extrema, k, lost);
-                    }
-                    y = next;
+                if member.is_runaway(&next) {
+                    return fail(y, extrema, k, lost);
                 }
-                if lyapunov {
-                    let v = columns[4];
-                    let norm = state_norm(&v);
-                    if !(norm.is_finite() && norm > 0.0) {
-                        return fail(y, extrema, k, lost);
-                    }
-                    if record {
-                        log_growth += norm.ln();
-                    }
-                    let scale = 1.0 / norm;
-                    columns[4] = v.map(|x| x * scale);
-                }
-                ring[((k + 1) % slots) as usize] = y;
+                y = next;
             }
-            // The columns are those of D P: transposed into the row-major matrix.
-            let monodromy = tangents
-                .monodromy
-                .then(|| std::array::from_fn(|r| std::array::from_fn(|q| columns[q][r])));
-            MemberRun {
-                state: y,
-                extrema,
-                status: MemberStatus::Ok,
-                monodromy,
-                lyapunov: tangents.lyapunov.then(|| log_growth / window_s),
-                contact_lost_samples: lost,
+            if lyapunov {
+                let v = columns[4];
+                let norm = state_norm(&v);
+                if !(norm.is_finite() && norm > 0.0) {
+                    return fail(y, extrema, k, lost);
+                }
+                if record {
+                    log_growth += norm.ln();
+                }
+                let scale = 1.0 / norm;
+                columns[4] = v.map(|x| x * scale);
             }
+            ring[((k + 1) % slots) as usize] = y;
         }
-    )
+        // The columns are those of D P: transposed into the row-major matrix.
+        let monodromy = tangents
+            .monodromy
+            .then(|| std::array::from_fn(|r| std::array::from_fn(|q| columns[q][r])));
+        MemberRun {
+            state: y,
+            extrema,
+            status: MemberStatus::Ok,
+            monodromy,
+            lyapunov: tangents.lyapunov.then(|| log_growth / window_s),
+            contact_lost_samples: lost,
+        }
+    }
 }
 
 impl Backend for ReferenceBackend {

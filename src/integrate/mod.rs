@@ -10,26 +10,33 @@ pub mod rk4;
 pub mod road;
 pub mod tangent;
 
-/// Runs `$body` (the whole body of the function it stands in, over that function's
-/// arguments, and its tail expression: the AVX2 copy's result is returned from it)
-/// compiled for AVX2 where the CPU has it, else for the build's baseline. AVX2 without FMA: the same IEEE operations in the
-/// same order (Rust never fuses a multiply and an add by itself), so the results are
-/// the same bit for bit; the three-operand instructions and wider registers only cut the
-/// register traffic of these long scalar loops (half the baseline build's instructions
-/// were register moves).
+/// Defines the function it wraps, whose body runs compiled for AVX2 where the CPU has
+/// it (a copy of the body in a `#[target_feature]` function, chosen by run-time
+/// detection), else for the build's baseline. AVX2 without FMA: the same IEEE operations
+/// in the same order (Rust never fuses a multiply and an add by itself), so the results
+/// are the same bit for bit; the three-operand instructions and wider registers only cut
+/// the register traffic of these long scalar loops (half the baseline build's
+/// instructions were register moves). Arguments must be plain names (no patterns) and
+/// generics const parameters only.
 macro_rules! with_avx2 {
-    (fn $name:ident $(<$(const $c:ident: $ct:ty),*>)? ($($arg:ident: $ty:ty),* $(,)?)
-        -> $ret:ty $body:block) => {{
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $name $(<$(const $c: $ct),*>)? ($($arg: $ty),*) -> $ret $body
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (just detected).
-            return unsafe { $name $(::<$($c),*>)? ($($arg),*) };
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident $(<$(const $c:ident: $ct:ty),*>)? ($($arg:ident: $ty:ty),* $(,)?)
+            -> $ret:ty $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name $(<$(const $c: $ct),*>)? ($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            fn avx2 $(<$(const $c: $ct),*>)? ($($arg: $ty),*) -> $ret $body
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (just detected).
+                return unsafe { avx2 $(::<$($c),*>)? ($($arg),*) };
+            }
+            $body
         }
-        $body
-    }};
+    };
 }
 pub(crate) use with_avx2;
 

@@ -158,61 +158,54 @@ pub fn tangent_steps_at(
     Ok((n as u32).max(resolution.min_per_period))
 }
 
-/// The extremes of the observables over `periods` periods from `y` (the step's starting
-/// states, as the ensemble engines sample them), and the fraction of those samples with
-/// the tyre force over the wheel load (`F_t > W`, see `Forces::contact_lost`).
-pub fn orbit_extremes(
-    member: &Rk4Member<'_>,
-    coeffs: &Coefficients,
-    y: &State,
-    periods: u64,
-) -> (Extrema, f64) {
-    struct Sampler<'a> {
-        coeffs: &'a Coefficients,
-        extrema: Extrema,
-        lost: u64,
-        last: u64,
-    }
-    impl Sampler<'_> {
-        #[inline(always)]
-        fn push(&mut self, y: &State, phi: f64, phid: f64) {
-            let f = self.coeffs.forces(y, phi, phid);
-            self.extrema
-                .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
-            self.lost += u64::from(f.contact_lost);
+with_avx2! {
+    /// The extremes of the observables over `periods` periods from `y` (the step's starting
+    /// states, as the ensemble engines sample them), and the fraction of those samples with
+    /// the tyre force over the wheel load (`F_t > W`, see `Forces::contact_lost`).
+    pub fn orbit_extremes(
+        member: &Rk4Member<'_>,
+        coeffs: &Coefficients,
+        y: &State,
+        periods: u64,
+    ) -> (Extrema, f64) {
+        struct Sampler<'a> {
+            coeffs: &'a Coefficients,
+            extrema: Extrema,
+            lost: u64,
+            last: u64,
         }
-    }
-    impl Observer for Sampler<'_> {
-        fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
-            // The state after step n starts step n + 1 (the last end state is the start).
-            if n + 1 < self.last {
-                self.push(y, phi, phid);
+        impl Sampler<'_> {
+            #[inline(always)]
+            fn push(&mut self, y: &State, phi: f64, phid: f64) {
+                let f = self.coeffs.forces(y, phi, phid);
+                self.extrema
+                    .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
+                self.lost += u64::from(f.contact_lost);
             }
         }
-    }
-    with_avx2!(
-        fn avx2(
-            member: &Rk4Member<'_>,
-            coeffs: &Coefficients,
-            y: &State,
-            periods: u64,
-        ) -> (Extrema, f64) {
-            let n = member.steps_per_period() as u64;
-            let mut s = Sampler {
-                coeffs,
-                extrema: Extrema::new(),
-                lost: 0,
-                last: periods * n,
-            };
-            // The first sample is the start state itself.
-            let (phi, phid) = member.ground(0);
-            s.push(y, phi, phid);
-            let mut z = *y;
-            member.run(&mut z, periods, &mut s);
-            let fraction = s.lost as f64 / (periods * n) as f64;
-            (s.extrema, fraction)
+        impl Observer for Sampler<'_> {
+            fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
+                // The state after step n starts step n + 1 (the last end state is the start).
+                if n + 1 < self.last {
+                    self.push(y, phi, phid);
+                }
+            }
         }
-    )
+        let n = member.steps_per_period() as u64;
+        let mut s = Sampler {
+            coeffs,
+            extrema: Extrema::new(),
+            lost: 0,
+            last: periods * n,
+        };
+        // The first sample is the start state itself.
+        let (phi, phid) = member.ground(0);
+        s.push(y, phi, phid);
+        let mut z = *y;
+        member.run(&mut z, periods, &mut s);
+        let fraction = s.lost as f64 / (periods * n) as f64;
+        (s.extrema, fraction)
+    }
 }
 
 /// Newton's method on `G(y) = P^K(y) - y` from `y`, with `G'(y) = D(P^K) - I`: the state,
