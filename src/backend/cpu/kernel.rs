@@ -501,13 +501,33 @@ fn step<
         let m1 = h6.mul_add(sa1 + a14, v1);
         let n2 = h6.mul_add(sv2 + v2d, x2);
         let m2 = h6.mul_add(sa2 + a24, v2);
-        if !CHECKED {
-            if RECORD {
-                let obs = [x1, x2, d, ft * k.m_wheel, a11];
-                record(k, x, obs, None, window);
-                let lost = free1.gt(k.wheel_load);
-                x.lost = x.lost + V::select(lost, k.one, k.zero);
-            }
+        // Checked steps test every lane: comparisons are false for NaN, so a NaN state
+        // fails them too. (A chain of masked comparisons: no separate mask operations on
+        // the FMA ports.) Unchecked steps have every lane running and keeping.
+        let running = CHECKED.then(|| alive.gt(k.zero));
+        let keep = running.map(|running| {
+            let keep = n1.abs().le_and(k.limit, running);
+            let keep = n2.abs().le_and(k.limit, keep);
+            let keep = m1.abs().le_and(k.max, keep);
+            m2.abs().le_and(k.max, keep)
+        });
+        if RECORD {
+            // A lane that stops here has its last sample now: it must count. (Lanes that
+            // stopped before are in neither mask.)
+            let stops = keep
+                .zip(running)
+                .is_some_and(|(keep, running)| !V::same(keep, running));
+            let sample = Sample {
+                force: window.force || stops,
+                ..window
+            };
+            let obs = [x1, x2, d, ft * k.m_wheel, a11];
+            record(k, x, obs, running, sample);
+            let lost = free1.gt(k.wheel_load);
+            let lost = running.map_or(lost, |running| lost & running);
+            x.lost = x.lost + V::select(lost, k.one, k.zero);
+        }
+        let Some(keep) = keep else {
             *s = Lanes {
                 x1: n1,
                 v1: m1,
@@ -517,27 +537,8 @@ fn step<
                 worst: worst.max(n1.abs().max(n2.abs())),
             };
             continue;
-        }
-        // Comparisons are false for NaN: a NaN state fails them too. (A chain of masked
-        // comparisons: no separate mask operations on the FMA ports.)
-        let running = alive.gt(k.zero);
-        let keep = n1.abs().le_and(k.limit, running);
-        let keep = n2.abs().le_and(k.limit, keep);
-        let keep = m1.abs().le_and(k.max, keep);
-        let keep = m2.abs().le_and(k.max, keep);
+        };
         let all_keep = V::all(keep);
-        if RECORD {
-            // A lane that stops here has its last sample now: it must count. (Lanes that
-            // stopped before are in neither mask.)
-            let sample = Sample {
-                force: window.force || !V::same(keep, running),
-                ..window
-            };
-            let obs = [x1, x2, d, ft * k.m_wheel, a11];
-            record(k, x, obs, Some(running), sample);
-            let lost = free1.gt(k.wheel_load) & running;
-            x.lost = x.lost + V::select(lost, k.one, k.zero);
-        }
         *s = if all_keep {
             Lanes {
                 x1: n1,
