@@ -161,7 +161,6 @@ pub(super) struct Splat<V> {
     pub(super) max: V,
     pub(super) zero: V,
     pub(super) one: V,
-    pub(super) two: V,
     pub(super) eight: V,
 }
 
@@ -188,7 +187,6 @@ impl<V: Vector> Splat<V> {
             max: V::splat(V::Scalar::MAX),
             zero: V::splat(zero),
             one: V::splat(one),
-            two: V::splat(one + one),
             eight: V::splat(V::Scalar::of(8.0)),
         }
     }
@@ -254,6 +252,14 @@ fn accel_with<V: Vector, const CLAMP: bool>(
     (fs * k.body_ratio, fs - ft, d, ft, e, ft_free)
 }
 
+/// `2 s + a` as `(s + s) + a`: the value of the shader's `fma(2, s, a)` (2 s is exact)
+/// unless 2 s overflows, from two adds instead of a multiply-add. The step's multiply-adds
+/// and multiplies keep the multiply-add ports busy; adds run beside them.
+#[inline(always)]
+pub(super) fn twice_plus<V: Vector>(s: V, a: V) -> V {
+    (s + s) + a
+}
+
 /// The tangent columns of one vector of lanes: the monodromy's four (columns 0..4, in the
 /// last K periods) and the Lyapunov vector (column 4, through every period), each
 /// `(dx1, dv1, dx2, dv2)`.
@@ -287,7 +293,7 @@ fn tangent_column<V: Vector>(
     let t2 = jv(1, along(hh, &t1));
     let t3 = jv(2, along(hh, &t2));
     let t4 = jv(3, along(h, &t3));
-    std::array::from_fn(|r| h6.mul_add(k.two.mul_add(t2[r] + t3[r], t1[r]) + t4[r], c[r]))
+    std::array::from_fn(|r| h6.mul_add(twice_plus(t2[r] + t3[r], t1[r]) + t4[r], c[r]))
 }
 
 /// Where a sample lies in the recorded window.
@@ -362,7 +368,7 @@ fn record<V: Vector>(
         }
         let (mut hi, mut lo) = (v, v);
         if turning {
-            let curvature = k.two * pb - pa - v;
+            let curvature = (pb + pb) - pa - v;
             let peak = pb.ge(pa) & pb.ge(v) & curvature.gt(k.zero);
             let trough = pb.le(pa) & pb.le(v) & curvature.lt(k.zero);
             let extremum = peak | trough;
@@ -463,18 +469,17 @@ fn step<
         // The final combination's partial sums are formed as soon as their terms exist
         // (the same operations in the same order as `h6 (k1 + 2 (k2 + k3) + k4)`): fewer
         // values live across the stages, so fewer spills in the hot loop.
-        let two = k.two;
         let (sv1, sv2) = (v1b + v1c, v2b + v2c);
         let (a13, a23, d3, _, e3, free3) =
             accel_with::<V, CLAMP>(k, (x1c, v1c, x2c, v2c), np, f.sm, nw, f.cm);
-        let (sa1, sa2) = (two.mul_add(a12 + a13, a11), two.mul_add(a22 + a23, a21));
+        let (sa1, sa2) = (twice_plus(a12 + a13, a11), twice_plus(a22 + a23, a21));
         let (x1d, v1d, x2d, v2d) = (
             h.mul_add(v1c, x1),
             h.mul_add(a13, v1),
             h.mul_add(v2c, x2),
             h.mul_add(a23, v2),
         );
-        let (sv1, sv2) = (two.mul_add(sv1, v1), two.mul_add(sv2, v2));
+        let (sv1, sv2) = (twice_plus(sv1, v1), twice_plus(sv2, v2));
         let (a14, a24, d4, _, e4, free4) =
             accel_with::<V, CLAMP>(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
         if MONO || LYAP {

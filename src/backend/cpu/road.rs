@@ -13,7 +13,7 @@
 //! f64.
 
 use super::Real;
-use super::kernel::{Splat, Vehicle, accel};
+use super::kernel::{Splat, Vehicle, accel, twice_plus};
 use super::simd::Vector;
 use crate::ensemble::road::{ROAD_SUM_CHUNK, RoadOutcome};
 use crate::integrate::MemberStatus;
@@ -245,13 +245,12 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
                 let (yd, qd) = along(h, &y, &dy3, &q, &dq3);
                 let ground_1 = ground::<V>(hs, sl, cols, g1.0 + offset, &g1.1);
                 let (dy4, dq4, _) = stage(&k, &f, neg_one, &yd, &qd, ground_1);
-                let two = k.two;
                 let (mut ny, mut nq) = (y, q);
                 for r in 0..4 {
-                    ny[r] = h6.mul_add(two.mul_add(dy2[r] + dy3[r], dy1[r]) + dy4[r], y[r]);
+                    ny[r] = h6.mul_add(twice_plus(dy2[r] + dy3[r], dy1[r]) + dy4[r], y[r]);
                 }
                 for r in 0..8 {
-                    nq[r] = h6.mul_add(two.mul_add(dq2[r] + dq3[r], dq1[r]) + dq4[r], q[r]);
+                    nq[r] = h6.mul_add(twice_plus(dq2[r] + dq3[r], dq1[r]) + dq4[r], q[r]);
                 }
                 let running = alive.gt(k.zero);
                 if record {
