@@ -14,8 +14,8 @@ pub mod road;
 
 pub use axis::{MAX_AXIS_POINTS, axis, check_axis_count, frequency_grid};
 pub use plan::{Capabilities, Plan, VehicleConstants};
-pub(crate) use result::finish_member;
 pub use result::{EnsembleResult, MemberOutcome, TangentResults};
+pub(crate) use result::{finish_member, ring_shift};
 
 use crate::error::{QcarError, Result};
 use crate::integrate::DEFAULT_MIN_STEPS_PER_PERIOD;

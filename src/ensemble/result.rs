@@ -95,25 +95,38 @@ pub fn kept_range(status: MemberStatus, total_periods: u64, slots: usize) -> (u6
 }
 
 /// Completes one member's outcome from its ring buffer (`slots` points, point `k` in slot
-/// `k % slots`), which is rotated in place into chronological order: sets the kept
-/// stroboscopic range, and NaN extremes for a member that diverged before the window.
+/// `(k + shift) % slots`), which is rotated in place into chronological order: sets the
+/// kept stroboscopic range, and NaN extremes for a member that diverged before the window.
+/// (An engine that knows where a member's kept points will start can choose `shift` so
+/// that a member that runs to the end needs no rotation: [`ring_shift`].)
 pub(crate) fn finish_member(
     m: &mut MemberOutcome,
     ring: &mut [State],
-    total_periods: u64,
-    record_start: u64,
+    (total_periods, record_start): (u64, u64),
+    shift: u64,
 ) {
     let slots = ring.len();
     let (first, len) = kept_range(m.status, total_periods, slots);
     m.strobe_first = first;
     m.strobe_len = len;
-    ring.rotate_left((first % slots.max(1) as u64) as usize);
+    let rotation = ((first + shift) % slots.max(1) as u64) as usize;
+    if rotation != 0 {
+        ring.rotate_left(rotation);
+    }
     if let MemberStatus::Diverged { period } = m.status
         && period < record_start
     {
         m.min = [f64::NAN; N_OBSERVABLES];
         m.max = [f64::NAN; N_OBSERVABLES];
     }
+}
+
+/// The ring shift (see [`finish_member`]) that puts the first kept point of a member that
+/// runs all `total_periods` periods in slot 0, so that its ring is already in order.
+pub(crate) fn ring_shift(total_periods: u64, slots: usize) -> u64 {
+    let slots = slots.max(1) as u64;
+    let (first, _) = kept_range(MemberStatus::Ok, total_periods, slots as usize);
+    (slots - first % slots) % slots
 }
 
 impl EnsembleResult {
@@ -133,7 +146,7 @@ impl EnsembleResult {
         members
             .par_iter_mut()
             .zip(rings.par_chunks_mut(slots.max(1)))
-            .for_each(|(m, ring)| finish_member(m, ring, total, start));
+            .for_each(|(m, ring)| finish_member(m, ring, (total, start), 0));
         Self::from_finished(plan, engine, precision, members, rings)
     }
 

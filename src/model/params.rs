@@ -345,6 +345,7 @@ impl Excitation {
     }
 
     /// Checks `f > 0` (finite) and `phi0 >= 0` (finite).
+    #[inline]
     pub fn validate(&self) -> Result<()> {
         positive("f", self.f, "Hz")?;
         non_negative("phi0", self.phi0, "m")?;
@@ -372,28 +373,34 @@ impl Excitation {
     }
 }
 
+#[inline]
 fn positive(name: &str, value: f64, unit: &str) -> Result<()> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(QcarError::invalid(
-            name,
-            crate::error::number(value),
-            format!("finite and > 0 ({unit})"),
-        ))
+        Err(out_of_range(name, value, "> 0", unit))
     }
 }
 
+#[inline]
 fn non_negative(name: &str, value: f64, unit: &str) -> Result<()> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(QcarError::invalid(
-            name,
-            crate::error::number(value),
-            format!("finite and >= 0 ({unit})"),
-        ))
+        Err(out_of_range(name, value, ">= 0", unit))
     }
+}
+
+/// The error of a parameter outside `finite and {bound} ({unit})`, out of line: big
+/// ensembles check every member, and the checks should stay a few instructions.
+#[cold]
+#[inline(never)]
+fn out_of_range(name: &str, value: f64, bound: &str, unit: &str) -> QcarError {
+    QcarError::invalid(
+        name,
+        crate::error::number(value),
+        format!("finite and {bound} ({unit})"),
+    )
 }
 
 /// Checks an integer count against a lower bound (`periods >= 1`).

@@ -17,7 +17,7 @@
 
 use super::simd::Vector;
 use super::{Real, State};
-use crate::ensemble::{LYAPUNOV_START, MemberOutcome, Tangents, finish_member};
+use crate::ensemble::{LYAPUNOV_START, MemberOutcome, Tangents, finish_member, ring_shift};
 use crate::integrate::{ForcingTable, MemberStatus};
 use crate::model::{Matrix, N_OBSERVABLES};
 
@@ -775,8 +775,12 @@ pub(super) fn run_block<V: Vector>(
     };
     let mut extremes = vec![start; vectors];
     let k = Splat::new(&b.vehicle);
+    // Point k goes to slot (k + shift) % slots: a member that runs to the end then has
+    // its kept points in order already (see `finish_member`).
+    let shift = ring_shift(window.total_periods, slots);
+    let slot_of = |point: u64| ((point + shift) % slots as u64) as usize;
     for j in 0..m {
-        strobe[j * slots] = b.y0[j];
+        strobe[j * slots + slot_of(0)] = b.y0[j];
     }
     let mut stopped = vec![false; m];
     let mut diverged = vec![0u64; m];
@@ -875,7 +879,7 @@ pub(super) fn run_block<V: Vector>(
                 diverged[j] = period;
             }
         }
-        let slot = ((period + 1) % slots as u64) as usize;
+        let slot = slot_of(period + 1);
         for (j, y) in states(&lanes, &mut scratch, m).into_iter().enumerate() {
             if alive[j] {
                 strobe[j * slots + slot] = y;
@@ -931,8 +935,8 @@ pub(super) fn run_block<V: Vector>(
         finish_member(
             &mut out[j],
             &mut strobe[j * slots..(j + 1) * slots],
-            total,
-            record_start,
+            (total, record_start),
+            shift,
         );
     }
 }

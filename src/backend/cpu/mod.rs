@@ -321,23 +321,30 @@ fn make_block<T: Real>(
     lanes: usize,
     vehicle: Vehicle<T>,
 ) -> Block<T> {
-    let member = |j: usize| chunk[if j < chunk.len() { j } else { 0 }];
-    let constants: Vec<_> = (0..lanes).map(|j| plan.member(member(j))).collect();
-    let per_lane = |v: &dyn Fn(usize) -> f64| (0..lanes).map(|j| T::of(v(j))).collect();
-    Block {
+    let mut b = Block {
         members: chunk.to_vec(),
         n,
         lanes,
         vehicle,
-        y0: (0..lanes)
-            .map(|j| plan.ensemble().members[member(j)].y0)
-            .collect(),
-        neg_phi0: per_lane(&|j| -constants[j].phi0),
-        neg_pw: per_lane(&|j| -constants[j].phid_amp),
-        h: per_lane(&|j| constants[j].h),
-        hh: per_lane(&|j| constants[j].hh),
-        h6: per_lane(&|j| constants[j].h6),
+        y0: Vec::with_capacity(lanes),
+        neg_phi0: Vec::with_capacity(lanes),
+        neg_pw: Vec::with_capacity(lanes),
+        h: Vec::with_capacity(lanes),
+        hh: Vec::with_capacity(lanes),
+        h6: Vec::with_capacity(lanes),
+    };
+    // Lanes beyond the members repeat the first one.
+    for j in 0..lanes {
+        let i = chunk[if j < chunk.len() { j } else { 0 }];
+        let c = plan.member(i);
+        b.y0.push(plan.ensemble().members[i].y0);
+        b.neg_phi0.push(T::of(-c.phi0));
+        b.neg_pw.push(T::of(-c.phid_amp));
+        b.h.push(T::of(c.h));
+        b.hh.push(T::of(c.hh));
+        b.h6.push(T::of(c.h6));
     }
+    b
 }
 
 impl CpuBackend {
