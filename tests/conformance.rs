@@ -43,7 +43,7 @@ use qcar::analysis::floquet::multipliers;
 use qcar::analysis::{Extrema, PeriodOptions, detect_period};
 use qcar::backend::cpu::Simd;
 use qcar::backend::{Backend, CpuBackend, GpuOptions, NoProgress, ReferenceBackend};
-use qcar::ensemble::road::{ROAD_COLUMN_MULTIPLE, RoadGroup, RoadPlan, RoadRun};
+use qcar::ensemble::road::{ROAD_COLUMN_MULTIPLE, ROAD_SUM_CHUNK, RoadGroup, RoadPlan, RoadRun};
 use qcar::ensemble::{Ensemble, EnsembleResult, Member, Precision, RunConfig, StepRule, Tangents};
 use qcar::integrate::road::{RoadGrid, road_step};
 use qcar::integrate::{ForcingTable, MemberStatus, Observer, Rk4Member};
@@ -1443,13 +1443,25 @@ fn bump_road_plan(heights: &[f64], speeds: &[f64], precision: Precision) -> Road
         e_s: -1e6,
         ..VehicleParams::default()
     };
+    bump_road_plan_for(&vehicle, heights, speeds, 6.0, precision)
+}
+
+/// [`bump_road_plan`] for `vehicle`, recording `seconds` (s).
+fn bump_road_plan_for(
+    vehicle: &VehicleParams,
+    heights: &[f64],
+    speeds: &[f64],
+    seconds: f64,
+    precision: Precision,
+) -> RoadPlan {
+    let vehicle = *vehicle;
     let spacing = DEFAULT_SPACING;
     let f_fast = linear::fastest_mode_hz(&vehicle).unwrap();
     let groups: Vec<RoadGroup> = speeds
         .iter()
         .map(|&v| {
             let grid = RoadGrid::new(v, spacing, road_step(f_fast, v, 1.0)).unwrap();
-            let record_steps = (6.0 / grid.step).round() as u64;
+            let record_steps = (seconds / grid.step).round() as u64;
             RoadGroup {
                 grid,
                 transient_steps: 0,
@@ -1617,6 +1629,60 @@ fn road_flags_divergence_like_the_reference(backend: &dyn Backend, precision: Pr
     compare_road(&plan, &reference, &got, relative, samples);
 }
 
+/// An excursion beyond the runaway limit that comes back: a linear vehicle (limit 1e6 m)
+/// over a 2e6 m bump follows it past the limit and, the bump behind it, settles back to
+/// the flat road long before the end of the step chunk in which it passed (the kernels
+/// test for divergence once a chunk while every lane runs). Each such member is diverged
+/// at the reference's step (f64 exactly), and the members on bumps of 1e5 m and 0 m, in
+/// the same blocks, run on.
+fn road_flags_an_excursion_that_returns_within_a_chunk(
+    backend: &dyn Backend,
+    precision: Precision,
+) {
+    let linear = VehicleParams {
+        e_s: 0.0,
+        e_t: 0.0,
+        ..VehicleParams::default()
+    };
+    assert_eq!(linear.runaway_limit(), 1e6);
+    let heights = [0.0, 1e5, 2e6, 0.0, 1e5];
+    let plan = bump_road_plan_for(&linear, &heights, &[10.0, 20.0], 30.0, precision);
+    assert!(
+        plan.groups
+            .iter()
+            .all(|g| g.total_steps() > 2 * ROAD_SUM_CHUNK),
+        "the runs span several chunks"
+    );
+    let reference = ReferenceBackend::new(None)
+        .run_road(&plan, &NoProgress)
+        .unwrap();
+    let got = backend.run_road(&plan, &NoProgress).unwrap();
+    let mut diverged = 0;
+    for (i, (r, g)) in reference.outcomes.iter().zip(&got.outcomes).enumerate() {
+        let thrown = heights[plan.members[i].road] > 1e6;
+        match (r.status, g.status) {
+            (MemberStatus::Diverged { period: a }, MemberStatus::Diverged { period: b }) => {
+                assert!(thrown, "{}: member {i} diverged on a low bump", got.backend);
+                // The wheel passes the limit on the bump, in the first chunk.
+                assert!(a < ROAD_SUM_CHUNK, "member {i} at step {a}");
+                let allowed = if precision == Precision::F64 { 0 } else { 2 };
+                assert!(
+                    a.abs_diff(b) <= allowed,
+                    "{}: member {i} at step {b}, the reference {a}",
+                    got.backend
+                );
+                diverged += 1;
+            }
+            (MemberStatus::Ok, MemberStatus::Ok) => {
+                assert!(!thrown, "member {i}");
+                assert!(metric_values(&g.metrics).iter().all(|v| v.is_finite()));
+            }
+            (a, b) => panic!("{}: member {i} {b:?}, the reference {a:?}", got.backend),
+        }
+    }
+    assert_eq!(diverged, 2, "the high bump at both speeds");
+}
+
 /// A subset of a road plan's members, in reverse order, gives each member's outcome bit
 /// for bit as in the whole plan: members are independent of their neighbours in blocks,
 /// workgroups and batches.
@@ -1714,6 +1780,10 @@ macro_rules! conformance {
             case!(tangents_obey_liouville_with_lift_off, $precision);
             case!(road_agrees_with_the_reference, $precision);
             case!(road_flags_divergence_like_the_reference, $precision);
+            case!(
+                road_flags_an_excursion_that_returns_within_a_chunk,
+                $precision
+            );
             case!(road_independent_of_member_order, $precision);
         }
     };

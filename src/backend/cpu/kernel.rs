@@ -209,28 +209,13 @@ struct StepForcing<V> {
 /// term is one multiply-add).
 ///
 /// The forces in the factored form of `KernelConstants` (src/model/dynamics.rs), the same
-/// operations as shaders/ensemble.wgsl. The tyre force is clamped at `tyre_clamp`
-/// (unilateral contact at W/m; smooth contact's clamp is the largest finite real, which
-/// leaves every finite force as it is).
+/// operations as shaders/ensemble.wgsl. With `CLAMP` the tyre force is clamped at
+/// `tyre_clamp` (unilateral contact at W/m; smooth contact's clamp is the largest finite
+/// real, which leaves every finite force as it is). Without it, smooth contact's result
+/// differs only where the free tyre force is +infinity, and there the state turns
+/// non-finite (see [`run_block`]); unilateral contact always clamps.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub(super) fn accel<V: Vector>(
-    k: &Splat<V>,
-    y: (V, V, V, V),
-    neg_phi0: V,
-    sin: V,
-    neg_pw: V,
-    cos: V,
-) -> (V, V, V, V, V, V) {
-    accel_with::<V, true>(k, y, neg_phi0, sin, neg_pw, cos)
-}
-
-/// [`accel`], with the tyre clamp only when `CLAMP`. With smooth contact (the clamp at
-/// the largest finite real) the result without it differs only where the free tyre force
-/// is +infinity, and there the state turns non-finite (see [`run_block`]); unilateral
-/// contact always clamps.
-#[inline(always)]
-fn accel_with<V: Vector, const CLAMP: bool>(
+pub(super) fn accel_with<V: Vector, const CLAMP: bool>(
     k: &Splat<V>,
     (x1, v1, x2, v2): (V, V, V, V),
     neg_phi0: V,

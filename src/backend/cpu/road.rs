@@ -8,12 +8,14 @@
 //! [`RoadGrid`](crate::integrate::road::RoadGrid)'s Hermite weights (the lanes of a block
 //! share the speed, so they share the sample and the weights: one broadcast per stage,
 //! and the roads side by side make each vector's samples one load), the forces of
-//! [`accel`], and the metrics summed at each step's start over the recorded window:
+//! [`accel_with`], and the metrics summed at each step's start over the recorded window:
 //! partial sums over [`ROAD_SUM_CHUNK`] steps in the kernel's precision, their totals in
-//! f64.
+//! f64. As in the harmonic kernel, the divergence test runs once a chunk while every lane
+//! of the block runs (see [`run_road_block`]): the results are those of the per-step test,
+//! bit for bit.
 
 use super::Real;
-use super::kernel::{Splat, Vehicle, accel, twice_plus};
+use super::kernel::{Splat, Vehicle, accel_with, twice_plus};
 use super::simd::Vector;
 use crate::ensemble::road::{ROAD_SUM_CHUNK, RoadOutcome};
 use crate::integrate::MemberStatus;
@@ -66,6 +68,10 @@ struct RoadLanes<V> {
     /// The ground (displacement, velocity) at the start of the next step: the end of the
     /// previous one, the same sample and weights, so it is computed once.
     ground: (V, V),
+    /// The largest |x1|, |x2| (m) and filter size |q6| + |q7| after the unchecked steps
+    /// of this chunk (see [`run_road_block`]; a NaN may drop earlier values, but it lasts
+    /// to the chunk's end, where the state itself is tested); unused by checked steps.
+    worst: (V, V),
 }
 
 /// Partial sums of one vector of lanes: squares of body acceleration, weighted
@@ -140,7 +146,7 @@ fn locate<V: Vector>(b: &RoadBlock<'_, V::Scalar>, half: u64) -> (usize, [V; 8])
 /// One RK4 stage's rates: of the vehicle, of the filter, and the stage's travel, tyre
 /// force over m (used and free) and weighted acceleration.
 #[inline(always)]
-fn stage<V: Vector>(
+fn stage<V: Vector, const CLAMP: bool>(
     k: &Splat<V>,
     f: &[[V; 5]; 4],
     neg_one: V,
@@ -148,7 +154,8 @@ fn stage<V: Vector>(
     q: &[V; 8],
     (phi, phid): (V, V),
 ) -> ([V; 4], [V; 8], [V; 4]) {
-    let (a1, a2, d, ft, _, free) = accel(k, (y[0], y[1], y[2], y[3]), neg_one, phi, neg_one, phid);
+    let (a1, a2, d, ft, _, free) =
+        accel_with::<V, CLAMP>(k, (y[0], y[1], y[2], y[3]), neg_one, phi, neg_one, phid);
     let (dq, weighted) = wk_rate(f, q, a1);
     ([y[1], a1, y[3], a2], dq, [d, ft, free, weighted])
 }
@@ -164,6 +171,141 @@ fn along<V: Vector>(c: V, y: &[V; 4], dy: &[V; 4], q: &[V; 8], dq: &[V; 8]) -> (
         nq[r] = c.mul_add(dq[r], q[r]);
     }
     (ny, nq)
+}
+
+/// What every step of a block shares: the vehicle's and the filter's constants as
+/// vectors, -1 (the ground terms' sign), and h, h/2, h/6 (s).
+struct StepConstants<'a, V> {
+    k: &'a Splat<V>,
+    filter: &'a [[V; 5]; 4],
+    neg_one: V,
+    h: V,
+    hh: V,
+    h6: V,
+}
+
+/// The steps `steps` of every vector of lanes. `CHECKED` steps test every lane for
+/// divergence and stop it at its last good state (noting the step in `diverged_at`);
+/// unchecked ones (every lane running) only carry the largest |x1|, |x2| and filter size
+/// in `worst`, for [`run_road_block`]'s test at the chunk's end. Without `CLAMP` the tyre
+/// force is not clamped (only for unchecked steps with smooth contact).
+#[inline(always)]
+fn chunk_steps<V: Vector, const CHECKED: bool, const CLAMP: bool>(
+    b: &RoadBlock<'_, V::Scalar>,
+    c: &StepConstants<'_, V>,
+    lanes: &mut [RoadLanes<V>],
+    sums: &mut [Sums<V>],
+    steps: std::ops::Range<u64>,
+    diverged_at: &mut [Option<u64>],
+    pair: &mut [V::Scalar],
+) {
+    let (k, f, neg_one) = (c.k, c.filter, c.neg_one);
+    let (h, hh, h6) = (c.h, c.hh, c.h6);
+    let width = V::WIDTH;
+    let zero = V::Scalar::ZERO;
+    for i in steps {
+        let record = i >= b.transient_steps;
+        let (gm, g1) = (locate::<V>(b, 2 * i + 1), locate::<V>(b, 2 * i + 2));
+        for (v, (s, x)) in lanes.iter_mut().zip(sums.iter_mut()).enumerate() {
+            let RoadLanes {
+                y,
+                q,
+                alive,
+                ground: ground_0,
+                worst,
+            } = *s;
+            let (hs, sl, cols) = (b.heights, b.slopes, b.columns);
+            let offset = v * width;
+            let (dy1, dq1, [d, ft, free, weighted]) =
+                stage::<V, CLAMP>(k, f, neg_one, &y, &q, ground_0);
+            let (yb, qb) = along(hh, &y, &dy1, &q, &dq1);
+            let ground_m = ground::<V>(hs, sl, cols, gm.0 + offset, &gm.1);
+            let (dy2, dq2, _) = stage::<V, CLAMP>(k, f, neg_one, &yb, &qb, ground_m);
+            let (yc, qc) = along(hh, &y, &dy2, &q, &dq2);
+            let (dy3, dq3, _) = stage::<V, CLAMP>(k, f, neg_one, &yc, &qc, ground_m);
+            let (yd, qd) = along(h, &y, &dy3, &q, &dq3);
+            let ground_1 = ground::<V>(hs, sl, cols, g1.0 + offset, &g1.1);
+            let (dy4, dq4, _) = stage::<V, CLAMP>(k, f, neg_one, &yd, &qd, ground_1);
+            let (mut ny, mut nq) = (y, q);
+            for r in 0..4 {
+                ny[r] = h6.mul_add(twice_plus(dy2[r] + dy3[r], dy1[r]) + dy4[r], y[r]);
+            }
+            for r in 0..8 {
+                nq[r] = h6.mul_add(twice_plus(dq2[r] + dq3[r], dq1[r]) + dq4[r], q[r]);
+            }
+            if record {
+                // (A lane that has diverged sums its frozen state: its metrics are
+                // NaN in the end, whatever the sums.)
+                let acc = dy1[1];
+                let force = ft * k.m_wheel;
+                x.acc2 = acc.mul_add(acc, x.acc2);
+                x.acc_peak = x.acc_peak.max(acc.abs());
+                x.aw2 = weighted.mul_add(weighted, x.aw2);
+                x.ft2 = force.mul_add(force, x.ft2);
+                x.travel2 = d.mul_add(d, x.travel2);
+                x.travel_peak = x.travel_peak.max(d.abs());
+                x.lost = x.lost + V::select(free.gt(k.wheel_load), k.one, k.zero);
+            }
+            // The filter's sections are a cascade, each fed by the one before within the
+            // stage, so a non-finite state anywhere reaches the last section's in the
+            // same step: its two states stand for all eight.
+            let filter_size = nq[6].abs() + nq[7].abs();
+            if !CHECKED {
+                *s = RoadLanes {
+                    y: ny,
+                    q: nq,
+                    alive,
+                    ground: ground_1,
+                    worst: (
+                        worst.0.max(ny[0].abs().max(ny[2].abs())),
+                        worst.1.max(filter_size),
+                    ),
+                };
+                continue;
+            }
+            // Comparisons are false for NaN: a NaN state fails them too.
+            let running = alive.gt(k.zero);
+            let keep = ny[0].abs().le_and(k.limit, running);
+            let keep = ny[2].abs().le_and(k.limit, keep);
+            let keep = ny[1].abs().le_and(k.max, keep);
+            let keep = ny[3].abs().le_and(k.max, keep);
+            let keep = filter_size.le_and(k.max, keep);
+            if V::all(keep) {
+                *s = RoadLanes {
+                    y: ny,
+                    q: nq,
+                    alive,
+                    ground: ground_1,
+                    worst,
+                };
+            } else {
+                if !V::same(keep, running) {
+                    // Some lane stops at this step: note which.
+                    V::select(keep, k.one, k.zero).store(&mut pair[..width]);
+                    alive.store(&mut pair[width..]);
+                    for lane in 0..width {
+                        if pair[lane] == zero && pair[width + lane] > zero {
+                            diverged_at[v * width + lane].get_or_insert(i);
+                        }
+                    }
+                }
+                // Lanes that stop keep their last good state.
+                for r in 0..4 {
+                    ny[r] = V::select(keep, ny[r], y[r]);
+                }
+                for r in 0..8 {
+                    nq[r] = V::select(keep, nq[r], q[r]);
+                }
+                *s = RoadLanes {
+                    y: ny,
+                    q: nq,
+                    alive: V::select(keep, k.one, k.zero),
+                    ground: ground_1,
+                    worst,
+                };
+            }
+        }
+    }
 }
 
 /// Runs one block through every step and writes its members' outcomes to `out`.
@@ -199,6 +341,7 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
                 q: [k.zero; 8],
                 alive: k.one,
                 ground: ground::<V>(b.heights, b.slopes, b.columns, i, &g0.1),
+                worst: (k.zero, k.zero),
             }
         })
         .collect();
@@ -218,97 +361,85 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
     let mut scratch = vec![zero; b.lanes];
     let mut pair = vec![zero; 2 * width];
     let total = b.transient_steps + b.record_steps;
+    let consts = StepConstants {
+        k: &k,
+        filter: &f,
+        neg_one,
+        h,
+        hh,
+        h6,
+    };
+    let mut saved = lanes.clone();
     let mut chunk_start = 0u64;
     while chunk_start < total {
         if crate::error::interrupted() {
             return;
         }
         let chunk_end = (chunk_start + ROAD_SUM_CHUNK).min(total);
-        for i in chunk_start..chunk_end {
-            let record = i >= b.transient_steps;
-            let (gm, g1) = (locate::<V>(b, 2 * i + 1), locate::<V>(b, 2 * i + 2));
-            for (v, (s, x)) in lanes.iter_mut().zip(sums.iter_mut()).enumerate() {
-                let RoadLanes {
-                    y,
-                    q,
-                    alive,
-                    ground: ground_0,
-                } = *s;
-                let (hs, sl, cols) = (b.heights, b.slopes, b.columns);
-                let offset = v * width;
-                let (dy1, dq1, [d, ft, free, weighted]) = stage(&k, &f, neg_one, &y, &q, ground_0);
-                let (yb, qb) = along(hh, &y, &dy1, &q, &dq1);
-                let ground_m = ground::<V>(hs, sl, cols, gm.0 + offset, &gm.1);
-                let (dy2, dq2, _) = stage(&k, &f, neg_one, &yb, &qb, ground_m);
-                let (yc, qc) = along(hh, &y, &dy2, &q, &dq2);
-                let (dy3, dq3, _) = stage(&k, &f, neg_one, &yc, &qc, ground_m);
-                let (yd, qd) = along(h, &y, &dy3, &q, &dq3);
-                let ground_1 = ground::<V>(hs, sl, cols, g1.0 + offset, &g1.1);
-                let (dy4, dq4, _) = stage(&k, &f, neg_one, &yd, &qd, ground_1);
-                let (mut ny, mut nq) = (y, q);
-                for r in 0..4 {
-                    ny[r] = h6.mul_add(twice_plus(dy2[r] + dy3[r], dy1[r]) + dy4[r], y[r]);
-                }
-                for r in 0..8 {
-                    nq[r] = h6.mul_add(twice_plus(dq2[r] + dq3[r], dq1[r]) + dq4[r], q[r]);
-                }
-                let running = alive.gt(k.zero);
-                if record {
-                    // (A lane that has diverged sums its frozen state: its metrics are
-                    // NaN in the end, whatever the sums.)
-                    let acc = dy1[1];
-                    let force = ft * k.m_wheel;
-                    x.acc2 = acc.mul_add(acc, x.acc2);
-                    x.acc_peak = x.acc_peak.max(acc.abs());
-                    x.aw2 = weighted.mul_add(weighted, x.aw2);
-                    x.ft2 = force.mul_add(force, x.ft2);
-                    x.travel2 = d.mul_add(d, x.travel2);
-                    x.travel_peak = x.travel_peak.max(d.abs());
-                    x.lost = x.lost + V::select(free.gt(k.wheel_load), k.one, k.zero);
-                }
-                // Comparisons are false for NaN: a NaN state fails them too. The filter's
-                // sections are a cascade, each fed by the one before within the stage, so
-                // a non-finite state anywhere reaches the last section's in the same
-                // step: its two states stand for all eight.
-                let filter_size = nq[6].abs() + nq[7].abs();
-                let keep = ny[0].abs().le_and(k.limit, running);
-                let keep = ny[2].abs().le_and(k.limit, keep);
-                let keep = ny[1].abs().le_and(k.max, keep);
-                let keep = ny[3].abs().le_and(k.max, keep);
-                let keep = filter_size.le_and(k.max, keep);
-                if V::all(keep) {
-                    *s = RoadLanes {
-                        y: ny,
-                        q: nq,
-                        alive,
-                        ground: ground_1,
-                    };
-                } else {
-                    if !V::same(keep, running) {
-                        // Some lane stops at this step: note which.
-                        V::select(keep, k.one, k.zero).store(&mut pair[..width]);
-                        alive.store(&mut pair[width..]);
-                        for lane in 0..width {
-                            if pair[lane] == zero && pair[width + lane] > zero {
-                                diverged_at[v * width + lane].get_or_insert(i);
-                            }
-                        }
-                    }
-                    // Lanes that stop keep their last good state.
-                    for r in 0..4 {
-                        ny[r] = V::select(keep, ny[r], y[r]);
-                    }
-                    for r in 0..8 {
-                        nq[r] = V::select(keep, nq[r], q[r]);
-                    }
-                    *s = RoadLanes {
-                        y: ny,
-                        q: nq,
-                        alive: V::select(keep, k.one, k.zero),
-                        ground: ground_1,
-                    };
-                }
+        let steps = chunk_start..chunk_end;
+        if lanes.iter().all(|s| V::all(s.alive.gt(k.zero))) {
+            // Every lane runs: as in the harmonic kernel (src/backend/cpu/kernel.rs), the
+            // chunk's steps go unchecked, carrying only the largest |x1|, |x2| and filter
+            // size, and a chunk at whose end some lane is out of bounds (the maxima beyond
+            // their limits, or the state beyond them or not finite: a non-finite state
+            // stays non-finite) runs again from its start with the per-step test. Its
+            // sums start blank either way. Smooth contact's clamp is skipped too: a free
+            // tyre force of +infinity turns the lane non-finite.
+            saved.copy_from_slice(&lanes);
+            for s in lanes.iter_mut() {
+                s.worst = (k.zero, k.zero);
             }
+            if k.unilateral {
+                chunk_steps::<V, false, true>(
+                    b,
+                    &consts,
+                    &mut lanes,
+                    &mut sums,
+                    steps.clone(),
+                    &mut diverged_at,
+                    &mut pair,
+                );
+            } else {
+                chunk_steps::<V, false, false>(
+                    b,
+                    &consts,
+                    &mut lanes,
+                    &mut sums,
+                    steps.clone(),
+                    &mut diverged_at,
+                    &mut pair,
+                );
+            }
+            let healthy = lanes.iter().all(|s| {
+                let x_ok = s.y[0].abs().le_and(k.limit, s.y[2].abs().le(k.limit));
+                let v_ok = s.y[1].abs().le_and(k.max, s.y[3].abs().le(k.max));
+                let q_ok = (s.q[6].abs() + s.q[7].abs()).le(k.max);
+                let worst_ok = s.worst.0.le_and(k.limit, s.worst.1.le(k.max));
+                V::all(x_ok & v_ok & q_ok & worst_ok)
+            });
+            if !healthy {
+                lanes.copy_from_slice(&saved);
+                sums.iter_mut().for_each(|x| *x = blank);
+                chunk_steps::<V, true, true>(
+                    b,
+                    &consts,
+                    &mut lanes,
+                    &mut sums,
+                    steps,
+                    &mut diverged_at,
+                    &mut pair,
+                );
+            }
+        } else {
+            chunk_steps::<V, true, true>(
+                b,
+                &consts,
+                &mut lanes,
+                &mut sums,
+                steps,
+                &mut diverged_at,
+                &mut pair,
+            );
         }
         // The chunk's partial sums into the f64 totals (peaks: the larger).
         let parts: [fn(&Sums<V>) -> V; 6] = [
