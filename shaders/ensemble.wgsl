@@ -2,7 +2,8 @@
 // member, state in registers, whole forcing periods per dispatch.
 //
 // Step for step it is the algorithm of the CPU backends (src/integrate/rk4.rs, and the
-// same operations as src/backend/cpu/kernel.rs): forces in the factored form of
+// same operations as src/backend/cpu/kernel.rs, whose fma(2, s, k1) is (s + s) + k1:
+// the same value): forces in the factored form of
 // KernelConstants (src/model/dynamics.rs), the first RK4 stage shared with the
 // observables, extremes refined by a parabola through the last three samples
 // (src/analysis/extrema.rs), stroboscopic points in a ring of K slots.
@@ -98,7 +99,8 @@ fn jacobian_times(c: Vehicle, ks: real, kt: real, bt: real, v: vec4<real>) -> ve
 
 // One tangent column through one RK4 step with the stages' stiffnesses (x, y, z, w:
 // stages 1..4): the exact derivative of the discrete step, the same operations as
-// tangent_column in src/backend/cpu/kernel.rs.
+// tangent_column in src/backend/cpu/kernel.rs (whose fma(2, s, t1) is (s + s) + t1:
+// the same value).
 fn tangent_step(c: Vehicle, ks: vec4<real>, kt: vec4<real>, bt: vec4<real>, v: vec4<real>, h: real, hh: real, h6: real) -> vec4<real> {
     let t1 = jacobian_times(c, ks.x, kt.x, bt.x, v);
     let t2 = jacobian_times(c, ks.y, kt.y, bt.y, fma(vec4<real>(hh), t1, v));

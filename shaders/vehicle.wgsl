@@ -32,7 +32,7 @@ struct Vehicle {
 // at state y with the ground input given as -phi0, sin, -phi0 w, cos (and the tyre force
 // over m before its clamp): the forces of src/model/dynamics.rs in the factored form of
 // KernelConstants, the same operations as the CPU backend (src/backend/cpu/kernel.rs,
-// accel).
+// accel_with).
 struct Forces {
     a1: real,
     a2: real,

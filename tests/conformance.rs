@@ -1630,11 +1630,12 @@ fn road_flags_divergence_like_the_reference(backend: &dyn Backend, precision: Pr
 }
 
 /// An excursion beyond the runaway limit that comes back: a linear vehicle (limit 1e6 m)
-/// over a 2e6 m bump follows it past the limit and, the bump behind it, settles back to
-/// the flat road long before the end of the step chunk in which it passed (the kernels
-/// test for divergence once a chunk while every lane runs). Each such member is diverged
-/// at the reference's step (f64 exactly), and the members on bumps of 1e5 m and 0 m, in
-/// the same blocks, run on.
+/// over a 2e6 m bump follows it past the limit; the bump behind it, the wheel comes back
+/// and the body rings below the limit by the end of the step chunk in which it passed
+/// (the CPU kernels test for divergence once a chunk while every lane runs; without the
+/// chunk's maxima they miss it). Each such member is diverged at the reference's step
+/// (f64 exactly) with NaN metrics, and the members on bumps of 1e5 m and 0 m, in the same
+/// blocks, run on with the reference's metrics.
 fn road_flags_an_excursion_that_returns_within_a_chunk(
     backend: &dyn Backend,
     precision: Precision,
@@ -1671,6 +1672,7 @@ fn road_flags_an_excursion_that_returns_within_a_chunk(
                     "{}: member {i} at step {b}, the reference {a}",
                     got.backend
                 );
+                assert!(metric_values(&g.metrics).iter().all(|v| v.is_nan()));
                 diverged += 1;
             }
             (MemberStatus::Ok, MemberStatus::Ok) => {
@@ -1681,6 +1683,11 @@ fn road_flags_an_excursion_that_returns_within_a_chunk(
         }
     }
     assert_eq!(diverged, 2, "the high bump at both speeds");
+    let (relative, samples) = match precision {
+        Precision::F64 => (1e-11, 2.0),
+        Precision::F32 => (2e-4, 40.0),
+    };
+    compare_road(&plan, &reference, &got, relative, samples);
 }
 
 /// A subset of a road plan's members, in reverse order, gives each member's outcome bit

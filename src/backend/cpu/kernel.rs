@@ -213,7 +213,7 @@ struct StepForcing<V> {
 /// `tyre_clamp` (unilateral contact at W/m; smooth contact's clamp is the largest finite
 /// real, which leaves every finite force as it is). Without it, smooth contact's result
 /// differs only where the free tyre force is +infinity, and there the state turns
-/// non-finite (see [`run_block`]); unilateral contact always clamps.
+/// non-finite (see [`run_block`]); callers pass `CLAMP` for unilateral contact.
 #[inline(always)]
 pub(super) fn accel_with<V: Vector, const CLAMP: bool>(
     k: &Splat<V>,
@@ -223,6 +223,7 @@ pub(super) fn accel_with<V: Vector, const CLAMP: bool>(
     neg_pw: V,
     cos: V,
 ) -> (V, V, V, V, V, V) {
+    debug_assert!(CLAMP || !k.unilateral, "unilateral contact clamps");
     let d = x1 - x2;
     let fs = d.mul_add(k.es.mul_add(d * d, k.ks), k.bs * (v1 - v2));
     let e = neg_phi0.mul_add(sin, x2);
@@ -268,17 +269,37 @@ fn tangent_column<V: Vector>(
     c: [V; 4],
     (h, hh, h6): (V, V, V),
 ) -> [V; 4] {
-    let jv = |s: usize, v: [V; 4]| -> [V; 4] {
-        let dfs = ks[s].mul_add(v[0] - v[2], k.bs * (v[1] - v[3]));
-        let dft = kt[s].mul_add(v[2], bt[s] * v[3]);
-        [v[1], dfs * k.body_ratio, v[3], dfs - dft]
-    };
-    let along = |a: V, t: &[V; 4]| -> [V; 4] { std::array::from_fn(|r| a.mul_add(t[r], c[r])) };
-    let t1 = jv(0, c);
-    let t2 = jv(1, along(hh, &t1));
-    let t3 = jv(2, along(hh, &t2));
-    let t4 = jv(3, along(h, &t3));
-    std::array::from_fn(|r| h6.mul_add(twice_plus(t2[r] + t3[r], t1[r]) + t4[r], c[r]))
+    // Plain functions and loops, no closures: a closure is a function of its own, not
+    // compiled with the kernel's target features, and where it is not inlined its vector
+    // operations become calls (the tangent kernels ran 6x slower once).
+    let t1 = tangent_rate(k, (ks[0], kt[0], bt[0]), c);
+    let t2 = tangent_rate(k, (ks[1], kt[1], bt[1]), tangent_along(hh, &t1, &c));
+    let t3 = tangent_rate(k, (ks[2], kt[2], bt[2]), tangent_along(hh, &t2, &c));
+    let t4 = tangent_rate(k, (ks[3], kt[3], bt[3]), tangent_along(h, &t3, &c));
+    let mut next = c;
+    for r in 0..4 {
+        next[r] = h6.mul_add(twice_plus(t2[r] + t3[r], t1[r]) + t4[r], c[r]);
+    }
+    next
+}
+
+/// The Jacobian (at a stage with tangent stiffnesses `ks`, `kt` and tyre damping `bt`)
+/// times the column `v`: see [`tangent_column`].
+#[inline(always)]
+fn tangent_rate<V: Vector>(k: &Splat<V>, (ks, kt, bt): (V, V, V), v: [V; 4]) -> [V; 4] {
+    let dfs = ks.mul_add(v[0] - v[2], k.bs * (v[1] - v[3]));
+    let dft = kt.mul_add(v[2], bt * v[3]);
+    [v[1], dfs * k.body_ratio, v[3], dfs - dft]
+}
+
+/// `c + a t`, per component.
+#[inline(always)]
+fn tangent_along<V: Vector>(a: V, t: &[V; 4], c: &[V; 4]) -> [V; 4] {
+    let mut out = *c;
+    for r in 0..4 {
+        out[r] = a.mul_add(t[r], c[r]);
+    }
+    out
 }
 
 /// Where a sample lies in the recorded window.
@@ -468,9 +489,13 @@ fn step<
         let (a14, a24, d4, _, e4, free4) =
             accel_with::<V, CLAMP>(k, (x1d, v1d, x2d, v2d), np, f.s1, nw, f.c1);
         if MONO || LYAP {
-            let stiff = |a: V, b: V, coeff: V, lin: V| coeff.mul_add(a * b, lin);
-            let ks = [d, d2, d3, d4].map(|v| stiff(v, v, k.es3, k.ks));
-            let mut kt = [e1, e2, e3, e4].map(|v| stiff(v, v, k.et3, k.kt));
+            // (Loops, not closures: see `tangent_column`.)
+            let (deflections, tyre) = ([d, d2, d3, d4], [e1, e2, e3, e4]);
+            let (mut ks, mut kt) = ([k.ks; 4], [k.kt; 4]);
+            for s in 0..4 {
+                ks[s] = k.es3.mul_add(deflections[s] * deflections[s], k.ks);
+                kt[s] = k.et3.mul_add(tyre[s] * tyre[s], k.kt);
+            }
             let mut bt = [k.bt; 4];
             if k.unilateral {
                 // Airborne stages (the force at its clamp) lose the tyre's terms.
