@@ -333,8 +333,13 @@ fn record<V: Vector>(
     alive: Option<V::Mask>,
     sample: Sample,
 ) {
-    let all_alive = alive.is_none_or(V::all);
-    let running = |m: V::Mask| alive.map_or(m, |a| m & a);
+    // (Matches and plain functions, not closures or function values: a closure is a
+    // function of its own, not compiled with the kernel's target features, and where it
+    // is not inlined its vector operations become calls.)
+    let all_alive = match alive {
+        Some(a) => V::all(a),
+        None => true,
+    };
     let [r0, r1] = &mut x.ring;
     // Slot `parity` holds the sample two steps back (and takes this one); the other the
     // previous sample. Diverged lanes never update their extremes again, so their samples
@@ -355,13 +360,13 @@ fn record<V: Vector>(
         let t2 = turns(k, older[2], newer[2], obs[2]);
         let t3 = turns(k, older[3], newer[3], obs[3]);
         let t4 = turns(k, older[4], newer[4], obs[4]);
-        if V::any(running(t0 | t1 | t2 | t3 | t4)) {
+        if V::any(running_in::<V>(t0 | t1 | t2 | t3 | t4, alive)) {
             turning = [
-                V::any(running(t0)),
-                V::any(running(t1)),
-                V::any(running(t2)),
-                V::any(running(t3)),
-                V::any(running(t4)),
+                V::any(running_in::<V>(t0, alive)),
+                V::any(running_in::<V>(t1, alive)),
+                V::any(running_in::<V>(t2, alive)),
+                V::any(running_in::<V>(t3, alive)),
+                V::any(running_in::<V>(t4, alive)),
             ];
         }
     }
@@ -397,6 +402,15 @@ fn record<V: Vector>(
                 x.mn[c] = mn.min(lo);
             }
         }
+    }
+}
+
+/// The lanes of `m` that are running (`alive`; `None`: all of them).
+#[inline(always)]
+fn running_in<V: Vector>(m: V::Mask, alive: Option<V::Mask>) -> V::Mask {
+    match alive {
+        Some(a) => m & a,
+        None => m,
     }
 }
 
@@ -519,19 +533,23 @@ fn step<
         // Checked steps test every lane: comparisons are false for NaN, so a NaN state
         // fails them too. (A chain of masked comparisons: no separate mask operations on
         // the FMA ports.) Unchecked steps have every lane running and keeping.
-        let running = CHECKED.then(|| alive.gt(k.zero));
-        let keep = running.map(|running| {
+        // (Matches, not closures: see `record`.)
+        let (running, keep) = if CHECKED {
+            let running = alive.gt(k.zero);
             let keep = n1.abs().le_and(k.limit, running);
             let keep = n2.abs().le_and(k.limit, keep);
             let keep = m1.abs().le_and(k.max, keep);
-            m2.abs().le_and(k.max, keep)
-        });
+            (Some(running), Some(m2.abs().le_and(k.max, keep)))
+        } else {
+            (None, None)
+        };
         if RECORD {
             // A lane that stops here has its last sample now: it must count. (Lanes that
             // stopped before are in neither mask.)
-            let stops = keep
-                .zip(running)
-                .is_some_and(|(keep, running)| !V::same(keep, running));
+            let stops = match (keep, running) {
+                (Some(keep), Some(running)) => !V::same(keep, running),
+                _ => false,
+            };
             let sample = Sample {
                 force: window.force || stops,
                 ..window
@@ -539,7 +557,10 @@ fn step<
             let obs = [x1, x2, d, ft * k.m_wheel, a11];
             record(k, x, obs, running, sample);
             let lost = free1.gt(k.wheel_load);
-            let lost = running.map_or(lost, |running| lost & running);
+            let lost = match running {
+                Some(running) => lost & running,
+                None => lost,
+            };
             x.lost = x.lost + V::select(lost, k.one, k.zero);
         }
         let Some(keep) = keep else {
