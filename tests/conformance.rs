@@ -1587,26 +1587,38 @@ fn road_agrees_with_the_reference(backend: &dyn Backend, precision: Precision) {
 /// reference's step (f64) or within 1 % of it (f32), with NaN metrics, and the others are
 /// finite and agree with the reference.
 fn road_flags_divergence_like_the_reference(backend: &dyn Backend, precision: Precision) {
-    let plan = bump_road_plan(
-        &[0.02, 0.3, 0.01, 0.5, 0.015],
-        &[5.0, 10.0, 20.0],
-        precision,
-    );
+    let heights = [0.02, 0.3, 0.01, 0.5, 0.015];
+    let plan = bump_road_plan(&heights, &[5.0, 10.0, 20.0], precision);
+    let big = |road: usize| [0.3, 0.5].contains(&heights[road]);
+    let steps = road_divergence_like_the_reference(backend, &plan, precision, &big, |a| a / 100);
+    assert_eq!(steps.len(), 6, "the two large bumps at every speed");
+}
+
+/// Runs `plan` on `backend` and on the reference: the members on roads that are `thrown`
+/// diverge in both, at the reference's step (f64 exactly, f32 within `f32_steps` of it),
+/// with NaN metrics; the others run on in both, every metric against the reference's.
+/// Returns the reference's divergence steps.
+fn road_divergence_like_the_reference(
+    backend: &dyn Backend,
+    plan: &RoadPlan,
+    precision: Precision,
+    thrown: &dyn Fn(usize) -> bool,
+    f32_steps: fn(u64) -> u64,
+) -> Vec<u64> {
     let reference = ReferenceBackend::new(None)
-        .run_road(&plan, &NoProgress)
+        .run_road(plan, &NoProgress)
         .unwrap();
-    let got = backend.run_road(&plan, &NoProgress).unwrap();
-    let mut diverged = 0;
+    let got = backend.run_road(plan, &NoProgress).unwrap();
+    let mut steps = Vec::new();
     for (i, (r, g)) in reference.outcomes.iter().zip(&got.outcomes).enumerate() {
-        let big = [0.3, 0.5].contains(&[0.02, 0.3, 0.01, 0.5, 0.015][plan.members[i].road]);
+        let thrown = thrown(plan.members[i].road);
         match (r.status, g.status) {
             (MemberStatus::Diverged { period: a }, MemberStatus::Diverged { period: b }) => {
-                assert!(big, "{}: member {i} escaped on a small bump", got.backend);
-                diverged += 1;
+                assert!(thrown, "{}: member {i} escaped on a low bump", got.backend);
                 let allowed = if precision == Precision::F64 {
                     0
                 } else {
-                    a / 100
+                    f32_steps(a)
                 };
                 assert!(
                     a.abs_diff(b) <= allowed,
@@ -1614,19 +1626,21 @@ fn road_flags_divergence_like_the_reference(backend: &dyn Backend, precision: Pr
                     got.backend
                 );
                 assert!(metric_values(&g.metrics).iter().all(|v| v.is_nan()));
+                steps.push(a);
             }
             (MemberStatus::Ok, MemberStatus::Ok) => {
+                assert!(!thrown, "{}: member {i} ran on", got.backend);
                 assert!(metric_values(&g.metrics).iter().all(|v| v.is_finite()));
             }
             (a, b) => panic!("{}: member {i} {b:?}, the reference {a:?}", got.backend),
         }
     }
-    assert_eq!(diverged, 6, "the two large bumps at every speed");
     let (relative, samples) = match precision {
         Precision::F64 => (1e-11, 2.0),
         Precision::F32 => (2e-4, 40.0),
     };
-    compare_road(&plan, &reference, &got, relative, samples);
+    compare_road(plan, &reference, &got, relative, samples);
+    steps
 }
 
 /// An excursion beyond the runaway limit that comes back: a linear vehicle (limit 1e6 m)
@@ -1654,40 +1668,11 @@ fn road_flags_an_excursion_that_returns_within_a_chunk(
             .all(|g| g.total_steps() > 2 * ROAD_SUM_CHUNK),
         "the runs span several chunks"
     );
-    let reference = ReferenceBackend::new(None)
-        .run_road(&plan, &NoProgress)
-        .unwrap();
-    let got = backend.run_road(&plan, &NoProgress).unwrap();
-    let mut diverged = 0;
-    for (i, (r, g)) in reference.outcomes.iter().zip(&got.outcomes).enumerate() {
-        let thrown = heights[plan.members[i].road] > 1e6;
-        match (r.status, g.status) {
-            (MemberStatus::Diverged { period: a }, MemberStatus::Diverged { period: b }) => {
-                assert!(thrown, "{}: member {i} diverged on a low bump", got.backend);
-                // The wheel passes the limit on the bump, in the first chunk.
-                assert!(a < ROAD_SUM_CHUNK, "member {i} at step {a}");
-                let allowed = if precision == Precision::F64 { 0 } else { 2 };
-                assert!(
-                    a.abs_diff(b) <= allowed,
-                    "{}: member {i} at step {b}, the reference {a}",
-                    got.backend
-                );
-                assert!(metric_values(&g.metrics).iter().all(|v| v.is_nan()));
-                diverged += 1;
-            }
-            (MemberStatus::Ok, MemberStatus::Ok) => {
-                assert!(!thrown, "member {i}");
-                assert!(metric_values(&g.metrics).iter().all(|v| v.is_finite()));
-            }
-            (a, b) => panic!("{}: member {i} {b:?}, the reference {a:?}", got.backend),
-        }
-    }
-    assert_eq!(diverged, 2, "the high bump at both speeds");
-    let (relative, samples) = match precision {
-        Precision::F64 => (1e-11, 2.0),
-        Precision::F32 => (2e-4, 40.0),
-    };
-    compare_road(&plan, &reference, &got, relative, samples);
+    let thrown = |road: usize| heights[road] > 1e6;
+    let steps = road_divergence_like_the_reference(backend, &plan, precision, &thrown, |_| 2);
+    assert_eq!(steps.len(), 2, "the high bump at both speeds");
+    // The wheel passes the limit on the bump, in the first chunk.
+    assert!(steps.iter().all(|&a| a < ROAD_SUM_CHUNK), "{steps:?}");
 }
 
 /// A subset of a road plan's members, in reverse order, gives each member's outcome bit

@@ -184,6 +184,23 @@ struct StepConstants<'a, V> {
     h6: V,
 }
 
+/// What a block's steps change: the lanes, the chunk's partial sums, each lane's
+/// divergence step, and a scratch pair of vectors' lanes.
+struct BlockRun<V: Vector> {
+    lanes: Vec<RoadLanes<V>>,
+    sums: Vec<Sums<V>>,
+    diverged_at: Vec<Option<u64>>,
+    pair: Vec<V::Scalar>,
+}
+
+/// |q6| + |q7|: the filter's last section, which a non-finite state anywhere in the
+/// filter reaches within the step (its sections are a cascade, each fed by the one before
+/// within the stage), so its two states stand for all eight.
+#[inline(always)]
+fn filter_size<V: Vector>(q: &[V; 8]) -> V {
+    q[6].abs() + q[7].abs()
+}
+
 /// The steps `steps` of every vector of lanes. `CHECKED` steps test every lane for
 /// divergence and stop it at its last good state (noting the step in `diverged_at`);
 /// unchecked ones (every lane running) only carry the largest |x1|, |x2| and filter size
@@ -193,12 +210,15 @@ struct StepConstants<'a, V> {
 fn chunk_steps<V: Vector, const CHECKED: bool, const CLAMP: bool>(
     b: &RoadBlock<'_, V::Scalar>,
     c: &StepConstants<'_, V>,
-    lanes: &mut [RoadLanes<V>],
-    sums: &mut [Sums<V>],
+    run: &mut BlockRun<V>,
     steps: std::ops::Range<u64>,
-    diverged_at: &mut [Option<u64>],
-    pair: &mut [V::Scalar],
 ) {
+    let BlockRun {
+        lanes,
+        sums,
+        diverged_at,
+        pair,
+    } = run;
     let (k, f, neg_one) = (c.k, c.filter, c.neg_one);
     let (h, hh, h6) = (c.h, c.hh, c.h6);
     let width = V::WIDTH;
@@ -246,10 +266,7 @@ fn chunk_steps<V: Vector, const CHECKED: bool, const CLAMP: bool>(
                 x.travel_peak = x.travel_peak.max(d.abs());
                 x.lost = x.lost + V::select(free.gt(k.wheel_load), k.one, k.zero);
             }
-            // The filter's sections are a cascade, each fed by the one before within the
-            // stage, so a non-finite state anywhere reaches the last section's in the
-            // same step: its two states stand for all eight.
-            let filter_size = nq[6].abs() + nq[7].abs();
+            let filter_size = filter_size(&nq);
             if !CHECKED {
                 *s = RoadLanes {
                     y: ny,
@@ -331,7 +348,7 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
     let neg_one = splat(-one);
     let (h, hh, h6) = (splat(b.h), splat(b.hh), splat(b.h6));
     // At rest on the road's height at the start, the filter empty.
-    let mut lanes: Vec<RoadLanes<V>> = (0..vectors)
+    let lanes: Vec<RoadLanes<V>> = (0..vectors)
         .map(|v| {
             let g0 = locate::<V>(b, 0);
             let i = g0.0 + v * width;
@@ -354,12 +371,15 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
         travel_peak: k.zero,
         lost: k.zero,
     };
-    let mut sums = vec![blank; vectors];
+    let mut run = BlockRun {
+        lanes,
+        sums: vec![blank; vectors],
+        diverged_at: vec![None; b.lanes],
+        pair: vec![zero; 2 * width],
+    };
     let mut totals = vec![[0.0f64; 6]; b.lanes];
     let mut lost = vec![0u64; b.lanes];
-    let mut diverged_at: Vec<Option<u64>> = vec![None; b.lanes];
     let mut scratch = vec![zero; b.lanes];
-    let mut pair = vec![zero; 2 * width];
     let total = b.transient_steps + b.record_steps;
     let consts = StepConstants {
         k: &k,
@@ -369,7 +389,7 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
         hh,
         h6,
     };
-    let mut saved = lanes.clone();
+    let mut saved = run.lanes.clone();
     let mut chunk_start = 0u64;
     while chunk_start < total {
         if crate::error::interrupted() {
@@ -377,7 +397,7 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
         }
         let chunk_end = (chunk_start + ROAD_SUM_CHUNK).min(total);
         let steps = chunk_start..chunk_end;
-        if lanes.iter().all(|s| V::all(s.alive.gt(k.zero))) {
+        if run.lanes.iter().all(|s| V::all(s.alive.gt(k.zero))) {
             // Every lane runs: as in the harmonic kernel (src/backend/cpu/kernel.rs), the
             // chunk's steps go unchecked, carrying only the largest |x1|, |x2| and filter
             // size, and a chunk at whose end some lane is out of bounds (the maxima beyond
@@ -385,61 +405,29 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
             // stays non-finite) runs again from its start with the per-step test. Its
             // sums start blank either way. Smooth contact's clamp is skipped too: a free
             // tyre force of +infinity turns the lane non-finite.
-            saved.copy_from_slice(&lanes);
-            for s in lanes.iter_mut() {
+            saved.copy_from_slice(&run.lanes);
+            for s in run.lanes.iter_mut() {
                 s.worst = (k.zero, k.zero);
             }
             if k.unilateral {
-                chunk_steps::<V, false, true>(
-                    b,
-                    &consts,
-                    &mut lanes,
-                    &mut sums,
-                    steps.clone(),
-                    &mut diverged_at,
-                    &mut pair,
-                );
+                chunk_steps::<V, false, true>(b, &consts, &mut run, steps.clone());
             } else {
-                chunk_steps::<V, false, false>(
-                    b,
-                    &consts,
-                    &mut lanes,
-                    &mut sums,
-                    steps.clone(),
-                    &mut diverged_at,
-                    &mut pair,
-                );
+                chunk_steps::<V, false, false>(b, &consts, &mut run, steps.clone());
             }
-            let healthy = lanes.iter().all(|s| {
+            let healthy = run.lanes.iter().all(|s| {
                 let x_ok = s.y[0].abs().le_and(k.limit, s.y[2].abs().le(k.limit));
                 let v_ok = s.y[1].abs().le_and(k.max, s.y[3].abs().le(k.max));
-                let q_ok = (s.q[6].abs() + s.q[7].abs()).le(k.max);
+                let q_ok = filter_size(&s.q).le(k.max);
                 let worst_ok = s.worst.0.le_and(k.limit, s.worst.1.le(k.max));
                 V::all(x_ok & v_ok & q_ok & worst_ok)
             });
             if !healthy {
-                lanes.copy_from_slice(&saved);
-                sums.iter_mut().for_each(|x| *x = blank);
-                chunk_steps::<V, true, true>(
-                    b,
-                    &consts,
-                    &mut lanes,
-                    &mut sums,
-                    steps,
-                    &mut diverged_at,
-                    &mut pair,
-                );
+                run.lanes.copy_from_slice(&saved);
+                run.sums.iter_mut().for_each(|x| *x = blank);
+                chunk_steps::<V, true, true>(b, &consts, &mut run, steps);
             }
         } else {
-            chunk_steps::<V, true, true>(
-                b,
-                &consts,
-                &mut lanes,
-                &mut sums,
-                steps,
-                &mut diverged_at,
-                &mut pair,
-            );
+            chunk_steps::<V, true, true>(b, &consts, &mut run, steps);
         }
         // The chunk's partial sums into the f64 totals (peaks: the larger).
         let parts: [fn(&Sums<V>) -> V; 6] = [
@@ -451,7 +439,7 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
             |x| x.travel_peak,
         ];
         for (c, part) in parts.iter().enumerate() {
-            for (v, x) in sums.iter().enumerate() {
+            for (v, x) in run.sums.iter().enumerate() {
                 part(x).store(&mut scratch[v * width..(v + 1) * width]);
             }
             for (t, p) in totals.iter_mut().zip(&scratch) {
@@ -463,18 +451,18 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
                 };
             }
         }
-        for (v, x) in sums.iter().enumerate() {
+        for (v, x) in run.sums.iter().enumerate() {
             x.lost.store(&mut scratch[v * width..(v + 1) * width]);
         }
         for (t, p) in lost.iter_mut().zip(&scratch) {
             *t += p.to_f64() as u64;
         }
-        sums.iter_mut().for_each(|x| *x = blank);
+        run.sums.iter_mut().for_each(|x| *x = blank);
         chunk_start = chunk_end;
     }
     for (k, o) in out.iter_mut().enumerate().take(b.members) {
         let lane = b.first_member_lane + k;
-        *o = match diverged_at[lane] {
+        *o = match run.diverged_at[lane] {
             Some(step) => RoadOutcome {
                 status: MemberStatus::Diverged { period: step },
                 metrics: RideMetrics::nan(),
