@@ -10,7 +10,10 @@ use common::result_bits as bits;
 
 use qcar::backend::calibrate::{CALIBRATION_MEMBERS, calibration_rate, fastest};
 use qcar::backend::{Backend, CpuBackend, NoProgress, Progress, ReferenceBackend};
-use qcar::ensemble::{Capabilities, Ensemble, EnsembleResult, Plan, Precision, RunConfig};
+use qcar::ensemble::{
+    Capabilities, Ensemble, EnsembleResult, Plan, Precision, RunConfig, Spare, Tangents,
+};
+use qcar::integrate::MemberStatus;
 use qcar::model::{Excitation, VehicleParams};
 
 #[test]
@@ -76,6 +79,90 @@ fn threads_do_not_change_results() {
         .unwrap();
     for i in 0..ens.len() {
         assert!(bits(&a, i) == bits(&b, i), "reference member {i}");
+    }
+}
+
+/// Results written into a kept result's storage ([`Spare`]) are those of a fresh run, bit
+/// for bit, whatever the kept run was (more members, more slots, tangents, diverged
+/// members with stale points behind their kept ones), and the storage is really reused.
+#[test]
+fn a_spare_changes_no_result_and_is_reused() {
+    let soft = VehicleParams {
+        e_s: -1000.0,
+        ..VehicleParams::default()
+    };
+    let ens = |members: usize, phase: f64| {
+        let mut e = Ensemble::new(soft);
+        for i in 0..members {
+            e.push(
+                Excitation {
+                    phi0: 0.05 + 1.45 * (i / 20) as f64 / 14.0,
+                    f: 0.3 + 1.7 * ((i as f64 + phase) % 20.0) / 19.0,
+                },
+                [0.0; 4],
+            );
+        }
+        e
+    };
+    let big = RunConfig {
+        transient_periods: 4,
+        record_periods: 6,
+        strobe_keep: 8,
+        tangents: Tangents {
+            monodromy: true,
+            monodromy_periods: 2,
+            lyapunov: true,
+        },
+        ..RunConfig::default()
+    };
+    let cpu = CpuBackend::new(Some(2));
+    for precision in [Precision::F64, Precision::F32] {
+        for (members, config) in [
+            (200, RunConfig::default()),
+            (
+                250,
+                RunConfig {
+                    strobe_keep: 3,
+                    transient_periods: 7,
+                    ..big
+                },
+            ),
+        ] {
+            let config = RunConfig {
+                precision,
+                ..config
+            };
+            let mut spare = Spare::default();
+            let kept = cpu.run(&ens(300, 0.0), &RunConfig { precision, ..big }, &NoProgress);
+            let kept = kept.unwrap();
+            let storage = kept.members.as_ptr();
+            assert!(kept.members.iter().any(|m| m.status != MemberStatus::Ok));
+            spare.keep(kept);
+            let e = ens(members, 0.5);
+            let reused = cpu
+                .run_reusing(&e, &config, &NoProgress, &mut spare)
+                .unwrap();
+            let fresh = cpu.run(&e, &config, &NoProgress).unwrap();
+            assert_eq!(
+                reused.members.as_ptr(),
+                storage,
+                "the kept storage is reused"
+            );
+            assert_eq!(reused.len(), fresh.len());
+            for i in 0..fresh.len() {
+                assert!(bits(&reused, i) == bits(&fresh, i), "member {i}");
+                assert_eq!(reused.members[i].status, fresh.members[i].status);
+                assert_eq!(reused.members[i].strobe_len, fresh.members[i].strobe_len);
+                assert_eq!(
+                    reused.monodromy(i).map(|m| m.map(|r| r.map(f64::to_bits))),
+                    fresh.monodromy(i).map(|m| m.map(|r| r.map(f64::to_bits)))
+                );
+                assert_eq!(
+                    reused.lyapunov(i).map(f64::to_bits),
+                    fresh.lyapunov(i).map(f64::to_bits)
+                );
+            }
+        }
     }
 }
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use super::{Backend, NoProgress};
 use crate::ensemble::road::{ROAD_COLUMN_MULTIPLE, RoadGroup, RoadPlan};
-use crate::ensemble::{Ensemble, Precision, RunConfig, StepRule};
+use crate::ensemble::{Ensemble, Precision, RunConfig, Spare, StepRule};
 use crate::error::Result;
 use crate::integrate::road::RoadGrid;
 use crate::model::road::{DEFAULT_SPACING, N_MAX, N_MIN, Realisation, RoadColumns, RoadTable};
@@ -35,6 +35,8 @@ pub fn workload(members: usize, amplitude: f64) -> Ensemble {
 
 /// Median wall time (s) of `repeat` runs of `backend` on the workload of `members`
 /// members, after one untimed warm-up run that compiles kernels and touches memory.
+/// Each run's result storage is kept for the next ([`Spare`]), as a study that runs
+/// chunk after chunk keeps it.
 pub fn measure(
     backend: &dyn Backend,
     members: usize,
@@ -45,11 +47,12 @@ pub fn measure(
     let warm = workload(members.min(1024), 0.05);
     backend.run(&warm, config, &NoProgress)?;
     let mut times = Vec::with_capacity(repeat);
+    let mut spare = Spare::default();
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
-        let r = backend.run(&ens, config, &NoProgress)?;
+        let r = backend.run_reusing(&ens, config, &NoProgress, &mut spare)?;
         times.push(t.elapsed().as_secs_f64());
-        std::hint::black_box(r);
+        spare.keep(std::hint::black_box(r));
     }
     times.sort_by(f64::total_cmp);
     Ok(times[times.len() / 2])

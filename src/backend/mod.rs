@@ -19,7 +19,7 @@ pub use reference::ReferenceBackend;
 use std::sync::{Arc, OnceLock};
 
 use crate::ensemble::road::{RoadPlan, RoadRun};
-use crate::ensemble::{Capabilities, Ensemble, EnsembleResult, Plan, Precision, RunConfig};
+use crate::ensemble::{Capabilities, Ensemble, EnsembleResult, Plan, Precision, RunConfig, Spare};
 use crate::error::{QcarError, Result};
 
 /// A rayon pool of a fixed number of worker threads, built on first use and kept for every
@@ -110,6 +110,29 @@ pub trait Backend: Sync {
         progress: &dyn Progress,
     ) -> Result<EnsembleResult> {
         self.run_plan(&Plan::new(ensemble, config)?, progress)
+    }
+
+    /// [`Backend::run_plan`], writing the result into `spare`'s storage where the engine
+    /// can (see [`Spare`]); the same result either way. The default ignores it.
+    fn run_plan_reusing(
+        &self,
+        plan: &Plan<'_>,
+        progress: &dyn Progress,
+        spare: &mut Spare,
+    ) -> Result<EnsembleResult> {
+        let _ = spare;
+        self.run_plan(plan, progress)
+    }
+
+    /// [`Backend::run`] into `spare`'s storage where the engine can (see [`Spare`]).
+    fn run_reusing(
+        &self,
+        ensemble: &Ensemble,
+        config: &RunConfig,
+        progress: &dyn Progress,
+        spare: &mut Spare,
+    ) -> Result<EnsembleResult> {
+        self.run_plan_reusing(&Plan::new(ensemble, config)?, progress, spare)
     }
 }
 

@@ -73,6 +73,71 @@ pub struct EnsembleResult {
     lyapunov: Vec<f64>,
 }
 
+/// The storage of an earlier result, for the next run to fill instead of fresh memory.
+///
+/// A study that runs chunk after chunk (or a benchmark that runs again) hands each
+/// result back with [`Spare::keep`] once it has read it, and passes the spare to the
+/// backend's `run_reusing`: the next run's outcomes, stroboscopic points and tangents
+/// then land in pages already mapped. Fresh pages cost the kernel a fault and a clear
+/// each (about 15 ms per 38 MB, 131072 members, on one core of the development machine).
+/// The allocator keeps freed buffers below 32 MB for reuse by itself, so this matters
+/// for large runs: 524288 members, 2 periods, ran 10-20 % faster with it. Engines that
+/// cannot use it ignore it; the results are the same either way.
+#[derive(Debug, Default)]
+pub struct Spare {
+    members: Vec<MemberOutcome>,
+    strobe: Vec<State>,
+    monodromy: Vec<Matrix>,
+    lyapunov: Vec<f64>,
+}
+
+/// The buffers a run writes, taken from a [`Spare`] (empty, with the spare's capacity).
+pub(crate) struct SpareBuffers {
+    pub(crate) members: Vec<MemberOutcome>,
+    pub(crate) strobe: Vec<State>,
+    pub(crate) monodromy: Vec<Matrix>,
+    pub(crate) lyapunov: Vec<f64>,
+}
+
+impl Spare {
+    /// Keeps `result`'s storage for the next run (each buffer replaces the spare's own
+    /// only when it is at least as large, so a small run in between loses nothing).
+    pub fn keep(&mut self, result: EnsembleResult) {
+        fn larger<T>(kept: &mut Vec<T>, offered: Vec<T>) {
+            if offered.capacity() >= kept.capacity() {
+                *kept = offered;
+            }
+        }
+        larger(&mut self.members, result.members);
+        larger(&mut self.strobe, result.strobe);
+        larger(&mut self.monodromy, result.monodromy);
+        larger(&mut self.lyapunov, result.lyapunov);
+    }
+
+    /// The kept buffers (emptied; their capacity stays), leaving the spare empty.
+    pub(crate) fn take(&mut self) -> SpareBuffers {
+        fn emptied<T>(v: &mut Vec<T>) -> Vec<T> {
+            let mut v = std::mem::take(v);
+            v.clear();
+            v
+        }
+        SpareBuffers {
+            members: emptied(&mut self.members),
+            strobe: emptied(&mut self.strobe),
+            monodromy: emptied(&mut self.monodromy),
+            lyapunov: emptied(&mut self.lyapunov),
+        }
+    }
+}
+
+/// `buffer` (empty) filled with `len` copies of `value`, on the caller's rayon pool: in
+/// its own capacity where that suffices, so a kept buffer takes no fresh pages.
+pub(crate) fn filled<T: Copy + Send + Sync>(mut buffer: Vec<T>, len: usize, value: T) -> Vec<T> {
+    buffer.clear();
+    buffer.par_extend(rayon::iter::repeat_n(value, len));
+    buffer
+}
+
 /// Per-member tangent results of a run, in member order: each empty when the run did not
 /// carry it.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -24,7 +24,7 @@ use super::jumps::{Candidate, batched_on, newton_jump, newton_jumps};
 use crate::analysis::attractors::{Features, Kind};
 use crate::analysis::{PeriodOptions, detect_period};
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Plan, Precision, RunConfig, StepRule};
+use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Plan, Precision, RunConfig, Spare, StepRule};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
 use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams, state_distance};
@@ -324,6 +324,8 @@ pub fn converge(
     // Jumps through the engine where it runs f64 tangents, else one member at a time.
     let batched = opts.newton && batched_on(backend);
     let mut first = true;
+    // Each chunk's result storage serves the next chunk (no fresh pages per chunk).
+    let mut spare = Spare::default();
     while !active.is_empty() {
         crate::error::check_interrupt()?;
         let lead = if first { opts.transient_periods } else { 0 };
@@ -336,7 +338,7 @@ pub fn converge(
             tangents: Default::default(),
         };
         let sub = ensemble.restarted(active.iter().map(|&i| (i, state[i])));
-        let r = backend.run(&sub, &config, &NoProgress)?;
+        let r = backend.run_reusing(&sub, &config, &NoProgress, &mut spare)?;
         let mut still = Vec::new();
         let mut candidates: Vec<Candidate> = Vec::new();
         let mut settled = 0u64;
@@ -417,6 +419,7 @@ pub fn converge(
                 still.push(i);
             }
         }
+        spare.keep(r);
         let jumps: Vec<Option<(State, Previous)>> = if batched && !candidates.is_empty() {
             newton_jumps(backend, ensemble, opts, &candidates, &state)?
         } else {

@@ -24,7 +24,7 @@ use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
 use crate::analysis::attractors::Kind;
 use crate::analysis::floquet::multipliers;
 use crate::backend::{Backend, NoProgress};
-use crate::ensemble::{Ensemble, Member, RunConfig, Tangents, axis};
+use crate::ensemble::{Ensemble, Member, RunConfig, Spare, Tangents, axis};
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, Rk4Member};
 use crate::model::{
@@ -688,6 +688,7 @@ fn stability(
     }
     todo.sort_by_key(|t| t.0);
     let converge = &spec.mapper.converge;
+    let mut spare = Spare::default();
     for chunk in todo.chunk_by(|a, b| a.0 == b.0) {
         let period = chunk[0].0 as u64;
         let run_ens = Ensemble {
@@ -706,7 +707,7 @@ fn stability(
                 lyapunov: true,
             },
         };
-        let result = backend.run(&run_ens, &config, &NoProgress)?;
+        let result = backend.run_reusing(&run_ens, &config, &NoProgress, &mut spare)?;
         for (i, &(_, g, a, _)) in chunk.iter().enumerate() {
             let cell_f = cells[g].f;
             let att = &mut cells[g].attractors[a];
@@ -722,6 +723,7 @@ fn stability(
                 att.lyapunov_1_s = result.lyapunov(i).filter(|l| l.is_finite());
             }
         }
+        spare.keep(result);
     }
     Ok(())
 }

@@ -26,8 +26,9 @@ use self::simd::{Portable, Vector};
 use super::{Backend, Pool, Progress};
 use crate::ensemble::road::{RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants};
 use crate::ensemble::{
-    Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, TangentResults,
+    Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, Spare, TangentResults,
 };
+use crate::ensemble::{SpareBuffers, filled};
 use crate::error::{QcarError, Result};
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus};
 use crate::model::{N_OBSERVABLES, State};
@@ -252,13 +253,36 @@ fn block_portable<V: Vector>(
     kernel::run_block::<V>(b, t, c, out, strobe, tangents)
 }
 
-/// `v` (one entry per member in block order, or empty when not carried) in ensemble
-/// order: entry `position[i]` for member `i`.
-fn reordered<T: Copy>(v: &[T], position: &[usize]) -> Vec<T> {
-    if v.is_empty() {
-        Vec::new()
-    } else {
-        position.iter().map(|&k| v[k]).collect()
+/// Puts `data` (one chunk of `chunk` entries per member, in block order; or empty when
+/// not carried) into ensemble order in place: chunk `i` becomes the one that was at
+/// `position[i]` (`position` a permutation). It follows the permutation's cycles, so the
+/// result stays in the buffer the blocks wrote (a kept [`Spare`]'s: no fresh pages).
+fn permute_chunks<T: Copy>(data: &mut [T], chunk: usize, position: &[usize]) {
+    if data.is_empty() || chunk == 0 {
+        return;
+    }
+    debug_assert_eq!(data.len(), chunk * position.len());
+    let mut done = vec![false; position.len()];
+    let mut held: Vec<T> = Vec::with_capacity(chunk);
+    for start in 0..position.len() {
+        if done[start] {
+            continue;
+        }
+        // Each chunk of the cycle is read before it is overwritten, except the first,
+        // which is held.
+        held.clear();
+        held.extend_from_slice(&data[start * chunk..(start + 1) * chunk]);
+        let mut i = start;
+        loop {
+            done[i] = true;
+            let k = position[i];
+            if k == start {
+                data[i * chunk..(i + 1) * chunk].copy_from_slice(&held);
+                break;
+            }
+            data.copy_within(k * chunk..(k + 1) * chunk, i * chunk);
+            i = k;
+        }
     }
 }
 
@@ -357,6 +381,7 @@ impl CpuBackend {
         precision: Precision,
         progress: &dyn Progress,
         kernel: Kernel<V::Scalar>,
+        spare: &mut Spare,
     ) -> Result<EnsembleResult> {
         let ensemble = plan.ensemble();
         let steps = plan.all_steps();
@@ -395,6 +420,7 @@ impl CpuBackend {
             .collect();
         let vehicles: Vec<Vehicle<V::Scalar>> =
             plan.vehicles().iter().map(kernel_vehicle).collect();
+        let buffers = spare.take();
         let work = || -> EnsembleResult {
             // Outcomes and points in block order, written in place by the blocks.
             let blank = MemberOutcome {
@@ -407,12 +433,18 @@ impl CpuBackend {
                 strobe_len: 0,
                 contact_lost_samples: 0,
             };
-            let mut outcomes = Vec::with_capacity(order.len());
-            outcomes.par_extend(rayon::iter::repeat_n(blank, order.len()));
-            let mut strobe = vec![[0.0; 4]; order.len() * slots];
+            // In the spare's buffers where they are large enough (no fresh pages).
+            let SpareBuffers {
+                members,
+                strobe,
+                monodromy,
+                lyapunov,
+            } = buffers;
             let per_member = |on: bool| if on { order.len() } else { 0 };
-            let mut monodromy = vec![[[0.0; 4]; 4]; per_member(tangents.monodromy)];
-            let mut log_growth = vec![0.0; per_member(tangents.lyapunov)];
+            let mut outcomes = filled(members, order.len(), blank);
+            let mut strobe = filled(strobe, order.len() * slots, [0.0; 4]);
+            let mut monodromy = filled(monodromy, per_member(tangents.monodromy), [[0.0; 4]; 4]);
+            let mut log_growth = filled(lyapunov, per_member(tangents.lyapunov), 0.0);
             let mut jobs = Vec::with_capacity(chunks.len());
             let (mut rest_out, mut rest_strobe) = (&mut outcomes[..], &mut strobe[..]);
             let (mut rest_mono, mut rest_log) = (&mut monodromy[..], &mut log_growth[..]);
@@ -448,26 +480,20 @@ impl CpuBackend {
                     progress.add(total * n as u64 * members.len() as u64);
                 });
             // The Lyapunov exponent: the log-growth over the window's time, 1/s.
-            let mut lyapunov: Vec<f64> = log_growth
-                .iter()
-                .zip(&order)
-                .map(|(g, &i)| g / plan.window_seconds(i))
-                .collect();
+            for (g, &i) in log_growth.iter_mut().zip(&order) {
+                *g /= plan.window_seconds(i);
+            }
+            let mut lyapunov = log_growth;
             if !identity {
                 // Back to ensemble order.
                 let mut position = vec![0; order.len()];
                 for (k, &i) in order.iter().enumerate() {
                     position[i] = k;
                 }
-                outcomes = position.par_iter().map(|&k| outcomes[k]).collect();
-                let mut sorted = vec![[0.0; 4]; order.len() * slots];
-                sorted
-                    .par_chunks_mut(slots)
-                    .zip(&position)
-                    .for_each(|(dst, &k)| dst.copy_from_slice(&strobe[k * slots..(k + 1) * slots]));
-                strobe = sorted;
-                monodromy = reordered(&monodromy, &position);
-                lyapunov = reordered(&lyapunov, &position);
+                permute_chunks(&mut outcomes, 1, &position);
+                permute_chunks(&mut strobe, slots, &position);
+                permute_chunks(&mut monodromy, 1, &position);
+                permute_chunks(&mut lyapunov, 1, &position);
             }
             EnsembleResult::from_finished(plan, self.describe(), precision, outcomes, strobe)
                 .with_tangents(TangentResults {
@@ -649,48 +675,69 @@ impl CpuBackend {
     }
 
     /// Picks the vectors and kernel for the instruction set and precision.
-    fn dispatch(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
+    fn dispatch(
+        &self,
+        plan: &Plan<'_>,
+        progress: &dyn Progress,
+        spare: &mut Spare,
+    ) -> Result<EnsembleResult> {
         let simd = self.checked_simd()?;
         let precision = plan.precision_on(&self.capabilities())?;
-        let (e, c, p) = (plan, precision, progress);
+        let (e, c, p, r) = (plan, precision, progress, spare);
         match (simd, precision) {
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx512, Precision::F64) => {
                 type V = simd::Avx512F64;
                 // SAFETY: AVX-512F, AVX2 and FMA were detected (is_supported above).
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
-                    block_avx512::<V>(b, t, c, o, s, g)
-                })
+                self.run_vectors::<V>(
+                    e,
+                    c,
+                    p,
+                    |b, t, c, o, s, g| unsafe { block_avx512::<V>(b, t, c, o, s, g) },
+                    r,
+                )
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx512, Precision::F32) => {
                 type V = simd::Avx512F32;
                 // SAFETY: as above.
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
-                    block_avx512::<V>(b, t, c, o, s, g)
-                })
+                self.run_vectors::<V>(
+                    e,
+                    c,
+                    p,
+                    |b, t, c, o, s, g| unsafe { block_avx512::<V>(b, t, c, o, s, g) },
+                    r,
+                )
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx2, Precision::F64) => {
                 type V = simd::Avx2F64;
                 // SAFETY: AVX2 and FMA were detected.
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
-                    block_avx2::<V>(b, t, c, o, s, g)
-                })
+                self.run_vectors::<V>(
+                    e,
+                    c,
+                    p,
+                    |b, t, c, o, s, g| unsafe { block_avx2::<V>(b, t, c, o, s, g) },
+                    r,
+                )
             }
             #[cfg(target_arch = "x86_64")]
             (Simd::Avx2, Precision::F32) => {
                 type V = simd::Avx2F32;
                 // SAFETY: as above.
-                self.run_vectors::<V>(e, c, p, |b, t, c, o, s, g| unsafe {
-                    block_avx2::<V>(b, t, c, o, s, g)
-                })
+                self.run_vectors::<V>(
+                    e,
+                    c,
+                    p,
+                    |b, t, c, o, s, g| unsafe { block_avx2::<V>(b, t, c, o, s, g) },
+                    r,
+                )
             }
             (_, Precision::F64) => {
-                self.run_vectors::<Portable<f64, 4>>(e, c, p, block_portable::<Portable<f64, 4>>)
+                self.run_vectors::<Portable<f64, 4>>(e, c, p, block_portable::<Portable<f64, 4>>, r)
             }
             (_, Precision::F32) => {
-                self.run_vectors::<Portable<f32, 8>>(e, c, p, block_portable::<Portable<f32, 8>>)
+                self.run_vectors::<Portable<f32, 8>>(e, c, p, block_portable::<Portable<f32, 8>>, r)
             }
         }
     }
@@ -714,10 +761,62 @@ impl Backend for CpuBackend {
     }
 
     fn run_plan(&self, plan: &Plan<'_>, progress: &dyn Progress) -> Result<EnsembleResult> {
-        self.dispatch(plan, progress)
+        self.dispatch(plan, progress, &mut Spare::default())
+    }
+
+    fn run_plan_reusing(
+        &self,
+        plan: &Plan<'_>,
+        progress: &dyn Progress,
+        spare: &mut Spare,
+    ) -> Result<EnsembleResult> {
+        self.dispatch(plan, progress, spare)
     }
 
     fn run_road(&self, plan: &RoadPlan, progress: &dyn Progress) -> Result<RoadRun> {
         self.dispatch_road(plan, progress)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::permute_chunks;
+
+    /// The in-place permutation gives what gathering into a new buffer gives: for the
+    /// identity, a swap, one long cycle, and a scramble of many cycles, in chunks of 1
+    /// and 3.
+    #[test]
+    fn permute_chunks_gathers_in_place() {
+        let n = 97;
+        let scramble: Vec<usize> = (0..n).map(|i| (i * 37 + 11) % n).collect();
+        let mut shuffled: Vec<usize> = (0..n).collect();
+        shuffled.swap(3, 90);
+        shuffled[10..60].reverse();
+        let cases = [
+            (0..n).collect::<Vec<_>>(),
+            {
+                let mut p: Vec<usize> = (0..n).collect();
+                p.swap(5, 40);
+                p
+            },
+            (0..n).map(|i| (i + 1) % n).collect(),
+            scramble,
+            shuffled,
+        ];
+        for position in &cases {
+            for chunk in [1, 3] {
+                let data: Vec<u32> = (0..(n * chunk) as u32).map(|v| v * 7 + 1).collect();
+                let gathered: Vec<u32> = position
+                    .iter()
+                    .flat_map(|&k| data[k * chunk..(k + 1) * chunk].iter().copied())
+                    .collect();
+                let mut permuted = data.clone();
+                permute_chunks(&mut permuted, chunk, position);
+                assert_eq!(permuted, gathered, "chunk {chunk}");
+            }
+        }
+        let mut empty: Vec<u32> = Vec::new();
+        permute_chunks(&mut empty, 4, &[]);
+        assert!(empty.is_empty());
     }
 }
