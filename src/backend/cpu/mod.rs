@@ -466,7 +466,11 @@ impl CpuBackend {
                 ));
                 (rest_out, rest_strobe, rest_mono, rest_log) = (r, q, b, d);
             }
+            // One block per task: rayon otherwise runs runs of neighbouring blocks as one
+            // task, and at the end of a run one thread finished its share while the other
+            // still ran such a run alone (8-13 ms of a 77 ms run on 2 threads).
             jobs.into_par_iter()
+                .with_max_len(1)
                 .for_each(|(range, out, points, tangent_out)| {
                     // A signal: the blocks not started yet are skipped (the run fails below).
                     if crate::error::interrupted() {
@@ -552,7 +556,9 @@ impl CpuBackend {
                 jobs.push(block);
                 rest = tail;
             }
+            // One block per task (see `run_vectors`).
             jobs.into_par_iter()
+                .with_max_len(1)
                 .map(|indices| {
                     let m0 = plan.members[indices[0]];
                     let group = &plan.groups[m0.group];
