@@ -138,10 +138,12 @@ fn a_spare_changes_no_result_and_is_reused() {
             let storage = kept.members.as_ptr();
             assert!(kept.members.iter().any(|m| m.status != MemberStatus::Ok));
             spare.keep(kept);
+            assert!(spare.bytes() >= 300 * std::mem::size_of::<qcar::ensemble::MemberOutcome>());
             let e = ens(members, 0.5);
             let reused = cpu
                 .run_reusing(&e, &config, &NoProgress, &mut spare)
                 .unwrap();
+            assert_eq!(spare.bytes(), 0, "the run took the spare's storage");
             let fresh = cpu.run(&e, &config, &NoProgress).unwrap();
             assert_eq!(
                 reused.members.as_ptr(),
@@ -163,6 +165,39 @@ fn a_spare_changes_no_result_and_is_reused() {
                 );
             }
         }
+    }
+}
+
+/// An engine that cannot reuse a spare releases it, so a caller that keeps every result
+/// holds one set of buffers, not two; its results are those of a plain run.
+#[test]
+fn an_engine_without_reuse_releases_the_spare() {
+    let mut e = Ensemble::new(VehicleParams::default());
+    for i in 0..40 {
+        e.push(
+            Excitation {
+                phi0: 0.05,
+                f: 0.5 + 0.4 * i as f64,
+            },
+            [0.0; 4],
+        );
+    }
+    let config = RunConfig::default();
+    let mut spare = Spare::default();
+    spare.keep(
+        CpuBackend::new(Some(1))
+            .run(&e, &config, &NoProgress)
+            .unwrap(),
+    );
+    assert!(spare.bytes() > 0);
+    let reference = ReferenceBackend::new(Some(1));
+    let reused = reference
+        .run_reusing(&e, &config, &NoProgress, &mut spare)
+        .unwrap();
+    assert_eq!(spare.bytes(), 0);
+    let plain = reference.run(&e, &config, &NoProgress).unwrap();
+    for i in 0..e.len() {
+        assert!(bits(&reused, i) == bits(&plain, i), "member {i}");
     }
 }
 

@@ -113,14 +113,15 @@ pub trait Backend: Sync {
     }
 
     /// [`Backend::run_plan`], writing the result into `spare`'s storage where the engine
-    /// can (see [`Spare`]); the same result either way. The default ignores it.
+    /// can (see [`Spare`]); the same result either way. The default releases the spare's
+    /// storage first: a caller that keeps each result would otherwise hold two.
     fn run_plan_reusing(
         &self,
         plan: &Plan<'_>,
         progress: &dyn Progress,
         spare: &mut Spare,
     ) -> Result<EnsembleResult> {
-        let _ = spare;
+        drop(spare.take());
         self.run_plan(plan, progress)
     }
 

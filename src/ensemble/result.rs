@@ -82,7 +82,8 @@ pub struct EnsembleResult {
 /// each (about 15 ms per 38 MB, 131072 members, on one core of the development machine).
 /// The allocator keeps freed buffers below 32 MB for reuse by itself, so this matters
 /// for large runs: 524288 members, 2 periods, ran 10-20 % faster with it. Engines that
-/// cannot use it ignore it; the results are the same either way.
+/// cannot use it release it (so it holds no memory beside their own results); the results
+/// are the same either way.
 #[derive(Debug, Default)]
 pub struct Spare {
     members: Vec<MemberOutcome>,
@@ -114,6 +115,14 @@ impl Spare {
         larger(&mut self.lyapunov, result.lyapunov);
     }
 
+    /// The storage the spare holds, bytes (its buffers' capacity).
+    pub fn bytes(&self) -> usize {
+        fn of<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        of(&self.members) + of(&self.strobe) + of(&self.monodromy) + of(&self.lyapunov)
+    }
+
     /// The kept buffers (emptied; their capacity stays), leaving the spare empty.
     pub(crate) fn take(&mut self) -> SpareBuffers {
         fn emptied<T>(v: &mut Vec<T>) -> Vec<T> {
@@ -130,12 +139,22 @@ impl Spare {
     }
 }
 
-/// `buffer` (empty) filled with `len` copies of `value`, on the caller's rayon pool: in
-/// its own capacity where that suffices, so a kept buffer takes no fresh pages.
+/// `buffer` filled with `len` copies of `value`, on the caller's rayon pool: in its own
+/// capacity where that suffices, so a kept buffer takes no fresh pages.
 pub(crate) fn filled<T: Copy + Send + Sync>(mut buffer: Vec<T>, len: usize, value: T) -> Vec<T> {
     buffer.clear();
     buffer.par_extend(rayon::iter::repeat_n(value, len));
     buffer
+}
+
+/// `buffer` holding `len` zeros (`T::default()` of a type of floats): in its own capacity
+/// where that suffices (filled on the caller's rayon pool); otherwise a fresh buffer, which
+/// `vec!` takes zeroed from the allocator, so its pages are touched only where written.
+pub(crate) fn zeroed<T: Copy + Default + Send + Sync>(buffer: Vec<T>, len: usize) -> Vec<T> {
+    if buffer.capacity() < len {
+        return vec![T::default(); len];
+    }
+    filled(buffer, len, T::default())
 }
 
 /// Per-member tangent results of a run, in member order: each empty when the run did not

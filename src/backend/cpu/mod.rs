@@ -28,7 +28,7 @@ use crate::ensemble::road::{RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants}
 use crate::ensemble::{
     Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, Spare, TangentResults,
 };
-use crate::ensemble::{SpareBuffers, filled};
+use crate::ensemble::{SpareBuffers, filled, zeroed};
 use crate::error::{QcarError, Result};
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus};
 use crate::model::{N_OBSERVABLES, State};
@@ -442,9 +442,9 @@ impl CpuBackend {
             } = buffers;
             let per_member = |on: bool| if on { order.len() } else { 0 };
             let mut outcomes = filled(members, order.len(), blank);
-            let mut strobe = filled(strobe, order.len() * slots, [0.0; 4]);
-            let mut monodromy = filled(monodromy, per_member(tangents.monodromy), [[0.0; 4]; 4]);
-            let mut log_growth = filled(lyapunov, per_member(tangents.lyapunov), 0.0);
+            let mut strobe = zeroed(strobe, order.len() * slots);
+            let mut monodromy = zeroed(monodromy, per_member(tangents.monodromy));
+            let mut log_growth = zeroed(lyapunov, per_member(tangents.lyapunov));
             let mut jobs = Vec::with_capacity(chunks.len());
             let (mut rest_out, mut rest_strobe) = (&mut outcomes[..], &mut strobe[..]);
             let (mut rest_mono, mut rest_log) = (&mut monodromy[..], &mut log_growth[..]);
