@@ -172,16 +172,7 @@ fn a_spare_changes_no_result_and_is_reused() {
 /// holds one set of buffers, not two; its results are those of a plain run.
 #[test]
 fn an_engine_without_reuse_releases_the_spare() {
-    let mut e = Ensemble::new(VehicleParams::default());
-    for i in 0..40 {
-        e.push(
-            Excitation {
-                phi0: 0.05,
-                f: 0.5 + 0.4 * i as f64,
-            },
-            [0.0; 4],
-        );
-    }
+    let e = qcar::backend::calibrate::workload(40, 0.05);
     let config = RunConfig::default();
     let mut spare = Spare::default();
     spare.keep(

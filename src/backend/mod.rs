@@ -121,7 +121,7 @@ pub trait Backend: Sync {
         progress: &dyn Progress,
         spare: &mut Spare,
     ) -> Result<EnsembleResult> {
-        drop(spare.take());
+        *spare = Spare::default();
         self.run_plan(plan, progress)
     }
 

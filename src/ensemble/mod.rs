@@ -15,7 +15,7 @@ pub mod road;
 pub use axis::{MAX_AXIS_POINTS, axis, check_axis_count, frequency_grid};
 pub use plan::{Capabilities, Plan, VehicleConstants};
 pub use result::{EnsembleResult, MemberOutcome, Spare, TangentResults};
-pub(crate) use result::{SpareBuffers, filled, zeroed};
+pub(crate) use result::{filled, zeroed};
 pub(crate) use result::{finish_member, ring_shift};
 
 use crate::error::{QcarError, Result};

@@ -86,14 +86,6 @@ pub struct EnsembleResult {
 /// are the same either way.
 #[derive(Debug, Default)]
 pub struct Spare {
-    members: Vec<MemberOutcome>,
-    strobe: Vec<State>,
-    monodromy: Vec<Matrix>,
-    lyapunov: Vec<f64>,
-}
-
-/// The buffers a run writes, taken from a [`Spare`] (empty, with the spare's capacity).
-pub(crate) struct SpareBuffers {
     pub(crate) members: Vec<MemberOutcome>,
     pub(crate) strobe: Vec<State>,
     pub(crate) monodromy: Vec<Matrix>,
@@ -121,21 +113,6 @@ impl Spare {
             v.capacity() * std::mem::size_of::<T>()
         }
         of(&self.members) + of(&self.strobe) + of(&self.monodromy) + of(&self.lyapunov)
-    }
-
-    /// The kept buffers (emptied; their capacity stays), leaving the spare empty.
-    pub(crate) fn take(&mut self) -> SpareBuffers {
-        fn emptied<T>(v: &mut Vec<T>) -> Vec<T> {
-            let mut v = std::mem::take(v);
-            v.clear();
-            v
-        }
-        SpareBuffers {
-            members: emptied(&mut self.members),
-            strobe: emptied(&mut self.strobe),
-            monodromy: emptied(&mut self.monodromy),
-            lyapunov: emptied(&mut self.lyapunov),
-        }
     }
 }
 

@@ -556,11 +556,7 @@ fn step<
             };
             let obs = [x1, x2, d, ft * k.m_wheel, a11];
             record(k, x, obs, running, sample);
-            let lost = free1.gt(k.wheel_load);
-            let lost = match running {
-                Some(running) => lost & running,
-                None => lost,
-            };
+            let lost = running_in::<V>(free1.gt(k.wheel_load), running);
             x.lost = x.lost + V::select(lost, k.one, k.zero);
         }
         let Some(keep) = keep else {

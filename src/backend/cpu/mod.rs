@@ -28,7 +28,7 @@ use crate::ensemble::road::{RoadOutcome, RoadPlan, RoadRun, wk_kernel_constants}
 use crate::ensemble::{
     Capabilities, EnsembleResult, MemberOutcome, Plan, Precision, Spare, TangentResults,
 };
-use crate::ensemble::{SpareBuffers, filled, zeroed};
+use crate::ensemble::{filled, zeroed};
 use crate::error::{QcarError, Result};
 use crate::integrate::{MAX_STEPS_PER_PERIOD, MemberStatus};
 use crate::model::{N_OBSERVABLES, State};
@@ -420,7 +420,8 @@ impl CpuBackend {
             .collect();
         let vehicles: Vec<Vehicle<V::Scalar>> =
             plan.vehicles().iter().map(kernel_vehicle).collect();
-        let buffers = spare.take();
+        // Filled by `filled` and `zeroed`, which clear them first.
+        let buffers = std::mem::take(spare);
         let work = || -> EnsembleResult {
             // Outcomes and points in block order, written in place by the blocks.
             let blank = MemberOutcome {
@@ -434,7 +435,7 @@ impl CpuBackend {
                 contact_lost_samples: 0,
             };
             // In the spare's buffers where they are large enough (no fresh pages).
-            let SpareBuffers {
+            let Spare {
                 members,
                 strobe,
                 monodromy,
