@@ -238,9 +238,16 @@ impl QcarError {
         value: impl std::fmt::Display,
         allowed: impl Into<String>,
     ) -> Self {
+        // A float given as it is (`{}` prints 1e-300 with three hundred digits) is shown
+        // in the short form of `number`.
+        let value = value.to_string();
+        let value = match value.parse::<f64>() {
+            Ok(x) if value.len() > 24 => number(x),
+            _ => value,
+        };
         QcarError::InvalidParameter {
             field: field.into(),
-            value: value.to_string(),
+            value,
             allowed: allowed.into(),
         }
     }

@@ -308,6 +308,8 @@ fn simulate_rejects_bad_input_before_writing() {
         &["--f", "1e-6"],
         "invalid --f = 0.000001: must be a frequency",
     );
+    // Not three hundred zeros.
+    assert_rejected(&["--f", "1e-300"], "invalid --f = 1e-300: must be");
 }
 
 #[test]

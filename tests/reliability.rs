@@ -25,6 +25,84 @@ fn ensemble(out: &str, dir: &Path) -> std::process::Output {
     )
 }
 
+/// A regular file that qcar did not write is never replaced: a user's notes named as the
+/// output, the configuration the run reads, a file where a CSV's sidecar goes. Each is
+/// refused with exit 2 before work, naming the flag, and left as it was; qcar's own
+/// results (a CSV with its sidecar, under any name) are replaced by the next run.
+#[test]
+fn a_file_qcar_did_not_write_is_never_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("notes.txt"), "my notes\n").unwrap();
+    std::fs::write(d.join("v.toml"), "[vehicle]\nm_body = 350.0\n").unwrap();
+    std::fs::write(d.join("data.meta.json"), "{\"mine\": 1}\n").unwrap();
+    let before = |name: &str| std::fs::read_to_string(d.join(name)).unwrap();
+    let (notes, config, data) = (
+        before("notes.txt"),
+        before("v.toml"),
+        before("data.meta.json"),
+    );
+    for (args, origin) in [
+        (
+            &[
+                "ensemble",
+                "--n",
+                "3",
+                "--periods",
+                "4",
+                "--record",
+                "2",
+                "--out",
+                "notes.txt",
+            ][..],
+            "--out notes.txt",
+        ),
+        (
+            &[
+                "simulate",
+                "--periods",
+                "2",
+                "--config",
+                "v.toml",
+                "--out",
+                "v.toml",
+            ][..],
+            "--out v.toml",
+        ),
+        (
+            &[
+                "ensemble",
+                "--n",
+                "3",
+                "--periods",
+                "4",
+                "--record",
+                "2",
+                "--out",
+                "data.csv",
+            ][..],
+            "data.meta.json",
+        ),
+    ] {
+        let o = qcar(args, d);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(
+            e.contains(origin) && e.contains("not a result qcar wrote"),
+            "{e}"
+        );
+    }
+    assert_eq!(before("notes.txt"), notes);
+    assert_eq!(before("v.toml"), config);
+    assert_eq!(before("data.meta.json"), data);
+    assert!(!d.join("data.csv").exists() && !d.join("notes.meta.json").exists());
+    // qcar's own result, under a name that is not .csv, is replaced by the next run.
+    for _ in 0..2 {
+        let o = ensemble("r.txt", d);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+}
+
 /// An existing symbolic link, FIFO or directory at `--out` is refused with exit 2 before
 /// work, named in the message, and left as it was (renaming over it would replace it:
 /// as root, `--out /dev/null` would destroy the device node).
@@ -288,7 +366,23 @@ fn counts_are_checked_before_work() {
             &["map", "--nf", "10000000", "--ny", "10000000"][..],
             "--ics",
         ),
-        (&["map", "--nf", "100000", "--ny", "10000"][..], "--shard"),
+        // Without --shard, the count the user gave that is too large (not --shard).
+        (&["map", "--nf", "100000", "--ny", "10000"][..], "--nf"),
+        (
+            &["map", "--nf", "100000", "--ny", "10000", "--shard", "0/2"][..],
+            "--shard",
+        ),
+        (
+            &["map", "--nf", "3", "--ny", "2", "--ics", "100000000000"][..],
+            "--ics",
+        ),
+        (
+            &["sweep", "--n", "4", "--checkpoint-every", "0"][..],
+            "--checkpoint-every",
+        ),
+        // These two used to run out of memory (a 7.5 GB allocation abort, an OOM kill).
+        (&["bench", "--members", "100000000000"][..], "--members"),
+        (&["sweep", "--n", "4", "--ics", "100000000000"][..], "--ics"),
         (
             &["ensemble", "--n", "2", "--threads", "100000"][..],
             "--threads",
@@ -300,6 +394,12 @@ fn counts_are_checked_before_work() {
     ] {
         refused_at_once(args, &format!("invalid {flag} = "), d);
     }
+    // Before the engine is opened (which says so on stderr).
+    let o = qcar(
+        &["map", "--nf", "3", "--ny", "2", "--checkpoint-every", "0"],
+        d,
+    );
+    assert!(!stderr(&o).contains("backend:"), "{}", stderr(&o));
     assert!(files(d).is_empty(), "{:?}", files(d));
 }
 
@@ -359,17 +459,43 @@ fn tiny_parameters_are_refused_not_hung_on() {
 /// status 143 or 130, and removes what it had staged: a long `simulate` streams its
 /// trajectory into a temporary file (it used to leave a 400 MB `.qcar-*.tmp`), in RK4
 /// and in DOP853, a `map` is interrupted between its chunks (before its first checkpoint:
-/// nothing to keep).
+/// nothing to keep), an ensemble of one block of members between two of its periods (it
+/// used to run to the end of the block: hours). A signal sent twice at once, as
+/// `timeout` sends it (to the process, then to its group), is one request: the run still
+/// stops cleanly (it used to end at once, leaving its temporary file).
 #[cfg(unix)]
 #[test]
 fn a_signal_stops_the_run_and_leaves_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    for (args, signal, status) in [
+    for (args, signal, status, twice) in [
         (
             &["simulate", "--periods", "10000000", "--out", "t.csv"][..],
             "TERM",
             143,
+            false,
+        ),
+        (
+            &["simulate", "--periods", "10000000", "--out", "t.csv"][..],
+            "INT",
+            130,
+            true,
+        ),
+        (
+            &[
+                "ensemble",
+                "--n",
+                "8",
+                "--periods",
+                "2000000000",
+                "--backend",
+                "cpu",
+                "--out",
+                "e.csv",
+            ][..],
+            "INT",
+            130,
+            true,
         ),
         (
             &[
@@ -383,6 +509,7 @@ fn a_signal_stops_the_run_and_leaves_nothing() {
             ][..],
             "TERM",
             143,
+            false,
         ),
         (
             &[
@@ -398,6 +525,7 @@ fn a_signal_stops_the_run_and_leaves_nothing() {
             ][..],
             "INT",
             130,
+            false,
         ),
     ] {
         let child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
@@ -416,12 +544,14 @@ fn a_signal_stops_the_run_and_leaves_nothing() {
                 files(d)
             );
         }
-        let sent = std::process::Command::new("kill")
-            .arg(format!("-{signal}"))
-            .arg(child.id().to_string())
-            .status()
-            .unwrap();
-        assert!(sent.success());
+        for _ in 0..if twice { 2 } else { 1 } {
+            let sent = std::process::Command::new("kill")
+                .arg(format!("-{signal}"))
+                .arg(child.id().to_string())
+                .status()
+                .unwrap();
+            assert!(sent.success());
+        }
         let started = std::time::Instant::now();
         let o = child.wait_with_output().unwrap();
         assert_eq!(o.status.code(), Some(status), "{args:?}: {}", stderr(&o));
@@ -480,6 +610,12 @@ fn a_failure_part_way_publishes_nothing() {
     let d = dir.path();
     std::fs::create_dir(d.join("m")).unwrap();
     std::fs::write(d.join("m/map_cells.csv"), "an earlier result\n").unwrap();
+    // An earlier run's, as its sidecar says (a file without one is never replaced).
+    std::fs::write(
+        d.join("m/map_cells.meta.json"),
+        "{\"qcar_version\": \"qcar 0.1.0\"}\n",
+    )
+    .unwrap();
     // The CSVs (about 10 kB) fit in 60 blocks of 512 bytes, the figures (35-47 kB) do not.
     // SIGXFSZ is ignored so that the write fails instead of killing.
     let o = std::process::Command::new("sh")
@@ -508,7 +644,10 @@ fn a_failure_part_way_publishes_nothing() {
         "names the output, not its staging: {e}"
     );
     // The finished chunks are kept (a checkpoint folder, not a result), with the way on.
-    assert_eq!(files(&d.join("m")), ["map.partial", "map_cells.csv"]);
+    assert_eq!(
+        files(&d.join("m")),
+        ["map.partial", "map_cells.csv", "map_cells.meta.json"]
+    );
     assert_eq!(
         std::fs::read_to_string(d.join("m/map_cells.csv")).unwrap(),
         "an earlier result\n"

@@ -188,6 +188,11 @@ fn bad_road_input_is_refused_before_work() {
         (vec!["road", "--distance", "-5"], "invalid --distance = -5"),
         (vec!["road", "--distance", "1e12"], "invalid --distance"),
         (vec!["road", "--profile", "bad.csv"], "row 3"),
+        // Named by its flag, the reason in words.
+        (
+            vec!["road", "--profile", "missing.csv"],
+            "configuration error in --profile missing.csv: no such file",
+        ),
         (vec!["road", "--profile", "short.csv"], "m the run needs"),
         (vec!["road", "--profile", "missing.csv"], "missing.csv"),
     ] {
@@ -199,4 +204,38 @@ fn bad_road_input_is_refused_before_work() {
         left.retain(|f| !f.ends_with(".csv") || f.starts_with("road"));
         assert!(left.is_empty(), "{args:?} left {left:?}");
     }
+}
+
+/// Members that run away are said to have, per speed, with the count (the summary's
+/// a_w was a bare NaN, exit 0 and no word of divergence).
+#[test]
+fn diverged_road_members_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(
+        &[
+            "road",
+            "--backend",
+            "cpu",
+            "--no-plot",
+            "--speed",
+            "10",
+            "--distance",
+            "20",
+            "--transient",
+            "0",
+            "--realizations",
+            "1",
+            "--gd0",
+            "1e10",
+            "--out",
+            "d",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = stdout(&o);
+    assert!(
+        said.contains("v = 10 m/s: 1 of 1 members diverged"),
+        "{said}"
+    );
 }

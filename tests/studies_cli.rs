@@ -769,6 +769,7 @@ fn continue_writes_the_branch_and_its_folds() {
         let fold: f64 = j[6].parse().unwrap();
         let want = if &j[1] == "up" { 1.717169 } else { 0.661921 };
         assert!((fold / want - 1.0).abs() <= 1e-4, "{j:?}");
+        assert_eq!(&j[7], "periodic", "{j:?}");
     }
     let out = ok(
         &[
@@ -873,4 +874,39 @@ fn folds_writes_the_curves_and_cusps_and_map_draws_them() {
         &["folds", "--phi0-max", "0.01"],
         "invalid --phi0-max = 0.01",
     );
+}
+
+/// A sweep that runs away after leaving its branch says so: the jump's `attractor_after`
+/// is `diverged` (its amplitude NaN), in the file and in the printed line, not a bare NaN.
+#[test]
+fn a_jump_into_divergence_is_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(
+        &[
+            "sweep",
+            "--n",
+            "8",
+            "--phi0",
+            "0.5",
+            "--f-min",
+            "0.3",
+            "--f-max",
+            "3",
+            "--param",
+            "e_s=-1000",
+            "--backend",
+            "cpu",
+            "--no-plot",
+            "--out",
+            "s",
+        ],
+        dir.path(),
+    );
+    let jumps = rows(&dir.path().join("s_jumps.csv"));
+    assert!(!jumps.is_empty(), "{out}");
+    for j in &jumps {
+        assert_eq!(&j[7], "diverged", "{j:?}");
+        assert_eq!(&j[5], "NaN", "{j:?}");
+    }
+    assert!(out.contains("-> diverged)"), "{out}");
 }

@@ -141,6 +141,7 @@ fn spec_of(args: &BasinArgs) -> Result<BasinSpec> {
     };
     spec.validate()?;
     args.engine.validate()?;
+    args.checkpoints.validate()?;
     Ok(spec)
 }
 

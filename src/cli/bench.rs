@@ -9,7 +9,7 @@ use super::flags::with_flags;
 use crate::backend::calibrate::measure;
 use crate::backend::cpu::Simd;
 use crate::backend::{Backend, CpuBackend, GpuBackend, GpuOptions, ReferenceBackend};
-use crate::ensemble::{Precision, RunConfig, StepRule, Tangents};
+use crate::ensemble::{MAX_AXIS_POINTS, Precision, RunConfig, StepRule, Tangents};
 use crate::error::{QcarError, Result};
 use crate::integrate::checked_steps_per_period;
 use crate::model::params::validate_count;
@@ -192,6 +192,19 @@ impl BenchRow {
 
 const FLAGS: [(&str, &str); 1] = [("workgroup_size", "--workgroup-size")];
 
+/// The run of `kernel` the bench times: `periods` periods of `n` steps, the last one
+/// recorded.
+fn run_config(kernel: BenchKernel, n: u32, periods: u64, precision: Precision) -> RunConfig {
+    RunConfig {
+        steps: StepRule::Fixed(n),
+        transient_periods: periods - 1,
+        record_periods: 1,
+        strobe_keep: 4,
+        precision,
+        tangents: kernel.tangents(),
+    }
+}
+
 /// Runs `qcar bench`.
 pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     let outputs: Vec<_> = args.csv.iter().map(|p| ("--csv", p.clone())).collect();
@@ -212,8 +225,33 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
         ));
     }
     validate_count("--repeat", args.repeat as u64, 1)?;
-    if let Some(&m) = args.members.iter().find(|&&m| m == 0) {
-        return Err(QcarError::invalid("--members", m, ">= 1"));
+    super::engine::check_threads(args.threads)?;
+    if let Some(&m) = args
+        .members
+        .iter()
+        .find(|&&m| m == 0 || m > MAX_AXIS_POINTS)
+    {
+        return Err(QcarError::invalid(
+            "--members",
+            m,
+            format!("1..={MAX_AXIS_POINTS} (2^28)"),
+        ));
+    }
+    // The largest run's members and results, and the kept results of the one before.
+    if let Some(&most) = args.members.iter().max() {
+        let per_member = args
+            .kernels
+            .iter()
+            .map(|k| run_config(*k, n, args.periods, Precision::F64).host_bytes_per_member())
+            .max()
+            .unwrap_or(0);
+        out.check_memory(
+            per_member.saturating_mul(most as u64),
+            format!(
+                "--members {most}: {most} members x {}",
+                crate::error::bytes(per_member)
+            ),
+        )?;
     }
     super::check_outputs(outputs)?;
     let levels = match args.simd {
@@ -245,14 +283,7 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
                         precision: Precision|
      -> Result<()> {
         for &kernel in &args.kernels {
-            let config = RunConfig {
-                steps: StepRule::Fixed(n),
-                transient_periods: args.periods - 1,
-                record_periods: 1,
-                strobe_keep: 4,
-                precision,
-                tangents: kernel.tangents(),
-            };
+            let config = run_config(kernel, n, args.periods, precision);
             for &m in &args.members {
                 let seconds = if kernel == BenchKernel::Road {
                     let steps = n as u64 * args.periods;

@@ -141,7 +141,7 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || spec_of(args))?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "continue"))?;
     let over = match &args.over {
-        Some(path) => read_sweep_points(path)?,
+        Some(path) => read_sweep_points(path).map_err(super::input_flag("--over"))?,
         None => Vec::new(),
     };
     super::not_stdout("--out", &args.out)?;

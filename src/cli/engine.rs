@@ -93,6 +93,23 @@ fn reason_text(reason: &Reason, choice: BackendArg) -> String {
 /// than a few per core only add start-up time (5000 threads took 30 s).
 const MAX_THREADS_PER_CORE: usize = 4;
 
+/// Checks `--threads`: at least 1, at most [`MAX_THREADS_PER_CORE`] per core.
+pub fn check_threads(threads: Option<usize>) -> Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let most = MAX_THREADS_PER_CORE * cores;
+    match threads {
+        Some(0) => Err(QcarError::invalid("--threads", 0, ">= 1")),
+        Some(t) if t > most => Err(QcarError::invalid(
+            "--threads",
+            t,
+            format!(
+                "<= {most} ({MAX_THREADS_PER_CORE} per core on this machine's {cores}; more only cost start-up time)"
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 impl EngineArgs {
     /// The precision asked for.
     pub fn precision(&self) -> Precision {
@@ -101,22 +118,7 @@ impl EngineArgs {
 
     /// Checks the engine options without opening anything.
     pub fn validate(&self) -> Result<()> {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let most = MAX_THREADS_PER_CORE * cores;
-        match self.threads {
-            Some(0) => return Err(QcarError::invalid("--threads", 0, ">= 1")),
-            Some(t) if t > most => {
-                return Err(QcarError::invalid(
-                    "--threads",
-                    t,
-                    format!(
-                        "<= {most} ({MAX_THREADS_PER_CORE} per core on this machine's {cores}; more only cost start-up time)"
-                    ),
-                ));
-            }
-            _ => {}
-        }
-        Ok(())
+        check_threads(self.threads)
     }
 
     /// Opens the chosen engine and says on stderr which one it is and why.

@@ -158,6 +158,7 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     };
     spec.validate()?;
     args.engine.validate()?;
+    args.checkpoints.validate()?;
     Ok(spec)
 }
 
@@ -168,11 +169,19 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     let cells = spec.shard_cells(shard.index, shard.count);
     let most = crate::ensemble::MAX_AXIS_POINTS;
     if cells.len().saturating_mul(spec.ics) > most {
+        // The flag the user can change: the shard count if given, else the count that
+        // pushed the run over.
+        let (flag, value) = match args.shard {
+            Some(s) => ("--shard", format!("{}/{}", s.index, s.count)),
+            None if cells.len() <= most => ("--ics", spec.ics.to_string()),
+            None => ("--nf", spec.f.n.to_string()),
+        };
         return Err(QcarError::invalid(
-            "--shard",
-            format!("{}/{}", shard.index, shard.count),
+            flag,
+            value,
             format!(
-                "a run of at most {most} members: {} cells x {} initial states here (use more shards)",
+                "a run of at most {most} members: {} cells x {} initial states here (fewer, \
+                 or split the map into shards with --shard I/N)",
                 cells.len(),
                 spec.ics
             ),
@@ -202,7 +211,7 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
         super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
     }
     if let Some(path) = &args.folds {
-        files.fold_curves = read_fold_curves(path)?;
+        files.fold_curves = read_fold_curves(path).map_err(super::input_flag("--folds"))?;
     }
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

@@ -482,29 +482,44 @@ pub fn exit_code(e: &QcarError) -> u8 {
 }
 
 /// Makes SIGINT and SIGTERM ask the run to stop at the next chunk boundary (the error
-/// then unwinds, and every staged file is removed); a second one ends it at once.
+/// then unwinds, and every staged file is removed). A second signal at least
+/// [`SAME_REQUEST`] after the first ends the process at once, removing the staged files
+/// first; one sooner is the same request delivered twice (`timeout` signals the process
+/// and then its group, a batch scheduler may do the same), and is ignored.
 fn watch_signals() {
     #[cfg(unix)]
     {
         use signal_hook::consts::{SIGINT, SIGTERM};
-        use std::sync::atomic::AtomicBool;
-        let seen = std::sync::Arc::new(AtomicBool::new(false));
-        for signal in [SIGINT, SIGTERM] {
-            // The first signal arms the shutdown the second one triggers.
-            let _ = signal_hook::flag::register_conditional_shutdown(
-                signal,
-                128 + signal,
-                std::sync::Arc::clone(&seen),
-            );
-            let _ = signal_hook::flag::register(signal, std::sync::Arc::clone(&seen));
-            let _ = signal_hook::flag::register_usize(
-                signal,
-                std::sync::Arc::clone(&crate::error::INTERRUPT),
-                signal as usize,
-            );
-        }
+        // A thread of its own reads the signals, so that the forced exit may take locks
+        // and remove files (a signal handler may not).
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+            return;
+        };
+        let watcher = move || {
+            let mut first: Option<std::time::Instant> = None;
+            for signal in signals.forever() {
+                match first {
+                    None => {
+                        first = Some(std::time::Instant::now());
+                        crate::error::INTERRUPT
+                            .store(signal as usize, std::sync::atomic::Ordering::SeqCst);
+                    }
+                    Some(at) if at.elapsed() >= SAME_REQUEST => {
+                        crate::output::target::abandon();
+                        std::process::exit(128 + signal);
+                    }
+                    Some(_) => {}
+                }
+            }
+        };
+        let _ = std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(watcher);
     }
 }
+
+/// A second signal sooner than this after the first is a repeat of the same request.
+const SAME_REQUEST: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// The message a user reads for `e`: the error, and what to do about it where that is
 /// clear.
@@ -583,6 +598,21 @@ pub(crate) fn step_rule(steps_per_period: Option<u64>) -> Result<crate::ensemble
         )?),
         None => StepRule::default(),
     })
+}
+
+/// An input file's error named by its flag as the user gave it (`--folds c.csv`), as
+/// `--config` errors are.
+pub(crate) fn input_flag(flag: &str) -> impl Fn(QcarError) -> QcarError + '_ {
+    move |e| match e {
+        QcarError::Config {
+            source_name,
+            message,
+        } => QcarError::Config {
+            source_name: format!("{flag} {source_name}"),
+            message,
+        },
+        other => other,
+    }
 }
 
 /// Checks a command's outputs before any work starts (see [`crate::output::target`]):

@@ -29,6 +29,20 @@ pub struct ResumeArgs {
     pub checkpoint_every: Option<usize>,
 }
 
+impl ResumeArgs {
+    /// Checks `--checkpoint-every` before any work.
+    pub fn validate(&self) -> Result<()> {
+        match self.checkpoint_every {
+            Some(0) => Err(QcarError::invalid(
+                "--checkpoint-every",
+                0,
+                ">= 1 (items per checkpoint)",
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// The command line as typed, with `--resume` added: what to run to go on.
 fn resume_command() -> String {
     let mut words: Vec<String> = std::env::args_os()
@@ -87,17 +101,8 @@ pub fn run_resumable<T: Serialize + DeserializeOwned, S: Serialize>(
     reused: impl FnMut(&[T]),
     run: impl FnMut(Range<usize>) -> Result<Vec<T>>,
 ) -> Result<Vec<T>> {
-    let per_chunk = match args.checkpoint_every {
-        Some(0) => {
-            return Err(QcarError::invalid(
-                "--checkpoint-every",
-                0,
-                ">= 1 (items per checkpoint)",
-            ));
-        }
-        Some(n) => n,
-        None => default_per_chunk,
-    };
+    args.validate()?;
+    let per_chunk = args.checkpoint_every.unwrap_or(default_per_chunk);
     let (partial, kept) = Partial::open(
         dir,
         study,

@@ -142,7 +142,7 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
                 RoadSource::Bump { height, length }
             }
             (None, Some(path), _) => {
-                let (xs, zs) = read_profile(path)?;
+                let (xs, zs) = read_profile(path).map_err(super::input_flag("--profile"))?;
                 RoadSource::Profile { xs, zs }
             }
             (None, None, gd0) => RoadSource::Iso {
@@ -247,6 +247,17 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
             1e3 * s.mean[6],
             100.0 * s.mean[7]
         ));
+        if s.diverged > 0 {
+            out.say(format!(
+                "v = {} m/s: {} of {} members diverged (|x1| or |x2| beyond {} m or not finite; \
+                 their rows say diverged, the means are of the {} others)",
+                s.speed,
+                s.diverged,
+                s.diverged + s.finished,
+                crate::error::number(spec.vehicle.runaway_limit()),
+                s.finished
+            ));
+        }
     }
     super::report_contact_over(
         out,

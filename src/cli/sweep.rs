@@ -85,7 +85,8 @@ pub struct SweepArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 7] = [
+const FLAGS: [(&str, &str); 8] = [
+    ("ics", "--ics"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
     ("f", "--f-min"),
@@ -118,8 +119,19 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         };
         spec.validate()?;
         args.engine.validate()?;
+        args.checkpoints.validate()?;
         Ok(spec)
     })?;
+    // One amplitude's ensemble at a time at the least.
+    let per_amplitude = members_per_amplitude(&spec) as u64;
+    let per_member = spec.mapper.converge.host_bytes_per_member();
+    out.check_memory(
+        per_amplitude.saturating_mul(per_member),
+        format!(
+            "{per_amplitude} members per amplitude x {}",
+            crate::error::bytes(per_member)
+        ),
+    )?;
     super::not_stdout("--out", &args.out)?;
     let prefix = prefix_of(&args.out);
     let csv_path = prefixed(&prefix, "sweep", ".csv");
@@ -141,7 +153,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let bar = StudyBar::new(out, members as u64);
     let start = std::time::Instant::now();
     // Checkpointed by amplitude (each amplitude's sweeps are independent of the others').
-    let per_amplitude = members_per_amplitude(&spec);
+    let per_amplitude = per_amplitude as usize;
     let parts = super::resume::run_resumable(
         out,
         &args.checkpoints,
@@ -190,13 +202,16 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     }
     for (j, fold) in result.jumps.iter().zip(&folds) {
         out.say(format!(
-            "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {:.4e} m); {}",
+            "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {}); {}",
             j.phi0,
             j.direction.label(),
             j.f_from,
             j.f_to,
             j.amp_x1_before,
-            j.amp_x1_after,
+            match j.attractor_after {
+                Some(crate::analysis::attractors::Kind::Diverged) => "diverged".to_string(),
+                _ => format!("{:.4e} m", j.amp_x1_after),
+            },
             fold.map_or("no fold found to end that branch".into(), |f| format!(
                 "the branch ends exactly at the fold f = {f:.6} Hz"
             ))

@@ -105,8 +105,11 @@ pub fn read_sweep_points(path: &Path) -> Result<Vec<(f64, f64, f64, f64)>> {
         source_name: path.display().to_string(),
         message,
     };
-    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(super::csv_reason(&e)))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| bad(super::csv_reason(&e)))?
+        .clone();
     let column = |name: &str| {
         headers
             .iter()

@@ -71,6 +71,9 @@ fn contact_panel(r: &PaperResult) -> Panel {
     }
 }
 
+/// The first line of the paper study's report.
+pub const REPORT_TITLE: &str = "# The paper's claims, recomputed";
+
 /// Header of `claims.csv`.
 pub const CLAIMS_HEADER: [&str; 4] = ["claim", "verdict", "measured", "paper"];
 
@@ -213,7 +216,7 @@ pub fn report_text(r: &PaperResult, files: &[String]) -> String {
         .collect();
     let _ = writeln!(
         t,
-        "# The paper's claims, recomputed\n\nVehicle: {} (SI units){}. Forcing: phi0 = {} m, strobed at f = {} Hz. \
+        "{REPORT_TITLE}\n\nVehicle: {} (SI units){}. Forcing: phi0 = {} m, strobed at f = {} Hz. \
 Classical RK4 on an integer number of steps per forcing period (`N = max(400, ceil(60 f_fast/f))`), \
 steady states by convergence of the amplitudes between chunks of periods, in {}. Engine: {}.\n",
         params.join(", "),

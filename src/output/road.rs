@@ -201,8 +201,11 @@ pub fn read_profile(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
     let mut reader = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_path(path)
-        .map_err(|e| bad(e.to_string()))?;
-    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+        .map_err(|e| bad(super::csv_reason(&e)))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| bad(super::csv_reason(&e)))?
+        .clone();
     let column = |name: &str| {
         headers
             .iter()

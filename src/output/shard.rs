@@ -80,7 +80,7 @@ struct Envelope<B> {
     body: B,
 }
 
-const FORMAT: &str = "qcar-shard";
+pub(crate) const FORMAT: &str = "qcar-shard";
 // 2: the studies' specifications hold an attractor mapper. 3: an envelope with the
 // body's digest, and the specification's digest.
 const VERSION: u32 = 3;

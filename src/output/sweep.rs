@@ -28,8 +28,9 @@ pub fn sweep_header() -> Vec<String> {
     h
 }
 
-/// Header of the jumps CSV.
-pub const JUMP_HEADER: [&str; 7] = [
+/// Header of the jumps CSV. `attractor_after` is what the sweep settled on after the jump
+/// (`periodic`, `nonperiodic`, `unconverged`, or `diverged`, whose amplitude is NaN).
+pub const JUMP_HEADER: [&str; 8] = [
     "phi0_m",
     "direction",
     "f_from_hz",
@@ -37,6 +38,7 @@ pub const JUMP_HEADER: [&str; 7] = [
     "amp_x1_before_m",
     "amp_x1_after_m",
     "exact_fold_hz",
+    "attractor_after",
 ];
 
 /// Writes the sweep CSV (one row per sweep point and per multistart attractor), not yet
@@ -88,6 +90,8 @@ pub fn jumps_csv(
                 .copied()
                 .flatten()
                 .map_or(String::new(), fmt_f64),
+            j.attractor_after
+                .map_or(String::new(), |k| k.label().to_string()),
         ])?;
     }
     Ok(csv)

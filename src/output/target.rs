@@ -125,7 +125,15 @@ pub fn check_targets(targets: &[Target]) -> Result<()> {
                 ));
             }
         }
-        existing_regular(&t.origin, &t.path)?;
+        if existing_regular(&t.origin, &t.path)?.is_some() && !is_qcar_result(&t.path) {
+            return Err(refused(
+                &t.origin,
+                &t.path,
+                "it exists and is not a result qcar wrote (a CSV with its qcar sidecar \
+                 NAME.meta.json, a sidecar, a figure, a shard file, the paper's report), and \
+                 qcar replaces only its own results: move it away or choose another name",
+            ));
+        }
         // One file under two names (`a.csv` and `./a.csv`) is one target.
         let key = std::fs::canonicalize(dir)
             .unwrap_or_else(|_| dir.to_path_buf())
@@ -154,6 +162,59 @@ pub fn check_targets(targets: &[Target]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Whether the existing file at `path` is one of qcar's results, which a later run may
+/// replace: a provenance sidecar, a file with one beside it (every CSV, whatever its
+/// name), a figure (PNG or SVG at a `.png` / `.svg` path), a shard file or the paper
+/// study's report. Anything else (a user's notes, a configuration just read) is kept.
+pub fn is_qcar_result(path: &Path) -> bool {
+    let sidecar = crate::output::Provenance::sidecar(path);
+    if is_qcar_sidecar(path) || (sidecar != path && is_qcar_sidecar(&sidecar)) {
+        return true;
+    }
+    let head = head_of(path, 512);
+    let extension = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let text = String::from_utf8_lossy(&head);
+    match extension.as_str() {
+        "png" => head.starts_with(b"\x89PNG\r\n\x1a\n"),
+        "svg" => text.contains("<svg"),
+        "json" => text.starts_with(&format!("{{\"format\":\"{}\"", super::shard::FORMAT)),
+        "md" => text.starts_with(super::paper::REPORT_TITLE),
+        _ => false,
+    }
+}
+
+/// Whether `path` is a provenance sidecar qcar wrote: JSON whose `qcar_version` is
+/// `qcar ...` (see [`crate::output::Provenance`]).
+fn is_qcar_sidecar(path: &Path) -> bool {
+    let Ok(meta) = std::fs::metadata(path) else {
+        return false;
+    };
+    // A sidecar is a few hundred bytes to a few kB (the command line).
+    if !meta.is_file() || meta.len() > 1 << 20 {
+        return false;
+    }
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return false;
+    };
+    serde_json::from_str::<serde_json::Value>(&text).is_ok_and(|v| {
+        v.get("qcar_version")
+            .and_then(|q| q.as_str())
+            .is_some_and(|q| q.starts_with("qcar "))
+    })
+}
+
+/// The first `n` bytes of the file at `path` (fewer if it is shorter or unreadable).
+fn head_of(path: &Path, n: u64) -> Vec<u8> {
+    let mut head = Vec::new();
+    if let Ok(file) = std::fs::File::open(path) {
+        let _ = std::io::Read::read_to_end(&mut std::io::Read::take(file, n), &mut head);
+    }
+    head
 }
 
 /// Checks a folder a study writes its files into before work starts: an existing,
@@ -210,7 +271,35 @@ fn staged_in(dir: &Path, name: &str) -> std::io::Result<NamedTempFile> {
     let tmp = builder.tempfile_in(dir)?;
     // A file system without locks only loses the clean-up of leftovers, not the output.
     let _ = tmp.as_file().try_lock();
+    staged().push(tmp.path().to_path_buf());
     Ok(tmp)
+}
+
+/// Every temporary file staged so far and not yet renamed into place (one dropped is
+/// removed by its own drop, and its entry lingers harmlessly), for [`abandon`].
+static STAGED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn staged() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    STAGED
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// For a process that ends at once (a second signal): removes every staged temporary file
+/// and the folders the run created, where empty, since no destructor will run. (The
+/// run's other threads may still be writing: they write into unlinked files.)
+pub fn abandon() {
+    for path in staged().drain(..) {
+        let _ = std::fs::remove_file(path);
+    }
+    // `try_lock`: the thread that holds the batch cannot be waited for here.
+    if let Ok(mut b) = BATCH.try_lock()
+        && let Some(b) = b.as_mut()
+    {
+        for dir in b.folders.iter().rev() {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
 }
 
 /// At most 200 bytes of `name` (whole characters), so that the temporary name stays
@@ -411,7 +500,9 @@ fn rename_into_place(tmp: NamedTempFile, path: &Path) -> Result<()> {
     if let Some(meta) = existing_regular("output", path)? {
         std::fs::set_permissions(tmp.path(), meta.permissions()).map_err(io)?;
     }
+    let staged_at = tmp.path().to_path_buf();
     tmp.persist(path).map_err(|e| io(e.error))?;
+    staged().retain(|p| *p != staged_at);
     Ok(())
 }
 

@@ -561,8 +561,9 @@ pub fn run_paper(
     progress: &dyn StudyProgress,
 ) -> Result<PaperResult> {
     spec.vehicle.validate()?;
-    spec.case.validate()?;
+    // The amplitude's own bound first: it is the stricter one (> 0, not >= 0).
     super::positive_amplitude("phi0", spec.case.phi0)?;
+    spec.case.validate()?;
     let vehicle = spec.vehicle;
     let case = spec.case;
     let modes = linear::modes(&vehicle)?;

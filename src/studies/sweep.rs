@@ -87,6 +87,19 @@ impl SweepSpec {
                 "up, down or both, or multistart initial conditions",
             ));
         }
+        let most = crate::ensemble::MAX_AXIS_POINTS;
+        if members_per_amplitude(self) > most {
+            let n = self.frequencies.len();
+            return Err(QcarError::invalid(
+                "ics",
+                self.multistart,
+                format!(
+                    "<= {} with {n} frequencies (frequencies x (initial states + 2 per sweep \
+                     direction) <= {most} members per amplitude)",
+                    (most / n).saturating_sub(2 * self.directions.len())
+                ),
+            ));
+        }
         self.ic_box.validate()?;
         self.mapper.validate()?;
         super::converge::check_lowest_frequency(
@@ -129,9 +142,13 @@ pub struct Jump {
     /// x1 amplitude before, m.
     #[serde(with = "crate::analysis::serde_nan::scalar")]
     pub amp_x1_before: f64,
-    /// x1 amplitude after, m.
+    /// x1 amplitude after, m (NaN where the state after diverged: see `attractor_after`).
     #[serde(with = "crate::analysis::serde_nan::scalar")]
     pub amp_x1_after: f64,
+    /// What the sweep settled on after the jump (`Diverged` for a run-away state; `None`
+    /// in checkpoints written before it was kept).
+    #[serde(default)]
+    pub attractor_after: Option<crate::analysis::attractors::Kind>,
 }
 
 /// A frequency interval where the up and down sweeps settle on different attractors.
@@ -278,7 +295,9 @@ pub fn chunk_amplitudes(amplitudes: usize, per_amplitude: usize) -> usize {
 /// Members a sweep part of one amplitude settles: per direction a forward and a
 /// back-check member at every frequency, and the multistart initial conditions.
 pub fn members_per_amplitude(spec: &SweepSpec) -> usize {
-    spec.frequencies.len() * (2 * spec.directions.len() + spec.multistart)
+    spec.frequencies
+        .len()
+        .saturating_mul(spec.multistart.saturating_add(2 * spec.directions.len()))
 }
 
 /// Runs the amplitudes `amplitudes` (indices into `spec.amplitudes`) of a sweep, all
@@ -384,6 +403,7 @@ pub fn run_sweep_parts(
                     f_to: exc(sw, step + 1).f,
                     amp_x1_before: here.features.amplitudes()[0],
                     amp_x1_after: next.features.amplitudes()[0],
+                    attractor_after: Some(next.features.kind),
                 });
                 branch += 1;
             }

@@ -17,17 +17,19 @@
 
 use super::simd::Vector;
 use super::{Real, State};
+use crate::backend::Progress;
 use crate::ensemble::{LYAPUNOV_START, MemberOutcome, Tangents, finish_member, ring_shift};
 use crate::integrate::{ForcingTable, MemberStatus};
 use crate::model::{Matrix, N_OBSERVABLES};
 
 /// The periods of a run: `total_periods` in all, extremes recorded from `record_start`,
-/// and the tangent dynamics to carry.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Window {
+/// the tangent dynamics to carry, and where each period's member-steps are reported.
+#[derive(Clone, Copy)]
+pub(super) struct Window<'a> {
     pub total_periods: u64,
     pub record_start: u64,
     pub tangents: Tangents,
+    pub progress: &'a dyn Progress,
 }
 
 /// What a block's tangents produced, per member: the monodromy over the last K periods
@@ -762,7 +764,7 @@ fn period_steps<V: Vector, const CHECKED: bool>(
 pub(super) fn run_block<V: Vector>(
     b: &Block<V::Scalar>,
     table: &Table<V::Scalar>,
-    window: Window,
+    window: Window<'_>,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
     tangent_out: TangentOut<'_>,
@@ -831,7 +833,15 @@ pub(super) fn run_block<V: Vector>(
         extremes: extremes.clone(),
         columns: columns.clone(),
     };
+    // Each period's member-steps are reported as it ends, so that a block of a long run
+    // shows progress, and a signal stops the block between two periods (the run then
+    // fails: what the block wrote is never read).
+    let steps_per_period = n as u64 * m as u64;
+    let mut reported = 0;
     for period in 0..total {
+        if crate::error::interrupted() {
+            return;
+        }
         let record = period >= record_start;
         let mono = tangents.monodromy && period + tangents.monodromy_window() >= total;
         // The Lyapunov vector runs through the transient too (aligning it), its growth
@@ -912,10 +922,16 @@ pub(super) fn run_block<V: Vector>(
                 strobe[j * slots + slot] = y;
             }
         }
+        window.progress.add(steps_per_period);
+        reported += 1;
         if !alive.iter().any(|&a| a) {
             break;
         }
     }
+    // Periods a block that stopped early did not run count as done.
+    window
+        .progress
+        .add((total - reported).saturating_mul(steps_per_period));
     let state = states(&lanes, &mut scratch, m);
     let mut mn = vec![[0.0; N_OBSERVABLES]; m];
     let mut mx = vec![[0.0; N_OBSERVABLES]; m];

@@ -214,14 +214,14 @@ impl Real for f32 {
 /// A block kernel: runs one block through every period and writes its members' outcomes
 /// and stroboscopic points.
 type Kernel<T> =
-    fn(&Block<T>, &Table<T>, Window, &mut [MemberOutcome], &mut [State], TangentOut<'_>);
+    fn(&Block<T>, &Table<T>, Window<'_>, &mut [MemberOutcome], &mut [State], TangentOut<'_>);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 fn block_avx512<V: Vector>(
     b: &Block<V::Scalar>,
     t: &Table<V::Scalar>,
-    c: Window,
+    c: Window<'_>,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
     tangents: TangentOut<'_>,
@@ -234,7 +234,7 @@ fn block_avx512<V: Vector>(
 fn block_avx2<V: Vector>(
     b: &Block<V::Scalar>,
     t: &Table<V::Scalar>,
-    c: Window,
+    c: Window<'_>,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
     tangents: TangentOut<'_>,
@@ -245,7 +245,7 @@ fn block_avx2<V: Vector>(
 fn block_portable<V: Vector>(
     b: &Block<V::Scalar>,
     t: &Table<V::Scalar>,
-    c: Window,
+    c: Window<'_>,
     out: &mut [MemberOutcome],
     strobe: &mut [State],
     tangents: TangentOut<'_>,
@@ -392,6 +392,7 @@ impl CpuBackend {
             total_periods: total,
             record_start: plan.record_start(),
             tangents,
+            progress,
         };
         let width = V::WIDTH;
         // Members ordered by (N, vehicle), cut into blocks within each group.
@@ -482,7 +483,6 @@ impl CpuBackend {
                     let lanes = members.len().div_ceil(width) * width;
                     let block = make_block(plan, members, n, lanes, vehicles[vehicle]);
                     kernel(&block, &tables[&n], window, out, points, tangent_out);
-                    progress.add(total * n as u64 * members.len() as u64);
                 });
             // The Lyapunov exponent: the log-growth over the window's time, 1/s.
             for (g, &i) in log_growth.iter_mut().zip(&order) {
