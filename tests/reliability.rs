@@ -449,6 +449,15 @@ fn tiny_parameters_are_refused_not_hung_on() {
             &["simulate", "--periods", "4294967296"][..],
             "4294967297 stroboscopic points",
         ),
+        // Far above the fastest mode (10^4 times it) every command refuses the forcing, as
+        // the orbit studies did: `basin --f 1e300` found six "period 1" attractors of
+        // rounding noise.
+        (&["basin", "--f", "1e300"][..], "--f = 1e300"),
+        (&["strobe", "--f", "1e20"][..], "--f = 1e20"),
+        (&["simulate", "--f", "1e20"][..], "--f = 1e20"),
+        (&["ensemble", "--f-max", "1e20"][..], "--f-max = 1e20"),
+        (&["sweep", "--f-max", "1e20"][..], "--f-max = 1e20"),
+        (&["map", "--f-max", "1e20"][..], "--f-max = 1e20"),
     ] {
         refused_at_once(args, flag, d);
     }

@@ -108,6 +108,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             f: args.f_min,
         }
         .validate()?;
+        crate::model::linear::check_forcing_frequency(&params, "f_max", args.f_max)?;
         validate_state("y0", &args.y0)?;
         validate_count("periods", args.periods, 1)?;
         validate_count("record", args.record, 1)?;

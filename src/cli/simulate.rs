@@ -122,6 +122,7 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
             f: args.f,
         };
         exc.validate()?;
+        crate::model::linear::check_forcing_frequency(&params, "f", exc.f)?;
         validate_state("y0", &args.y0)?;
         // A start beyond the divergence bound would write infinite forces into the
         // trajectory's first row: refused like the orbit studies' starts.

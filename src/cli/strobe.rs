@@ -83,6 +83,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
             f: args.f,
         };
         excitation.validate()?;
+        crate::model::linear::check_forcing_frequency(&vehicle, "f", args.f)?;
         for y in &args.y0 {
             validate_state("y0", y)?;
         }

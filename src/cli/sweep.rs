@@ -102,6 +102,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         let vehicle = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, args.linear);
         let frequencies = axis("f", "n", args.f_min, args.f_max, args.n, scale.is_log())?;
+        crate::model::linear::check_forcing_frequency(&vehicle, "f_max", args.f_max)?;
         let (ic_mode, ic_box) = args.ic.resolve()?;
         let spec = SweepSpec {
             vehicle,

@@ -106,16 +106,17 @@ pub fn fastest_mode_hz(p: &VehicleParams) -> Result<f64> {
     Ok(m.iter().map(|m| m.f_undamped_hz).fold(0.0, f64::max))
 }
 
-/// The highest forcing frequency the periodic-orbit studies (orbit, continuation, fold
-/// curves) accept, as a multiple of the fastest natural frequency: 10^4 (118 kHz for the
-/// paper's vehicle). Far above it the response is below 10^-8 of the ground input, so
-/// Newton's method has nothing left to resolve, and a continuation towards 10^308 Hz
-/// never arrives.
+/// The highest forcing frequency qcar accepts (every command that integrates: the
+/// periodic-orbit studies, ensembles, sweeps, maps, basins, `strobe`, `simulate`), as a
+/// multiple of the fastest natural frequency: 10^4 (118 kHz for the paper's vehicle). Far above it the response is below 10^-8 of the ground input, so
+/// Newton's method has nothing left to resolve, a continuation towards 10^308 Hz never
+/// arrives, and an integration gives rounding noise (`basin --f 1e300` found six "period
+/// 1" attractors with tyre forces of 6e301 N).
 pub const MAX_FORCING_OVER_FASTEST_MODE: f64 = 1e4;
 
 /// Checks that the forcing frequency `f` (Hz), named `field`, is at most
 /// [`MAX_FORCING_OVER_FASTEST_MODE`] times the fastest natural frequency of `p`.
-pub fn check_orbit_frequency(p: &VehicleParams, field: &str, f: f64) -> Result<()> {
+pub fn check_forcing_frequency(p: &VehicleParams, field: &str, f: f64) -> Result<()> {
     let most = MAX_FORCING_OVER_FASTEST_MODE * fastest_mode_hz(p)?;
     if f > most {
         return Err(QcarError::invalid(

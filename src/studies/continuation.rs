@@ -22,7 +22,7 @@ use crate::integrate::tangent::{
     ForcingParameter, monodromy, monodromy_with_parameters, parameter_derivatives,
 };
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
-use crate::model::linear::check_orbit_frequency;
+use crate::model::linear::check_forcing_frequency;
 use crate::model::{
     Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, state_norm,
 };
@@ -151,12 +151,12 @@ impl ContinuationSpec {
                 super::positive_amplitude("phi0", phi0)?;
                 crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0", phi0)?;
                 for (end, v) in [("min", a), ("max", b)] {
-                    check_orbit_frequency(&self.vehicle, &format!("f_{end}"), v)?;
+                    check_forcing_frequency(&self.vehicle, &format!("f_{end}"), v)?;
                 }
             }
             Parameter::Amplitude { f } => {
                 Excitation { phi0: 1.0, f }.validate()?;
-                check_orbit_frequency(&self.vehicle, "f", f)?;
+                check_forcing_frequency(&self.vehicle, "f", f)?;
                 for (end, v) in [("min", a), ("max", b)] {
                     super::positive_amplitude(&format!("phi0_{end}"), v)?;
                     crate::model::linear::check_orbit_amplitude(

@@ -52,7 +52,7 @@ impl FoldSpec {
                 ));
             }
         }
-        crate::model::linear::check_orbit_frequency(&self.vehicle, "f_max", self.f_range.1)?;
+        crate::model::linear::check_forcing_frequency(&self.vehicle, "f_max", self.f_range.1)?;
         crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0_max", self.phi0_range.1)?;
         if !(2..=100_000).contains(&self.max_points) {
             return Err(QcarError::invalid(

@@ -40,7 +40,7 @@ impl OrbitSpec {
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;
         self.excitation.validate()?;
-        crate::model::linear::check_orbit_frequency(&self.vehicle, "f", self.excitation.f)?;
+        crate::model::linear::check_forcing_frequency(&self.vehicle, "f", self.excitation.f)?;
         crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0", self.excitation.phi0)?;
         if !(1..=64).contains(&self.period) {
             return Err(QcarError::invalid("period", self.period, ">= 1 and <= 64"));
