@@ -296,6 +296,16 @@ pub fn io_reason(e: &std::io::Error) -> String {
     }
 }
 
+/// Why an input file could not be read, in words (`no such file`), not the OS's repeated
+/// error text: shared by the configuration file and the CSV inputs.
+pub fn unreadable_reason(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".into(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+        kind => format!("cannot read it ({kind})"),
+    }
+}
+
 /// Bytes in words: `812 B`, `3.4 KiB`, `1.25 GiB` (binary units, three significant digits).
 pub fn bytes(n: u64) -> String {
     let units = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];

@@ -84,12 +84,10 @@ fn a_file_qcar_did_not_write_is_never_replaced() {
             "data.meta.json",
         ),
     ] {
-        let o = qcar(args, d);
-        let e = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
-        assert!(
-            e.contains(origin) && e.contains("not a result qcar wrote"),
-            "{e}"
+        refused_at_once(
+            args,
+            &format!("{origin}: it exists and is not a result qcar wrote"),
+            d,
         );
     }
     assert_eq!(before("notes.txt"), notes);

@@ -139,30 +139,25 @@ impl VehicleArgs {
 
     fn resolve_parameters(&self) -> Result<VehicleParams> {
         crate::model::config::resolve_vehicle(self.config.as_deref(), &self.params).map_err(|e| {
-            match e {
+            let flag = match &e {
                 // An override is named by the flag that gave it.
-                QcarError::Config {
-                    source_name,
-                    message,
-                } if self.params.contains(&source_name) => QcarError::Config {
-                    source_name: format!("--param {source_name}"),
-                    message,
-                },
-                // And the file by its flag.
-                QcarError::Config {
-                    source_name,
-                    message,
-                } if self
-                    .config
-                    .as_ref()
-                    .is_some_and(|p| p.display().to_string() == source_name) =>
-                {
-                    QcarError::Config {
-                        source_name: format!("--config {source_name}"),
-                        message,
-                    }
+                QcarError::Config { source_name, .. } if self.params.contains(source_name) => {
+                    Some("--param")
                 }
-                other => other,
+                // And the file by its flag.
+                QcarError::Config { source_name, .. }
+                    if self
+                        .config
+                        .as_ref()
+                        .is_some_and(|p| p.display().to_string() == *source_name) =>
+                {
+                    Some("--config")
+                }
+                _ => None,
+            };
+            match flag {
+                Some(flag) => input_flag(flag)(e),
+                None => e,
             }
         })
     }

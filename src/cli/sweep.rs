@@ -124,10 +124,10 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         Ok(spec)
     })?;
     // One amplitude's ensemble at a time at the least.
-    let per_amplitude = members_per_amplitude(&spec) as u64;
+    let per_amplitude = members_per_amplitude(&spec);
     let per_member = spec.mapper.converge.host_bytes_per_member();
     out.check_memory(
-        per_amplitude.saturating_mul(per_member),
+        (per_amplitude as u64).saturating_mul(per_member),
         format!(
             "{per_amplitude} members per amplitude x {}",
             crate::error::bytes(per_member)
@@ -154,7 +154,6 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let bar = StudyBar::new(out, members as u64);
     let start = std::time::Instant::now();
     // Checkpointed by amplitude (each amplitude's sweeps are independent of the others').
-    let per_amplitude = per_amplitude as usize;
     let parts = super::resume::run_resumable(
         out,
         &args.checkpoints,

@@ -57,13 +57,7 @@ pub fn load_config(path: &Path) -> Result<VehicleParams> {
     if path.is_dir() {
         return Err(unreadable("it is a directory, not a TOML file".into()));
     }
-    let bytes = std::fs::read(path).map_err(|e| {
-        unreadable(match e.kind() {
-            std::io::ErrorKind::NotFound => "no such file".into(),
-            std::io::ErrorKind::PermissionDenied => "permission denied".into(),
-            kind => format!("cannot read it ({kind})"),
-        })
-    })?;
+    let bytes = std::fs::read(path).map_err(|e| unreadable(crate::error::unreadable_reason(&e)))?;
     let text = String::from_utf8(bytes).map_err(|e| {
         unreadable(format!(
             "not UTF-8 text (an invalid byte at offset {})",

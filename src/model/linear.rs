@@ -108,10 +108,11 @@ pub fn fastest_mode_hz(p: &VehicleParams) -> Result<f64> {
 
 /// The highest forcing frequency qcar accepts (every command that integrates: the
 /// periodic-orbit studies, ensembles, sweeps, maps, basins, `strobe`, `simulate`), as a
-/// multiple of the fastest natural frequency: 10^4 (118 kHz for the paper's vehicle). Far above it the response is below 10^-8 of the ground input, so
-/// Newton's method has nothing left to resolve, a continuation towards 10^308 Hz never
-/// arrives, and an integration gives rounding noise (`basin --f 1e300` found six "period
-/// 1" attractors with tyre forces of 6e301 N).
+/// multiple of the fastest natural frequency: 10^4 (118 kHz for the paper's vehicle).
+/// Far above it the response is below 10^-8 of the ground input, so Newton's method has
+/// nothing left to resolve, a continuation towards 10^308 Hz never arrives, and an
+/// integration gives rounding noise (`basin --f 1e300` found six "period 1" attractors
+/// with tyre forces of 6e301 N).
 pub const MAX_FORCING_OVER_FASTEST_MODE: f64 = 1e4;
 
 /// Checks that the forcing frequency `f` (Hz), named `field`, is at most

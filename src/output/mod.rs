@@ -70,12 +70,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// `--config` says it (`no such file`), anything else as the csv crate words it.
 pub(crate) fn csv_reason(e: &csv::Error) -> String {
     match e.kind() {
-        csv::ErrorKind::Io(io) => match io.kind() {
-            std::io::ErrorKind::NotFound => "no such file".into(),
-            std::io::ErrorKind::PermissionDenied => "permission denied".into(),
-            std::io::ErrorKind::IsADirectory => "it is a directory, not a CSV file".into(),
-            kind => format!("cannot read it ({kind})"),
-        },
+        csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::IsADirectory => {
+            "it is a directory, not a CSV file".into()
+        }
+        csv::ErrorKind::Io(io) => crate::error::unreadable_reason(io),
         _ => e.to_string(),
     }
 }

@@ -293,12 +293,17 @@ pub fn abandon() {
         let _ = std::fs::remove_file(path);
     }
     // `try_lock`: the thread that holds the batch cannot be waited for here.
-    if let Ok(mut b) = BATCH.try_lock()
-        && let Some(b) = b.as_mut()
+    if let Ok(b) = BATCH.try_lock()
+        && let Some(b) = b.as_ref()
     {
-        for dir in b.folders.iter().rev() {
-            let _ = std::fs::remove_dir(dir);
-        }
+        remove_created(&b.folders);
+    }
+}
+
+/// Removes the folders a failed run created (`folders` outermost first), where empty.
+fn remove_created(folders: &[PathBuf]) {
+    for dir in folders.iter().rev() {
+        let _ = std::fs::remove_dir(dir);
     }
 }
 
@@ -404,9 +409,7 @@ pub fn all_or_nothing<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
         }
         Err(e) => {
             drop(done.files);
-            for dir in done.folders.iter().rev() {
-                let _ = std::fs::remove_dir(dir);
-            }
+            remove_created(&done.folders);
             Err(e)
         }
     }
