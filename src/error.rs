@@ -262,6 +262,7 @@ impl QcarError {
                 | QcarError::Memory { .. }
                 | QcarError::Output { .. }
                 | QcarError::UnsupportedSimd { .. }
+                | QcarError::UnsupportedPrecision { .. }
         )
     }
 

@@ -250,6 +250,49 @@ fn devices_lists_adapters() {
     }
 }
 
+/// f64 asked of an adapter without it is the user's choice refused (exit 2), told before
+/// a device is opened on the adapter (which the `backend:` line would say). The GL pass of
+/// CI, a GL adapter and no Vulkan one, must have such an adapter.
+#[test]
+fn f64_on_an_adapter_without_it_is_refused_before_it_opens() {
+    let dir = tempfile::tempdir().unwrap();
+    let listing = stdout(&qcar(&["devices"], dir.path(), &[]));
+    let without_f64 = listing
+        .split("\n[")
+        .find(|entry| entry.contains("f64 (SHADER_F64): no"))
+        .and_then(|entry| entry.trim_start_matches('[').split(']').next())
+        .map(str::to_string);
+    let Some(index) = without_f64 else {
+        let gl_pass = common::gpu_required(Precision::F32) && !common::gpu_required(Precision::F64);
+        assert!(
+            !gl_pass,
+            "the GL pass has no adapter without f64: {listing}"
+        );
+        eprintln!("skipped: every adapter here has f64 (or there is none)");
+        return;
+    };
+    let o = qcar(
+        &[
+            "ensemble",
+            "--backend",
+            "gpu",
+            "--precision",
+            "f64",
+            "--adapter",
+            &index,
+            "--n",
+            "8",
+        ],
+        dir.path(),
+        &[],
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("cannot run f64 (it lacks SHADER_F64)"), "{e}");
+    assert!(!e.contains("backend:"), "{e}");
+    assert!(files(dir.path()).is_empty(), "{:?}", files(dir.path()));
+}
+
 #[test]
 fn bench_writes_its_table() {
     let dir = tempfile::tempdir().unwrap();

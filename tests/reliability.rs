@@ -401,6 +401,103 @@ fn counts_are_checked_before_work() {
     assert!(files(d).is_empty(), "{:?}", files(d));
 }
 
+/// A flag the run would ignore (it belongs to a mode or engine not chosen) is refused, as
+/// is a range given backwards; a setting out of range is blamed by its own flag, not by
+/// another the user never gave (`road --duration` blamed `--distance`).
+#[test]
+fn ignored_and_misnamed_flags_are_refused_by_their_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (args, says) in [
+        (
+            &["ensemble", "--floquet-periods", "3"][..],
+            "required arguments were not provided:\n  --floquet",
+        ),
+        (
+            &["ensemble", "--backend", "cpu", "--adapter", "1"][..],
+            "invalid --adapter = 1: must be given with --backend gpu or auto only",
+        ),
+        (
+            &["ensemble", "--backend", "gpu", "--threads", "2"][..],
+            "invalid --threads = 2: must be given with --backend cpu, reference or auto only",
+        ),
+        (
+            &["simulate", "--rtol", "1e-6"][..],
+            "invalid --rtol = 0.000001: must be given with --method dop853 only",
+        ),
+        // Below ten units of rounding DOP853 failed at run time (exit 1).
+        (
+            &["simulate", "--method", "dop853", "--rtol", "1e-30"][..],
+            "invalid --rtol = 1e-30: must be >= 2.2e-15",
+        ),
+        (&["map", "--phi0", "0.1"][..], "--y-param"),
+        (
+            &["map", "--seeding", "none", "--ic-margin", "3"][..],
+            "invalid --ic-margin = 3: must be given with --seeding orbits only",
+        ),
+        (
+            &["continue", "--f-min", "2", "--f-max", "1"][..],
+            "invalid --f-max = 1: must be > --f-min = 2",
+        ),
+        (
+            &[
+                "continue",
+                "--f",
+                "1",
+                "--phi0-min",
+                "0.5",
+                "--phi0-max",
+                "0.2",
+            ][..],
+            "invalid --phi0-max = 0.2: must be > --phi0-min = 0.5",
+        ),
+        (&["continue", "--phi0-min", "0.1"][..], "--f <HZ>"),
+        (
+            &["continue", "--f", "1", "--f-min", "2"][..],
+            "cannot be used with '--f-min",
+        ),
+        (
+            &["bench", "--backend", "cpu", "--workgroup-size", "32"][..],
+            "invalid --workgroup-size = 32: must be given with --backend gpu or all only",
+        ),
+        (
+            &["bench", "--backend", "reference", "--adapter", "0"][..],
+            "invalid --adapter = 0",
+        ),
+        (
+            &["bench", "--backend", "gpu", "--threads", "1"][..],
+            "invalid --threads = 1",
+        ),
+        (
+            &["road", "--duration", "1e12"][..],
+            "invalid --duration = 1000000000000",
+        ),
+        (
+            &["road", "--transient", "1e12"][..],
+            "invalid --transient = 1000000000000",
+        ),
+        (
+            &["road", "--spacing", "1e-9"][..],
+            "invalid --spacing = 0.000000001: must be >= 0.001",
+        ),
+        (
+            &["road", "--spacing", "0.001", "--distance", "50000"][..],
+            "invalid --distance = 50000: must be a run of at most 16777 m of road at --spacing = 0.001 m",
+        ),
+        (
+            &["sweep", "--p-max", "100000"][..],
+            "invalid --p-max = 100000: must be >= 1 and <= ",
+        ),
+        (
+            &["sweep", "--max-periods", "10"][..],
+            "invalid --max-periods = 10: must be >= --transient + --chunk = ",
+        ),
+    ] {
+        refused_at_once(args, says, d);
+    }
+    assert!(files(d).is_empty(), "{:?}", files(d));
+}
+
 /// Tiny but positive parameters pass `> 0` but make the equations' coefficients or the
 /// time grid infinite: they are refused up front, with the value written shortly
 /// (`1e-320`), instead of hanging `modes`, `params` and `simulate` at 100 % CPU.
@@ -1140,6 +1237,71 @@ fn an_interrupted_map_resumes_to_the_same_bytes() {
             std::fs::read(d.join("whole").join(name)).unwrap(),
             "{name} differs from the uninterrupted run's"
         );
+    }
+}
+
+/// A checkpoint folder that holds no finished chunk (a run killed between making the
+/// folder and keeping its first chunk: empty, or qcar's manifest and a temporary file) is
+/// started afresh without `--resume`; one that holds anything else is refused and kept.
+#[test]
+fn a_checkpoint_folder_without_work_starts_afresh() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = [
+        "sweep",
+        "--phi0",
+        "0.05,0.3",
+        "--f-min",
+        "0.3",
+        "--f-max",
+        "3",
+        "--n",
+        "6",
+        "--ics",
+        "1",
+        "--backend",
+        "cpu",
+        "--no-plot",
+        "--checkpoint-every",
+        "1",
+        "--out",
+        "s",
+    ];
+    let partial = d.join("s.partial");
+    let manifest = r#"{"study":"sweep","spec":{},"start":0,"end":2,"per_chunk":1}"#;
+    for leftovers in [
+        &[][..],
+        &[("manifest.json", manifest)][..],
+        &[
+            ("manifest.json", manifest),
+            (".qcar-chunk-0-1.json.Xa3k9P.tmp", "{\"format\""),
+        ][..],
+    ] {
+        std::fs::create_dir(&partial).unwrap();
+        for (name, text) in leftovers {
+            std::fs::write(partial.join(name), text).unwrap();
+        }
+        let o = qcar(&args, d);
+        assert_eq!(o.status.code(), Some(0), "{leftovers:?}: {}", stderr(&o));
+        assert!(!partial.exists(), "{leftovers:?}: the folder stays");
+        for f in files(d) {
+            std::fs::remove_file(d.join(f)).unwrap();
+        }
+    }
+    // A chunk, a file of the user's or an unreadable manifest: refused, left as it was.
+    for (name, text) in [
+        ("chunk-0-1.json", "{}"),
+        ("notes.txt", "mine"),
+        ("manifest.json", "not json"),
+    ] {
+        std::fs::create_dir(&partial).unwrap();
+        std::fs::write(partial.join(name), text).unwrap();
+        let o = qcar(&args, d);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--resume"), "{name}: {}", stderr(&o));
+        assert_eq!(std::fs::read_to_string(partial.join(name)).unwrap(), text);
+        assert_eq!(files(d), ["s.partial"], "{name}");
+        std::fs::remove_dir_all(&partial).unwrap();
     }
 }
 

@@ -215,52 +215,77 @@ pub fn select(
         BackendChoice::Reference => {
             selected(Box::new(ReferenceBackend::new(cpu_threads)), Reason::Asked)
         }
-        BackendChoice::Gpu => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) => selected(Box::new(g), Reason::Asked),
+        BackendChoice::Gpu => match GpuBackend::find(adapter, need_f64)? {
+            // Told before a device is opened on it.
+            Some(a) if need_f64 && !a.features().contains(wgpu::Features::SHADER_F64) => {
+                Err(QcarError::UnsupportedPrecision {
+                    backend: a.get_info().name,
+                    precision: "f64",
+                    missing: "SHADER_F64",
+                })
+            }
+            Some(a) => selected(
+                Box::new(GpuBackend::from_adapter(a, gpu_options)?),
+                Reason::Asked,
+            ),
             None => Err(QcarError::NoAdapter),
         },
-        BackendChoice::Auto => match GpuBackend::open(adapter, need_f64, gpu_options)? {
-            Some(g) if need_f64 && !g.supports_f64() => selected(
+        BackendChoice::Auto => match GpuBackend::find(adapter, need_f64)? {
+            Some(a) if need_f64 && !a.features().contains(wgpu::Features::SHADER_F64) => selected(
                 cpu(),
                 Reason::NoF64 {
-                    adapter: g.adapter_info().name.clone(),
+                    adapter: a.get_info().name,
                 },
             ),
-            // An adapter named by the user is taken as it is, software or not.
-            Some(g) if adapter.is_some() => selected(Box::new(g), Reason::NamedAdapter),
-            Some(g) if g.is_hardware() => {
-                // A hardware GPU is usually far faster, but an integrated one need not
-                // beat a many-core CPU: a short calibration run on both decides. A GPU
-                // that fails it (device lost, watchdog) leaves the work to the CPU.
-                let c = CpuBackend::new(cpu_threads);
-                match calibrate::fastest(&[&g, &c], precision) {
-                    Ok((best, rates)) => {
-                        let reason = Reason::Calibrated {
-                            members: calibrate::CALIBRATION_MEMBERS,
-                            gpu_rate: rates[0],
-                            cpu_rate: rates[1],
-                        };
-                        if best == 0 {
-                            selected(Box::new(g), reason)
-                        } else {
-                            selected(Box::new(c), reason)
-                        }
-                    }
-                    Err(e) => selected(
-                        Box::new(c),
-                        Reason::CalibrationFailed {
-                            error: e.to_string(),
-                        },
-                    ),
-                }
-            }
-            Some(g) => selected(
-                cpu(),
-                Reason::SoftwareAdapter {
-                    adapter: g.adapter_info().name.clone(),
-                },
-            ),
+            Some(a) => auto_on(a, adapter.is_some(), precision, cpu_threads, gpu_options),
             None => selected(cpu(), Reason::NoAdapter),
         },
+    }
+}
+
+/// `Auto` given the adapter `a` that can run the precision: the GPU if the user named it
+/// (`named`) or a calibration run finds it faster than the CPU; a software adapter is
+/// left without a device opened on it.
+fn auto_on(
+    a: wgpu::Adapter,
+    named: bool,
+    precision: Precision,
+    cpu_threads: Option<usize>,
+    gpu_options: GpuOptions,
+) -> Result<Selected> {
+    let selected = |backend: Box<dyn Backend>, reason| Ok(Selected { backend, reason });
+    let info = a.get_info();
+    if named {
+        // An adapter named by the user is taken as it is, software or not.
+        let g = GpuBackend::from_adapter(a, gpu_options)?;
+        return selected(Box::new(g), Reason::NamedAdapter);
+    }
+    let c = CpuBackend::new(cpu_threads);
+    if !gpu::adapters::is_hardware(&info) {
+        return selected(Box::new(c), Reason::SoftwareAdapter { adapter: info.name });
+    }
+    // A hardware GPU is usually far faster, but an integrated one need not beat a
+    // many-core CPU: a short calibration run on both decides. A GPU that fails it (device
+    // lost, watchdog) leaves the work to the CPU.
+    let g = GpuBackend::from_adapter(a, gpu_options)?;
+    match calibrate::fastest(&[&g, &c], precision) {
+        Ok((best, rates)) => {
+            let reason = Reason::Calibrated {
+                members: calibrate::CALIBRATION_MEMBERS,
+                gpu_rate: rates[0],
+                cpu_rate: rates[1],
+            };
+            if best == 0 {
+                selected(Box::new(g), reason)
+            } else {
+                selected(Box::new(c), reason)
+            }
+        }
+        Err(e) => selected(
+            Box::new(c),
+            Reason::CalibrationFailed {
+                error: e.to_string(),
+            },
+        ),
     }
 }

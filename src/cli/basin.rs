@@ -1,5 +1,6 @@
 //! `qcar basin`: basins of attraction in a plane of initial states.
 
+use crate::error::number;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -201,8 +202,8 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
     out.say(format!(
         "{} pixels at f = {} Hz, phi0 = {} m in {:.1} s on {}",
         pixels.len(),
-        spec.excitation.f,
-        spec.excitation.phi0,
+        number(spec.excitation.f),
+        number(spec.excitation.phi0),
         start.elapsed().as_secs_f64(),
         backend.describe()
     ));

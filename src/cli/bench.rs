@@ -133,9 +133,9 @@ pub struct BenchArgs {
     /// CPU backend instruction sets to measure.
     #[arg(long, value_enum, default_value_t = BenchSimd::Best)]
     pub simd: BenchSimd,
-    /// GPU invocations per workgroup.
-    #[arg(long, value_name = "W", default_value_t = 64)]
-    pub workgroup_size: u32,
+    /// GPU invocations per workgroup [default: 64].
+    #[arg(long, value_name = "W")]
+    pub workgroup_size: Option<u32>,
     /// Kernel variants to measure, comma-separated.
     #[arg(
         long,
@@ -190,6 +190,9 @@ impl BenchRow {
     }
 }
 
+/// GPU invocations per workgroup unless --workgroup-size gives a number.
+const DEFAULT_WORKGROUP_SIZE: u32 = 64;
+
 const FLAGS: [(&str, &str); 1] = [("workgroup_size", "--workgroup-size")];
 
 /// The run of `kernel` the bench times: `periods` periods of `n` steps, the last one
@@ -226,6 +229,29 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     }
     validate_count("--repeat", args.repeat as u64, 1)?;
     super::engine::check_threads(args.threads)?;
+    // A flag the measured engines would ignore is refused: the user meant something.
+    let on_cpu = matches!(args.backend, BenchBackends::Cpu | BenchBackends::Reference);
+    if let (true, Some(name)) = (on_cpu, &args.adapter) {
+        return Err(QcarError::invalid(
+            "--adapter",
+            name,
+            "given with --backend gpu or all only (the CPU engines use no adapter)",
+        ));
+    }
+    if let (true, Some(w)) = (on_cpu, args.workgroup_size) {
+        return Err(QcarError::invalid(
+            "--workgroup-size",
+            w,
+            "given with --backend gpu or all only (the CPU engines have no workgroups)",
+        ));
+    }
+    if let (BenchBackends::Gpu, Some(t)) = (args.backend, args.threads) {
+        return Err(QcarError::invalid(
+            "--threads",
+            t,
+            "given with --backend cpu, reference or all only (--backend gpu runs on the GPU)",
+        ));
+    }
     if let Some(&m) = args
         .members
         .iter()
@@ -323,7 +349,7 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     };
     if matches!(args.backend, BenchBackends::All | BenchBackends::Gpu) {
         let options = GpuOptions {
-            workgroup_size: args.workgroup_size,
+            workgroup_size: args.workgroup_size.unwrap_or(DEFAULT_WORKGROUP_SIZE),
             ..GpuOptions::default()
         };
         match with_flags(&FLAGS, || {

@@ -10,7 +10,7 @@ use super::flags::with_flags;
 use super::study::PlotArgs;
 use super::{Console, VehicleArgs};
 use crate::ensemble::Precision;
-use crate::error::Result;
+use crate::error::{QcarError, Result};
 use crate::output::continuation::{branch_plot, read_sweep_points, write_branch, write_events};
 use crate::output::prefixed;
 use crate::studies::continuation::{Branch, ContinuationSpec, Parameter, continue_branch};
@@ -22,19 +22,19 @@ pub struct ContinueArgs {
     #[arg(long, value_name = "M", conflicts_with_all = ["f", "phi0_min", "phi0_max"])]
     pub phi0: Option<f64>,
     /// Lowest frequency, Hz: the branch starts there, on the orbit settled from rest.
-    #[arg(long, value_name = "HZ", default_value_t = 0.3)]
+    #[arg(long, value_name = "HZ", default_value_t = 0.3, conflicts_with = "f")]
     pub f_min: f64,
     /// Highest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    #[arg(long, value_name = "HZ", default_value_t = 30.0, conflicts_with = "f")]
     pub f_max: f64,
     /// Continue in phi0 at this frequency, Hz (with --phi0-min/--phi0-max).
     #[arg(long, value_name = "HZ")]
     pub f: Option<f64>,
     /// Smallest amplitude, m: the branch starts there.
-    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    #[arg(long, value_name = "M", default_value_t = 0.01, requires = "f")]
     pub phi0_min: f64,
     /// Largest amplitude, m.
-    #[arg(long, value_name = "M", default_value_t = 2.0)]
+    #[arg(long, value_name = "M", default_value_t = 2.0, requires = "f")]
     pub phi0_max: f64,
     /// Period of the orbit, in forcing periods.
     #[arg(long, value_name = "K", default_value_t = 1)]
@@ -88,6 +88,18 @@ fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
             (args.f_min, args.f_max),
         ),
     };
+    // The names say which end the branch starts from.
+    let (low, high) = match args.f {
+        Some(_) => ("phi0_min", "phi0_max"),
+        None => ("f_min", "f_max"),
+    };
+    if range.1.partial_cmp(&range.0) != Some(std::cmp::Ordering::Greater) {
+        return Err(QcarError::invalid(
+            high,
+            range.1,
+            format!("> {low} = {}", range.0),
+        ));
+    }
     let spec = ContinuationSpec {
         vehicle: args.vehicle.resolve()?,
         parameter,

@@ -118,7 +118,24 @@ impl EngineArgs {
 
     /// Checks the engine options without opening anything.
     pub fn validate(&self) -> Result<()> {
-        check_threads(self.threads)
+        check_threads(self.threads)?;
+        // A flag the chosen engine would ignore is refused: the user meant something.
+        let on_cpu = matches!(self.backend, BackendArg::Cpu | BackendArg::Reference);
+        if let (true, Some(name)) = (on_cpu, &self.adapter) {
+            return Err(QcarError::invalid(
+                "--adapter",
+                name,
+                "given with --backend gpu or auto only (the CPU engines use no adapter)",
+            ));
+        }
+        if let (BackendArg::Gpu, Some(t)) = (self.backend, self.threads) {
+            return Err(QcarError::invalid(
+                "--threads",
+                t,
+                "given with --backend cpu, reference or auto only (--backend gpu runs on the GPU)",
+            ));
+        }
+        Ok(())
     }
 
     /// Opens the chosen engine and says on stderr which one it is and why.

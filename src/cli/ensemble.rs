@@ -67,7 +67,7 @@ pub struct EnsembleArgs {
     pub floquet: bool,
     /// With --floquet: the monodromy spans the last K periods (the multipliers of a
     /// period-K orbit); 1 <= K <= --record.
-    #[arg(long, value_name = "K", default_value_t = 1)]
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "floquet")]
     pub floquet_periods: u32,
     /// Carry a tangent vector over the recorded window, renormalised every period, and
     /// write the largest Lyapunov exponent per member (`lyapunov_1_s`, 1/s).

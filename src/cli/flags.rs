@@ -36,20 +36,29 @@ fn normalise(field: &str) -> String {
     out
 }
 
-/// Replaces `name = ` by `flag = ` wherever `name` stands as a whole word.
+/// Replaces `name = ` by `flag = ` wherever `name` stands as a whole word; a name with
+/// an underscore (`transient_periods`, no English word) is replaced wherever it stands.
 fn replace_word(text: &str, name: &str, flag: &str) -> String {
-    let pattern = format!("{name} = ");
+    let (pattern, tail) = if name.contains('_') {
+        (name.to_string(), "")
+    } else {
+        (format!("{name} = "), " = ")
+    };
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
     while let Some(at) = rest.find(&pattern) {
-        let word_start = rest[..at]
-            .chars()
-            .last()
-            .is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '-'));
+        let is_word = |c: char| c.is_alphanumeric() || c == '_' || c == '-';
+        let word_start = rest[..at].chars().last().is_none_or(|c| !is_word(c));
+        // `name = ` ends the word itself; a bare name must not run on (`p_max_x`).
+        let word_end = !tail.is_empty()
+            || rest[at + pattern.len()..]
+                .chars()
+                .next()
+                .is_none_or(|c| !is_word(c));
         out.push_str(&rest[..at]);
-        if word_start {
+        if word_start && word_end {
             out.push_str(flag);
-            out.push_str(" = ");
+            out.push_str(tail);
         } else {
             out.push_str(&pattern);
         }
@@ -126,6 +135,19 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "invalid --record = 8: must be >= --p-max = 16"
+        );
+        // A name with an underscore is a field wherever it stands, a word is not.
+        let e = flagged(
+            QcarError::invalid(
+                "max_periods",
+                10,
+                ">= transient_periods + chunk_periods = 128 (threads and plot stay)",
+            ),
+            &[],
+        );
+        assert_eq!(
+            e.to_string(),
+            "invalid --max-periods = 10: must be >= --transient + --chunk = 128 (threads and plot stay)"
         );
     }
 }

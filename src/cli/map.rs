@@ -57,7 +57,7 @@ pub struct MapArgs {
     #[arg(long, value_name = "NAME")]
     pub y_param: Option<String>,
     /// Ground amplitude when the second axis is a parameter, m.
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_name = "M", default_value_t = 0.05, requires = "y_param")]
     pub phi0: f64,
     /// Random initial conditions per cell (besides the orbit seeds).
     #[arg(long, value_name = "K", default_value_t = 4)]
@@ -68,9 +68,10 @@ pub struct MapArgs {
     #[arg(long, value_enum, default_value_t = SeedingArg::Orbits)]
     pub seeding: SeedingArg,
     /// With --seeding orbits: the random box's half-width over the seeds' displacement
-    /// amplitude (x1 and x2 each, at least phi0; velocities 2 pi f times that).
-    #[arg(long, value_name = "M", default_value_t = 2.0)]
-    pub ic_margin: f64,
+    /// amplitude (x1 and x2 each, at least phi0; velocities 2 pi f times that)
+    /// [default: 2].
+    #[arg(long, value_name = "M")]
+    pub ic_margin: Option<f64>,
     /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<ShardId>,
@@ -97,6 +98,9 @@ pub struct MapArgs {
     #[command(flatten)]
     pub vehicle: VehicleArgs,
 }
+
+/// The random box around the orbit seeds over their amplitude unless --ic-margin says.
+const DEFAULT_IC_MARGIN: f64 = 2.0;
 
 /// `--seeding` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -149,11 +153,18 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
         ic_mode,
         ic_box,
         mapper: args.steady.mapper(args.engine.precision())?,
-        seeding: match args.seeding {
-            SeedingArg::Orbits => Seeding::Orbits {
-                margin: args.ic_margin,
+        seeding: match (args.seeding, args.ic_margin) {
+            (SeedingArg::Orbits, margin) => Seeding::Orbits {
+                margin: margin.unwrap_or(DEFAULT_IC_MARGIN),
             },
-            SeedingArg::None => Seeding::None,
+            (SeedingArg::None, None) => Seeding::None,
+            (SeedingArg::None, Some(margin)) => {
+                return Err(QcarError::invalid(
+                    "ic_margin",
+                    margin,
+                    "given with --seeding orbits only (it scales the box around the orbit seeds)",
+                ));
+            }
         },
     };
     spec.validate()?;

@@ -1,5 +1,6 @@
 //! `qcar simulate`: one quarter car, its trajectory and stroboscopic points.
 
+use crate::error::number;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -51,9 +52,10 @@ pub struct SimulateArgs {
     /// Integration method.
     #[arg(long, value_enum, default_value_t = Method::Rk4)]
     pub method: Method,
-    /// Relative tolerance of --method dop853 (absolute tolerance is 1e-3 of it, in SI units).
-    #[arg(long, value_name = "TOL", default_value = "1e-12")]
-    pub rtol: f64,
+    /// Relative tolerance of --method dop853, >= 2.2e-15 and < 1 (absolute tolerance is
+    /// 1e-3 of it, in SI units) [default: 1e-12].
+    #[arg(long, value_name = "TOL")]
+    pub rtol: Option<f64>,
     /// Output file (one file), the trajectory:
     /// t_s,x1_m,v1_m_s,x2_m,v2_m_s,phi_m,travel_m,tyre_force_n,body_acc_m_s2 (`-`: standard
     /// output, the summary then on stderr).
@@ -89,6 +91,9 @@ const FLAGS: [(&str, &str); 10] = [
     ("steps_per_period", "--steps-per-period"),
 ];
 
+/// The relative tolerance of --method dop853 unless --rtol gives one.
+const DEFAULT_RTOL: f64 = 1e-12;
+
 /// Periods per slice of an RK4 simulation: a signal is looked at between slices.
 const SLICE_PERIODS: u64 = 64;
 
@@ -115,7 +120,7 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
     let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
     let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     // Everything is checked before any file is touched.
-    let (params, exc, n) = with_flags(&FLAGS, || {
+    let (params, exc, n, dop853) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
         let exc = Excitation {
             phi0: args.phi0,
@@ -132,7 +137,25 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         super::validate_p_max(args.p_max)?;
         validate_tolerance("period_tol", args.period_tol)?;
         validate_tolerance("transient_tol", args.transient_tol)?;
-        validate_tolerance("rtol", args.rtol)?;
+        let dop853 = match (args.method, args.rtol) {
+            (Method::Rk4, Some(rtol)) => {
+                return Err(QcarError::invalid(
+                    "rtol",
+                    rtol,
+                    "given with --method dop853 only (RK4 takes --steps-per-period)",
+                ));
+            }
+            (Method::Rk4, None) => None,
+            (Method::Dop853, rtol) => {
+                let rtol = rtol.unwrap_or(DEFAULT_RTOL);
+                let opts = Dop853Options {
+                    rtol,
+                    atol: rtol * 1e-3,
+                };
+                opts.validate()?;
+                Some(opts)
+            }
+        };
         let n = match args.steps_per_period {
             Some(n) => checked_steps_per_period("steps_per_period", n)?,
             None => {
@@ -149,7 +172,7 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
                 n
             }
         };
-        Ok((params, exc, n))
+        Ok((params, exc, n, dop853))
     })?;
     // The stroboscopic points are kept for the period search (a Vec: up to twice its
     // length), the trajectory streams to its file.
@@ -179,8 +202,8 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         &meta,
     )?;
     let mut y = args.y0;
-    let status = match args.method {
-        Method::Rk4 => {
+    let status = match dop853 {
+        None => {
             let table = ForcingTable::new(n);
             let member = Rk4Member::new(&params, &exc, &table);
             // In slices of periods, so that a signal stops the run between two (each period
@@ -205,22 +228,16 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
             }
             status
         }
-        Method::Dop853 => {
-            let opts = Dop853Options {
-                rtol: args.rtol,
-                atol: args.rtol * 1e-3,
-            };
-            run_dop853(
-                &params,
-                &exc,
-                &mut y,
-                n,
-                args.every,
-                args.periods,
-                &opts,
-                &mut recorder,
-            )?
-        }
+        Some(opts) => run_dop853(
+            &params,
+            &exc,
+            &mut y,
+            n,
+            args.every,
+            args.periods,
+            &opts,
+            &mut recorder,
+        )?,
     };
     let rows = recorder.rows();
     let (trajectory, strobe) = recorder.finish()?;
@@ -241,13 +258,15 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
     }
     out.say(format!("wrote {} ({rows} rows)", written.display()));
 
-    let method = match args.method {
-        Method::Rk4 => "rk4".to_string(),
-        Method::Dop853 => format!("dop853, rtol {:e}", args.rtol),
+    let method = match dop853 {
+        None => "rk4".to_string(),
+        Some(opts) => format!("dop853, rtol {:e}", opts.rtol),
     };
     out.say(format!(
         "f = {} Hz, phi0 = {} m, {} periods, N = {n} steps per period ({method})",
-        exc.f, exc.phi0, args.periods
+        number(exc.f),
+        number(exc.phi0),
+        args.periods
     ));
     if let MemberStatus::Diverged { period } = status {
         super::flag_members(1, 0);

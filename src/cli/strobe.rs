@@ -1,5 +1,6 @@
 //! `qcar strobe`: stroboscopic maps of one or a few members over many periods.
 
+use crate::error::number;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -170,7 +171,10 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         let title = |plane: &str| {
             format!(
                 "Stroboscopic map on ({plane}), f = {} Hz, phi0 = {} m, points {}..{}",
-                args.f, args.phi0, args.skip, args.periods
+                number(args.f),
+                number(args.phi0),
+                args.skip,
+                args.periods
             )
         };
         for (suffix, plane, body) in [("_x1v1", "x1, v1", true), ("_x2v2", "x2, v2", false)] {
@@ -193,7 +197,11 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
             let p = fig.path(suffix);
             time_plot(
                 &p,
-                &format!("{what}, f = {} Hz, phi0 = {} m", args.f, args.phi0),
+                &format!(
+                    "{what}, f = {} Hz, phi0 = {} m",
+                    number(args.f),
+                    number(args.phi0)
+                ),
                 label,
                 series
                     .iter()

@@ -1,5 +1,6 @@
 //! `qcar sweep`: transmission functions with jumps and hysteresis.
 
+use crate::error::number;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -203,7 +204,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     for (j, fold) in result.jumps.iter().zip(&folds) {
         out.say(format!(
             "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {}); {}",
-            j.phi0,
+            number(j.phi0),
             j.direction.label(),
             j.f_from,
             j.f_to,
@@ -220,7 +221,9 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     for w in &result.windows {
         out.say(format!(
             "hysteresis: phi0 = {} m, up and down sweeps differ from {:.5} to {:.5} Hz",
-            w.phi0, w.f_lo, w.f_hi
+            number(w.phi0),
+            w.f_lo,
+            w.f_hi
         ));
     }
     if spec.multistart > 0 {

@@ -42,6 +42,27 @@ impl Default for Dop853Options {
     }
 }
 
+/// The finest relative tolerance DOP853 accepts: ten units of f64 rounding, the bound
+/// of Hairer and Wanner's own code (below it the step size shrinks to nothing).
+pub const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
+
+impl Dop853Options {
+    /// Checks the tolerances: `rtol` in [[`MIN_RTOL`], 1), `atol` finite and > 0.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.rtol.is_finite() && self.rtol >= MIN_RTOL && self.rtol < 1.0) {
+            return Err(QcarError::invalid(
+                "rtol",
+                self.rtol,
+                format!(">= {MIN_RTOL:.1e} (ten units of f64 rounding) and < 1"),
+            ));
+        }
+        if !(self.atol.is_finite() && self.atol > 0.0) {
+            return Err(QcarError::invalid("atol", self.atol, "finite and > 0"));
+        }
+        Ok(())
+    }
+}
+
 struct QuarterCar {
     coeffs: Coefficients,
     phi0: f64,
@@ -215,6 +236,7 @@ pub fn run_dop853(
     opts: &Dop853Options,
     observer: &mut impl Observer,
 ) -> Result<MemberStatus> {
+    opts.validate()?;
     let n = steps_per_period as u64;
     let every = every.max(1);
     let period = exc.period();

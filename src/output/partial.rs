@@ -46,6 +46,31 @@ pub struct Partial {
     manifest: Manifest,
 }
 
+/// True if `dir` is a folder qcar made that holds no finished chunk: nothing in it but
+/// (at most) a readable qcar manifest and qcar's temporary files of an unfinished write.
+/// Anything else in it (a chunk, a file of the user's) keeps it from being reused.
+fn holds_no_work(dir: &Path) -> bool {
+    let is_dir = std::fs::symlink_metadata(dir).is_ok_and(|m| m.is_dir());
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return false;
+    };
+    is_dir
+        && entries.flatten().all(|e| {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            let is_file = e.file_type().is_ok_and(|t| t.is_file());
+            let manifest = || {
+                std::fs::read_to_string(e.path())
+                    .ok()
+                    .and_then(|t| serde_json::from_str::<Manifest>(&t).ok())
+                    .is_some()
+            };
+            let temporary = name.starts_with(super::target::TEMP_PREFIX)
+                && name.ends_with(super::target::TEMP_SUFFIX);
+            is_file && (temporary || (name == MANIFEST && manifest()))
+        })
+}
+
 /// `PREFIX.partial/` for the output prefix (or shard file stem) `prefix`.
 pub fn partial_dir(prefix: &Path, fallback: &str) -> PathBuf {
     super::prefixed(prefix, fallback, ".partial")
@@ -81,7 +106,10 @@ impl Partial {
             per_chunk,
         };
         let manifest_path = dir.join(MANIFEST);
-        let exists = std::fs::symlink_metadata(dir).is_ok();
+        // A folder of a run stopped before it kept its first chunk (killed between
+        // creating the folder and its first chunk) holds no work: it starts afresh.
+        let idle = holds_no_work(dir);
+        let exists = std::fs::symlink_metadata(dir).is_ok() && !idle;
         if exists && !opening.resume {
             return Err(refused(
                 opening.out_flag,
@@ -126,10 +154,12 @@ impl Partial {
             let count = partial.kept_count();
             return Ok((partial, count));
         }
-        std::fs::create_dir(dir).map_err(|source| QcarError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
+        if !idle {
+            std::fs::create_dir(dir).map_err(|source| QcarError::Io {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        }
         let text = serde_json::to_string_pretty(&manifest)
             .map_err(|e| QcarError::Internal(e.to_string()))?;
         write_now(&manifest_path, format!("{text}\n").as_bytes())?;
@@ -192,7 +222,7 @@ impl<T: Serialize + DeserializeOwned> Checkpoint<T> for Partial {
         if !path.exists() {
             return Ok(None);
         }
-        let file = read_shard::<T>(&path)?;
+        let file = read_shard::<T>(&path, &self.manifest.study)?;
         if file.spec != self.manifest.spec || (file.start, file.end) != (range.start, range.end) {
             return Err(QcarError::Shard {
                 path,

@@ -202,10 +202,18 @@ fn checked_body(path: &Path) -> Result<Box<serde_json::value::RawValue>> {
     Ok(envelope.body)
 }
 
-/// Reads one shard file, checking its body's digest, its specification's digest and that
-/// its items fill its range.
-pub fn read_shard<T: DeserializeOwned>(path: &Path) -> Result<ShardFile<T>> {
+/// Reads one shard file of `study`, checking its body's digest, its study (before its
+/// items are read as that study's), its specification's digest and that its items fill
+/// its range.
+pub fn read_shard<T: DeserializeOwned>(path: &Path, study: &str) -> Result<ShardFile<T>> {
     let body = checked_body(path)?;
+    let found = study_of(path, &body)?;
+    if found != study {
+        return Err(shard_err(
+            path,
+            format!("is a {found} shard, not a {study} shard"),
+        ));
+    }
     let file: ShardFile<T> = serde_json::from_str(body.get()).map_err(|e| shard_err(path, e))?;
     if spec_digest(&file.spec) != file.spec_sha256 {
         return Err(shard_err(
@@ -229,11 +237,15 @@ pub fn read_shard<T: DeserializeOwned>(path: &Path) -> Result<ShardFile<T>> {
 
 /// The study name of a shard file (its digest checked), without reading its items.
 pub fn shard_study(path: &Path) -> Result<String> {
+    study_of(path, &checked_body(path)?)
+}
+
+/// The study named in a shard's checked `body`.
+fn study_of(path: &Path, body: &serde_json::value::RawValue) -> Result<String> {
     #[derive(Deserialize)]
     struct Head {
         study: String,
     }
-    let body = checked_body(path)?;
     let head: Head = serde_json::from_str(body.get()).map_err(|e| shard_err(path, e))?;
     Ok(head.study)
 }
@@ -250,13 +262,7 @@ pub fn merge_shards<T: DeserializeOwned>(
         .ok_or_else(|| QcarError::invalid("shards", 0, "at least one shard file"))?;
     let mut files: Vec<(PathBuf, ShardFile<T>)> = Vec::new();
     for p in paths {
-        let f: ShardFile<T> = read_shard(p)?;
-        if f.study != study {
-            return Err(shard_err(
-                p,
-                format!("is a {} shard, not a {study} shard", f.study),
-            ));
-        }
+        let f: ShardFile<T> = read_shard(p, study)?;
         files.push((p.clone(), f));
     }
     let spec = files[0].1.spec.clone();

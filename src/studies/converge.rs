@@ -156,6 +156,15 @@ impl ConvergeOptions {
                 format!(">= 1 and <= chunk_periods = {}", self.chunk_periods),
             ));
         }
+        // The last 4 p_max stroboscopic points are kept for period detection.
+        let most_p = MAX_STROBE_KEEP / 4;
+        if !(1..=most_p).contains(&self.p_max) {
+            return Err(QcarError::invalid(
+                "p_max",
+                self.p_max,
+                format!(">= 1 and <= {most_p}"),
+            ));
+        }
         if (self.record_periods as usize) < self.p_max {
             return Err(QcarError::invalid(
                 "record_periods",
@@ -164,15 +173,6 @@ impl ConvergeOptions {
                     ">= p_max = {} (the window must hold a whole orbit)",
                     self.p_max
                 ),
-            ));
-        }
-        // The last 4 p_max stroboscopic points are kept for period detection.
-        let most_p = MAX_STROBE_KEEP / 4;
-        if !(1..=most_p).contains(&self.p_max) {
-            return Err(QcarError::invalid(
-                "p_max",
-                self.p_max,
-                format!(">= 1 and <= {most_p}"),
             ));
         }
         // The first run is the transient and a chunk; period indices travel as u32.

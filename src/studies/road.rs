@@ -95,6 +95,10 @@ pub const MAX_MEMBERS: usize = 1 << 20;
 /// The slowest speed, m/s (a crawl: the road's content then lies below the body mode).
 pub const MIN_SPEED: f64 = 0.1;
 
+/// The finest road table, m (finer than any tyre's contact patch resolves, and it keeps
+/// the table's longest road at kilometres).
+pub const MIN_SPACING: f64 = 1e-3;
+
 /// The most RK4 steps one member takes (the kernels count steps in 32 bits).
 pub const MAX_MEMBER_STEPS: u64 = u32::MAX as u64;
 
@@ -141,6 +145,19 @@ impl RoadSpec {
             .fold(0.0, f64::max))
     }
 
+    /// The setting to blame for a run too long at `speed`: the transient where it is the
+    /// longer part, else the recorded length (`distance` or `duration`), with its value.
+    fn longer_part(&self, speed: f64) -> Result<(&'static str, f64)> {
+        let transient = self.transient()?;
+        if transient > self.record_seconds(speed) {
+            return Ok(("transient", transient));
+        }
+        Ok(match self.length {
+            RunLength::Distance(d) => ("distance", d),
+            RunLength::Duration(t) => ("duration", t),
+        })
+    }
+
     /// Realisations (1 for an obstacle or a profile).
     pub fn realizations(&self) -> usize {
         match self.source {
@@ -182,11 +199,11 @@ impl RoadSpec {
                 ));
             }
         }
-        if !(self.spacing.is_finite() && self.spacing > 0.0 && self.spacing <= 0.5) {
+        if !(self.spacing.is_finite() && (MIN_SPACING..=0.5).contains(&self.spacing)) {
             return Err(QcarError::invalid(
                 "spacing",
                 self.spacing,
-                "> 0 and <= 0.5 (m)",
+                format!(">= {MIN_SPACING} and <= 0.5 (m)"),
             ));
         }
         match self.length {
@@ -262,13 +279,18 @@ impl RoadSpec {
         let longest = self.longest_run()?;
         let samples = (longest / self.spacing).ceil() + 2.0;
         if samples > crate::model::road::MAX_TABLE_SAMPLES as f64 {
+            let fastest = self.speeds.iter().copied().fold(0.0, f64::max);
+            let (field, value) = self.longer_part(fastest)?;
             return Err(QcarError::invalid(
-                "distance",
-                longest,
+                field,
+                value,
                 format!(
-                    "a run of at most {:.0} m of road at the spacing {} m (transient included)",
-                    crate::model::road::MAX_TABLE_SAMPLES as f64 * self.spacing,
-                    self.spacing
+                    "a run of at most {} m of road at spacing = {} m, transient included ({} m at {fastest} m/s)",
+                    crate::error::number(
+                        (crate::model::road::MAX_TABLE_SAMPLES as f64 * self.spacing).floor()
+                    ),
+                    self.spacing,
+                    crate::error::number(longest.round()),
                 ),
             ));
         }
@@ -276,12 +298,9 @@ impl RoadSpec {
         for (&speed, &(_, h, transient, record)) in self.speeds.iter().zip(&sizes) {
             let total = transient.saturating_add(record);
             if total > MAX_MEMBER_STEPS {
-                let (flag, value) = match self.length {
-                    RunLength::Distance(d) => ("distance", d),
-                    RunLength::Duration(t) => ("duration", t),
-                };
+                let (field, value) = self.longer_part(speed)?;
                 return Err(QcarError::invalid(
-                    flag,
+                    field,
                     value,
                     format!(
                         "a run of at most {MAX_MEMBER_STEPS} RK4 steps per member, transient included (at {speed} m/s it takes {total} steps of {h:.3e} s)"

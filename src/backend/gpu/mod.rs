@@ -95,15 +95,21 @@ impl GpuBackend {
         need_f64: bool,
         options: GpuOptions,
     ) -> Result<Option<Self>> {
+        match Self::find(selector, need_f64)? {
+            Some(adapter) => Self::from_adapter(adapter, options).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// The adapter [`GpuBackend::open`] would open, without opening a device on it (so
+    /// that what it lacks can be told before any resource is taken).
+    pub fn find(selector: Option<&str>, need_f64: bool) -> Result<Option<wgpu::Adapter>> {
         // A selector refers to `qcar devices`' numbering, which lists every adapter.
         let candidates = match selector {
             Some(_) => adapters::enumerate(&adapters::instance(wgpu::Backends::all())),
             None => adapters::enumerate_for_compute(),
         };
-        let Some(adapter) = adapters::pick(candidates, selector, need_f64)? else {
-            return Ok(None);
-        };
-        Self::from_adapter(adapter, options).map(Some)
+        adapters::pick(candidates, selector, need_f64)
     }
 
     /// Opens a device on `adapter` with the adapter's own limits (and `SHADER_F64`
