@@ -238,11 +238,13 @@ impl QcarError {
         value: impl std::fmt::Display,
         allowed: impl Into<String>,
     ) -> Self {
-        // A float given as it is (`{}` prints 1e-300 with three hundred digits) is shown
-        // in the short form of `number`.
+        // A float given as it is (`{}` prints 1e-300 with three hundred digits, 1e-6 as
+        // 0.000001) is shown in the short form of `number`; whole numbers (counts) stay
+        // as they are, digit for digit.
         let value = value.to_string();
+        let fractional = value.contains(['.', 'e', 'E']) || value.len() > 24;
         let value = match value.parse::<f64>() {
-            Ok(x) if value.len() > 24 => number(x),
+            Ok(x) if fractional => number(x),
             _ => value,
         };
         QcarError::InvalidParameter {

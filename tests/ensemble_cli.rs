@@ -231,7 +231,7 @@ fn ensemble_rejects_bad_input_before_work() {
     // Frequencies so low that a period needs more than 2^24 steps.
     assert_rejected(
         &["--f-min", "1e-5", "--f-max", "1e-4"],
-        "invalid --f-min = 0.00001: must be a frequency whose period takes at most 16777216 RK4 steps",
+        "invalid --f-min = 1e-5: must be >= 4.219e-5 Hz for this vehicle (a period of the forcing takes at most 16777216 RK4 steps)",
     );
 }
 

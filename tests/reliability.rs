@@ -94,6 +94,31 @@ fn a_file_qcar_did_not_write_is_never_replaced() {
     assert_eq!(before("v.toml"), config);
     assert_eq!(before("data.meta.json"), data);
     assert!(!d.join("data.csv").exists() && !d.join("notes.meta.json").exists());
+    // The paper study checks its many files before it runs: a user's report.md in its
+    // folder (it was replaced), a figure named after --out (blamed on --out, not on the
+    // --plot the user never gave).
+    std::fs::create_dir(d.join("pp")).unwrap();
+    std::fs::write(d.join("pp").join("report.md"), "mine\n").unwrap();
+    std::fs::write(d.join("st_x1v1.png"), "mine\n").unwrap();
+    for (args, origin) in [
+        (
+            &["paper", "--out", "pp", "--no-plot"][..],
+            "--out pp/report.md",
+        ),
+        (
+            &["strobe", "--periods", "20", "--out", "st"][..],
+            "--out st_x1v1.png",
+        ),
+    ] {
+        refused_at_once(
+            args,
+            &format!("{origin}: it exists and is not a result qcar wrote"),
+            d,
+        );
+    }
+    assert_eq!(before("pp/report.md"), "mine\n");
+    assert_eq!(files(&d.join("pp")), ["report.md"]);
+    assert_eq!(before("st_x1v1.png"), "mine\n");
     // qcar's own result, under a name that is not .csv, is replaced by the next run.
     for _ in 0..2 {
         let o = ensemble("r.txt", d);
@@ -423,7 +448,7 @@ fn ignored_and_misnamed_flags_are_refused_by_their_names() {
         ),
         (
             &["simulate", "--rtol", "1e-6"][..],
-            "invalid --rtol = 0.000001: must be given with --method dop853 only",
+            "invalid --rtol = 1e-6: must be given with --method dop853 only",
         ),
         // Below ten units of rounding DOP853 failed at run time (exit 1).
         (
@@ -478,7 +503,7 @@ fn ignored_and_misnamed_flags_are_refused_by_their_names() {
         ),
         (
             &["road", "--spacing", "1e-9"][..],
-            "invalid --spacing = 0.000000001: must be >= 0.001",
+            "invalid --spacing = 1e-9: must be >= 0.001",
         ),
         (
             &["road", "--spacing", "0.001", "--distance", "50000"][..],
@@ -491,6 +516,43 @@ fn ignored_and_misnamed_flags_are_refused_by_their_names() {
         (
             &["sweep", "--max-periods", "10"][..],
             "invalid --max-periods = 10: must be >= --transient + --chunk = ",
+        ),
+        (
+            &["road", "--bump", "0.05,0.5", "--realizations", "3"][..],
+            "cannot be used with '--realizations",
+        ),
+        (
+            &["road", "--bump", "0.05,0.5", "--seed", "5"][..],
+            "cannot be used with '--seed",
+        ),
+        (
+            &["sweep", "--ic-gain", "5"][..],
+            "invalid --ic-gain = 5: must be given with --ics K > 0 only",
+        ),
+        (
+            &["sweep", "--seed", "7"][..],
+            "invalid --seed = 7: must be given with --ics K > 0 only",
+        ),
+        (
+            &["map", "--ic", "lattice", "--seed", "5"][..],
+            "invalid --seed = 5: must be given with --ic random only",
+        ),
+        (
+            &["map", "--folds", "f.csv", "--no-plot"][..],
+            "cannot be used with '--no-plot'",
+        ),
+        (
+            &["basin", "--shard", "0/3", "--plot", "p.svg"][..],
+            "cannot be used with '--plot",
+        ),
+        (
+            &["bench", "--backend", "gpu", "--simd", "avx2"][..],
+            "invalid --simd = avx2: must be given with --backend cpu or all only",
+        ),
+        (&["params", "--phi0", "0.2"][..], "--f <HZ>"),
+        (
+            &["strobe", "--time-periods", "10", "--no-plot"][..],
+            "cannot be used with '--no-plot'",
         ),
     ] {
         refused_at_once(args, says, d);
@@ -1211,11 +1273,39 @@ fn an_interrupted_map_resumes_to_the_same_bytes() {
         "{}",
         stderr(&refused)
     );
+    // Refused before the engine opens (its `backend:` line).
+    assert!(
+        !stderr(&refused).contains("backend:"),
+        "{}",
+        stderr(&refused)
+    );
     let other = map("cut/", &["--transient", "80", "--resume"]);
     let refused = qcar(&other.iter().map(String::as_str).collect::<Vec<_>>(), d);
     assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
     assert!(
         stderr(&refused).contains("--resume") && stderr(&refused).contains("specification"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(
+        !stderr(&refused).contains("backend:"),
+        "{}",
+        stderr(&refused)
+    );
+    // Another chunk size on a resume: the kept chunks are of 16 cells.
+    let mut other_chunks = map("cut/", &["--resume"]);
+    let at = other_chunks
+        .iter()
+        .position(|a| a == "--checkpoint-every")
+        .unwrap();
+    other_chunks[at + 1] = "13".into();
+    let refused = qcar(
+        &other_chunks.iter().map(String::as_str).collect::<Vec<_>>(),
+        d,
+    );
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("its chunks are of 16 items, not 13"),
         "{}",
         stderr(&refused)
     );
@@ -1303,6 +1393,45 @@ fn a_checkpoint_folder_without_work_starts_afresh() {
         assert_eq!(files(d), ["s.partial"], "{name}");
         std::fs::remove_dir_all(&partial).unwrap();
     }
+    // A folder a running qcar uses is neither reused nor resumed, chunk or none.
+    let long: Vec<&str> = args
+        .iter()
+        .map(|&a| {
+            if a == "0.05,0.3" {
+                "0.05,0.3,0.6,0.9,1.2,1.5"
+            } else {
+                a
+            }
+        })
+        .map(|a| if a == "6" { "2000" } else { a })
+        .collect();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_qcar"))
+        .args(&long)
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let waited = std::time::Instant::now();
+    while !partial.join("manifest.json").exists() {
+        assert!(waited.elapsed().as_secs() < 60, "no manifest");
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended early");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    for extra in [&[][..], &["--resume"][..]] {
+        let mut again = long.clone();
+        again.extend_from_slice(extra);
+        let o = qcar(&again, d);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("a running qcar keeps its checkpoints there"),
+            "{extra:?}: {}",
+            stderr(&o)
+        );
+    }
+    assert!(child.try_wait().unwrap().is_none(), "the sweep ended early");
+    child.kill().unwrap();
+    child.wait().unwrap();
 }
 
 /// The sweep's checkpoints (one amplitude a chunk here): interrupted after its first

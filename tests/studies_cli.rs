@@ -420,7 +420,12 @@ fn sharded_map_and_basin_merge_to_the_whole_run() {
         sharded.path(),
     );
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("all 3 shards"));
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("all 3 shards of the study (missing: shard 2/3)"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let o = qcar(
         &[
             "merge",
@@ -540,7 +545,7 @@ fn studies_reject_bad_input_before_work() {
     rejected(&["sweep", "--plot", "s.pdf"], "invalid --plot = s.pdf");
     rejected(
         &["sweep", "--f-min", "1e-5", "--f-max", "1e-3"],
-        "invalid --f-min = 0.00001",
+        "invalid --f-min = 1e-5",
     );
     rejected(&["map", "--nf", "0"], "invalid --nf = 0");
     rejected(&["map", "--ny", "0"], "invalid --ny = 0");
@@ -608,7 +613,7 @@ fn studies_reject_bad_input_before_work() {
     rejected(&["paper", "--param", "k_s=0"], "invalid k_s = 0");
     rejected(&["merge"], "SHARD");
     // Found in review: each names the flag the user typed, before any work.
-    rejected(&["basin", "--f", "1e-6"], "invalid --f = 0.000001");
+    rejected(&["basin", "--f", "1e-6"], "invalid --f = 1e-6");
     rejected(
         &[
             "map",

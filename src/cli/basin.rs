@@ -1,6 +1,5 @@
 //! `qcar basin`: basins of attraction in a plane of initial states.
 
-use crate::error::number;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -9,7 +8,7 @@ use super::engine::{EngineArgs, StudyBar, provenance};
 use super::flags::with_flags;
 use super::study::{PlotArgs, SteadyArgs};
 use super::{Console, VehicleArgs};
-use crate::error::{QcarError, Result};
+use crate::error::{QcarError, Result, number};
 use crate::model::{Excitation, State};
 use crate::output::basin::{BasinFiles, describe, write_basin};
 use crate::output::shard::{ShardId, shard_path, write_shard};
@@ -92,8 +91,9 @@ pub struct BasinArgs {
     /// pixel's (m, m/s).
     #[arg(long, value_name = "X1,V1,X2,V2", value_parser = super::parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]
     pub fixed: State,
-    /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
-    #[arg(long, value_name = "I/N")]
+    /// Run only shard I of N (0-based) and write a shard file for `qcar merge` (which
+    /// draws the plot).
+    #[arg(long, value_name = "I/N", conflicts_with = "plot")]
     pub shard: Option<ShardId>,
     #[command(flatten)]
     pub checkpoints: super::resume::ResumeArgs,
@@ -179,14 +179,15 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
     } else {
         super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
     }
-    let selected = args.engine.open(out)?;
-    let backend = selected.backend.as_ref();
-    let bar = StudyBar::new(out, pixels.len() as u64);
-    let start = std::time::Instant::now();
     let partial = match args.shard {
         Some(s) => shard_path(&args.out, s).with_extension("partial"),
         None => crate::output::partial::partial_dir(&args.out, "basin"),
     };
+    super::resume::check_resumable(&args.checkpoints, &partial, "basin", &spec, pixels.clone())?;
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
+    let bar = StudyBar::new(out, pixels.len() as u64);
+    let start = std::time::Instant::now();
     let result = super::resume::run_resumable(
         out,
         &args.checkpoints,

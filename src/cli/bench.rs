@@ -130,9 +130,9 @@ pub struct BenchArgs {
     /// CPU backend worker threads (default: all cores).
     #[arg(long, value_name = "T")]
     pub threads: Option<usize>,
-    /// CPU backend instruction sets to measure.
-    #[arg(long, value_enum, default_value_t = BenchSimd::Best)]
-    pub simd: BenchSimd,
+    /// CPU backend instruction sets to measure [default: best].
+    #[arg(long, value_enum)]
+    pub simd: Option<BenchSimd>,
     /// GPU invocations per workgroup [default: 64].
     #[arg(long, value_name = "W")]
     pub workgroup_size: Option<u32>,
@@ -245,6 +245,16 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
             "given with --backend gpu or all only (the CPU engines have no workgroups)",
         ));
     }
+    if let (true, Some(simd)) = (
+        matches!(args.backend, BenchBackends::Gpu | BenchBackends::Reference),
+        args.simd,
+    ) {
+        return Err(QcarError::invalid(
+            "--simd",
+            format!("{simd:?}").to_lowercase(),
+            "given with --backend cpu or all only (the fast CPU backend's instruction sets)",
+        ));
+    }
     if let (BenchBackends::Gpu, Some(t)) = (args.backend, args.threads) {
         return Err(QcarError::invalid(
             "--threads",
@@ -280,7 +290,7 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
         )?;
     }
     super::check_outputs(outputs)?;
-    let levels = match args.simd {
+    let levels = match args.simd.unwrap_or(BenchSimd::Best) {
         BenchSimd::Best => vec![Simd::best()],
         BenchSimd::All => Simd::supported().into_iter().rev().collect(),
         BenchSimd::Avx512 => vec![Simd::Avx512],

@@ -165,7 +165,11 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
             ("--out", events_path.clone()),
         ]
         .into_iter()
-        .chain(super::plot_outputs(figures.as_ref(), &[""])),
+        .chain(super::plot_outputs(
+            figures.as_ref(),
+            args.plot.origin(),
+            &[""],
+        )),
     )?;
     let start = std::time::Instant::now();
     let branch = with_flags(&FLAGS, || continue_branch(&spec))?;

@@ -74,7 +74,11 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
             ("--out", cusps_path.clone()),
         ]
         .into_iter()
-        .chain(super::plot_outputs(figures.as_ref(), &[""])),
+        .chain(super::plot_outputs(
+            figures.as_ref(),
+            args.plot.origin(),
+            &[""],
+        )),
     )?;
     let start = std::time::Instant::now();
     let folds = with_flags(&FLAGS, || fold_curves(&spec))?;

@@ -25,7 +25,7 @@ pub struct ParamsArgs {
     #[arg(long, value_name = "HZ")]
     pub f: Option<f64>,
     /// Ground amplitude, m (enters the group I).
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_name = "M", default_value_t = 0.05, requires = "f")]
     pub phi0: f64,
     #[command(flatten)]
     pub vehicle: VehicleArgs,

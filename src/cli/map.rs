@@ -72,8 +72,9 @@ pub struct MapArgs {
     /// [default: 2].
     #[arg(long, value_name = "M")]
     pub ic_margin: Option<f64>,
-    /// Run only shard I of N (0-based) and write a shard file for `qcar merge`.
-    #[arg(long, value_name = "I/N")]
+    /// Run only shard I of N (0-based) and write a shard file for `qcar merge` (which
+    /// draws the plots).
+    #[arg(long, value_name = "I/N", conflicts_with = "plot")]
     pub shard: Option<ShardId>,
     #[command(flatten)]
     pub checkpoints: ResumeArgs,
@@ -85,7 +86,7 @@ pub struct MapArgs {
     pub out: PathBuf,
     /// Draw the fold curves of this CSV (from `qcar folds`) over the heatmaps; needs the
     /// amplitude axis.
-    #[arg(long, value_name = "CURVES.csv", conflicts_with_all = ["y_param", "shard"])]
+    #[arg(long, value_name = "CURVES.csv", conflicts_with_all = ["y_param", "shard", "no_plot"])]
     pub folds: Option<PathBuf>,
     #[command(flatten)]
     pub plot: PlotArgs,
@@ -127,7 +128,8 @@ const FLAGS: [(&str, &str); 11] = [
 
 /// The map specification of the arguments, checked.
 fn spec_of(args: &MapArgs) -> Result<MapSpec> {
-    let (ic_mode, ic_box) = args.ic.resolve()?;
+    // (Every map places random states: --ics >= 1.)
+    let (ic_mode, ic_box) = args.ic.resolve(true, "")?;
     let spec = MapSpec {
         vehicle: args.vehicle.resolve()?,
         f: AxisSpec {
@@ -226,14 +228,15 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
     if let Some(path) = &args.folds {
         files.fold_curves = read_fold_curves(path).map_err(super::input_flag("--folds"))?;
     }
-    let selected = args.engine.open(out)?;
-    let backend = selected.backend.as_ref();
-    let bar = StudyBar::new(out, (cells.len() * spec.ics) as u64);
-    let start = std::time::Instant::now();
     let partial = match args.shard {
         Some(s) => shard_path(&args.out, s).with_extension("partial"),
         None => crate::output::partial::partial_dir(&args.out, "map"),
     };
+    super::resume::check_resumable(&args.checkpoints, &partial, "map", &spec, cells.clone())?;
+    let selected = args.engine.open(out)?;
+    let backend = selected.backend.as_ref();
+    let bar = StudyBar::new(out, (cells.len() * spec.ics) as u64);
+    let start = std::time::Instant::now();
     let result = run_resumable(
         out,
         &args.checkpoints,

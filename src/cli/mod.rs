@@ -676,13 +676,14 @@ pub(crate) fn not_stdout(flag: &str, prefix: &std::path::Path) -> Result<()> {
 }
 
 /// The figures' files with these suffixes, as `check_outputs` takes them (none without
-/// figures).
+/// figures), blamed on `origin`, the flag that named them.
 pub(crate) fn plot_outputs(
     figures: Option<&crate::output::plot::Figures>,
+    origin: &'static str,
     suffixes: &[&str],
 ) -> Vec<(&'static str, PathBuf)> {
     figures
-        .map(|f| suffixes.iter().map(|s| ("--plot", f.path(s))).collect())
+        .map(|f| suffixes.iter().map(|s| (origin, f.path(s))).collect())
         .unwrap_or_default()
 }
 

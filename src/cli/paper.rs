@@ -59,6 +59,25 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
             crate::output::target::parent_of(&f.path("")),
         )?;
     }
+    // Every file the study writes, checked before it runs (a user's report.md stays).
+    let tables = crate::output::paper::paper_tables(&args.out, spec.vehicle.contact);
+    let plots = figures
+        .as_ref()
+        .map(crate::output::paper::paper_figures)
+        .unwrap_or_default();
+    // (The folders are made by the study, checked above: where one is not there yet,
+    // there is nothing in it to keep.)
+    let in_existing_folder = |p: &std::path::PathBuf| {
+        p.parent()
+            .is_none_or(|d| d.as_os_str().is_empty() || d.is_dir())
+    };
+    super::check_outputs(
+        tables
+            .into_iter()
+            .map(|p| ("--out", p))
+            .chain(plots.into_iter().map(|p| (args.plot.origin(), p)))
+            .filter(|(_, p)| in_existing_folder(p)),
+    )?;
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
     let start = std::time::Instant::now();

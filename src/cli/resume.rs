@@ -85,6 +85,31 @@ pub fn note_kept_work(out: &Console) {
     }
 }
 
+/// Checks before the engine opens what [`run_resumable`] with these arguments would
+/// refuse about the checkpoint folder `dir` (and `args` themselves).
+pub fn check_resumable<S: Serialize>(
+    args: &ResumeArgs,
+    dir: &Path,
+    study: &str,
+    spec: &S,
+    items: Range<usize>,
+) -> Result<()> {
+    args.validate()?;
+    Partial::check(dir, study, spec, items, args.opening())
+}
+
+impl ResumeArgs {
+    /// How the user asked for the checkpoint folder.
+    fn opening(&self) -> Opening<'static> {
+        Opening {
+            resume: self.resume,
+            out_flag: "--out",
+            resume_flag: "--resume",
+            per_chunk: self.checkpoint_every.map(|n| ("--checkpoint-every", n)),
+        }
+    }
+}
+
 /// Runs the items `items` of `study` (specification `spec`) in checkpointed chunks in
 /// `dir`: `reused` is told of each kept chunk's items, `run` runs the others. On success
 /// the folder is removed (with the run's results published); on failure it is kept and a
@@ -103,18 +128,8 @@ pub fn run_resumable<T: Serialize + DeserializeOwned, S: Serialize>(
 ) -> Result<Vec<T>> {
     args.validate()?;
     let per_chunk = args.checkpoint_every.unwrap_or(default_per_chunk);
-    let (partial, kept) = Partial::open(
-        dir,
-        study,
-        spec,
-        items.clone(),
-        per_chunk,
-        Opening {
-            resume: args.resume,
-            out_flag: "--out",
-            resume_flag: "--resume",
-        },
-    )?;
+    let (partial, kept) =
+        Partial::open(dir, study, spec, items.clone(), per_chunk, args.opening())?;
     if kept > 0 {
         out.note(format!(
             "resuming: {kept} of {} chunks were kept in {}",

@@ -25,14 +25,14 @@ pub struct RoadArgs {
     #[arg(long, value_name = "M3", conflicts_with_all = ["bump", "profile"])]
     pub gd0: Option<f64>,
     /// Seed of the random roads' phases: the same seed draws the same roads everywhere.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with_all = ["bump", "profile"])]
     pub seed: u64,
     /// Independent road realisations (members per speed).
-    #[arg(long, value_name = "R", default_value_t = 8)]
+    #[arg(long, value_name = "R", default_value_t = 8, conflicts_with_all = ["bump", "profile"])]
     pub realizations: usize,
     /// Harmonics per realisation, on bins of equal width in ln n over 0.011..2.83
     /// cycles/m (2048 resolve the body mode's half-power band at every speed).
-    #[arg(long, value_name = "K", default_value_t = 2048)]
+    #[arg(long, value_name = "K", default_value_t = 2048, conflicts_with_all = ["bump", "profile"])]
     pub harmonics: usize,
     /// A half-sine obstacle instead of a random road: height H (m; negative: a pothole)
     /// and length L (m), met 2 m after the start.

@@ -1,6 +1,5 @@
 //! `qcar simulate`: one quarter car, its trajectory and stroboscopic points.
 
-use crate::error::number;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -9,7 +8,7 @@ use super::engine::provenance;
 use super::flags::with_flags;
 use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::{PeriodOptions, summarize};
-use crate::error::{QcarError, Result};
+use crate::error::{QcarError, Result, number};
 use crate::integrate::dop853::run_dop853;
 use crate::integrate::{
     DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus,
@@ -164,8 +163,8 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
                     return Err(QcarError::invalid(
                         "f",
                         exc.f,
-                        format!(
-                            "a frequency whose period takes at most {MAX_STEPS_PER_PERIOD} RK4 steps ({n} here)"
+                        crate::integrate::slowest_forcing_text(
+                            crate::model::linear::fastest_mode_hz(&params)?,
                         ),
                     ));
                 }

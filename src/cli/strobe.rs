@@ -1,6 +1,5 @@
 //! `qcar strobe`: stroboscopic maps of one or a few members over many periods.
 
-use crate::error::number;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -11,7 +10,7 @@ use super::study::PlotArgs;
 use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
 use crate::analysis::PeriodOptions;
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Plan, RunConfig};
-use crate::error::{QcarError, Result};
+use crate::error::{QcarError, Result, number};
 use crate::integrate::MemberStatus;
 use crate::model::params::validate_count;
 use crate::model::{Excitation, State};
@@ -50,7 +49,12 @@ pub struct StrobeArgs {
     #[arg(long, value_name = "TOL", default_value = "1e-3")]
     pub transient_tol: f64,
     /// Periods of the first member's time series plot.
-    #[arg(long, value_name = "P", default_value_t = 20)]
+    #[arg(
+        long,
+        value_name = "P",
+        default_value_t = 20,
+        conflicts_with = "no_plot"
+    )]
     pub time_periods: u64,
     /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
     /// <prefix>.csv and the plots <prefix>_x1v1.png, _x2v2, _time_x1 and _time_x2.
@@ -152,6 +156,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
     super::check_outputs(
         std::iter::once(("--out", csv_path.clone())).chain(super::plot_outputs(
             figures.as_ref(),
+            args.plot.origin(),
             &["_x1v1", "_x2v2", "_time_x1", "_time_x2"],
         )),
     )?;

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 
 use crate::ensemble::Precision;
-use crate::error::Result;
+use crate::error::{QcarError, Result};
 use crate::output::plot::{Figures, Format};
 use crate::studies::{AttractorMapper, ConvergeOptions, IcBox, IcMode};
 
@@ -78,24 +78,55 @@ pub enum IcArg {
 /// Placement of multistart initial conditions.
 #[derive(Debug, Clone, Args)]
 pub struct IcArgs {
-    /// How initial conditions are placed.
-    #[arg(long = "ic", value_enum, default_value_t = IcArg::Random)]
-    pub ic: IcArg,
-    /// Seed of the random initial conditions.
-    #[arg(long, value_name = "S", default_value_t = 1)]
-    pub seed: u64,
-    /// Box half-width in multiples of phi0: |x| <= G phi0, |v| <= 2 pi f G phi0.
-    #[arg(long, value_name = "G", default_value_t = 30.0)]
-    pub ic_gain: f64,
+    /// How initial conditions are placed [default: random].
+    #[arg(long = "ic", value_enum)]
+    pub ic: Option<IcArg>,
+    /// Seed of the random initial conditions (with --ic random) [default: 1].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Box half-width in multiples of phi0: |x| <= G phi0, |v| <= 2 pi f G phi0
+    /// [default: 30].
+    #[arg(long, value_name = "G")]
+    pub ic_gain: Option<f64>,
 }
 
+/// The seed of random initial conditions unless --seed gives one.
+const DEFAULT_SEED: u64 = 1;
+
+/// The initial conditions' box in multiples of phi0 unless --ic-gain gives one.
+const DEFAULT_IC_GAIN: f64 = 30.0;
+
 impl IcArgs {
-    /// Mode and box, checked.
-    pub fn resolve(&self) -> Result<(IcMode, IcBox)> {
-        let b = IcBox { gain: self.ic_gain };
+    /// Mode and box, checked. `used`: whether the run places any initial condition with
+    /// them (else a flag of theirs is refused, as the run would ignore it; `unused_why`
+    /// says why).
+    pub fn resolve(&self, used: bool, unused_why: &str) -> Result<(IcMode, IcBox)> {
+        if !used {
+            let given = [
+                self.ic.map(|ic| ("--ic", format!("{ic:?}").to_lowercase())),
+                self.seed.map(|s| ("--seed", s.to_string())),
+                self.ic_gain.map(|g| ("--ic-gain", g.to_string())),
+            ];
+            if let Some((name, value)) = given.into_iter().flatten().next() {
+                return Err(QcarError::invalid(name, value, unused_why));
+            }
+        }
+        let ic = self.ic.unwrap_or(IcArg::Random);
+        if let (IcArg::Lattice, Some(seed)) = (ic, self.seed) {
+            return Err(QcarError::invalid(
+                "--seed",
+                seed,
+                "given with --ic random only (the lattice draws nothing)",
+            ));
+        }
+        let b = IcBox {
+            gain: self.ic_gain.unwrap_or(DEFAULT_IC_GAIN),
+        };
         b.validate()?;
-        let mode = match self.ic {
-            IcArg::Random => IcMode::Random { seed: self.seed },
+        let mode = match ic {
+            IcArg::Random => IcMode::Random {
+                seed: self.seed.unwrap_or(DEFAULT_SEED),
+            },
             IcArg::Lattice => IcMode::Lattice,
         };
         Ok((mode, b))
@@ -103,7 +134,8 @@ impl IcArgs {
 
     /// The seed, when initial conditions are random.
     pub fn seed(&self) -> Option<u64> {
-        (self.ic == IcArg::Random).then_some(self.seed)
+        (self.ic.unwrap_or(IcArg::Random) == IcArg::Random)
+            .then_some(self.seed.unwrap_or(DEFAULT_SEED))
     }
 }
 
@@ -121,6 +153,15 @@ pub struct PlotArgs {
 }
 
 impl PlotArgs {
+    /// The flag that names the figures: `--plot`, or `--out` when they are named after it.
+    pub fn origin(&self) -> &'static str {
+        if self.plot.is_some() {
+            "--plot"
+        } else {
+            "--out"
+        }
+    }
+
     /// The figures to write (`None` with `--no-plot`): `--plot`, or PNGs named after
     /// `default_stem` (`fallback` in it when it names only a folder).
     pub fn figures(&self, default_stem: &Path, fallback: &str) -> Result<Option<Figures>> {

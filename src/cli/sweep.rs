@@ -1,6 +1,5 @@
 //! `qcar sweep`: transmission functions with jumps and hysteresis.
 
-use crate::error::number;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -10,7 +9,7 @@ use super::flags::with_flags;
 use super::study::{IcArgs, PlotArgs, SteadyArgs, prefix_of};
 use super::{Console, Scale, VehicleArgs};
 use crate::ensemble::axis;
-use crate::error::Result;
+use crate::error::{Result, number};
 use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
 use crate::studies::sweep::{
@@ -104,7 +103,10 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         let scale = args.f_scale.resolve(args.log, args.linear);
         let frequencies = axis("f", "n", args.f_min, args.f_max, args.n, scale.is_log())?;
         crate::model::linear::check_forcing_frequency(&vehicle, "f_max", args.f_max)?;
-        let (ic_mode, ic_box) = args.ic.resolve()?;
+        let (ic_mode, ic_box) = args.ic.resolve(
+            args.ics > 0,
+            "given with --ics K > 0 only (without it the sweep starts from its branch alone)",
+        )?;
         let spec = SweepSpec {
             vehicle,
             frequencies,
@@ -145,9 +147,16 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     super::check_outputs(
         [("--out", csv_path.clone()), ("--out", jumps_path.clone())]
             .into_iter()
-            .chain(super::plot_outputs(figures.as_ref(), &[""])),
+            .chain(super::plot_outputs(
+                figures.as_ref(),
+                args.plot.origin(),
+                &[""],
+            )),
     )?;
 
+    let partial = crate::output::partial::partial_dir(&prefix, "sweep");
+    let amplitudes = 0..spec.amplitudes.len();
+    super::resume::check_resumable(&args.checkpoints, &partial, "sweep", &spec, amplitudes)?;
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();
     let sweeps = spec.amplitudes.len() * spec.directions.len();
@@ -158,7 +167,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let parts = super::resume::run_resumable(
         out,
         &args.checkpoints,
-        &crate::output::partial::partial_dir(&prefix, "sweep"),
+        &partial,
         "sweep",
         &spec,
         0..spec.amplitudes.len(),

@@ -279,17 +279,13 @@ fn member_steps(ensemble: &Ensemble, rule: StepRule) -> Result<Vec<u32>> {
                 .collect()
         }
     };
-    if let Some((i, &n)) = steps
-        .iter()
-        .enumerate()
-        .find(|(_, n)| **n > MAX_STEPS_PER_PERIOD)
-    {
+    if let Some(i) = steps.iter().position(|&n| n > MAX_STEPS_PER_PERIOD) {
+        let member = &ensemble.members[i];
+        let f_fast = linear::fastest_mode_hz(&ensemble.vehicles[member.vehicle])?;
         return Err(QcarError::invalid(
             format!("member[{i}].f"),
-            ensemble.members[i].excitation.f,
-            format!(
-                "a frequency whose period takes at most {MAX_STEPS_PER_PERIOD} RK4 steps ({n} here)"
-            ),
+            member.excitation.f,
+            crate::integrate::slowest_forcing_text(f_fast),
         ));
     }
     Ok(steps)

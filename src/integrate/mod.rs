@@ -117,6 +117,19 @@ pub fn default_steps_per_period(params: &VehicleParams, f: f64, n_min: u32) -> R
     Ok(steps_for_fast_mode(f_fast, f, n_min))
 }
 
+/// What a forcing frequency too low for the default step rule must be, in words: at
+/// least the frequency (Hz) at which a period of a vehicle whose fastest mode is `f_fast`
+/// (Hz) takes [`MAX_STEPS_PER_PERIOD`] steps.
+pub fn slowest_forcing_text(f_fast: f64) -> String {
+    let lowest = STEPS_PER_FAST_PERIOD * f_fast / MAX_STEPS_PER_PERIOD as f64;
+    // Four digits, rounded up: the bound as written is allowed.
+    let unit = 10f64.powi(lowest.log10().floor() as i32 - 3);
+    format!(
+        ">= {:.3e} Hz for this vehicle (a period of the forcing takes at most {MAX_STEPS_PER_PERIOD} RK4 steps)",
+        (lowest / unit).ceil() * unit
+    )
+}
+
 /// The default rule given the fastest mode `f_fast` (Hz) and forcing frequency `f` (Hz).
 pub fn steps_for_fast_mode(f_fast: f64, f: f64, n_min: u32) -> u32 {
     let n = (STEPS_PER_FAST_PERIOD * f_fast / f).ceil();

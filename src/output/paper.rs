@@ -17,7 +17,12 @@ use crate::studies::sweep::{Direction, SweepResult};
 
 /// The contact model of the paper's lift-off sweep: the other one than the vehicle's.
 fn other_contact(r: &PaperResult) -> Contact {
-    match r.spec.vehicle.contact {
+    other(r.spec.vehicle.contact)
+}
+
+/// The contact model the study compares `contact` with.
+fn other(contact: Contact) -> Contact {
+    match contact {
         Contact::Smooth => Contact::Unilateral,
         Contact::Unilateral => Contact::Smooth,
     }
@@ -77,6 +82,46 @@ pub const REPORT_TITLE: &str = "# The paper's claims, recomputed";
 /// Header of `claims.csv`.
 pub const CLAIMS_HEADER: [&str; 4] = ["claim", "verdict", "measured", "paper"];
 
+/// The figures of the paper study (suffixes of the `--plot` stem), in the order written.
+const FIGURES: [&str; 9] = [
+    "2_transmission_x1",
+    "3_transmission_x2",
+    "_lift_off",
+    "4_time_x1",
+    "5_time_x2",
+    "6_strobe_x1v1_skip34",
+    "7_strobe_x1v1_skip200",
+    "8_strobe_x2v2_skip34",
+    "9_strobe_x2v2_skip200",
+];
+
+/// The tables of the paper study in `dir` for a vehicle with `contact`, the claims and
+/// report last: every file but the figures that [`write_paper`] writes, known before the
+/// study runs (so that each can be checked first).
+pub fn paper_tables(dir: &Path, contact: Contact) -> Vec<PathBuf> {
+    let mut names: Vec<String> = [
+        "fig2_3_transmission.csv",
+        "fig2_3_jumps.csv",
+        "fig4_5_time.csv",
+        "fig6_9_strobe.csv",
+        "off_grid_strobe.csv",
+    ]
+    .map(String::from)
+    .into();
+    names.extend(crate::studies::paper::RESONANCES.map(|name| format!("hysteresis_{name}.csv")));
+    names.push(format!(
+        "contact_{}_transmission.csv",
+        other(contact).label()
+    ));
+    names.extend(["claims.csv".to_string(), "report.md".to_string()]);
+    names.iter().map(|n| dir.join(n)).collect()
+}
+
+/// The figures of the paper study as `figures` names them.
+pub fn paper_figures(figures: &Figures) -> Vec<PathBuf> {
+    FIGURES.iter().map(|name| figures.path(name)).collect()
+}
+
 /// What [`write_paper`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PaperFiles {
@@ -101,53 +146,68 @@ pub fn write_paper(
     meta: &Provenance,
 ) -> Result<PaperFiles> {
     super::target::create_folder(dir)?;
-    let path = |name: &str| dir.join(name);
+    let tables = paper_tables(dir, r.spec.vehicle.contact);
+    let [
+        transmission,
+        jumps,
+        time,
+        strobe_file,
+        off_grid,
+        hysteresis_body,
+        hysteresis_wheel,
+        lift_off,
+        claims_path,
+        report,
+    ] = <[PathBuf; 10]>::try_from(tables).map_err(|t| {
+        crate::error::QcarError::Internal(format!("{} paper tables, not 10", t.len()))
+    })?;
     let mut files = Vec::new();
     let case = r.spec.case;
 
     // Figs. 2-3.
-    let sweep_file = sweep_csv(&path("fig2_3_transmission.csv"), &r.sweep, meta)?;
-    let jumps_file = jumps_csv(&path("fig2_3_jumps.csv"), &r.sweep, &[], meta)?;
+    let sweep_file = sweep_csv(&transmission, &r.sweep, meta)?;
+    let jumps_file = jumps_csv(&jumps, &r.sweep, &[], meta)?;
     files.push(sweep_file.finish()?);
     files.push(jumps_file.finish()?);
     // Figs. 4-5.
-    let mut ts = CsvOut::create(&path("fig4_5_time.csv"), &["t_s", "x1_m", "x2_m"], meta)?;
+    let mut ts = CsvOut::create(&time, &["t_s", "x1_m", "x2_m"], meta)?;
     for &(t, x1, x2) in &r.series {
         ts.row([fmt_f64(t), fmt_f64(x1), fmt_f64(x2)])?;
     }
     files.push(ts.finish()?);
     // Figs. 6-9 and the off-grid sampling.
     let strobe = std::slice::from_ref(&r.strobe);
-    files.push(strobe_csv(&path("fig6_9_strobe.csv"), strobe, 0, meta)?.finish()?);
-    files.push(strobe_points_csv(&path("off_grid_strobe.csv"), &r.off_grid, meta)?.finish()?);
-    for h in &r.hysteresis {
-        let name = format!("hysteresis_{}.csv", h.name);
-        files.push(sweep_csv(&path(&name), &h.sweep, meta)?.finish()?);
+    files.push(strobe_csv(&strobe_file, strobe, 0, meta)?.finish()?);
+    files.push(strobe_points_csv(&off_grid, &r.off_grid, meta)?.finish()?);
+    for (h, path) in r
+        .hysteresis
+        .iter()
+        .zip([&hysteresis_body, &hysteresis_wheel])
+    {
+        files.push(sweep_csv(path, &h.sweep, meta)?.finish()?);
     }
     // The wheel window with the other contact model (lift-off for the paper's model).
-    let other = other_contact(r);
-    let lift_off = format!("contact_{}_transmission.csv", other.label());
-    files.push(sweep_csv(&path(&lift_off), &r.lift_off, meta)?.finish()?);
+    files.push(sweep_csv(&lift_off, &r.lift_off, meta)?.finish()?);
 
     if let Some(fig) = figures {
         let forcing = format!("f = {} Hz, phi0 = {} m", case.f, case.phi0);
-        for (k, name) in [(0, "2_transmission_x1"), (1, "3_transmission_x2")] {
+        for (k, name) in [(0, FIGURES[0]), (1, FIGURES[1])] {
             let p = fig.path(name);
             line_plots(&p, (1000, 650), &[sweep_panel(&r.sweep, k)])?;
             files.push(p);
         }
-        let p = fig.path("_lift_off");
+        let p = fig.path(FIGURES[2]);
         line_plots(&p, (1000, 650), &[contact_panel(r)])?;
         files.push(p);
         for (name, title, label, x2) in [
             (
-                "4_time_x1",
+                FIGURES[3],
                 "Fig. 4: body displacement x1(t)",
                 "x1 [m]",
                 false,
             ),
             (
-                "5_time_x2",
+                FIGURES[4],
                 "Fig. 5: wheel displacement x2(t)",
                 "x2 [m]",
                 true,
@@ -166,10 +226,10 @@ pub fn write_paper(
             files.push(p);
         }
         for (name, skip, body, number) in [
-            ("6_strobe_x1v1_skip34", 34, true, 6),
-            ("7_strobe_x1v1_skip200", 200, true, 7),
-            ("8_strobe_x2v2_skip34", 34, false, 8),
-            ("9_strobe_x2v2_skip200", 200, false, 9),
+            (FIGURES[5], 34, true, 6),
+            (FIGURES[6], 200, true, 7),
+            (FIGURES[7], 34, false, 8),
+            (FIGURES[8], 200, false, 9),
         ] {
             let title = format!(
                 "Fig. {number}: stroboscopic map ({}), {forcing}, points {skip}..{STROBE_PERIODS}",
@@ -181,14 +241,12 @@ pub fn write_paper(
         }
     }
 
-    let claims_path = path("claims.csv");
     let mut claims = CsvOut::create(&claims_path, &CLAIMS_HEADER, meta)?;
     for c in &r.claims {
         claims.row([c.id, c.verdict.label(), &c.measured, &c.paper])?;
     }
     files.push(claims.finish()?);
 
-    let report = path("report.md");
     // Files in the folder by name, figures put elsewhere by --plot by their path.
     let mut names: Vec<String> = files
         .iter()

@@ -286,27 +286,31 @@ pub fn merge_shards<T: DeserializeOwned>(
         }
     }
     files.sort_by_key(|(_, f)| f.shard.index);
-    for (k, (p, f)) in files.iter().enumerate() {
-        if f.shard.index != k {
-            return Err(shard_err(
-                p,
-                format!(
-                    "shard {}/{count} is {}; merging needs each of 0..{count} exactly once",
-                    f.shard.index,
-                    if f.shard.index < k {
-                        "repeated"
-                    } else {
-                        "preceded by a gap"
-                    }
-                ),
-            ));
-        }
+    if let Some(w) = files
+        .windows(2)
+        .find(|w| w[0].1.shard.index == w[1].1.shard.index)
+    {
+        return Err(shard_err(
+            &w[1].0,
+            format!(
+                "shard {}/{count} is repeated (also {}); merging needs each of 0..{count} exactly once",
+                w[1].1.shard.index,
+                w[0].0.display()
+            ),
+        ));
     }
-    if files.len() != count {
+    let missing: Vec<String> = (0..count)
+        .filter(|i| !files.iter().any(|(_, f)| f.shard.index == *i))
+        .map(|i| format!("{i}/{count}"))
+        .collect();
+    if !missing.is_empty() {
         return Err(QcarError::invalid(
             "shards",
-            files.len(),
-            format!("all {count} shards of the study"),
+            format!("{} files", files.len()),
+            format!(
+                "all {count} shards of the study (missing: shard {})",
+                missing.join(", ")
+            ),
         ));
     }
     let mut expected = 0;

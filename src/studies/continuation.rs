@@ -135,14 +135,7 @@ impl ContinuationSpec {
                 return Err(QcarError::invalid(
                     field,
                     crate::error::number(f),
-                    format!(
-                        "a frequency whose period takes at most {} RK4 steps (>= {} Hz for this vehicle)",
-                        crate::integrate::MAX_STEPS_PER_PERIOD,
-                        crate::error::number(
-                            crate::integrate::STEPS_PER_FAST_PERIOD * f_fast
-                                / crate::integrate::MAX_STEPS_PER_PERIOD as f64
-                        )
-                    ),
+                    crate::integrate::slowest_forcing_text(f_fast),
                 ));
             }
         }

@@ -162,6 +162,9 @@ pub struct PaperResult {
     pub claims: Vec<Claim>,
 }
 
+/// The resonances whose hysteresis onsets the study scans, by name.
+pub const RESONANCES: [&str; 2] = ["body", "wheel"];
+
 /// Frequencies of the transmission function (Figs. 2-3).
 pub const SWEEP_FREQUENCIES: usize = 150;
 /// Stroboscopic points of Figs. 6-9.
@@ -614,7 +617,7 @@ pub fn run_paper(
                             hysteresis_scan(
                                 backend,
                                 spec,
-                                "body",
+                                RESONANCES[0],
                                 (0.65 * f_body, 3.35 * f_body),
                                 body_amplitudes,
                                 progress,
@@ -624,7 +627,7 @@ pub fn run_paper(
                             hysteresis_scan(
                                 backend,
                                 spec,
-                                "wheel",
+                                RESONANCES[1],
                                 (0.51 * f_wheel, 3.39 * f_wheel),
                                 wheel_amplitudes,
                                 progress,
