@@ -30,12 +30,14 @@ pub enum QcarError {
 
     /// The run finished and its files are written, but members were flagged, and the user
     /// asked for that to be a failure.
-    #[error("{diverged} diverged and {unconverged} unconverged members (the results are written)")]
+    #[error("{}", flagged_text(*diverged, *unconverged, *stalled))]
     Flagged {
         /// Members flagged diverged.
         diverged: u64,
         /// Members that did not converge within their budget.
         unconverged: u64,
+        /// Fold curves whose corrector stalled before the end of their range.
+        stalled: u64,
     },
 
     /// A run would need more host memory than it may use; refused before work.
@@ -218,6 +220,18 @@ pub fn signal_name(signal: usize) -> String {
         15 => "SIGTERM".into(),
         s => format!("signal {s}"),
     }
+}
+
+/// The text of [`QcarError::Flagged`].
+fn flagged_text(diverged: u64, unconverged: u64, stalled: u64) -> String {
+    let curves = match stalled {
+        0 => String::new(),
+        1 => ", 1 fold curve stalled".to_string(),
+        n => format!(", {n} fold curves stalled"),
+    };
+    format!(
+        "{diverged} diverged and {unconverged} unconverged members{curves} (the results are written)"
+    )
 }
 
 /// A number as an error message shows it: shortest round-trip text, scientific outside

@@ -304,7 +304,10 @@ fn simulate_rejects_bad_input_before_writing() {
         "configuration error in --param k_s=soft: `soft` is not a number",
     );
     assert_rejected(&["--method", "euler"], "method");
-    assert_rejected(&["--f", "1e-6"], "invalid --f = 1e-6: must be >= 4.219e-5 Hz");
+    assert_rejected(
+        &["--f", "1e-6"],
+        "invalid --f = 1e-6: must be >= 4.219e-5 Hz",
+    );
     // Not three hundred zeros.
     assert_rejected(&["--f", "1e-300"], "invalid --f = 1e-300: must be");
 }

@@ -554,10 +554,55 @@ fn ignored_and_misnamed_flags_are_refused_by_their_names() {
             &["strobe", "--time-periods", "10", "--no-plot"][..],
             "cannot be used with '--no-plot'",
         ),
+        (
+            &["continue", "--over", "s.csv", "--no-plot"][..],
+            "cannot be used with '--no-plot'",
+        ),
+        (
+            &["continue", "--f", "1", "--over", "s.csv"][..],
+            "cannot be used with '--over",
+        ),
     ] {
         refused_at_once(args, says, d);
     }
     assert!(files(d).is_empty(), "{:?}", files(d));
+}
+
+/// `--strict` counts fold curves whose corrector stalls (on the lift-off model's wheel
+/// window both do): exit 3 once the files are written, 0 without it.
+#[test]
+fn strict_fails_a_folds_run_whose_curves_stall() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = [
+        "folds",
+        "--contact",
+        "unilateral",
+        "--f-min",
+        "5",
+        "--f-max",
+        "15",
+        "--phi0-min",
+        "0.08",
+        "--phi0-max",
+        "0.3",
+        "--no-plot",
+        "--out",
+        "fu",
+    ];
+    let o = qcar(&args, d);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("stalled"), "{}", stdout(&o));
+    let mut strict = args.to_vec();
+    strict.push("--strict");
+    let o = qcar(&strict, d);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 fold curves stalled (the results are written)"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(d.join("fu_curves.csv").exists() && d.join("fu_cusps.csv").exists());
 }
 
 /// Tiny but positive parameters pass `> 0` but make the equations' coefficients or the
@@ -936,6 +981,27 @@ fn merge_refuses_tampered_truncated_and_mixed_shards() {
     };
     map("0/2", "1");
     map("1/2", "1");
+    // The merge estimates its memory from the files' size before it reads them.
+    let before = files(d);
+    let o = qcar(
+        &[
+            "merge",
+            "m.shard-0-of-2.json",
+            "m.shard-1-of-2.json",
+            "--max-memory",
+            "1K",
+            "--out",
+            "x",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("of host memory (2 shard files of"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(files(d), before);
     let original = std::fs::read_to_string(d.join("m.shard-1-of-2.json")).unwrap();
     std::fs::rename(d.join("m.shard-1-of-2.json"), d.join("good.json")).unwrap();
     map("1/2", "2");

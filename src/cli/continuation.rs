@@ -52,8 +52,9 @@ pub struct ContinueArgs {
     /// At the first period doubling, also continue the period-doubled branch.
     #[arg(long)]
     pub switch: bool,
-    /// Plot the branch over the points of this sweep CSV (from `qcar sweep`).
-    #[arg(long, value_name = "SWEEP.csv")]
+    /// Plot the branch over the points of this sweep CSV (from `qcar sweep`; a branch in
+    /// f only).
+    #[arg(long, value_name = "SWEEP.csv", conflicts_with_all = ["no_plot", "f"])]
     pub over: Option<PathBuf>,
     /// Output prefix (several files; `DIR/` puts them in DIR under the command's name):
     /// <prefix>_branch.csv, <prefix>_events.csv and the plot <prefix>.png.
@@ -117,6 +118,13 @@ fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
     Ok(spec)
 }
 
+/// `x` rounded to 12 significant digits, as the shortest text of that value: the ends of
+/// a branch continued in the log of the parameter come back as 30.000000000000004.
+fn to_12_digits(x: f64) -> String {
+    let rounded: f64 = format!("{x:.11e}").parse().unwrap_or(x);
+    crate::error::number(rounded)
+}
+
 fn say_branch(out: &Console, b: &Branch) {
     let p = &b.spec.parameter;
     let stable = b.points.iter().filter(|q| q.is_stable()).count();
@@ -125,8 +133,8 @@ fn say_branch(out: &Console, b: &Branch) {
         b.points[0].period,
         b.points.len(),
         p.name(),
-        p.value(&b.points[0].excitation),
-        b.points.last().map_or(f64::NAN, |q| p.value(&q.excitation))
+        to_12_digits(p.value(&b.points[0].excitation)),
+        to_12_digits(b.points.last().map_or(f64::NAN, |q| p.value(&q.excitation)))
     ));
     for e in &b.events {
         let a = e.point.amplitudes();

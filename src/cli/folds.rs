@@ -93,6 +93,13 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         "{at_top} folds on the branch at phi0 = {} m from {} to {} Hz",
         spec.phi0_range.1, spec.f_range.0, spec.f_range.1
     ));
+    super::flag_stalled_curves(
+        folds
+            .curves
+            .iter()
+            .filter(|c| c.end == CurveEnd::Stalled)
+            .count() as u64,
+    );
     for (c, curve) in folds.curves.iter().enumerate() {
         let (first, last) = (&curve.points[0], &curve.points[curve.points.len() - 1]);
         out.say(format!(

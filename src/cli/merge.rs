@@ -11,7 +11,7 @@ use super::study::PlotArgs;
 use crate::error::{QcarError, Result};
 use crate::output::basin::{BasinFiles, describe, write_basin};
 use crate::output::map::{MapFiles, write_map};
-use crate::output::shard::{merge_shards, shard_study};
+use crate::output::shard::{merge_shards, shard_bytes, shard_study};
 use crate::studies::basin::{BasinSpec, Pixel, label_basin};
 use crate::studies::map::{Cell, MapSpec};
 
@@ -37,6 +37,9 @@ fn spec_err(e: serde_json::Error) -> QcarError {
 
 const FLAGS: [(&str, &str); 1] = [("shards", "SHARD.json")];
 
+/// Host bytes the merge takes per byte of shard file (see `merge_files`).
+const MEMORY_PER_SHARD_BYTE: u64 = 3;
+
 /// Runs `qcar merge`.
 pub fn merge(args: &MergeArgs, out: &Console) -> Result<()> {
     with_flags(&FLAGS, || merge_files(args, out))
@@ -47,6 +50,17 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
     if let Some(path) = &args.plot.plot {
         crate::output::plot::Figures::new(path)?;
     }
+    // A shard's text, its parsed items and the merged tables are in memory at once: about
+    // three times the files' size (an estimate that errs high, as the others do).
+    let bytes = shard_bytes(&args.shards);
+    out.check_memory(
+        bytes.saturating_mul(MEMORY_PER_SHARD_BYTE),
+        format!(
+            "{} shard files of {} x {MEMORY_PER_SHARD_BYTE}",
+            args.shards.len(),
+            crate::error::bytes(bytes)
+        ),
+    )?;
     let study = shard_study(&args.shards[0])?;
     let prefix = args
         .out

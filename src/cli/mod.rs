@@ -278,10 +278,11 @@ pub fn run(cli: Cli) -> Result<()> {
     crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))
         .inspect_err(|_| resume::note_kept_work(&out))?;
     let flagged = *FLAGGED.lock().unwrap_or_else(|p| p.into_inner());
-    if cli.strict && (flagged.diverged > 0 || flagged.unconverged > 0) {
+    if cli.strict && (flagged.diverged > 0 || flagged.unconverged > 0 || flagged.stalled > 0) {
         return Err(QcarError::Flagged {
             diverged: flagged.diverged,
             unconverged: flagged.unconverged,
+            stalled: flagged.stalled,
         });
     }
     use std::io::Write as _;
@@ -354,12 +355,21 @@ pub(crate) fn parse_size(text: &str) -> std::result::Result<u64, String> {
 struct Flagged {
     diverged: u64,
     unconverged: u64,
+    /// Fold curves that stalled.
+    stalled: u64,
 }
 
 static FLAGGED: std::sync::Mutex<Flagged> = std::sync::Mutex::new(Flagged {
     diverged: 0,
     unconverged: 0,
+    stalled: 0,
 });
+
+/// Counts fold curves whose corrector stalled: with `--strict` the run then ends with
+/// status 3 once its files are written.
+pub(crate) fn flag_stalled_curves(stalled: u64) {
+    FLAGGED.lock().unwrap_or_else(|p| p.into_inner()).stalled += stalled;
+}
 
 /// Counts members the run flags as diverged or not converged: with `--strict` the run
 /// then ends with status 3 once its files are written.

@@ -9,7 +9,7 @@ use super::comfort::wk;
 use super::linear::frequency_response;
 use super::params::VehicleParams;
 use super::seeded::{splitmix64, unit};
-use crate::error::{QcarError, Result};
+use crate::error::{QcarError, Result, number};
 
 /// Reference spatial frequency of ISO 8608, cycles/m.
 pub const N0: f64 = 0.1;
@@ -188,7 +188,7 @@ pub fn check_profile(xs: &[f64], zs: &[f64], max_gap: f64) -> Result<()> {
         if !x.is_finite() || !z.is_finite() {
             return Err(QcarError::invalid(
                 "profile",
-                format!("row {} (x = {x}, z = {z})", i + 1),
+                format!("row {} (x = {}, z = {})", i + 1, number(x), number(z)),
                 "finite x_m and z_m",
             ));
         }
@@ -197,14 +197,24 @@ pub fn check_profile(xs: &[f64], zs: &[f64], max_gap: f64) -> Result<()> {
             if gap <= 0.0 {
                 return Err(QcarError::invalid(
                     "profile",
-                    format!("row {} (x = {x} after {})", i + 1, xs[i - 1]),
+                    format!(
+                        "row {} (x = {} after {})",
+                        i + 1,
+                        number(x),
+                        number(xs[i - 1])
+                    ),
                     "x_m strictly increasing",
                 ));
             }
             if gap > max_gap {
                 return Err(QcarError::invalid(
                     "profile",
-                    format!("row {} (x = {x}, {gap} m after the row before)", i + 1),
+                    format!(
+                        "row {} (x = {}, {} m after the row before)",
+                        i + 1,
+                        number(x),
+                        number(gap)
+                    ),
                     format!("points at most {max_gap} m apart"),
                 ));
             }

@@ -235,6 +235,15 @@ pub fn read_shard<T: DeserializeOwned>(path: &Path, study: &str) -> Result<Shard
     Ok(file)
 }
 
+/// The size of the files at `paths`, bytes (those that cannot be read count 0: reading
+/// them fails later, with its reason).
+pub fn shard_bytes(paths: &[PathBuf]) -> u64 {
+    paths
+        .iter()
+        .map(|p| std::fs::metadata(p).map_or(0, |m| m.len()))
+        .sum()
+}
+
 /// The study name of a shard file (its digest checked), without reading its items.
 pub fn shard_study(path: &Path) -> Result<String> {
     study_of(path, &checked_body(path)?)
