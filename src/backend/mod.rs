@@ -217,7 +217,7 @@ pub fn select(
         }
         BackendChoice::Gpu => match GpuBackend::find(adapter, need_f64)? {
             // Told before a device is opened on it.
-            Some(a) if need_f64 && !a.features().contains(wgpu::Features::SHADER_F64) => {
+            Some(a) if need_f64 && !gpu::adapters::has_f64(&a) => {
                 Err(QcarError::UnsupportedPrecision {
                     backend: a.get_info().name,
                     precision: "f64",
@@ -231,7 +231,7 @@ pub fn select(
             None => Err(QcarError::NoAdapter),
         },
         BackendChoice::Auto => match GpuBackend::find(adapter, need_f64)? {
-            Some(a) if need_f64 && !a.features().contains(wgpu::Features::SHADER_F64) => selected(
+            Some(a) if need_f64 && !gpu::adapters::has_f64(&a) => selected(
                 cpu(),
                 Reason::NoF64 {
                     adapter: a.get_info().name,

@@ -231,37 +231,35 @@ pub fn bench(args: &BenchArgs, out: &Console) -> Result<()> {
     super::engine::check_threads(args.threads)?;
     // A flag the measured engines would ignore is refused: the user meant something.
     let on_cpu = matches!(args.backend, BenchBackends::Cpu | BenchBackends::Reference);
-    if let (true, Some(name)) = (on_cpu, &args.adapter) {
-        return Err(QcarError::invalid(
-            "--adapter",
-            name,
-            "given with --backend gpu or all only (the CPU engines use no adapter)",
-        ));
-    }
-    if let (true, Some(w)) = (on_cpu, args.workgroup_size) {
-        return Err(QcarError::invalid(
-            "--workgroup-size",
-            w,
-            "given with --backend gpu or all only (the CPU engines have no workgroups)",
-        ));
-    }
-    if let (true, Some(simd)) = (
-        matches!(args.backend, BenchBackends::Gpu | BenchBackends::Reference),
-        args.simd,
-    ) {
-        return Err(QcarError::invalid(
-            "--simd",
-            format!("{simd:?}").to_lowercase(),
-            "given with --backend cpu or all only (the fast CPU backend's instruction sets)",
-        ));
-    }
-    if let (BenchBackends::Gpu, Some(t)) = (args.backend, args.threads) {
-        return Err(QcarError::invalid(
-            "--threads",
-            t,
-            "given with --backend cpu, reference or all only (--backend gpu runs on the GPU)",
-        ));
-    }
+    let gpu_only = "--backend gpu or all";
+    super::refuse_unused(
+        "--adapter",
+        args.adapter.as_ref(),
+        !on_cpu,
+        gpu_only,
+        "the CPU engines use no adapter",
+    )?;
+    super::refuse_unused(
+        "--workgroup-size",
+        args.workgroup_size,
+        !on_cpu,
+        gpu_only,
+        "the CPU engines have no workgroups",
+    )?;
+    super::refuse_unused(
+        "--simd",
+        args.simd.map(|s| format!("{s:?}").to_lowercase()),
+        matches!(args.backend, BenchBackends::All | BenchBackends::Cpu),
+        "--backend cpu or all",
+        "the fast CPU backend's instruction sets",
+    )?;
+    super::refuse_unused(
+        "--threads",
+        args.threads,
+        args.backend != BenchBackends::Gpu,
+        "--backend cpu, reference or all",
+        "--backend gpu runs on the GPU",
+    )?;
     if let Some(&m) = args
         .members
         .iter()

@@ -121,21 +121,20 @@ impl EngineArgs {
         check_threads(self.threads)?;
         // A flag the chosen engine would ignore is refused: the user meant something.
         let on_cpu = matches!(self.backend, BackendArg::Cpu | BackendArg::Reference);
-        if let (true, Some(name)) = (on_cpu, &self.adapter) {
-            return Err(QcarError::invalid(
-                "--adapter",
-                name,
-                "given with --backend gpu or auto only (the CPU engines use no adapter)",
-            ));
-        }
-        if let (BackendArg::Gpu, Some(t)) = (self.backend, self.threads) {
-            return Err(QcarError::invalid(
-                "--threads",
-                t,
-                "given with --backend cpu, reference or auto only (--backend gpu runs on the GPU)",
-            ));
-        }
-        Ok(())
+        super::refuse_unused(
+            "--adapter",
+            self.adapter.as_ref(),
+            !on_cpu,
+            "--backend gpu or auto",
+            "the CPU engines use no adapter",
+        )?;
+        super::refuse_unused(
+            "--threads",
+            self.threads,
+            self.backend != BackendArg::Gpu,
+            "--backend cpu, reference or auto",
+            "--backend gpu runs on the GPU",
+        )
     }
 
     /// Opens the chosen engine and says on stderr which one it is and why.

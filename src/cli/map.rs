@@ -129,7 +129,7 @@ const FLAGS: [(&str, &str); 11] = [
 /// The map specification of the arguments, checked.
 fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     // (Every map places random states: --ics >= 1.)
-    let (ic_mode, ic_box) = args.ic.resolve(true, "")?;
+    let (ic_mode, ic_box) = args.ic.resolve(true, "--ics K >= 1", "")?;
     let spec = MapSpec {
         vehicle: args.vehicle.resolve()?,
         f: AxisSpec {
@@ -155,17 +155,19 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
         ic_mode,
         ic_box,
         mapper: args.steady.mapper(args.engine.precision())?,
-        seeding: match (args.seeding, args.ic_margin) {
-            (SeedingArg::Orbits, margin) => Seeding::Orbits {
-                margin: margin.unwrap_or(DEFAULT_IC_MARGIN),
-            },
-            (SeedingArg::None, None) => Seeding::None,
-            (SeedingArg::None, Some(margin)) => {
-                return Err(QcarError::invalid(
-                    "ic_margin",
-                    margin,
-                    "given with --seeding orbits only (it scales the box around the orbit seeds)",
-                ));
+        seeding: {
+            super::refuse_unused(
+                "ic_margin",
+                args.ic_margin,
+                args.seeding == SeedingArg::Orbits,
+                "--seeding orbits",
+                "it scales the box around the orbit seeds",
+            )?;
+            match args.seeding {
+                SeedingArg::Orbits => Seeding::Orbits {
+                    margin: args.ic_margin.unwrap_or(DEFAULT_IC_MARGIN),
+                },
+                SeedingArg::None => Seeding::None,
             }
         },
     };

@@ -726,6 +726,25 @@ pub(crate) fn validate_p_max(p_max: usize) -> Result<()> {
     Ok(())
 }
 
+/// Refuses `flag`, given as `value`, in a run that would ignore it (`used` false): the user
+/// meant something. The message says with what it counts (`only_with`) and `why`.
+pub(crate) fn refuse_unused(
+    flag: &str,
+    value: Option<impl std::fmt::Display>,
+    used: bool,
+    only_with: &str,
+    why: &str,
+) -> Result<()> {
+    match value {
+        Some(v) if !used => Err(QcarError::invalid(
+            flag,
+            v,
+            format!("given with {only_with} only ({why})"),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Checks that a tolerance is finite and in `(0, 1)`.
 pub(crate) fn validate_tolerance(name: &str, tol: f64) -> Result<()> {
     if tol.is_finite() && tol > 0.0 && tol < 1.0 {

@@ -136,17 +136,17 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         super::validate_p_max(args.p_max)?;
         validate_tolerance("period_tol", args.period_tol)?;
         validate_tolerance("transient_tol", args.transient_tol)?;
-        let dop853 = match (args.method, args.rtol) {
-            (Method::Rk4, Some(rtol)) => {
-                return Err(QcarError::invalid(
-                    "rtol",
-                    rtol,
-                    "given with --method dop853 only (RK4 takes --steps-per-period)",
-                ));
-            }
-            (Method::Rk4, None) => None,
-            (Method::Dop853, rtol) => {
-                let rtol = rtol.unwrap_or(DEFAULT_RTOL);
+        super::refuse_unused(
+            "rtol",
+            args.rtol,
+            args.method == Method::Dop853,
+            "--method dop853",
+            "RK4 takes --steps-per-period",
+        )?;
+        let dop853 = match args.method {
+            Method::Rk4 => None,
+            Method::Dop853 => {
+                let rtol = args.rtol.unwrap_or(DEFAULT_RTOL);
                 let opts = Dop853Options {
                     rtol,
                     atol: rtol * 1e-3,

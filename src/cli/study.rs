@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 
 use crate::ensemble::Precision;
-use crate::error::{QcarError, Result};
+use crate::error::Result;
 use crate::output::plot::{Figures, Format};
 use crate::studies::{AttractorMapper, ConvergeOptions, IcBox, IcMode};
 
@@ -98,27 +98,21 @@ const DEFAULT_IC_GAIN: f64 = 30.0;
 
 impl IcArgs {
     /// Mode and box, checked. `used`: whether the run places any initial condition with
-    /// them (else a flag of theirs is refused, as the run would ignore it; `unused_why`
-    /// says why).
-    pub fn resolve(&self, used: bool, unused_why: &str) -> Result<(IcMode, IcBox)> {
-        if !used {
-            let given = [
-                self.ic.map(|ic| ("--ic", format!("{ic:?}").to_lowercase())),
-                self.seed.map(|s| ("--seed", s.to_string())),
-                self.ic_gain.map(|g| ("--ic-gain", g.to_string())),
-            ];
-            if let Some((name, value)) = given.into_iter().flatten().next() {
-                return Err(QcarError::invalid(name, value, unused_why));
-            }
-        }
+    /// them; where it does not, a flag of theirs is refused (it counts with `only_with`;
+    /// `why` says why).
+    pub fn resolve(&self, used: bool, only_with: &str, why: &str) -> Result<(IcMode, IcBox)> {
+        let ic_name = self.ic.map(|ic| format!("{ic:?}").to_lowercase());
+        super::refuse_unused("--ic", ic_name, used, only_with, why)?;
+        super::refuse_unused("--seed", self.seed, used, only_with, why)?;
+        super::refuse_unused("--ic-gain", self.ic_gain, used, only_with, why)?;
         let ic = self.ic.unwrap_or(IcArg::Random);
-        if let (IcArg::Lattice, Some(seed)) = (ic, self.seed) {
-            return Err(QcarError::invalid(
-                "--seed",
-                seed,
-                "given with --ic random only (the lattice draws nothing)",
-            ));
-        }
+        super::refuse_unused(
+            "--seed",
+            self.seed,
+            ic == IcArg::Random,
+            "--ic random",
+            "the lattice draws nothing",
+        )?;
         let b = IcBox {
             gain: self.ic_gain.unwrap_or(DEFAULT_IC_GAIN),
         };

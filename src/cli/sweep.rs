@@ -105,7 +105,8 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         crate::model::linear::check_forcing_frequency(&vehicle, "f_max", args.f_max)?;
         let (ic_mode, ic_box) = args.ic.resolve(
             args.ics > 0,
-            "given with --ics K > 0 only (without it the sweep starts from its branch alone)",
+            "--ics K > 0",
+            "without it the sweep starts from its branch alone",
         )?;
         let spec = SweepSpec {
             vehicle,

@@ -77,9 +77,9 @@ pub struct Partial {
     lock: Option<std::fs::File>,
 }
 
-/// The manifest at `path` opened and locked (`None` where it cannot be: a file system
-/// without locks only loses the detection of a live run).
-fn lock_manifest(path: &Path) -> Option<std::fs::File> {
+/// The file at `path` (the manifest, or a temporary file) opened and locked (`None` where
+/// it cannot be: a file system without locks only loses the detection of a live run).
+fn lock_file(path: &Path) -> Option<std::fs::File> {
     let file = std::fs::File::open(path).ok()?;
     file.try_lock().ok()?;
     Some(file)
@@ -114,7 +114,7 @@ fn holds_no_work(dir: &Path) -> bool {
             let temporary = name.starts_with(super::target::TEMP_PREFIX)
                 && name.ends_with(super::target::TEMP_SUFFIX);
             // (Locked and released at once: only a test that no one holds it.)
-            let unheld = || lock_manifest(&e.path()).is_some();
+            let unheld = || lock_file(&e.path()).is_some();
             is_file && (temporary || (name == MANIFEST && manifest())) && unheld()
         })
 }
@@ -236,7 +236,7 @@ impl Partial {
                 let partial = Partial {
                     dir: dir.to_path_buf(),
                     manifest: kept,
-                    lock: lock_manifest(&manifest_path),
+                    lock: lock_file(&manifest_path),
                 };
                 let count = partial.kept_count();
                 return Ok((partial, count));
@@ -256,7 +256,7 @@ impl Partial {
             Partial {
                 dir: dir.to_path_buf(),
                 manifest,
-                lock: lock_manifest(&manifest_path),
+                lock: lock_file(&manifest_path),
             },
             0,
         ))

@@ -68,13 +68,18 @@ pub fn summarize(index: usize, adapter: &wgpu::Adapter) -> AdapterSummary {
         backend: format!("{:?}", info.backend),
         device_type: format!("{:?}", info.device_type),
         driver,
-        shader_f64: adapter.features().contains(wgpu::Features::SHADER_F64),
+        shader_f64: has_f64(adapter),
         max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
         max_buffer_size: limits.max_buffer_size,
         max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
         max_compute_invocations_per_workgroup: limits.max_compute_invocations_per_workgroup,
         max_storage_buffers_per_shader_stage: limits.max_storage_buffers_per_shader_stage,
     }
+}
+
+/// Whether `adapter` runs WGSL f64 (`SHADER_F64`).
+pub fn has_f64(adapter: &wgpu::Adapter) -> bool {
+    adapter.features().contains(wgpu::Features::SHADER_F64)
 }
 
 /// Every adapter, described.
@@ -154,7 +159,7 @@ pub fn pick(
     let mut best: Option<(wgpu::Adapter, (u8, u8, u8))> = None;
     for a in adapters {
         let (kind, api) = rank(&a.get_info());
-        let lacks_f64 = u8::from(need_f64 && !a.features().contains(wgpu::Features::SHADER_F64));
+        let lacks_f64 = u8::from(need_f64 && !has_f64(&a));
         let key = (lacks_f64, kind, api);
         if best.as_ref().is_none_or(|(_, k)| key < *k) {
             best = Some((a, key));

@@ -98,7 +98,7 @@ impl Device {
                 format!(">= 1 and <= {largest} on {}", info.name),
             ));
         }
-        let shader_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
+        let shader_f64 = super::adapters::has_f64(&adapter);
         let mut features = wgpu::Features::empty();
         if shader_f64 {
             features |= wgpu::Features::SHADER_F64;
