@@ -1,0 +1,366 @@
+//! Pseudo-arclength continuation of periodic orbits, in log f at a fixed amplitude or in
+//! log phi0 at a fixed frequency: an adaptive predictor-corrector on the fixed points of
+//! the stroboscopic map `P^K`, which passes through folds, with the stability of every
+//! point from its Floquet multipliers and the bifurcations on the way located exactly:
+//! folds (a real multiplier through +1), period doublings (-1) and Neimark-Sacker points
+//! (a complex pair through the unit circle), each refined to 1e-8 in the parameter and
+//! checked again with twice the steps per period.
+//!
+//! The unknowns are scaled, `z = y / (phi0, phi0 w, phi0, phi0 w)`, so that displacements
+//! and velocities weigh alike in the arclength whatever the frequency and amplitude; the
+//! parameter is `lambda = ln f` or `ln phi0`, and the corrector's `dG/dlambda` is the
+//! discrete map's exact derivative (`integrate::tangent::monodromy_with_parameters`).
+
+mod events;
+mod map;
+mod palc;
+mod switch;
+
+use map::Derivatives;
+pub(in crate::studies) use map::ScaledMap;
+use palc::continue_from;
+pub(in crate::studies) use palc::{arclength_weights, next_step, unit_dot};
+
+use nalgebra::Complex;
+
+use super::orbit::{FULL_RESOLUTION, OrbitSpec, Resolution, find_orbit, tangent_steps_at};
+use crate::error::{QcarError, Result};
+use crate::integrate::tangent::ForcingParameter;
+use crate::model::linear::check_forcing_frequency;
+use crate::model::{Excitation, N_OBSERVABLES, State, VehicleParams};
+
+/// What varies along a branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Parameter {
+    /// The frequency (Hz), at the fixed amplitude `phi0` (m).
+    Frequency {
+        /// Ground amplitude, m.
+        phi0: f64,
+    },
+    /// The amplitude (m), at the fixed frequency `f` (Hz).
+    Amplitude {
+        /// Forcing frequency, Hz.
+        f: f64,
+    },
+}
+
+impl Parameter {
+    /// The forcing at parameter value `p` (Hz or m).
+    pub fn excitation(&self, p: f64) -> Excitation {
+        match *self {
+            Parameter::Frequency { phi0 } => Excitation { phi0, f: p },
+            Parameter::Amplitude { f } => Excitation { phi0: p, f },
+        }
+    }
+
+    /// The value of the parameter in a forcing.
+    pub fn value(&self, e: &Excitation) -> f64 {
+        match self {
+            Parameter::Frequency { .. } => e.f,
+            Parameter::Amplitude { .. } => e.phi0,
+        }
+    }
+
+    /// The forcing parameter it varies, for the map's derivatives.
+    pub fn forcing_parameter(&self) -> ForcingParameter {
+        match self {
+            Parameter::Frequency { .. } => ForcingParameter::Frequency,
+            Parameter::Amplitude { .. } => ForcingParameter::Amplitude,
+        }
+    }
+
+    /// `f` or `phi0`, for errors and tables.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Parameter::Frequency { .. } => "f",
+            Parameter::Amplitude { .. } => "phi0",
+        }
+    }
+}
+
+/// What to continue.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContinuationSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// What varies.
+    pub parameter: Parameter,
+    /// The range of the parameter (Hz or m); the branch starts at the first end, on the
+    /// orbit settled from rest, and ends when it leaves the range.
+    pub range: (f64, f64),
+    /// Period of the orbits, in forcing periods.
+    pub period: usize,
+    /// Where Newton's method looks for the first orbit (at the start of the range); `None`:
+    /// the state settled from rest.
+    pub start: Option<State>,
+    /// Steps per forcing period; `None`: from the tangent stiffness of the orbits, raised
+    /// where the branch stiffens.
+    pub steps_per_period: Option<u32>,
+    /// Most points on the branch.
+    pub max_points: usize,
+    /// Switch onto the period-doubled branch at the first period doubling.
+    pub switch_at_period_doubling: bool,
+}
+
+impl ContinuationSpec {
+    /// Checks the specification.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        let name = self.parameter.name();
+        let (a, b) = self.range;
+        for (end, v) in [("min", a), ("max", b)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(QcarError::invalid(
+                    format!("{name}_{end}"),
+                    v,
+                    "finite and > 0",
+                ));
+            }
+        }
+        if a == b {
+            return Err(QcarError::invalid(
+                format!("{name}_max"),
+                b,
+                format!("!= {name}_min = {a}"),
+            ));
+        }
+        // The slowest forcing's period must fit the RK4 step rule's bound (a subnormal
+        // frequency asked for 2^32 steps a period, and their memory).
+        let f_fast = crate::model::linear::fastest_mode_hz(&self.vehicle)?;
+        let frequencies: Vec<(String, f64)> = match self.parameter {
+            Parameter::Frequency { .. } => vec![("f_min".into(), a), ("f_max".into(), b)],
+            Parameter::Amplitude { f } => vec![("f".into(), f)],
+        };
+        for (field, f) in frequencies {
+            let n = crate::integrate::STEPS_PER_FAST_PERIOD * f_fast / f;
+            if n.is_nan() || n > crate::integrate::MAX_STEPS_PER_PERIOD as f64 {
+                return Err(QcarError::invalid(
+                    field,
+                    crate::error::number(f),
+                    crate::integrate::slowest_forcing_text(f_fast),
+                ));
+            }
+        }
+        match self.parameter {
+            Parameter::Frequency { phi0 } => {
+                super::positive_amplitude("phi0", phi0)?;
+                crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0", phi0)?;
+                for (end, v) in [("min", a), ("max", b)] {
+                    check_forcing_frequency(&self.vehicle, &format!("f_{end}"), v)?;
+                }
+            }
+            Parameter::Amplitude { f } => {
+                Excitation { phi0: 1.0, f }.validate()?;
+                check_forcing_frequency(&self.vehicle, "f", f)?;
+                for (end, v) in [("min", a), ("max", b)] {
+                    super::positive_amplitude(&format!("phi0_{end}"), v)?;
+                    crate::model::linear::check_orbit_amplitude(
+                        &self.vehicle,
+                        &format!("phi0_{end}"),
+                        v,
+                    )?;
+                }
+            }
+        }
+        if let Some(y) = &self.start {
+            crate::model::linear::check_orbit_start(&self.vehicle, "y0", y)?;
+        }
+        if !(1..=32).contains(&self.period) {
+            return Err(QcarError::invalid("period", self.period, ">= 1 and <= 32"));
+        }
+        if !(2..=100_000).contains(&self.max_points) {
+            return Err(QcarError::invalid(
+                "max_points",
+                self.max_points,
+                ">= 2 and <= 100000",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One orbit of a branch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BranchPoint {
+    /// The forcing.
+    pub excitation: Excitation,
+    /// Period of the orbit, forcing periods.
+    pub period: usize,
+    /// Fixed point of `P^K`, m and m/s.
+    pub fixed_point: State,
+    /// Minima of the observables over the orbit.
+    pub min: [f64; N_OBSERVABLES],
+    /// Maxima.
+    pub max: [f64; N_OBSERVABLES],
+    /// Fraction of the orbit with `F_t > W` (airborne with unilateral contact).
+    pub contact_lost_fraction: f64,
+    /// Floquet multipliers, largest modulus first.
+    pub multipliers: [Complex<f64>; 4],
+    /// Steps per forcing period of the map.
+    pub steps_per_period: u32,
+}
+
+impl BranchPoint {
+    /// Largest multiplier modulus.
+    pub fn max_abs_multiplier(&self) -> f64 {
+        self.multipliers[0].norm()
+    }
+
+    /// Every multiplier inside the unit circle.
+    pub fn is_stable(&self) -> bool {
+        self.max_abs_multiplier() < 1.0
+    }
+
+    /// `(max - min)/2` of each observable.
+    pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
+        std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
+    }
+}
+
+/// A bifurcation on a branch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// A real multiplier through +1 where the branch turns back in the parameter: a
+    /// saddle-node, an end of a hysteresis window.
+    Fold,
+    /// A real multiplier through +1 where the branch goes on: a branch point. The model is
+    /// symmetric under `y -> -y` with a half-period shift, so its symmetric orbits lose
+    /// stability to pairs of asymmetric ones here (a symmetry-breaking pitchfork).
+    BranchPoint,
+    /// A real multiplier through -1: a flip, the birth of a period-2K orbit.
+    PeriodDoubling,
+    /// A complex pair through the unit circle: a torus.
+    NeimarkSacker,
+}
+
+impl EventKind {
+    /// `fold`, `branch_point`, `period_doubling` or `neimark_sacker`.
+    pub fn label(&self) -> &'static str {
+        match self {
+            EventKind::Fold => "fold",
+            EventKind::BranchPoint => "branch_point",
+            EventKind::PeriodDoubling => "period_doubling",
+            EventKind::NeimarkSacker => "neimark_sacker",
+        }
+    }
+}
+
+/// A located bifurcation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// What it is.
+    pub kind: EventKind,
+    /// The orbit there.
+    pub point: BranchPoint,
+    /// The branch points it lies between.
+    pub after_point: usize,
+    /// The same event with twice the steps per period: its parameter value, or `None` when
+    /// the check did not converge.
+    pub parameter_at_double_steps: Option<f64>,
+}
+
+impl Event {
+    /// The relative change of the event's parameter when the steps per period double.
+    pub fn relative_change_at_double_steps(&self, parameter: &Parameter) -> Option<f64> {
+        let p = parameter.value(&self.point.excitation);
+        self.parameter_at_double_steps.map(|q| (q - p).abs() / p)
+    }
+}
+
+/// A continued branch and the bifurcations on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Branch {
+    /// What was continued.
+    pub spec: ContinuationSpec,
+    /// Its orbits, in the order of the continuation.
+    pub points: Vec<BranchPoint>,
+    /// Its bifurcations, in order.
+    pub events: Vec<Event>,
+    /// The period-doubled branch, when switched onto.
+    pub doubled: Option<Box<Branch>>,
+}
+
+/// Continues the branch of `spec`.
+pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
+    continue_start(spec, ALONE)
+}
+
+/// The points of the branch of `spec` as starting states for integrations that settle
+/// them (a map's seeds): at [`SEED_RESOLUTION`] where `spec` gives no steps per period
+/// (cheaper, the orbits a little less exact: within 1e-4 of the studies' resolution's
+/// away from folds, tested), without events and without switching at a period doubling,
+/// in the least work rather than the least time on idle cores.
+pub fn continue_seeds(spec: &ContinuationSpec) -> Result<Branch> {
+    continue_start(spec, SEEDS)
+}
+
+/// How a continuation runs: whether it locates its events, how its map's parameter
+/// derivatives are run, and how finely its orbits are resolved (where the steps per
+/// period are not given).
+#[derive(Clone, Copy)]
+pub(super) struct Mode {
+    pub(super) locate_events: bool,
+    pub(super) derivatives: Derivatives,
+    pub(super) resolution: Resolution,
+}
+
+/// A branch continued on its own, with its events.
+pub(super) const ALONE: Mode = Mode {
+    locate_events: true,
+    derivatives: Derivatives::Beside,
+    resolution: FULL_RESOLUTION,
+};
+
+/// The time resolution of seeds: half the studies' steps per fastest tangent period and
+/// at least 100 per forcing period instead of 400. On the case study's branch at 1 m the
+/// orbits lie within 5e-5 of the full resolution's, except within a few 1e-4 of a fold
+/// (which the resolution shifts a little).
+pub const SEED_RESOLUTION: Resolution = Resolution {
+    per_fast_period: 30.0,
+    min_per_period: 100,
+};
+
+/// Seeds: one of many branches continued at once, its points only.
+const SEEDS: Mode = Mode {
+    locate_events: false,
+    derivatives: Derivatives::Fused,
+    resolution: SEED_RESOLUTION,
+};
+
+fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
+    spec.validate()?;
+    let (p_start, p_end) = spec.range;
+    let start = find_orbit(&OrbitSpec {
+        vehicle: spec.vehicle,
+        excitation: spec.parameter.excitation(p_start),
+        period: spec.period,
+        y0: spec.start,
+        steps_per_period: spec.steps_per_period,
+    })?;
+    continue_from(
+        spec,
+        (spec.period, mode),
+        start.fixed_point,
+        (p_start, p_end),
+        start.steps_per_period,
+    )
+}
+
+/// Steps per period a point needs (its tangent stiffness), for the branch's map.
+pub(super) fn needed_steps(spec: &ContinuationSpec, point: &BranchPoint) -> Result<u32> {
+    needed_steps_at(spec, point, FULL_RESOLUTION)
+}
+
+/// [`needed_steps`] at resolution `resolution`.
+pub(super) fn needed_steps_at(
+    spec: &ContinuationSpec,
+    point: &BranchPoint,
+    resolution: Resolution,
+) -> Result<u32> {
+    let d = point.max[2].abs().max(point.min[2].abs());
+    let e = crate::model::linear::tyre_deflection_for_force(
+        &spec.vehicle,
+        point.max[3].abs().max(point.min[3].abs()),
+    );
+    tangent_steps_at(&spec.vehicle, point.excitation.f, (d, e), resolution)
+}
