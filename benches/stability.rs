@@ -20,6 +20,7 @@ fn stability(c: &mut Criterion) {
         steps_per_period: None,
         max_points: 5000,
         switch_at_period_doubling: false,
+        ..Default::default()
     };
     group.bench_function("branch_0.3_30_hz_at_1_m", |b| {
         b.iter(|| continue_branch(&branch).unwrap())

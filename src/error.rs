@@ -30,7 +30,7 @@ pub enum QcarError {
 
     /// The run finished and its files are written, but members were flagged, and the user
     /// asked for that to be a failure.
-    #[error("{}", flagged_text(*diverged, *unconverged, *stalled))]
+    #[error("{}", flagged_text(*diverged, *unconverged, *stalled, *unexplained))]
     Flagged {
         /// Members flagged diverged.
         diverged: u64,
@@ -38,6 +38,9 @@ pub enum QcarError {
         unconverged: u64,
         /// Fold curves whose corrector stalled before the end of their range.
         stalled: u64,
+        /// Results the study could not give: a jump with no event or reason found, a
+        /// study that found nothing in its range.
+        unexplained: u64,
     },
 
     /// A run would need more host memory than it may use; refused before work.
@@ -223,14 +226,19 @@ pub fn signal_name(signal: usize) -> String {
 }
 
 /// The text of [`QcarError::Flagged`].
-fn flagged_text(diverged: u64, unconverged: u64, stalled: u64) -> String {
+fn flagged_text(diverged: u64, unconverged: u64, stalled: u64, unexplained: u64) -> String {
     let curves = match stalled {
         0 => String::new(),
         1 => ", 1 fold curve stalled".to_string(),
         n => format!(", {n} fold curves stalled"),
     };
+    let unknown = match unexplained {
+        0 => String::new(),
+        1 => ", 1 result unknown (see above)".to_string(),
+        n => format!(", {n} results unknown (see above)"),
+    };
     format!(
-        "{diverged} diverged and {unconverged} unconverged members{curves} (the results are written)"
+        "{diverged} diverged and {unconverged} unconverged members{curves}{unknown} (the results are written)"
     )
 }
 

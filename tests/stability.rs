@@ -264,6 +264,7 @@ fn continuation_finds_the_folds_of_the_reference() {
         steps_per_period: None,
         max_points: 2000,
         switch_at_period_doubling: false,
+        ..Default::default()
     };
     let branch = continue_branch(&spec).unwrap();
     eprintln!(
@@ -278,7 +279,7 @@ fn continuation_finds_the_folds_of_the_reference() {
             e.kind.label(),
             e.point.excitation.f,
             e.point.amplitudes()[0],
-            e.parameter_at_double_steps
+            e.refinement
         );
     }
     let folds: Vec<f64> = branch
@@ -298,9 +299,7 @@ fn continuation_finds_the_folds_of_the_reference() {
     assert!((folds[0] / high - 1.0).abs() <= 1e-4, "{folds:?} vs {high}");
     assert!((folds[1] / low - 1.0).abs() <= 1e-4, "{folds:?} vs {low}");
     for e in &branch.events {
-        let change = e
-            .relative_change_at_double_steps(&Parameter::Frequency { phi0: 1.0 })
-            .unwrap();
+        let change = e.relative_change_at_double_steps().unwrap();
         assert!(change <= 1e-5, "{change:e}");
     }
     // The seeds' branch, at its coarser resolution: no events, and orbits that Newton at
@@ -365,6 +364,7 @@ fn folds_agree_whichever_parameter_varies() {
         steps_per_period: None,
         max_points: 3000,
         switch_at_period_doubling: false,
+        ..Default::default()
     };
     // The upper branch at 1.6 Hz, 1 m: Newton from the nearest upper orbit of the branch
     // at 1 m.
@@ -425,6 +425,7 @@ fn branch_folds(phi0: f64) -> Vec<f64> {
         steps_per_period: None,
         max_points: 3000,
         switch_at_period_doubling: false,
+        ..Default::default()
     })
     .unwrap();
     let mut folds: Vec<f64> = branch
@@ -557,4 +558,89 @@ fn a_torus_has_a_zero_lyapunov_exponent() {
         lyapunov_1_s: r.lyapunov(0),
     };
     assert_eq!(torus.motion(f), Some("quasiperiodic"));
+}
+
+/// Each located event's error estimate (its move in the last doubling of the steps per
+/// period) bounds its real error, taken against the same branch continued at eight times
+/// the event's final steps per period: on the case study at 1 m (the two folds) and on a
+/// heavier, stiffer vehicle at 0.2 m (two folds of its body resonance).
+#[test]
+fn the_error_estimate_of_an_event_bounds_its_error_at_eight_times_the_steps() {
+    use qcar::studies::continuation::{ContinuationSpec, Parameter, continue_branch};
+    let heavy = VehicleParams {
+        m_body: 300.0,
+        m_wheel: 40.0,
+        k_s: 2e4,
+        b_s: 1500.0,
+        e_s: 2e5,
+        k_t: 2e5,
+        b_t: 100.0,
+        e_t: 1e6,
+        ..VehicleParams::default()
+    };
+    for (vehicle, phi0, range) in [
+        (VehicleParams::default(), 1.0, (0.3, 3.0)),
+        (heavy, 0.2, (0.3, 5.0)),
+    ] {
+        let spec = ContinuationSpec {
+            vehicle,
+            parameter: Parameter::Frequency { phi0 },
+            range,
+            ..Default::default()
+        };
+        let branch = continue_branch(&spec).unwrap();
+        assert!(branch.events.len() >= 2, "{:?}", branch.events);
+        let finest = branch
+            .events
+            .iter()
+            .map(|e| e.refinement.last().unwrap().0)
+            .max()
+            .unwrap();
+        let fine = continue_branch(&ContinuationSpec {
+            steps_per_period: Some(8 * finest),
+            ..spec
+        })
+        .unwrap();
+        assert_eq!(fine.events.len(), branch.events.len());
+        for (e, truth) in branch.events.iter().zip(&fine.events) {
+            assert_eq!(e.kind, truth.kind);
+            // The fine branch's own value at 8N, before any doubling of its own.
+            let exact = truth.refinement[0].1;
+            let error = (e.value() - exact).abs();
+            let estimate = e.error_estimate().unwrap();
+            eprintln!(
+                "phi0 = {phi0} m: {} at {:.10} Hz ({:?}), at {} steps {exact:.10}: error {error:.1e} <= estimate {estimate:.1e}",
+                e.kind.label(),
+                e.value(),
+                e.refinement,
+                8 * finest
+            );
+            assert!(error <= estimate, "{error:e} > {estimate:e}");
+        }
+    }
+}
+
+/// An undamped vehicle conserves phase-space volume (`det DP = 1`): its orbit is neutral,
+/// not stable, though RK4's own damping puts `max |mu|` a little inside the circle. The
+/// damped case study is stable, far outside the tolerance.
+#[test]
+fn an_undamped_orbit_is_neutral_and_a_damped_one_stable() {
+    use qcar::studies::orbit::Stability;
+    let undamped = VehicleParams {
+        b_s: 0.0,
+        b_t: 0.0,
+        ..VehicleParams::default()
+    };
+    let orbit = find_orbit(&spec(undamped, 1.0, 0.05)).unwrap();
+    eprintln!(
+        "undamped: max |mu| = {:.12}, tolerance {:.1e}",
+        orbit.max_abs_multiplier(),
+        orbit.neutral_tolerance()
+    );
+    assert!(orbit.max_abs_multiplier() < 1.0);
+    assert_eq!(orbit.stability(), Stability::Neutral);
+    assert!(orbit.neutral_tolerance() < 1e-3);
+    let damped = find_orbit(&spec(VehicleParams::default(), 1.0, 0.05)).unwrap();
+    assert_eq!(damped.stability(), Stability::Stable);
+    assert!(1.0 - damped.max_abs_multiplier() > 1e3 * damped.neutral_tolerance());
 }

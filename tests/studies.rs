@@ -409,6 +409,7 @@ fn seeded_map_has_two_attractors_in_every_fold_window_cell() {
             steps_per_period: None,
             max_points: 5000,
             switch_at_period_doubling: false,
+            ..Default::default()
         })
         .unwrap();
         let folds: Vec<f64> = branch

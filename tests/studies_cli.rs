@@ -748,7 +748,7 @@ fn one_vocabulary_with_the_old_names_kept() {
 #[test]
 fn continue_writes_the_branch_and_its_folds() {
     let dir = tempfile::tempdir().unwrap();
-    ok(
+    let swept = ok(
         &[
             "sweep",
             "--phi0",
@@ -767,15 +767,35 @@ fn continue_writes_the_branch_and_its_folds() {
         ],
         dir.path(),
     );
-    // Each jump carries the exact fold that ends its branch: the reference's folds.
+    // The down sweep's jump carries the fold that ends its branch (the reference's lower
+    // fold); on 20 frequencies the up sweep falls off its branch long before the upper
+    // fold (its step leaves the orbit's basin), and says so.
     let jumps = rows(&dir.path().join("s_jumps.csv"));
     assert_eq!(jumps.len(), 2);
     for j in &jumps {
-        let fold: f64 = j[6].parse().unwrap();
-        let want = if &j[1] == "up" { 1.717169 } else { 0.661921 };
-        assert!((fold / want - 1.0).abs() <= 1e-4, "{j:?}");
         assert_eq!(&j[7], "periodic", "{j:?}");
+        if &j[1] == "down" {
+            let fold: f64 = j[6].parse().unwrap();
+            assert!((fold / 0.661921 - 1.0).abs() <= 1e-4, "{j:?}");
+            assert_eq!(
+                (&j[8][..], &j[9][..], &j[11][..]),
+                ("fold", &j[6][..], "event")
+            );
+            let error: f64 = j[10].parse().unwrap();
+            assert!(error > 0.0 && error < 1e-6, "{j:?}");
+        } else {
+            assert_eq!(
+                (&j[6][..], &j[8][..], &j[11][..]),
+                ("", "none", "basin"),
+                "{j:?}"
+            );
+        }
     }
+    assert!(
+        swept.contains("the sweep's step left the orbit's basin")
+            && swept.contains("further on it ends at its fold at f = 1.7171"),
+        "{swept}"
+    );
     let out = ok(
         &[
             "continue", "--phi0", "1", "--f-min", "0.3", "--f-max", "3", "--out", "c", "--over",
@@ -792,8 +812,9 @@ fn continue_writes_the_branch_and_its_folds() {
         .unwrap()
         .clone();
     assert_eq!(
-        header.iter().take(14).collect::<Vec<_>>(),
+        header.iter().take(15).collect::<Vec<_>>(),
         [
+            "branch",
             "point",
             "f_hz",
             "phi0_m",
@@ -810,10 +831,26 @@ fn continue_writes_the_branch_and_its_folds() {
             "stable"
         ]
     );
-    assert!(branch.iter().any(|r| &r[13] == "false"));
+    assert!(branch.iter().any(|r| &r[14] == "false"));
+    assert_eq!(header.iter().next_back(), Some("in_range"));
     let events = rows(&dir.path().join("c_events.csv"));
     assert_eq!(events.len(), 2);
-    assert!(events.iter().all(|r| &r[0] == "fold"));
+    // Each event joins to the branch point it follows: its amplitude (monotone along the
+    // branch through a fold, unlike f) lies between that point's and the next one's.
+    for e in &events {
+        assert_eq!(
+            (&e[0][..], &e[2][..], &e[12][..]),
+            ("0", "fold", "true"),
+            "{e:?}"
+        );
+        let k: usize = e[1].parse().unwrap();
+        let amp = |r: &csv::StringRecord| r[8].parse::<f64>().unwrap();
+        let (a, b) = (amp(&branch[k]), amp(&branch[k + 1]));
+        let at: f64 = e[5].parse().unwrap();
+        assert!(at >= a.min(b) && at <= a.max(b), "{e:?} {a} {b}");
+        let error: f64 = e[10].parse().unwrap();
+        assert!(error > 0.0 && error < 1e-6, "{e:?}");
+    }
     assert_eq!(png_size(&dir.path().join("c.png")), (1000, 1100));
     rejected(&["continue", "--f-min", "0"], "invalid --f-min = 0");
     rejected(

@@ -11,9 +11,13 @@ use super::study::PlotArgs;
 use super::{Console, VehicleArgs};
 use crate::ensemble::Precision;
 use crate::error::{QcarError, Result};
-use crate::output::continuation::{branch_plot, read_sweep_points, write_branch, write_events};
+use crate::output::continuation::{
+    branch_plot, read_sweep_points, with_doubled, write_branch, write_events,
+};
 use crate::output::prefixed;
-use crate::studies::continuation::{Branch, ContinuationSpec, Parameter, continue_branch};
+use crate::studies::continuation::{
+    Branch, BranchEnd, ContinuationSpec, Event, EventKind, Parameter, continue_branch,
+};
 
 /// Arguments of `qcar continue`.
 #[derive(Debug, Args)]
@@ -113,6 +117,7 @@ fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
             .transpose()?,
         max_points: args.max_points,
         switch_at_period_doubling: args.switch,
+        follow_beyond: crate::studies::continuation::FOLLOW_BEYOND,
     };
     spec.validate()?;
     Ok(spec)
@@ -125,35 +130,144 @@ fn to_12_digits(x: f64) -> String {
     crate::error::number(rounded)
 }
 
-fn say_branch(out: &Console, b: &Branch) {
+fn to_6_digits(x: f64) -> String {
+    let rounded: f64 = format!("{x:.5e}").parse().unwrap_or(x);
+    crate::error::number(rounded)
+}
+
+/// The error of a located event, in words.
+fn error_text(e: &Event, unit: &str) -> String {
+    match (e.error_estimate(), e.refinement.as_slice()) {
+        (Some(err), [.., (n, _)]) => format!(
+            "error <= {err:.1e} {unit} (its move from {} to {n} steps per period)",
+            n / 2
+        ),
+        _ => "error unknown (no finer count of steps per period found it again)".into(),
+    }
+}
+
+/// Prints branch `id`, its events and why it ends; returns how many of its results are
+/// unknown (events whose error is unknown, a range with no fold that the branch did not
+/// leave, or whose fold lies beyond it).
+fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
     let p = &b.spec.parameter;
+    let (name, unit) = match p {
+        Parameter::Frequency { .. } => ("f", "Hz"),
+        Parameter::Amplitude { .. } => ("phi0", "m"),
+    };
+    let (low_flag, high_flag) = match p {
+        Parameter::Frequency { .. } => ("--f-min", "--f-max"),
+        Parameter::Amplitude { .. } => ("--phi0-min", "--phi0-max"),
+    };
     let stable = b.points.iter().filter(|q| q.is_stable()).count();
+    let last = b.points.last().map_or(f64::NAN, |q| p.value(&q.excitation));
+    let followed = if b.reached.0 < b.spec.range.0 || b.reached.1 > b.spec.range.1 {
+        format!(
+            ", followed over {} .. {} {unit}",
+            to_6_digits(b.reached.0),
+            to_6_digits(b.reached.1)
+        )
+    } else {
+        String::new()
+    };
+    let end = match b.end {
+        BranchEnd::LeftRange => "it leaves the range",
+        BranchEnd::MaxPoints => "after --max-points",
+        BranchEnd::Stalled => "the corrector stalled",
+        BranchEnd::Closed => "it closed on itself (an isola)",
+        BranchEnd::LostStability => "it lost stability",
+    };
     out.say(format!(
-        "period-{} branch: {} orbits ({stable} stable) from {} = {} to {}",
+        "branch {id}, period {}: {} orbits ({stable} stable) from {name} = {} to {} {unit}{followed}; ends: {end}",
         b.points[0].period,
         b.points.len(),
-        p.name(),
         to_12_digits(p.value(&b.points[0].excitation)),
-        to_12_digits(b.points.last().map_or(f64::NAN, |q| p.value(&q.excitation)))
+        to_12_digits(last),
     ));
-    for e in &b.events {
+    let mut unknown = 0;
+    let on = b
+        .events
+        .iter()
+        .map(|e| (e, b.spec.in_range(e.value()), false));
+    let off = b.beyond.iter().map(|e| (e, false, true));
+    for (e, inside, beyond) in on.chain(off) {
         let a = e.point.amplitudes();
+        let where_ = match (inside, beyond) {
+            (true, _) => "",
+            (false, false) => " (outside the range, where the branch turns back into it)",
+            (false, true) => " (beyond the range, where the branch goes on)",
+        };
+        if inside && !e.refined() && e.error_estimate().is_none() {
+            unknown += 1;
+        }
         out.say(format!(
-            "{} at f = {:.9} Hz, phi0 = {:.9} m (amp x1 {:.4e} m, x2 {:.4e} m); with twice the steps: {}",
+            "{} at f = {:.9} Hz, phi0 = {:.9} m (amp x1 {:.4e} m, x2 {:.4e} m){where_}; {}",
             e.kind.label(),
             e.point.excitation.f,
             e.point.excitation.phi0,
             a[0],
             a[1],
-            e.relative_change_at_double_steps(p)
-                .map_or("did not converge".into(), |c| format!("moves by {c:.1e}"))
+            error_text(e, unit)
         ));
     }
-}
-
-/// The branch and the period-doubled branches it switched onto.
-fn branches_of(branch: &Branch) -> impl Iterator<Item = &Branch> {
-    std::iter::successors(Some(branch), |b| b.doubled.as_deref())
+    let folds_inside = b
+        .events
+        .iter()
+        .any(|e| e.kind == EventKind::Fold && b.spec.in_range(e.value()));
+    if !folds_inside {
+        let (lo, hi) = b.spec.range;
+        let range = format!(
+            "{name} = {} .. {} {unit}",
+            to_12_digits(lo),
+            to_12_digits(hi)
+        );
+        let next = b
+            .events
+            .iter()
+            .chain(&b.beyond)
+            .find(|e| e.kind == EventKind::Fold);
+        let end_state = match b.points.last() {
+            Some(q) if q.is_stable() => "still stable",
+            _ => "unstable",
+        };
+        let why = match (next, b.end) {
+            (Some(e), _) => {
+                unknown += 1;
+                let up = e.value() > hi;
+                format!(
+                    "its fold lies beyond, at {name} = {:.6} {unit}: try {} {}",
+                    e.value(),
+                    if up { high_flag } else { low_flag },
+                    super::two_digits(if up { e.value() * 1.2 } else { e.value() / 1.2 }, up)
+                )
+            }
+            (None, BranchEnd::MaxPoints) => {
+                unknown += 1;
+                format!(
+                    "it ends {end_state} at {name} = {} {unit} after {} points: try --max-points {}",
+                    to_12_digits(last),
+                    b.points.len(),
+                    2 * b.spec.max_points
+                )
+            }
+            (None, BranchEnd::Stalled) => {
+                unknown += 1;
+                format!(
+                    "it stalls {end_state} at {name} = {} {unit}: try more --steps-per-period (this ran at {})",
+                    to_12_digits(last),
+                    b.points.last().map_or(0, |q| q.steps_per_period)
+                )
+            }
+            (None, BranchEnd::LeftRange) => format!(
+                "the branch is single-valued there and leaves it {end_state}, with no fold within {}x the range",
+                to_12_digits(b.spec.follow_beyond)
+            ),
+            (None, BranchEnd::Closed) => "the branch is a closed curve without a fold".into(),
+            (None, BranchEnd::LostStability) => "it lost stability first".into(),
+        };
+        out.say(format!("no fold in {range}: {why}"));
+    }
+    unknown
 }
 
 /// Runs `qcar continue`.
@@ -182,16 +296,20 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     let start = std::time::Instant::now();
     let branch = with_flags(&FLAGS, || continue_branch(&spec))?;
     let seconds = start.elapsed().as_secs_f64();
-    say_branch(out, &branch);
-    if let Some(d) = &branch.doubled {
-        say_branch(out, d);
-    } else if args.switch {
+    let branches = with_doubled(&branch);
+    let unknown: u64 = branches
+        .iter()
+        .enumerate()
+        .map(|(id, b)| say_branch(out, id, b))
+        .sum();
+    if branch.doubled.is_none() && args.switch {
         out.say("no period doubling to switch at");
     }
+    super::flag_unexplained(unknown);
     super::report_contact(
         out,
         &spec.vehicle,
-        branches_of(&branch).flat_map(|b| {
+        branches.iter().flat_map(|b| {
             b.points
                 .iter()
                 .map(|p| (p.excitation.f, p.contact_lost_fraction))
@@ -199,13 +317,13 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     );
     out.say(format!("continued in {seconds:.2} s"));
     let meta = provenance(Some(&spec.vehicle), None, Some(Precision::F64), None);
-    let b = write_branch(&branch_path, &branch, &meta)?;
-    let e = write_events(&events_path, &branch, &meta)?;
+    let b = write_branch(&branch_path, &branches, &meta)?;
+    let e = write_events(&events_path, &branches, &meta)?;
     out.say(format!("wrote {}", b.display()));
     out.say(format!("wrote {}", e.display()));
     if let Some(fig) = figures {
         let p = fig.path("");
-        branch_plot(&p, &branch, &over)?;
+        branch_plot(&p, &branches, &over)?;
         out.say(format!("wrote {}", p.display()));
     }
     Ok(())

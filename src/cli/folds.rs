@@ -10,10 +10,13 @@ use super::flags::with_flags;
 use super::study::PlotArgs;
 use super::{Console, VehicleArgs};
 use crate::ensemble::Precision;
-use crate::error::Result;
+use crate::error::{Result, number};
 use crate::output::folds::{folds_plot, write_curves, write_cusps};
 use crate::output::prefixed;
-use crate::studies::folds::{CurveEnd, FoldSpec, fold_curves};
+use crate::studies::continuation::EventKind;
+use crate::studies::folds::{
+    CurveEnd, FoldCurve, FoldSpec, Folds, PROBE_FACTOR, amplitude_with_folds, fold_curves,
+};
 
 /// Arguments of `qcar folds`.
 #[derive(Debug, Args)]
@@ -87,19 +90,33 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         .start
         .events
         .iter()
-        .filter(|e| e.kind == crate::studies::continuation::EventKind::Fold)
+        .filter(|e| e.kind == EventKind::Fold && folds.start.spec.in_range(e.value()))
         .count();
     out.say(format!(
         "{at_top} folds on the branch at phi0 = {} m from {} to {} Hz",
-        spec.phi0_range.1, spec.f_range.0, spec.f_range.1
+        number(spec.phi0_range.1),
+        number(spec.f_range.0),
+        number(spec.f_range.1)
     ));
+    if at_top == 0 {
+        say_why_no_fold(out, &spec, &folds)?;
+        super::flag_unexplained(1);
+    }
     super::flag_stalled_curves(
-        folds
+        (folds
             .curves
             .iter()
             .filter(|c| c.end == CurveEnd::Stalled)
-            .count() as u64,
+            .count()
+            + folds.untraced.len()) as u64,
     );
+    for (fold, why) in &folds.untraced {
+        out.say(format!(
+            "the fold at f = {:.6} Hz, phi0 = {} m: its curve stalled at its first point ({why})",
+            fold.excitation.f,
+            number(fold.excitation.phi0)
+        ));
+    }
     for (c, curve) in folds.curves.iter().enumerate() {
         let (first, last) = (&curve.points[0], &curve.points[curve.points.len() - 1]);
         out.say(format!(
@@ -122,7 +139,8 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
                         near[1]
                     )
                 }
-                e => e.describe().to_string(),
+                CurveEnd::LeftRange => left_range_text(&spec, curve),
+
             }
         ));
         for cusp in &curve.cusps {
@@ -144,4 +162,95 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         out.say(format!("wrote {}", p.display()));
     }
     Ok(())
+}
+
+/// Where the branch at the largest amplitude goes when it has no fold in the range, and
+/// what to try, with the numbers.
+fn say_why_no_fold(out: &Console, spec: &FoldSpec, folds: &Folds) -> Result<()> {
+    let branch = &folds.start;
+    let (f_min, f_max) = spec.f_range;
+    let state = match branch
+        .points
+        .iter()
+        .rev()
+        .find(|p| branch.spec.in_range(p.excitation.f))
+    {
+        Some(p) if p.is_stable() => "still stable",
+        _ => "unstable",
+    };
+    let beyond = branch
+        .events
+        .iter()
+        .chain(&branch.beyond)
+        .find(|e| e.kind == EventKind::Fold);
+    out.say(match beyond {
+        Some(e) => {
+            let (flag, to) = if e.value() > f_max {
+                ("--f-max", e.value() * 1.2)
+            } else {
+                ("--f-min", e.value() / 1.2)
+            };
+            format!(
+                "the branch from rest at phi0 = {} m is {state} at the edge of the range; its fold lies beyond, at f = {:.6} Hz: try {flag} {}",
+                number(spec.phi0_range.1),
+                e.value(),
+                super::two_digits(to, flag == "--f-max")
+            )
+        }
+        None => format!(
+            "the branch from rest at phi0 = {} m is single-valued from {} to {} Hz and {state} at --f-max, with no fold within {}x the range",
+            number(spec.phi0_range.1),
+            number(f_min),
+            number(f_max),
+            number(branch.spec.follow_beyond)
+        ),
+    });
+    out.say(match amplitude_with_folds(spec)? {
+        Some((phi0, n)) => format!(
+            "at phi0 = {} m its branch has {n} fold(s) in the range: try --phi0-max {}",
+            super::two_digits(phi0, false),
+            super::two_digits(phi0, false)
+        ),
+        None => format!(
+            "no amplitude from {} m down to --phi0-min = {} m (in steps of x{}) gives a fold in the range: the hysteresis, if any, lies outside it",
+            number(spec.phi0_range.1),
+            number(spec.phi0_range.0),
+            number(PROBE_FACTOR)
+        ),
+    });
+    Ok(())
+}
+
+/// Which edge of the range a fold curve leaves through, and what to try.
+fn left_range_text(spec: &FoldSpec, curve: &FoldCurve) -> String {
+    let Some(last) = curve.points.last() else {
+        return CurveEnd::LeftRange.describe().to_string();
+    };
+    let near = |a: f64, b: f64| (a / b - 1.0).abs() <= 1e-6;
+    let (f, phi0) = (last.excitation.f, last.excitation.phi0);
+    let (f_min, f_max) = spec.f_range;
+    let (phi0_min, phi0_max) = spec.phi0_range;
+    if near(phi0, phi0_min) && curve.cusps.is_empty() {
+        format!(
+            "leaves the range at --phi0-min = {} m without a cusp: its cusp lies lower; try --phi0-min {}",
+            number(phi0_min),
+            super::two_digits(phi0_min / 2.0, false)
+        )
+    } else if near(f, f_max) {
+        format!(
+            "leaves the range at --f-max = {} Hz; try --f-max {} to follow it",
+            number(f_max),
+            super::two_digits(f_max * 2.0, true)
+        )
+    } else if near(f, f_min) {
+        format!(
+            "leaves the range at --f-min = {} Hz; try --f-min {} to follow it",
+            number(f_min),
+            super::two_digits(f_min / 2.0, false)
+        )
+    } else if near(phi0, phi0_max) {
+        format!("ends at --phi0-max = {} m", number(phi0_max))
+    } else {
+        CurveEnd::LeftRange.describe().to_string()
+    }
 }

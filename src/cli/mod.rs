@@ -45,7 +45,8 @@ pub struct Cli {
     #[arg(long, global = true, value_name = "SECONDS", default_value_t = progress::DEFAULT_HEARTBEAT_S)]
     pub heartbeat: f64,
     /// Exit with status 3 when the run finished but some members diverged or did not
-    /// converge (the results are written all the same).
+    /// converge, or a result is unknown (a jump whose cause was not found, a study that
+    /// found nothing in its range); the results are written all the same.
     #[arg(long, global = true)]
     pub strict: bool,
     /// Refuse a run whose estimated host memory exceeds SIZE (bytes, or with K, M, G, T:
@@ -278,11 +279,17 @@ pub fn run(cli: Cli) -> Result<()> {
     crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))
         .inspect_err(|_| resume::note_kept_work(&out))?;
     let flagged = *FLAGGED.lock().unwrap_or_else(|p| p.into_inner());
-    if cli.strict && (flagged.diverged > 0 || flagged.unconverged > 0 || flagged.stalled > 0) {
+    if cli.strict
+        && (flagged.diverged > 0
+            || flagged.unconverged > 0
+            || flagged.stalled > 0
+            || flagged.unexplained > 0)
+    {
         return Err(QcarError::Flagged {
             diverged: flagged.diverged,
             unconverged: flagged.unconverged,
             stalled: flagged.stalled,
+            unexplained: flagged.unexplained,
         });
     }
     use std::io::Write as _;
@@ -357,13 +364,37 @@ struct Flagged {
     unconverged: u64,
     /// Fold curves that stalled.
     stalled: u64,
+    /// Results the study could not give (see `QcarError::Flagged`).
+    unexplained: u64,
 }
 
 static FLAGGED: std::sync::Mutex<Flagged> = std::sync::Mutex::new(Flagged {
     diverged: 0,
     unconverged: 0,
     stalled: 0,
+    unexplained: 0,
 });
+
+/// `x` in two significant digits, rounded up or down: a value to suggest for a flag.
+pub(crate) fn two_digits(x: f64, up: bool) -> String {
+    let scale = 10f64.powi(x.abs().log10().floor() as i32 - 1);
+    let r = if up {
+        (x / scale).ceil() * scale
+    } else {
+        (x / scale).floor() * scale
+    };
+    crate::error::number(format!("{r:.2e}").parse().unwrap_or(r))
+}
+
+/// Counts results a study could not give (a jump without its event or reason, a study
+/// that found nothing in its range): with `--strict` the run then ends with status 3 once
+/// its files are written.
+pub(crate) fn flag_unexplained(count: u64) {
+    FLAGGED
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .unexplained += count;
+}
 
 /// Counts fold curves whose corrector stalled: with `--strict` the run then ends with
 /// status 3 once its files are written.

@@ -98,11 +98,16 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
             m.arg().to_degrees()
         ));
     }
-    out.say(format!(
-        "{}: max |mu| = {:.9e}",
-        if o.is_stable() { "stable" } else { "unstable" },
-        o.max_abs_multiplier()
-    ));
+    use crate::studies::orbit::Stability;
+    out.say(match o.stability() {
+        Stability::Stable => format!("stable: max |mu| = {:.9e}", o.max_abs_multiplier()),
+        Stability::Unstable => format!("unstable: max |mu| = {:.9e}", o.max_abs_multiplier()),
+        Stability::Neutral => format!(
+            "neutral: max |mu| = {:.9e}, within {:.1e} of 1 (the integration's error, from Liouville's formula below): neither stable nor unstable to this accuracy",
+            o.max_abs_multiplier(),
+            o.neutral_tolerance()
+        ),
+    });
     let airborne =
         spec.vehicle.contact == crate::model::Contact::Unilateral && o.contact_lost_fraction > 0.0;
     out.say(format!(

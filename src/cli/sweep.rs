@@ -12,9 +12,10 @@ use crate::ensemble::axis;
 use crate::error::{Result, number};
 use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
+use crate::studies::explain::{BranchEndEvent, Explanation, explain_jumps};
 use crate::studies::sweep::{
-    Direction, SweepPart, SweepSpec, assemble_sweep, chunk_amplitudes, exact_folds,
-    members_per_amplitude, run_sweep_parts,
+    Direction, Jump, SweepPart, SweepSpec, assemble_sweep, chunk_amplitudes, members_per_amplitude,
+    run_sweep_parts,
 };
 
 /// `--direction` values.
@@ -180,7 +181,12 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     )?;
     let result = assemble_sweep(&spec, parts);
     bar.finish();
-    let folds = exact_folds(&spec, &result);
+    let before: Vec<_> = result
+        .jumps
+        .iter()
+        .map(|j| result.state_before(j).cloned())
+        .collect();
+    let explained = explain_jumps(&spec, &result.jumps, &before)?;
 
     let meta = provenance(
         Some(&spec.vehicle),
@@ -189,7 +195,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         (spec.multistart > 0).then(|| args.ic.seed()).flatten(),
     );
     let csv = sweep_csv(&csv_path, &result, &meta)?;
-    let jumps = jumps_csv(&jumps_path, &result, &folds, &meta)?;
+    let jumps = jumps_csv(&jumps_path, &result, &explained, &meta)?;
     let plot_path = figures.as_ref().map(|f| f.path(""));
     if let Some(p) = &plot_path {
         sweep_plot(p, &result)?;
@@ -211,7 +217,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     if result.jumps.is_empty() {
         out.say("jumps: none");
     }
-    for (j, fold) in result.jumps.iter().zip(&folds) {
+    for (j, x) in result.jumps.iter().zip(&explained) {
         out.say(format!(
             "jump: phi0 = {} m, {} sweep leaves its branch between {:.5} and {:.5} Hz (amp x1 {:.4e} -> {}); {}",
             number(j.phi0),
@@ -223,11 +229,15 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
                 Some(crate::analysis::attractors::Kind::Diverged) => "diverged".to_string(),
                 _ => format!("{:.4e} m", j.amp_x1_after),
             },
-            fold.map_or("no fold found to end that branch".into(), |f| format!(
-                "the branch ends exactly at the fold f = {f:.6} Hz"
-            ))
+            explanation_text(j, &x.explanation)
         ));
     }
+    super::flag_unexplained(
+        explained
+            .iter()
+            .filter(|x| x.explanation.is_unknown())
+            .count() as u64,
+    );
     for w in &result.windows {
         out.say(format!(
             "hysteresis: phi0 = {} m, up and down sweeps differ from {:.5} to {:.5} Hz",
@@ -264,4 +274,71 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         out.say(format!("wrote {}", p.display()));
     }
     Ok(())
+}
+
+/// What ends a branch, in words: "its fold at f = 2.177446 Hz (error <= 1.2e-9 Hz)".
+pub(super) fn branch_end_text(e: &BranchEndEvent) -> String {
+    use crate::studies::continuation::EventKind;
+    let what = match e.kind {
+        EventKind::Fold => "its fold",
+        EventKind::PeriodDoubling => "a period doubling",
+        EventKind::NeimarkSacker => "a Neimark-Sacker point (a torus)",
+        EventKind::BranchPoint => "a symmetry-breaking branch point",
+    };
+    let error = e.error.map_or(String::new(), |err| {
+        format!(" (error <= {} Hz)", number_2(err))
+    });
+    if e.located {
+        format!("{what} at f = {:.6} Hz{error}", e.f)
+    } else {
+        format!(
+            "{what}, not located: it loses stability within {:.6} +- {} Hz",
+            e.f,
+            e.error.map_or("?".into(), number_2)
+        )
+    }
+}
+
+/// A small positive number in two significant digits.
+fn number_2(x: f64) -> String {
+    format!("{x:.1e}")
+}
+
+/// Why a sweep left its branch, in words.
+pub(super) fn explanation_text(j: &Jump, x: &Explanation) -> String {
+    use crate::analysis::attractors::Kind;
+    let at = format!("{:.5} Hz", j.f_from);
+    match x {
+        Explanation::Event(e) => {
+            let ends = match e.kind {
+                crate::studies::continuation::EventKind::Fold => "the branch ends at",
+                _ => "the branch loses stability at",
+            };
+            format!("{ends} {}", branch_end_text(e))
+        }
+        Explanation::NotSettled(Kind::Unconverged) => format!(
+            "not settled at {at} (transient longer than the sweep allowed: raise --max-periods)"
+        ),
+        Explanation::NotSettled(Kind::NonPeriodic) => format!(
+            "no periodic orbit to follow at {at}: the sweep was on quasi-periodic or chaotic motion"
+        ),
+        Explanation::NotSettled(kind) => format!("the sweep was {} at {at}", kind.label()),
+        Explanation::NoOrbit => format!(
+            "Newton's method finds no periodic orbit next to the sweep's state at {at}: it had not settled"
+        ),
+        Explanation::UnstableStart { max_abs_mu } => format!(
+            "the orbit next to the sweep's state at {at} is unstable (max |mu| = {max_abs_mu:.4}): the sweep had not settled"
+        ),
+        Explanation::StillStable { max_abs_mu, next } => format!(
+            "the branch is still stable at {:.5} Hz (max |mu| = {max_abs_mu:.4}): the sweep's step left the orbit's basin (a finer --n follows it further); {}",
+            j.f_to,
+            next.as_ref().map_or(
+                "the branch stays stable as far as it was followed".to_string(),
+                |e| format!("further on it ends at {}", branch_end_text(e))
+            )
+        ),
+        Explanation::Failed(why) => {
+            format!("no explanation: the continuation from {at} failed ({why})")
+        }
+    }
 }

@@ -9,10 +9,13 @@ use super::{CsvOut, Provenance, amp_columns, fmt_f64};
 use crate::error::{QcarError, Result};
 use crate::studies::continuation::{Branch, BranchPoint, EventKind, Parameter};
 
-/// Header of the branch CSV.
+/// Header of the branch CSV. `branch` numbers the branches of a run (0 first; a
+/// period-doubled branch switched onto, or a branch of another attractor, after it),
+/// `point` a point's index on its branch in the order of the continuation; `in_range`
+/// is false on a stretch beyond the range that the branch came back from.
 pub fn branch_header() -> Vec<String> {
     let mut h: Vec<String> = [
-        "point", "f_hz", "phi0_m", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
+        "branch", "point", "f_hz", "phi0_m", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
     ]
     .map(String::from)
     .to_vec();
@@ -24,41 +27,47 @@ pub fn branch_header() -> Vec<String> {
             "period",
             "steps_per_period",
             "contact_lost_fraction",
+            "in_range",
         ]
         .map(String::from),
     );
     h
 }
 
-/// Header of the events CSV.
-pub const EVENTS_HEADER: [&str; 7] = [
+/// Header of the events CSV. An event lies between points `point` and `point + 1` of
+/// its branch (empty: on a stretch beyond the range that did not come back, which the
+/// branch CSV leaves out). `steps_per_period` is the finest count of its refinement,
+/// where it is given; `relative_change_at_2n` its relative move in the last doubling of
+/// the steps; `error_f_hz` (a branch in f) or `error_phi0_m` (a branch in phi0) its
+/// estimated error, the larger of that move and the 1e-10 rounding floor.
+pub const EVENTS_HEADER: [&str; 13] = [
+    "branch",
+    "point",
     "kind",
     "f_hz",
     "phi0_m",
     "amp_x1_m",
     "amp_x2_m",
     "period",
+    "steps_per_period",
     "relative_change_at_2n",
+    "error_f_hz",
+    "error_phi0_m",
+    "in_range",
 ];
 
-/// The branch and, after it, the period-doubled branch it switched onto.
-fn branches(branch: &Branch) -> Vec<&Branch> {
-    let mut all = vec![branch];
-    let mut b = branch;
-    while let Some(d) = &b.doubled {
-        all.push(d);
-        b = d;
-    }
-    all
+/// A branch and, after it, the period-doubled branches it switched onto.
+pub fn with_doubled(branch: &Branch) -> Vec<&Branch> {
+    std::iter::successors(Some(branch), |b| b.doubled.as_deref()).collect()
 }
 
-/// Writes the branch CSV (the doubled branch, if any, continues the point numbering).
-pub fn write_branch(path: &Path, branch: &Branch, meta: &Provenance) -> Result<PathBuf> {
+/// Writes the branch CSV of `branches` (numbered in their order).
+pub fn write_branch(path: &Path, branches: &[&Branch], meta: &Provenance) -> Result<PathBuf> {
     let mut csv = CsvOut::create_owned(path, &branch_header(), meta)?;
-    let mut k = 0;
-    for b in branches(branch) {
-        for p in &b.points {
+    for (id, b) in branches.iter().enumerate() {
+        for (k, p) in b.points.iter().enumerate() {
             let mut row = vec![
+                id.to_string(),
                 k.to_string(),
                 fmt_f64(p.excitation.f),
                 fmt_f64(p.excitation.phi0),
@@ -70,28 +79,46 @@ pub fn write_branch(path: &Path, branch: &Branch, meta: &Provenance) -> Result<P
             row.push(p.period.to_string());
             row.push(p.steps_per_period.to_string());
             row.push(fmt_f64(p.contact_lost_fraction));
+            row.push(
+                b.spec
+                    .in_range(b.spec.parameter.value(&p.excitation))
+                    .to_string(),
+            );
             csv.row(&row)?;
-            k += 1;
         }
     }
     csv.finish()
 }
 
-/// Writes the events CSV.
-pub fn write_events(path: &Path, branch: &Branch, meta: &Provenance) -> Result<PathBuf> {
+/// Writes the events CSV of `branches`: each branch's events, then those beyond its
+/// range.
+pub fn write_events(path: &Path, branches: &[&Branch], meta: &Provenance) -> Result<PathBuf> {
     let mut csv = CsvOut::create(path, &EVENTS_HEADER, meta)?;
-    for b in branches(branch) {
-        for e in &b.events {
+    for (id, b) in branches.iter().enumerate() {
+        let on = b.events.iter().map(|e| (e, Some(e.after_point)));
+        let off = b.beyond.iter().map(|e| (e, None));
+        for (e, point) in on.chain(off) {
             let a = e.point.amplitudes();
+            let error = e.error_estimate().map_or(String::new(), fmt_f64);
+            let (error_f, error_phi0) = match b.spec.parameter {
+                Parameter::Frequency { .. } => (error, String::new()),
+                Parameter::Amplitude { .. } => (String::new(), error),
+            };
             csv.row([
+                id.to_string(),
+                point.map_or(String::new(), |p| p.to_string()),
                 e.kind.label().to_string(),
                 fmt_f64(e.point.excitation.f),
                 fmt_f64(e.point.excitation.phi0),
                 fmt_f64(a[0]),
                 fmt_f64(a[1]),
                 e.point.period.to_string(),
-                e.relative_change_at_double_steps(&b.spec.parameter)
+                e.point.steps_per_period.to_string(),
+                e.relative_change_at_double_steps()
                     .map_or(String::new(), fmt_f64),
+                error_f,
+                error_phi0,
+                b.spec.in_range(e.value()).to_string(),
             ])?;
         }
     }
@@ -137,15 +164,18 @@ pub fn read_sweep_points(path: &Path) -> Result<Vec<(f64, f64, f64, f64)>> {
 
 /// The branch plot: `amp(x1)/phi0` and `amp(x2)/phi0` against the parameter, stable
 /// stretches solid, unstable dashed, events as rings, sweep points (`over`) grey.
-pub fn branch_plot(path: &Path, branch: &Branch, over: &[(f64, f64, f64, f64)]) -> Result<()> {
-    let parameter = branch.spec.parameter;
+pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f64)]) -> Result<()> {
+    let Some(first) = branches.first() else {
+        return Err(QcarError::Internal("a branch plot without a branch".into()));
+    };
+    let parameter = first.spec.parameter;
     let x = |p: &BranchPoint| parameter.value(&p.excitation);
     let panels: Vec<Panel> = (0..2)
         .map(|k| {
             let transmissibility = |p: &BranchPoint| p.amplitudes()[k] / p.excitation.phi0;
             let mut series = Vec::new();
             let (mut named_stable, mut named_unstable) = (false, false);
-            for (bi, b) in branches(branch).into_iter().enumerate() {
+            for (bi, b) in branches.iter().enumerate() {
                 let color = super::plot::PALETTE[bi % super::plot::PALETTE.len()];
                 let mut start = 0;
                 while start < b.points.len() {
@@ -199,7 +229,7 @@ pub fn branch_plot(path: &Path, branch: &Branch, over: &[(f64, f64, f64, f64)]) 
                     plotters::style::RGBColor(148, 103, 189),
                 ),
             ] {
-                let pts: Vec<(f64, f64)> = branches(branch)
+                let pts: Vec<(f64, f64)> = branches
                     .iter()
                     .flat_map(|b| b.events.iter())
                     .filter(|e| e.kind == kind)

@@ -5,6 +5,8 @@ use std::path::Path;
 use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
+use crate::studies::continuation::EventKind;
+use crate::studies::explain::ExplainedJump;
 use crate::studies::sweep::{Direction, SweepResult};
 
 /// Header of the sweep CSV. `contact_lost_fraction` is the share of the recorded window
@@ -30,7 +32,13 @@ pub fn sweep_header() -> Vec<String> {
 
 /// Header of the jumps CSV. `attractor_after` is what the sweep settled on after the jump
 /// (`periodic`, `nonperiodic`, `unconverged`, or `diverged`, whose amplitude is NaN).
-pub const JUMP_HEADER: [&str; 8] = [
+/// `event` is what ends the branch the sweep leaves (`fold`, `period_doubling`,
+/// `neimark_sacker`, `branch_point`), located in the jump's interval widened by one grid
+/// step on each side, or `none`; `event_hz` and `event_error_hz` are where and how
+/// accurately; `exact_fold_hz` is `event_hz` where the event is a fold. `explanation` says
+/// why: `event`, `basin` (the branch is still stable past the jump: the sweep's step left
+/// its basin), `not_settled`, `no_orbit`, `unstable_start` or `failed`.
+pub const JUMP_HEADER: [&str; 12] = [
     "phi0_m",
     "direction",
     "f_from_hz",
@@ -39,6 +47,10 @@ pub const JUMP_HEADER: [&str; 8] = [
     "amp_x1_after_m",
     "exact_fold_hz",
     "attractor_after",
+    "event",
+    "event_hz",
+    "event_error_hz",
+    "explanation",
 ];
 
 /// Writes the sweep CSV (one row per sweep point and per multistart attractor), not yet
@@ -73,11 +85,13 @@ pub fn sweep_csv(path: &Path, result: &SweepResult, meta: &Provenance) -> Result
 pub fn jumps_csv(
     path: &Path,
     result: &SweepResult,
-    exact_folds: &[Option<f64>],
+    explained: &[ExplainedJump],
     meta: &Provenance,
 ) -> Result<CsvOut> {
     let mut csv = CsvOut::create(path, &JUMP_HEADER, meta)?;
     for (k, j) in result.jumps.iter().enumerate() {
+        let event = explained.get(k).and_then(|x| x.explanation.event());
+        let fold = event.filter(|e| e.kind == EventKind::Fold).map(|e| e.f);
         csv.row([
             fmt_f64(j.phi0),
             j.direction.label().to_string(),
@@ -85,13 +99,16 @@ pub fn jumps_csv(
             fmt_f64(j.f_to),
             fmt_f64(j.amp_x1_before),
             fmt_f64(j.amp_x1_after),
-            exact_folds
-                .get(k)
-                .copied()
-                .flatten()
-                .map_or(String::new(), fmt_f64),
+            fold.map_or(String::new(), fmt_f64),
             j.attractor_after
                 .map_or(String::new(), |k| k.label().to_string()),
+            event.map_or("none", |e| e.kind.label()).to_string(),
+            event.map_or(String::new(), |e| fmt_f64(e.f)),
+            event.and_then(|e| e.error).map_or(String::new(), fmt_f64),
+            explained
+                .get(k)
+                .map_or("", |x| x.explanation.code())
+                .to_string(),
         ])?;
     }
     Ok(csv)

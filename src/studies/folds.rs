@@ -108,6 +108,8 @@ pub struct Folds {
     pub start: super::continuation::Branch,
     /// The curves.
     pub curves: Vec<FoldCurve>,
+    /// The folds of `start` whose curve could not be started, each with why.
+    pub untraced: Vec<(BranchPoint, String)>,
 }
 
 type Vec6 = SVector<f64, 6>;
@@ -607,14 +609,25 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
         steps_per_period: None,
         max_points: 20_000,
         switch_at_period_doubling: false,
+        follow_beyond: super::continuation::FOLLOW_BEYOND,
     })?;
-    let folds: Vec<&BranchPoint> = branch
+    // Each fold with the branch's steps per period there: its refinement's finer counts
+    // would make the curve's first points needlessly dear (the curve's own step rule
+    // takes over from the second point).
+    let folds: Vec<(&BranchPoint, u32)> = branch
         .events
         .iter()
-        .filter(|e| e.kind == EventKind::Fold)
-        .map(|e| &e.point)
+        .filter(|e| e.kind == EventKind::Fold && branch.spec.in_range(e.value()))
+        .map(|e| {
+            let n = e
+                .refinement
+                .first()
+                .map_or(e.point.steps_per_period, |r| r.0);
+            (&e.point, n)
+        })
         .collect();
     let mut curves: Vec<FoldCurve> = Vec::new();
+    let mut untraced = Vec::new();
     let one = ContinuationSpec {
         vehicle: spec.vehicle,
         parameter: Parameter::Frequency {
@@ -626,8 +639,9 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
         steps_per_period: None,
         max_points: spec.max_points,
         switch_at_period_doubling: false,
+        follow_beyond: 1.0,
     };
-    for fold in folds {
+    for (fold, branch_n) in folds {
         // A fold a traced curve already reached is its other end.
         let covered = curves.iter().any(|c| {
             c.points.iter().any(|p| {
@@ -638,15 +652,64 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
         if covered {
             continue;
         }
-        let n = needed_steps(&one, fold)?.max(fold.steps_per_period);
-        if let Ok(curve) = trace(spec, &one, fold, n) {
-            curves.push(curve);
+        // The branch's count first; where the fold's orbit, refined at a finer count, does
+        // not correct at it (a kinked vector field, with lift-off), the fold's own count.
+        let needed = needed_steps(&one, fold)?;
+        let traced = match trace(spec, &one, fold, needed.max(branch_n)) {
+            Err(e @ QcarError::Interrupted { .. }) => return Err(e),
+            Err(_) if fold.steps_per_period > branch_n => {
+                trace(spec, &one, fold, needed.max(fold.steps_per_period))
+            }
+            other => other,
+        };
+        match traced {
+            Ok(curve) => curves.push(curve),
+            Err(e @ QcarError::Interrupted { .. }) => return Err(e),
+            Err(e) => untraced.push((fold.clone(), e.to_string())),
         }
     }
     Ok(Folds {
         start: branch,
         curves,
+        untraced,
     })
+}
+
+/// How far down [`amplitude_with_folds`] steps the amplitude at each probe.
+pub const PROBE_FACTOR: f64 = 0.7;
+
+/// Where to look when the branch at the largest amplitude has no fold in the frequency
+/// range: the largest amplitude below `spec.phi0_range.1`, probed down by factors of
+/// [`PROBE_FACTOR`] to `spec.phi0_range.0`, at which the branch from rest has a fold in
+/// the range, as the amplitude and the number of folds there. `None` when no probe has
+/// one (the folds, if any, lie outside the frequency range or below `phi0_min`).
+pub fn amplitude_with_folds(spec: &FoldSpec) -> Result<Option<(f64, usize)>> {
+    spec.validate()?;
+    let (lowest, highest) = spec.phi0_range;
+    let mut phi0 = highest * PROBE_FACTOR;
+    while phi0 >= lowest {
+        let branch = continue_branch(&ContinuationSpec {
+            vehicle: spec.vehicle,
+            parameter: Parameter::Frequency { phi0 },
+            range: spec.f_range,
+            period: 1,
+            start: None,
+            steps_per_period: None,
+            max_points: 20_000,
+            switch_at_period_doubling: false,
+            follow_beyond: super::continuation::FOLLOW_BEYOND,
+        })?;
+        let folds = branch
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Fold && branch.spec.in_range(e.value()))
+            .count();
+        if folds > 0 {
+            return Ok(Some((phi0, folds)));
+        }
+        phi0 *= PROBE_FACTOR;
+    }
+    Ok(None)
 }
 
 #[cfg(test)]

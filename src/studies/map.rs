@@ -453,6 +453,8 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
             steps_per_period: None,
             max_points: SEED_BRANCH_POINTS,
             switch_at_period_doubling: false,
+            // Seeds stop at the map's range (a row's multistart finds the rest).
+            follow_beyond: 1.0,
         })
         .ok()
     };

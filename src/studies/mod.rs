@@ -7,6 +7,7 @@ pub mod basin;
 pub mod checkpoint;
 pub mod continuation;
 pub mod converge;
+pub mod explain;
 pub mod folds;
 mod jumps;
 pub mod map;

@@ -61,6 +61,20 @@ impl OrbitSpec {
     }
 }
 
+/// The smallest tolerance of a neutral multiplier, `| max |mu| - 1 |`.
+pub const NEUTRAL_FLOOR: f64 = 1e-9;
+
+/// Where an orbit's largest multiplier lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stability {
+    /// Inside the unit circle: nearby motion returns to the orbit.
+    Stable,
+    /// Outside it.
+    Unstable,
+    /// On it, within the integration's error: neither decays nor grows.
+    Neutral,
+}
+
 /// A periodic orbit found by Newton's method, and its stability.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Orbit {
@@ -103,6 +117,33 @@ impl Orbit {
     /// Asymptotically stable: every multiplier inside the unit circle.
     pub fn is_stable(&self) -> bool {
         self.max_abs_multiplier() < 1.0
+    }
+
+    /// How far from 1 `max |mu|` must lie for its side of the unit circle to be known:
+    /// the relative error of `det DP` against Liouville's formula (the integration's own
+    /// error in the multipliers' moduli, measured), at least [`NEUTRAL_FLOOR`].
+    pub fn neutral_tolerance(&self) -> f64 {
+        let measured = (self.det_monodromy / self.liouville - 1.0).abs();
+        if measured.is_finite() {
+            measured.max(NEUTRAL_FLOOR)
+        } else {
+            NEUTRAL_FLOOR
+        }
+    }
+
+    /// Stable, unstable, or neutral where `max |mu|` lies within
+    /// [`Orbit::neutral_tolerance`] of 1 (an undamped vehicle conserves volume in phase
+    /// space: its multipliers cannot all lie inside the circle, and RK4's own damping
+    /// would otherwise call it stable).
+    pub fn stability(&self) -> Stability {
+        let mu = self.max_abs_multiplier();
+        if (mu - 1.0).abs() <= self.neutral_tolerance() {
+            Stability::Neutral
+        } else if mu < 1.0 {
+            Stability::Stable
+        } else {
+            Stability::Unstable
+        }
     }
 
     /// `(max - min)/2` of each observable over the orbit.

@@ -376,7 +376,7 @@ fn window_of(branch: &Branch) -> Option<(f64, f64)> {
     let mut edges: Vec<f64> = branch
         .events
         .iter()
-        .filter(|e| e.kind == EventKind::Fold)
+        .filter(|e| e.kind == EventKind::Fold && branch.spec.in_range(e.value()))
         .map(|e| e.point.excitation.f)
         .collect();
     edges.sort_by(f64::total_cmp);
@@ -398,6 +398,7 @@ fn exact_window(spec: &PaperSpec, f_range: (f64, f64), phi0: f64) -> Option<(f64
         steps_per_period: None,
         max_points: 20_000,
         switch_at_period_doubling: false,
+        follow_beyond: super::continuation::FOLLOW_BEYOND,
     })
     .ok()?;
     window_of(&branch)

@@ -187,6 +187,16 @@ impl SweepResult {
             .count()
     }
 
+    /// The sweep's steady state at the frequency a jump leaves from.
+    pub fn state_before(&self, jump: &Jump) -> Option<&SteadyState> {
+        self.points
+            .iter()
+            .find(|p| {
+                p.direction == Some(jump.direction) && p.phi0 == jump.phi0 && p.f == jump.f_from
+            })
+            .map(|p| &p.steady)
+    }
+
     /// Steady states that are not attractors (unconverged or diverged).
     pub fn unsettled(&self) -> usize {
         self.points
@@ -489,63 +499,4 @@ pub fn run_sweep_parts(
         }
     }
     Ok(parts)
-}
-
-/// The exact end of the branch each jump leaves: the fold, located by continuing the
-/// period-1 branch in f at the jump's amplitude over the swept range, that bounds the
-/// branch the sweep was on (for an up sweep the first fold at or above `f_from`, for a
-/// down sweep the last at or below it). `None` where the continuation found none (or
-/// failed: the sweep's own result stands without it).
-pub fn exact_folds(spec: &SweepSpec, result: &SweepResult) -> Vec<Option<f64>> {
-    use super::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
-    let lo = spec
-        .frequencies
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
-    let hi = spec.frequencies.iter().copied().fold(0.0, f64::max);
-    let mut folds_at: Vec<(f64, Vec<f64>)> = Vec::new();
-    result
-        .jumps
-        .iter()
-        .map(|j| {
-            let folds = match folds_at.iter().find(|(p, _)| *p == j.phi0) {
-                Some((_, f)) => f.clone(),
-                None => {
-                    let found = continue_branch(&ContinuationSpec {
-                        vehicle: spec.vehicle,
-                        parameter: Parameter::Frequency { phi0: j.phi0 },
-                        range: (lo, hi),
-                        period: 1,
-                        start: None,
-                        steps_per_period: None,
-                        max_points: 20_000,
-                        switch_at_period_doubling: false,
-                    })
-                    .map(|b| {
-                        b.events
-                            .iter()
-                            .filter(|e| e.kind == EventKind::Fold)
-                            .map(|e| e.point.excitation.f)
-                            .collect::<Vec<f64>>()
-                    })
-                    .unwrap_or_default();
-                    folds_at.push((j.phi0, found.clone()));
-                    found
-                }
-            };
-            match j.direction {
-                Direction::Up => folds
-                    .iter()
-                    .copied()
-                    .filter(|&f| f >= j.f_from)
-                    .min_by(f64::total_cmp),
-                Direction::Down => folds
-                    .iter()
-                    .copied()
-                    .filter(|&f| f <= j.f_from)
-                    .max_by(f64::total_cmp),
-            }
-        })
-        .collect()
 }

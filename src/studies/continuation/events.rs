@@ -1,11 +1,13 @@
-//! Events on a branch: the test functions, their zeros, and the check with twice the steps.
+//! Events on a branch: the test functions, their zeros, and their refinement with the
+//! steps per period doubled.
 
 use nalgebra::Matrix4;
 
 use super::map::ScaledMap;
-use super::palc::{Converged, Mat5, Vec5, correct};
-use super::{ContinuationSpec, Event, EventKind};
+use super::palc::{Converged, Vec5, correct};
+use super::{BranchPoint, ContinuationSpec, Event, EventKind};
 use crate::error::{QcarError, Result};
+use crate::integrate::MAX_STEPS_PER_PERIOD;
 use crate::model::{Matrix, State};
 use crate::studies::orbit::multipliers;
 
@@ -26,9 +28,85 @@ pub(super) fn test_functions(m: &Matrix) -> ([f64; 3], usize) {
     ([fold, flip, ns], pairs)
 }
 
+/// Relative move of an event's parameter between two step counts below which its
+/// refinement stops: the event is then reported at the finer count, whose own error is far
+/// smaller (RK4's error falls 16-fold with each doubling).
+pub const EVENT_TOLERANCE: f64 = 1e-7;
+
+/// Doublings of the steps per period an event's refinement tries at most: it stops at 16
+/// times the branch's steps (or at the integrators' limit) and reports the move there.
+pub const MAX_DOUBLINGS: usize = 4;
+
+/// The rounding floor of a located event, relative: its regula falsi stops at 1e-11 in the
+/// log of the parameter, and the test functions' own rounding allows no better.
+pub const EVENT_FLOOR: f64 = 1e-10;
+
+/// The branch's points on the line `base + dir s`, each corrected in the hyperplane
+/// through it orthogonal to `row`: one point of `map`'s branch per `s`.
+struct Line<'a> {
+    map: &'a ScaledMap,
+    base: &'a Vec5,
+    dir: &'a Vec5,
+    row: &'a Vec5,
+    k: usize,
+}
+
+impl Line<'_> {
+    /// The corrected point at `s` and its test function `k`.
+    fn at(&self, s: f64) -> Result<(Converged, f64)> {
+        let c = correct(self.map, &(self.base + self.dir * s), self.row)?;
+        let value = test_functions(&c.monodromy).0[self.k];
+        Ok((c, value))
+    }
+
+    /// The zero of the test function between `a` and `b` (their values `fa`, `fb` of
+    /// opposite signs), by the Illinois variant of regula falsi, to 1e-11 in the
+    /// parameter (relative, lambda being a logarithm) or an exact zero: the point there
+    /// and its `s`.
+    fn zero(
+        &self,
+        (mut a, mut fa): (f64, f64),
+        (mut b, mut fb): (f64, f64),
+    ) -> Result<(Converged, f64)> {
+        let mut best: Option<(Converged, f64)> = None;
+        let mut side = 0;
+        for _ in 0..60 {
+            let s = (a * fb - b * fa) / (fb - fa);
+            let s = if s.is_finite() && s > a.min(b) && s < a.max(b) {
+                s
+            } else {
+                0.5 * (a + b)
+            };
+            let (c, fs) = self.at(s)?;
+            let moved = best
+                .as_ref()
+                .map_or(f64::INFINITY, |(b, _)| (c.u[4] - b.u[4]).abs());
+            best = Some((c, s));
+            if fs.signum() == fa.signum() {
+                (a, fa) = (s, fs);
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
+            } else {
+                (b, fb) = (s, fs);
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            }
+            if moved <= 1e-11 || fs == 0.0 || (b - a).abs() <= 1e-14 {
+                break;
+            }
+        }
+        best.ok_or_else(|| QcarError::Internal("regula falsi took no step".into()))
+    }
+}
+
 /// Locates the zero of test function `k` between `here` and the point `ds` further on,
-/// by regula falsi on the step (each trial a corrected point of the branch), to 1e-10 in
-/// the parameter; then checks it with twice the steps per period.
+/// by regula falsi on the step (each trial a corrected point of the branch), to 1e-11 in
+/// the log of the parameter; then refines it with the steps per period doubled until it
+/// moves by less than [`EVENT_TOLERANCE`] ([`refine`]).
 pub(super) fn locate(
     map: &ScaledMap,
     spec: &ContinuationSpec,
@@ -38,104 +116,89 @@ pub(super) fn locate(
     kind: EventKind,
     after_point: usize,
 ) -> Result<Event> {
-    let at = |s: f64| -> Result<(Converged, f64)> {
-        let c = correct(map, &(here.u + dir * s), row)?;
-        let value = test_functions(&c.monodromy).0[k];
-        Ok((c, value))
+    let line = Line {
+        map,
+        base: &here.u,
+        dir,
+        row,
+        k,
     };
-    let (mut a, mut fa) = (0.0, test_functions(&here.monodromy).0[k]);
-    let (mut b, mut fb) = (ds, at(ds)?.1);
-    let mut best = here.clone();
-    let mut side = 0;
-    for _ in 0..60 {
-        // Illinois: regula falsi that halves a stale end's value.
-        let s = (a * fb - b * fa) / (fb - fa);
-        let s = if s.is_finite() && s > a.min(b) && s < a.max(b) {
-            s
-        } else {
-            0.5 * (a + b)
-        };
-        let (c, fs) = at(s)?;
-        let moved = (c.u[4] - best.u[4]).abs();
-        best = c;
-        if fs.signum() == fa.signum() {
-            (a, fa) = (s, fs);
-            if side == -1 {
-                fb *= 0.5;
-            }
-            side = -1;
-        } else {
-            (b, fb) = (s, fs);
-            if side == 1 {
-                fa *= 0.5;
-            }
-            side = 1;
-        }
-        // The parameter to 1e-11 (relative, lambda being a logarithm), or an exact zero.
-        if moved <= 1e-11 || fs == 0.0 || (b - a).abs() <= 1e-14 {
-            break;
-        }
-    }
-    let point = map.point(
-        &[best.u[0], best.u[1], best.u[2], best.u[3]],
-        best.u[4],
-        &best.monodromy,
-    );
-    let doubled = check_with_double_steps(map, spec, &best, k).ok();
+    let fa = test_functions(&here.monodromy).0[k];
+    let (_, fb) = line.at(ds)?;
+    let (best, s) = line.zero((0.0, fa), (ds, fb))?;
+    let (point, refinement) = refine(spec, &line, (best, s), ds);
     Ok(Event {
         kind,
         point,
         after_point,
-        parameter_at_double_steps: doubled,
+        refinement,
     })
 }
 
-/// The event again with twice the steps per period: Newton on `G = 0` and the test
-/// function `= 0` together in `(z, lambda)`, from the event found (the test function's
-/// gradient by differences); returns the parameter value.
-pub(super) fn check_with_double_steps(
-    map: &ScaledMap,
+/// The event found at `s` on `line` again with twice the steps per period, and again,
+/// until its parameter moves by less than [`EVENT_TOLERANCE`] (relative) or after
+/// [`MAX_DOUBLINGS`]: at each count the same line's points are corrected onto that
+/// count's branch and the test function's zero is bracketed near the last one and found
+/// by regula falsi (bracketing, so that it converges wherever the test function is
+/// continuous; a Newton step on the test function with its gradient by differences
+/// diverged at the Neimark-Sacker point of the case study at phi0 = 2 m). Returns the
+/// orbit at the finest count that converged and the parameter at each count.
+fn refine(
     spec: &ContinuationSpec,
-    event: &Converged,
-    k: usize,
-) -> Result<f64> {
-    let fine = ScaledMap::new(spec, 2 * map.table.steps_per_period(), map.period as usize);
-    let mut u = event.u;
-    let psi = |u: &Vec5| -> Result<f64> {
-        let e = fine.evaluate(&[u[0], u[1], u[2], u[3]], u[4])?;
-        Ok(test_functions(&e.monodromy).0[k])
-    };
-    for _ in 0..12 {
-        let z: State = [u[0], u[1], u[2], u[3]];
-        let (e, gl) = fine.evaluate_with_parameter_derivative(&z, u[4])?;
-        let value = test_functions(&e.monodromy).0[k];
-        let mut grad = Vec5::zeros();
-        for c in 0..5 {
-            let h = 1e-6 * u[c].abs().max(1e-3);
-            let mut up = u;
-            up[c] += h;
-            grad[c] = (psi(&up)? - value) / h;
+    line: &Line<'_>,
+    (found, s): (Converged, f64),
+    ds: f64,
+) -> (BranchPoint, Vec<(u32, f64)>) {
+    let value = |c: &Converged| c.u[4].exp();
+    let mut n = line.map.table.steps_per_period();
+    let mut levels = vec![(n, value(&found))];
+    let mut finest = line
+        .map
+        .point(&z_of(&found.u), found.u[4], &found.monodromy);
+    let (mut s, mut last_shift) = (s, 0.05 * ds);
+    for _ in 0..MAX_DOUBLINGS {
+        let Some(next_n) = n.checked_mul(2).filter(|&m| m <= MAX_STEPS_PER_PERIOD) else {
+            break;
+        };
+        let mut fine = ScaledMap::new(spec, next_n, line.map.period as usize);
+        fine.derivatives = line.map.derivatives;
+        let on_fine = Line {
+            map: &fine,
+            ..*line
+        };
+        let Some((c, s_fine)) = bracketed_zero(&on_fine, s, last_shift.max(1e-6 * ds)) else {
+            break;
+        };
+        let p = value(&c);
+        let moved = (p / levels[levels.len() - 1].1 - 1.0).abs();
+        finest = fine.point(&z_of(&c.u), c.u[4], &c.monodromy);
+        levels.push((next_n, p));
+        if moved <= EVENT_TOLERANCE {
+            break;
         }
-        let a = Mat5::from_fn(|r, c| match (r, c) {
-            (4, c) => grad[c],
-            (r, 4) => gl[r],
-            (r, c) => e.dg[r][c],
-        });
-        let mut rhs = Vec5::zeros();
-        for c in 0..4 {
-            rhs[c] = -e.g[c];
-        }
-        rhs[4] = -value;
-        let du = a
-            .lu()
-            .solve(&rhs)
-            .ok_or_else(|| QcarError::Integration("singular event system".into()))?;
-        u += du;
-        if du[4].abs() <= 1e-12 && du.norm() <= 1e-10 * u.norm() {
-            return Ok(u[4].exp());
-        }
+        last_shift = 8.0 * (s_fine - s).abs();
+        (s, n) = (s_fine, next_n);
     }
-    Err(QcarError::Integration(
-        "the event did not converge with twice the steps".into(),
-    ))
+    (finest, levels)
+}
+
+/// The zero of `line`'s test function near `s`: bracketed within `s +- width`, the width
+/// quadrupled up to five times until the ends differ in sign; `None` where no bracket was
+/// found or the corrector failed.
+fn bracketed_zero(line: &Line<'_>, s: f64, width: f64) -> Option<(Converged, f64)> {
+    let mut width = width;
+    for _ in 0..6 {
+        let (a, b) = (s - width, s + width);
+        if let (Ok((_, fa)), Ok((_, fb))) = (line.at(a), line.at(b))
+            && fa.signum() != fb.signum()
+        {
+            return line.zero((a, fa), (b, fb)).ok();
+        }
+        width *= 4.0;
+    }
+    None
+}
+
+fn z_of(u: &Vec5) -> State {
+    [u[0], u[1], u[2], u[3]]
 }

@@ -120,10 +120,6 @@ impl ScaledMap {
         }
     }
 
-    pub(super) fn evaluate(&self, z: &State, lambda: f64) -> Result<Evaluation> {
-        self.evaluate_at(z, &self.excitation(lambda))
-    }
-
     /// `G`, `dG/dz`, the monodromy and `dG/dq` for each logarithmic forcing parameter `q`
     /// of `parameters`, at a forcing: the derivatives of the discrete map itself (carried
     /// through the RK4 stages, in the monodromy's run or beside it, see [`Derivatives`]),

@@ -23,7 +23,7 @@ pub(in crate::studies) use palc::{arclength_weights, next_step, unit_dot};
 
 use nalgebra::Complex;
 
-use super::orbit::{FULL_RESOLUTION, OrbitSpec, Resolution, find_orbit, tangent_steps_at};
+use super::orbit::{FULL_RESOLUTION, Orbit, OrbitSpec, Resolution, find_orbit, tangent_steps_at};
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::ForcingParameter;
 use crate::model::linear::check_forcing_frequency;
@@ -86,7 +86,7 @@ pub struct ContinuationSpec {
     /// What varies.
     pub parameter: Parameter,
     /// The range of the parameter (Hz or m); the branch starts at the first end, on the
-    /// orbit settled from rest, and ends when it leaves the range.
+    /// orbit settled from rest, and ends when it leaves the range (see `follow_beyond`).
     pub range: (f64, f64),
     /// Period of the orbits, in forcing periods.
     pub period: usize,
@@ -100,6 +100,33 @@ pub struct ContinuationSpec {
     pub max_points: usize,
     /// Switch onto the period-doubled branch at the first period doubling.
     pub switch_at_period_doubling: bool,
+    /// How far a branch that leaves the range is followed in case it turns back into it,
+    /// as a factor on the range's ends (>= 1): with 3, a branch in f from 0.3 to 30 Hz is
+    /// followed from 0.1 to 90 Hz, and a stretch outside the range belongs to the branch
+    /// only where the branch comes back (a fold outside the range turns it back in; the
+    /// folds it meets then are not missed). 1: the branch ends where it leaves the range.
+    pub follow_beyond: f64,
+}
+
+/// [`ContinuationSpec::follow_beyond`] of the studies: a factor 3 beyond each end.
+pub const FOLLOW_BEYOND: f64 = 3.0;
+
+impl Default for ContinuationSpec {
+    /// The case study's period-1 branch in f at 1 m from 0.3 to 30 Hz, the resolution
+    /// from the orbits, at most 5000 points, followed a factor 3 beyond the range.
+    fn default() -> Self {
+        ContinuationSpec {
+            vehicle: VehicleParams::default(),
+            parameter: Parameter::Frequency { phi0: 1.0 },
+            range: (0.3, 30.0),
+            period: 1,
+            start: None,
+            steps_per_period: None,
+            max_points: 5000,
+            switch_at_period_doubling: false,
+            follow_beyond: FOLLOW_BEYOND,
+        }
+    }
 }
 
 impl ContinuationSpec {
@@ -175,7 +202,20 @@ impl ContinuationSpec {
                 ">= 2 and <= 100000",
             ));
         }
+        if !(self.follow_beyond.is_finite() && (1.0..=100.0).contains(&self.follow_beyond)) {
+            return Err(QcarError::invalid(
+                "follow_beyond",
+                self.follow_beyond,
+                ">= 1 and <= 100",
+            ));
+        }
         Ok(())
+    }
+
+    /// Whether the parameter value `p` (Hz or m) lies in the range.
+    pub fn in_range(&self, p: f64) -> bool {
+        let (a, b) = self.range;
+        p >= a.min(b) * (1.0 - 1e-12) && p <= a.max(b) * (1.0 + 1e-12)
     }
 }
 
@@ -250,20 +290,79 @@ impl EventKind {
 pub struct Event {
     /// What it is.
     pub kind: EventKind,
-    /// The orbit there.
+    /// The orbit there, at the finest steps per period of its refinement.
     pub point: BranchPoint,
-    /// The branch points it lies between.
+    /// It lies between branch points `after_point` and `after_point + 1`.
     pub after_point: usize,
-    /// The same event with twice the steps per period: its parameter value, or `None` when
-    /// the check did not converge.
-    pub parameter_at_double_steps: Option<f64>,
+    /// Its parameter value (Hz or m) at each steps per period tried, coarsest first: the
+    /// branch's, then doubled until it moved by less than [`EVENT_TOLERANCE`] or after
+    /// [`MAX_DOUBLINGS`] (only the branch's where the first doubling found no zero). The
+    /// last is the event's value, that of `point`.
+    pub refinement: Vec<(u32, f64)>,
 }
 
+pub use events::{EVENT_FLOOR, EVENT_TOLERANCE, MAX_DOUBLINGS};
+
 impl Event {
-    /// The relative change of the event's parameter when the steps per period double.
-    pub fn relative_change_at_double_steps(&self, parameter: &Parameter) -> Option<f64> {
-        let p = parameter.value(&self.point.excitation);
-        self.parameter_at_double_steps.map(|q| (q - p).abs() / p)
+    /// The event's parameter value, Hz or m.
+    pub fn value(&self) -> f64 {
+        self.refinement.last().map_or(f64::NAN, |&(_, p)| p)
+    }
+
+    /// The relative change of the event's parameter in its last doubling of the steps per
+    /// period; `None` where no doubling converged.
+    pub fn relative_change_at_double_steps(&self) -> Option<f64> {
+        match self.refinement.as_slice() {
+            [.., (_, a), (_, b)] => Some((b / a - 1.0).abs()),
+            _ => None,
+        }
+    }
+
+    /// The estimated error of [`Event::value`], in the parameter's unit (Hz or m): its
+    /// move in the last doubling of the steps, or [`EVENT_FLOOR`] of it, whichever is
+    /// larger. The value is that of the finer count, whose error in RK4's asymptotic range
+    /// is a fifteenth of that move, so the estimate errs high. `None` where no doubling
+    /// converged.
+    pub fn error_estimate(&self) -> Option<f64> {
+        let p = self.value();
+        self.relative_change_at_double_steps()
+            .map(|r| r.max(EVENT_FLOOR) * p.abs())
+    }
+
+    /// Whether its refinement met [`EVENT_TOLERANCE`].
+    pub fn refined(&self) -> bool {
+        self.relative_change_at_double_steps()
+            .is_some_and(|r| r <= EVENT_TOLERANCE)
+    }
+}
+
+/// Why a branch ends where it does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BranchEnd {
+    /// It left the range (and did not come back within
+    /// [`ContinuationSpec::follow_beyond`]).
+    LeftRange,
+    /// After the most points allowed.
+    MaxPoints,
+    /// The corrector failed even at the smallest step: a degenerate point, or a map that
+    /// needs more steps per period.
+    Stalled,
+    /// It came back to its first point: a closed curve (an isola).
+    Closed,
+    /// It lost stability, where the continuation was asked to stop there.
+    LostStability,
+}
+
+impl BranchEnd {
+    /// `left_range`, `max_points`, `stalled`, `closed` or `lost_stability`.
+    pub fn label(&self) -> &'static str {
+        match self {
+            BranchEnd::LeftRange => "left_range",
+            BranchEnd::MaxPoints => "max_points",
+            BranchEnd::Stalled => "stalled",
+            BranchEnd::Closed => "closed",
+            BranchEnd::LostStability => "lost_stability",
+        }
     }
 }
 
@@ -276,6 +375,14 @@ pub struct Branch {
     pub points: Vec<BranchPoint>,
     /// Its bifurcations, in order.
     pub events: Vec<Event>,
+    /// Bifurcations located beyond the range on a stretch that did not come back into it
+    /// (not part of `points`), in order: where the branch would go next.
+    pub beyond: Vec<Event>,
+    /// The lowest and highest parameter values the continuation reached (Hz or m),
+    /// stretches beyond the range included.
+    pub reached: (f64, f64),
+    /// Why it ends.
+    pub end: BranchEnd,
     /// The period-doubled branch, when switched onto.
     pub doubled: Option<Box<Branch>>,
 }
@@ -302,6 +409,9 @@ pub(super) struct Mode {
     pub(super) locate_events: bool,
     pub(super) derivatives: Derivatives,
     pub(super) resolution: Resolution,
+    /// End the branch at the first step where it loses stability (after locating the
+    /// events of that step).
+    pub(super) stop_at_instability: bool,
 }
 
 /// A branch continued on its own, with its events.
@@ -309,6 +419,7 @@ pub(super) const ALONE: Mode = Mode {
     locate_events: true,
     derivatives: Derivatives::Beside,
     resolution: FULL_RESOLUTION,
+    stop_at_instability: false,
 };
 
 /// The time resolution of seeds: half the studies' steps per fastest tangent period and
@@ -325,7 +436,27 @@ const SEEDS: Mode = Mode {
     locate_events: false,
     derivatives: Derivatives::Fused,
     resolution: SEED_RESOLUTION,
+    stop_at_instability: false,
 };
+
+/// Continues the branch through `orbit` (a period-`K` orbit of `spec.vehicle` at one end
+/// of `spec.range`, the end it starts from) towards the other end, until it loses
+/// stability: the branch's last point is then the first unstable one, and the events of
+/// that last step are located. A branch that stays stable ends as any other.
+pub fn continue_until_unstable(spec: &ContinuationSpec, orbit: &Orbit) -> Result<Branch> {
+    spec.validate()?;
+    let mode = Mode {
+        stop_at_instability: true,
+        ..ALONE
+    };
+    continue_from(
+        spec,
+        (orbit.period, mode),
+        orbit.fixed_point,
+        spec.range,
+        orbit.steps_per_period,
+    )
+}
 
 fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
     spec.validate()?;

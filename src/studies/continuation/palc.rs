@@ -5,8 +5,13 @@ use nalgebra::{SMatrix, SVector};
 use super::events::{locate, test_functions};
 use super::map::ScaledMap;
 use super::switch::switch_branch;
-use super::{Branch, BranchPoint, ContinuationSpec, EventKind, Mode, Parameter, needed_steps_at};
+use super::{
+    Branch, BranchEnd, BranchPoint, ContinuationSpec, Event, EventKind, Mode, Parameter,
+    needed_steps_at,
+};
 use crate::error::{QcarError, Result};
+use crate::integrate::STEPS_PER_FAST_PERIOD;
+use crate::model::linear;
 use crate::model::{Matrix, State, state_norm};
 
 pub(super) type Vec5 = SVector<f64, 5>;
@@ -135,6 +140,113 @@ pub(in crate::studies) fn unit_dot<const D: usize>(
     a.dot(&b) / (a.norm() * b.norm()).max(1e-300)
 }
 
+/// The parameter ranges a continuation follows, in the log of the parameter: the study's
+/// range `[lo, hi]`, and `[far_lo, far_hi]` in which a branch that leaves it is followed
+/// in case it comes back (`ContinuationSpec::follow_beyond`, within the limits every
+/// study has: the slowest forcing the step rule resolves, the fastest one qcar accepts,
+/// and the largest amplitude of the orbit studies).
+struct Bounds {
+    lo: f64,
+    hi: f64,
+    far_lo: f64,
+    far_hi: f64,
+}
+
+impl Bounds {
+    fn of(spec: &ContinuationSpec) -> Result<Self> {
+        let (a, b) = spec.range;
+        let (lo, hi) = (a.min(b).ln(), a.max(b).ln());
+        let beyond = spec.follow_beyond.max(1.0).ln();
+        let (far_lo, far_hi) = match spec.parameter {
+            Parameter::Frequency { .. } => {
+                let f_fast = linear::fastest_mode_hz(&spec.vehicle)?;
+                let slowest =
+                    STEPS_PER_FAST_PERIOD * f_fast / crate::integrate::MAX_STEPS_PER_PERIOD as f64;
+                let fastest = linear::MAX_FORCING_OVER_FASTEST_MODE * f_fast;
+                (
+                    (lo - beyond).max(slowest.ln()),
+                    (hi + beyond).min(fastest.ln()),
+                )
+            }
+            Parameter::Amplitude { .. } => {
+                let largest = linear::MAX_ORBIT_AMPLITUDE_OVER_LENGTH * spec.vehicle.length_scale();
+                (
+                    (lo - beyond).max(crate::studies::MIN_AMPLITUDE.ln()),
+                    (hi + beyond).min(largest.ln()),
+                )
+            }
+        };
+        Ok(Bounds {
+            lo,
+            hi,
+            far_lo: far_lo.min(lo),
+            far_hi: far_hi.max(hi),
+        })
+    }
+
+    fn inside(&self, l: f64) -> bool {
+        l >= self.lo - 1e-12 && l <= self.hi + 1e-12
+    }
+
+    fn within_far(&self, l: f64) -> bool {
+        l >= self.far_lo - 1e-12 && l <= self.far_hi + 1e-12
+    }
+
+    /// The end of the study range a step from `l` (inside) to `next` (outside) crosses.
+    fn edge(&self, next: f64) -> f64 {
+        if next < self.lo { self.lo } else { self.hi }
+    }
+}
+
+/// A stretch of a branch beyond the range: the index of its first point, and the point
+/// pinned on the edge it left the range at (the branch's end there, should it not come
+/// back).
+struct Excursion {
+    from: usize,
+    edge: Option<BranchPoint>,
+}
+
+/// The point of `map`'s branch at `lambda = edge`, from `here` along its tangent.
+fn pinned(map: &ScaledMap, here: &Converged, edge: f64) -> Option<BranchPoint> {
+    let along = (edge - here.u[4]) / here.t[4];
+    let mut pin = Vec5::zeros();
+    pin[4] = 1.0;
+    let mut guess = here.u + here.t * along;
+    guess[4] = edge;
+    if !along.is_finite() {
+        return None;
+    }
+    let end = correct(map, &guess, &pin).ok()?;
+    Some(map.point(&z_of(&end.u), end.u[4], &end.monodromy))
+}
+
+/// Ends an excursion that did not come back: its points give way to the edge point, and
+/// the events located beyond the range move to `beyond`.
+fn abandon(
+    excursion: Excursion,
+    spec: &ContinuationSpec,
+    points: &mut Vec<BranchPoint>,
+    events: &mut Vec<Event>,
+    beyond: &mut Vec<Event>,
+) {
+    let (outside, kept): (Vec<Event>, Vec<Event>) = std::mem::take(events)
+        .into_iter()
+        .partition(|e| e.after_point + 1 >= excursion.from && !spec.in_range(e.value()));
+    *events = kept;
+    beyond.extend(outside);
+    points.truncate(excursion.from);
+    points.extend(excursion.edge);
+}
+
+fn z_of(u: &Vec5) -> State {
+    [u[0], u[1], u[2], u[3]]
+}
+
+/// Continues the branch of `spec` from the orbit `y0` (at parameter value `p_start`,
+/// found with `first_n` steps per period) towards `p_end`, in `mode`. The branch ends
+/// where it leaves the range for good (followed `spec.follow_beyond` beyond it for a
+/// return), closes on itself, stalls, reaches `spec.max_points`, or (where `mode` asks)
+/// loses stability.
 pub(super) fn continue_from(
     spec: &ContinuationSpec,
     (period, mode): (usize, Mode),
@@ -144,15 +256,16 @@ pub(super) fn continue_from(
 ) -> Result<Branch> {
     let (l_start, l_end) = (p_start.ln(), p_end.ln());
     let up = l_end > l_start;
-    let inside = |l: f64| if up { l <= l_end } else { l >= l_end };
-    // On a frequency branch the steps the lowest frequency needs serve the whole branch.
+    let bounds = Bounds::of(spec)?;
+    // On a frequency branch the steps the lowest frequency needs serve the whole branch
+    // (a walk to the first loss of stability, usually short, raises them as it goes).
     let mut n = match (spec.steps_per_period, spec.parameter) {
         (Some(n), _) => n,
-        (None, Parameter::Frequency { .. }) => {
+        (None, Parameter::Frequency { .. }) if !mode.stop_at_instability => {
             let low = p_start.min(p_end);
             first_n.max((first_n as f64 * p_start / low).ceil() as u32)
         }
-        (None, Parameter::Amplitude { .. }) => first_n,
+        (None, _) => first_n,
     };
     let mut map = ScaledMap::new(spec, n, period);
     map.derivatives = mode.derivatives;
@@ -162,12 +275,14 @@ pub(super) fn continue_from(
     let u = Vec5::from_fn(|i, _| if i < 4 { z0[i] } else { l_start });
     // The start: correct at fixed lambda (the tangent (0, 0, 0, 0, +-1) pins it).
     let mut here = correct(&map, &u, &t)?;
-    let mut points = vec![map.point(
-        &[here.u[0], here.u[1], here.u[2], here.u[3]],
-        here.u[4],
-        &here.monodromy,
-    )];
-    let mut events = Vec::new();
+    let (first, first_t) = (here.u, here.t);
+    let mut points = vec![map.point(&z_of(&here.u), here.u[4], &here.monodromy)];
+    let mut events: Vec<Event> = Vec::new();
+    let mut beyond: Vec<Event> = Vec::new();
+    let mut excursion: Option<Excursion> = None;
+    let mut reached = (here.u[4], here.u[4]);
+    let mut farthest_from_first: f64 = 0.0;
+    let mut end = BranchEnd::MaxPoints;
     let mut ds = DS_INITIAL;
     let (mut tests, mut pairs) = test_functions(&here.monodromy);
     while points.len() < spec.max_points {
@@ -189,13 +304,13 @@ pub(super) fn continue_from(
             _ => {
                 ds *= 0.5;
                 if ds < DS_MIN {
+                    end = BranchEnd::Stalled;
                     break;
                 }
                 continue;
             }
         };
         let (next_tests, next_pairs) = test_functions(&next.monodromy);
-        let leaving = !inside(next.u[4]);
         // Events between here and next, located on the branch.
         for (k, kind) in [
             (0, EventKind::Fold),
@@ -223,38 +338,48 @@ pub(super) fn continue_from(
                 k,
                 kind,
                 points.len() - 1,
-            ) && inside(lambda_of(spec, &event.point))
+            ) && bounds.within_far(event.value().ln())
             {
                 events.push(event);
             }
         }
-        if leaving {
-            // The last point exactly at the end of the range.
-            let along = (l_end - here.u[4]) / here.t[4];
-            let mut pin = Vec5::zeros();
-            pin[4] = 1.0;
-            let mut guess = here.u + here.t * along;
-            guess[4] = l_end;
-            if along.is_finite()
-                && let Ok(end) = correct(&map, &guess, &pin)
-            {
-                points.push(map.point(
-                    &[end.u[0], end.u[1], end.u[2], end.u[3]],
-                    end.u[4],
-                    &end.monodromy,
-                ));
+        reached = (reached.0.min(next.u[4]), reached.1.max(next.u[4]));
+        let was_inside = bounds.inside(here.u[4]);
+        let now_inside = bounds.inside(next.u[4]);
+        if was_inside && !now_inside {
+            let edge = pinned(&map, &here, bounds.edge(next.u[4]));
+            excursion = Some(Excursion {
+                from: points.len(),
+                edge,
+            });
+        } else if now_inside {
+            // Back in the range: the stretch outside belongs to the branch.
+            excursion = None;
+        }
+        if !bounds.within_far(next.u[4]) {
+            if let Some(x) = excursion.take() {
+                abandon(x, spec, &mut points, &mut events, &mut beyond);
             }
+            end = BranchEnd::LeftRange;
             break;
         }
-        let point = map.point(
-            &[next.u[0], next.u[1], next.u[2], next.u[3]],
-            next.u[4],
-            &next.monodromy,
-        );
+        let point = map.point(&z_of(&next.u), next.u[4], &next.monodromy);
         // Where the branch stiffens, more steps per period (and fewer where it relaxes
         // again): the point again with them.
         if spec.steps_per_period.is_none() {
-            let needed = needed_steps_at(spec, &point, mode.resolution)?;
+            let needed = match needed_steps_at(spec, &point, mode.resolution) {
+                Ok(needed) => needed,
+                // Beyond the range, a frequency too slow for the step rule ends the
+                // excursion; inside it the range was checked.
+                Err(_) if excursion.is_some() => {
+                    if let Some(x) = excursion.take() {
+                        abandon(x, spec, &mut points, &mut events, &mut beyond);
+                    }
+                    end = BranchEnd::LeftRange;
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
             let wanted = (needed as f64 * 1.25).ceil() as u32;
             if needed > n || wanted < n / 2 {
                 n = wanted;
@@ -262,14 +387,13 @@ pub(super) fn continue_from(
                 map.derivatives = mode.derivatives;
                 here = correct(&map, &next.u, &next.t)?;
                 (tests, pairs) = test_functions(&here.monodromy);
-                points.push(map.point(
-                    &[here.u[0], here.u[1], here.u[2], here.u[3]],
-                    here.u[4],
-                    &here.monodromy,
-                ));
+                points.push(map.point(&z_of(&here.u), here.u[4], &here.monodromy));
                 continue;
             }
         }
+        let lost_stability = points
+            .last()
+            .is_some_and(|p| p.is_stable() && !point.is_stable());
         ds = next_step(
             ds,
             unit_dot(&next.t, &here.t, &w),
@@ -277,14 +401,37 @@ pub(super) fn continue_from(
             2,
             DS_MAX,
         );
+        // Back at the first point, heading the same way: a closed curve.
+        let from_first = weighted(&(next.u - first));
+        farthest_from_first = farthest_from_first.max(from_first);
+        let closed = points.len() >= 4
+            && farthest_from_first > 10.0 * ds
+            && from_first <= 1.5 * ds
+            && unit_dot(&next.t, &first_t, &w) > 0.5;
         here = next;
         (tests, pairs) = (next_tests, next_pairs);
         points.push(point);
+        if closed {
+            points.push(points[0].clone());
+            end = BranchEnd::Closed;
+            break;
+        }
+        if mode.stop_at_instability && lost_stability {
+            end = BranchEnd::LostStability;
+            break;
+        }
+    }
+    if let Some(x) = excursion.take() {
+        // Out of points (or stalled) beyond the range: as if it had not come back.
+        abandon(x, spec, &mut points, &mut events, &mut beyond);
     }
     let mut branch = Branch {
         spec: *spec,
         points,
         events,
+        beyond,
+        reached: (reached.0.exp(), reached.1.exp()),
+        end,
         doubled: None,
     };
     if spec.switch_at_period_doubling
@@ -297,9 +444,4 @@ pub(super) fn continue_from(
         branch.doubled = switch_branch(spec, pd, p_end, n).ok().map(Box::new);
     }
     Ok(branch)
-}
-
-/// The branch parameter `lambda` of a point.
-pub(super) fn lambda_of(spec: &ContinuationSpec, p: &BranchPoint) -> f64 {
-    spec.parameter.value(&p.excitation).ln()
 }
