@@ -644,3 +644,95 @@ fn an_undamped_orbit_is_neutral_and_a_damped_one_stable() {
     assert_eq!(damped.stability(), Stability::Stable);
     assert!(1.0 - damped.max_abs_multiplier() > 1e3 * damped.neutral_tolerance());
 }
+
+/// Every attractor on a branch, on a vehicle nobody tuned for (heavier wheel, much stiffer
+/// cubic springs) at 0.3 m: a multistart at 13 and 18 Hz finds the period-1 orbits of the
+/// branch from rest and a period-3 subharmonic, whose branch `continue_attractors` adds
+/// (stable at 18 Hz). The period-3 orbit is checked by direct integration at eight times
+/// its steps: it returns after 3 forcing periods, not after 1. And no member settling on
+/// it slowly passes for quasi-periodic motion (the mapper once took a period-3 transient,
+/// whose successive strobe points stay apart, for a non-periodic attractor).
+#[test]
+fn every_attractor_of_a_heavy_vehicle_lies_on_a_branch_a_period_3_one_included() {
+    use qcar::analysis::attractors::Kind;
+    use qcar::backend::{CpuBackend, NoProgress};
+    use qcar::studies::continuation::{
+        AttractorSearch, ContinuationSpec, Parameter, continue_attractors,
+    };
+    use qcar::studies::{AttractorMapper, IcBox, IcMode};
+    let heavy = VehicleParams {
+        m_body: 300.0,
+        m_wheel: 40.0,
+        k_s: 2e4,
+        b_s: 1500.0,
+        e_s: 2e5,
+        k_t: 2e5,
+        b_t: 100.0,
+        e_t: 1e6,
+        ..VehicleParams::default()
+    };
+    let phi0 = 0.3;
+    let spec = ContinuationSpec {
+        vehicle: heavy,
+        parameter: Parameter::Frequency { phi0 },
+        range: (0.3, 30.0),
+        ..Default::default()
+    };
+    let search = AttractorSearch {
+        at: vec![13.0, 18.0],
+        ics: 32,
+        ic_mode: IcMode::Random { seed: 1 },
+        ic_box: IcBox::default(),
+        mapper: AttractorMapper::default(),
+    };
+    let (branches, found) =
+        continue_attractors(&CpuBackend::new(None), &spec, &search, &NoProgress).unwrap();
+    let periodic: Vec<_> = found
+        .iter()
+        .filter(|a| matches!(a.kind, Kind::Periodic(_)))
+        .collect();
+    assert!(periodic.len() >= 4, "{found:?}");
+    for a in &periodic {
+        assert!(a.branch.is_some(), "{a:?}");
+    }
+    for a in found.iter().filter(|a| a.kind == Kind::NonPeriodic) {
+        let twin = periodic.iter().any(|p| {
+            p.at == a.at && (p.amplitudes[0] - a.amplitudes[0]).abs() < 1e-3 * p.amplitudes[0]
+        });
+        assert!(
+            !twin,
+            "a periodic orbit taken for non-periodic motion: {a:?}"
+        );
+    }
+    let p3 = branches
+        .iter()
+        .find(|b| b.points[0].period == 3)
+        .expect("a period-3 branch");
+    let at18 = p3
+        .points
+        .iter()
+        .filter(|p| p.is_stable())
+        .min_by(|a, b| {
+            (a.excitation.f - 18.0)
+                .abs()
+                .total_cmp(&(b.excitation.f - 18.0).abs())
+        })
+        .unwrap();
+    assert!(
+        (at18.excitation.f - 18.0).abs() < 1.0,
+        "{:?}",
+        at18.excitation
+    );
+    let n = 8 * at18.steps_per_period;
+    let table = ForcingTable::new(n);
+    let member = Rk4Member::new(&heavy, &at18.excitation, &table);
+    let y0 = at18.fixed_point;
+    let scale = y0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let after = |periods: u64| {
+        let mut y = y0;
+        member.run(&mut y, periods, &mut ());
+        (0..4).map(|c| (y[c] - y0[c]).abs()).fold(0.0, f64::max) / scale
+    };
+    assert!(after(3) < 1e-6, "after 3 periods: {}", after(3));
+    assert!(after(1) > 1e-2, "after 1 period: {}", after(1));
+}

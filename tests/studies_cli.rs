@@ -952,3 +952,83 @@ fn a_jump_into_divergence_is_flagged() {
     }
     assert!(out.contains("-> diverged)"), "{out}");
 }
+
+/// `continue --from-attractors`: on a heavy vehicle with stiff cubic springs at 0.3 m, the
+/// multistart at 13 and 18 Hz finds the branch from rest's orbits and a period-3
+/// subharmonic; each attractor row names its branch, the period-3 branch is written and
+/// said to run through an attractor. Its flags are checked before any work.
+#[test]
+fn continue_from_attractors_puts_every_attractor_on_a_branch() {
+    let heavy = [
+        "--param",
+        "m_body=300",
+        "--param",
+        "m_wheel=40",
+        "--param",
+        "k_s=2e4",
+        "--param",
+        "b_s=1500",
+        "--param",
+        "e_s=2e5",
+        "--param",
+        "k_t=2e5",
+        "--param",
+        "b_t=100",
+        "--param",
+        "e_t=1e6",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec![
+        "continue",
+        "--phi0",
+        "0.3",
+        "--from-attractors",
+        "13,18",
+        "--ics",
+        "32",
+        "--out",
+        "c",
+        "--no-plot",
+    ];
+    args.extend(heavy);
+    let said = ok(&args, dir.path());
+    assert!(said.contains("(through an attractor)"), "{said}");
+    assert!(said.contains("branch 1, period 3"), "{said}");
+    let header = csv::Reader::from_path(dir.path().join("c_attractors.csv"))
+        .unwrap()
+        .headers()
+        .unwrap()
+        .clone();
+    assert_eq!(
+        header.iter().collect::<Vec<_>>(),
+        [
+            "f_hz", "phi0_m", "label", "kind", "period", "count", "amp_x1_m", "amp_x2_m", "branch",
+            "note"
+        ]
+    );
+    let attractors = rows(&dir.path().join("c_attractors.csv"));
+    let branch_rows = rows(&dir.path().join("c_branch.csv"));
+    let periodic: Vec<_> = attractors.iter().filter(|r| &r[3] == "periodic").collect();
+    assert!(periodic.len() >= 4, "{attractors:?}");
+    for r in &periodic {
+        let b = &r[8];
+        assert!(!b.is_empty(), "{r:?}");
+        // Its branch is in the branch CSV, with orbits of its period.
+        assert!(
+            branch_rows.iter().any(|p| &p[0] == b && p[15] == r[4]),
+            "{r:?}"
+        );
+    }
+    assert!(periodic.iter().any(|r| &r[4] == "3"), "{attractors:?}");
+    let mut bad = vec!["continue", "--phi0", "0.3", "--from-attractors", "50"];
+    bad.extend(heavy);
+    rejected(&bad, "invalid --from-attractors = 50");
+    rejected(
+        &["continue", "--ics", "4"],
+        "invalid --ics = 4: must be given with --from-attractors only",
+    );
+    rejected(
+        &["continue", "--from-attractors", "1", "--ics", "0"],
+        "invalid --ics = 0",
+    );
+}

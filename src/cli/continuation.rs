@@ -7,16 +7,17 @@ use clap::Args;
 
 use super::engine::provenance;
 use super::flags::with_flags;
-use super::study::PlotArgs;
+use super::study::{IcArgs, PlotArgs};
 use super::{Console, VehicleArgs};
 use crate::ensemble::Precision;
 use crate::error::{QcarError, Result};
 use crate::output::continuation::{
-    branch_plot, read_sweep_points, with_doubled, write_branch, write_events,
+    branch_plot, read_sweep_points, with_doubled, write_attractors, write_branch, write_events,
 };
 use crate::output::prefixed;
 use crate::studies::continuation::{
-    Branch, BranchEnd, ContinuationSpec, Event, EventKind, Parameter, continue_branch,
+    AttractorSearch, Branch, BranchEnd, ContinuationSpec, Event, EventKind, FoundAttractor,
+    Parameter, continue_attractors, continue_branch,
 };
 
 /// Arguments of `qcar continue`.
@@ -56,6 +57,17 @@ pub struct ContinueArgs {
     /// At the first period doubling, also continue the period-doubled branch.
     #[arg(long)]
     pub switch: bool,
+    /// Also continue the branch of every periodic attractor a multistart ensemble finds at
+    /// these values of the continued parameter (Hz in f, m with --f), e.g. 13,24: each
+    /// both ways from its orbit, unless it lies on a branch drawn already (detached
+    /// branches and other periods included). Writes <prefix>_attractors.csv.
+    #[arg(long, value_name = "P1,P2,...", value_delimiter = ',', num_args = 1..)]
+    pub from_attractors: Option<Vec<f64>>,
+    /// With --from-attractors: initial conditions per value [default: 16].
+    #[arg(long, value_name = "K")]
+    pub ics: Option<usize>,
+    #[command(flatten)]
+    pub ic: IcArgs,
     /// Plot the branch over the points of this sweep CSV (from `qcar sweep`; a branch in
     /// f only).
     #[arg(long, value_name = "SWEEP.csv", conflicts_with_all = ["no_plot", "f"])]
@@ -70,7 +82,9 @@ pub struct ContinueArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 10] = [
+const FLAGS: [(&str, &str); 12] = [
+    ("from_attractors", "--from-attractors"),
+    ("ics", "--ics"),
     ("y0", "--y0"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
@@ -123,6 +137,68 @@ fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
     Ok(spec)
 }
 
+/// Initial conditions per value of `--from-attractors` unless `--ics` gives them.
+const DEFAULT_ICS: usize = 16;
+
+/// The multistart search of `--from-attractors`, checked; `None` without it.
+fn search_of(args: &ContinueArgs) -> Result<Option<AttractorSearch>> {
+    let used = args.from_attractors.is_some();
+    let why = "no ensemble runs without it";
+    super::refuse_unused("--ics", args.ics, used, "--from-attractors", why)?;
+    let (ic_mode, ic_box) = args.ic.resolve(used, "--from-attractors", why)?;
+    let Some(at) = &args.from_attractors else {
+        return Ok(None);
+    };
+    let ics = args.ics.unwrap_or(DEFAULT_ICS);
+    if ics == 0 {
+        return Err(QcarError::invalid("--ics", 0, ">= 1"));
+    }
+    let mapper = crate::studies::AttractorMapper::default();
+    mapper.validate()?;
+    Ok(Some(AttractorSearch {
+        at: at.clone(),
+        ics,
+        ic_mode,
+        ic_box,
+        mapper,
+    }))
+}
+
+/// Prints the attractors found and the branch each lies on (numbered as printed); returns
+/// how many periodic ones have none.
+fn say_attractors(out: &Console, found: &[FoundAttractor], p: &Parameter, ids: &[usize]) -> u64 {
+    let (name, unit) = match p {
+        Parameter::Frequency { .. } => ("f", "Hz"),
+        Parameter::Amplitude { .. } => ("phi0", "m"),
+    };
+    let mut unknown = 0;
+    for a in found {
+        let what = match a.kind.period() {
+            Some(k) => format!("period {k}"),
+            None => a.kind.label().to_string(),
+        };
+        let on = match (a.branch, &a.note) {
+            (Some(b), _) => format!("on branch {}", ids.get(b).copied().unwrap_or(b)),
+            (None, Some(note)) => {
+                if a.kind.period().is_some() {
+                    unknown += 1;
+                }
+                format!("no branch: {note}")
+            }
+            (None, None) => "no branch".into(),
+        };
+        out.say(format!(
+            "attractor {} at {name} = {} {unit}: {what}, amp x1 {:.4e} m, x2 {:.4e} m, from {} starts; {on}",
+            a.label,
+            to_12_digits(a.at),
+            a.amplitudes[0],
+            a.amplitudes[1],
+            a.count
+        ));
+    }
+    unknown
+}
+
 /// `x` rounded to 12 significant digits, as the shortest text of that value: the ends of
 /// a branch continued in the log of the parameter come back as 30.000000000000004.
 fn to_12_digits(x: f64) -> String {
@@ -170,19 +246,50 @@ fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
     } else {
         String::new()
     };
-    let end = match b.end {
+    let end_text = |end: BranchEnd| match end {
         BranchEnd::LeftRange => "it leaves the range",
         BranchEnd::MaxPoints => "after --max-points",
         BranchEnd::Stalled => "the corrector stalled",
         BranchEnd::Closed => "it closed on itself (an isola)",
         BranchEnd::LostStability => "it lost stability",
     };
+    // A branch continued both ways from an attractor: its extent, and both its ends.
+    let (extent, end) = match b.start {
+        None => (
+            format!(
+                "from {name} = {} to {} {unit}",
+                to_12_digits(p.value(&b.points[0].excitation)),
+                to_12_digits(last)
+            ),
+            end_text(b.end).to_string(),
+        ),
+        Some(start) => {
+            let inside = b
+                .points
+                .iter()
+                .map(|q| p.value(&q.excitation))
+                .filter(|&v| b.spec.in_range(v));
+            let lo = inside.clone().fold(f64::INFINITY, f64::min);
+            let hi = inside.fold(f64::NEG_INFINITY, f64::max);
+            let end = match (start, b.end) {
+                (BranchEnd::Closed, _) => end_text(BranchEnd::Closed).to_string(),
+                (s, e) if s == e => format!("{} at both ends", end_text(e)),
+                (s, e) => format!("{} at one end, {} at the other", end_text(s), end_text(e)),
+            };
+            (
+                format!(
+                    "over {name} = {} .. {} {unit} (through an attractor)",
+                    to_6_digits(lo),
+                    to_6_digits(hi)
+                ),
+                end,
+            )
+        }
+    };
     out.say(format!(
-        "branch {id}, period {}: {} orbits ({stable} stable) from {name} = {} to {} {unit}{followed}; ends: {end}",
+        "branch {id}, period {}: {} orbits ({stable} stable) {extent}{followed}; ends: {end}",
         b.points[0].period,
         b.points.len(),
-        to_12_digits(p.value(&b.points[0].excitation)),
-        to_12_digits(last),
     ));
     let mut unknown = 0;
     let on = b
@@ -273,6 +380,7 @@ fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
 /// Runs `qcar continue`.
 pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || spec_of(args))?;
+    let search = with_flags(&FLAGS, || search_of(args))?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "continue"))?;
     let over = match &args.over {
         Some(path) => read_sweep_points(path).map_err(super::input_flag("--over"))?,
@@ -281,12 +389,14 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     super::not_stdout("--out", &args.out)?;
     let branch_path = prefixed(&args.out, "continue", "_branch.csv");
     let events_path = prefixed(&args.out, "continue", "_events.csv");
+    let attractors_path = prefixed(&args.out, "continue", "_attractors.csv");
     super::check_outputs(
         [
             ("--out", branch_path.clone()),
             ("--out", events_path.clone()),
         ]
         .into_iter()
+        .chain(search.is_some().then(|| ("--out", attractors_path.clone())))
         .chain(super::plot_outputs(
             figures.as_ref(),
             args.plot.origin(),
@@ -294,17 +404,38 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
         )),
     )?;
     let start = std::time::Instant::now();
-    let branch = with_flags(&FLAGS, || continue_branch(&spec))?;
+    let (continued, found) = match &search {
+        Some(search) => {
+            // The multistart runs on the CPU engine: a few hundred members at most.
+            let cpu = crate::backend::CpuBackend::new(None);
+            let bar = super::engine::StudyBar::new(out, 0);
+            let r = with_flags(&FLAGS, || continue_attractors(&cpu, &spec, search, &bar));
+            bar.finish();
+            r?
+        }
+        None => (
+            vec![with_flags(&FLAGS, || continue_branch(&spec))?],
+            Vec::new(),
+        ),
+    };
     let seconds = start.elapsed().as_secs_f64();
-    let branches = with_doubled(&branch);
-    let unknown: u64 = branches
+    // Every branch, each followed by the period-doubled branch switched onto; `ids[i]`
+    // is the printed number of `continued[i]`.
+    let mut branches: Vec<&Branch> = Vec::new();
+    let mut ids = Vec::with_capacity(continued.len());
+    for b in &continued {
+        ids.push(branches.len());
+        branches.extend(with_doubled(b));
+    }
+    let mut unknown: u64 = branches
         .iter()
         .enumerate()
         .map(|(id, b)| say_branch(out, id, b))
         .sum();
-    if branch.doubled.is_none() && args.switch {
+    if args.switch && continued.iter().all(|b| b.doubled.is_none()) {
         out.say("no period doubling to switch at");
     }
+    unknown += say_attractors(out, &found, &spec.parameter, &ids);
     super::flag_unexplained(unknown);
     super::report_contact(
         out,
@@ -321,6 +452,10 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     let e = write_events(&events_path, &branches, &meta)?;
     out.say(format!("wrote {}", b.display()));
     out.say(format!("wrote {}", e.display()));
+    if search.is_some() {
+        let a = write_attractors(&attractors_path, &found, &spec.parameter, &meta)?;
+        out.say(format!("wrote {}", a.display()));
+    }
     if let Some(fig) = figures {
         let p = fig.path("");
         branch_plot(&p, &branches, &over)?;

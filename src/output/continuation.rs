@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use super::plot::{Axis, GREY, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, amp_columns, fmt_f64};
 use crate::error::{QcarError, Result};
-use crate::studies::continuation::{Branch, BranchPoint, EventKind, Parameter};
+use crate::studies::continuation::{Branch, BranchPoint, EventKind, FoundAttractor, Parameter};
 
 /// Header of the branch CSV. `branch` numbers the branches of a run (0 first; a
 /// period-doubled branch switched onto, or a branch of another attractor, after it),
@@ -59,6 +59,39 @@ pub const EVENTS_HEADER: [&str; 13] = [
 /// A branch and, after it, the period-doubled branches it switched onto.
 pub fn with_doubled(branch: &Branch) -> Vec<&Branch> {
     std::iter::successors(Some(branch), |b| b.doubled.as_deref()).collect()
+}
+
+/// Header of the attractors CSV of `qcar continue --from-attractors`: one row per
+/// attractor the multistart ensemble found, with the branch (of the branch CSV) it lies
+/// on; `branch` is empty, and `note` says why, where it has none.
+pub const ATTRACTORS_HEADER: [&str; 10] = [
+    "f_hz", "phi0_m", "label", "kind", "period", "count", "amp_x1_m", "amp_x2_m", "branch", "note",
+];
+
+/// Writes the attractors CSV (`parameter`: the continuation's, which places `at`).
+pub fn write_attractors(
+    path: &Path,
+    found: &[FoundAttractor],
+    parameter: &Parameter,
+    meta: &Provenance,
+) -> Result<PathBuf> {
+    let mut csv = CsvOut::create(path, &ATTRACTORS_HEADER, meta)?;
+    for a in found {
+        let e = parameter.excitation(a.at);
+        csv.row([
+            fmt_f64(e.f),
+            fmt_f64(e.phi0),
+            a.label.to_string(),
+            a.kind.label().to_string(),
+            a.kind.period().map_or(String::new(), |k| k.to_string()),
+            a.count.to_string(),
+            fmt_f64(a.amplitudes[0]),
+            fmt_f64(a.amplitudes[1]),
+            a.branch.map_or(String::new(), |b| b.to_string()),
+            a.note.clone().unwrap_or_default(),
+        ])?;
+    }
+    csv.finish()
 }
 
 /// Writes the branch CSV of `branches` (numbered in their order).
@@ -174,8 +207,9 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
         .map(|k| {
             let transmissibility = |p: &BranchPoint| p.amplitudes()[k] / p.excitation.phi0;
             let mut series = Vec::new();
-            let (mut named_stable, mut named_unstable) = (false, false);
             for (bi, b) in branches.iter().enumerate() {
+                // Each branch named once per stability in the legend.
+                let (mut named_stable, mut named_unstable) = (false, false);
                 let color = super::plot::PALETTE[bi % super::plot::PALETTE.len()];
                 let mut start = 0;
                 while start < b.points.len() {
@@ -197,8 +231,8 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                         }
                         _ => String::new(),
                     };
-                    let name = if bi > 0 && !name.is_empty() {
-                        format!("{name} (period {})", b.points[0].period)
+                    let name = if branches.len() > 1 && !name.is_empty() {
+                        format!("{name}, branch {bi} (period {})", b.points[0].period)
                     } else {
                         name
                     };

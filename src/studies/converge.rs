@@ -279,20 +279,33 @@ fn change(old: &Previous, min: &[f64; N_OBSERVABLES], max: &[f64; N_OBSERVABLES]
         .fold(0.0, f64::max)
 }
 
-/// True when successive stroboscopic points move markedly less in the second half of
-/// `points` than in the first: an orbit still converging, not a quasi-periodic or chaotic
-/// attractor (whose steps keep their size).
-fn contracting(points: &[State]) -> bool {
-    let steps: Vec<f64> = points
-        .windows(2)
-        .map(|w| state_distance(&w[0], &w[1]))
-        .collect();
-    if steps.len() < 4 {
+/// True when the stroboscopic points come back closer in the second half of `points`
+/// than in the first: an orbit still converging, not a quasi-periodic or chaotic attractor
+/// (whose returns keep their size). The returns are taken at the lag `k <= p_max` where
+/// they are closest: a period-3 orbit still converging returns every third point, while
+/// its successive points stay far apart (lag 1 alone passed such a transient for
+/// quasi-periodic motion).
+fn contracting(points: &[State], p_max: usize) -> bool {
+    let lags = p_max.max(1).min(points.len() / 5);
+    if lags == 0 {
         return true;
     }
-    let half = steps.len() / 2;
-    let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
-    mean(&steps[half..]) < 0.9 * mean(&steps[..half])
+    let returns = |k: usize| -> Vec<f64> {
+        points
+            .iter()
+            .zip(&points[k..])
+            .map(|(a, b)| state_distance(a, b))
+            .collect()
+    };
+    let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len().max(1) as f64;
+    let Some(closest) = (1..=lags)
+        .map(returns)
+        .min_by(|a, b| mean(a).total_cmp(&mean(b)))
+    else {
+        return true;
+    };
+    let half = closest.len() / 2;
+    mean(&closest[half..]) < 0.9 * mean(&closest[..half])
 }
 
 /// Integrates every member of `ensemble` to its steady state.
@@ -376,7 +389,7 @@ pub fn converge(
                 // shrink) must not pass for quasi-periodic motion.
                 (Some(old), Kind::NonPeriodic) => {
                     old.2 == kind
-                        && !contracting(points)
+                        && !contracting(points, opts.p_max)
                         && change(old, &m.min, &m.max) <= opts.nonperiodic_tol
                 }
                 _ => false,

@@ -11,11 +11,15 @@
 //! parameter is `lambda = ln f` or `ln phi0`, and the corrector's `dG/dlambda` is the
 //! discrete map's exact derivative (`integrate::tangent::monodromy_with_parameters`).
 
+mod attractors;
 mod events;
 mod map;
 mod palc;
 mod switch;
 
+pub use attractors::{
+    AttractorSearch, FoundAttractor, ON_BRANCH_TOLERANCE, continue_attractors, lies_on,
+};
 use map::Derivatives;
 pub(in crate::studies) use map::ScaledMap;
 use palc::continue_from;
@@ -383,6 +387,10 @@ pub struct Branch {
     pub reached: (f64, f64),
     /// Why it ends.
     pub end: BranchEnd,
+    /// Why it ends at its first point, where it was continued both ways from an orbit
+    /// inside the range ([`continue_through`]); `None` where it starts at the range's
+    /// first end.
+    pub start: Option<BranchEnd>,
     /// The period-doubled branch, when switched onto.
     pub doubled: Option<Box<Branch>>,
 }
@@ -456,6 +464,84 @@ pub fn continue_until_unstable(spec: &ContinuationSpec, orbit: &Orbit) -> Result
         spec.range,
         orbit.steps_per_period,
     )
+}
+
+/// Continues the branch through `orbit` (a period-`K` orbit of `spec.vehicle` inside
+/// `spec.range`, such as an attractor a multistart ensemble found): first from it towards
+/// the range's first end, then from it towards the other, joined into one branch in the
+/// range's direction. Its points, events and [`Branch::reached`] are those of both halves;
+/// [`Branch::end`] is why it ends at the far end, [`Branch::start`] why it ends at the
+/// near one. A closed curve (an isola) is the first half alone.
+pub fn continue_through(spec: &ContinuationSpec, orbit: &Orbit) -> Result<Branch> {
+    spec.validate()?;
+    let p = spec.parameter.value(&orbit.excitation);
+    if !spec.in_range(p) {
+        return Err(QcarError::invalid(
+            spec.parameter.name(),
+            p,
+            format!(
+                "within the continuation's range {} .. {}",
+                crate::error::number(spec.range.0),
+                crate::error::number(spec.range.1)
+            ),
+        ));
+    }
+    let half = |towards: f64| {
+        continue_from(
+            spec,
+            (orbit.period, ALONE),
+            orbit.fixed_point,
+            (p, towards),
+            orbit.steps_per_period,
+        )
+    };
+    let back = half(spec.range.0)?;
+    if back.end == BranchEnd::Closed {
+        return Ok(Branch {
+            start: Some(BranchEnd::Closed),
+            ..back
+        });
+    }
+    let on = half(spec.range.1)?;
+    Ok(join(back, on))
+}
+
+/// `back` reversed, then `on` from its second point (both start on the same orbit).
+fn join(back: Branch, on: Branch) -> Branch {
+    let n_back = back.points.len();
+    let mut points: Vec<BranchPoint> = back.points.into_iter().rev().collect();
+    // An event between back's points a and a + 1 lies between the joined points
+    // n_back - 2 - a and n_back - 1 - a; on's point i is the joined point n_back - 1 + i.
+    let mut events: Vec<Event> = back
+        .events
+        .into_iter()
+        .rev()
+        .map(|e| Event {
+            after_point: n_back.saturating_sub(2 + e.after_point),
+            ..e
+        })
+        .collect();
+    events.extend(on.events.into_iter().map(|e| Event {
+        after_point: e.after_point + n_back - 1,
+        ..e
+    }));
+    points.extend(on.points.into_iter().skip(1));
+    let mut beyond = back.beyond;
+    beyond.reverse();
+    beyond.extend(on.beyond);
+    Branch {
+        spec: on.spec,
+        points,
+        events,
+        beyond,
+        reached: (
+            back.reached.0.min(on.reached.0),
+            back.reached.1.max(on.reached.1),
+        ),
+        start: Some(back.end),
+        end: on.end,
+        doubled: on.doubled.or(back.doubled),
+    }
 }
 
 fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {

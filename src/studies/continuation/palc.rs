@@ -432,6 +432,7 @@ pub(super) fn continue_from(
         beyond,
         reached: (reached.0.exp(), reached.1.exp()),
         end,
+        start: None,
         doubled: None,
     };
     if spec.switch_at_period_doubling
