@@ -1032,3 +1032,23 @@ fn continue_from_attractors_puts_every_attractor_on_a_branch() {
         "invalid --ics = 0",
     );
 }
+
+/// Steps per period too few for RK4 on the vehicle's fastest linear mode are refused
+/// before any work, with the least count; a start that runs away names `--y0`.
+#[test]
+fn too_few_steps_and_a_runaway_start_blame_their_flags() {
+    rejected(
+        &["continue", "--steps-per-period", "4"],
+        "invalid --steps-per-period = 4: must be >= 84 for forcing at 0.3 Hz",
+    );
+    rejected(
+        &["orbit", "--steps-per-period", "4"],
+        "invalid --steps-per-period = 4: must be >= 26 for forcing at 1 Hz",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(&["continue", "--y0", "1000,0,0,0", "--no-plot"], dir.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("started from --y0 = 1000,0,0,0"), "{err}");
+    assert!(files(dir.path()).is_empty(), "{:?}", files(dir.path()));
+}

@@ -71,6 +71,15 @@ fn replace_word(text: &str, name: &str, flag: &str) -> String {
 /// `e` with the fields of this command's `table` (and the [`COMMON`] ones) named by
 /// their flags; anything else passes unchanged.
 pub(crate) fn flagged(e: QcarError, table: &[(&str, &str)]) -> QcarError {
+    let all = || table.iter().chain(COMMON.iter());
+    // A run-time failure that names a setting names it by its flag too (not `f = ` or
+    // `phi0 = `, which there say where it failed, whichever flag set them).
+    if let QcarError::Integration(mut what) = e {
+        for (name, flag) in all().filter(|(name, _)| name.contains('_') || *name == "y0") {
+            what = replace_word(&what, name, flag);
+        }
+        return QcarError::Integration(what);
+    }
     let QcarError::InvalidParameter {
         field,
         value,
@@ -80,7 +89,6 @@ pub(crate) fn flagged(e: QcarError, table: &[(&str, &str)]) -> QcarError {
         return e;
     };
     let key = normalise(&field);
-    let all = || table.iter().chain(COMMON.iter());
     for (name, flag) in all() {
         allowed = replace_word(&allowed, name, flag);
     }

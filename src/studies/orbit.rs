@@ -35,12 +35,57 @@ pub struct OrbitSpec {
     pub steps_per_period: Option<u32>,
 }
 
+/// The largest `|z|` of classical RK4's stability region in the left half-plane (on the
+/// ray at about 100 degrees; 2.83 on the imaginary axis, 2.79 on the real one): a linear
+/// mode with `|lambda| h` beyond it grows whatever the orbit, so fewer steps per period
+/// than `|lambda| T / 2.96` surely run away.
+pub const RK4_STABILITY_LIMIT: f64 = 2.96;
+
+/// The fewest steps per forcing period at `f` (Hz) with which RK4 can be stable on the
+/// vehicle's linear modes: `ceil(max |lambda| / (2.96 f))`. A necessary bound only: the
+/// cubic springs stiffen with the deflection, and an accurate orbit needs many more
+/// ([`tangent_steps`]).
+pub fn min_stable_steps(vehicle: &VehicleParams, f: f64) -> Result<u32> {
+    let fastest = linear::modes(vehicle)?
+        .iter()
+        .map(|m| m.eigenvalue.norm())
+        .fold(0.0, f64::max);
+    let n = (fastest / (RK4_STABILITY_LIMIT * f)).ceil();
+    Ok(if n.is_finite() {
+        n.clamp(1.0, u32::MAX as f64) as u32
+    } else {
+        u32::MAX
+    })
+}
+
+/// Checks steps per period a user gave against [`min_stable_steps`] at the slowest
+/// forcing `f` (Hz) they serve.
+pub fn check_steps_per_period(vehicle: &VehicleParams, n: Option<u32>, f: f64) -> Result<()> {
+    let Some(n) = n else {
+        return Ok(());
+    };
+    let least = min_stable_steps(vehicle, f)?;
+    if n < least {
+        let fastest = linear::fastest_mode_hz(vehicle)?;
+        return Err(QcarError::invalid(
+            "steps_per_period",
+            n,
+            format!(
+                ">= {least} for forcing at {} Hz: with fewer, RK4 is unstable on the vehicle's fastest linear mode ({fastest:.3} Hz) and the orbit runs away; the stiffening springs need more still (leave it out to follow them)",
+                crate::error::number(f)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 impl OrbitSpec {
     /// Checks the specification.
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;
         self.excitation.validate()?;
         crate::model::linear::check_forcing_frequency(&self.vehicle, "f", self.excitation.f)?;
+        check_steps_per_period(&self.vehicle, self.steps_per_period, self.excitation.f)?;
         crate::model::linear::check_orbit_amplitude(&self.vehicle, "phi0", self.excitation.phi0)?;
         if !(1..=64).contains(&self.period) {
             return Err(QcarError::invalid("period", self.period, ">= 1 and <= 64"));
@@ -322,9 +367,25 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
     // A first step count from the linear modes (or as asked), then the orbit's own.
     let linear_n = tangent_steps(&v, exc.f, 0.0, 0.0)?;
     let first_n = spec.steps_per_period.unwrap_or(linear_n);
+    // A run-away names what the user chose: the start, or the steps.
+    let blame = |e: QcarError| match e {
+        QcarError::Integration(what) => {
+            QcarError::Integration(match (spec.y0, spec.steps_per_period) {
+                (Some(y), _) => format!(
+                    "{what}, started from y0 = {},{},{},{}: start nearer an orbit, or leave it out to start from rest",
+                    y[0], y[1], y[2], y[3]
+                ),
+                (None, Some(n)) => format!(
+                    "{what}, with steps_per_period = {n}: the stiffened springs need more (leave it out to follow them)"
+                ),
+                (None, None) => what,
+            })
+        }
+        e => e,
+    };
     let start = match spec.y0 {
         Some(y) => y,
-        None => settle(&v, &exc, first_n, k, [0.0; 4])?,
+        None => settle(&v, &exc, first_n, k, [0.0; 4]).map_err(blame)?,
     };
     let solve = |n: u32, start: State| -> Result<(State, Matrix, f64, usize)> {
         let table = ForcingTable::new(n);
@@ -334,7 +395,7 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
         match newton(&member, &start, k, NEWTON_TOLERANCE, 40) {
             Ok(found) => Ok(found),
             Err(_) if spec.y0.is_some() => {
-                let settled = settle(&v, &exc, n, k, start)?;
+                let settled = settle(&v, &exc, n, k, start).map_err(blame)?;
                 newton(&member, &settled, k, NEWTON_TOLERANCE, 40)
             }
             Err(e) => Err(e),

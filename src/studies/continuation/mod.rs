@@ -196,6 +196,12 @@ impl ContinuationSpec {
         if let Some(y) = &self.start {
             crate::model::linear::check_orbit_start(&self.vehicle, "y0", y)?;
         }
+        // The slowest forcing of the range needs the most steps of a period.
+        let slowest = match self.parameter {
+            Parameter::Frequency { .. } => a.min(b),
+            Parameter::Amplitude { f } => f,
+        };
+        super::orbit::check_steps_per_period(&self.vehicle, self.steps_per_period, slowest)?;
         if !(1..=32).contains(&self.period) {
             return Err(QcarError::invalid("period", self.period, ">= 1 and <= 32"));
         }
