@@ -1052,3 +1052,49 @@ fn too_few_steps_and_a_runaway_start_blame_their_flags() {
     assert!(err.contains("started from --y0 = 1000,0,0,0"), "{err}");
     assert!(files(dir.path()).is_empty(), "{:?}", files(dir.path()));
 }
+
+/// `continue`, `folds` and `orbit` take their default frequencies from the vehicle's
+/// linear modes (as `paper` does): the paper's vehicle keeps its round 0.3..30 Hz, 0.3..3 Hz
+/// and 1 Hz; a heavier, stiffer one (body mode 1.257 Hz, wheel 11.63 Hz) gets 0.7..30 Hz,
+/// 0.7..7 Hz and 2.3 Hz.
+#[test]
+fn default_frequencies_follow_the_linear_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    let heavy = [
+        "--param",
+        "m_body=300",
+        "--param",
+        "m_wheel=40",
+        "--param",
+        "k_s=2e4",
+        "--param",
+        "b_s=1500",
+        "--param",
+        "k_t=2e5",
+        "--param",
+        "b_t=100",
+    ];
+    let with = |args: &[&str], vehicle: &[&str]| {
+        let mut all = args.to_vec();
+        all.extend(vehicle);
+        ok(&all, dir.path())
+    };
+    let said = with(&["orbit"], &[]);
+    assert!(said.contains("at f = 1 Hz"), "{said}");
+    let said = with(&["orbit"], &heavy);
+    assert!(said.contains("at f = 2.3 Hz"), "{said}");
+    let said = with(&["continue", "--phi0", "0.05", "--no-plot"], &heavy);
+    assert!(said.contains("from f = 0.7 to 30 Hz"), "{said}");
+    let said = with(
+        &[
+            "folds",
+            "--phi0-max",
+            "0.3",
+            "--no-plot",
+            "--param",
+            "e_s=2e5",
+        ],
+        &heavy,
+    );
+    assert!(said.contains("from 0.7 to 7 Hz"), "{said}");
+}

@@ -26,12 +26,14 @@ pub struct ContinueArgs {
     /// Continue in f at this ground amplitude, m (the default; with --f-min/--f-max).
     #[arg(long, value_name = "M", conflicts_with_all = ["f", "phi0_min", "phi0_max"])]
     pub phi0: Option<f64>,
-    /// Lowest frequency, Hz: the branch starts there, on the orbit settled from rest.
-    #[arg(long, value_name = "HZ", default_value_t = 0.3, conflicts_with = "f")]
-    pub f_min: f64,
-    /// Highest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0, conflicts_with = "f")]
-    pub f_max: f64,
+    /// Lowest frequency, Hz: the branch starts there, on the orbit settled from rest
+    /// [default: the body mode / 1.79 to two digits, 0.3 Hz for the paper's vehicle].
+    #[arg(long, value_name = "HZ", conflicts_with = "f")]
+    pub f_min: Option<f64>,
+    /// Highest frequency, Hz [default: 2.54 times the wheel mode to two digits, 30 Hz for
+    /// the paper's vehicle].
+    #[arg(long, value_name = "HZ", conflicts_with = "f")]
+    pub f_max: Option<f64>,
     /// Continue in phi0 at this frequency, Hz (with --phi0-min/--phi0-max).
     #[arg(long, value_name = "HZ")]
     pub f: Option<f64>,
@@ -98,13 +100,29 @@ const FLAGS: [(&str, &str); 12] = [
 ];
 
 fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
+    let vehicle = args.vehicle.resolve()?;
     let (parameter, range) = match args.f {
         Some(f) => (Parameter::Amplitude { f }, (args.phi0_min, args.phi0_max)),
         None => (
             Parameter::Frequency {
                 phi0: args.phi0.unwrap_or(1.0),
             },
-            (args.f_min, args.f_max),
+            (
+                match args.f_min {
+                    Some(f) => f,
+                    None => {
+                        super::mode_frequency(&vehicle, super::ModeOf::Body, super::LOW_OVER_BODY)?
+                    }
+                },
+                match args.f_max {
+                    Some(f) => f,
+                    None => super::mode_frequency(
+                        &vehicle,
+                        super::ModeOf::Wheel,
+                        super::CONTINUE_HIGH_OVER_WHEEL,
+                    )?,
+                },
+            ),
         ),
     };
     // The names say which end the branch starts from.
@@ -120,7 +138,7 @@ fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
         ));
     }
     let spec = ContinuationSpec {
-        vehicle: args.vehicle.resolve()?,
+        vehicle,
         parameter,
         range,
         period: args.period,

@@ -22,12 +22,13 @@ use crate::studies::folds::{
 #[derive(Debug, Args)]
 pub struct FoldsArgs {
     /// Lowest frequency, Hz: the starting branch begins there, on the orbit settled from
-    /// rest.
-    #[arg(long, value_name = "HZ", default_value_t = 0.3)]
-    pub f_min: f64,
-    /// Highest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 3.0)]
-    pub f_max: f64,
+    /// rest [default: the body mode / 1.79 to two digits, 0.3 Hz for the paper's vehicle].
+    #[arg(long, value_name = "HZ")]
+    pub f_min: Option<f64>,
+    /// Highest frequency, Hz [default: 5.59 times the body mode to two digits, 3 Hz for the
+    /// paper's vehicle].
+    #[arg(long, value_name = "HZ")]
+    pub f_max: Option<f64>,
     /// Smallest amplitude, m: the curves stop below it.
     #[arg(long, value_name = "M", default_value_t = 0.05)]
     pub phi0_min: f64,
@@ -58,9 +59,20 @@ const FLAGS: [(&str, &str); 5] = [
 /// Runs `qcar folds`.
 pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || {
+        let vehicle = args.vehicle.resolve()?;
+        let body = |factor| super::mode_frequency(&vehicle, super::ModeOf::Body, factor);
         let spec = FoldSpec {
-            vehicle: args.vehicle.resolve()?,
-            f_range: (args.f_min, args.f_max),
+            vehicle,
+            f_range: (
+                match args.f_min {
+                    Some(f) => f,
+                    None => body(super::LOW_OVER_BODY)?,
+                },
+                match args.f_max {
+                    Some(f) => f,
+                    None => body(super::FOLDS_HIGH_OVER_BODY)?,
+                },
+            ),
             phi0_range: (args.phi0_min, args.phi0_max),
             max_points: args.max_points,
         };

@@ -376,6 +376,44 @@ static FLAGGED: std::sync::Mutex<Flagged> = std::sync::Mutex::new(Flagged {
 });
 
 /// `x` in two significant digits, rounded up or down: a value to suggest for a flag.
+/// Which linear mode a default frequency is read off.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum ModeOf {
+    /// The slowest (the body's).
+    Body,
+    /// The fastest (the wheel's).
+    Wheel,
+}
+
+/// A default frequency from the vehicle's linear modes, as `paper` takes its ranges:
+/// `factor` times the undamped frequency of the body or wheel mode, Hz, to two significant
+/// digits (the factors give the paper's vehicle round values: 0.3 and 30 Hz, ...).
+pub(crate) fn mode_frequency(
+    vehicle: &crate::model::VehicleParams,
+    mode: ModeOf,
+    factor: f64,
+) -> Result<f64> {
+    let modes = crate::model::linear::modes(vehicle)?;
+    let f = match mode {
+        ModeOf::Body => modes.first(),
+        ModeOf::Wheel => modes.last(),
+    }
+    .map_or(f64::NAN, |m| m.f_undamped_hz);
+    let x = factor * f;
+    Ok(format!("{x:.1e}").parse().unwrap_or(x))
+}
+
+/// Default ranges and frequencies from the linear modes (see [`mode_frequency`]): the
+/// lowest frequency of `continue` and `folds` (body / 1.79), the highest of `continue`
+/// (2.54 wheel) and `folds` (5.59 body), the frequency of `orbit` (1.86 body).
+pub(crate) const LOW_OVER_BODY: f64 = 1.0 / 1.79;
+/// See [`LOW_OVER_BODY`].
+pub(crate) const CONTINUE_HIGH_OVER_WHEEL: f64 = 2.54;
+/// See [`LOW_OVER_BODY`].
+pub(crate) const FOLDS_HIGH_OVER_BODY: f64 = 5.59;
+/// See [`LOW_OVER_BODY`].
+pub(crate) const ORBIT_OVER_BODY: f64 = 1.86;
+
 pub(crate) fn two_digits(x: f64, up: bool) -> String {
     let scale = 10f64.powi(x.abs().log10().floor() as i32 - 1);
     let r = if up {

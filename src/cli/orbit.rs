@@ -16,9 +16,10 @@ use crate::studies::orbit::{OrbitSpec, find_orbit};
 /// Arguments of `qcar orbit`.
 #[derive(Debug, Args)]
 pub struct OrbitArgs {
-    /// Forcing frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
-    pub f: f64,
+    /// Forcing frequency, Hz [default: 1.86 times the body mode to two digits, 1 Hz for the
+    /// paper's vehicle].
+    #[arg(long, value_name = "HZ")]
+    pub f: Option<f64>,
     /// Ground amplitude, m.
     #[arg(long, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
@@ -54,11 +55,19 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
     let outputs: Vec<_> = args.out.iter().map(|p| ("--out", p.clone())).collect();
     let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
     let spec = with_flags(&FLAGS, || {
+        let vehicle = args.vehicle.resolve()?;
         let spec = OrbitSpec {
-            vehicle: args.vehicle.resolve()?,
+            vehicle,
             excitation: Excitation {
                 phi0: args.phi0,
-                f: args.f,
+                f: match args.f {
+                    Some(f) => f,
+                    None => super::mode_frequency(
+                        &vehicle,
+                        super::ModeOf::Body,
+                        super::ORBIT_OVER_BODY,
+                    )?,
+                },
             },
             period: args.period,
             y0: args.y0,
