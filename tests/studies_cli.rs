@@ -1098,3 +1098,89 @@ fn default_frequencies_follow_the_linear_modes() {
     );
     assert!(said.contains("from 0.7 to 7 Hz"), "{said}");
 }
+
+/// `sweep --explain` continues the branches its jumps leave and land on: on the heavy,
+/// stiff vehicle at 0.3 m every jump leaves and lands on a periodic orbit's branch, the
+/// event it names is an event of that branch in the events CSV, and the sweep's state
+/// before each jump lies on the branch CSV's points.
+#[test]
+fn sweep_explain_draws_the_branches_its_jumps_leave_and_land_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let said = ok(
+        &[
+            "sweep",
+            "--phi0",
+            "0.3",
+            "--n",
+            "60",
+            "--explain",
+            "--out",
+            "s",
+            "--no-plot",
+            "--backend",
+            "cpu",
+            "--param",
+            "m_body=300",
+            "--param",
+            "m_wheel=40",
+            "--param",
+            "k_s=2e4",
+            "--param",
+            "b_s=1500",
+            "--param",
+            "e_s=2e5",
+            "--param",
+            "k_t=2e5",
+            "--param",
+            "b_t=100",
+            "--param",
+            "e_t=1e6",
+        ],
+        dir.path(),
+    );
+    let jumps = rows(&dir.path().join("s_jumps.csv"));
+    assert!(jumps.len() >= 2, "{said}");
+    let lines: Vec<&str> = said
+        .lines()
+        .filter(|l| l.contains(" and lands on "))
+        .collect();
+    assert_eq!(lines.len(), jumps.len(), "{said}");
+    for l in &lines {
+        assert!(!l.contains("no branch"), "{l}");
+    }
+    let branch = rows(&dir.path().join("s_branch.csv"));
+    let events = rows(&dir.path().join("s_events.csv"));
+    let header = csv::Reader::from_path(dir.path().join("s_jumps.csv"))
+        .unwrap()
+        .headers()
+        .unwrap()
+        .clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for j in &jumps {
+        let event: f64 = match j[col("event_hz")].parse() {
+            Ok(f) => f,
+            Err(_) => continue,
+        };
+        assert!(
+            events
+                .iter()
+                .any(|e| (e[3].parse::<f64>().unwrap() - event).abs() < 1e-5),
+            "{j:?} {events:?}"
+        );
+    }
+    // The state before a jump (amp x1 at f_from) is on a branch: between two of its points.
+    let amp = header.iter().position(|h| h == "amp_x1_before_m").unwrap();
+    for j in &jumps {
+        let f: f64 = j[col("f_from_hz")].parse().unwrap();
+        let a: f64 = j[amp].parse().unwrap();
+        let near = branch.windows(2).any(|w| {
+            let (f0, f1): (f64, f64) = (w[0][2].parse().unwrap(), w[1][2].parse().unwrap());
+            let (a0, a1): (f64, f64) = (w[0][8].parse().unwrap(), w[1][8].parse().unwrap());
+            w[0][0] == w[1][0]
+                && (f - f0) * (f - f1) <= 0.0
+                && f0 != f1
+                && ((a0 + (f - f0) / (f1 - f0) * (a1 - a0)) - a).abs() < 2e-2 * a
+        });
+        assert!(near, "{j:?}");
+    }
+}

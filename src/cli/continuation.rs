@@ -243,7 +243,7 @@ fn error_text(e: &Event, unit: &str) -> String {
 /// Prints branch `id`, its events and why it ends; returns how many of its results are
 /// unknown (events whose error is unknown, a range with no fold that the branch did not
 /// leave, or whose fold lies beyond it).
-fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
+pub(crate) fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
     let p = &b.spec.parameter;
     let (name, unit) = match p {
         Parameter::Frequency { .. } => ("f", "Hz"),

@@ -12,7 +12,7 @@ use crate::ensemble::axis;
 use crate::error::{Result, number};
 use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
-use crate::studies::explain::{BranchEndEvent, Explanation, explain_jumps};
+use crate::studies::explain::{BranchEndEvent, Explanation, explain_jumps, jump_branches};
 use crate::studies::sweep::{
     Direction, Jump, SweepPart, SweepSpec, assemble_sweep, chunk_amplitudes, members_per_amplitude,
     run_sweep_parts,
@@ -69,6 +69,11 @@ pub struct SweepArgs {
     /// <prefix>.csv (one row per steady state) and <prefix>_jumps.csv; a trailing .csv is dropped.
     #[arg(long, value_name = "PREFIX", default_value = "sweep")]
     pub out: PathBuf,
+    /// Also continue the branches the jumps leave and land on, each through its own orbit
+    /// over the swept range at its amplitude (as `continue --from-attractors`): writes
+    /// <prefix>_branch.csv and <prefix>_events.csv and names each jump's two branches.
+    #[arg(long)]
+    pub explain: bool,
     /// Old way to name the jumps CSV (default: <prefix>_jumps.csv).
     #[arg(long, value_name = "FILE.csv", hide = true)]
     pub jumps_out: Option<PathBuf>,
@@ -146,9 +151,16 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         .clone()
         .unwrap_or_else(|| prefixed(&prefix, "sweep", "_jumps.csv"));
     let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "sweep"))?;
+    let branch_path = prefixed(&prefix, "sweep", "_branch.csv");
+    let events_path = prefixed(&prefix, "sweep", "_events.csv");
+    let explain_outputs = [
+        ("--out", branch_path.clone()),
+        ("--out", events_path.clone()),
+    ];
     super::check_outputs(
         [("--out", csv_path.clone()), ("--out", jumps_path.clone())]
             .into_iter()
+            .chain(explain_outputs.into_iter().filter(|_| args.explain))
             .chain(super::plot_outputs(
                 figures.as_ref(),
                 args.plot.origin(),
@@ -187,6 +199,11 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         .map(|j| result.state_before(j).cloned())
         .collect();
     let explained = explain_jumps(&spec, &result.jumps, &before)?;
+    let (branches, landed) = if args.explain {
+        with_flags(&FLAGS, || jump_branches(&spec, &result))?
+    } else {
+        (Vec::new(), Vec::new())
+    };
 
     let meta = provenance(
         Some(&spec.vehicle),
@@ -238,6 +255,42 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
             .filter(|x| x.explanation.is_unknown())
             .count() as u64,
     );
+    let mut explain_files = Vec::new();
+    if args.explain {
+        let unknown: u64 = branches
+            .iter()
+            .enumerate()
+            .map(|(id, b)| super::continuation::say_branch(out, id, b))
+            .sum();
+        super::flag_unexplained(unknown);
+        let name = |b: Option<usize>| {
+            b.map_or("no branch (not on a periodic orbit)".to_string(), |b| {
+                format!("branch {b}")
+            })
+        };
+        for (j, l) in result.jumps.iter().zip(&landed) {
+            out.say(format!(
+                "jump: phi0 = {} m, {} sweep {:.5} -> {:.5} Hz leaves {} and lands on {}",
+                number(j.phi0),
+                j.direction.label(),
+                j.f_from,
+                j.f_to,
+                name(l.from),
+                name(l.to)
+            ));
+        }
+        let refs: Vec<&crate::studies::continuation::Branch> = branches.iter().collect();
+        explain_files.push(crate::output::continuation::write_branch(
+            &branch_path,
+            &refs,
+            &meta,
+        )?);
+        explain_files.push(crate::output::continuation::write_events(
+            &events_path,
+            &refs,
+            &meta,
+        )?);
+    }
     for w in &result.windows {
         out.say(format!(
             "hysteresis: phi0 = {} m, up and down sweeps differ from {:.5} to {:.5} Hz",
@@ -270,6 +323,9 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     }
     out.say(format!("wrote {}", written.display()));
     out.say(format!("wrote {}", jumps_file.display()));
+    for f in &explain_files {
+        out.say(format!("wrote {}", f.display()));
+    }
     if let Some(p) = plot_path {
         out.say(format!("wrote {}", p.display()));
     }

@@ -12,8 +12,8 @@ use rayon::prelude::*;
 
 use super::SteadyState;
 use super::continuation::{
-    Branch, BranchEnd, ContinuationSpec, EventKind, FOLLOW_BEYOND, Parameter,
-    continue_until_unstable,
+    Branch, BranchEnd, ContinuationSpec, EventKind, FOLLOW_BEYOND, Parameter, continue_through,
+    continue_until_unstable, lies_on,
 };
 use super::orbit::{OrbitSpec, find_orbit};
 use super::sweep::{Direction, Jump, SweepSpec};
@@ -301,4 +301,90 @@ fn max_abs_mu_at(branch: &Branch, f: f64) -> f64 {
             d(a).total_cmp(&d(b))
         })
         .map_or(f64::NAN, |p| p.max_abs_multiplier())
+}
+
+/// The branches a sweep's jumps leave and land on: for each jump, the index (into the
+/// branches returned) of the branch through the state before it and through the state
+/// after it; `None` where that state is on no periodic orbit (not settled, diverged, or
+/// Newton found none) or its continuation failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JumpBranches {
+    /// The branch the sweep leaves.
+    pub from: Option<usize>,
+    /// The branch it lands on.
+    pub to: Option<usize>,
+}
+
+/// Continues the branches the sweep's jumps leave and land on, each over the sweep's
+/// frequency range at its amplitude and through its own orbit (both ways, as
+/// `continue --from-attractors` does), unless the orbit lies on a branch continued
+/// already: so the sweep and the continuation tell one story. `result` is the sweep of
+/// `spec`.
+pub fn jump_branches(
+    spec: &SweepSpec,
+    result: &super::sweep::SweepResult,
+) -> Result<(Vec<Branch>, Vec<JumpBranches>)> {
+    let (lo, hi) = match (spec.frequencies.first(), spec.frequencies.last()) {
+        (Some(&lo), Some(&hi)) if hi > lo => (lo, hi),
+        _ => {
+            return Ok((
+                Vec::new(),
+                vec![
+                    JumpBranches {
+                        from: None,
+                        to: None
+                    };
+                    result.jumps.len()
+                ],
+            ));
+        }
+    };
+    let mut branches: Vec<Branch> = Vec::new();
+    let mut out = Vec::with_capacity(result.jumps.len());
+    for jump in &result.jumps {
+        let mut place = |f: f64, state: Option<&SteadyState>| -> Result<Option<usize>> {
+            let Some(state) = state else {
+                return Ok(None);
+            };
+            let Kind::Periodic(period) = state.features.kind else {
+                return Ok(None);
+            };
+            let excitation = Excitation { phi0: jump.phi0, f };
+            let orbit = match find_orbit(&OrbitSpec {
+                vehicle: spec.vehicle,
+                excitation,
+                period,
+                y0: Some(state.final_state),
+                steps_per_period: None,
+            }) {
+                Ok(o) => o,
+                Err(e @ QcarError::Interrupted { .. }) => return Err(e),
+                Err(_) => return Ok(None),
+            };
+            let branch_spec = ContinuationSpec {
+                vehicle: spec.vehicle,
+                parameter: Parameter::Frequency { phi0: jump.phi0 },
+                range: (lo, hi),
+                period,
+                ..ContinuationSpec::default()
+            };
+            if let Some(i) = branches.iter().position(|b| {
+                b.spec.parameter == branch_spec.parameter && lies_on(&orbit, b, &branch_spec)
+            }) {
+                return Ok(Some(i));
+            }
+            match continue_through(&branch_spec, &orbit) {
+                Ok(b) => {
+                    branches.push(b);
+                    Ok(Some(branches.len() - 1))
+                }
+                Err(e @ QcarError::Interrupted { .. }) => Err(e),
+                Err(_) => Ok(None),
+            }
+        };
+        let from = place(jump.f_from, result.state_before(jump))?;
+        let to = place(jump.f_to, result.state_after(jump))?;
+        out.push(JumpBranches { from, to });
+    }
+    Ok((branches, out))
 }

@@ -197,6 +197,16 @@ impl SweepResult {
             .map(|p| &p.steady)
     }
 
+    /// The sweep's steady state at the frequency a jump lands on.
+    pub fn state_after(&self, jump: &Jump) -> Option<&SteadyState> {
+        self.points
+            .iter()
+            .find(|p| {
+                p.direction == Some(jump.direction) && p.phi0 == jump.phi0 && p.f == jump.f_to
+            })
+            .map(|p| &p.steady)
+    }
+
     /// Steady states that are not attractors (unconverged or diverged).
     pub fn unsettled(&self) -> usize {
         self.points
