@@ -736,3 +736,62 @@ fn every_attractor_of_a_heavy_vehicle_lies_on_a_branch_a_period_3_one_included()
     assert!(after(3) < 1e-6, "after 3 periods: {}", after(3));
     assert!(after(1) > 1e-2, "after 1 period: {}", after(1));
 }
+
+/// The folds of a heavier, stiffer vehicle at 0.3 m against an independent oracle
+/// (tests/data/heavy_folds_phi0_0.3.csv: the extended system `P(y) = y`, `det(DP - I) = 0`
+/// solved by finite-difference Newton at N and 2N steps and extrapolated to h -> 0, in
+/// plain Python): each of the three folds of `continue` (the body resonance's, the low one,
+/// and the wheel resonance's on the stretch that comes back from beyond 30 Hz) lies within
+/// its own printed error estimate (plus the oracle's) of the continuous-time fold.
+#[test]
+fn the_heavy_vehicles_folds_agree_with_an_independent_oracle_within_their_error_estimates() {
+    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    let heavy = VehicleParams {
+        m_body: 300.0,
+        m_wheel: 40.0,
+        k_s: 2e4,
+        b_s: 1500.0,
+        e_s: 2e5,
+        k_t: 2e5,
+        b_t: 100.0,
+        e_t: 1e6,
+        ..VehicleParams::default()
+    };
+    let branch = continue_branch(&ContinuationSpec {
+        vehicle: heavy,
+        parameter: Parameter::Frequency { phi0: 0.3 },
+        range: (0.3, 30.0),
+        ..Default::default()
+    })
+    .unwrap();
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/heavy_folds_phi0_0.3.csv"),
+    )
+    .unwrap();
+    let mut checked = 0;
+    for line in text.lines().skip(1) {
+        let row: Vec<&str> = line.split(',').collect();
+        let (oracle, oracle_error): (f64, f64) = (row[2].parse().unwrap(), row[3].parse().unwrap());
+        let fold = branch
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Fold)
+            .min_by(|a, b| {
+                (a.value() - oracle)
+                    .abs()
+                    .total_cmp(&(b.value() - oracle).abs())
+            })
+            .unwrap();
+        let estimate = fold.error_estimate().unwrap();
+        let off = (fold.value() - oracle).abs();
+        assert!(
+            off <= estimate + oracle_error && off < 1e-6 * oracle,
+            "{}: qcar {} (error <= {estimate:e}) vs oracle {oracle} (+- {oracle_error:e}): off by {off:e}",
+            row[0],
+            fold.value()
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 3);
+}
