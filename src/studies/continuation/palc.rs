@@ -343,7 +343,6 @@ pub(super) fn continue_from(
                 events.push(event);
             }
         }
-        reached = (reached.0.min(next.u[4]), reached.1.max(next.u[4]));
         let was_inside = bounds.inside(here.u[4]);
         let now_inside = bounds.inside(next.u[4]);
         if was_inside && !now_inside {
@@ -363,6 +362,8 @@ pub(super) fn continue_from(
             end = BranchEnd::LeftRange;
             break;
         }
+        // Only where the branch was followed to (not the step past the far bound).
+        reached = (reached.0.min(next.u[4]), reached.1.max(next.u[4]));
         let point = map.point(&z_of(&next.u), next.u[4], &next.monodromy);
         // Where the branch stiffens, more steps per period (and fewer where it relaxes
         // again): the point again with them.
