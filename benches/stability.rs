@@ -15,11 +15,6 @@ fn stability(c: &mut Criterion) {
         vehicle: VehicleParams::default(),
         parameter: Parameter::Frequency { phi0: 1.0 },
         range: (0.3, 30.0),
-        period: 1,
-        start: None,
-        steps_per_period: None,
-        max_points: 5000,
-        switch_at_period_doubling: false,
         ..Default::default()
     };
     group.bench_function("branch_0.3_30_hz_at_1_m", |b| {

@@ -567,17 +567,7 @@ fn a_torus_has_a_zero_lyapunov_exponent() {
 #[test]
 fn the_error_estimate_of_an_event_bounds_its_error_at_eight_times_the_steps() {
     use qcar::studies::continuation::{ContinuationSpec, Parameter, continue_branch};
-    let heavy = VehicleParams {
-        m_body: 300.0,
-        m_wheel: 40.0,
-        k_s: 2e4,
-        b_s: 1500.0,
-        e_s: 2e5,
-        k_t: 2e5,
-        b_t: 100.0,
-        e_t: 1e6,
-        ..VehicleParams::default()
-    };
+    let heavy = heavy_vehicle();
     for (vehicle, phi0, range) in [
         (VehicleParams::default(), 1.0, (0.3, 3.0)),
         (heavy, 0.2, (0.3, 5.0)),
@@ -660,17 +650,7 @@ fn every_attractor_of_a_heavy_vehicle_lies_on_a_branch_a_period_3_one_included()
         AttractorSearch, ContinuationSpec, Parameter, continue_attractors,
     };
     use qcar::studies::{AttractorMapper, IcBox, IcMode};
-    let heavy = VehicleParams {
-        m_body: 300.0,
-        m_wheel: 40.0,
-        k_s: 2e4,
-        b_s: 1500.0,
-        e_s: 2e5,
-        k_t: 2e5,
-        b_t: 100.0,
-        e_t: 1e6,
-        ..VehicleParams::default()
-    };
+    let heavy = heavy_vehicle();
     let phi0 = 0.3;
     let spec = ContinuationSpec {
         vehicle: heavy,
@@ -746,17 +726,7 @@ fn every_attractor_of_a_heavy_vehicle_lies_on_a_branch_a_period_3_one_included()
 #[test]
 fn the_heavy_vehicles_folds_agree_with_an_independent_oracle_within_their_error_estimates() {
     use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
-    let heavy = VehicleParams {
-        m_body: 300.0,
-        m_wheel: 40.0,
-        k_s: 2e4,
-        b_s: 1500.0,
-        e_s: 2e5,
-        k_t: 2e5,
-        b_t: 100.0,
-        e_t: 1e6,
-        ..VehicleParams::default()
-    };
+    let heavy = heavy_vehicle();
     let branch = continue_branch(&ContinuationSpec {
         vehicle: heavy,
         parameter: Parameter::Frequency { phi0: 0.3 },
@@ -794,4 +764,20 @@ fn the_heavy_vehicles_folds_agree_with_an_independent_oracle_within_their_error_
         checked += 1;
     }
     assert_eq!(checked, 3);
+}
+
+/// The heavier, stiffer vehicle of the issue that asked for answers on any vehicle: a
+/// heavier wheel and much stiffer cubic springs than the paper's.
+fn heavy_vehicle() -> VehicleParams {
+    VehicleParams {
+        m_body: 300.0,
+        m_wheel: 40.0,
+        k_s: 2e4,
+        b_s: 1500.0,
+        e_s: 2e5,
+        k_t: 2e5,
+        b_t: 100.0,
+        e_t: 1e6,
+        ..VehicleParams::default()
+    }
 }

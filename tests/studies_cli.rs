@@ -6,6 +6,27 @@ use std::path::Path;
 
 use common::{files, qcar};
 
+/// The heavier, stiffer vehicle of the issue that asked for answers on any vehicle, as
+/// `--param` flags.
+const HEAVY: [&str; 16] = [
+    "--param",
+    "m_body=300",
+    "--param",
+    "m_wheel=40",
+    "--param",
+    "k_s=2e4",
+    "--param",
+    "b_s=1500",
+    "--param",
+    "e_s=2e5",
+    "--param",
+    "k_t=2e5",
+    "--param",
+    "b_t=100",
+    "--param",
+    "e_t=1e6",
+];
+
 fn ok(args: &[&str], dir: &Path) -> String {
     let o = qcar(args, dir);
     assert!(
@@ -959,24 +980,7 @@ fn a_jump_into_divergence_is_flagged() {
 /// said to run through an attractor. Its flags are checked before any work.
 #[test]
 fn continue_from_attractors_puts_every_attractor_on_a_branch() {
-    let heavy = [
-        "--param",
-        "m_body=300",
-        "--param",
-        "m_wheel=40",
-        "--param",
-        "k_s=2e4",
-        "--param",
-        "b_s=1500",
-        "--param",
-        "e_s=2e5",
-        "--param",
-        "k_t=2e5",
-        "--param",
-        "b_t=100",
-        "--param",
-        "e_t=1e6",
-    ];
+    let heavy = HEAVY;
     let dir = tempfile::tempdir().unwrap();
     let mut args = vec![
         "continue",
@@ -1060,20 +1064,7 @@ fn too_few_steps_and_a_runaway_start_blame_their_flags() {
 #[test]
 fn default_frequencies_follow_the_linear_modes() {
     let dir = tempfile::tempdir().unwrap();
-    let heavy = [
-        "--param",
-        "m_body=300",
-        "--param",
-        "m_wheel=40",
-        "--param",
-        "k_s=2e4",
-        "--param",
-        "b_s=1500",
-        "--param",
-        "k_t=2e5",
-        "--param",
-        "b_t=100",
-    ];
+    let heavy = HEAVY;
     let with = |args: &[&str], vehicle: &[&str]| {
         let mut all = args.to_vec();
         all.extend(vehicle);
@@ -1085,17 +1076,7 @@ fn default_frequencies_follow_the_linear_modes() {
     assert!(said.contains("at f = 2.3 Hz"), "{said}");
     let said = with(&["continue", "--phi0", "0.05", "--no-plot"], &heavy);
     assert!(said.contains("from f = 0.7 to 30 Hz"), "{said}");
-    let said = with(
-        &[
-            "folds",
-            "--phi0-max",
-            "0.3",
-            "--no-plot",
-            "--param",
-            "e_s=2e5",
-        ],
-        &heavy,
-    );
+    let said = with(&["folds", "--phi0-max", "0.3", "--no-plot"], &heavy);
     assert!(said.contains("from 0.7 to 7 Hz"), "{said}");
 }
 
@@ -1119,23 +1100,10 @@ fn sweep_explain_draws_the_branches_its_jumps_leave_and_land_on() {
             "--no-plot",
             "--backend",
             "cpu",
-            "--param",
-            "m_body=300",
-            "--param",
-            "m_wheel=40",
-            "--param",
-            "k_s=2e4",
-            "--param",
-            "b_s=1500",
-            "--param",
-            "e_s=2e5",
-            "--param",
-            "k_t=2e5",
-            "--param",
-            "b_t=100",
-            "--param",
-            "e_t=1e6",
-        ],
+        ]
+        .into_iter()
+        .chain(HEAVY)
+        .collect::<Vec<_>>(),
         dir.path(),
     );
     let jumps = rows(&dir.path().join("s_jumps.csv"));

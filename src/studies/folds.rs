@@ -604,12 +604,8 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
             phi0: spec.phi0_range.1,
         },
         range: spec.f_range,
-        period: 1,
-        start: None,
-        steps_per_period: None,
         max_points: 20_000,
-        switch_at_period_doubling: false,
-        follow_beyond: super::continuation::FOLLOW_BEYOND,
+        ..ContinuationSpec::default()
     })?;
     // Each fold with the branch's steps per period there: its refinement's finer counts
     // would make the curve's first points needlessly dear (the curve's own step rule
@@ -634,12 +630,9 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
             phi0: spec.phi0_range.1,
         },
         range: spec.f_range,
-        period: 1,
-        start: None,
-        steps_per_period: None,
         max_points: spec.max_points,
-        switch_at_period_doubling: false,
         follow_beyond: 1.0,
+        ..ContinuationSpec::default()
     };
     for (fold, branch_n) in folds {
         // A fold a traced curve already reached is its other end.
@@ -692,12 +685,8 @@ pub fn amplitude_with_folds(spec: &FoldSpec) -> Result<Option<(f64, usize)>> {
             vehicle: spec.vehicle,
             parameter: Parameter::Frequency { phi0 },
             range: spec.f_range,
-            period: 1,
-            start: None,
-            steps_per_period: None,
             max_points: 20_000,
-            switch_at_period_doubling: false,
-            follow_beyond: super::continuation::FOLLOW_BEYOND,
+            ..ContinuationSpec::default()
         })?;
         let folds = branch
             .events

@@ -393,12 +393,8 @@ fn exact_window(spec: &PaperSpec, f_range: (f64, f64), phi0: f64) -> Option<(f64
         vehicle: spec.vehicle,
         parameter: Parameter::Frequency { phi0 },
         range: f_range,
-        period: 1,
-        start: None,
-        steps_per_period: None,
         max_points: 20_000,
-        switch_at_period_doubling: false,
-        follow_beyond: super::continuation::FOLLOW_BEYOND,
+        ..ContinuationSpec::default()
     })
     .ok()?;
     window_of(&branch)
