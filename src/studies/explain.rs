@@ -12,8 +12,8 @@ use rayon::prelude::*;
 
 use super::SteadyState;
 use super::continuation::{
-    Branch, BranchEnd, ContinuationSpec, EventKind, FOLLOW_BEYOND, Parameter, continue_through,
-    continue_until_unstable, lies_on,
+    Branch, BranchEnd, ContinuationSpec, EventKind, FOLLOW_BEYOND, Parameter, branch_through,
+    continue_until_unstable,
 };
 use super::orbit::{OrbitSpec, find_orbit};
 use super::sweep::{Direction, Jump, SweepSpec};
@@ -368,16 +368,8 @@ pub fn jump_branches(
                 period,
                 ..ContinuationSpec::default()
             };
-            if let Some(i) = branches.iter().position(|b| {
-                b.spec.parameter == branch_spec.parameter && lies_on(&orbit, b, &branch_spec)
-            }) {
-                return Ok(Some(i));
-            }
-            match continue_through(&branch_spec, &orbit) {
-                Ok(b) => {
-                    branches.push(b);
-                    Ok(Some(branches.len() - 1))
-                }
+            match branch_through(&mut branches, &branch_spec, &orbit) {
+                Ok(i) => Ok(Some(i)),
                 Err(e @ QcarError::Interrupted { .. }) => Err(e),
                 Err(_) => Ok(None),
             }

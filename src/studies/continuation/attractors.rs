@@ -144,28 +144,40 @@ pub fn continue_attractors(
                 steps_per_period: spec.steps_per_period,
             }) {
                 Ok(o) => o,
+                Err(e @ QcarError::Interrupted { .. }) => return Err(e),
                 Err(e) => {
                     entry.note = Some(format!("Newton found no orbit next to it: {e}"));
                     found.push(entry);
                     continue;
                 }
             };
-            if let Some(b) = branches.iter().position(|b| lies_on(&orbit, b, spec)) {
-                entry.branch = Some(b);
-            } else {
-                let branch_spec = ContinuationSpec { period, ..*spec };
-                match continue_through(&branch_spec, &orbit) {
-                    Ok(b) => {
-                        entry.branch = Some(branches.len());
-                        branches.push(b);
-                    }
-                    Err(e) => entry.note = Some(format!("its continuation failed: {e}")),
-                }
+            match branch_through(&mut branches, &ContinuationSpec { period, ..*spec }, &orbit) {
+                Ok(b) => entry.branch = Some(b),
+                Err(e @ QcarError::Interrupted { .. }) => return Err(e),
+                Err(e) => entry.note = Some(format!("its continuation failed: {e}")),
             }
             found.push(entry);
         }
     }
     Ok((branches, found))
+}
+
+/// The index in `branches` of the branch `orbit` lies on (one of `spec`'s parameter and
+/// period, [`lies_on`]); where none, the branch through it is continued
+/// ([`continue_through`] over `spec`) and added.
+pub fn branch_through(
+    branches: &mut Vec<Branch>,
+    spec: &ContinuationSpec,
+    orbit: &Orbit,
+) -> Result<usize> {
+    if let Some(i) = branches
+        .iter()
+        .position(|b| b.spec.parameter == spec.parameter && lies_on(orbit, b, spec))
+    {
+        return Ok(i);
+    }
+    branches.push(continue_through(spec, orbit)?);
+    Ok(branches.len() - 1)
 }
 
 /// Whether `orbit` lies on `branch` (same period, extremes within

@@ -18,7 +18,8 @@ mod palc;
 mod switch;
 
 pub use attractors::{
-    AttractorSearch, FoundAttractor, ON_BRANCH_TOLERANCE, continue_attractors, lies_on,
+    AttractorSearch, FoundAttractor, ON_BRANCH_TOLERANCE, branch_through, continue_attractors,
+    lies_on,
 };
 use map::Derivatives;
 pub(in crate::studies) use map::ScaledMap;
