@@ -345,7 +345,7 @@ fn orbit_prints_the_multipliers_and_writes_its_row() {
         lines.next().unwrap(),
         "f_hz,phi0_m,period,x1_m,v1_m_s,x2_m,v2_m_s,amp_x1_m,amp_x2_m,amp_travel_m,\
 amp_tyre_force_n,amp_body_acc_m_s2,stable,mu1_re,mu1_im,mu2_re,mu2_im,mu3_re,mu3_im,\
-mu4_re,mu4_im,det_monodromy,residual,contact_lost_fraction"
+mu4_re,mu4_im,det_monodromy,residual,contact_lost_fraction,lift_off_margin"
     );
     let row: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(row[12], "true");

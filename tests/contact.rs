@@ -365,3 +365,184 @@ fn airborne_share_matches_the_event_located_dop853() {
         );
     }
 }
+
+/// The peak over one settled period of the free tyre force over the wheel load, minus
+/// one, by DOP853 (switches located) from `y0`: `settle` periods first, then 16384 samples
+/// of the last period, the peak read off the parabola through the largest and its
+/// neighbours.
+fn dop853_lift_off_margin(v: &VehicleParams, exc: &Excitation, y0: State, settle: u64) -> f64 {
+    struct Samples<'a> {
+        c: &'a Coefficients,
+        from: u64,
+        forces: Vec<f64>,
+    }
+    impl Observer for Samples<'_> {
+        fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
+            if n + 1 > self.from {
+                self.forces.push(self.c.free_tyre_force(y, phi, phid));
+            }
+        }
+    }
+    let c = Coefficients::from(v);
+    let n = 16384u32;
+    let mut seen = Samples {
+        c: &c,
+        from: settle * n as u64,
+        forces: Vec::new(),
+    };
+    let mut y = y0;
+    let opts = Dop853Options {
+        rtol: 1e-12,
+        atol: 1e-15,
+    };
+    run_dop853(v, exc, &mut y, n, 1, settle + 1, &opts, &mut seen).expect("DOP853 runs");
+    let f = &seen.forces;
+    let i = (0..f.len())
+        .max_by(|&a, &b| f[a].total_cmp(&f[b]))
+        .expect("samples");
+    let (l, m, r) = (f[(i + f.len() - 1) % f.len()], f[i], f[(i + 1) % f.len()]);
+    let peak = m - (r - l) * (r - l) / (8.0 * (l - 2.0 * m + r));
+    peak / c.wheel_load - 1.0
+}
+
+/// Where the orbit starts and stops leaving the road (the `contact` events of a
+/// continuation with unilateral contact, the paper's vehicle at 0.05 m): a DOP853 orbit
+/// (switches located, 16384 samples a period) keeps its tyre force below the wheel load
+/// on one side of each event and exceeds it on the other, 1e-5 of the frequency away (a
+/// hundred times the events' printed error estimates), and the frequency where its peak
+/// reaches the wheel load (interpolated) lies within each event's error estimate. The
+/// estimates also bound the errors against a run at 8 times the finest steps.
+#[test]
+fn contact_events_are_where_the_orbit_starts_and_stops_leaving_the_road() {
+    use qcar::studies::continuation::{ContinuationSpec, EventKind, Parameter, continue_branch};
+    let v = unilateral();
+    let spec = ContinuationSpec {
+        vehicle: v,
+        parameter: Parameter::Frequency { phi0: 0.05 },
+        range: (5.0, 20.0),
+        ..ContinuationSpec::default()
+    };
+    let branch = continue_branch(&spec).expect("the branch continues");
+    let contacts: Vec<_> = branch
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Contact)
+        .collect();
+    let at: Vec<f64> = contacts.iter().map(|e| e.value()).collect();
+    eprintln!("contact events at {at:?} Hz");
+    assert_eq!(contacts.len(), 2, "{at:?}");
+    // Lift-off begins in the wheel-hop band and ends above it (as the sweep's grid says:
+    // airborne between 9.7716 and 17.8180 Hz on 61 points from 5 to 20 Hz).
+    assert!(at[0] > 9.5 && at[0] < 9.78, "{at:?}");
+    assert!(at[1] > 17.8 && at[1] < 18.5, "{at:?}");
+    for (e, leaves_going_up) in contacts.iter().zip([true, false]) {
+        let error = e.error_estimate().expect("the refinement converged");
+        assert!(error < 1e-6 * e.value(), "{error:e}");
+        let f = e.value();
+        let margin = |f: f64| {
+            let exc = Excitation { phi0: 0.05, f };
+            dop853_lift_off_margin(&v, &exc, e.point.fixed_point, 30)
+        };
+        let (below, here, above) = (
+            margin(f * (1.0 - 1e-5)),
+            margin(f),
+            margin(f * (1.0 + 1e-5)),
+        );
+        eprintln!("f = {f:.9} Hz: DOP853 margins {below:.3e}, {here:.3e}, {above:.3e}");
+        if leaves_going_up {
+            assert!(below < 0.0 && above > 0.0, "{below:e} {above:e}");
+        } else {
+            assert!(below > 0.0 && above < 0.0, "{below:e} {above:e}");
+        }
+        // The DOP853 orbit grazes where its margin, linear over +-1e-5 f, is zero.
+        let grazes_at = f - here / (above - below) * 2e-5 * f;
+        eprintln!(
+            "DOP853 grazes at {grazes_at:.9} Hz: off by {:.2e}, estimate {error:.2e}",
+            (grazes_at - f).abs()
+        );
+        assert!((grazes_at - f).abs() <= error, "{grazes_at} vs {f}");
+    }
+    // Against 8 times the finest steps: each within its estimate.
+    let n = contacts
+        .iter()
+        .map(|e| e.point.steps_per_period)
+        .max()
+        .expect("two events");
+    let fine = continue_branch(&ContinuationSpec {
+        steps_per_period: Some(8 * n),
+        ..spec
+    })
+    .expect("the fine branch continues");
+    let fine_at: Vec<f64> = fine
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Contact)
+        .map(|e| e.value())
+        .collect();
+    assert_eq!(fine_at.len(), 2, "{fine_at:?}");
+    for (e, f8) in contacts.iter().zip(&fine_at) {
+        let error = e.error_estimate().expect("converged");
+        eprintln!(
+            "{} Hz against {f8} Hz at 8N: off by {:.2e}, estimate {error:.2e}",
+            e.value(),
+            (e.value() - f8).abs()
+        );
+        assert!((e.value() - f8).abs() <= error, "{} vs {f8}", e.value());
+    }
+}
+
+/// A sweep jump whose interval holds the point where the orbit starts to leave the road,
+/// and no other event of its branch, is explained by that contact event. No sweep of the
+/// paper's vehicle jumps there (the branch stays stable through it), so the jump is made
+/// up from the sweep's own states on either side of the event: the decision is what is
+/// tested, not that such jumps occur.
+#[test]
+fn a_jump_across_the_lift_off_point_names_the_contact_event() {
+    use qcar::analysis::attractors::Kind;
+    use qcar::backend::{CpuBackend, NoProgress};
+    use qcar::studies::continuation::EventKind;
+    use qcar::studies::explain::{Explanation, explain};
+    use qcar::studies::sweep::{Direction, Jump, SweepSpec, run_sweep};
+    use qcar::studies::{AttractorMapper, IcBox, IcMode};
+    let v = unilateral();
+    let frequencies: Vec<f64> = (0..7).map(|i| 9.4 + 0.1 * i as f64).collect();
+    let spec = SweepSpec {
+        vehicle: v,
+        frequencies: frequencies.clone(),
+        amplitudes: vec![0.05],
+        directions: vec![Direction::Up],
+        multistart: 0,
+        ic_mode: IcMode::Random { seed: 1 },
+        ic_box: IcBox::default(),
+        mapper: AttractorMapper::default(),
+    };
+    let result = run_sweep(&CpuBackend::new(Some(1)), &spec, &NoProgress).expect("sweeps");
+    // 9.7 -> 9.8 Hz straddles the lift-off point (9.7505 Hz).
+    let state = |f: f64| {
+        result
+            .points
+            .iter()
+            .find(|p| (p.f - f).abs() < 1e-9)
+            .expect("a sweep point")
+    };
+    let (a, b) = (state(frequencies[3]), state(frequencies[4]));
+    assert_eq!(a.steady.features.kind, Kind::Periodic(1));
+    let jump = Jump {
+        phi0: 0.05,
+        direction: Direction::Up,
+        f_from: a.f,
+        f_to: b.f,
+        amp_x1_before: a.steady.features.amplitudes()[0],
+        amp_x1_after: b.steady.features.amplitudes()[0],
+        attractor_after: Some(b.steady.features.kind),
+    };
+    let explained = explain(&spec, &jump, &a.steady).expect("explains");
+    match explained.explanation {
+        Explanation::Event(e) => {
+            assert_eq!(e.kind, EventKind::Contact);
+            assert_eq!(e.leaves_road, Some(true));
+            assert!((e.f - 9.7505).abs() < 1e-3, "{}", e.f);
+        }
+        other => panic!("not the contact event: {other:?}"),
+    }
+}

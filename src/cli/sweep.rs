@@ -340,6 +340,12 @@ pub(super) fn branch_end_text(e: &BranchEndEvent) -> String {
         EventKind::PeriodDoubling => "a period doubling",
         EventKind::NeimarkSacker => "a Neimark-Sacker point (a torus)",
         EventKind::BranchPoint => "a symmetry-breaking branch point",
+        EventKind::Contact => match e.leaves_road {
+            Some(false) => "the point where the wheel lands again (its contact is regained)",
+            _ => {
+                "the point where the wheel starts to leave the road (the tyre force peaks at the wheel load)"
+            }
+        },
     };
     let error = e.error.map_or(String::new(), |err| {
         format!(" (error <= {} Hz)", number_2(err))
@@ -368,6 +374,9 @@ pub(super) fn explanation_text(j: &Jump, x: &Explanation) -> String {
         Explanation::Event(e) => {
             let ends = match e.kind {
                 crate::studies::continuation::EventKind::Fold => "the branch ends at",
+                crate::studies::continuation::EventKind::Contact => {
+                    "the orbit's contact switches at"
+                }
                 _ => "the branch loses stability at",
             };
             format!("{ends} {}", branch_end_text(e))

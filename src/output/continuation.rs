@@ -27,6 +27,7 @@ pub fn branch_header() -> Vec<String> {
             "period",
             "steps_per_period",
             "contact_lost_fraction",
+            "lift_off_margin",
             "in_range",
         ]
         .map(String::from),
@@ -112,6 +113,7 @@ pub fn write_branch(path: &Path, branches: &[&Branch], meta: &Provenance) -> Res
             row.push(p.period.to_string());
             row.push(p.steps_per_period.to_string());
             row.push(fmt_f64(p.contact_lost_fraction));
+            row.push(fmt_f64(p.lift_off_margin));
             row.push(
                 b.spec
                     .in_range(b.spec.parameter.value(&p.excitation))
@@ -262,6 +264,7 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                     EventKind::NeimarkSacker,
                     plotters::style::RGBColor(148, 103, 189),
                 ),
+                (EventKind::Contact, plotters::style::RGBColor(140, 86, 75)),
             ] {
                 let pts: Vec<(f64, f64)> = branches
                     .iter()

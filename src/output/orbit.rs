@@ -20,7 +20,15 @@ pub fn orbit_header() -> Vec<String> {
         h.push(format!("mu{k}_re"));
         h.push(format!("mu{k}_im"));
     }
-    h.extend(["det_monodromy", "residual", "contact_lost_fraction"].map(String::from));
+    h.extend(
+        [
+            "det_monodromy",
+            "residual",
+            "contact_lost_fraction",
+            "lift_off_margin",
+        ]
+        .map(String::from),
+    );
     h
 }
 
@@ -41,6 +49,7 @@ pub fn orbit_row(o: &Orbit) -> Vec<String> {
     row.push(fmt_f64(o.det_monodromy));
     row.push(fmt_f64(o.residual));
     row.push(fmt_f64(o.contact_lost_fraction));
+    row.push(fmt_f64(o.lift_off_margin));
     row
 }
 

@@ -33,7 +33,8 @@ pub fn sweep_header() -> Vec<String> {
 /// Header of the jumps CSV. `attractor_after` is what the sweep settled on after the jump
 /// (`periodic`, `nonperiodic`, `unconverged`, or `diverged`, whose amplitude is NaN).
 /// `event` is what ends the branch the sweep leaves (`fold`, `period_doubling`,
-/// `neimark_sacker`, `branch_point`), located in the jump's interval widened by one grid
+/// `neimark_sacker`, `branch_point`, or with unilateral contact `contact`: where the orbit
+/// starts or stops leaving the road, the branch stable past it), located in the jump's interval widened by one grid
 /// step on each side, or `none`; `event_hz` and `event_error_hz` are where and how
 /// accurately; `exact_fold_hz` is `event_hz` where the event is a fold. `explanation` says
 /// why: `event`, `basin` (the branch is still stable past the jump: the sweep's step left

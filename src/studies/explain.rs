@@ -34,6 +34,9 @@ pub struct BranchEndEvent {
     /// points and the kind is read off the multipliers there (`f` is the middle of that
     /// step, `error` its half-width).
     pub located: bool,
+    /// For a [`EventKind::Contact`] event, whether the wheel leaves the road beyond it
+    /// (in the branch's direction; `false`: it lands there, contact is regained).
+    pub leaves_road: Option<bool>,
 }
 
 /// Why a sweep left its branch.
@@ -218,9 +221,12 @@ pub fn explain(spec: &SweepSpec, jump: &Jump, before: &SteadyState) -> Result<Ex
     let end_event = ending_event(&branch);
     let (lo, hi) = widened_interval(&spec.frequencies, jump);
     let inside = |f: f64| f >= lo * (1.0 - 1e-12) && f <= hi * (1.0 + 1e-12);
-    let explanation = match end_event {
-        Some(e) if inside(e.f) => Explanation::Event(e),
-        next => Explanation::StillStable {
+    let explanation = match (end_event, contact_event(&branch, inside)) {
+        (Some(e), _) if inside(e.f) => Explanation::Event(e),
+        // The orbit grazes the lift-off switch in the interval and stays stable past it:
+        // the kink in the forces there is what the sweep's state could not follow.
+        (_, Some(c)) => Explanation::Event(c),
+        (next, None) => Explanation::StillStable {
             max_abs_mu: max_abs_mu_at(&branch, jump.f_to),
             next,
         },
@@ -240,10 +246,11 @@ fn ending_event(branch: &Branch) -> Option<BranchEndEvent> {
     }
     let last = branch.points.len() - 1;
     let before = &branch.points[last - 1];
+    // A contact event does not end stability (the multipliers say where that happens).
     let located = branch
         .events
         .iter()
-        .filter(|e| e.after_point + 1 == last)
+        .filter(|e| e.after_point + 1 == last && e.kind != EventKind::Contact)
         .min_by(|a, b| {
             let d = |e: &&super::continuation::Event| (e.value() / before.excitation.f).ln().abs();
             d(a).total_cmp(&d(b))
@@ -254,6 +261,7 @@ fn ending_event(branch: &Branch) -> Option<BranchEndEvent> {
             f: e.value(),
             error: e.error_estimate(),
             located: true,
+            leaves_road: None,
         });
     }
     let after = &branch.points[last];
@@ -281,6 +289,25 @@ fn ending_event(branch: &Branch) -> Option<BranchEndEvent> {
         f: 0.5 * (a + b),
         error: Some(0.5 * (a - b).abs()),
         located: false,
+        leaves_road: None,
+    })
+}
+
+/// The first contact event of `branch` (with unilateral contact, where its orbit starts
+/// or stops leaving the road) at a frequency `inside` accepts.
+fn contact_event(branch: &Branch, inside: impl Fn(f64) -> bool) -> Option<BranchEndEvent> {
+    let e = branch
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Contact && inside(e.value()))
+        .min_by_key(|e| e.after_point)?;
+    let before = branch.points.get(e.after_point)?;
+    Some(BranchEndEvent {
+        kind: e.kind,
+        f: e.value(),
+        error: e.error_estimate(),
+        located: true,
+        leaves_road: Some(before.lift_off_margin < 0.0),
     })
 }
 

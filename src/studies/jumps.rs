@@ -99,7 +99,7 @@ pub(super) fn newton_jump(
     let orbit = accept(y, orbit, &monodromy)?;
     let coeffs = Coefficients::from(vehicle);
     let periods = extremes_periods(period, record_periods);
-    let (extremes, _) = orbit_extremes(&member, &coeffs, &orbit, periods);
+    let extremes = orbit_extremes(&member, &coeffs, &orbit, periods).extrema;
     Some((orbit, (extremes.min, extremes.max, Kind::Periodic(period))))
 }
 

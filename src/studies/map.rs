@@ -516,7 +516,7 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
                     if known || seeds.len() == SEED_SLOTS {
                         continue;
                     }
-                    let (e, _) = orbit_extremes(&member, &Coefficients::from(vehicle), &y, 1);
+                    let e = orbit_extremes(&member, &Coefficients::from(vehicle), &y, 1).extrema;
                     extent[0] = extent[0].max(e.min[0].abs()).max(e.max[0].abs());
                     extent[1] = extent[1].max(e.min[1].abs()).max(e.max[1].abs());
                     seeds.push(y);

@@ -143,6 +143,8 @@ pub struct Orbit {
     pub liouville: f64,
     /// Fraction of the orbit's samples with `F_t > W` (airborne with unilateral contact).
     pub contact_lost_fraction: f64,
+    /// `max F_t / W - 1` over the orbit (see [`OrbitSamples::lift_off_margin`]).
+    pub lift_off_margin: f64,
     /// `|P^K(y) - y|` at the fixed point, relative to `|y|` (m and m/s together).
     pub residual: f64,
     /// Newton iterations taken.
@@ -244,20 +246,54 @@ pub fn tangent_steps_at(
     Ok((n as u32).max(resolution.min_per_period))
 }
 
+/// What [`orbit_extremes`] measures along an orbit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrbitSamples {
+    /// Extremes of the observables.
+    pub extrema: Extrema,
+    /// Fraction of the samples with the tyre force over the wheel load (`F_t > W`, see
+    /// `Forces::contact_lost`).
+    pub contact_lost_fraction: f64,
+    /// `max F_t / W - 1` over the orbit, with `F_t` the tyre force before any clamp and
+    /// its peak read off the parabola through the largest sample and its neighbours
+    /// (so that it varies smoothly along a branch, not in steps of a sample): negative
+    /// while the tyre stays on the road throughout, zero where the orbit grazes the
+    /// lift-off switch, positive where the wheel leaves the road (or, with smooth contact,
+    /// a real tyre would).
+    pub lift_off_margin: f64,
+}
+
+/// The peak of a periodic series, from the parabola through its largest sample and that
+/// sample's two neighbours (cyclically): within O(h^3) of the true peak, against O(h^2)
+/// for the largest sample itself.
+pub(crate) fn periodic_peak(samples: &[f64]) -> f64 {
+    let Some((i, &c)) = samples.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
+        return f64::NAN;
+    };
+    let n = samples.len();
+    let (l, r) = (samples[(i + n - 1) % n], samples[(i + 1) % n]);
+    let curvature = l - 2.0 * c + r;
+    if n < 3 || curvature >= 0.0 || !curvature.is_finite() {
+        return c;
+    }
+    c - (r - l) * (r - l) / (8.0 * curvature)
+}
+
 with_avx2! {
     /// The extremes of the observables over `periods` periods from `y` (the step's starting
-    /// states, as the ensemble engines sample them), and the fraction of those samples with
-    /// the tyre force over the wheel load (`F_t > W`, see `Forces::contact_lost`).
+    /// states, as the ensemble engines sample them), the fraction of those samples with
+    /// the tyre force over the wheel load, and the margin to lift-off ([`OrbitSamples`]).
     pub fn orbit_extremes(
         member: &Rk4Member<'_>,
         coeffs: &Coefficients,
         y: &State,
         periods: u64,
-    ) -> (Extrema, f64) {
+    ) -> OrbitSamples {
         struct Sampler<'a> {
             coeffs: &'a Coefficients,
             extrema: Extrema,
             lost: u64,
+            free_tyre_force: Vec<f64>,
             last: u64,
         }
         impl Sampler<'_> {
@@ -267,6 +303,8 @@ with_avx2! {
                 self.extrema
                     .push(&[y[0], y[2], f.travel, f.tyre_force, f.body_acc]);
                 self.lost += u64::from(f.contact_lost);
+                self.free_tyre_force
+                    .push(self.coeffs.free_tyre_force(y, phi, phid));
             }
         }
         impl Observer for Sampler<'_> {
@@ -282,6 +320,7 @@ with_avx2! {
             coeffs,
             extrema: Extrema::new(),
             lost: 0,
+            free_tyre_force: Vec::with_capacity((periods * n) as usize),
             last: periods * n,
         };
         // The first sample is the start state itself.
@@ -289,8 +328,11 @@ with_avx2! {
         s.push(y, phi, phid);
         let mut z = *y;
         member.run(&mut z, periods, &mut s);
-        let fraction = s.lost as f64 / (periods * n) as f64;
-        (s.extrema, fraction)
+        OrbitSamples {
+            extrema: s.extrema,
+            contact_lost_fraction: s.lost as f64 / (periods * n) as f64,
+            lift_off_margin: periodic_peak(&s.free_tyre_force) / coeffs.wheel_load - 1.0,
+        }
     }
 }
 
@@ -407,7 +449,7 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
         // The orbit's deflections stiffen the springs: resolve its fastest tangent mode.
         let table = ForcingTable::new(n);
         let member = Rk4Member::new(&v, &exc, &table);
-        let (x, _) = orbit_extremes(&member, &coeffs, &found.0, k);
+        let x = orbit_extremes(&member, &coeffs, &found.0, k).extrema;
         let d = x.max[2].abs().max(x.min[2].abs());
         let e = linear::tyre_deflection_for_force(&v, x.max[3].abs().max(x.min[3].abs()));
         let needed = tangent_steps(&v, exc.f, d, e)?;
@@ -419,7 +461,8 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
     let (y, m, residual, iterations) = found;
     let table = ForcingTable::new(n);
     let member = Rk4Member::new(&v, &exc, &table);
-    let (x, contact_lost_fraction) = orbit_extremes(&member, &coeffs, &y, k);
+    let samples = orbit_extremes(&member, &coeffs, &y, k);
+    let (x, contact_lost_fraction) = (samples.extrema, samples.contact_lost_fraction);
     Ok(Orbit {
         excitation: exc,
         period: spec.period,
@@ -431,6 +474,7 @@ pub fn find_orbit(spec: &OrbitSpec) -> Result<Orbit> {
         liouville: (coeffs.mean_jacobian_trace(contact_lost_fraction) * k as f64 * exc.period())
             .exp(),
         contact_lost_fraction,
+        lift_off_margin: samples.lift_off_margin,
         residual,
         iterations,
         min: x.min,

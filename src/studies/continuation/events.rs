@@ -28,6 +28,21 @@ pub(super) fn test_functions(m: &Matrix) -> ([f64; 3], usize) {
     ([fold, flip, ns], pairs)
 }
 
+/// The index, after the three of [`test_functions`], of the lift-off margin's test
+/// (`BranchPoint::lift_off_margin`): read off the orbit, not its monodromy, and only with
+/// unilateral contact.
+pub(super) const CONTACT: usize = 3;
+
+/// Test function `k` at a corrected point: one of [`test_functions`], or for
+/// [`CONTACT`] the orbit's lift-off margin.
+fn test_value(map: &ScaledMap, c: &Converged, k: usize) -> f64 {
+    if k == CONTACT {
+        map.point(&z_of(&c.u), c.u[4], &c.monodromy).lift_off_margin
+    } else {
+        test_functions(&c.monodromy).0[k]
+    }
+}
+
 /// Relative move of an event's parameter between two step counts below which its
 /// refinement stops: the event is then reported at the finer count, whose own error is far
 /// smaller (RK4's error falls 16-fold with each doubling).
@@ -55,7 +70,7 @@ impl Line<'_> {
     /// The corrected point at `s` and its test function `k`.
     fn at(&self, s: f64) -> Result<(Converged, f64)> {
         let c = correct(self.map, &(self.base + self.dir * s), self.row)?;
-        let value = test_functions(&c.monodromy).0[self.k];
+        let value = test_value(self.map, &c, self.k);
         Ok((c, value))
     }
 
@@ -123,7 +138,7 @@ pub(super) fn locate(
         row,
         k,
     };
-    let fa = test_functions(&here.monodromy).0[k];
+    let fa = test_value(map, here, k);
     let (_, fb) = line.at(ds)?;
     let (best, s) = line.zero((0.0, fa), (ds, fb))?;
     let (point, refinement) = refine(spec, &line, (best, s), ds);

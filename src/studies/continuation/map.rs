@@ -188,14 +188,16 @@ impl ScaledMap {
     ) -> BranchPoint {
         let y = self.to_state_at(z, e);
         let member = Rk4Member::new(&self.vehicle, e, &self.table);
-        let (x, contact_lost_fraction) = orbit_extremes(&member, &self.coeffs, &y, self.period);
+        let samples = orbit_extremes(&member, &self.coeffs, &y, self.period);
+        let x = samples.extrema;
         BranchPoint {
             excitation: *e,
             period: self.period as usize,
             fixed_point: y,
             min: x.min,
             max: x.max,
-            contact_lost_fraction,
+            contact_lost_fraction: samples.contact_lost_fraction,
+            lift_off_margin: samples.lift_off_margin,
             multipliers: multipliers(monodromy),
             steps_per_period: self.table.steps_per_period(),
         }

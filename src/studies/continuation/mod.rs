@@ -245,6 +245,9 @@ pub struct BranchPoint {
     pub max: [f64; N_OBSERVABLES],
     /// Fraction of the orbit with `F_t > W` (airborne with unilateral contact).
     pub contact_lost_fraction: f64,
+    /// `max F_t / W - 1` over the orbit, `F_t` before any clamp: its zero is where the
+    /// orbit starts to lose contact (see `orbit::OrbitSamples::lift_off_margin`).
+    pub lift_off_margin: f64,
     /// Floquet multipliers, largest modulus first.
     pub multipliers: [Complex<f64>; 4],
     /// Steps per forcing period of the map.
@@ -282,12 +285,20 @@ pub enum EventKind {
     PeriodDoubling,
     /// A complex pair through the unit circle: a torus.
     NeimarkSacker,
+    /// With unilateral contact, the orbit grazes the lift-off switch: the peak of its
+    /// tyre force reaches the wheel load (`BranchPoint::lift_off_margin` through zero),
+    /// so on one side the wheel stays on the road and on the other it leaves it for part
+    /// of each period. The vector field is continuous there but its Jacobian jumps, so the
+    /// multipliers change abruptly beyond it, and a sweep can leave its branch here with
+    /// no smooth bifurcation.
+    Contact,
 }
 
 impl EventKind {
-    /// `fold`, `branch_point`, `period_doubling` or `neimark_sacker`.
+    /// `fold`, `branch_point`, `period_doubling`, `neimark_sacker` or `contact`.
     pub fn label(&self) -> &'static str {
         match self {
+            EventKind::Contact => "contact",
             EventKind::Fold => "fold",
             EventKind::BranchPoint => "branch_point",
             EventKind::PeriodDoubling => "period_doubling",

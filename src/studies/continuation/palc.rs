@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::events::{locate, test_functions};
+use super::events::{CONTACT, locate, test_functions};
 use super::map::ScaledMap;
 use super::switch::switch_branch;
 use super::{
@@ -257,6 +257,7 @@ pub(super) fn continue_from(
     let (l_start, l_end) = (p_start.ln(), p_end.ln());
     let up = l_end > l_start;
     let bounds = Bounds::of(spec)?;
+    let unilateral = spec.vehicle.contact == crate::model::Contact::Unilateral;
     // On a frequency branch the steps the lowest frequency needs serve the whole branch
     // (a walk to the first loss of stability, usually short, raises them as it goes).
     let mut n = match (spec.steps_per_period, spec.parameter) {
@@ -311,13 +312,22 @@ pub(super) fn continue_from(
             }
         };
         let (next_tests, next_pairs) = test_functions(&next.monodromy);
+        let point = map.point(&z_of(&next.u), next.u[4], &next.monodromy);
+        // With unilateral contact, where the orbit starts or stops leaving the road.
+        let here_margin = points.last().map_or(f64::NAN, |p| p.lift_off_margin);
+        let grazes = unilateral && here_margin.signum() != point.lift_off_margin.signum();
         // Events between here and next, located on the branch.
         for (k, kind) in [
             (0, EventKind::Fold),
             (1, EventKind::PeriodDoubling),
             (2, EventKind::NeimarkSacker),
+            (CONTACT, EventKind::Contact),
         ] {
-            let crossed = tests[k].signum() != next_tests[k].signum();
+            let crossed = if k == CONTACT {
+                grazes
+            } else {
+                tests[k].signum() != next_tests[k].signum()
+            };
             if !mode.locate_events
                 || !crossed
                 || (kind == EventKind::NeimarkSacker && pairs != next_pairs)
@@ -364,7 +374,6 @@ pub(super) fn continue_from(
         }
         // Only where the branch was followed to (not the step past the far bound).
         reached = (reached.0.min(next.u[4]), reached.1.max(next.u[4]));
-        let point = map.point(&z_of(&next.u), next.u[4], &next.monodromy);
         // Where the branch stiffens, more steps per period (and fewer where it relaxes
         // again): the point again with them.
         if spec.steps_per_period.is_none() {
