@@ -781,3 +781,31 @@ fn heavy_vehicle() -> VehicleParams {
         ..VehicleParams::default()
     }
 }
+
+/// A library caller's empty attractor search is refused by name before any work, not
+/// passed on to the mapper as an empty ensemble.
+#[test]
+fn an_empty_attractor_search_is_refused_by_name() {
+    use qcar::backend::{CpuBackend, NoProgress};
+    use qcar::studies::continuation::{AttractorSearch, ContinuationSpec, continue_attractors};
+    use qcar::studies::{AttractorMapper, IcBox, IcMode};
+    let search = AttractorSearch {
+        at: Vec::new(),
+        ics: 16,
+        ic_mode: IcMode::Random { seed: 1 },
+        ic_box: IcBox::default(),
+        mapper: AttractorMapper::default(),
+    };
+    let err = continue_attractors(
+        &CpuBackend::new(Some(1)),
+        &ContinuationSpec::default(),
+        &search,
+        &NoProgress,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("from_attractors") && err.contains("at least one"),
+        "{err}"
+    );
+}

@@ -72,6 +72,13 @@ pub fn continue_attractors(
     if search.ics == 0 {
         return Err(QcarError::invalid("ics", 0, ">= 1"));
     }
+    if search.at.is_empty() {
+        return Err(QcarError::invalid(
+            "from_attractors",
+            "(none)",
+            "at least one value of the continued parameter",
+        ));
+    }
     for &p in &search.at {
         if !spec.in_range(p) {
             return Err(QcarError::invalid(
