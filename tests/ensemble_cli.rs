@@ -208,7 +208,9 @@ fn assert_rejected(extra: &[&str], needle: &str) {
 fn ensemble_rejects_bad_input_before_work() {
     assert_rejected(&["--f-min", "0"], "invalid --f-min = 0");
     assert_rejected(&["--f-min", "3", "--f-max", "2"], "invalid --f-max = 2");
-    assert_rejected(&["--n", "0"], "invalid --n = 0");
+    assert_rejected(&["--nf", "0"], "invalid --nf = 0");
+    // The old spelling is a hidden alias.
+    assert_rejected(&["--n", "0"], "invalid --nf = 0");
     assert_rejected(&["--record", "0"], "invalid --record = 0");
     assert_rejected(
         &["--record", "11"],

@@ -383,8 +383,8 @@ fn counts_are_checked_before_work() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     for (args, flag) in [
-        (&["ensemble", "--n", "18446744073709551615"][..], "--n"),
-        (&["ensemble", "--n", "4294967296"][..], "--n"),
+        (&["ensemble", "--n", "18446744073709551615"][..], "--nf"),
+        (&["ensemble", "--nf", "4294967296"][..], "--nf"),
         (
             &["map", "--nf", "10000000", "--ny", "10000000"][..],
             "--ics",

@@ -239,3 +239,78 @@ fn diverged_road_members_are_reported() {
         "{said}"
     );
 }
+
+/// The 95 % interval of a non-negative metric stays non-negative: on a class E road at
+/// 30 m/s the wheel leaves the road in a few of three realisations, and the symmetric
+/// interval `mean -+ t s / sqrt(R)` would reach below zero; its lower end is 0 instead,
+/// the upper one unchanged.
+#[test]
+fn a_fractions_interval_is_clipped_to_its_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(
+        &[
+            "road",
+            "--class",
+            "E",
+            "--speed",
+            "108km/h",
+            "--realizations",
+            "3",
+            "--harmonics",
+            "256",
+            "--distance",
+            "200",
+            "--no-plot",
+            "--out",
+            "r",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (sh, summary) = table(&dir.path().join("r_summary.csv"));
+    assert_eq!(column(&sh, &summary, "speed_m_s"), [30.0]);
+    let mean = column(&sh, &summary, "contact_lost_fraction_mean")[0];
+    let lo = column(&sh, &summary, "contact_lost_fraction_ci95_low")[0];
+    let hi = column(&sh, &summary, "contact_lost_fraction_ci95_high")[0];
+    eprintln!("contact lost: mean {mean}, interval [{lo}, {hi}]");
+    assert!(mean > 0.0 && hi < 1.0, "{mean} {hi}");
+    assert!(
+        2.0 * mean - hi < 0.0,
+        "the symmetric interval stays above 0 here"
+    );
+    assert_eq!(lo, 0.0);
+}
+
+/// `--speed 80` runs at 80 m/s, as every plain number is SI, but says that this is
+/// 288 km/h; `80km/h` runs at 22.2 m/s and says nothing.
+#[test]
+fn a_plain_fast_speed_is_noted_and_km_h_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |speed: &'static str| {
+        [
+            "road",
+            "--speed",
+            speed,
+            "--realizations",
+            "1",
+            "--harmonics",
+            "64",
+            "--distance",
+            "50",
+            "--no-plot",
+            "--out",
+            "r",
+        ]
+    };
+    let o = qcar(&args("80"), dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("80 m/s is 288 km/h (write 80km/h for km/h)"),
+        "{}",
+        stderr(&o)
+    );
+    let o = qcar(&args("80km/h"), dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("km/h"), "{}", stderr(&o));
+    assert!(stdout(&o).contains("v = 22.2"), "{}", stdout(&o));
+}

@@ -541,7 +541,8 @@ fn studies_reject_bad_input_before_work() {
         &["sweep", "--f-max", "0.05"],
         "invalid --f-max = 0.05: must be > --f-min = 0.1",
     );
-    rejected(&["sweep", "--n", "0"], "invalid --n = 0");
+    rejected(&["sweep", "--nf", "0"], "invalid --nf = 0");
+    rejected(&["sweep", "--n", "0"], "invalid --nf = 0");
     rejected(
         &["sweep", "--f-min", "0", "--f-scale", "linear"],
         "invalid --f-min = 0",
@@ -1151,4 +1152,81 @@ fn sweep_explain_draws_the_branches_its_jumps_leave_and_land_on() {
         });
         assert!(near, "{j:?}");
     }
+}
+
+/// One vocabulary: values take units (`--f 1Hz --phi0 5cm` is `--f 1 --phi0 0.05`, bit
+/// for bit), `continue --phi0` takes a list (one branch per amplitude), the map's phi0
+/// axis is `--phi0-min/--phi0-max`, the frequency count is `--nf` (the old `--n` still
+/// works), and a folder prefix `DIR/` is created.
+#[test]
+fn one_vocabulary_units_lists_and_folders() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        &["orbit", "--f", "1Hz", "--phi0", "5cm", "--out", "a.csv"],
+        d,
+    );
+    ok(
+        &["orbit", "--f", "1", "--phi0", "0.05", "--out", "b.csv"],
+        d,
+    );
+    let rows = |name: &str| std::fs::read_to_string(d.join(name)).unwrap();
+    assert_eq!(rows("a.csv"), rows("b.csv"));
+    let text = ok(
+        &[
+            "continue",
+            "--phi0",
+            "0.5,1",
+            "--f-min",
+            "0.3",
+            "--f-max",
+            "3",
+            "--no-plot",
+            "--out",
+            "c",
+        ],
+        d,
+    );
+    assert!(text.contains("fold at f = 0.6034"), "{text}");
+    assert!(text.contains("fold at f = 1.71717"), "{text}");
+    let branch = rows("c_branch.csv");
+    let phi0s: std::collections::BTreeSet<&str> = branch
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap())
+        .collect();
+    assert_eq!(phi0s.len(), 2, "{phi0s:?}");
+    let text = ok(
+        &[
+            "map",
+            "--phi0-min",
+            "0.1",
+            "--phi0-max",
+            "0.2",
+            "--nf",
+            "3",
+            "--ny",
+            "2",
+            "--ics",
+            "1",
+            "--no-plot",
+            "--out",
+            "m",
+        ],
+        d,
+    );
+    assert!(text.contains("wrote m_cells.csv"), "{text}");
+    let cells = rows("m_cells.csv");
+    assert!(cells.lines().nth(1).unwrap().contains(",0.1,"), "{cells}");
+    ok(&["sweep", "--nf", "4", "--no-plot", "--out", "new/"], d);
+    assert!(d.join("new/sweep.csv").exists());
+    ok(&["sweep", "--n", "4", "--no-plot", "--out", "old"], d);
+    assert_eq!(
+        rows("old.csv").lines().count(),
+        rows("new/sweep.csv").lines().count()
+    );
+    // A mistyped folder inside a prefix is still refused, not created.
+    let o = qcar(&["sweep", "--nf", "4", "--out", "nowhere/s"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!d.join("nowhere").exists());
 }

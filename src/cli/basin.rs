@@ -48,10 +48,10 @@ fn parse_res(s: &str) -> std::result::Result<(usize, usize), String> {
 #[derive(Debug, Args)]
 pub struct BasinArgs {
     /// Forcing frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 0.8)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.8)]
     pub f: f64,
     /// Ground amplitude, m.
-    #[arg(long, value_name = "M", default_value_t = 1.0)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 1.0)]
     pub phi0: f64,
     /// Plane of initial states: x1:v1, x2:v2 or x1:x2.
     #[arg(long, value_name = "PLANE", default_value = "x1:v1")]
@@ -173,7 +173,7 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
     )?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "basin"))?;
     let files = BasinFiles::new(&args.out, figures.map(|f| f.path("")));
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     if args.shard.is_some() {
         super::check_outputs([("--out", shard_path(&args.out, shard))])?;
     } else {

@@ -23,25 +23,33 @@ use crate::studies::continuation::{
 /// Arguments of `qcar continue`.
 #[derive(Debug, Args)]
 pub struct ContinueArgs {
-    /// Continue in f at this ground amplitude, m (the default; with --f-min/--f-max).
-    #[arg(long, value_name = "M", conflicts_with_all = ["f", "phi0_min", "phi0_max"])]
-    pub phi0: Option<f64>,
+    /// Continue in f at these ground amplitudes, m (comma-separated: one branch each; with
+    /// --f-min/--f-max) [default: 1].
+    #[arg(
+        long,
+        value_parser = super::units::length,
+        value_name = "M,M,...",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with_all = ["f", "phi0_min", "phi0_max"]
+    )]
+    pub phi0: Vec<f64>,
     /// Lowest frequency, Hz: the branch starts there, on the orbit settled from rest
     /// [default: the body mode / 1.79 to two digits, 0.3 Hz for the paper's vehicle].
-    #[arg(long, value_name = "HZ", conflicts_with = "f")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", conflicts_with = "f")]
     pub f_min: Option<f64>,
     /// Highest frequency, Hz [default: 2.54 times the wheel mode to two digits, 30 Hz for
     /// the paper's vehicle].
-    #[arg(long, value_name = "HZ", conflicts_with = "f")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", conflicts_with = "f")]
     pub f_max: Option<f64>,
     /// Continue in phi0 at this frequency, Hz (with --phi0-min/--phi0-max).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
     pub f: Option<f64>,
     /// Smallest amplitude, m: the branch starts there.
-    #[arg(long, value_name = "M", default_value_t = 0.01, requires = "f")]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.01, requires = "f")]
     pub phi0_min: f64,
     /// Largest amplitude, m.
-    #[arg(long, value_name = "M", default_value_t = 2.0, requires = "f")]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 2.0, requires = "f")]
     pub phi0_max: f64,
     /// Period of the orbit, in forcing periods.
     #[arg(long, value_name = "K", default_value_t = 1)]
@@ -99,14 +107,25 @@ const FLAGS: [(&str, &str); 12] = [
     ("steps_per_period", "--steps-per-period"),
 ];
 
-fn spec_of(args: &ContinueArgs) -> Result<ContinuationSpec> {
+/// The default amplitude of a continuation in f, m: where the case study's hysteresis
+/// window is.
+const DEFAULT_PHI0: f64 = 1.0;
+
+/// One specification per amplitude of `--phi0` (one alone for a continuation in phi0).
+fn specs_of(args: &ContinueArgs) -> Result<Vec<ContinuationSpec>> {
+    if args.phi0.is_empty() || args.f.is_some() {
+        return Ok(vec![spec_of(args, DEFAULT_PHI0)?]);
+    }
+    args.phi0.iter().map(|&phi0| spec_of(args, phi0)).collect()
+}
+
+/// The specification at amplitude `phi0` (a continuation in f), or in phi0 at `--f`.
+fn spec_of(args: &ContinueArgs, phi0: f64) -> Result<ContinuationSpec> {
     let vehicle = args.vehicle.resolve()?;
     let (parameter, range) = match args.f {
         Some(f) => (Parameter::Amplitude { f }, (args.phi0_min, args.phi0_max)),
         None => (
-            Parameter::Frequency {
-                phi0: args.phi0.unwrap_or(1.0),
-            },
+            Parameter::Frequency { phi0 },
             (
                 match args.f_min {
                     Some(f) => f,
@@ -403,14 +422,14 @@ pub(crate) fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
 
 /// Runs `qcar continue`.
 pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
-    let spec = with_flags(&FLAGS, || spec_of(args))?;
+    let specs = with_flags(&FLAGS, || specs_of(args))?;
     let search = with_flags(&FLAGS, || search_of(args))?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "continue"))?;
     let over = match &args.over {
         Some(path) => read_sweep_points(path).map_err(super::input_flag("--over"))?,
         None => Vec::new(),
     };
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     let branch_path = prefixed(&args.out, "continue", "_branch.csv");
     let events_path = prefixed(&args.out, "continue", "_events.csv");
     let attractors_path = prefixed(&args.out, "continue", "_attractors.csv");
@@ -428,20 +447,27 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
         )),
     )?;
     let start = std::time::Instant::now();
-    let (continued, found) = match &search {
-        Some(search) => {
-            // The multistart runs on the CPU engine: a few hundred members at most.
-            let cpu = crate::backend::CpuBackend::new(None);
-            let bar = super::engine::StudyBar::new(out, 0);
-            let r = with_flags(&FLAGS, || continue_attractors(&cpu, &spec, search, &bar));
-            bar.finish();
-            r?
+    let mut continued = Vec::new();
+    let mut found = Vec::new();
+    for spec in &specs {
+        match &search {
+            Some(search) => {
+                // The multistart runs on the CPU engine: a few hundred members at most.
+                let cpu = crate::backend::CpuBackend::new(None);
+                let bar = super::engine::StudyBar::new(out, 0);
+                let r = with_flags(&FLAGS, || continue_attractors(&cpu, spec, search, &bar));
+                bar.finish();
+                let (b, mut a) = r?;
+                // Attractors name their branch by its index among all the amplitudes'.
+                for x in &mut a {
+                    x.branch = x.branch.map(|i| i + continued.len());
+                }
+                continued.extend(b);
+                found.extend(a);
+            }
+            None => continued.push(with_flags(&FLAGS, || continue_branch(spec))?),
         }
-        None => (
-            vec![with_flags(&FLAGS, || continue_branch(&spec))?],
-            Vec::new(),
-        ),
-    };
+    }
     let seconds = start.elapsed().as_secs_f64();
     // Every branch, each followed by the period-doubled branch switched onto; `ids[i]`
     // is the printed number of `continued[i]`.
@@ -459,6 +485,7 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     if args.switch && continued.iter().all(|b| b.doubled.is_none()) {
         out.say("no period doubling to switch at");
     }
+    let spec = &specs[0];
     unknown += say_attractors(out, &found, &spec.parameter, &ids);
     super::flag_unexplained(unknown);
     super::report_contact(

@@ -19,14 +19,14 @@ use crate::output::ensemble::{members_csv, strobe_points_csv};
 #[derive(Debug, Args)]
 pub struct EnsembleArgs {
     /// Lowest forcing frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 0.5)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.5)]
     pub f_min: f64,
     /// Highest forcing frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 20.0)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 20.0)]
     pub f_max: f64,
     /// Number of members (frequencies).
-    #[arg(long, value_name = "COUNT", default_value_t = 4096)]
-    pub n: usize,
+    #[arg(long, value_name = "COUNT", default_value_t = 4096, alias = "n")]
+    pub nf: usize,
     /// Spacing of the frequencies.
     #[arg(long, value_enum, default_value_t = Scale::Linear)]
     pub f_scale: Scale,
@@ -34,7 +34,7 @@ pub struct EnsembleArgs {
     #[arg(long, hide = true)]
     pub log: bool,
     /// Ground amplitude of every member, m.
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     /// Initial state of every member x1,v1,x2,v2 (m, m/s).
     #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]
@@ -86,7 +86,7 @@ const FLAGS: [(&str, &str); 12] = [
     ("strobe_keep", "--strobe-keep"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
-    ("n", "--n"),
+    ("nf", "--nf"),
     ("phi0", "--phi0"),
     ("y0", "--y0"),
     ("periods", "--periods"),
@@ -133,13 +133,13 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             },
         };
         // The count and memory first: the frequency grid alone may not fit.
-        crate::ensemble::check_axis_count("n", args.n)?;
+        crate::ensemble::check_axis_count("nf", args.nf)?;
         let per_member = config.host_bytes_per_member().saturating_add(8);
         out.check_memory(
-            per_member.saturating_mul(args.n as u64),
-            format!("{} members x {}", args.n, crate::error::bytes(per_member)),
+            per_member.saturating_mul(args.nf as u64),
+            format!("{} members x {}", args.nf, crate::error::bytes(per_member)),
         )?;
-        let freqs = frequency_grid(args.f_min, args.f_max, args.n, scale.is_log())?;
+        let freqs = frequency_grid(args.f_min, args.f_max, args.nf, scale.is_log())?;
         let mut ens = Ensemble::new(params);
         for &f in &freqs {
             ens.push(Excitation { phi0: args.phi0, f }, args.y0);

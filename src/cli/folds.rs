@@ -23,17 +23,17 @@ use crate::studies::folds::{
 pub struct FoldsArgs {
     /// Lowest frequency, Hz: the starting branch begins there, on the orbit settled from
     /// rest [default: the body mode / 1.79 to two digits, 0.3 Hz for the paper's vehicle].
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
     pub f_min: Option<f64>,
     /// Highest frequency, Hz [default: 5.59 times the body mode to two digits, 3 Hz for the
     /// paper's vehicle].
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
     pub f_max: Option<f64>,
     /// Smallest amplitude, m: the curves stop below it.
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05)]
     pub phi0_min: f64,
     /// Largest amplitude, m: the curves start from the folds of the branch there.
-    #[arg(long, value_name = "M", default_value_t = 1.0)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 1.0)]
     pub phi0_max: f64,
     /// Most points per curve.
     #[arg(long, value_name = "P", default_value_t = 5000)]
@@ -80,7 +80,7 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         Ok(spec)
     })?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "folds"))?;
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     let curves_path = prefixed(&args.out, "folds", "_curves.csv");
     let cusps_path = prefixed(&args.out, "folds", "_cusps.csv");
     super::check_outputs(

@@ -22,10 +22,10 @@ pub struct ModesArgs {
 #[derive(Debug, Args)]
 pub struct ParamsArgs {
     /// Forcing frequency, Hz: also print the dimensionless groups at this frequency.
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
     pub f: Option<f64>,
     /// Ground amplitude, m (enters the group I).
-    #[arg(long, value_name = "M", default_value_t = 0.05, requires = "f")]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05, requires = "f")]
     pub phi0: f64,
     #[command(flatten)]
     pub vehicle: VehicleArgs,

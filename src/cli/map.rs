@@ -23,10 +23,10 @@ use crate::studies::map::{
 #[derive(Debug, Args)]
 pub struct MapArgs {
     /// Lowest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 0.3)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.3)]
     pub f_min: f64,
     /// Highest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 30.0)]
     pub f_max: f64,
     /// Number of frequencies.
     #[arg(long, value_name = "COUNT", default_value_t = 200)]
@@ -43,6 +43,13 @@ pub struct MapArgs {
     /// Largest value of the second axis.
     #[arg(long, value_name = "Y", default_value_t = 2.0)]
     pub y_max: f64,
+    /// Smallest amplitude, m, where the second axis is phi0 (the default): --y-min in the
+    /// name every amplitude range has.
+    #[arg(long, value_parser = super::units::length, value_name = "M", conflicts_with_all = ["y_min", "y_param"])]
+    pub phi0_min: Option<f64>,
+    /// Largest amplitude, m, where the second axis is phi0: --y-max.
+    #[arg(long, value_parser = super::units::length, value_name = "M", conflicts_with_all = ["y_max", "y_param"])]
+    pub phi0_max: Option<f64>,
     /// Number of values of the second axis.
     #[arg(long, value_name = "COUNT", default_value_t = 100)]
     pub ny: usize,
@@ -57,7 +64,7 @@ pub struct MapArgs {
     #[arg(long, value_name = "NAME")]
     pub y_param: Option<String>,
     /// Ground amplitude when the second axis is a parameter, m.
-    #[arg(long, value_name = "M", default_value_t = 0.05, requires = "y_param")]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05, requires = "y_param")]
     pub phi0: f64,
     /// Random initial conditions per cell (besides the orbit seeds).
     #[arg(long, value_name = "K", default_value_t = 4)]
@@ -139,8 +146,8 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
             log: args.f_scale.resolve(false, args.f_linear).is_log(),
         },
         y: AxisSpec {
-            min: args.y_min,
-            max: args.y_max,
+            min: args.phi0_min.unwrap_or(args.y_min),
+            max: args.phi0_max.unwrap_or(args.y_max),
             n: args.ny,
             log: args.y_scale.resolve(false, args.y_linear).is_log(),
         },
@@ -221,7 +228,7 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
         &args.out,
         with_flags(&FLAGS, || args.plot.figures(&args.out, "map"))?,
     );
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     if args.shard.is_some() {
         super::check_outputs([("--out", shard_path(&args.out, shard))])?;
     } else {

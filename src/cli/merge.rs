@@ -66,7 +66,7 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(study.clone()));
-    super::not_stdout("--out", &prefix)?;
+    super::check_prefix("--out", &prefix)?;
     let figures = args.plot.figures(&prefix, &study)?;
     match study.as_str() {
         "map" => {

@@ -23,6 +23,7 @@ mod simulate;
 mod strobe;
 mod study;
 mod sweep;
+mod units;
 
 use std::fmt::Display;
 use std::path::PathBuf;
@@ -507,16 +508,28 @@ pub(crate) fn report_contact_over(
     match vehicle.contact {
         Contact::Smooth => out.note(format!(
             "warning: the dynamic tyre force exceeds the static wheel load W = (M + m) g = {w:.1} N \
-             {range} ({count} of {total}; up to {:.1} % of the window): a real tyre would leave \
+             {range} ({count} of {total}; up to {} % of the window): a real tyre would leave \
              the road there, while the smooth model pulls the wheel down. --contact unilateral \
              lets it lift off.",
-            100.0 * largest
+            percent(largest)
         )),
         Contact::Unilateral => out.say(format!(
             "lift-off: the wheel leaves the road (tyre force at W = {w:.1} N) {range} ({count} of \
-             {total}; airborne up to {:.1} % of the window)",
-            100.0 * largest
+             {total}; airborne up to {} % of the window)",
+            percent(largest)
         )),
+    }
+}
+
+/// A fraction as a percentage: one decimal from 0.1 % up, two significant digits below
+/// (never "0.0 %" for a share that is not zero).
+fn percent(fraction: f64) -> String {
+    let p = 100.0 * fraction;
+    if p >= 0.1 || p == 0.0 {
+        format!("{p:.1}")
+    } else {
+        let rounded: f64 = format!("{p:.1e}").parse().unwrap_or(p);
+        crate::error::number(rounded)
     }
 }
 
@@ -741,17 +754,26 @@ pub(crate) fn out_and_strobe_out(
         .collect()
 }
 
-/// Refuses `-` (standard output) as the prefix of a study that writes several files.
-pub(crate) fn not_stdout(flag: &str, prefix: &std::path::Path) -> Result<()> {
+/// Checks a several-file command's output prefix before work: not standard output, and
+/// where it names a folder (`DIR/`, with its separator) that does not exist, creates it
+/// (its parent must be a writable directory), as `paper` creates its own; a run that
+/// fails removes it again, while empty. A prefix `DIR/name` still needs `DIR` to exist (a
+/// mistyped folder is refused, not created).
+pub(crate) fn check_prefix(flag: &str, prefix: &std::path::Path) -> Result<()> {
     if crate::output::is_stdout(prefix) {
-        Err(QcarError::invalid(
+        return Err(QcarError::invalid(
             flag,
             "-",
             "a file prefix: standard output takes the CSV of a one-file command (ensemble, simulate, orbit, bench --csv), and this one writes several files",
-        ))
-    } else {
-        Ok(())
+        ));
     }
+    let text = prefix.as_os_str().to_string_lossy();
+    let folder = text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR);
+    if folder && !prefix.exists() {
+        crate::output::target::check_folder(flag, prefix)?;
+        crate::output::target::create_folder(prefix)?;
+    }
+    Ok(())
 }
 
 /// The figures' files with these suffixes, as `check_outputs` takes them (none without

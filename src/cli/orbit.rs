@@ -18,10 +18,10 @@ use crate::studies::orbit::{OrbitSpec, find_orbit};
 pub struct OrbitArgs {
     /// Forcing frequency, Hz [default: 1.86 times the body mode to two digits, 1 Hz for the
     /// paper's vehicle].
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
     pub f: Option<f64>,
     /// Ground amplitude, m.
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     /// Where Newton's method starts, x1,v1,x2,v2 (m, m/s); default: the state settled by
     /// integrating from rest.
@@ -94,7 +94,7 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
     let names: Vec<String> = OBSERVABLE_COLUMNS
         .iter()
         .zip(amps)
-        .map(|((n, u), a)| format!("{n} {a:.6e} {}", u.replace('_', "/")))
+        .map(|((n, u), a)| format!("{n} {a:.6e} {}", shown_unit(u)))
         .collect();
     out.say(format!("amplitudes: {}", names.join(", ")));
     for (k, m) in o.multipliers.iter().enumerate() {
@@ -155,4 +155,13 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
         out.say(format!("wrote {}", written.display()));
     }
     Ok(())
+}
+
+/// A column's unit suffix as a person writes it: `n` is N, `m_s2` is m/s^2 (as every line qcar prints).
+fn shown_unit(suffix: &str) -> String {
+    match suffix {
+        "n" => "N".into(),
+        "m_s2" => "m/s^2".into(),
+        other => other.replace('_', "/"),
+    }
 }

@@ -21,7 +21,7 @@ pub struct PaperArgs {
     #[arg(long, value_name = "DIR", default_value = "paper")]
     pub out: PathBuf,
     /// Ground amplitude of the case study, m.
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     #[command(flatten)]
     pub plot: PlotArgs,
@@ -51,7 +51,7 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
     })?;
     // Figures are named fig2_transmission_x1.png, ... in the folder unless --plot says.
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out.join("fig"), "fig"))?;
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     crate::output::target::check_folder("--out", &args.out)?;
     if let Some(f) = &figures {
         crate::output::target::check_folder(
@@ -115,8 +115,9 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
     for h in &r.hysteresis {
         match h.onset {
             Some((a, lo, hi)) => out.say(format!(
-                "{} resonance: hysteresis from phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz); {}",
+                "{} resonance: hysteresis from phi0 = {a:.3} m (window {}); {}",
                 h.name,
+                crate::output::paper::window_text(lo, hi),
                 h.exact
                     .as_ref()
                     .map_or("the exact onset not located".into(), |x| format!(
@@ -133,8 +134,15 @@ pub fn paper(args: &PaperArgs, out: &Console) -> Result<()> {
     for c in &r.claims {
         out.say(format!("claim {}: {}", c.id, c.verdict.label()));
     }
+    // Each CSV has its sidecar beside it: every file in the folder is counted.
+    let sidecars = files
+        .files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "csv"))
+        .count();
     out.say(format!(
-        "wrote {} files, {} and {} in {:.0} s",
+        "wrote {} files ({} results and the CSVs' {sidecars} sidecars), {} and {} among them, in {:.0} s",
+        files.files.len() + sidecars,
         files.files.len(),
         files.claims.display(),
         files.report.display(),

@@ -8,7 +8,7 @@ use super::engine::{Bar, EngineArgs, provenance};
 use super::flags::with_flags;
 use super::study::{PlotArgs, prefix_of};
 use super::{Console, VehicleArgs};
-use crate::error::{QcarError, Result};
+use crate::error::{QcarError, Result, number};
 use crate::model::comfort::comfort_words;
 use crate::model::road::{DEFAULT_SPACING, class_gd0};
 use crate::output::prefixed;
@@ -47,21 +47,22 @@ pub struct RoadArgs {
     /// 0.5 m apart).
     #[arg(long, value_name = "FILE.csv")]
     pub profile: Option<PathBuf>,
-    /// Speeds, m/s: a list (10,20,30) or a range FROM:TO:COUNT (5:30:6).
+    /// Speeds, m/s or with a unit: a list (10,20,30, or 36km/h,72km/h) or a range
+    /// FROM:TO:COUNT (5:30:6, or 20km/h:120km/h:6).
     #[arg(long, value_name = "V,V,...|FROM:TO:COUNT", default_value = "10,20,30")]
     pub speed: String,
     /// Recorded distance per member, m [default: 1000; an obstacle: 30].
-    #[arg(long, value_name = "M", conflicts_with = "duration")]
+    #[arg(long, value_parser = super::units::length, value_name = "M", conflicts_with = "duration")]
     pub distance: Option<f64>,
     /// Recorded duration per member instead, s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_parser = super::units::duration, value_name = "S")]
     pub duration: Option<f64>,
     /// Seconds skipped before recording [default: five decay times of the vehicle's
     /// slowest-decaying mode (25 s for the case study); 0 for an obstacle].
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_parser = super::units::duration, value_name = "S")]
     pub transient: Option<f64>,
     /// Road table spacing, m.
-    #[arg(long, value_name = "M", default_value_t = DEFAULT_SPACING)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = DEFAULT_SPACING)]
     pub spacing: f64,
     /// Output prefix: <prefix>_members.csv, <prefix>_summary.csv and the plot <prefix>.png.
     #[arg(long, value_name = "PREFIX", default_value = "road")]
@@ -88,40 +89,42 @@ const FLAGS: [(&str, &str); 11] = [
     ("profile", "--profile"),
 ];
 
-/// `10,20,30` or `FROM:TO:COUNT`.
-fn parse_speeds(text: &str) -> Result<Vec<f64>> {
-    let bad = |why: &str| QcarError::invalid("speed", text, why.to_string());
+/// `10,20,30` or `FROM:TO:COUNT`, each speed a number in m/s or with its unit
+/// (`80km/h`, `22.2m/s`, `50mph`; `60km/h:120km/h:7`). Returns the speeds, m/s, and
+/// whether every one was a plain number.
+fn parse_speeds(text: &str) -> Result<(Vec<f64>, bool)> {
+    let bad = |why: String| QcarError::invalid("speed", text, why);
+    let mut plain = true;
+    let mut speed = |v: &str| -> Result<f64> {
+        let (v, unit) = super::units::speed(v)
+            .map_err(|why| bad(format!("a list or a range of speeds, each {why}")))?;
+        plain &= !unit;
+        Ok(v)
+    };
     if let Some((from, rest)) = text.split_once(':') {
-        let (to, count) = rest
-            .split_once(':')
-            .ok_or_else(|| bad("a list V,V,... or a range FROM:TO:COUNT (m/s)"))?;
-        let (from, to): (f64, f64) = (
-            from.trim()
-                .parse()
-                .map_err(|_| bad("FROM:TO:COUNT with numbers"))?,
-            to.trim()
-                .parse()
-                .map_err(|_| bad("FROM:TO:COUNT with numbers"))?,
-        );
+        let (to, count) = rest.split_once(':').ok_or_else(|| {
+            bad("a list V,V,... or a range FROM:TO:COUNT (m/s, or e.g. 80km/h)".into())
+        })?;
+        let (from, to) = (speed(from)?, speed(to)?);
         let count: usize = count
             .trim()
             .parse()
-            .map_err(|_| bad("FROM:TO:COUNT with a whole COUNT >= 2"))?;
+            .map_err(|_| bad("FROM:TO:COUNT with a whole COUNT >= 2".into()))?;
         if !(2..=10_000).contains(&count) || from.is_nan() || to.is_nan() || to <= from {
-            return Err(bad("FROM < TO and 2 <= COUNT <= 10000"));
+            return Err(bad("FROM < TO and 2 <= COUNT <= 10000".into()));
         }
-        return Ok((0..count)
+        let speeds = (0..count)
             .map(|i| from + (to - from) * i as f64 / (count - 1) as f64)
-            .collect());
+            .collect();
+        return Ok((speeds, plain));
     }
-    text.split(',')
-        .map(|v| {
-            v.trim()
-                .parse::<f64>()
-                .map_err(|_| bad("a list V,V,... or a range FROM:TO:COUNT (m/s)"))
-        })
-        .collect()
+    let speeds = text.split(',').map(&mut speed).collect::<Result<_>>()?;
+    Ok((speeds, plain))
 }
+
+/// Plain speeds above this, m/s (144 km/h), are noted as read in m/s: `--speed 80` is
+/// 288 km/h, more likely meant as 80 km/h.
+const PLAIN_SPEED_NOTE: f64 = 40.0;
 
 /// `H,L`.
 fn parse_bump(text: &str) -> Result<(f64, f64)> {
@@ -160,10 +163,20 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
             },
         };
         let obstacle = matches!(source, RoadSource::Bump { .. });
+        let (speeds, plain) = parse_speeds(&args.speed)?;
+        let fastest = speeds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if plain && fastest > PLAIN_SPEED_NOTE {
+            out.note(format!(
+                "note: --speed is in m/s without a unit: {} m/s is {} km/h (write {}km/h for km/h)",
+                number(fastest),
+                number(fastest * 3.6),
+                number(fastest)
+            ));
+        }
         let spec = RoadSpec {
             vehicle: args.vehicle.resolve()?,
             source,
-            speeds: parse_speeds(&args.speed)?,
+            speeds: speeds.clone(),
             length: match (args.distance, args.duration) {
                 (_, Some(t)) => RunLength::Duration(t),
                 (Some(d), None) => RunLength::Distance(d),
@@ -176,7 +189,7 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
         Ok(spec)
     })?;
     let prefix = prefix_of(&args.out);
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "road"))?;
     let files = RoadFiles {
         members: prefixed(&prefix, "road", "_members.csv"),
@@ -203,11 +216,8 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
     )?;
     args.engine.validate()?;
     let work = with_flags(&FLAGS, || spec.member_steps())?;
-    out.note(format!(
-        "road: {members} members ({} realisation(s) x {} speed(s)), {work:.3e} RK4 member-steps",
-        spec.realizations(),
-        spec.speeds.len()
-    ));
+    // The members themselves are in the summary on stdout: here only the work ahead.
+    out.note(format!("road: {work:.3e} RK4 member-steps to run"));
     let precision = args.engine.precision();
     let selected = args.engine.open(out)?;
     let backend = selected.backend.as_ref();

@@ -31,10 +31,10 @@ pub enum Method {
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// Forcing frequency f, Hz (> 0).
-    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 1.0)]
     pub f: f64,
     /// Ground amplitude phi0, m (>= 0).
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     /// Initial state x1,v1,x2,v2 (m, m/s) at t = 0.
     #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]

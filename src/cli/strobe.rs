@@ -22,10 +22,10 @@ use crate::studies::strobe::{StrobeSpec, run_strobe, time_series};
 #[derive(Debug, Args)]
 pub struct StrobeArgs {
     /// Forcing frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 1.0)]
     pub f: f64,
     /// Ground amplitude, m.
-    #[arg(long, value_name = "M", default_value_t = 0.05)]
+    #[arg(long, value_parser = super::units::length, value_name = "M", default_value_t = 0.05)]
     pub phi0: f64,
     /// Initial state x1,v1,x2,v2 (m, m/s); repeat for several members.
     #[arg(long, value_name = "X1,V1,X2,V2", value_parser = parse_state, default_value = "0,0,0,0", allow_hyphen_values = true)]
@@ -151,7 +151,7 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         Ok((spec, n))
     })?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "strobe"))?;
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     let csv_path = prefixed(&args.out, "strobe", ".csv");
     super::check_outputs(
         std::iter::once(("--out", csv_path.clone())).chain(super::plot_outputs(

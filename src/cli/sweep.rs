@@ -33,14 +33,14 @@ pub enum DirectionArg {
 #[derive(Debug, Args)]
 pub struct SweepArgs {
     /// Lowest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 0.1)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.1)]
     pub f_min: f64,
     /// Highest frequency, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 30.0)]
     pub f_max: f64,
     /// Number of frequencies.
-    #[arg(long, value_name = "COUNT", default_value_t = 150)]
-    pub n: usize,
+    #[arg(long, value_name = "COUNT", default_value_t = 150, alias = "n")]
+    pub nf: usize,
     /// Spacing of the frequencies.
     #[arg(long, value_enum, default_value_t = Scale::Log)]
     pub f_scale: Scale,
@@ -52,6 +52,7 @@ pub struct SweepArgs {
     pub linear: bool,
     /// Ground amplitudes, m (comma-separated: every amplitude is swept).
     #[arg(
+        value_parser = super::units::length,
         long,
         value_name = "M,M,...",
         value_delimiter = ',',
@@ -96,7 +97,7 @@ const FLAGS: [(&str, &str); 8] = [
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
     ("f", "--f-min"),
-    ("n", "--n"),
+    ("nf", "--nf"),
     ("phi0", "--phi0"),
     ("direction", "--direction"),
     ("member.f", "--f-min"),
@@ -107,7 +108,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, args.linear);
-        let frequencies = axis("f", "n", args.f_min, args.f_max, args.n, scale.is_log())?;
+        let frequencies = axis("f", "nf", args.f_min, args.f_max, args.nf, scale.is_log())?;
         crate::model::linear::check_forcing_frequency(&vehicle, "f_max", args.f_max)?;
         let (ic_mode, ic_box) = args.ic.resolve(
             args.ics > 0,
@@ -143,7 +144,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
             crate::error::bytes(per_member)
         ),
     )?;
-    super::not_stdout("--out", &args.out)?;
+    super::check_prefix("--out", &args.out)?;
     let prefix = prefix_of(&args.out);
     let csv_path = prefixed(&prefix, "sweep", ".csv");
     let jumps_path = args
@@ -395,7 +396,7 @@ pub(super) fn explanation_text(j: &Jump, x: &Explanation) -> String {
             "the orbit next to the sweep's state at {at} is unstable (max |mu| = {max_abs_mu:.4}): the sweep had not settled"
         ),
         Explanation::StillStable { max_abs_mu, next } => format!(
-            "the branch is still stable at {:.5} Hz (max |mu| = {max_abs_mu:.4}): the sweep's step left the orbit's basin (a finer --n follows it further); {}",
+            "the branch is still stable at {:.5} Hz (max |mu| = {max_abs_mu:.4}): the sweep's step left the orbit's basin (a finer --nf follows it further); {}",
             j.f_to,
             next.as_ref().map_or(
                 "the branch stays stable as far as it was followed".to_string(),

@@ -133,6 +133,20 @@ pub struct PaperFiles {
     pub files: Vec<PathBuf>,
 }
 
+/// A frequency window `lo-hi Hz` with as many decimals (3 to 6) as it takes for its
+/// ends to differ (a narrow window is not printed as `0.642-0.642`); a window of one grid
+/// frequency says so.
+pub fn window_text(lo: f64, hi: f64) -> String {
+    if lo == hi {
+        return format!("at {lo:.4} Hz only, one frequency of the grid");
+    }
+    let mut digits = 3;
+    while digits < 6 && format!("{lo:.digits$}") == format!("{hi:.digits$}") {
+        digits += 1;
+    }
+    format!("{lo:.digits$}-{hi:.digits$} Hz")
+}
+
 fn fmt_opt(v: Option<usize>) -> String {
     v.map_or("none".into(), |x| x.to_string())
 }
@@ -334,11 +348,12 @@ every sample exactly at kT.\n",
                 let _ = writeln!(
                     t,
                     "- {} resonance ({:.2}-{:.1} Hz, {} log-spaced frequencies): the smallest scanned amplitude with \
-coexisting attractors is phi0 = {a:.3} m (window {lo:.3}-{hi:.3} Hz){}. Scanned: {scanned} m.",
+coexisting attractors is phi0 = {a:.3} m (window {}){}. Scanned: {scanned} m.",
                     h.name,
                     h.f_range.0,
                     h.f_range.1,
                     h.frequencies,
+                    window_text(lo, hi),
                     h.below
                         .map_or(String::new(), |b| format!("; none at phi0 = {b:.3} m"))
                 );

@@ -493,6 +493,9 @@ pub const METRIC_COLUMNS: [&str; 8] = [
     "contact_lost_fraction",
 ];
 
+/// The index of `contact_lost_fraction` in [`METRIC_COLUMNS`].
+const CONTACT_LOST: usize = 7;
+
 /// A member's metrics in the order of [`METRIC_COLUMNS`].
 pub fn metric_values(m: &RideMetrics) -> [f64; 8] {
     [
@@ -519,7 +522,9 @@ pub struct SpeedSummary {
     /// Mean of each metric ([`METRIC_COLUMNS`] order).
     pub mean: [f64; 8],
     /// The 95 % confidence interval of each mean, `mean -+ t s / sqrt(R)` with Student's
-    /// `t` for `R - 1` degrees of freedom (NaN with fewer than two realisations).
+    /// `t` for `R - 1` degrees of freedom, clipped to the metric's range (every metric is
+    /// non-negative, the contact-loss share at most 1; NaN with fewer than two
+    /// realisations).
     pub low: [f64; 8],
     /// Its upper end.
     pub high: [f64; 8],
@@ -662,8 +667,18 @@ pub fn run_road(
                 finished: r,
                 diverged: at.len() - r,
                 mean,
-                low: std::array::from_fn(|k| mean[k] - half[k]),
-                high: std::array::from_fn(|k| mean[k] + half[k]),
+                // Clipped to what each metric can be: all are non-negative, the
+                // contact-loss share at most 1.
+                // (`clamp` keeps a NaN, where `max` would turn it into the bound.)
+                low: std::array::from_fn(|k| (mean[k] - half[k]).clamp(0.0, f64::INFINITY)),
+                high: std::array::from_fn(|k| {
+                    let h = mean[k] + half[k];
+                    if k == CONTACT_LOST {
+                        h.clamp(0.0, 1.0)
+                    } else {
+                        h
+                    }
+                }),
             }
         })
         .collect();
