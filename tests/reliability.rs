@@ -1095,13 +1095,29 @@ fn batch_logs_get_a_heartbeat() {
         .map(str::to_string)
         .collect();
     assert!(beats.len() >= 2, "{}", stderr(&o));
+    // Each line names its phase, and a phase's total stays what it was when it began.
+    let mut totals: std::collections::HashMap<String, u64> = Default::default();
     for b in &beats {
-        let (_, rest) = b.split_once(" % (").expect("a percentage");
-        let (counts, rest) = rest.split_once(" members settled), ").expect("counts");
-        let (done, total) = counts.split_once('/').expect("done/total");
-        assert!(done.parse::<u64>().unwrap() <= total.parse::<u64>().unwrap());
+        let (head, tail) = b.split_once(" (").expect("a percentage");
+        let (what, counts) = head
+            .strip_prefix("progress: ")
+            .and_then(|h| h.rsplit_once(' '))
+            .expect("a phase and its counts");
         assert!(
-            rest.contains("/s, ") && rest.contains(" elapsed, ETA "),
+            ["rows seeded", "transient member-steps", "members settled"].contains(&what),
+            "{b}"
+        );
+        let (done, total) = counts.split_once('/').expect("done/total");
+        let count = |t: &str| t.replace(',', "").parse::<u64>().unwrap();
+        let (done, total) = (count(done), count(total));
+        assert!(done <= total, "{b}");
+        assert_eq!(
+            *totals.entry(what.to_string()).or_insert(total),
+            total,
+            "{b}"
+        );
+        assert!(
+            tail.contains("/s, ") && tail.contains(" elapsed, ETA "),
             "{b}"
         );
     }

@@ -196,8 +196,13 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
         &spec,
         pixels.clone(),
         crate::studies::checkpoint::chunk_items(pixels.len(), 1, 1),
-        |kept: &[Pixel]| crate::studies::StudyProgress::settled(&bar, kept.len() as u64),
-        |chunk| run_basin(backend, &spec, chunk, &bar),
+        // Kept chunks are not run again: each chunk's phases count its own work.
+        |_kept: &[Pixel]| {},
+        |chunk| {
+            let label = super::progress::chunk_label("pixels", &chunk, pixels.len());
+            let progress = super::progress::ChunkProgress { bar: &bar, label };
+            run_basin(backend, &spec, chunk, &progress)
+        },
     )?;
     bar.finish();
     out.say(format!(

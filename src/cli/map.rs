@@ -254,14 +254,11 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
         &spec,
         cells.clone(),
         chunk_items(cells.len(), spec.ics + SEED_SLOTS, spec.f.n),
-        |kept: &[Cell]| {
-            let seeds: usize = kept.iter().map(|c| c.seeds).sum();
-            bar.grow(seeds as u64);
-            crate::studies::StudyProgress::settled(&bar, (kept.len() * spec.ics + seeds) as u64);
-        },
+        // Kept chunks are not run again: each chunk's phases count its own work.
+        |_kept: &[Cell]| {},
         |chunk| {
-            let planned = (chunk.len() * spec.ics) as u64;
-            run_map(backend, &spec, chunk, &ChunkProgress { bar: &bar, planned })
+            let label = super::progress::chunk_label("cells", &chunk, cells.len());
+            run_map(backend, &spec, chunk, &ChunkProgress { bar: &bar, label })
         },
     )?;
     bar.finish();

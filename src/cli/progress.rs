@@ -51,11 +51,13 @@ pub fn duration_text(d: Duration) -> String {
 }
 
 /// The time left at the mean rate so far, once there is something to go by (a second
-/// and a hundredth of the work, or ten seconds): a rate from the first moments (set-up,
-/// the first chunk in flight) gives nonsense such as "4 min" for an 11 s run.
+/// and a tenth of the work, or ten seconds and a hundredth): a rate from the first
+/// moments (set-up, the first chunk in flight, members that settle early) gives nonsense
+/// such as "4 min" for an 11 s run.
 pub fn eta(elapsed: Duration, done: u64, total: u64) -> Option<Duration> {
     let t = elapsed.as_secs_f64();
-    let enough = done > 0 && t >= 1.0 && (done as f64 >= total as f64 / 100.0 || t >= 10.0);
+    let share = done as f64 / total.max(1) as f64;
+    let enough = done > 0 && t >= 1.0 && (share >= 0.1 || (t >= 10.0 && share >= 0.01));
     if !enough || done >= total {
         return (done >= total && total > 0).then_some(Duration::ZERO);
     }
@@ -82,8 +84,8 @@ fn rate_key(state: &ProgressState, w: &mut dyn std::fmt::Write) {
     let _ = write!(w, "{text}");
 }
 
-/// The heartbeat line: `progress: 40 % (1600/4000 members settled), 312/s, 5 s elapsed,
-/// ETA 8 s`.
+/// The heartbeat line, naming the phase: `progress: members settled 1600/4000 (40 %),
+/// 320/s, 5 s elapsed, ETA 7 s` (the rate, elapsed time and ETA the phase's own).
 pub fn heartbeat_line(what: &str, done: u64, total: u64, elapsed: Duration) -> String {
     let percent = if total > 0 {
         100.0 * done as f64 / total as f64
@@ -98,7 +100,9 @@ pub fn heartbeat_line(what: &str, done: u64, total: u64, elapsed: Duration) -> S
     };
     let left = eta(elapsed, done, total).map_or("?".to_string(), duration_text);
     format!(
-        "progress: {percent:.0} % ({done}/{total} {what}), {rate}, {} elapsed, ETA {left}",
+        "progress: {what} {}/{} ({percent:.0} %), {rate}, {} elapsed, ETA {left}",
+        indicatif::HumanCount(done),
+        indicatif::HumanCount(total),
         duration_text(elapsed)
     )
 }
@@ -113,7 +117,8 @@ struct Meter {
 }
 
 impl Meter {
-    fn new(out: &Console, total: u64, what: &'static str) -> Self {
+    fn new(out: &Console, total: u64, what: &str) -> Self {
+        let what = what.to_string();
         let terminal = std::io::stderr().is_terminal();
         let target = if out.quiet() || !terminal {
             ProgressDrawTarget::hidden()
@@ -121,12 +126,14 @@ impl Meter {
             ProgressDrawTarget::stderr()
         };
         let bar = ProgressBar::with_draw_target(Some(total), target);
-        let style = ProgressStyle::with_template(&format!(
-            "{{bar:40}} {{percent:>3}}% {{human_pos}}/{{human_len}} {what}  {{rate}}  ETA {{eta_sane}}"
-        ))
+        let style = ProgressStyle::with_template(
+            "{bar:40} {percent:>3}% {msg} {human_pos}/{human_len}  {rate}  ETA {eta_sane}",
+        )
         .map(|s| s.with_key("rate", rate_key).with_key("eta_sane", eta_key))
         .unwrap_or_else(|_| ProgressStyle::default_bar());
         bar.set_style(style);
+        // The phase's name: the bar's message, which the heartbeat reads too.
+        bar.set_message(what);
         let mut meter = Meter {
             bar,
             stop: None,
@@ -143,7 +150,7 @@ impl Meter {
                     // A message or a closed channel ends it; a timeout is a beat.
                     while let Err(mpsc::RecvTimeoutError::Timeout) = stopped.recv_timeout(every) {
                         console.note(heartbeat_line(
-                            what,
+                            &bar.message(),
                             bar.position(),
                             bar.length().unwrap_or(0),
                             bar.elapsed(),
@@ -213,19 +220,23 @@ impl StudyBar {
 }
 
 impl StudyBar {
-    /// The run turned out to settle `members` more than planned (a map's orbit seeds).
-    pub fn grow(&self, members: u64) {
-        self.0.1.inc_length(members);
+    /// A new phase: the bar starts again at 0 of `total` steps named `what`, with its own
+    /// clock (so that its rate and ETA are the phase's).
+    pub fn phase(&self, what: String, total: u64) {
+        let bar = &self.0.1;
+        bar.reset();
+        bar.set_length(total);
+        bar.set_message(what);
     }
 }
 
-/// Progress of one chunk of a checkpointed study on the whole run's bar: the chunk's
-/// total (its members and seeds) grows the bar by what the plan did not count.
+/// Progress of one chunk of a checkpointed study (a map, a basin) on the run's bar: each
+/// phase of the chunk names the chunk's items (`cells 0-39999 of 80000: rows seeded`).
 pub struct ChunkProgress<'a> {
     /// The run's bar.
     pub bar: &'a StudyBar,
-    /// Members the bar counted for this chunk.
-    pub planned: u64,
+    /// The chunk, as the phases name it.
+    pub label: String,
 }
 
 impl crate::studies::StudyProgress for ChunkProgress<'_> {
@@ -234,7 +245,20 @@ impl crate::studies::StudyProgress for ChunkProgress<'_> {
     }
 
     fn total(&self, members: u64) {
-        self.bar.grow(members.saturating_sub(self.planned));
+        crate::studies::StudyProgress::total(self.bar, members);
+    }
+
+    fn phased(&self) -> bool {
+        true
+    }
+
+    fn phase(&self, what: &str, total: u64) {
+        let what = if self.label.is_empty() {
+            what.to_string()
+        } else {
+            format!("{}: {what}", self.label)
+        };
+        self.bar.phase(what, total);
     }
 }
 
@@ -245,6 +269,24 @@ impl crate::studies::StudyProgress for StudyBar {
 
     fn total(&self, members: u64) {
         self.0.1.set_length(members);
+    }
+
+    fn phase(&self, what: &str, total: u64) {
+        StudyBar::phase(self, what.to_string(), total);
+    }
+}
+
+/// The label of one chunk of `total` items of `what` (`cells`): `cells 0-9399 of 20000`,
+/// or nothing where the chunk is the whole run.
+pub fn chunk_label(what: &str, chunk: &std::ops::Range<usize>, total: usize) -> String {
+    if chunk.len() == total {
+        String::new()
+    } else {
+        format!(
+            "{what} {}-{} of {total}",
+            chunk.start,
+            chunk.end.saturating_sub(1)
+        )
     }
 }
 
@@ -268,18 +310,20 @@ mod tests {
         assert_eq!(eta(s(0.2), 50, 100), None, "too early");
         assert_eq!(eta(s(2.0), 0, 100), None, "nothing done");
         assert_eq!(eta(s(2.0), 1, 1000), None, "under a hundredth");
+        assert_eq!(eta(s(2.0), 50, 1000), None, "under a tenth, early");
         assert_eq!(eta(s(2.0), 50, 100), Some(s(2.0)));
+        assert_eq!(eta(s(20.0), 1, 1000), None, "under a hundredth, late");
         assert_eq!(
-            eta(s(20.0), 1, 1000),
-            Some(s(19980.0)),
-            "ten seconds suffice"
+            eta(s(20.0), 10, 1000),
+            Some(s(1980.0)),
+            "ten seconds and a hundredth suffice"
         );
         assert_eq!(eta(s(0.1), 100, 100), Some(Duration::ZERO));
         assert_eq!(duration_text(s(3725.0)), "1 h 02 min");
         assert_eq!(duration_text(s(185.0)), "3 min 05 s");
         assert_eq!(
             heartbeat_line("members settled", 1600, 4000, s(5.0)),
-            "progress: 40 % (1600/4000 members settled), 320/s, 5 s elapsed, ETA 7 s"
+            "progress: members settled 1,600/4,000 (40 %), 320/s, 5 s elapsed, ETA 7 s"
         );
     }
 }

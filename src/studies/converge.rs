@@ -252,17 +252,46 @@ pub struct SteadyState {
     pub diverged_in_period: Option<u64>,
 }
 
-/// Receives how many members have settled (converged, diverged or run out of budget).
+/// Receives a study's progress: the phase it is in and how far that phase has got (rows
+/// seeded, members settled: converged, diverged or out of budget).
 pub trait StudyProgress: Sync {
-    /// `members` more members have settled.
+    /// `members` more members have settled (or, in another phase, steps of it are done).
     fn settled(&self, members: u64);
 
-    /// The study now knows it settles `members` in all (a map once its seeds are known).
+    /// The study now knows it settles `members` in all (the current phase's total).
     fn total(&self, _members: u64) {}
+
+    /// A phase begins: `total` steps of `what` (`"rows seeded"`, `"members settled"`),
+    /// counted by what follows ([`StudyProgress::advance`], [`StudyProgress::settled`])
+    /// until the next phase. Its total is fixed when it begins.
+    fn phase(&self, _what: &str, total: u64) {
+        self.total(total);
+    }
+
+    /// `steps` more steps of the current phase are done (a row seeded).
+    fn advance(&self, steps: u64) {
+        self.settled(steps);
+    }
+
+    /// Whether one run of the mapper shows its own phases here (a map's chunk, a basin's:
+    /// the transient in member-steps, then the members settling). `false`: it only counts
+    /// members settled, as a sweep's many small runs do on one bar.
+    fn phased(&self) -> bool {
+        false
+    }
 }
 
 impl StudyProgress for NoProgress {
     fn settled(&self, _members: u64) {}
+}
+
+/// A study's progress taking an engine's member-steps as steps of its current phase.
+struct AsSteps<'a>(&'a dyn StudyProgress);
+
+impl crate::backend::Progress for AsSteps<'_> {
+    fn add(&self, member_steps: u64) {
+        self.0.advance(member_steps);
+    }
 }
 
 /// Extremes and kind of a member's previous chunk.
@@ -351,7 +380,17 @@ pub fn converge(
             tangents: Default::default(),
         };
         let sub = ensemble.restarted(active.iter().map(|&i| (i, state[i])));
-        let r = backend.run_reusing(&sub, &config, &NoProgress, &mut spare)?;
+        // The first chunk carries the transient, most of the work, and nothing settles
+        // before it ends: it is a phase of its own, counted in member-steps.
+        let r = if first && progress.phased() {
+            let steps = crate::ensemble::Plan::new(&sub, &config)?.member_steps();
+            progress.phase("transient member-steps", steps);
+            let r = backend.run_reusing(&sub, &config, &AsSteps(progress), &mut spare)?;
+            progress.phase("members settled", n as u64);
+            r
+        } else {
+            backend.run_reusing(&sub, &config, &NoProgress, &mut spare)?
+        };
         let mut still = Vec::new();
         let mut candidates: Vec<Candidate> = Vec::new();
         let mut settled = 0u64;

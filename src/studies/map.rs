@@ -559,10 +559,17 @@ pub fn run_map(
     };
     let seeds: Vec<Option<RowSeeds>> = match spec.seeding {
         Seeding::None => vec![None; last_row - first_row],
-        Seeding::Orbits { .. } => (first_row..last_row)
-            .into_par_iter()
-            .map(|r| row_seeds(&row_params[r], row_vehicle[r].1, &fs))
-            .collect(),
+        Seeding::Orbits { .. } => {
+            progress.phase("rows seeded", (last_row - first_row) as u64);
+            (first_row..last_row)
+                .into_par_iter()
+                .map(|r| {
+                    let seeds = row_seeds(&row_params[r], row_vehicle[r].1, &fs);
+                    progress.advance(1);
+                    seeds
+                })
+                .collect()
+        }
     };
     let mut sizes = Vec::with_capacity(cells.len());
     for c in cells.clone() {
@@ -602,7 +609,7 @@ pub fn run_map(
     if ens.is_empty() {
         return Ok(Vec::new());
     }
-    progress.total(ens.len() as u64);
+    progress.phase("members settled", ens.len() as u64);
     let groups = spec
         .mapper
         .map_sized_groups(backend, &ens, &sizes, progress)?;
