@@ -161,7 +161,7 @@ fn verdicts(dir: &Path) -> Vec<(String, String)> {
     let mut r = csv::Reader::from_path(&path).unwrap();
     assert_eq!(
         r.headers().unwrap().iter().collect::<Vec<_>>(),
-        ["claim", "verdict", "measured", "paper"]
+        ["claim", "verdict", "value", "unit", "measured", "paper"]
     );
     rows(&path)
         .iter()
@@ -187,6 +187,18 @@ fn paper_report_sets_the_claims_beside_the_results() {
             ("tyre_contact_at_case_study".into(), "not reproduced".into()),
         ]
     );
+    // Each verdict's number, in its unit: the cusp amplitude is the fold curves' (0.4641467
+    // m, an independent continuation agrees), the transient 29 periods.
+    let claims = rows(&dir.path().join("p").join("claims.csv"));
+    let value = |id: &str| -> (f64, String) {
+        let r = claims.iter().find(|r| &r[0] == id).unwrap();
+        (r[2].parse().unwrap(), r[3].to_string())
+    };
+    let (cusp, unit) = value("hysteresis_onset_body_m");
+    assert_eq!(unit, "m");
+    assert!((cusp - 0.4641467).abs() < 1e-6, "{cusp}");
+    assert_eq!(value("transient_34_periods"), (29.0, "periods".into()));
+    assert_eq!(value("two_peaks"), (2.0, "peaks".into()));
     // Lift-off at the paper's amplitude, from the CSVs: the smooth sweep's tyre force
     // exceeds the wheel load (M + m) g in the wheel-hop band; the unilateral sweep of
     // the same band is airborne there, and its wheel peak is lower and earlier.

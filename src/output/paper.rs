@@ -79,8 +79,9 @@ fn contact_panel(r: &PaperResult) -> Panel {
 /// The first line of the paper study's report.
 pub const REPORT_TITLE: &str = "# The paper's claims, recomputed";
 
-/// Header of `claims.csv`.
-pub const CLAIMS_HEADER: [&str; 4] = ["claim", "verdict", "measured", "paper"];
+/// Header of `claims.csv`: `value` (in `unit`) is the number each verdict is computed
+/// from, empty where there is none; `measured` says it in words.
+pub const CLAIMS_HEADER: [&str; 6] = ["claim", "verdict", "value", "unit", "measured", "paper"];
 
 /// The figures of the paper study (suffixes of the `--plot` stem), in the order written.
 const FIGURES: [&str; 9] = [
@@ -257,7 +258,19 @@ pub fn write_paper(
 
     let mut claims = CsvOut::create(&claims_path, &CLAIMS_HEADER, meta)?;
     for c in &r.claims {
-        claims.row([c.id, c.verdict.label(), &c.measured, &c.paper])?;
+        let value = if c.value.is_nan() {
+            String::new()
+        } else {
+            crate::output::fmt_f64(c.value)
+        };
+        claims.row([
+            c.id,
+            c.verdict.label(),
+            &value,
+            c.unit,
+            &c.measured,
+            &c.paper,
+        ])?;
     }
     files.push(claims.finish()?);
 

@@ -114,6 +114,11 @@ pub struct Claim {
     pub paper: String,
     /// What qcar measured, with the numbers.
     pub measured: String,
+    /// The number the verdict is computed from (NaN where there is none: no period, no
+    /// cusp located), in `unit`.
+    pub value: f64,
+    /// Its unit: `peaks`, `jumps`, `periods`, `m`, `N`.
+    pub unit: &'static str,
     /// The rule that turns the numbers into the verdict, with its thresholds.
     pub rule: String,
     /// The verdict.
@@ -720,6 +725,8 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             f_body,
             f_wheel
         ),
+        value: f64::from(u8::from(body) + u8::from(wheel)),
+        unit: "peaks",
         rule: format!(
             "a peak is an interior maximum of the up sweep's transmissibility within a factor {MODE_WINDOW} of its linear mode, {PEAK_PROMINENCE} times above both ends of that window; confirmed with both peaks, partly with one"
         ),
@@ -762,6 +769,8 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             "{jumps} jumps in the up and down sweeps over {SWEEP_FREQUENCIES} frequencies, {jumps_at_wheel} of them within a factor {MODE_WINDOW} of the wheel mode; the two sweeps agree to {:.1e} (relative){onsets}",
             r.up_down_difference
         ),
+        value: jumps_at_wheel as f64,
+        unit: "jumps",
         rule: format!(
             "confirmed when a sweep leaves its branch within a factor {MODE_WINDOW} of the wheel mode ({:.2}-{:.2} Hz), partly when sweeps jump elsewhere only, not reproduced without any jump",
             wheel_window.0, wheel_window.1
@@ -809,6 +818,8 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             r.spread_after_200,
             fmt_opt(r.off_grid_period)
         ),
+        value: period.map_or(f64::NAN, |p| p as f64),
+        unit: "periods",
         rule: "confirmed when the detected stroboscopic period is 4, not reproduced otherwise"
             .into(),
         verdict: if period == Some(4) {
@@ -828,6 +839,8 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             fmt_opt(t),
             fmt_opt(r.transient.1)
         ),
+        value: t.map_or(f64::NAN, |t| t as f64),
+        unit: "periods",
         rule: format!(
             "confirmed within {:.0} % of {PAPER_TRANSIENT} periods ({}..{}), partly within a factor 2 ({}..{}), not reproduced otherwise or without a period",
             100.0 * TRANSIENT_CONFIRMED,
@@ -893,6 +906,8 @@ fn claims(r: &PaperResult, body_window: (f64, f64), wheel_window: (f64, f64)) ->
             id,
             paper,
             measured,
+            value: h.exact.as_ref().map_or(f64::NAN, |x| x.cusp.1),
+            unit: "m",
             rule: format!(
                 "hysteresis exists at phi0 = {phi0} m when the cusp amplitude is at most {phi0} m (without a located cusp: when the sweeps at {phi0} m jump within a factor {MODE_WINDOW} of the mode); confirmed when that agrees with the paper ({} here), not reproduced otherwise",
                 if wheel { "hysteresis" } else { "none" }
@@ -983,6 +998,8 @@ fn contact_claim(r: &PaperResult, wheel_window: (f64, f64)) -> Claim {
             "the transmission functions at phi0 = {phi0} m (Figs. 2, 3) are those of a tyre that stays on the road (the model's tyre force acts both ways)"
         ),
         measured,
+        value: largest_force,
+        unit: "N",
         rule: "confirmed when the smooth model's tyre force never exceeds the wheel load; partly when it does only away from the wheel peak; not reproduced when it does at the wheel peak (that peak is then not physical; the unilateral model's is)".into(),
         verdict: match (lost, at_peak) {
             (None, _) => Verdict::Confirmed,
