@@ -1242,3 +1242,62 @@ fn one_vocabulary_units_lists_and_folders() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!d.join("nowhere").exists());
 }
+
+/// A sidecar says where and from what the run came, and what it ran: the working
+/// directory, the build's commit (where built in a git checkout), every column with its
+/// unit, and the study's resolved settings (the sweep's grid is the CSV's frequencies).
+#[test]
+fn a_sidecar_records_the_settings_the_directory_the_commit_and_the_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&["sweep", "--nf", "5", "--no-plot", "--out", "s"], d);
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s.meta.json")).unwrap()).unwrap();
+    let cwd = std::fs::canonicalize(d).unwrap();
+    let recorded = std::fs::canonicalize(meta["working_directory"].as_str().unwrap()).unwrap();
+    assert_eq!(recorded, cwd);
+    match &meta["git_commit"] {
+        serde_json::Value::Null => {}
+        serde_json::Value::String(c) => {
+            assert!(
+                c.len() == 40 && c.chars().all(|x| x.is_ascii_hexdigit()),
+                "{c}"
+            )
+        }
+        other => panic!("{other}"),
+    }
+    let header: Vec<String> = csv::Reader::from_path(d.join("s.csv"))
+        .unwrap()
+        .headers()
+        .unwrap()
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let columns = meta["columns"].as_array().unwrap();
+    assert_eq!(columns.len(), header.len());
+    for (c, h) in columns.iter().zip(&header) {
+        assert_eq!(c["name"].as_str().unwrap(), h);
+    }
+    let unit = |name: &str| {
+        columns
+            .iter()
+            .find(|c| c["name"] == name)
+            .map(|c| c["unit"].as_str().unwrap().to_string())
+    };
+    assert_eq!(unit("f_hz").as_deref(), Some("Hz"));
+    assert_eq!(unit("amp_body_acc_m_s2").as_deref(), Some("m/s^2"));
+    assert_eq!(unit("direction").as_deref(), Some(""));
+    let grid: Vec<f64> = meta["study"]["frequencies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let mut swept: Vec<f64> = rows(&d.join("s.csv"))
+        .iter()
+        .map(|r| r[0].parse().unwrap())
+        .collect();
+    swept.sort_by(f64::total_cmp);
+    swept.dedup();
+    assert_eq!(swept, grid);
+}

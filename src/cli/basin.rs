@@ -244,7 +244,8 @@ pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
         Some(backend),
         Some(spec.mapper.converge.precision),
         None,
-    );
+    )
+    .with_study(&spec);
     write_basin(&files, &spec, &basin, &meta)?;
     for a in &basin.attractors {
         out.say(format!("attractor {}", describe(a)));

@@ -308,7 +308,8 @@ pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
         Some(backend),
         Some(spec.mapper.converge.precision),
         args.ic.seed(),
-    );
+    )
+    .with_study(&spec);
     write_map(&files, &spec, &result, &meta)?;
     for f in files.all() {
         out.say(format!("wrote {}", f.display()));

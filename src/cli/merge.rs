@@ -88,7 +88,8 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
                     crate::studies::IcMode::Random { seed } => Some(seed),
                     crate::studies::IcMode::Lattice => None,
                 },
-            );
+            )
+            .with_study(&spec);
             meta.backend = Some(engines);
             write_map(&files, &spec, &cells, &meta)?;
             for f in files.all() {
@@ -112,7 +113,8 @@ fn merge_files(args: &MergeArgs, out: &Console) -> Result<()> {
                 None,
                 Some(spec.mapper.converge.precision),
                 None,
-            );
+            )
+            .with_study(&spec);
             meta.backend = Some(engines);
             write_basin(&files, &spec, &basin, &meta)?;
             for a in &basin.attractors {

@@ -211,7 +211,8 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         Some(backend),
         Some(spec.mapper.converge.precision),
         (spec.multistart > 0).then(|| args.ic.seed()).flatten(),
-    );
+    )
+    .with_study(&spec);
     let csv = sweep_csv(&csv_path, &result, &meta)?;
     let jumps = jumps_csv(&jumps_path, &result, &explained, &meta)?;
     let plot_path = figures.as_ref().map(|f| f.path(""));

@@ -84,7 +84,7 @@ impl CsvOut {
             path: path.to_path_buf(),
             writer,
             rows: 0,
-            meta: meta.clone(),
+            meta: meta.clone().with_columns(header),
         })
     }
 

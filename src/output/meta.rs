@@ -1,6 +1,7 @@
 //! Provenance: every CSV qcar writes gets a sidecar `NAME.meta.json` beside it (same
-//! stem) that says what made it: qcar's version, the full command line, the vehicle, the
-//! backend and adapter, the precision, the seed and the date.
+//! stem) that says what made it: qcar's version and git commit, the full command line and
+//! the directory it ran in, the vehicle, the backend and adapter, the precision, the seed,
+//! the study's resolved settings where it records them, the date, and each column's unit.
 
 use std::path::{Path, PathBuf};
 
@@ -29,6 +30,58 @@ pub struct Provenance {
     pub seed: Option<u64>,
     /// When the output was made, RFC 3339 (UTC).
     pub date: String,
+    /// The directory the command ran in: its relative paths are relative to it.
+    pub working_directory: Option<String>,
+    /// The git commit qcar was built from (`None`: built outside a git checkout).
+    pub git_commit: Option<String>,
+    /// The study's resolved settings (its specification, SI units: grids, tolerances,
+    /// steps per period, transient, seeds), where the study records them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub study: Option<serde_json::Value>,
+    /// Each column of the CSV with its unit (see [`column_unit`]).
+    pub columns: Vec<Column>,
+}
+
+/// A CSV column and its unit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Column {
+    /// The column's name, as in the header.
+    pub name: String,
+    /// Its unit (`m/s^2`); empty for a count, a ratio, a label or a flag.
+    pub unit: String,
+}
+
+/// Column-name suffixes and their units, longest first where one ends another.
+const UNIT_SUFFIXES: [(&str, &str); 15] = [
+    ("_n_s_m", "N s/m"),
+    ("_n_m3", "N/m^3"),
+    ("_n_m", "N/m"),
+    ("_m_s2", "m/s^2"),
+    ("_m_s", "m/s"),
+    ("_1_s", "1/s"),
+    ("_per_s", "1/s"),
+    ("_fraction", "1"),
+    ("_kg", "kg"),
+    ("_hz", "Hz"),
+    ("_mm", "mm"),
+    ("_n", "N"),
+    ("_m", "m"),
+    ("_s", "s"),
+    ("_w", "W"),
+];
+
+/// The unit of a CSV column, read off its name: a vehicle parameter's own (`k_s`: N/m),
+/// else its suffix (`amp_x1_m`: m, `body_acc_rms_m_s2`: m/s^2, `f_hz`: Hz,
+/// `contact_lost_fraction`: 1); empty where the name carries none (counts, multipliers,
+/// labels).
+pub fn column_unit(name: &str) -> &'static str {
+    if let Some(unit) = crate::model::param_unit(name) {
+        return unit;
+    }
+    UNIT_SUFFIXES
+        .iter()
+        .find(|(suffix, _)| name.ends_with(suffix))
+        .map_or("", |&(_, unit)| unit)
 }
 
 impl Provenance {
@@ -47,7 +100,33 @@ impl Provenance {
             precision: None,
             seed: None,
             date: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+            working_directory: std::env::current_dir()
+                .ok()
+                .map(|d| d.to_string_lossy().into_owned()),
+            git_commit: option_env!("QCAR_GIT_COMMIT")
+                .filter(|c| !c.is_empty())
+                .map(str::to_string),
+            study: None,
+            columns: Vec::new(),
         }
+    }
+
+    /// The same, recording the study's resolved settings `spec`.
+    pub fn with_study(mut self, spec: &impl Serialize) -> Self {
+        self.study = serde_json::to_value(spec).ok();
+        self
+    }
+
+    /// The same, with the columns of `header` and their units.
+    pub fn with_columns(mut self, header: &[&str]) -> Self {
+        self.columns = header
+            .iter()
+            .map(|name| Column {
+                name: name.to_string(),
+                unit: column_unit(name).to_string(),
+            })
+            .collect();
+        self
     }
 
     /// The sidecar of `csv`: `NAME.meta.json` for `NAME.csv`.
@@ -64,5 +143,32 @@ impl Provenance {
         })?;
         super::write_atomic(&path, format!("{text}\n").as_bytes())?;
         Ok(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::column_unit;
+
+    #[test]
+    fn units_are_read_off_the_column_names() {
+        for (name, unit) in [
+            ("f_hz", "Hz"),
+            ("amp_x1_m", "m"),
+            ("v1_m_s", "m/s"),
+            ("amp_body_acc_m_s2", "m/s^2"),
+            ("amp_tyre_force_n", "N"),
+            ("k_s", "N/m"),
+            ("e_t_n_m3", "N/m^3"),
+            ("b_s_n_s_m", "N s/m"),
+            ("max_lyapunov_1_s", "1/s"),
+            ("contact_lost_fraction", "1"),
+            ("t_s", "s"),
+            ("mu1_re", ""),
+            ("kind", ""),
+            ("steps_per_period", ""),
+        ] {
+            assert_eq!(column_unit(name), unit, "{name}");
+        }
     }
 }
