@@ -4,7 +4,8 @@
 //! branch is continued in the sweep's direction until it loses stability, and the event
 //! located there (a fold, a period doubling, a Neimark-Sacker point, a symmetry-breaking
 //! branch point) explains the jump when it lies in the jump's grid interval, widened by one
-//! grid step on each side. Otherwise the jump says why not: the state was not settled,
+//! grid step on each side; with unilateral contact, where no such event lies there, the
+//! point in the interval where the orbit starts or stops leaving the road does. Otherwise the jump says why not: the state was not settled,
 //! it was on no periodic orbit, or the branch is still stable past the jump (the sweep's
 //! step left the orbit's basin).
 

@@ -315,7 +315,10 @@ pub(super) fn continue_from(
         let point = map.point(&z_of(&next.u), next.u[4], &next.monodromy);
         // With unilateral contact, where the orbit starts or stops leaving the road.
         let here_margin = points.last().map_or(f64::NAN, |p| p.lift_off_margin);
-        let grazes = unilateral && here_margin.signum() != point.lift_off_margin.signum();
+        let grazes = unilateral
+            && here_margin.is_finite()
+            && point.lift_off_margin.is_finite()
+            && here_margin.signum() != point.lift_off_margin.signum();
         // Events between here and next, located on the branch.
         for (k, kind) in [
             (0, EventKind::Fold),
