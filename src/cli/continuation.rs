@@ -239,19 +239,13 @@ fn say_attractors(out: &Console, found: &[FoundAttractor], p: &Parameter, ids: &
 /// `x` rounded to 12 significant digits, as the shortest text of that value: the ends of
 /// a branch continued in the log of the parameter come back as 30.000000000000004.
 fn to_12_digits(x: f64) -> String {
-    to_digits(x, 12)
+    super::to_digits(x, 12)
 }
 
 /// `x` rounded to 6 significant digits (see [`to_digits`]): where a branch was followed
 /// to, an end no user typed.
 fn to_6_digits(x: f64) -> String {
-    to_digits(x, 6)
-}
-
-/// `x` rounded to `digits` significant digits, as the shortest text of that value.
-fn to_digits(x: f64, digits: usize) -> String {
-    let rounded: f64 = format!("{x:.*e}", digits - 1).parse().unwrap_or(x);
-    crate::error::number(rounded)
+    super::to_digits(x, 6)
 }
 
 /// The error of a located event, in words.

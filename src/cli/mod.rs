@@ -528,9 +528,14 @@ fn percent(fraction: f64) -> String {
     if p >= 0.1 || p == 0.0 {
         format!("{p:.1}")
     } else {
-        let rounded: f64 = format!("{p:.1e}").parse().unwrap_or(p);
-        crate::error::number(rounded)
+        to_digits(p, 2)
     }
+}
+
+/// `x` rounded to `digits` significant digits, as the shortest text of that value.
+pub(crate) fn to_digits(x: f64, digits: usize) -> String {
+    let rounded: f64 = format!("{x:.*e}", digits - 1).parse().unwrap_or(x);
+    crate::error::number(rounded)
 }
 
 /// Runs one subcommand.
@@ -767,9 +772,7 @@ pub(crate) fn check_prefix(flag: &str, prefix: &std::path::Path) -> Result<()> {
             "a file prefix: standard output takes the CSV of a one-file command (ensemble, simulate, orbit, bench --csv), and this one writes several files",
         ));
     }
-    let text = prefix.as_os_str().to_string_lossy();
-    let folder = text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR);
-    if folder && !prefix.exists() {
+    if crate::output::names_folder(prefix) && !prefix.exists() {
         crate::output::target::check_folder(flag, prefix)?;
         crate::output::target::create_folder(prefix)?;
     }

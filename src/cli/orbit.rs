@@ -94,7 +94,10 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
     let names: Vec<String> = OBSERVABLE_COLUMNS
         .iter()
         .zip(amps)
-        .map(|((n, u), a)| format!("{n} {a:.6e} {}", shown_unit(u)))
+        .map(|((n, u), a)| {
+            let unit = crate::output::meta::column_unit(&format!("{n}_{u}"));
+            format!("{n} {a:.6e} {unit}")
+        })
         .collect();
     out.say(format!("amplitudes: {}", names.join(", ")));
     for (k, m) in o.multipliers.iter().enumerate() {
@@ -155,13 +158,4 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
         out.say(format!("wrote {}", written.display()));
     }
     Ok(())
-}
-
-/// A column's unit suffix as a person writes it: `n` is N, `m_s2` is m/s^2 (as every line qcar prints).
-fn shown_unit(suffix: &str) -> String {
-    match suffix {
-        "n" => "N".into(),
-        "m_s2" => "m/s^2".into(),
-        other => other.replace('_', "/"),
-    }
 }

@@ -45,14 +45,18 @@ pub fn amp_columns() -> Vec<String> {
 /// `out/`, with its trailing separator) puts `<fallback><suffix>` in that folder, as
 /// [`plot::Figures::beside`] does with the figures.
 pub fn prefixed(prefix: &Path, fallback: &str, suffix: &str) -> std::path::PathBuf {
-    let text = prefix.as_os_str().to_string_lossy();
-    let folder = text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR);
     match prefix.file_name() {
-        Some(name) if !folder => {
+        Some(name) if !names_folder(prefix) => {
             prefix.with_file_name(format!("{}{suffix}", name.to_string_lossy()))
         }
         _ => prefix.join(format!("{fallback}{suffix}")),
     }
+}
+
+/// Whether an output prefix names a folder: it ends with a path separator (`out/`).
+pub fn names_folder(prefix: &Path) -> bool {
+    let text = prefix.as_os_str().to_string_lossy();
+    text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR)
 }
 
 /// Writes `bytes` to a temporary file beside `path`, syncs it and renames it into place

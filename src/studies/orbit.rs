@@ -265,18 +265,53 @@ pub struct OrbitSamples {
 
 /// The peak of a periodic series, from the parabola through its largest sample and that
 /// sample's two neighbours (cyclically): within O(h^3) of the true peak, against O(h^2)
-/// for the largest sample itself.
-pub(crate) fn periodic_peak(samples: &[f64]) -> f64 {
-    let Some((i, &c)) = samples.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
-        return f64::NAN;
-    };
-    let n = samples.len();
-    let (l, r) = (samples[(i + n - 1) % n], samples[(i + 1) % n]);
-    let curvature = l - 2.0 * c + r;
-    if n < 3 || curvature >= 0.0 || !curvature.is_finite() {
-        return c;
+/// for the largest sample itself. Fed one sample at a time, it keeps no series: the
+/// largest sample (the last of equal ones, as `total_cmp` orders them), where it lies, its
+/// left neighbour, and its right one once seen.
+#[derive(Debug, Clone, Copy, Default)]
+struct PeriodicPeak {
+    samples: usize,
+    first: f64,
+    last: f64,
+    best: f64,
+    best_at: usize,
+    left: f64,
+    right: Option<f64>,
+}
+
+impl PeriodicPeak {
+    #[inline(always)]
+    fn push(&mut self, x: f64) {
+        if self.samples == 0 {
+            (self.first, self.best, self.best_at) = (x, x, 0);
+        } else if x.total_cmp(&self.best).is_ge() {
+            (self.best, self.best_at, self.left, self.right) = (x, self.samples, self.last, None);
+        } else if self.right.is_none() {
+            self.right = Some(x);
+        }
+        self.last = x;
+        self.samples += 1;
     }
-    c - (r - l) * (r - l) / (8.0 * curvature)
+
+    /// The parabola's vertex (NaN without samples).
+    fn value(&self) -> f64 {
+        if self.samples == 0 {
+            return f64::NAN;
+        }
+        // Cyclically: a largest first sample has the last to its left, a largest last one
+        // the first to its right.
+        let l = if self.best_at == 0 {
+            self.last
+        } else {
+            self.left
+        };
+        let (c, r) = (self.best, self.right.unwrap_or(self.first));
+        let curvature = l - 2.0 * c + r;
+        if self.samples < 3 || curvature >= 0.0 || !curvature.is_finite() {
+            return c;
+        }
+        c - (r - l) * (r - l) / (8.0 * curvature)
+    }
 }
 
 with_avx2! {
@@ -293,7 +328,7 @@ with_avx2! {
             coeffs: &'a Coefficients,
             extrema: Extrema,
             lost: u64,
-            free_tyre_force: Vec<f64>,
+            free_tyre_force: PeriodicPeak,
             last: u64,
         }
         impl Sampler<'_> {
@@ -320,7 +355,7 @@ with_avx2! {
             coeffs,
             extrema: Extrema::new(),
             lost: 0,
-            free_tyre_force: Vec::with_capacity((periods * n) as usize),
+            free_tyre_force: PeriodicPeak::default(),
             last: periods * n,
         };
         // The first sample is the start state itself.
@@ -331,7 +366,7 @@ with_avx2! {
         OrbitSamples {
             extrema: s.extrema,
             contact_lost_fraction: s.lost as f64 / (periods * n) as f64,
-            lift_off_margin: periodic_peak(&s.free_tyre_force) / coeffs.wheel_load - 1.0,
+            lift_off_margin: s.free_tyre_force.value() / coeffs.wheel_load - 1.0,
         }
     }
 }
@@ -528,5 +563,46 @@ mod tests {
             assert_eq!(plain, next);
             (y, t) = (next, nt);
         }
+    }
+}
+
+#[cfg(test)]
+mod peak_tests {
+    use super::PeriodicPeak;
+
+    /// The streamed peak is the parabola through the largest sample and its cyclic
+    /// neighbours, wherever the largest lies (first, last, inside, tied).
+    #[test]
+    fn the_streamed_peak_is_the_cyclic_parabola_of_the_series() {
+        let by_slice = |x: &[f64]| {
+            let i = (0..x.len()).max_by(|&a, &b| x[a].total_cmp(&x[b])).unwrap();
+            let n = x.len();
+            let (l, c, r) = (x[(i + n - 1) % n], x[i], x[(i + 1) % n]);
+            let k = l - 2.0 * c + r;
+            if n < 3 || k >= 0.0 {
+                c
+            } else {
+                c - (r - l) * (r - l) / (8.0 * k)
+            }
+        };
+        for series in [
+            vec![3.0, 1.0, 0.0, 2.0],
+            vec![1.0, 0.0, 2.0, 3.0],
+            vec![0.0, 2.0, 3.0, 1.0],
+            vec![1.0, 3.0, 0.0, 3.0, 2.0],
+            (0..97).map(|k| (0.3 + k as f64 * 0.0648).sin()).collect(),
+            vec![5.0, 1.0],
+        ] {
+            let mut p = PeriodicPeak::default();
+            for &x in &series {
+                p.push(x);
+            }
+            assert_eq!(
+                p.value().to_bits(),
+                by_slice(&series).to_bits(),
+                "{series:?}"
+            );
+        }
+        assert!(PeriodicPeak::default().value().is_nan());
     }
 }

@@ -189,21 +189,19 @@ impl SweepResult {
 
     /// The sweep's steady state at the frequency a jump leaves from.
     pub fn state_before(&self, jump: &Jump) -> Option<&SteadyState> {
-        self.points
-            .iter()
-            .find(|p| {
-                p.direction == Some(jump.direction) && p.phi0 == jump.phi0 && p.f == jump.f_from
-            })
-            .map(|p| &p.steady)
+        self.state_on(jump, jump.f_from)
     }
 
     /// The sweep's steady state at the frequency a jump lands on.
     pub fn state_after(&self, jump: &Jump) -> Option<&SteadyState> {
+        self.state_on(jump, jump.f_to)
+    }
+
+    /// The steady state of the jump's sweep (its direction and amplitude) at `f`.
+    fn state_on(&self, jump: &Jump, f: f64) -> Option<&SteadyState> {
         self.points
             .iter()
-            .find(|p| {
-                p.direction == Some(jump.direction) && p.phi0 == jump.phi0 && p.f == jump.f_to
-            })
+            .find(|p| p.direction == Some(jump.direction) && p.phi0 == jump.phi0 && p.f == f)
             .map(|p| &p.steady)
     }
 
