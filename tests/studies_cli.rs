@@ -1070,10 +1070,10 @@ fn too_few_steps_and_a_runaway_start_blame_their_flags() {
     assert!(files(dir.path()).is_empty(), "{:?}", files(dir.path()));
 }
 
-/// `continue`, `folds` and `orbit` take their default frequencies from the vehicle's
-/// linear modes (as `paper` does): the paper's vehicle keeps its round 0.3..30 Hz, 0.3..3 Hz
-/// and 1 Hz; a heavier, stiffer one (body mode 1.257 Hz, wheel 11.63 Hz) gets 0.7..30 Hz,
-/// 0.7..7 Hz and 2.3 Hz.
+/// Every study takes its default frequencies from the vehicle's linear modes (as `paper`
+/// does): the paper's vehicle keeps its round 0.3..30 Hz (`sweep`, `map`, `ensemble`,
+/// `continue`), 0.3..3 Hz (`folds`) and 1 Hz (`orbit`); a heavier, stiffer one (body mode
+/// 1.257 Hz, wheel 11.63 Hz) gets 0.7..30 Hz, 0.7..7 Hz and 2.3 Hz.
 #[test]
 fn default_frequencies_follow_the_linear_modes() {
     let dir = tempfile::tempdir().unwrap();
@@ -1091,6 +1091,28 @@ fn default_frequencies_follow_the_linear_modes() {
     assert!(said.contains("from f = 0.7 to 30 Hz"), "{said}");
     let said = with(&["folds", "--phi0-max", "0.3", "--no-plot"], &heavy);
     assert!(said.contains("from 0.7 to 7 Hz"), "{said}");
+    // The first and last frequency of each scanning study's CSV.
+    let ends = |file: &str, column: usize| {
+        let f: Vec<f64> = rows(&dir.path().join(file))
+            .iter()
+            .map(|r| r[column].parse().unwrap())
+            .collect();
+        let lo = f.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = f.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi)
+    };
+    for (vehicle, range) in [(&[][..], (0.3, 30.0)), (&heavy[..], (0.7, 30.0))] {
+        let cheap = ["--periods", "4", "--record", "2", "--out", "e.csv"];
+        with(&[&["ensemble", "--nf", "5"][..], &cheap].concat(), vehicle);
+        assert_eq!(ends("e.csv", 1), range);
+        let cheap = ["--nf", "3", "--backend", "cpu", "--no-plot", "--out", "s"];
+        with(&[&["sweep", "--direction", "up"][..], &cheap].concat(), vehicle);
+        assert_eq!(ends("s.csv", 0), range);
+        let cheap = ["--nf", "2", "--ny", "2", "--ics", "1", "--backend", "cpu"];
+        let map = [&["map", "--no-plot", "--out", "m"][..], &cheap].concat();
+        with(&map, vehicle);
+        assert_eq!(ends("m_cells.csv", 3), range);
+    }
 }
 
 /// `sweep --explain` continues the branches its jumps leave and land on: on the heavy,

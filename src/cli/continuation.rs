@@ -126,22 +126,7 @@ fn spec_of(args: &ContinueArgs, phi0: f64) -> Result<ContinuationSpec> {
         Some(f) => (Parameter::Amplitude { f }, (args.phi0_min, args.phi0_max)),
         None => (
             Parameter::Frequency { phi0 },
-            (
-                match args.f_min {
-                    Some(f) => f,
-                    None => {
-                        super::mode_frequency(&vehicle, super::ModeOf::Body, super::LOW_OVER_BODY)?
-                    }
-                },
-                match args.f_max {
-                    Some(f) => f,
-                    None => super::mode_frequency(
-                        &vehicle,
-                        super::ModeOf::Wheel,
-                        super::CONTINUE_HIGH_OVER_WHEEL,
-                    )?,
-                },
-            ),
+            super::scan_range(&vehicle, args.f_min, args.f_max)?,
         ),
     };
     // The names say which end the branch starts from.

@@ -18,12 +18,14 @@ use crate::output::ensemble::{members_csv, strobe_points_csv};
 /// Arguments of `qcar ensemble`.
 #[derive(Debug, Args)]
 pub struct EnsembleArgs {
-    /// Lowest forcing frequency, Hz.
-    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.5)]
-    pub f_min: f64,
-    /// Highest forcing frequency, Hz.
-    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 20.0)]
-    pub f_max: f64,
+    /// Lowest frequency, Hz [default: the body mode / 1.79 to two digits, 0.3 Hz for the
+    /// paper's vehicle].
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
+    pub f_min: Option<f64>,
+    /// Highest frequency, Hz [default: 2.54 times the wheel mode to two digits, 30 Hz for
+    /// the paper's vehicle].
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
+    pub f_max: Option<f64>,
     /// Number of members (frequencies).
     #[arg(long, value_name = "COUNT", default_value_t = 4096, alias = "n")]
     pub nf: usize,
@@ -103,12 +105,13 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
     let (ens, config) = with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, false);
+        let (f_min, f_max) = super::scan_range(&params, args.f_min, args.f_max)?;
         Excitation {
             phi0: args.phi0,
-            f: args.f_min,
+            f: f_min,
         }
         .validate()?;
-        crate::model::linear::check_forcing_frequency(&params, "f_max", args.f_max)?;
+        crate::model::linear::check_forcing_frequency(&params, "f_max", f_max)?;
         validate_state("y0", &args.y0)?;
         validate_count("periods", args.periods, 1)?;
         validate_count("record", args.record, 1)?;
@@ -139,7 +142,7 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             per_member.saturating_mul(args.nf as u64),
             format!("{} members x {}", args.nf, crate::error::bytes(per_member)),
         )?;
-        let freqs = frequency_grid(args.f_min, args.f_max, args.nf, scale.is_log())?;
+        let freqs = frequency_grid(f_min, f_max, args.nf, scale.is_log())?;
         let mut ens = Ensemble::new(params);
         for &f in &freqs {
             ens.push(Excitation { phi0: args.phi0, f }, args.y0);

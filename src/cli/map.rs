@@ -22,12 +22,14 @@ use crate::studies::map::{
 /// Arguments of `qcar map`.
 #[derive(Debug, Args)]
 pub struct MapArgs {
-    /// Lowest frequency, Hz.
-    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.3)]
-    pub f_min: f64,
-    /// Highest frequency, Hz.
-    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 30.0)]
-    pub f_max: f64,
+    /// Lowest frequency, Hz [default: the body mode / 1.79 to two digits, 0.3 Hz for the
+    /// paper's vehicle].
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
+    pub f_min: Option<f64>,
+    /// Highest frequency, Hz [default: 2.54 times the wheel mode to two digits, 30 Hz for
+    /// the paper's vehicle].
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
+    pub f_max: Option<f64>,
     /// Number of frequencies.
     #[arg(long, value_name = "COUNT", default_value_t = 200)]
     pub nf: usize,
@@ -137,11 +139,13 @@ const FLAGS: [(&str, &str); 11] = [
 fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     // (Every map places random states: --ics >= 1.)
     let (ic_mode, ic_box) = args.ic.resolve(true, "--ics K >= 1", "")?;
+    let vehicle = args.vehicle.resolve()?;
+    let (f_min, f_max) = super::scan_range(&vehicle, args.f_min, args.f_max)?;
     let spec = MapSpec {
-        vehicle: args.vehicle.resolve()?,
+        vehicle,
         f: AxisSpec {
-            min: args.f_min,
-            max: args.f_max,
+            min: f_min,
+            max: f_max,
             n: args.nf,
             log: args.f_scale.resolve(false, args.f_linear).is_log(),
         },
@@ -180,7 +184,7 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     };
     spec.validate()?;
     // (At the base vehicle: a map over a vehicle parameter varies its modes by row.)
-    crate::model::linear::check_forcing_frequency(&spec.vehicle, "f_max", args.f_max)?;
+    crate::model::linear::check_forcing_frequency(&spec.vehicle, "f_max", f_max)?;
     args.engine.validate()?;
     args.checkpoints.validate()?;
     Ok(spec)

@@ -376,7 +376,6 @@ static FLAGGED: std::sync::Mutex<Flagged> = std::sync::Mutex::new(Flagged {
     unexplained: 0,
 });
 
-/// `x` in two significant digits, rounded up or down: a value to suggest for a flag.
 /// Which linear mode a default frequency is read off.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum ModeOf {
@@ -405,16 +404,38 @@ pub(crate) fn mode_frequency(
 }
 
 /// Default ranges and frequencies from the linear modes (see [`mode_frequency`]): the
-/// lowest frequency of `continue` and `folds` (body / 1.79), the highest of `continue`
-/// (2.54 wheel) and `folds` (5.59 body), the frequency of `orbit` (1.86 body).
+/// frequency range of every study that scans the response (`sweep`, `map`, `ensemble`,
+/// `continue`) runs from the body mode / 1.79 to 2.54 times the wheel mode, 0.3-30 Hz on
+/// the paper's vehicle; `folds` stops at 5.59 times the body mode (3 Hz), where the
+/// hardening bends the body resonance; `orbit` runs at 1.86 times the body mode (1 Hz).
 pub(crate) const LOW_OVER_BODY: f64 = 1.0 / 1.79;
 /// See [`LOW_OVER_BODY`].
-pub(crate) const CONTINUE_HIGH_OVER_WHEEL: f64 = 2.54;
+pub(crate) const SCAN_HIGH_OVER_WHEEL: f64 = 2.54;
 /// See [`LOW_OVER_BODY`].
 pub(crate) const FOLDS_HIGH_OVER_BODY: f64 = 5.59;
 /// See [`LOW_OVER_BODY`].
 pub(crate) const ORBIT_OVER_BODY: f64 = 1.86;
 
+/// The frequency range of a study that scans the response, Hz: the flags where given,
+/// else from the vehicle's linear modes (see [`LOW_OVER_BODY`]).
+pub(crate) fn scan_range(
+    vehicle: &crate::model::VehicleParams,
+    f_min: Option<f64>,
+    f_max: Option<f64>,
+) -> Result<(f64, f64)> {
+    Ok((
+        match f_min {
+            Some(f) => f,
+            None => mode_frequency(vehicle, ModeOf::Body, LOW_OVER_BODY)?,
+        },
+        match f_max {
+            Some(f) => f,
+            None => mode_frequency(vehicle, ModeOf::Wheel, SCAN_HIGH_OVER_WHEEL)?,
+        },
+    ))
+}
+
+/// `x` in two significant digits, rounded up or down: a value to suggest for a flag.
 pub(crate) fn two_digits(x: f64, up: bool) -> String {
     let scale = 10f64.powi(x.abs().log10().floor() as i32 - 1);
     let r = if up {

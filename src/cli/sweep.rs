@@ -32,12 +32,14 @@ pub enum DirectionArg {
 /// Arguments of `qcar sweep`.
 #[derive(Debug, Args)]
 pub struct SweepArgs {
-    /// Lowest frequency, Hz.
-    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 0.1)]
-    pub f_min: f64,
-    /// Highest frequency, Hz.
-    #[arg(long, value_parser = super::units::frequency, value_name = "HZ", default_value_t = 30.0)]
-    pub f_max: f64,
+    /// Lowest frequency, Hz [default: the body mode / 1.79 to two digits, 0.3 Hz for the
+    /// paper's vehicle].
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
+    pub f_min: Option<f64>,
+    /// Highest frequency, Hz [default: 2.54 times the wheel mode to two digits, 30 Hz for
+    /// the paper's vehicle].
+    #[arg(long, value_parser = super::units::frequency, value_name = "HZ")]
+    pub f_max: Option<f64>,
     /// Number of frequencies.
     #[arg(long, value_name = "COUNT", default_value_t = 150, alias = "n")]
     pub nf: usize,
@@ -108,8 +110,9 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, args.linear);
-        let frequencies = axis("f", "nf", args.f_min, args.f_max, args.nf, scale.is_log())?;
-        crate::model::linear::check_forcing_frequency(&vehicle, "f_max", args.f_max)?;
+        let (f_min, f_max) = super::scan_range(&vehicle, args.f_min, args.f_max)?;
+        let frequencies = axis("f", "nf", f_min, f_max, args.nf, scale.is_log())?;
+        crate::model::linear::check_forcing_frequency(&vehicle, "f_max", f_max)?;
         let (ic_mode, ic_box) = args.ic.resolve(
             args.ics > 0,
             "--ics K > 0",
