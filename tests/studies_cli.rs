@@ -61,6 +61,9 @@ fn sweep_cli_reproduces_the_reference_sweep() {
             "both",
             "--backend",
             "cpu",
+            // The reference grid's: 150 log-spaced frequencies from 0.1 Hz.
+            "--f-min",
+            "0.1",
         ],
         dir.path(),
     );
@@ -551,7 +554,7 @@ fn rejected(args: &[&str], needle: &str) {
 fn studies_reject_bad_input_before_work() {
     rejected(
         &["sweep", "--f-max", "0.05"],
-        "invalid --f-max = 0.05: must be > --f-min = 0.1",
+        "invalid --f-max = 0.05: must be > --f-min = 0.3",
     );
     rejected(&["sweep", "--nf", "0"], "invalid --nf = 0");
     rejected(&["sweep", "--n", "0"], "invalid --nf = 0");
