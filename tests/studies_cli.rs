@@ -1109,7 +1109,10 @@ fn default_frequencies_follow_the_linear_modes() {
         with(&[&["ensemble", "--nf", "5"][..], &cheap].concat(), vehicle);
         assert_eq!(ends("e.csv", 1), range);
         let cheap = ["--nf", "3", "--backend", "cpu", "--no-plot", "--out", "s"];
-        with(&[&["sweep", "--direction", "up"][..], &cheap].concat(), vehicle);
+        with(
+            &[&["sweep", "--direction", "up"][..], &cheap].concat(),
+            vehicle,
+        );
         assert_eq!(ends("s.csv", 0), range);
         let cheap = ["--nf", "2", "--ny", "2", "--ics", "1", "--backend", "cpu"];
         let map = [&["map", "--no-plot", "--out", "m"][..], &cheap].concat();

@@ -147,9 +147,13 @@ fn spec_of(args: &BasinArgs) -> Result<BasinSpec> {
     Ok(spec)
 }
 
-/// Runs `qcar basin`.
-pub fn basin(args: &BasinArgs, out: &Console) -> Result<()> {
-    let spec = with_flags(&FLAGS, || spec_of(args))?;
+/// Runs `qcar basin`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own.
+pub fn basin(args: &BasinArgs, recorded: Option<BasinSpec>, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || {
+        let spec = spec_of(args)?;
+        super::rerun::recorded_or(spec, recorded, BasinSpec::validate)
+    })?;
     let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let pixels = spec.shard_pixels(shard.index, shard.count);
     if pixels.is_empty() {

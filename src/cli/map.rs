@@ -190,9 +190,13 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     Ok(spec)
 }
 
-/// Runs `qcar map`.
-pub fn map(args: &MapArgs, out: &Console) -> Result<()> {
-    let spec = with_flags(&FLAGS, || spec_of(args))?;
+/// Runs `qcar map`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own.
+pub fn map(args: &MapArgs, recorded: Option<MapSpec>, out: &Console) -> Result<()> {
+    let spec = with_flags(&FLAGS, || {
+        let spec = spec_of(args)?;
+        super::rerun::recorded_or(spec, recorded, MapSpec::validate)
+    })?;
     let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let cells = spec.shard_cells(shard.index, shard.count);
     let most = crate::ensemble::MAX_AXIS_POINTS;

@@ -17,6 +17,7 @@ mod merge;
 mod orbit;
 mod paper;
 mod progress;
+mod rerun;
 mod resume;
 mod road;
 mod simulate;
@@ -108,6 +109,8 @@ pub enum Command {
     Devices(devices::DevicesArgs),
     /// Measure member-steps per second of each backend and precision.
     Bench(bench::BenchArgs),
+    /// Run a study again from the sidecar of one of its CSVs (NAME.meta.json).
+    Rerun(rerun::RerunArgs),
 }
 
 /// Options that choose the vehicle, shared by every command.
@@ -126,11 +129,18 @@ pub struct VehicleArgs {
     /// [default: smooth, or the config file's]
     #[arg(long, value_name = "MODEL", value_parser = clap::builder::PossibleValuesParser::new(["smooth", "unilateral"]))]
     pub contact: Option<String>,
+    /// The vehicle a sidecar recorded (`qcar rerun`): it replaces the three options.
+    #[arg(skip)]
+    pub recorded: Option<VehicleParams>,
 }
 
 impl VehicleArgs {
     /// The validated vehicle these options describe.
     pub fn resolve(&self) -> Result<VehicleParams> {
+        if let Some(v) = self.recorded {
+            v.validate()?;
+            return Ok(v);
+        }
         let mut vehicle = self.resolve_parameters()?;
         if let Some(label) = &self.contact {
             // clap admits only the labels.
@@ -566,18 +576,19 @@ fn dispatch(command: Command, out: &Console) -> Result<()> {
         Command::Params(a) => info::params(&a, out),
         Command::Simulate(a) => simulate::simulate(&a, out),
         Command::Ensemble(a) => ensemble::ensemble(&a, out),
-        Command::Sweep(a) => sweep::sweep(&a, out),
+        Command::Sweep(a) => sweep::sweep(&a, None, out),
         Command::Paper(a) => paper::paper(&a, out),
-        Command::Road(a) => road::road(&a, out),
+        Command::Road(a) => road::road(&a, None, out),
         Command::Strobe(a) => strobe::strobe(&a, out),
-        Command::Map(a) => map::map(&a, out),
-        Command::Basin(a) => basin::basin(&a, out),
+        Command::Map(a) => map::map(&a, None, out),
+        Command::Basin(a) => basin::basin(&a, None, out),
         Command::Orbit(a) => orbit::orbit(&a, out),
         Command::Continue(a) => continuation::continuation(&a, out),
         Command::Folds(a) => folds::folds(&a, out),
         Command::Merge(a) => merge::merge(&a, out),
         Command::Devices(a) => devices::devices(&a, out),
         Command::Bench(a) => bench::bench(&a, out),
+        Command::Rerun(a) => rerun::rerun(&a, out),
     }
 }
 

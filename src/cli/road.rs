@@ -137,7 +137,9 @@ fn parse_bump(text: &str) -> Result<(f64, f64)> {
 }
 
 /// Runs `qcar road`.
-pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
+/// Runs `qcar road`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own (a measured profile's points are read from its file again).
+pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || {
         let source = match (&args.bump, &args.profile, args.gd0) {
             (Some(b), _, _) => {
@@ -186,7 +188,20 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
             spacing: args.spacing,
         };
         spec.validate()?;
-        Ok(spec)
+        let recorded = recorded.map(|mut r| {
+            if let (
+                RoadSource::Profile { xs, zs },
+                RoadSource::Profile {
+                    xs: read_xs,
+                    zs: read_zs,
+                },
+            ) = (&mut r.source, &spec.source)
+            {
+                (*xs, *zs) = (read_xs.clone(), read_zs.clone());
+            }
+            r
+        });
+        super::rerun::recorded_or(spec, recorded, RoadSpec::validate)
     })?;
     let prefix = prefix_of(&args.out);
     super::check_prefix("--out", &args.out)?;
@@ -226,8 +241,12 @@ pub fn road(args: &RoadArgs, out: &Console) -> Result<()> {
     let bar = Bar::new(out, prepared.plan.member_steps());
     let result = with_flags(&FLAGS, || run_road(&spec, &prepared, backend, &bar))?;
     bar.finish();
-    let seed = matches!(spec.source, RoadSource::Iso { .. }).then_some(args.seed);
-    let meta = provenance(Some(&spec.vehicle), Some(backend), Some(precision), seed);
+    let seed = match spec.source {
+        RoadSource::Iso { seed, .. } => Some(seed),
+        _ => None,
+    };
+    let meta =
+        provenance(Some(&spec.vehicle), Some(backend), Some(precision), seed).with_study(&spec);
     write_road(&files, &result, &meta)?;
     let diverged: usize = result.summary.iter().map(|s| s.diverged).sum();
     super::flag_members(diverged as u64, 0);

@@ -105,8 +105,9 @@ const FLAGS: [(&str, &str); 8] = [
     ("member.f", "--f-min"),
 ];
 
-/// Runs `qcar sweep`.
-pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
+/// Runs `qcar sweep`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own.
+pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Result<()> {
     let spec = with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, args.linear);
@@ -135,7 +136,7 @@ pub fn sweep(args: &SweepArgs, out: &Console) -> Result<()> {
         spec.validate()?;
         args.engine.validate()?;
         args.checkpoints.validate()?;
-        Ok(spec)
+        super::rerun::recorded_or(spec, recorded, SweepSpec::validate)
     })?;
     // One amplitude's ensemble at a time at the least.
     let per_amplitude = members_per_amplitude(&spec);

@@ -2,10 +2,12 @@
 //! stem) that says what made it: qcar's version and git commit, the full command line and
 //! the directory it ran in, the vehicle, the backend and adapter, the precision, the seed,
 //! the study's resolved settings where it records them, the date, and each column's unit.
+//! [`read_sidecar`] reads one back, for `qcar rerun`.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{QcarError, Result};
 use crate::model::VehicleParams;
@@ -40,6 +42,98 @@ pub struct Provenance {
     pub study: Option<serde_json::Value>,
     /// Each column of the CSV with its unit (see [`column_unit`]).
     pub columns: Vec<Column>,
+    /// For a rerun (`qcar rerun`): the run it repeated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rerun_of: Option<RerunOf>,
+}
+
+/// The run a rerun repeated: where its sidecar was, and the command line and working
+/// directory of the study itself (a rerun of a rerun names the first run's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RerunOf {
+    /// The sidecar the rerun read, as given.
+    pub sidecar: String,
+    /// The study's command line, program name first.
+    pub command_line: Vec<String>,
+    /// The directory it ran in.
+    pub working_directory: Option<String>,
+}
+
+/// What a sidecar recorded, as [`read_sidecar`] reads it back (fields qcar does not use
+/// to rerun a study are left out; unknown fields are ignored).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct Recorded {
+    /// The command line, program name first.
+    pub command_line: Vec<String>,
+    /// The directory it ran in.
+    #[serde(default)]
+    pub working_directory: Option<String>,
+    /// The vehicle.
+    #[serde(default)]
+    pub vehicle: Option<VehicleParams>,
+    /// The engine in words.
+    #[serde(default)]
+    pub backend: Option<String>,
+    /// The GPU adapter.
+    #[serde(default)]
+    pub adapter: Option<String>,
+    /// `f32` or `f64`.
+    #[serde(default)]
+    pub precision: Option<String>,
+    /// The git commit of the build that wrote it.
+    #[serde(default)]
+    pub git_commit: Option<String>,
+    /// The study's resolved settings.
+    #[serde(default)]
+    pub study: Option<serde_json::Value>,
+    /// The run it repeated, for a rerun's sidecar.
+    #[serde(default)]
+    pub rerun_of: Option<RerunOf>,
+}
+
+impl Recorded {
+    /// The study's own command line and working directory: this run's, or for a rerun
+    /// the run it repeated.
+    pub fn study_run(&self) -> (&[String], Option<&str>) {
+        match &self.rerun_of {
+            Some(r) => (&r.command_line, r.working_directory.as_deref()),
+            None => (&self.command_line, self.working_directory.as_deref()),
+        }
+    }
+}
+
+/// The largest sidecar [`read_sidecar`] reads, bytes: far above any qcar writes (a sweep of
+/// 10^5 frequencies records some 2.5 MB), and a bound on what an endless file can cost.
+pub const MAX_SIDECAR_BYTES: u64 = 64 << 20;
+
+/// Reads a sidecar back (at most [`MAX_SIDECAR_BYTES`]).
+pub fn read_sidecar(path: &Path) -> Result<Recorded> {
+    use std::io::Read as _;
+    let bad = |message: String| QcarError::Config {
+        source_name: path.display().to_string(),
+        message,
+    };
+    let file = std::fs::File::open(path).map_err(|e| bad(crate::error::unreadable_reason(&e)))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_SIDECAR_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| bad(crate::error::unreadable_reason(&e)))?;
+    if bytes.len() as u64 > MAX_SIDECAR_BYTES {
+        return Err(bad(format!(
+            "larger than {}: not a sidecar qcar wrote",
+            crate::error::bytes(MAX_SIDECAR_BYTES)
+        )));
+    }
+    serde_json::from_slice(&bytes)
+        .map_err(|e| bad(format!("not a qcar sidecar (NAME.meta.json): {e}")))
+}
+
+/// The run a rerun repeats, recorded in every sidecar it writes.
+static RERUN_OF: Mutex<Option<RerunOf>> = Mutex::new(None);
+
+/// Marks this process as a rerun of `of`: every sidecar it writes records it.
+pub fn set_rerun_of(of: RerunOf) {
+    *RERUN_OF.lock().unwrap_or_else(|p| p.into_inner()) = Some(of);
 }
 
 /// A CSV column and its unit.
@@ -108,6 +202,7 @@ impl Provenance {
                 .map(str::to_string),
             study: None,
             columns: Vec::new(),
+            rerun_of: RERUN_OF.lock().unwrap_or_else(|p| p.into_inner()).clone(),
         }
     }
 

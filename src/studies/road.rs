@@ -24,7 +24,7 @@ use crate::model::road::{
 use crate::model::{VehicleParams, linear};
 
 /// Where the road comes from.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum RoadSource {
     /// ISO 8608 random roads.
     Iso {
@@ -47,11 +47,14 @@ pub enum RoadSource {
         /// Length, m.
         length: f64,
     },
-    /// A measured profile `x_m, z_m`.
+    /// A measured profile `x_m, z_m`. Its points are not recorded with the study's
+    /// settings (they may be millions): a rerun reads them from the profile file again.
     Profile {
         /// Positions, m.
+        #[serde(skip)]
         xs: Vec<f64>,
         /// Heights, m.
+        #[serde(skip)]
         zs: Vec<f64>,
     },
 }
@@ -62,7 +65,7 @@ pub const BUMP_LEAD: f64 = 2.0;
 pub const MAX_PROFILE_GAP: f64 = 0.5;
 
 /// How long each member's recorded window is.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum RunLength {
     /// This distance, m, at every speed.
     Distance(f64),
@@ -71,7 +74,7 @@ pub enum RunLength {
 }
 
 /// What to run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RoadSpec {
     /// The vehicle (contact model included).
     pub vehicle: VehicleParams,
