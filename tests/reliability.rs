@@ -1129,6 +1129,66 @@ fn batch_logs_get_a_heartbeat() {
     refused_at_once(&["map", "--heartbeat", "0.01"], "--heartbeat", d);
 }
 
+/// A continuation and the fold curves count their points in the batch log, phase by
+/// phase, as open-ended counts (no total, no ETA) that grow within a phase.
+#[test]
+fn continuations_count_their_points_in_batch_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // (args, phases that last long enough to be seen at 0.1 s, every phase allowed)
+    let runs: [(&[&str], &[&str], &[&str]); 2] = [
+        (
+            &[
+                "continue",
+                "--phi0",
+                "1,2",
+                "--no-plot",
+                "--heartbeat",
+                "0.1",
+            ],
+            &["branch 2 of 2: continuation points"],
+            &[
+                "branch 1 of 2: continuation points",
+                "branch 2 of 2: continuation points",
+            ],
+        ),
+        (
+            &[
+                "folds",
+                "--phi0-max",
+                "2",
+                "--no-plot",
+                "--heartbeat",
+                "0.1",
+            ],
+            &["branch points"],
+            &["branch points", "fold curve from fold 1 of 1: points"],
+        ),
+    ];
+    for (args, seen, allowed) in runs {
+        let o = qcar(args, d);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut last: std::collections::HashMap<String, u64> = Default::default();
+        for b in stderr(&o).lines().filter(|l| l.starts_with("progress: ")) {
+            let head = b
+                .strip_prefix("progress: ")
+                .unwrap()
+                .split(", ")
+                .next()
+                .unwrap();
+            let (what, done) = head.rsplit_once(' ').expect("a phase and its count");
+            let done: u64 = done.replace(',', "").parse().expect("a bare count");
+            assert!(!b.contains("ETA") && !b.contains('%'), "{b}");
+            assert!(allowed.contains(&what), "{b}");
+            let before = last.insert(what.to_string(), done).unwrap_or(0);
+            assert!(done >= before, "{b}");
+        }
+        for p in seen {
+            assert!(last.contains_key(*p), "{p} in {:?}: {}", last, stderr(&o));
+        }
+    }
+}
+
 /// Exit statuses: 0 for a run whose members all settled, also with `--strict`; a run
 /// with a diverged member exits 0, or 3 with `--strict`, its files written either way.
 #[test]

@@ -17,7 +17,7 @@ use crate::output::continuation::{
 use crate::output::prefixed;
 use crate::studies::continuation::{
     AttractorSearch, Branch, BranchEnd, ContinuationSpec, Event, EventKind, FoundAttractor,
-    Parameter, continue_attractors, continue_branch,
+    Parameter, continue_attractors, continue_branch_watched,
 };
 
 /// Arguments of `qcar continue`.
@@ -428,14 +428,23 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
     let start = std::time::Instant::now();
     let mut continued = Vec::new();
     let mut found = Vec::new();
-    for spec in &specs {
+    // One bar for the run; with several amplitudes each phase names its branch.
+    let bar = super::engine::StudyBar::new(out, 0);
+    for (i, spec) in specs.iter().enumerate() {
+        let progress = super::progress::ChunkProgress {
+            bar: &bar,
+            label: match specs.len() {
+                1 => String::new(),
+                n => format!("branch {} of {n}", i + 1),
+            },
+        };
         match &search {
             Some(search) => {
                 // The multistart runs on the CPU engine: a few hundred members at most.
                 let cpu = crate::backend::CpuBackend::new(None);
-                let bar = super::engine::StudyBar::new(out, 0);
-                let r = with_flags(&FLAGS, || continue_attractors(&cpu, spec, search, &bar));
-                bar.finish();
+                let r = with_flags(&FLAGS, || {
+                    continue_attractors(&cpu, spec, search, &progress)
+                });
                 let (b, mut a) = r?;
                 // Attractors name their branch by its index among all the amplitudes'.
                 for x in &mut a {
@@ -444,9 +453,15 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
                 continued.extend(b);
                 found.extend(a);
             }
-            None => continued.push(with_flags(&FLAGS, || continue_branch(spec))?),
+            None => {
+                crate::studies::StudyProgress::phase(&progress, "continuation points", 0);
+                continued.push(with_flags(&FLAGS, || {
+                    continue_branch_watched(spec, &progress)
+                })?);
+            }
         }
     }
+    bar.finish();
     let seconds = start.elapsed().as_secs_f64();
     // Every branch, each followed by the period-doubled branch switched onto; `ids[i]`
     // is the printed number of `continued[i]`.

@@ -15,7 +15,7 @@ use crate::output::folds::{folds_plot, write_curves, write_cusps};
 use crate::output::prefixed;
 use crate::studies::continuation::EventKind;
 use crate::studies::folds::{
-    CurveEnd, FoldCurve, FoldSpec, Folds, PROBE_FACTOR, amplitude_with_folds, fold_curves,
+    CurveEnd, FoldCurve, FoldSpec, Folds, PROBE_FACTOR, amplitude_with_folds, fold_curves_watched,
 };
 
 /// Arguments of `qcar folds`.
@@ -96,7 +96,10 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         )),
     )?;
     let start = std::time::Instant::now();
-    let folds = with_flags(&FLAGS, || fold_curves(&spec))?;
+    let bar = super::engine::StudyBar::new(out, 0);
+    let folds = with_flags(&FLAGS, || fold_curves_watched(&spec, &bar));
+    bar.finish();
+    let folds = folds?;
     let seconds = start.elapsed().as_secs_f64();
     let at_top = folds
         .start

@@ -85,7 +85,9 @@ fn rate_key(state: &ProgressState, w: &mut dyn std::fmt::Write) {
 }
 
 /// The heartbeat line, naming the phase: `progress: members settled 1600/4000 (40 %),
-/// 320/s, 5 s elapsed, ETA 7 s` (the rate, elapsed time and ETA the phase's own).
+/// 320/s, 5 s elapsed, ETA 7 s` (the rate, elapsed time and ETA the phase's own); for an
+/// open-ended phase (`total` 0: a continuation's points) the count alone,
+/// `progress: continuation points 140, 35.0/s, 4 s elapsed`.
 pub fn heartbeat_line(what: &str, done: u64, total: u64, elapsed: Duration) -> String {
     let percent = if total > 0 {
         100.0 * done as f64 / total as f64
@@ -98,6 +100,13 @@ pub fn heartbeat_line(what: &str, done: u64, total: u64, elapsed: Duration) -> S
     } else {
         "-".into()
     };
+    if total == 0 {
+        return format!(
+            "progress: {what} {}, {rate}, {} elapsed",
+            indicatif::HumanCount(done),
+            duration_text(elapsed)
+        );
+    }
     let left = eta(elapsed, done, total).map_or("?".to_string(), duration_text);
     format!(
         "progress: {what} {}/{} ({percent:.0} %), {rate}, {} elapsed, ETA {left}",
@@ -105,6 +114,19 @@ pub fn heartbeat_line(what: &str, done: u64, total: u64, elapsed: Duration) -> S
         indicatif::HumanCount(total),
         duration_text(elapsed)
     )
+}
+
+/// The bar's look: a bar with percent, count, rate and ETA; for an open-ended phase
+/// (`total` 0) a spinner with the count and rate.
+fn style(total: u64) -> ProgressStyle {
+    let template = if total == 0 {
+        "{spinner} {msg} {human_pos}  {rate}"
+    } else {
+        "{bar:40} {percent:>3}% {msg} {human_pos}/{human_len}  {rate}  ETA {eta_sane}"
+    };
+    ProgressStyle::with_template(template)
+        .map(|s| s.with_key("rate", rate_key).with_key("eta_sane", eta_key))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
 }
 
 /// Progress of one run: the bar (drawn only on a terminal) and, off a terminal, the
@@ -126,12 +148,7 @@ impl Meter {
             ProgressDrawTarget::stderr()
         };
         let bar = ProgressBar::with_draw_target(Some(total), target);
-        let style = ProgressStyle::with_template(
-            "{bar:40} {percent:>3}% {msg} {human_pos}/{human_len}  {rate}  ETA {eta_sane}",
-        )
-        .map(|s| s.with_key("rate", rate_key).with_key("eta_sane", eta_key))
-        .unwrap_or_else(|_| ProgressStyle::default_bar());
-        bar.set_style(style);
+        bar.set_style(style(total));
         // The phase's name: the bar's message, which the heartbeat reads too.
         bar.set_message(what);
         let mut meter = Meter {
@@ -226,6 +243,7 @@ impl StudyBar {
         let bar = &self.0.1;
         bar.reset();
         bar.set_length(total);
+        bar.set_style(style(total));
         bar.set_message(what);
     }
 }
@@ -269,6 +287,7 @@ impl crate::studies::StudyProgress for StudyBar {
 
     fn total(&self, members: u64) {
         self.0.1.set_length(members);
+        self.0.1.set_style(style(members));
     }
 
     fn phase(&self, what: &str, total: u64) {
@@ -324,6 +343,10 @@ mod tests {
         assert_eq!(
             heartbeat_line("members settled", 1600, 4000, s(5.0)),
             "progress: members settled 1,600/4,000 (40 %), 320/s, 5 s elapsed, ETA 7 s"
+        );
+        assert_eq!(
+            heartbeat_line("continuation points", 140, 0, s(4.0)),
+            "progress: continuation points 140, 35.0/s, 4 s elapsed"
         );
     }
 }

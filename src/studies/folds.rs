@@ -11,10 +11,12 @@
 use nalgebra::{Matrix4, SMatrix, SVector};
 use rayon::prelude::*;
 
+use super::StudyProgress;
 use super::continuation::{
     BranchPoint, ContinuationSpec, EventKind, Parameter, ScaledMap, arclength_weights,
-    continue_branch, needed_steps, next_step, unit_dot,
+    continue_branch, continue_branch_watched, needed_steps, next_step, unit_dot,
 };
+use crate::backend::NoProgress;
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::ForcingParameter;
 use crate::model::{Excitation, Matrix, State, VehicleParams, state_norm};
@@ -396,6 +398,7 @@ fn trace(
     one: &ContinuationSpec,
     start: &BranchPoint,
     mut n: u32,
+    progress: &dyn StudyProgress,
 ) -> Result<FoldCurve> {
     let map_with = |n: u32| {
         ScaledMap::with(
@@ -507,6 +510,7 @@ fn trace(
                         &excitation(&last.u),
                         &last.monodromy,
                     ));
+                    progress.advance(1);
                 }
             }
             end = CurveEnd::LeftRange;
@@ -529,6 +533,7 @@ fn trace(
                 None,
             )?;
             points.push(map.point_at(&z_of(&here.u), &excitation(&here.u), &here.monodromy));
+            progress.advance(1);
             continue;
         }
         // Four or five iterations are the norm where the fold test converges at its
@@ -536,6 +541,7 @@ fn trace(
         ds = next_step(ds, unit_dot(&next.t, &here.t, &w), next.iterations, 3, 0.3);
         here = next;
         points.push(point);
+        progress.advance(1);
     }
     Ok(FoldCurve { points, cusps, end })
 }
@@ -597,16 +603,26 @@ fn locate_cusp(
 
 /// The fold curves through the folds of the branch at the largest amplitude.
 pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
+    fold_curves_watched(spec, &NoProgress)
+}
+
+/// [`fold_curves`], in phases on `progress`: the branch's points (`branch points`), then
+/// each curve's (`fold curve 2 of 4: points`), each an open-ended count.
+pub fn fold_curves_watched(spec: &FoldSpec, progress: &dyn StudyProgress) -> Result<Folds> {
     spec.validate()?;
-    let branch = continue_branch(&ContinuationSpec {
-        vehicle: spec.vehicle,
-        parameter: Parameter::Frequency {
-            phi0: spec.phi0_range.1,
+    progress.phase("branch points", 0);
+    let branch = continue_branch_watched(
+        &ContinuationSpec {
+            vehicle: spec.vehicle,
+            parameter: Parameter::Frequency {
+                phi0: spec.phi0_range.1,
+            },
+            range: spec.f_range,
+            max_points: 20_000,
+            ..ContinuationSpec::default()
         },
-        range: spec.f_range,
-        max_points: 20_000,
-        ..ContinuationSpec::default()
-    })?;
+        progress,
+    )?;
     // Each fold with the branch's steps per period there: its refinement's finer counts
     // would make the curve's first points needlessly dear (the curve's own step rule
     // takes over from the second point).
@@ -634,7 +650,8 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
         follow_beyond: 1.0,
         ..ContinuationSpec::default()
     };
-    for (fold, branch_n) in folds {
+    let count = folds.len();
+    for (i, (fold, branch_n)) in folds.into_iter().enumerate() {
         // A fold a traced curve already reached is its other end.
         let covered = curves.iter().any(|c| {
             c.points.iter().any(|p| {
@@ -648,11 +665,19 @@ pub fn fold_curves(spec: &FoldSpec) -> Result<Folds> {
         // The branch's count first; where the fold's orbit, refined at a finer count, does
         // not correct at it (a kinked vector field, with lift-off), the fold's own count.
         let needed = needed_steps(&one, fold)?;
-        let traced = match trace(spec, &one, fold, needed.max(branch_n)) {
+        progress.phase(
+            &format!("fold curve from fold {} of {count}: points", i + 1),
+            0,
+        );
+        let traced = match trace(spec, &one, fold, needed.max(branch_n), progress) {
             Err(e @ QcarError::Interrupted { .. }) => return Err(e),
-            Err(_) if fold.steps_per_period > branch_n => {
-                trace(spec, &one, fold, needed.max(fold.steps_per_period))
-            }
+            Err(_) if fold.steps_per_period > branch_n => trace(
+                spec,
+                &one,
+                fold,
+                needed.max(fold.steps_per_period),
+                progress,
+            ),
             other => other,
         };
         match traced {

@@ -4,7 +4,7 @@
 //! on a branch continued already. Detached branches (isolas) and branches of other periods
 //! (a period-K attractor is continued as a period-K orbit) are then drawn as well.
 
-use super::{Branch, ContinuationSpec, continue_branch, continue_through};
+use super::{Branch, ContinuationSpec, continue_branch_watched, continue_through_watched};
 use crate::analysis::attractors::Kind;
 use crate::backend::Backend;
 use crate::ensemble::{Ensemble, Member};
@@ -108,7 +108,9 @@ pub fn continue_attractors(
     let groups = search
         .mapper
         .map_groups(backend, &ens, search.ics, progress)?;
-    let mut branches = vec![continue_branch(spec)?];
+    // Then the branches, an open-ended count of points.
+    progress.phase("continuation points", 0);
+    let mut branches = vec![continue_branch_watched(spec, progress)?];
     let mut found = Vec::new();
     for (&p, (mapped, states)) in search.at.iter().zip(&groups) {
         let excitation = spec.parameter.excitation(p);
@@ -158,7 +160,12 @@ pub fn continue_attractors(
                     continue;
                 }
             };
-            match branch_through(&mut branches, &ContinuationSpec { period, ..*spec }, &orbit) {
+            match branch_through_watched(
+                &mut branches,
+                &ContinuationSpec { period, ..*spec },
+                &orbit,
+                progress,
+            ) {
                 Ok(b) => entry.branch = Some(b),
                 Err(e @ QcarError::Interrupted { .. }) => return Err(e),
                 Err(e) => entry.note = Some(format!("its continuation failed: {e}")),
@@ -177,13 +184,24 @@ pub fn branch_through(
     spec: &ContinuationSpec,
     orbit: &Orbit,
 ) -> Result<usize> {
+    branch_through_watched(branches, spec, orbit, &crate::backend::NoProgress)
+}
+
+/// [`branch_through`], counting each point of a new branch as a step of `progress`'s
+/// current phase.
+pub fn branch_through_watched(
+    branches: &mut Vec<Branch>,
+    spec: &ContinuationSpec,
+    orbit: &Orbit,
+    progress: &dyn StudyProgress,
+) -> Result<usize> {
     if let Some(i) = branches
         .iter()
         .position(|b| b.spec.parameter == spec.parameter && lies_on(orbit, b, spec))
     {
         return Ok(i);
     }
-    branches.push(continue_through(spec, orbit)?);
+    branches.push(continue_through_watched(spec, orbit, progress)?);
     Ok(branches.len() - 1)
 }
 

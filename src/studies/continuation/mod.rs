@@ -28,7 +28,9 @@ pub(in crate::studies) use palc::{arclength_weights, next_step, unit_dot};
 
 use nalgebra::Complex;
 
+use super::StudyProgress;
 use super::orbit::{FULL_RESOLUTION, Orbit, OrbitSpec, Resolution, find_orbit, tangent_steps_at};
+use crate::backend::NoProgress;
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::ForcingParameter;
 use crate::model::linear::check_forcing_frequency;
@@ -415,7 +417,16 @@ pub struct Branch {
 
 /// Continues the branch of `spec`.
 pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
-    continue_start(spec, ALONE)
+    continue_branch_watched(spec, &NoProgress)
+}
+
+/// [`continue_branch`], counting each point of the branch (its period-doubled branch's
+/// too) as a step of `progress`'s current phase as it is found.
+pub fn continue_branch_watched(
+    spec: &ContinuationSpec,
+    progress: &dyn StudyProgress,
+) -> Result<Branch> {
+    continue_start(spec, ALONE, progress)
 }
 
 /// The points of the branch of `spec` as starting states for integrations that settle
@@ -424,7 +435,7 @@ pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
 /// away from folds, tested), without events and without switching at a period doubling,
 /// in the least work rather than the least time on idle cores.
 pub fn continue_seeds(spec: &ContinuationSpec) -> Result<Branch> {
-    continue_start(spec, SEEDS)
+    continue_start(spec, SEEDS, &NoProgress)
 }
 
 /// How a continuation runs: whether it locates its events, how its map's parameter
@@ -481,6 +492,7 @@ pub fn continue_until_unstable(spec: &ContinuationSpec, orbit: &Orbit) -> Result
         orbit.fixed_point,
         spec.range,
         orbit.steps_per_period,
+        &NoProgress,
     )
 }
 
@@ -491,6 +503,15 @@ pub fn continue_until_unstable(spec: &ContinuationSpec, orbit: &Orbit) -> Result
 /// [`Branch::end`] is why it ends at the far end, [`Branch::start`] why it ends at the
 /// near one. A closed curve (an isola) is the first half alone.
 pub fn continue_through(spec: &ContinuationSpec, orbit: &Orbit) -> Result<Branch> {
+    continue_through_watched(spec, orbit, &NoProgress)
+}
+
+/// [`continue_through`], counting each point as a step of `progress`'s current phase.
+pub fn continue_through_watched(
+    spec: &ContinuationSpec,
+    orbit: &Orbit,
+    progress: &dyn StudyProgress,
+) -> Result<Branch> {
     spec.validate()?;
     let p = spec.parameter.value(&orbit.excitation);
     if !spec.in_range(p) {
@@ -511,6 +532,7 @@ pub fn continue_through(spec: &ContinuationSpec, orbit: &Orbit) -> Result<Branch
             orbit.fixed_point,
             (p, towards),
             orbit.steps_per_period,
+            progress,
         )
     };
     let back = half(spec.range.0)?;
@@ -562,7 +584,11 @@ fn join(back: Branch, on: Branch) -> Branch {
     }
 }
 
-fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
+fn continue_start(
+    spec: &ContinuationSpec,
+    mode: Mode,
+    progress: &dyn StudyProgress,
+) -> Result<Branch> {
     spec.validate()?;
     let (p_start, p_end) = spec.range;
     let start = find_orbit(&OrbitSpec {
@@ -578,6 +604,7 @@ fn continue_start(spec: &ContinuationSpec, mode: Mode) -> Result<Branch> {
         start.fixed_point,
         (p_start, p_end),
         start.steps_per_period,
+        progress,
     )
 }
 

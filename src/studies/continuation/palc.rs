@@ -13,6 +13,7 @@ use crate::error::{QcarError, Result};
 use crate::integrate::STEPS_PER_FAST_PERIOD;
 use crate::model::linear;
 use crate::model::{Matrix, State, state_norm};
+use crate::studies::StudyProgress;
 
 pub(super) type Vec5 = SVector<f64, 5>;
 pub(super) type Mat5 = SMatrix<f64, 5, 5>;
@@ -253,6 +254,7 @@ pub(super) fn continue_from(
     y0: State,
     (p_start, p_end): (f64, f64),
     first_n: u32,
+    progress: &dyn StudyProgress,
 ) -> Result<Branch> {
     let (l_start, l_end) = (p_start.ln(), p_end.ln());
     let up = l_end > l_start;
@@ -278,6 +280,7 @@ pub(super) fn continue_from(
     let mut here = correct(&map, &u, &t)?;
     let (first, first_t) = (here.u, here.t);
     let mut points = vec![map.point(&z_of(&here.u), here.u[4], &here.monodromy)];
+    progress.advance(1);
     let mut events: Vec<Event> = Vec::new();
     let mut beyond: Vec<Event> = Vec::new();
     let mut excursion: Option<Excursion> = None;
@@ -424,6 +427,7 @@ pub(super) fn continue_from(
         here = next;
         (tests, pairs) = (next_tests, next_pairs);
         points.push(point);
+        progress.advance(1);
         if closed {
             points.push(points[0].clone());
             end = BranchEnd::Closed;
@@ -455,7 +459,9 @@ pub(super) fn continue_from(
             .iter()
             .find(|e| e.kind == EventKind::PeriodDoubling)
     {
-        branch.doubled = switch_branch(spec, pd, p_end, n).ok().map(Box::new);
+        branch.doubled = switch_branch(spec, pd, p_end, n, progress)
+            .ok()
+            .map(Box::new);
     }
     Ok(branch)
 }

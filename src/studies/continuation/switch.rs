@@ -18,6 +18,7 @@ pub(super) fn switch_branch(
     pd: &Event,
     p_end: f64,
     n: u32,
+    progress: &dyn crate::studies::StudyProgress,
 ) -> Result<Branch> {
     let k = pd.point.period;
     let exc = pd.point.excitation;
@@ -57,7 +58,7 @@ pub(super) fn switch_branch(
                     start: Some(y2),
                     ..*spec
                 };
-                return continue_from(&doubled, (2 * k, ALONE), y2, (p, p_end), n);
+                return continue_from(&doubled, (2 * k, ALONE), y2, (p, p_end), n, progress);
             }
         }
     }
