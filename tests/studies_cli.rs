@@ -727,7 +727,7 @@ fn one_vocabulary_with_the_old_names_kept() {
         svg.starts_with("<svg") && svg.contains("</svg>"),
         "{svg:.200}"
     );
-    assert!(svg.contains("x1 [m]"), "the axis label is text in the SVG");
+    assert!(svg.contains("x₁ [m]"), "the axis label is text in the SVG");
 
     // sweep: --ics and its old name --multistart, --out with or without .csv, -q.
     let sweep = [

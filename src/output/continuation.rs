@@ -4,7 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, GREY, Panel, Series, Style, line_plots};
+use plotters::style::{BLACK, RGBColor};
+
+use super::plot::{Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, amp_columns, fmt_f64};
 use crate::error::{QcarError, Result};
 use crate::studies::continuation::{Branch, BranchPoint, EventKind, FoundAttractor, Parameter};
@@ -198,7 +200,8 @@ pub fn read_sweep_points(path: &Path) -> Result<Vec<(f64, f64, f64, f64)>> {
 }
 
 /// The branch plot: `amp(x1)/phi0` and `amp(x2)/phi0` against the parameter, stable
-/// stretches solid, unstable dashed, events as rings, sweep points (`over`) grey.
+/// stretches solid and unstable dashed in two colours per branch, events as black rings
+/// labelled `LP 12` (kind and `point` of the events CSV), sweep points (`over`) grey.
 pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f64)]) -> Result<()> {
     let Some(first) = branches.first() else {
         return Err(QcarError::Internal("a branch plot without a branch".into()));
@@ -209,10 +212,11 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
         .map(|k| {
             let transmissibility = |p: &BranchPoint| p.amplitudes()[k] / p.excitation.phi0;
             let mut series = Vec::new();
+            let mut notes = Vec::new();
             for (bi, b) in branches.iter().enumerate() {
-                // Each branch named once per stability in the legend.
-                let (mut named_stable, mut named_unstable) = (false, false);
-                let color = super::plot::PALETTE[bi % super::plot::PALETTE.len()];
+                // Stable and unstable in two colours (and solid, dashed), so the two
+                // stay apart where they overlap; each branch its own pair.
+                let (stable_color, unstable_color) = STABILITY_COLORS[bi % STABILITY_COLORS.len()];
                 let mut start = 0;
                 while start < b.points.len() {
                     let stable = b.points[start].is_stable();
@@ -222,21 +226,11 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                     }
                     // Segments share their end points, so the curve stays connected.
                     let stop = (end + 1).min(b.points.len() - 1);
-                    let name = match (stable, named_stable, named_unstable) {
-                        (true, false, _) => {
-                            named_stable = true;
-                            "stable".to_string()
-                        }
-                        (false, _, false) => {
-                            named_unstable = true;
-                            "unstable".to_string()
-                        }
-                        _ => String::new(),
-                    };
-                    let name = if branches.len() > 1 && !name.is_empty() {
-                        format!("{name}, branch {bi} (period {})", b.points[0].period)
+                    let word = if stable { "stable" } else { "unstable" };
+                    let name = if branches.len() > 1 {
+                        format!("{word}, branch {bi} (period {})", b.points[0].period)
                     } else {
-                        name
+                        word.to_string()
                     };
                     series.push(Series {
                         name,
@@ -244,27 +238,31 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                             .iter()
                             .map(|p| (x(p), transmissibility(p)))
                             .collect(),
-                        color,
+                        color: if stable { stable_color } else { unstable_color },
                         style: if stable { Style::Line } else { Style::Dashed },
                     });
                     start = end + 1;
                 }
+                // Each special point labelled as continuation codes do, with the
+                // `point` (and `branch`) that finds its row in the events CSV.
+                for e in &b.events {
+                    let text = if branches.len() > 1 {
+                        format!("{} {bi}:{}", e.kind.abbreviation(), e.after_point)
+                    } else {
+                        format!("{} {}", e.kind.abbreviation(), e.after_point)
+                    };
+                    notes.push(Note {
+                        at: (x(&e.point), transmissibility(&e.point)),
+                        text,
+                    });
+                }
             }
-            for (kind, color) in [
-                (EventKind::Fold, plotters::style::RGBColor(214, 39, 40)),
-                (
-                    EventKind::BranchPoint,
-                    plotters::style::RGBColor(255, 127, 14),
-                ),
-                (
-                    EventKind::PeriodDoubling,
-                    plotters::style::RGBColor(44, 160, 44),
-                ),
-                (
-                    EventKind::NeimarkSacker,
-                    plotters::style::RGBColor(148, 103, 189),
-                ),
-                (EventKind::Contact, plotters::style::RGBColor(140, 86, 75)),
+            for kind in [
+                EventKind::Fold,
+                EventKind::BranchPoint,
+                EventKind::PeriodDoubling,
+                EventKind::NeimarkSacker,
+                EventKind::Contact,
             ] {
                 let pts: Vec<(f64, f64)> = branches
                     .iter()
@@ -274,9 +272,13 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                     .collect();
                 if !pts.is_empty() {
                     series.push(Series {
-                        name: kind.label().replace('_', " "),
+                        name: format!(
+                            "{}: {}",
+                            kind.abbreviation(),
+                            kind.label().replace('_', " ")
+                        ),
                         points: pts,
-                        color,
+                        color: BLACK,
                         style: Style::Rings,
                     });
                 }
@@ -300,17 +302,34 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                 Parameter::Frequency { phi0 } => ("frequency f [Hz]", format!("phi0 = {phi0} m")),
                 Parameter::Amplitude { f } => ("ground amplitude phi0 [m]", format!("f = {f} Hz")),
             };
-            Panel {
-                title: format!(
+            let mut panel = Panel::new(
+                format!(
                     "Periodic orbits of the {} ({fixed})",
                     ["body x1", "wheel x2"][k]
                 ),
-                x: Axis::log(name),
-                y: Axis::log(format!("amp({})/phi0 [-]", ["x1", "x2"][k])),
+                Axis::log(name),
+                Axis::log(format!("amp({})/phi0 [-]", ["x1", "x2"][k])),
                 series,
-                markers: Vec::new(),
+            );
+            if let Some(first) = notes.first() {
+                let key = if branches.len() > 1 {
+                    format!("{}: kind branch:point of the events CSV", first.text)
+                } else {
+                    format!("{}: kind and point of the events CSV", first.text)
+                };
+                panel.key.push(key);
             }
+            panel.notes = notes;
+            panel
         })
         .collect();
     line_plots(path, (1000, 1100), &panels)
 }
+
+/// Stable and unstable colours of a branch plot's branches, in turn (Tableau pairs:
+/// blue and red, green and orange, purple and brown).
+const STABILITY_COLORS: [(RGBColor, RGBColor); 3] = [
+    (PALETTE[0], PALETTE[1]),
+    (PALETTE[2], PALETTE[3]),
+    (PALETTE[4], PALETTE[5]),
+];

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, PALETTE, Panel, Series, Style, line_plots};
+use super::plot::{Area, Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, amp_columns, fmt_f64};
 use crate::error::{QcarError, Result};
 use crate::studies::continuation::BranchPoint;
@@ -108,21 +108,41 @@ pub fn read_fold_curves(path: &Path) -> Result<Vec<Vec<(f64, f64)>>> {
     Ok(curves.into_iter().map(|(_, pts)| pts).collect())
 }
 
-/// The fold curves in the (f, phi0) plane, cusps as rings: where the response has more
-/// than one stable orbit lies between the two folds of a curve, above its cusp.
+/// The fold curves in the (f, phi0) plane, cusps as labelled rings: where the response
+/// has more than one stable orbit lies between the two folds of a curve, above its
+/// cusp, and is shaded. With no curve, the panel says so.
 pub fn folds_plot(path: &Path, folds: &Folds) -> Result<()> {
     let mut series = Vec::new();
+    let mut areas = Vec::new();
+    let mut notes = Vec::new();
     for (c, curve) in folds.curves.iter().enumerate() {
+        let color = PALETTE[c % PALETTE.len()];
+        let points: Vec<(f64, f64)> = curve
+            .points
+            .iter()
+            .map(|p| (p.excitation.f, p.excitation.phi0))
+            .collect();
+        // A curve with a cusp runs up one fold and down the other: closed along its
+        // top, it outlines the wedge of hysteresis.
+        if !curve.cusps.is_empty() {
+            areas.push(Area {
+                name: "hysteresis: two stable orbits".into(),
+                outline: points.clone(),
+                color,
+            });
+        }
         series.push(Series {
             name: format!("fold curve {c}"),
-            points: curve
-                .points
-                .iter()
-                .map(|p| (p.excitation.f, p.excitation.phi0))
-                .collect(),
-            color: PALETTE[c % PALETTE.len()],
+            points,
+            color,
             style: Style::Line,
         });
+        for p in &curve.cusps {
+            notes.push(Note {
+                at: (p.excitation.f, p.excitation.phi0),
+                text: format!("cusp, phi0 = {} m", three_digits(p.excitation.phi0)),
+            });
+        }
     }
     let cusps: Vec<(f64, f64)> = folds
         .curves
@@ -138,15 +158,38 @@ pub fn folds_plot(path: &Path, folds: &Folds) -> Result<()> {
             style: Style::Rings,
         });
     }
-    line_plots(
-        path,
-        (1000, 700),
-        &[Panel {
-            title: "Fold curves of the period-1 response: hysteresis between each pair".into(),
-            x: Axis::log("frequency f [Hz]"),
-            y: Axis::log("ground amplitude phi0 [m]"),
-            series,
-            markers: Vec::new(),
-        }],
-    )
+    let mut panel = Panel::new(
+        "Fold curves of the period-1 response: hysteresis between each pair",
+        Axis::log("frequency f [Hz]"),
+        Axis::log("ground amplitude phi0 [m]"),
+        series,
+    );
+    panel.areas = areas;
+    panel.notes = notes;
+    if folds.curves.is_empty() {
+        // The branch that was searched, so the empty panel still shows where.
+        let spec = &folds.start.spec;
+        if let crate::studies::continuation::Parameter::Frequency { phi0 } = spec.parameter {
+            panel.series.push(Series {
+                name: format!("branch searched for folds, phi0 = {phi0} m"),
+                points: vec![(spec.range.0, phi0), (spec.range.1, phi0)],
+                color: GREY,
+                style: Style::Dashed,
+            });
+        }
+        panel.message = if folds.untraced.is_empty() {
+            "No fold in this range: the period-1 response has no hysteresis here".into()
+        } else {
+            format!(
+                "No fold curve: {} fold(s) found, none could be traced",
+                folds.untraced.len()
+            )
+        };
+    }
+    line_plots(path, (1000, 700), &[panel])
+}
+
+/// `v` with three significant digits.
+fn three_digits(v: f64) -> String {
+    format!("{}", format!("{v:.2e}").parse::<f64>().unwrap_or(v))
 }

@@ -252,10 +252,7 @@ fn heatmaps(
         ),
         (
             "Largest Lyapunov exponent (> 0: chaos; ~0: quasi-periodic)",
-            Values::Continuous {
-                values: &lyapunov,
-                log: false,
-            },
+            Values::Signed { values: &lyapunov },
             "lambda [1/s]",
             "no attractor".to_string(),
         ),
@@ -289,6 +286,13 @@ fn heatmaps(
         }
     };
     for ((title, values, label, missing), suffix) in maps.into_iter().zip(FIGURES) {
+        // The levels where the meaning changes: |mu| = 1 bounds stability, lambda = 0
+        // separates chaos from regular motion.
+        let contour = match suffix {
+            "_max_abs_mu" => Some((1.0, "|mu| = 1: stability boundary".to_string())),
+            "_lyapunov" => Some((0.0, "lambda = 0".to_string())),
+            _ => None,
+        };
         heatmap(
             &fig.path(suffix),
             (1000, 720),
@@ -302,6 +306,7 @@ fn heatmaps(
                 value_label: label.into(),
                 missing,
                 overlay: &overlay,
+                contour,
             },
         )?;
     }

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, Figures, PALETTE, Panel, Series, Style, line_plots};
+use super::plot::{Area, Axis, Figures, PALETTE, Panel, Series, Style, line_plots};
 use super::strobe::{projection_plot, strobe_csv, time_plot};
 use super::sweep::{jumps_csv, sweep_csv, sweep_panel};
 use super::trajectory::strobe_points_csv;
@@ -51,7 +51,47 @@ fn contact_panel(r: &PaperResult) -> Panel {
     };
     let own = r.spec.vehicle.contact;
     let other = other_contact(r);
-    Panel {
+    // Where the wheel leaves the road: the up sweep's frequencies with the tyre force
+    // over the wheel load for part of the period, shaded from curve bottom to top.
+    let mut up: Vec<(f64, bool, f64)> = r
+        .sweep
+        .points
+        .iter()
+        .filter(|p| p.direction == Some(Direction::Up) && p.f >= lo && p.f <= hi)
+        .map(|p| {
+            let lost = p.steady.features.contact_lost_fraction > 0.0;
+            (p.f, lost, p.steady.features.amplitudes()[1] / phi0)
+        })
+        .collect();
+    up.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (ymin, ymax) = [curve(&r.sweep), curve(&r.lift_off)]
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    let mut areas = Vec::new();
+    let mut k = 0;
+    while k < up.len() {
+        if !up[k].1 {
+            k += 1;
+            continue;
+        }
+        let first = up[k].0;
+        while k + 1 < up.len() && up[k + 1].1 {
+            k += 1;
+        }
+        let last = up[k].0;
+        if ymin.is_finite() && ymax > 0.0 {
+            areas.push(Area {
+                name: "lift-off: F_t > W for part of the period".into(),
+                outline: vec![(first, ymin), (last, ymin), (last, ymax), (first, ymax)],
+                color: PALETTE[3],
+            });
+        }
+        k += 1;
+    }
+    let mut panel = Panel {
         title: format!(
             "Wheel lift-off at phi0 = {phi0} m (tyre force at most W = {:.0} N)",
             r.spec.vehicle.wheel_load()
@@ -73,7 +113,14 @@ fn contact_panel(r: &PaperResult) -> Panel {
             },
         ],
         markers: Vec::new(),
-    }
+        notes: Vec::new(),
+        areas: Vec::new(),
+        bands: Vec::new(),
+        message: String::new(),
+        key: Vec::new(),
+    };
+    panel.areas = areas;
+    panel
 }
 
 /// The first line of the paper study's report.

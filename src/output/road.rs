@@ -5,7 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
+use plotters::style::RGBColor;
+
+use super::plot::{Axis, Band, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
@@ -99,79 +101,117 @@ pub fn write_road(files: &RoadFiles, r: &RoadResult, meta: &Provenance) -> Resul
     Ok(())
 }
 
-/// `a_w` against speed (mean, 95 % interval dashed, every member as dots) over ISO
-/// 2631-1's comfort bands (their edges as grey lines, named), and `dlc` below.
+/// `a_w` against speed in km/h (mean, 95 % interval dashed, every member as dots; at one
+/// speed the mean as a dot and its interval as a bar) over ISO 2631-1's comfort bands,
+/// shaded, and `dlc` below.
 fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
+    const KMH: f64 = 3.6;
     let mut speeds: Vec<f64> = r.summary.iter().map(|s| s.speed).collect();
     speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    let one_speed = speeds.len() == 1;
     let panel = |k: usize, title: &str, label: &str, bands: bool| -> Panel {
         let mut sorted: Vec<_> = r.summary.iter().collect();
         sorted.sort_by(|a, b| a.speed.total_cmp(&b.speed));
         let line = |f: &dyn Fn(&crate::studies::road::SpeedSummary) -> f64| -> Vec<(f64, f64)> {
             sorted
                 .iter()
-                .map(|s| (s.speed, f(s)))
+                .map(|s| (s.speed * KMH, f(s)))
                 .filter(|p| p.1.is_finite())
                 .collect()
         };
-        let mut series = vec![
-            Series {
-                name: "mean over realisations".into(),
-                points: line(&|s| s.mean[k]),
-                color: PALETTE[0],
-                style: Style::Line,
-            },
-            Series {
-                name: "95 % interval of the mean".into(),
-                points: line(&|s| s.low[k]),
-                color: PALETTE[0],
-                style: Style::Dashed,
-            },
-            Series {
-                name: String::new(),
-                points: line(&|s| s.high[k]),
-                color: PALETTE[0],
-                style: Style::Dashed,
-            },
-            Series {
-                name: "members".into(),
-                points: r
-                    .members
-                    .iter()
-                    .map(|m| (m.speed, metric_values(&m.metrics)[k]))
-                    .filter(|p| p.1.is_finite())
-                    .collect(),
-                color: PALETTE[1],
-                style: Style::Points,
-            },
-        ];
-        if bands && let (Some(lo), Some(hi)) = (speeds.first(), speeds.last()) {
+        let members = Series {
+            name: "members".into(),
+            points: r
+                .members
+                .iter()
+                .map(|m| (m.speed * KMH, metric_values(&m.metrics)[k]))
+                .filter(|p| p.1.is_finite())
+                .collect(),
+            color: PALETTE[1],
+            style: Style::Points,
+        };
+        let mean = "mean over realisations";
+        let interval = "95 % interval of the mean";
+        let series = if one_speed {
+            // A bar from the lower to the upper bound, the mean on it.
+            let bar: Vec<(f64, f64)> = line(&|s| s.low[k])
+                .into_iter()
+                .chain(line(&|s| s.high[k]))
+                .collect();
+            vec![
+                members,
+                Series {
+                    name: interval.into(),
+                    points: bar,
+                    color: PALETTE[0],
+                    style: Style::Line,
+                },
+                Series {
+                    name: mean.into(),
+                    points: line(&|s| s.mean[k]),
+                    color: PALETTE[0],
+                    style: Style::Rings,
+                },
+            ]
+        } else {
+            vec![
+                Series {
+                    name: mean.into(),
+                    points: line(&|s| s.mean[k]),
+                    color: PALETTE[0],
+                    style: Style::Line,
+                },
+                Series {
+                    name: interval.into(),
+                    points: line(&|s| s.low[k]),
+                    color: PALETTE[0],
+                    style: Style::Dashed,
+                },
+                Series {
+                    name: String::new(),
+                    points: line(&|s| s.high[k]),
+                    color: PALETTE[0],
+                    style: Style::Dashed,
+                },
+                members,
+            ]
+        };
+        let mut panel = Panel::new(
+            title,
+            Axis::linear("speed v [km/h]"),
+            Axis::linear(label),
+            series,
+        );
+        if bands {
             let top = r
                 .members
                 .iter()
                 .map(|m| metric_values(&m.metrics)[k])
                 .filter(|v| v.is_finite())
                 .fold(0.0, f64::max);
-            for (i, (edge, _, words)) in COMFORT_BANDS.iter().enumerate().skip(1) {
-                // The bands up to the one above the largest value.
-                if *edge > 2.0 * top.max(0.1) {
+            // Each band from its lower edge to the next one's (ISO's bands overlap; the
+            // legend names each by where it starts), up to the first edge above the
+            // largest value.
+            for (i, (edge, _, words)) in COMFORT_BANDS.iter().enumerate() {
+                if *edge > top && i > 0 {
                     break;
                 }
-                series.push(Series {
+                let next = COMFORT_BANDS.get(i + 1).map_or(f64::INFINITY, |b| b.0);
+                let hi = if next.is_finite() {
+                    next
+                } else {
+                    1.25 * top.max(*edge)
+                };
+                panel.bands.push(Band {
                     name: format!("from {edge} m/s^2: {words} (ISO 2631-1)"),
-                    points: vec![(*lo, *edge), (*hi, *edge)],
-                    color: if i % 2 == 0 { GREY } else { PALETTE[3] },
-                    style: Style::Dotted,
+                    lo: *edge,
+                    hi,
+                    color: COMFORT_COLORS[i.min(COMFORT_COLORS.len() - 1)],
                 });
             }
         }
-        Panel {
-            title: title.into(),
-            x: Axis::linear("speed v [m/s]"),
-            y: Axis::linear(label),
-            series,
-            markers: Vec::new(),
-        }
+        panel
     };
     let panels = [
         panel(
@@ -189,6 +229,16 @@ fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
     ];
     line_plots(path, (1000, 1100), &panels)
 }
+
+/// Shades of ISO 2631-1's comfort bands, from green (not uncomfortable) to red.
+const COMFORT_COLORS: [RGBColor; 6] = [
+    RGBColor(44, 160, 44),
+    RGBColor(188, 189, 34),
+    RGBColor(255, 187, 60),
+    RGBColor(255, 127, 14),
+    RGBColor(214, 39, 40),
+    RGBColor(140, 20, 20),
+];
 
 /// Reads a measured profile: a CSV with columns `x_m` and `z_m` (others ignored), every
 /// value a number; the profile's own checks (rising x, finite z, gaps) follow in the

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
+use super::plot::{Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
 use crate::model::State;
@@ -49,6 +49,7 @@ pub fn projection_plot(
 ) -> Result<()> {
     let (a, b) = if body { (0, 1) } else { (2, 3) };
     let mut series = Vec::new();
+    let mut notes = Vec::new();
     let many = members.len() > 1;
     for (i, m) in members.iter().enumerate() {
         // Without a period the whole run counts as settled: there is no orbit to near.
@@ -80,6 +81,25 @@ pub fn projection_plot(
                 style: Style::Points,
             });
         }
+        // A settled periodic orbit draws its points on top of each other: say so beside
+        // them, so one dot reads as P points of a period-P orbit, not as a lone sample.
+        if let (Some(period), Some(first)) = (m.summary.period, settled.first()) {
+            let spread = settled
+                .iter()
+                .map(|p| (p.0 - first.0).abs().max((p.1 - first.1).abs()))
+                .fold(0.0, f64::max);
+            let scale = first.0.abs().max(first.1.abs()).max(1e-12);
+            if period <= 4 && spread <= 1e-3 * scale {
+                notes.push(Note {
+                    at: *first,
+                    text: format!(
+                        "{who}{} points k >= {} on a period-{period} orbit",
+                        settled.len(),
+                        transient.max(skip)
+                    ),
+                });
+            }
+        }
         series.push(Series {
             name: format!("{who}settled, k >= {}", transient.max(skip)),
             points: settled,
@@ -92,17 +112,9 @@ pub fn projection_plot(
     } else {
         ("x2 [m]", "v2 [m/s]")
     };
-    line_plots(
-        path,
-        (900, 800),
-        &[Panel {
-            title: title.to_string(),
-            x: Axis::linear(names.0),
-            y: Axis::linear(names.1),
-            series,
-            markers: Vec::new(),
-        }],
-    )
+    let mut panel = Panel::new(title, Axis::linear(names.0), Axis::linear(names.1), series);
+    panel.notes = notes;
+    line_plots(path, (900, 800), &[panel])
 }
 
 /// A time series `(t, value)` as one panel of 1000 x 500 pixels (PNG or SVG).
@@ -121,6 +133,11 @@ pub fn time_plot(path: &Path, title: &str, ylabel: &str, points: Vec<(f64, f64)>
                 style: Style::Line,
             }],
             markers: Vec::new(),
+            notes: Vec::new(),
+            areas: Vec::new(),
+            bands: Vec::new(),
+            message: String::new(),
+            key: Vec::new(),
         }],
     )
 }

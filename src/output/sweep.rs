@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::plot::{Axis, GREY, PALETTE, Panel, Series, Style, line_plots};
+use super::plot::{Axis, GREY, Marker, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
 use crate::studies::continuation::EventKind;
@@ -176,18 +176,32 @@ pub fn sweep_panel(result: &SweepResult, observable: usize) -> Panel {
             style: Style::Dotted,
         });
     }
+    // Each jump in its amplitude's colour, so a figure of several amplitudes says
+    // whose jump it is.
     let markers = result
         .jumps
         .iter()
-        .map(|j| (0.5 * (j.f_from + j.f_to), "jump".to_string()))
+        .map(|j| {
+            let ai = amplitudes.iter().position(|&a| a == j.phi0).unwrap_or(0);
+            Marker {
+                x: 0.5 * (j.f_from + j.f_to),
+                color: PALETTE[ai % PALETTE.len()],
+                name: if amplitudes.len() > 1 {
+                    format!("jump, phi0 = {} m", j.phi0)
+                } else {
+                    "jump".to_string()
+                },
+            }
+        })
         .collect();
-    Panel {
-        title: format!("Transmission function of the {name}"),
-        x: Axis::log("frequency f [Hz]"),
-        y: Axis::log(format!("amp({})/phi0 [-]", ["x1", "x2"][observable.min(1)])),
+    let mut panel = Panel::new(
+        format!("Transmission function of the {name}"),
+        Axis::log("frequency f [Hz]"),
+        Axis::log(format!("amp({})/phi0 [-]", ["x1", "x2"][observable.min(1)])),
         series,
-        markers,
-    }
+    );
+    panel.markers = markers;
+    panel
 }
 
 /// The sweep plot: body and wheel transmissibility stacked, 1000 x 1100 pixels.

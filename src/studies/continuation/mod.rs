@@ -307,6 +307,18 @@ impl EventKind {
             EventKind::NeimarkSacker => "neimark_sacker",
         }
     }
+
+    /// The abbreviation of continuation codes (MATCONT, AUTO-07p): `LP` (limit point,
+    /// a fold), `BP`, `PD`, `NS`; `LO` (lift-off) for contact, which they do not have.
+    pub fn abbreviation(&self) -> &'static str {
+        match self {
+            EventKind::Contact => "LO",
+            EventKind::Fold => "LP",
+            EventKind::BranchPoint => "BP",
+            EventKind::PeriodDoubling => "PD",
+            EventKind::NeimarkSacker => "NS",
+        }
+    }
 }
 
 /// A located bifurcation.
