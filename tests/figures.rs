@@ -182,7 +182,7 @@ fn signed_maps_have_their_contours_and_every_map_its_symbols() {
 }
 
 #[test]
-fn sweeps_write_powers_of_ten_and_roads_kilometres_per_hour() {
+fn sweeps_write_powers_of_ten_and_roads_the_speed_unit_given() {
     let dir = tempfile::tempdir().unwrap();
     ok(
         &[
@@ -221,4 +221,22 @@ fn sweeps_write_powers_of_ten_and_roads_kilometres_per_hour() {
     }
     // The comfort band the data lie in is drawn and named.
     assert!(t.iter().any(|s| s.contains("(ISO 2631-1)")), "{t:?}");
+    // Plain speeds are m/s, and the axis says so.
+    ok(
+        &[
+            "road",
+            "--speed",
+            "10,20",
+            "--realizations",
+            "2",
+            "--out",
+            "r2",
+            "--plot",
+            "r2.svg",
+            "-q",
+        ],
+        dir.path(),
+    );
+    let t = texts(&dir.path().join("r2.svg"));
+    assert!(t.iter().any(|s| s == "speed v [m/s]"), "{t:?}");
 }

@@ -12,7 +12,7 @@ use crate::error::{QcarError, Result, number};
 use crate::model::comfort::comfort_words;
 use crate::model::road::{DEFAULT_SPACING, class_gd0};
 use crate::output::prefixed;
-use crate::output::road::{RoadFiles, read_profile, write_road};
+use crate::output::road::{RoadFiles, SpeedUnit, read_profile, write_road};
 use crate::studies::road::{RoadSource, RoadSpec, RunLength, prepare_road, run_road};
 
 /// Arguments of `qcar road`.
@@ -91,14 +91,16 @@ const FLAGS: [(&str, &str); 11] = [
 
 /// `10,20,30` or `FROM:TO:COUNT`, each speed a number in m/s or with its unit
 /// (`80km/h`, `22.2m/s`, `50mph`; `60km/h:120km/h:7`). Returns the speeds, m/s, and
-/// whether every one was a plain number.
-fn parse_speeds(text: &str) -> Result<(Vec<f64>, bool)> {
+/// the first unit written (none where every one is a plain number).
+fn parse_speeds(text: &str) -> Result<(Vec<f64>, Option<SpeedUnit>)> {
     let bad = |why: String| QcarError::invalid("speed", text, why);
-    let mut plain = true;
+    let mut written = None;
     let mut speed = |v: &str| -> Result<f64> {
         let (v, unit) = super::units::speed(v)
             .map_err(|why| bad(format!("a list or a range of speeds, each {why}")))?;
-        plain &= !unit;
+        if let (None, Some((name, m_s))) = (written, unit) {
+            written = Some(SpeedUnit { name, m_s });
+        }
         Ok(v)
     };
     if let Some((from, rest)) = text.split_once(':') {
@@ -116,10 +118,10 @@ fn parse_speeds(text: &str) -> Result<(Vec<f64>, bool)> {
         let speeds = (0..count)
             .map(|i| from + (to - from) * i as f64 / (count - 1) as f64)
             .collect();
-        return Ok((speeds, plain));
+        return Ok((speeds, written));
     }
     let speeds = text.split(',').map(&mut speed).collect::<Result<_>>()?;
-    Ok((speeds, plain))
+    Ok((speeds, written))
 }
 
 /// Plain speeds above this, m/s (144 km/h), are noted as read in m/s: `--speed 80` is
@@ -136,10 +138,11 @@ fn parse_bump(text: &str) -> Result<(f64, f64)> {
     ))
 }
 
-/// Runs `qcar road`.
 /// Runs `qcar road`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
 /// flags' own (a measured profile's points are read from its file again).
 pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Result<()> {
+    // The figure's speed axis in the unit the speeds were given in (m/s for plain numbers).
+    let mut speed_unit = SpeedUnit::default();
     let spec = with_flags(&FLAGS, || {
         let source = match (&args.bump, &args.profile, args.gd0) {
             (Some(b), _, _) => {
@@ -165,9 +168,10 @@ pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Resul
             },
         };
         let obstacle = matches!(source, RoadSource::Bump { .. });
-        let (speeds, plain) = parse_speeds(&args.speed)?;
+        let (speeds, written) = parse_speeds(&args.speed)?;
         let fastest = speeds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if plain && fastest > PLAIN_SPEED_NOTE {
+        speed_unit = written.unwrap_or_default();
+        if written.is_none() && fastest > PLAIN_SPEED_NOTE {
             out.note(format!(
                 "note: --speed is in m/s without a unit: {} m/s is {} km/h (write {}km/h for km/h)",
                 number(fastest),
@@ -210,6 +214,7 @@ pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Resul
         members: prefixed(&prefix, "road", "_members.csv"),
         summary: prefixed(&prefix, "road", "_summary.csv"),
         plot: figures.as_ref().map(|f| f.path("")),
+        speed_unit,
     };
     super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
     let tables = with_flags(&FLAGS, || spec.table_bytes())?;

@@ -88,16 +88,20 @@ const TIME: &[Unit] = &[
 ];
 
 /// A value of `text`, a number alone (in `si_name`) or followed by one of `units`.
-/// Returns the value in SI units and whether a unit was written.
-fn parse(text: &str, units: &[Unit], si_name: &str) -> Result<(f64, bool), String> {
+/// Returns the value in SI units and the unit written, if any.
+fn parse(
+    text: &str,
+    units: &'static [Unit],
+    si_name: &str,
+) -> Result<(f64, Option<&'static Unit>), String> {
     let t = text.trim();
     let lower = t.to_ascii_lowercase();
     // The longest spelling that ends the text: "mm" before "m", "km/h" before "m/s".
-    let mut best: Option<(&str, f64)> = None;
+    let mut best: Option<(&str, &'static Unit)> = None;
     for u in units {
         for &name in u.names {
             if lower.ends_with(name) && best.is_none_or(|(b, _)| name.len() > b.len()) {
-                best = Some((name, u.si));
+                best = Some((name, u));
             }
         }
     }
@@ -109,12 +113,12 @@ fn parse(text: &str, units: &[Unit], si_name: &str) -> Result<(f64, bool), Strin
         )
     };
     if let Ok(v) = t.parse::<f64>() {
-        return Ok((v, false));
+        return Ok((v, None));
     }
-    let (name, si) = best.ok_or_else(bad)?;
+    let (name, unit) = best.ok_or_else(bad)?;
     let number = t[..t.len() - name.len()].trim_end();
     let v: f64 = number.parse().map_err(|_| bad())?;
-    Ok((v * si, true))
+    Ok((v * unit.si, Some(unit)))
 }
 
 /// How the units are written in messages: `Hz, kHz, rad/s`.
@@ -137,9 +141,12 @@ pub fn duration(text: &str) -> Result<f64, String> {
     parse(text, TIME, "s").map(|(v, _)| v)
 }
 
-/// A speed, m/s, and whether a unit was written: `22.2`, `22.2m/s`, `80km/h`, `50mph`.
-pub fn speed(text: &str) -> Result<(f64, bool), String> {
-    parse(text, SPEED, "m/s")
+/// A unit as written: its name and its size in SI units (`km/h`, 1/3.6 m/s).
+pub type WrittenUnit = (&'static str, f64);
+
+/// A speed, m/s, and the unit written, if any: `22.2`, `22.2m/s`, `80km/h`, `50mph`.
+pub fn speed(text: &str) -> Result<(f64, Option<WrittenUnit>), String> {
+    parse(text, SPEED, "m/s").map(|(v, unit)| (v, unit.map(|u| (u.shown, u.si))))
 }
 
 #[cfg(test)]
@@ -159,8 +166,9 @@ mod tests {
         assert_eq!(length("1e-3m").unwrap(), 1e-3);
         assert_eq!(length("-2cm").unwrap(), -0.02);
         assert_eq!(duration("1min").unwrap(), 60.0);
-        assert_eq!(speed("80").unwrap(), (80.0, false));
-        assert_eq!(speed("22.2m/s").unwrap(), (22.2, true));
+        assert_eq!(speed("80").unwrap(), (80.0, None));
+        assert_eq!(speed("22.2m/s").unwrap(), (22.2, Some(("m/s", 1.0))));
+        assert_eq!(speed("80 KPH").unwrap().1, Some(("km/h", 1.0 / 3.6)));
         assert!((speed("80km/h").unwrap().0 - 22.222_222_222_222_2).abs() < 1e-12);
         assert!((speed("80 KPH").unwrap().0 - 80.0 / 3.6).abs() < 1e-12);
         assert!((speed("50mph").unwrap().0 - 22.352).abs() < 1e-12);

@@ -208,6 +208,29 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
     };
     let parameter = first.spec.parameter;
     let x = |p: &BranchPoint| parameter.value(&p.excitation);
+    // The value each branch holds fixed (phi0 of a frequency continuation), once each.
+    let held = |b: &Branch| match b.spec.parameter {
+        Parameter::Frequency { phi0 } => phi0,
+        Parameter::Amplitude { f } => f,
+    };
+    let (symbol, unit) = match parameter {
+        Parameter::Frequency { .. } => ("phi0", "m"),
+        Parameter::Amplitude { .. } => ("f", "Hz"),
+    };
+    let mut held_values: Vec<f64> = Vec::new();
+    for b in branches {
+        if !held_values.contains(&held(b)) {
+            held_values.push(held(b));
+        }
+    }
+    let fixed = format!(
+        "{symbol} = {} {unit}",
+        held_values
+            .iter()
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let panels: Vec<Panel> = (0..2)
         .map(|k| {
             let transmissibility = |p: &BranchPoint| p.amplitudes()[k] / p.excitation.phi0;
@@ -227,7 +250,13 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                     // Segments share their end points, so the curve stays connected.
                     let stop = (end + 1).min(b.points.len() - 1);
                     let word = if stable { "stable" } else { "unstable" };
-                    let name = if branches.len() > 1 {
+                    let name = if held_values.len() > 1 {
+                        format!(
+                            "{word}, branch {bi}: {symbol} = {} {unit} (period {})",
+                            held(b),
+                            b.points[0].period
+                        )
+                    } else if branches.len() > 1 {
                         format!("{word}, branch {bi} (period {})", b.points[0].period)
                     } else {
                         word.to_string()
@@ -283,10 +312,15 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                     });
                 }
             }
-            if let Parameter::Frequency { phi0 } = parameter {
+            if let Parameter::Frequency { .. } = parameter {
+                // The sweep's points at the branches' amplitudes.
                 let sweep: Vec<(f64, f64)> = over
                     .iter()
-                    .filter(|s| (s.1 / phi0 - 1.0).abs() < 1e-9)
+                    .filter(|s| {
+                        held_values
+                            .iter()
+                            .any(|phi0| (s.1 / phi0 - 1.0).abs() < 1e-9)
+                    })
                     .map(|s| (s.0, [s.2, s.3][k] / s.1))
                     .collect();
                 if !sweep.is_empty() {
@@ -298,9 +332,9 @@ pub fn branch_plot(path: &Path, branches: &[&Branch], over: &[(f64, f64, f64, f6
                     });
                 }
             }
-            let (name, fixed) = match parameter {
-                Parameter::Frequency { phi0 } => ("frequency f [Hz]", format!("phi0 = {phi0} m")),
-                Parameter::Amplitude { f } => ("ground amplitude phi0 [m]", format!("f = {f} Hz")),
+            let name = match parameter {
+                Parameter::Frequency { .. } => "frequency f [Hz]",
+                Parameter::Amplitude { .. } => "ground amplitude phi0 [m]",
             };
             let mut panel = Panel::new(
                 format!(

@@ -133,7 +133,8 @@ impl Figures {
 }
 
 /// Figure text as a journal sets it: the code's ASCII names become their symbols
-/// (`phi0` φ₀, `mu` μ, `lambda` λ, `x1` x₁, `v2` v₂, `F_t` Fₜ, `m/s^2` m/s²), whole words only, so `multipliers` keeps its `mu`. Applied to every
+/// (`phi0` φ₀, `mu` μ, `lambda` λ, `x1` x₁, `v2` v₂, `F_t` Fₜ, `m/s^2` m/s², `>=` ≥),
+/// whole words only, so `multipliers` keeps its `mu`. Applied to every
 /// caption, axis label and legend entry as it is drawn, so the CSVs keep their ASCII
 /// names and the figures their symbols.
 pub fn typeset(text: &str) -> String {
@@ -148,7 +149,11 @@ pub fn typeset(text: &str) -> String {
         ("F_t", "Fₜ"),
         ("omega", "ω"),
     ];
-    let text = text.replace("^2", "²").replace("^-1", "⁻¹");
+    let text = text
+        .replace("^2", "²")
+        .replace("^-1", "⁻¹")
+        .replace(">=", "≥")
+        .replace("<=", "≤");
     let mut out = String::with_capacity(text.len());
     let mut rest = text.as_str();
     let word_char = |c: char| c.is_alphanumeric() || c == '_';
@@ -934,7 +939,7 @@ fn draw_panel<DB: DrawingBackend>(
             chart
                 .draw_series(std::iter::once(
                     EmptyElement::at((x, y))
-                        + Text::new(n.text.clone(), (6, -16), note_style.clone()),
+                        + Text::new(typeset(&n.text), (6, -16), note_style.clone()),
                 ))
                 .map_err(draw_err)?;
         }
@@ -1523,6 +1528,7 @@ mod tests {
         assert_eq!(typeset("a_rms [m/s^2]"), "a_rms [m/s²]");
         assert_eq!(typeset("x1 - x2, v1"), "x₁ - x₂, v₁");
         assert_eq!(typeset("F_t > W"), "Fₜ > W");
+        assert_eq!(typeset("k >= 30, |mu| <= 1"), "k ≥ 30, |μ| ≤ 1");
         // Words that merely contain a name stay as they are.
         assert_eq!(
             typeset("multipliers, phi0s, x10"),

@@ -23,6 +23,27 @@ pub struct RoadFiles {
     pub summary: PathBuf,
     /// The plot, unless `--no-plot`.
     pub plot: Option<PathBuf>,
+    /// The unit of the plot's speed axis.
+    pub speed_unit: SpeedUnit,
+}
+
+/// A unit of speed for a figure's axis: its name and its size in m/s (`km/h`, 1/3.6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedUnit {
+    /// As written on the axis: `m/s`, `km/h`, `mph`.
+    pub name: &'static str,
+    /// Its size, m/s.
+    pub m_s: f64,
+}
+
+impl Default for SpeedUnit {
+    /// m/s.
+    fn default() -> Self {
+        SpeedUnit {
+            name: "m/s",
+            m_s: 1.0,
+        }
+    }
 }
 
 impl RoadFiles {
@@ -94,18 +115,18 @@ pub fn write_road(files: &RoadFiles, r: &RoadResult, meta: &Provenance) -> Resul
         summary.row(&row)?;
     }
     if let Some(p) = &files.plot {
-        road_plot(p, r)?;
+        road_plot(p, r, files.speed_unit)?;
     }
     members.finish()?;
     summary.finish()?;
     Ok(())
 }
 
-/// `a_w` against speed in km/h (mean, 95 % interval dashed, every member as dots; at one
+/// `a_w` against speed in `unit` (mean, 95 % interval dashed, every member as dots; at one
 /// speed the mean as a dot and its interval as a bar) over ISO 2631-1's comfort bands,
 /// shaded, and `dlc` below.
-fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
-    const KMH: f64 = 3.6;
+fn road_plot(path: &Path, r: &RoadResult, unit: SpeedUnit) -> Result<()> {
+    let per_m_s = 1.0 / unit.m_s;
     let mut speeds: Vec<f64> = r.summary.iter().map(|s| s.speed).collect();
     speeds.sort_by(f64::total_cmp);
     speeds.dedup();
@@ -116,7 +137,7 @@ fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
         let line = |f: &dyn Fn(&crate::studies::road::SpeedSummary) -> f64| -> Vec<(f64, f64)> {
             sorted
                 .iter()
-                .map(|s| (s.speed * KMH, f(s)))
+                .map(|s| (s.speed * per_m_s, f(s)))
                 .filter(|p| p.1.is_finite())
                 .collect()
         };
@@ -125,7 +146,7 @@ fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
             points: r
                 .members
                 .iter()
-                .map(|m| (m.speed * KMH, metric_values(&m.metrics)[k]))
+                .map(|m| (m.speed * per_m_s, metric_values(&m.metrics)[k]))
                 .filter(|p| p.1.is_finite())
                 .collect(),
             color: PALETTE[1],
@@ -179,7 +200,7 @@ fn road_plot(path: &Path, r: &RoadResult) -> Result<()> {
         };
         let mut panel = Panel::new(
             title,
-            Axis::linear("speed v [km/h]"),
+            Axis::linear(format!("speed v [{}]", unit.name)),
             Axis::linear(label),
             series,
         );

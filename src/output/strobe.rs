@@ -76,20 +76,35 @@ pub fn projection_plot(
         if !early.is_empty() {
             series.push(Series {
                 name: format!("{who}transient, k < {transient}"),
-                points: early,
+                points: early.clone(),
                 color: GREY,
                 style: Style::Points,
             });
         }
         // A settled periodic orbit draws its points on top of each other: say so beside
         // them, so one dot reads as P points of a period-P orbit, not as a lone sample.
+        // "On top of each other" at the figure's scale: each settled point within half a
+        // per cent of the span of all the member's points (about a marker's size) of one
+        // of the orbit's first `period` points.
         if let (Some(period), Some(first)) = (m.summary.period, settled.first()) {
-            let spread = settled
-                .iter()
-                .map(|p| (p.0 - first.0).abs().max((p.1 - first.1).abs()))
-                .fold(0.0, f64::max);
-            let scale = first.0.abs().max(first.1.abs()).max(1e-12);
-            if period <= 4 && spread <= 1e-3 * scale {
+            let every: Vec<(f64, f64)> = early.iter().chain(&settled).copied().collect();
+            let tolerance = |axis: fn(&(f64, f64)) -> f64| {
+                let (lo, hi) = every
+                    .iter()
+                    .map(axis)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                (5e-3 * (hi - lo)).max(1e-9 * axis(first).abs())
+            };
+            let (tx, ty) = (tolerance(|p| p.0), tolerance(|p| p.1));
+            let heads = &settled[..period.min(settled.len())];
+            let on_top = settled.iter().all(|p| {
+                heads
+                    .iter()
+                    .any(|h| (p.0 - h.0).abs() <= tx && (p.1 - h.1).abs() <= ty)
+            });
+            if period <= 4 && on_top {
                 notes.push(Note {
                     at: *first,
                     text: format!(
