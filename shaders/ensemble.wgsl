@@ -89,7 +89,7 @@ fn rate(y: vec4<real>, f: Forces) -> vec4<real> {
 // The Jacobian of the rate at one RK4 stage applied to a tangent column v: with the
 // stage's tangent stiffnesses ks = (k_s + 3 e_s d^2)/m and kt = (k_t + 3 e_t e^2)/m,
 // (dv1, -(m/M) dfs, dv2, dfs - dft), dfs = ks (dx1 - dx2) + bs (dv1 - dv2),
-// dft = kt dx2 + bt dv2 (physics.md's J per unit wheel mass; kt and bt are zero at a
+// dft = kt dx2 + bt dv2 (docs/model.md's J per unit wheel mass; kt and bt are zero at a
 // stage where an unilateral tyre is airborne).
 fn jacobian_times(c: Vehicle, ks: real, kt: real, bt: real, v: vec4<real>) -> vec4<real> {
     let dfs = fma(ks, v.x - v.z, c.b_s * (v.y - v.w));

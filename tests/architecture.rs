@@ -226,3 +226,70 @@ fn the_checker_finds_upward_uses() {
         .collect();
     assert!(inner.is_empty(), "{inner:?}");
 }
+
+/// The repository stands alone: the code, shaders, tests and documents cite the model's
+/// specification as `docs/model.md`, each cited section (`docs/model.md, "Road input"`)
+/// is one of its headings, and nothing cites a specification outside the repository.
+#[test]
+fn citations_of_the_model_name_sections_of_docs_model_md() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let model = std::fs::read_to_string(root.join("docs/model.md")).unwrap();
+    let headings: Vec<&str> = model
+        .lines()
+        .filter_map(|l| l.strip_prefix("## "))
+        .collect();
+    let mut files = Vec::new();
+    for dir in ["src", "tests", "benches", "shaders", "docs", "python"] {
+        let dir = root.join(dir);
+        if dir.exists() {
+            all_files(&dir, &mut files);
+        }
+    }
+    files.extend(["README.md", "CHANGELOG.md", "ARCHITECTURE.md"].map(|f| root.join(f)));
+    // Spelt in two halves, so this file does not cite it itself.
+    let outside = concat!("physics", ".md");
+    let (mut cited, mut wrong) = (0, Vec::new());
+    for path in files {
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        let name = path.strip_prefix(root).unwrap().display().to_string();
+        if text.contains(outside) {
+            wrong.push(format!(
+                "{name} cites {outside}, which is not in the repository"
+            ));
+        }
+        // The model page, a comma and the quoted section (it may follow a line break).
+        let flat = text
+            .replace("\n//! ", " ")
+            .replace("\n/// ", " ")
+            .replace("\n// ", " ");
+        let mut rest = flat.as_str();
+        while let Some(at) = rest.find("docs/model.md, \"") {
+            rest = &rest[at + "docs/model.md, \"".len()..];
+            let section = &rest[..rest.find('"').unwrap_or(rest.len())];
+            cited += 1;
+            if !headings.iter().any(|h| h.starts_with(section)) {
+                wrong.push(format!(
+                    "{name} cites a section \"{section}\" that docs/model.md lacks"
+                ));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    assert!(
+        cited >= 10,
+        "only {cited} section citations found: is the pattern right?"
+    );
+}
+
+fn all_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            all_files(&path, out);
+        } else {
+            out.push(path);
+        }
+    }
+}

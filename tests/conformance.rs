@@ -19,7 +19,7 @@
 //!   Liouville identity holds for nonlinear orbits to RK4's truncation (fourth order);
 //!   multipliers and exponents agree with the reference's (f64 to 1e-10; f32 by the rule
 //!   in [`tangents_agree_with_the_reference`]);
-//! - unilateral tyre contact (physics.md, "Wheel lift-off"): members that never lose
+//! - unilateral tyre contact (docs/model.md, "Wheel lift-off"): members that never lose
 //!   contact give the smooth model's results bit for bit; members in the wheel-hop band
 //!   at the paper's amplitude, airborne part of each period, agree with the reference
 //!   (state, extremes, airborne samples; tangents with the piecewise Jacobian), and their
@@ -1406,7 +1406,7 @@ fn tangents_obey_liouville_with_lift_off(backend: &dyn Backend, precision: Preci
 }
 
 // ---------------------------------------------------------------------------------------
-// Roads (physics.md, "Road input", "Ride comfort"): the road kernels against the
+// Roads (docs/model.md, "Road input", "Ride comfort"): the road kernels against the
 // reference road integrator.
 
 /// A road study's plan: class `class` roads (`realizations` of them) at `speeds`, 200 m

@@ -1,4 +1,4 @@
-//! Unilateral tyre contact (physics.md, "Wheel lift-off") against independent checks:
+//! Unilateral tyre contact (docs/model.md, "Wheel lift-off") against independent checks:
 //! the right-hand side equals the smooth one bit for bit while `F_t <= W` and feels only
 //! `W` beyond it; its piecewise Jacobian is the finite-difference one on each side; RK4
 //! trajectories converge to a DOP853 integration that locates every switch (so its

@@ -1,4 +1,4 @@
-//! Road input against closed forms (physics.md, "Road input", "Ride comfort"): the linear
+//! Road input against closed forms (docs/model.md, "Road input", "Ride comfort"): the linear
 //! vehicle (`es = et = 0`, smooth contact) on an ISO 8608 class C realisation, integrated
 //! by the reference road integrator (RK4 on the road table, `Wk` as extra states), has the
 //! RMS body acceleration, `a_w`, travel and tyre force of the realisation's own harmonics,

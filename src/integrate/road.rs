@@ -1,4 +1,4 @@
-//! The reference integrator of a vehicle on a road (physics.md, "Road input" and "Ride
+//! The reference integrator of a vehicle on a road (docs/model.md, "Road input" and "Ride
 //! comfort"): classical RK4 in time with the ground read from a [`RoadColumns`] (the road tables side by side) at each
 //! stage (`phi = z(x0 + v t)`, `phid = v z'(x0 + v t)`, on the whole-step-per-sample grid of
 //! [`RoadGrid`]), the ISO 2631-1 `Wk` filter
@@ -173,7 +173,7 @@ pub struct RoadMember<'a> {
     pub record_steps: u64,
 }
 
-/// Ride and road-holding metrics of one member over its recorded window (physics.md,
+/// Ride and road-holding metrics of one member over its recorded window (docs/model.md,
 /// "Ride comfort"; the CSV columns of `qcar road`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RideMetrics {

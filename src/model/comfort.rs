@@ -3,7 +3,7 @@
 
 use nalgebra::Complex;
 
-/// Corner frequencies (Hz) and quality factors of `Wk` (ISO 2631-1, as in physics.md).
+/// Corner frequencies (Hz) and quality factors of `Wk` (ISO 2631-1, as in docs/model.md).
 const F1: f64 = 0.4;
 const F2: f64 = 100.0;
 const F3: f64 = 12.5;
@@ -141,7 +141,7 @@ pub fn comfort_words(a_w: f64) -> String {
 mod tests {
     use super::*;
 
-    /// ISO 2631-1's table of `|Wk|`, to the three digits printed (physics.md).
+    /// ISO 2631-1's table of `|Wk|`, to the three digits printed (docs/model.md).
     #[test]
     fn wk_matches_the_standards_table() {
         for (f, table) in [

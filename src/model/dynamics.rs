@@ -8,7 +8,7 @@
 //! ```
 //!
 //! With unilateral contact the tyre force used is `min(F_t, W)`, `W = (M + m) g` the
-//! static wheel load: a tyre can only push (physics.md, "Wheel lift-off"). The
+//! static wheel load: a tyre can only push (docs/model.md, "Wheel lift-off"). The
 //! right-hand side stays continuous; its Jacobian loses the tyre's terms while the wheel
 //! is airborne.
 //!
@@ -205,7 +205,7 @@ impl Coefficients {
 /// constant, so the tyre's stiffness and damping drop out: the one-sided Jacobian of the
 /// piece the state is on. The right-hand side is continuous across the switch, so a
 /// transversal crossing adds no saltation term and the monodromy is the product of the
-/// pieces' flows (physics.md, "Wheel lift-off").
+/// pieces' flows (docs/model.md, "Wheel lift-off").
 pub fn jacobian_of(c: &Coefficients, y: &State, phi: f64, phid: f64) -> Matrix {
     let d = y[0] - y[2];
     let e = y[2] - phi;

@@ -28,13 +28,13 @@ pub struct VehicleParams {
     pub e_t: f64,
     /// Gravitational acceleration `g`, m/s^2: with the masses it sets the static wheel
     /// load `W = (M + m) g`, the largest dynamic tyre force a tyre that can only push
-    /// transmits (physics.md, "Wheel lift-off").
+    /// transmits (docs/model.md, "Wheel lift-off").
     pub g: f64,
     /// How the tyre meets the road.
     pub contact: Contact,
 }
 
-/// The tyre's contact model (physics.md, "Wheel lift-off").
+/// The tyre's contact model (docs/model.md, "Wheel lift-off").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Contact {
@@ -82,7 +82,7 @@ impl Default for VehicleParams {
     }
 }
 
-/// Standard gravity, m/s^2 (physics.md's `g`).
+/// Standard gravity, m/s^2 (docs/model.md's `g`).
 pub const STANDARD_GRAVITY: f64 = 9.81;
 
 /// Names of the vehicle parameters, in the order of [`VehicleParams::values`].

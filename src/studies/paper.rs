@@ -161,7 +161,7 @@ pub struct PaperResult {
     pub hysteresis: Vec<HysteresisOnset>,
     /// The sweeps up and down at the case amplitude over the wheel window with the other
     /// contact model than the vehicle's (unilateral for the paper's smooth model): what
-    /// lift-off does to the upper peak (physics.md, "Wheel lift-off").
+    /// lift-off does to the upper peak (docs/model.md, "Wheel lift-off").
     pub lift_off: SweepResult,
     /// The claims with their verdicts.
     pub claims: Vec<Claim>,

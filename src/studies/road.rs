@@ -1,4 +1,4 @@
-//! `qcar road`: ride comfort and road holding on real roads (physics.md, "Road input",
+//! `qcar road`: ride comfort and road holding on real roads (docs/model.md, "Road input",
 //! "Ride comfort"). One member per (road realisation, speed): ISO 8608 random roads of a
 //! class or level, seeded so that every run and every shard draws the same roads, a
 //! half-sine bump or pothole, or a measured profile. Each road reaches the integrator as a

@@ -260,7 +260,7 @@ struct Tangent<V> {
 /// Jacobian at stage `s` has the tangent stiffnesses `ks[s]` = (k_s + 3 e_s d^2)/m and
 /// `kt[s]` = (k_t + 3 e_t e^2)/m of that stage's deflections, and maps a column to
 /// `(dv1, -(m/M) dfs, dv2, dfs - dft)` with `dfs = ks (dx1 - dx2) + bs (dv1 - dv2)`,
-/// `dft = kt dx2 + bt dv2` (the rows of physics.md's J, per unit wheel mass; `kt` and
+/// `dft = kt dx2 + bt dv2` (the rows of docs/model.md's J, per unit wheel mass; `kt` and
 /// `bt` are zero at a stage where an unilateral tyre is airborne). The same operations as
 /// shaders/ensemble.wgsl.
 #[inline(always)]
