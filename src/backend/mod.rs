@@ -8,12 +8,16 @@
 
 pub mod calibrate;
 pub mod cpu;
+#[cfg(feature = "gpu")]
 pub mod gpu;
+mod gpu_options;
 pub mod host;
 pub mod reference;
 
 pub use cpu::CpuBackend;
-pub use gpu::{GpuBackend, GpuOptions};
+#[cfg(feature = "gpu")]
+pub use gpu::GpuBackend;
+pub use gpu_options::GpuOptions;
 pub use reference::ReferenceBackend;
 
 use std::sync::{Arc, OnceLock};
@@ -210,6 +214,24 @@ pub fn select(
     let need_f64 = precision == Precision::F64;
     let selected = |backend: Box<dyn Backend>, reason| Ok(Selected { backend, reason });
     let cpu = || Box::new(CpuBackend::new(cpu_threads));
+    #[cfg(not(feature = "gpu"))]
+    {
+        let _ = (adapter, need_f64, gpu_options);
+        match choice {
+            BackendChoice::Cpu => selected(cpu(), Reason::Asked),
+            BackendChoice::Reference => {
+                selected(Box::new(ReferenceBackend::new(cpu_threads)), Reason::Asked)
+            }
+            BackendChoice::Gpu => Err(QcarError::invalid(
+                "backend",
+                "gpu",
+                "auto, cpu or reference: this build of qcar has no GPU backend (it was \
+                 built without the `gpu` feature)",
+            )),
+            BackendChoice::Auto => selected(cpu(), Reason::NoAdapter),
+        }
+    }
+    #[cfg(feature = "gpu")]
     match choice {
         BackendChoice::Cpu => selected(cpu(), Reason::Asked),
         BackendChoice::Reference => {
@@ -246,6 +268,7 @@ pub fn select(
 /// `Auto` given the adapter `a` that can run the precision: the GPU if the user named it
 /// (`named`) or a calibration run finds it faster than the CPU; a software adapter is
 /// left without a device opened on it.
+#[cfg(feature = "gpu")]
 fn auto_on(
     a: wgpu::Adapter,
     named: bool,

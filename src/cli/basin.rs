@@ -141,7 +141,6 @@ fn spec_of(args: &BasinArgs) -> Result<BasinSpec> {
         mapper: args.steady.mapper(args.engine.precision())?,
     };
     spec.validate()?;
-    crate::model::linear::check_forcing_frequency(&spec.vehicle, "f", spec.excitation.f)?;
     args.engine.validate()?;
     args.checkpoints.validate()?;
     Ok(spec)

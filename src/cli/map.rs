@@ -183,8 +183,6 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
         },
     };
     spec.validate()?;
-    // (At the base vehicle: a map over a vehicle parameter varies its modes by row.)
-    crate::model::linear::check_forcing_frequency(&spec.vehicle, "f_max", f_max)?;
     args.engine.validate()?;
     args.checkpoints.validate()?;
     Ok(spec)

@@ -113,7 +113,6 @@ pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Re
         let scale = args.f_scale.resolve(args.log, args.linear);
         let (f_min, f_max) = super::scan_range(&vehicle, args.f_min, args.f_max)?;
         let frequencies = axis("f", "nf", f_min, f_max, args.nf, scale.is_log())?;
-        crate::model::linear::check_forcing_frequency(&vehicle, "f_max", f_max)?;
         let (ic_mode, ic_box) = args.ic.resolve(
             args.ics > 0,
             "--ics K > 0",

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use plotters::style::{BLACK, RGBColor};
+use super::plot::{BLACK, RGBColor};
 
 use super::plot::{Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, amp_columns, fmt_f64};

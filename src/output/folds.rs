@@ -154,7 +154,7 @@ pub fn folds_plot(path: &Path, folds: &Folds) -> Result<()> {
         series.push(Series {
             name: "cusp".into(),
             points: cusps,
-            color: plotters::style::RGBColor(0, 0, 0),
+            color: super::plot::BLACK,
             style: Style::Rings,
         });
     }

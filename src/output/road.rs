@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use plotters::style::RGBColor;
+use super::plot::RGBColor;
 
 use super::plot::{Axis, Band, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};

@@ -129,6 +129,7 @@ impl BasinSpec {
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;
         self.excitation.validate()?;
+        crate::model::linear::check_forcing_frequency(&self.vehicle, "f", self.excitation.f)?;
         for (axis, (a, b)) in [("x", self.x_range), ("y", self.y_range)] {
             if !a.is_finite() {
                 return Err(QcarError::invalid(format!("{axis}_min"), a, "finite"));

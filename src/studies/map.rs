@@ -331,7 +331,11 @@ impl MapSpec {
     /// Checks everything before any work.
     pub fn validate(&self) -> Result<()> {
         self.vehicle.validate()?;
-        let (_, ys) = self.axes()?;
+        let (fs, ys) = self.axes()?;
+        // At the base vehicle: a map over a vehicle parameter varies its modes by row.
+        if let Some(&f_max) = fs.last() {
+            crate::model::linear::check_forcing_frequency(&self.vehicle, "f_max", f_max)?;
+        }
         if self.ics == 0 {
             return Err(QcarError::invalid("ics", 0, ">= 1"));
         }

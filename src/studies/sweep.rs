@@ -74,6 +74,9 @@ impl SweepSpec {
         for &f in &self.frequencies {
             Excitation { phi0: 0.0, f }.validate()?;
         }
+        if let Some(&f_max) = self.frequencies.last() {
+            crate::model::linear::check_forcing_frequency(&self.vehicle, "f_max", f_max)?;
+        }
         if self.amplitudes.is_empty() {
             return Err(QcarError::invalid("phi0", "none", "at least one value"));
         }
