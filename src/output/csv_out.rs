@@ -7,6 +7,7 @@ use tempfile::NamedTempFile;
 
 use super::Provenance;
 use crate::error::{QcarError, Result};
+use crate::studies::table::{ColumnValues, Table};
 
 /// A CSV file being written. Rows go to a temporary file in the target's folder (or to
 /// standard output, for the path `-`);
@@ -103,6 +104,25 @@ impl CsvOut {
             })
     }
 
+    /// Starts `path` with `table`'s header and writes all its rows: the one way a result's
+    /// table becomes its CSV (numbers as [`fmt_f64`], absent values as empty cells).
+    pub fn table(path: &Path, table: &Table, meta: &Provenance) -> Result<Self> {
+        if !table.is_consistent() {
+            return Err(QcarError::Internal(format!(
+                "{}: a table with columns of different lengths or a name twice",
+                path.display()
+            )));
+        }
+        let mut csv = Self::create(path, &table.names(), meta)?;
+        let mut row = Vec::with_capacity(table.columns().len());
+        for r in 0..table.rows() {
+            row.clear();
+            row.extend(table.columns().iter().map(|c| cell(&c.values, r)));
+            csv.row(&row)?;
+        }
+        Ok(csv)
+    }
+
     /// Number of rows written so far (without the header).
     pub fn rows(&self) -> u64 {
         self.rows
@@ -126,6 +146,18 @@ impl CsvOut {
             Sink::Stdout(mut s) => std::io::Write::flush(&mut s).map_err(io)?,
         }
         Ok(path)
+    }
+}
+
+/// Row `r` of a column as CSV text.
+fn cell(values: &ColumnValues, r: usize) -> String {
+    match values {
+        ColumnValues::Float(v) => fmt_f64(v[r]),
+        ColumnValues::OptionalFloat(v) => v[r].map_or(String::new(), fmt_f64),
+        ColumnValues::Int(v) => v[r].to_string(),
+        ColumnValues::OptionalInt(v) => v[r].map_or(String::new(), |x| x.to_string()),
+        ColumnValues::Text(v) => v[r].clone(),
+        ColumnValues::Bool(v) => v[r].to_string(),
     }
 }
 

@@ -145,37 +145,10 @@ pub struct Column {
     pub unit: String,
 }
 
-/// Column-name suffixes and their units, longest first where one ends another.
-const UNIT_SUFFIXES: [(&str, &str); 15] = [
-    ("_n_s_m", "N s/m"),
-    ("_n_m3", "N/m^3"),
-    ("_n_m", "N/m"),
-    ("_m_s2", "m/s^2"),
-    ("_m_s", "m/s"),
-    ("_1_s", "1/s"),
-    ("_per_s", "1/s"),
-    ("_fraction", "1"),
-    ("_kg", "kg"),
-    ("_hz", "Hz"),
-    ("_mm", "mm"),
-    ("_n", "N"),
-    ("_m", "m"),
-    ("_s", "s"),
-    ("_w", "W"),
-];
-
-/// The unit of a CSV column, read off its name: a vehicle parameter's own (`k_s`: N/m),
-/// else its suffix (`amp_x1_m`: m, `body_acc_rms_m_s2`: m/s^2, `f_hz`: Hz,
-/// `contact_lost_fraction`: 1); empty where the name carries none (counts, multipliers,
-/// labels).
+/// The unit of a CSV column, read off its name (the tables' rule,
+/// [`crate::studies::table::column_unit`]).
 pub fn column_unit(name: &str) -> &'static str {
-    if let Some(unit) = crate::model::param_unit(name) {
-        return unit;
-    }
-    UNIT_SUFFIXES
-        .iter()
-        .find(|(suffix, _)| name.ends_with(suffix))
-        .map_or("", |&(_, unit)| unit)
+    crate::studies::table::column_unit(name)
 }
 
 impl Provenance {

@@ -8,11 +8,10 @@ use std::path::{Path, PathBuf};
 use super::plot::RGBColor;
 
 use super::plot::{Axis, Band, PALETTE, Panel, Series, Style, line_plots};
-use super::{CsvOut, Provenance, fmt_f64};
+use super::{CsvOut, Provenance};
 use crate::error::{QcarError, Result};
-use crate::integrate::MemberStatus;
 use crate::model::comfort::COMFORT_BANDS;
-use crate::studies::road::{METRIC_COLUMNS, RoadResult, metric_values};
+use crate::studies::road::{RoadResult, metric_values};
 
 /// The files of one run.
 #[derive(Debug, Clone)]
@@ -55,65 +54,11 @@ impl RoadFiles {
     }
 }
 
-/// Header of the members CSV.
-pub fn members_header() -> Vec<String> {
-    let mut h: Vec<String> = ["member", "realization", "speed_m_s", "status", "step_s"]
-        .map(String::from)
-        .to_vec();
-    h.extend(METRIC_COLUMNS.map(String::from));
-    h
-}
-
-/// Header of the summary CSV: per metric its mean and the interval's ends.
-pub fn summary_header() -> Vec<String> {
-    let mut h: Vec<String> = ["speed_m_s", "realizations", "diverged"]
-        .map(String::from)
-        .to_vec();
-    for m in METRIC_COLUMNS {
-        h.push(format!("{m}_mean"));
-        h.push(format!("{m}_ci95_low"));
-        h.push(format!("{m}_ci95_high"));
-    }
-    h
-}
-
-/// Writes every file of a run.
+/// Writes every file of a run (the CSVs from [`RoadResult::members_table`] and
+/// [`RoadResult::summary_table`]).
 pub fn write_road(files: &RoadFiles, r: &RoadResult, meta: &Provenance) -> Result<()> {
-    let mut members = CsvOut::create_owned(&files.members, &members_header(), meta)?;
-    for (i, m) in r.members.iter().enumerate() {
-        let mut row = vec![
-            i.to_string(),
-            m.realization.to_string(),
-            fmt_f64(m.speed),
-            match m.status {
-                MemberStatus::Ok => "ok".to_string(),
-                MemberStatus::Diverged { .. } => "diverged".to_string(),
-            },
-            fmt_f64(m.step_s),
-        ];
-        row.extend(metric_values(&m.metrics).iter().map(|v| fmt_f64(*v)));
-        members.row(&row)?;
-    }
-    let mut summary = CsvOut::create_owned(&files.summary, &summary_header(), meta)?;
-    for s in &r.summary {
-        let mut row = vec![
-            fmt_f64(s.speed),
-            s.finished.to_string(),
-            s.diverged.to_string(),
-        ];
-        for k in 0..METRIC_COLUMNS.len() {
-            row.push(fmt_f64(s.mean[k]));
-            // With one realisation there is no interval: empty, not NaN.
-            for v in [s.low[k], s.high[k]] {
-                row.push(if v.is_nan() {
-                    String::new()
-                } else {
-                    fmt_f64(v)
-                });
-            }
-        }
-        summary.row(&row)?;
-    }
+    let members = CsvOut::table(&files.members, &r.members_table(), meta)?;
+    let summary = CsvOut::table(&files.summary, &r.summary_table(), meta)?;
     if let Some(p) = &files.plot {
         road_plot(p, r, files.speed_unit)?;
     }

@@ -18,6 +18,7 @@ use super::continuation::{
 };
 use super::orbit::{OrbitSpec, find_orbit};
 use super::sweep::{Direction, Jump, SweepSpec};
+use super::table::{ColumnValues, Table};
 use crate::analysis::attractors::Kind;
 use crate::error::{QcarError, Result};
 use crate::model::{Excitation, state_distance, state_norm};
@@ -111,6 +112,66 @@ pub struct ExplainedJump {
     pub explanation: Explanation,
     /// The branch continued from the state before the jump.
     pub branch: Option<Branch>,
+}
+
+/// The jumps of a sweep as a table, the jumps CSV's: one row per jump, with what ended the
+/// branch the sweep left (`explained`, in the jumps' order). `attractor_after` is what
+/// the sweep settled on after the jump (`periodic`, `nonperiodic`, `unconverged`, or
+/// `diverged`, whose amplitude is NaN). `event` is what ends the branch the sweep leaves
+/// (`fold`, `period_doubling`, `neimark_sacker`, `branch_point`, or with unilateral
+/// contact `contact`: where the orbit starts or stops leaving the road, the branch stable
+/// past it), located in the jump's interval widened by one grid step on each side, or
+/// `none`; `event_hz` and `event_error_hz` are where and how accurately; `exact_fold_hz`
+/// is `event_hz` where the event is a fold. `explanation` says why: `event`, `basin` (the
+/// branch is still stable past the jump: the sweep's step left its basin), `not_settled`,
+/// `no_orbit`, `unstable_start` or `failed`.
+pub fn jumps_table(jumps: &[Jump], explained: &[ExplainedJump]) -> Table {
+    use ColumnValues::{Float, OptionalFloat, Text};
+    let event = |k: usize| explained.get(k).and_then(|x| x.explanation.event());
+    let float = |f: &dyn Fn(&Jump) -> f64| Float(jumps.iter().map(f).collect());
+    let optional =
+        |f: &dyn Fn(usize) -> Option<f64>| OptionalFloat((0..jumps.len()).map(f).collect());
+    let text = |f: &dyn Fn(usize) -> String| Text((0..jumps.len()).map(f).collect());
+    Table::new()
+        .with("phi0_m", float(&|j| j.phi0))
+        .with(
+            "direction",
+            text(&|k| jumps[k].direction.label().to_string()),
+        )
+        .with("f_from_hz", float(&|j| j.f_from))
+        .with("f_to_hz", float(&|j| j.f_to))
+        .with("amp_x1_before_m", float(&|j| j.amp_x1_before))
+        .with("amp_x1_after_m", float(&|j| j.amp_x1_after))
+        .with(
+            "exact_fold_hz",
+            optional(&|k| event(k).filter(|e| e.kind == EventKind::Fold).map(|e| e.f)),
+        )
+        .with(
+            "attractor_after",
+            text(&|k| {
+                jumps[k]
+                    .attractor_after
+                    .map_or(String::new(), |a| a.label().to_string())
+            }),
+        )
+        .with(
+            "event",
+            text(&|k| event(k).map_or("none", |e| e.kind.label()).to_string()),
+        )
+        .with("event_hz", optional(&|k| event(k).map(|e| e.f)))
+        .with(
+            "event_error_hz",
+            optional(&|k| event(k).and_then(|e| e.error)),
+        )
+        .with(
+            "explanation",
+            text(&|k| {
+                explained
+                    .get(k)
+                    .map_or("", |x| x.explanation.code())
+                    .to_string()
+            }),
+        )
 }
 
 /// The grid interval of a jump, widened by one grid step on each side (Hz): where its

@@ -17,6 +17,7 @@ pub mod paper;
 pub mod road;
 pub mod strobe;
 pub mod sweep;
+pub mod table;
 
 pub use converge::{ConvergeOptions, SteadyState, StudyProgress, converge};
 pub use mapper::{AttractorMapper, Mapped};

@@ -12,6 +12,7 @@
 
 use rayon::prelude::*;
 
+use super::table::{ColumnValues, Table};
 use crate::backend::{Backend, Progress};
 use crate::ensemble::Precision;
 use crate::ensemble::road::{ROAD_COLUMN_MULTIPLE, RoadGroup, RoadPlan};
@@ -482,6 +483,77 @@ pub struct RoadMemberResult {
     pub metrics: RideMetrics,
     /// Its RK4 step, s.
     pub step_s: f64,
+}
+
+impl RoadResult {
+    /// The members as a table, the members CSV's: one row per member (realisation-major),
+    /// its status (`ok` or `diverged`), its RK4 step and its metrics ([`METRIC_COLUMNS`];
+    /// NaN for a diverged member).
+    pub fn members_table(&self) -> Table {
+        use ColumnValues::{Float, Int, Text};
+        let m = &self.members;
+        let mut t = Table::new()
+            .with("member", Int((0..m.len() as i64).collect()))
+            .with(
+                "realization",
+                Int(m.iter().map(|m| m.realization as i64).collect()),
+            )
+            .with("speed_m_s", Float(m.iter().map(|m| m.speed).collect()))
+            .with(
+                "status",
+                Text(
+                    m.iter()
+                        .map(|m| match m.status {
+                            MemberStatus::Ok => "ok".to_string(),
+                            MemberStatus::Diverged { .. } => "diverged".to_string(),
+                        })
+                        .collect(),
+                ),
+            )
+            .with("step_s", Float(m.iter().map(|m| m.step_s).collect()));
+        for (k, name) in METRIC_COLUMNS.iter().enumerate() {
+            t = t.with(
+                *name,
+                Float(m.iter().map(|m| metric_values(&m.metrics)[k]).collect()),
+            );
+        }
+        t
+    }
+
+    /// The summary as a table, the summary CSV's: per speed the members that finished
+    /// (`realizations`) and diverged, and per metric its mean and its 95 % interval
+    /// (`_ci95_low`, `_ci95_high`; absent with one realisation).
+    pub fn summary_table(&self) -> Table {
+        use ColumnValues::{Float, Int, OptionalFloat};
+        let s = &self.summary;
+        let mut t = Table::new()
+            .with("speed_m_s", Float(s.iter().map(|s| s.speed).collect()))
+            .with(
+                "realizations",
+                Int(s.iter().map(|s| s.finished as i64).collect()),
+            )
+            .with(
+                "diverged",
+                Int(s.iter().map(|s| s.diverged as i64).collect()),
+            );
+        let bound = |v: f64| (!v.is_nan()).then_some(v);
+        for (k, m) in METRIC_COLUMNS.iter().enumerate() {
+            t = t
+                .with(
+                    format!("{m}_mean"),
+                    Float(s.iter().map(|s| s.mean[k]).collect()),
+                )
+                .with(
+                    format!("{m}_ci95_low"),
+                    OptionalFloat(s.iter().map(|s| bound(s.low[k])).collect()),
+                )
+                .with(
+                    format!("{m}_ci95_high"),
+                    OptionalFloat(s.iter().map(|s| bound(s.high[k])).collect()),
+                );
+        }
+        t
+    }
 }
 
 /// The metrics in the CSV order, with their column names.

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::table::{ColumnValues, Table};
 use super::{AttractorMapper, IcBox, IcMode, SteadyState, StudyProgress, initial_condition};
 use crate::analysis::attractors::{Attractor, same_attractor};
 use crate::backend::Backend;
@@ -182,6 +183,66 @@ pub struct SweepResult {
 }
 
 impl SweepResult {
+    /// The transmission functions as a table, the sweep CSV's: one row per sweep point and
+    /// per multistart attractor. `contact_lost_fraction` is the share of the recorded
+    /// window with the tyre force over the wheel load (`F_t > W`; airborne with unilateral
+    /// contact), NaN for a diverged member.
+    pub fn table(&self) -> Table {
+        use ColumnValues::{Float, Int, OptionalFloat, OptionalInt, Text};
+        let p = &self.points;
+        let column = |f: &dyn Fn(&SweepPoint) -> f64| Float(p.iter().map(f).collect());
+        let mut t = Table::new()
+            .with("f_hz", column(&|p| p.f))
+            .with("phi0_m", column(&|p| p.phi0))
+            .with(
+                "direction",
+                Text(
+                    p.iter()
+                        .map(|p| p.direction.map_or("multistart", |d| d.label()).to_string())
+                        .collect(),
+                ),
+            )
+            .with("branch", Int(p.iter().map(|p| p.branch as i64).collect()))
+            .with(
+                "period",
+                OptionalInt(
+                    p.iter()
+                        .map(|p| p.steady.features.kind.period().map(|q| q as i64))
+                        .collect(),
+                ),
+            );
+        for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
+            t = t.with(
+                format!("amp_{name}_{unit}"),
+                column(&|p| p.steady.features.amplitudes()[k]),
+            );
+        }
+        t.with(
+            "transmissibility_x1",
+            column(&|p| p.steady.features.amplitudes()[0] / p.phi0),
+        )
+        .with(
+            "transmissibility_x2",
+            column(&|p| p.steady.features.amplitudes()[1] / p.phi0),
+        )
+        .with(
+            "attractor",
+            Text(
+                p.iter()
+                    .map(|p| p.steady.features.kind.label().to_string())
+                    .collect(),
+            ),
+        )
+        .with(
+            "basin_fraction",
+            OptionalFloat(p.iter().map(|p| p.basin_fraction).collect()),
+        )
+        .with(
+            "contact_lost_fraction",
+            column(&|p| p.steady.features.contact_lost_fraction),
+        )
+    }
+
     /// Frequency-amplitude pairs of the multistart search with coexisting attractors.
     pub fn multistable_pairs(&self) -> usize {
         self.multistart
