@@ -184,3 +184,82 @@ fn a_road_study_through_the_library_is_its_csvs() {
     ));
     same(&dir.path().join("one_summary.csv"), &summary);
 }
+
+#[test]
+fn a_map_and_a_basin_through_the_library_are_their_csvs() {
+    use qcar::studies::basin::{BasinSpec, label_basin, run_basin};
+    use qcar::studies::map::{MapSpec, attractors_table, cells_table, run_map};
+    let dir = tempfile::tempdir().unwrap();
+    // A map over a vehicle parameter (its own place column) with bistable cells.
+    ok(
+        &[
+            "map",
+            "--nf",
+            "5",
+            "--ny",
+            "3",
+            "--f-min",
+            "0.6",
+            "--f-max",
+            "1.6",
+            "--y-param",
+            "k_s",
+            "--y-min",
+            "4000",
+            "--y-max",
+            "6000",
+            "--phi0",
+            "1",
+            "--ics",
+            "3",
+            "--backend",
+            "cpu",
+            "--out",
+            "m",
+            "--no-plot",
+            "-q",
+        ],
+        dir.path(),
+    );
+    let spec: MapSpec = recorded(&dir.path().join("m_cells.meta.json"));
+    let cells = run_map(
+        &CpuBackend::new(None),
+        &spec,
+        0..spec.cell_count(),
+        &NoProgress,
+    )
+    .unwrap();
+    same(&dir.path().join("m_cells.csv"), &cells_table(&spec, &cells));
+    same(
+        &dir.path().join("m_attractors.csv"),
+        &attractors_table(&spec, &cells),
+    );
+    ok(
+        &[
+            "basin",
+            "--f",
+            "1.2",
+            "--phi0",
+            "1.2",
+            "--res",
+            "12x8",
+            "--backend",
+            "cpu",
+            "--out",
+            "b",
+            "--no-plot",
+            "-q",
+        ],
+        dir.path(),
+    );
+    let spec: BasinSpec = recorded(&dir.path().join("b_pixels.meta.json"));
+    let w = spec.res.0 * spec.res.1;
+    let pixels = run_basin(&CpuBackend::new(None), &spec, 0..w, &NoProgress).unwrap();
+    let basin = label_basin(&spec, pixels);
+    assert!(basin.attractors.len() > 1, "the test wants two attractors");
+    same(&dir.path().join("b_pixels.csv"), &basin.pixels_table(&spec));
+    same(
+        &dir.path().join("b_attractors.csv"),
+        &basin.attractors_table(),
+    );
+}

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::plot::{Axis, LabelRaster, label_raster};
-use super::{CsvOut, Provenance, fmt_f64};
+use super::{CsvOut, Provenance};
 use crate::analysis::attractors::Attractor;
 use crate::error::Result;
 use crate::studies::basin::{BasinResult, BasinSpec};
@@ -69,38 +69,12 @@ pub fn write_basin(
     basin: &BasinResult,
     meta: &Provenance,
 ) -> Result<()> {
-    let (pixels, labels, attractors) = (&basin.pixels, &basin.labels, &basin.attractors);
+    let (labels, attractors) = (&basin.labels, &basin.attractors);
     let (xn, yn) = spec.plane.names();
-    let mut px = CsvOut::create(&files.pixels, &["pixel", "i", "j", xn, yn, "label"], meta)?;
     let (a, b) = spec.plane.components();
     let w = spec.res.0;
-    for (p, &l) in pixels.iter().zip(labels) {
-        let y0 = spec.initial_state(p.index);
-        px.row([
-            p.index.to_string(),
-            (p.index % w).to_string(),
-            (p.index / w).to_string(),
-            fmt_f64(y0[a]),
-            fmt_f64(y0[b]),
-            l.to_string(),
-        ])?;
-    }
-    let mut header: Vec<String> = ["label", "attractor", "period", "count", "basin_fraction"]
-        .map(String::from)
-        .to_vec();
-    header.extend(super::amp_columns());
-    let mut at = CsvOut::create_owned(&files.attractors, &header, meta)?;
-    for t in attractors {
-        let mut row = vec![
-            t.label.to_string(),
-            t.kind.label().to_string(),
-            t.kind.period().map_or(String::new(), |p| p.to_string()),
-            t.count.to_string(),
-            fmt_f64(t.fraction),
-        ];
-        row.extend(t.amplitudes.iter().map(|v| fmt_f64(*v)));
-        at.row(&row)?;
-    }
+    let px = CsvOut::table(&files.pixels, &basin.pixels_table(spec), meta)?;
+    let at = CsvOut::table(&files.attractors, &basin.attractors_table(), meta)?;
     if let Some(plot) = &files.plot {
         let names: Vec<String> = attractors.iter().map(describe).collect();
         // Each periodic attractor's stroboscopic points, projected on the plane.

@@ -7,159 +7,38 @@ use std::path::{Path, PathBuf};
 use super::plot::{BLACK, RGBColor};
 
 use super::plot::{Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
-use super::{CsvOut, Provenance, amp_columns, fmt_f64};
+use super::{CsvOut, Provenance};
 use crate::error::{QcarError, Result};
-use crate::studies::continuation::{Branch, BranchPoint, EventKind, FoundAttractor, Parameter};
-
-/// Header of the branch CSV. `branch` numbers the branches of a run (0 first; a
-/// period-doubled branch switched onto, or a branch of another attractor, after it),
-/// `point` a point's index on its branch in the order of the continuation; `in_range`
-/// is false on a stretch beyond the range that the branch came back from.
-pub fn branch_header() -> Vec<String> {
-    let mut h: Vec<String> = [
-        "branch", "point", "f_hz", "phi0_m", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
-    ]
-    .map(String::from)
-    .to_vec();
-    h.extend(amp_columns());
-    h.extend(
-        [
-            "max_abs_mu",
-            "stable",
-            "period",
-            "steps_per_period",
-            "contact_lost_fraction",
-            "lift_off_margin",
-            "in_range",
-        ]
-        .map(String::from),
-    );
-    h
-}
-
-/// Header of the events CSV. An event lies between points `point` and `point + 1` of
-/// its branch (empty: on a stretch beyond the range that did not come back, which the
-/// branch CSV leaves out). `steps_per_period` is the finest count of its refinement,
-/// where it is given; `relative_change_at_2n` its relative move in the last doubling of
-/// the steps; `error_f_hz` (a branch in f) or `error_phi0_m` (a branch in phi0) its
-/// estimated error, the larger of that move and the 1e-10 rounding floor.
-pub const EVENTS_HEADER: [&str; 13] = [
-    "branch",
-    "point",
-    "kind",
-    "f_hz",
-    "phi0_m",
-    "amp_x1_m",
-    "amp_x2_m",
-    "period",
-    "steps_per_period",
-    "relative_change_at_2n",
-    "error_f_hz",
-    "error_phi0_m",
-    "in_range",
-];
+use crate::studies::continuation::{
+    Branch, BranchPoint, EventKind, FoundAttractor, Parameter, attractors_table, branch_table,
+    events_table,
+};
 
 /// A branch and, after it, the period-doubled branches it switched onto.
 pub fn with_doubled(branch: &Branch) -> Vec<&Branch> {
     std::iter::successors(Some(branch), |b| b.doubled.as_deref()).collect()
 }
 
-/// Header of the attractors CSV of `qcar continue --from-attractors`: one row per
-/// attractor the multistart ensemble found, with the branch (of the branch CSV) it lies
-/// on; `branch` is empty, and `note` says why, where it has none.
-pub const ATTRACTORS_HEADER: [&str; 10] = [
-    "f_hz", "phi0_m", "label", "kind", "period", "count", "amp_x1_m", "amp_x2_m", "branch", "note",
-];
-
-/// Writes the attractors CSV (`parameter`: the continuation's, which places `at`).
+/// Writes the attractors CSV of `--from-attractors` ([`attractors_table`]; `parameter`:
+/// the continuation's, which places each attractor).
 pub fn write_attractors(
     path: &Path,
     found: &[FoundAttractor],
     parameter: &Parameter,
     meta: &Provenance,
 ) -> Result<PathBuf> {
-    let mut csv = CsvOut::create(path, &ATTRACTORS_HEADER, meta)?;
-    for a in found {
-        let e = parameter.excitation(a.at);
-        csv.row([
-            fmt_f64(e.f),
-            fmt_f64(e.phi0),
-            a.label.to_string(),
-            a.kind.label().to_string(),
-            a.kind.period().map_or(String::new(), |k| k.to_string()),
-            a.count.to_string(),
-            fmt_f64(a.amplitudes[0]),
-            fmt_f64(a.amplitudes[1]),
-            a.branch.map_or(String::new(), |b| b.to_string()),
-            a.note.clone().unwrap_or_default(),
-        ])?;
-    }
-    csv.finish()
+    CsvOut::table(path, &attractors_table(found, parameter), meta)?.finish()
 }
 
-/// Writes the branch CSV of `branches` (numbered in their order).
+/// Writes the branch CSV of `branches` (numbered in their order; [`branch_table`]).
 pub fn write_branch(path: &Path, branches: &[&Branch], meta: &Provenance) -> Result<PathBuf> {
-    let mut csv = CsvOut::create_owned(path, &branch_header(), meta)?;
-    for (id, b) in branches.iter().enumerate() {
-        for (k, p) in b.points.iter().enumerate() {
-            let mut row = vec![
-                id.to_string(),
-                k.to_string(),
-                fmt_f64(p.excitation.f),
-                fmt_f64(p.excitation.phi0),
-            ];
-            row.extend(p.fixed_point.iter().map(|v| fmt_f64(*v)));
-            row.extend(p.amplitudes().iter().map(|v| fmt_f64(*v)));
-            row.push(fmt_f64(p.max_abs_multiplier()));
-            row.push(p.is_stable().to_string());
-            row.push(p.period.to_string());
-            row.push(p.steps_per_period.to_string());
-            row.push(fmt_f64(p.contact_lost_fraction));
-            row.push(fmt_f64(p.lift_off_margin));
-            row.push(
-                b.spec
-                    .in_range(b.spec.parameter.value(&p.excitation))
-                    .to_string(),
-            );
-            csv.row(&row)?;
-        }
-    }
-    csv.finish()
+    CsvOut::table(path, &branch_table(branches), meta)?.finish()
 }
 
-/// Writes the events CSV of `branches`: each branch's events, then those beyond its
-/// range.
+/// Writes the events CSV of `branches` ([`events_table`]): each branch's events, then
+/// those beyond its range.
 pub fn write_events(path: &Path, branches: &[&Branch], meta: &Provenance) -> Result<PathBuf> {
-    let mut csv = CsvOut::create(path, &EVENTS_HEADER, meta)?;
-    for (id, b) in branches.iter().enumerate() {
-        let on = b.events.iter().map(|e| (e, Some(e.after_point)));
-        let off = b.beyond.iter().map(|e| (e, None));
-        for (e, point) in on.chain(off) {
-            let a = e.point.amplitudes();
-            let error = e.error_estimate().map_or(String::new(), fmt_f64);
-            let (error_f, error_phi0) = match b.spec.parameter {
-                Parameter::Frequency { .. } => (error, String::new()),
-                Parameter::Amplitude { .. } => (String::new(), error),
-            };
-            csv.row([
-                id.to_string(),
-                point.map_or(String::new(), |p| p.to_string()),
-                e.kind.label().to_string(),
-                fmt_f64(e.point.excitation.f),
-                fmt_f64(e.point.excitation.phi0),
-                fmt_f64(a[0]),
-                fmt_f64(a[1]),
-                e.point.period.to_string(),
-                e.point.steps_per_period.to_string(),
-                e.relative_change_at_double_steps()
-                    .map_or(String::new(), fmt_f64),
-                error_f,
-                error_phi0,
-                b.spec.in_range(e.value()).to_string(),
-            ])?;
-        }
-    }
-    csv.finish()
+    CsvOut::table(path, &events_table(branches), meta)?.finish()
 }
 
 /// Points `(f, phi0, amp_x1, amp_x2)` of a sweep CSV (as `qcar sweep` writes it), for

@@ -4,66 +4,18 @@
 use std::path::{Path, PathBuf};
 
 use super::plot::{Area, Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
-use super::{CsvOut, Provenance, amp_columns, fmt_f64};
+use super::{CsvOut, Provenance};
 use crate::error::{QcarError, Result};
-use crate::studies::continuation::BranchPoint;
 use crate::studies::folds::Folds;
 
-/// Header of the curves CSV.
-pub fn curves_header() -> Vec<String> {
-    let mut h: Vec<String> = [
-        "curve", "f_hz", "phi0_m", "point", "x1_m", "v1_m_s", "x2_m", "v2_m_s",
-    ]
-    .map(String::from)
-    .to_vec();
-    h.extend(amp_columns());
-    h.push("steps_per_period".into());
-    h
-}
-
-/// Header of the cusps CSV.
-pub const CUSPS_HEADER: [&str; 5] = ["f_hz", "phi0_m", "curve", "amp_x1_m", "amp_x2_m"];
-
-fn point_row(curve: usize, k: usize, p: &BranchPoint) -> Vec<String> {
-    let mut row = vec![
-        curve.to_string(),
-        fmt_f64(p.excitation.f),
-        fmt_f64(p.excitation.phi0),
-        k.to_string(),
-    ];
-    row.extend(p.fixed_point.iter().map(|v| fmt_f64(*v)));
-    row.extend(p.amplitudes().iter().map(|v| fmt_f64(*v)));
-    row.push(p.steps_per_period.to_string());
-    row
-}
-
-/// Writes the curves CSV.
+/// Writes the curves CSV ([`Folds::curves_table`]).
 pub fn write_curves(path: &Path, folds: &Folds, meta: &Provenance) -> Result<PathBuf> {
-    let mut csv = CsvOut::create_owned(path, &curves_header(), meta)?;
-    for (c, curve) in folds.curves.iter().enumerate() {
-        for (k, p) in curve.points.iter().enumerate() {
-            csv.row(point_row(c, k, p))?;
-        }
-    }
-    csv.finish()
+    CsvOut::table(path, &folds.curves_table(), meta)?.finish()
 }
 
-/// Writes the cusps CSV.
+/// Writes the cusps CSV ([`Folds::cusps_table`]).
 pub fn write_cusps(path: &Path, folds: &Folds, meta: &Provenance) -> Result<PathBuf> {
-    let mut csv = CsvOut::create(path, &CUSPS_HEADER, meta)?;
-    for (c, curve) in folds.curves.iter().enumerate() {
-        for p in &curve.cusps {
-            let a = p.amplitudes();
-            csv.row([
-                fmt_f64(p.excitation.f),
-                fmt_f64(p.excitation.phi0),
-                c.to_string(),
-                fmt_f64(a[0]),
-                fmt_f64(a[1]),
-            ])?;
-        }
-    }
-    csv.finish()
+    CsvOut::table(path, &folds.cusps_table(), meta)?.finish()
 }
 
 /// The curves `(f, phi0)` of a curves CSV (as `qcar folds` writes it), one list per curve.

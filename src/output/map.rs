@@ -3,10 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use super::plot::{Axis, Figures, Heatmap, PALETTE, Series, Style, Values, heatmap};
-use super::{CsvOut, Provenance, amp_columns, fmt_f64};
-use crate::analysis::attractors::Kind;
+use super::{CsvOut, Provenance};
 use crate::error::Result;
-use crate::studies::map::{Cell, MapSpec, SecondAxis};
+use crate::studies::map::{Cell, MapSpec, SecondAxis, attractors_table, cells_table};
 
 /// Paths of a map's outputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,121 +54,16 @@ impl MapFiles {
     }
 }
 
-/// The columns that place a cell: its frequency, the second axis's value when that is a
-/// vehicle parameter (with its unit), and its ground amplitude.
-fn place_columns(spec: &MapSpec) -> Vec<String> {
-    let mut v = vec!["f_hz".to_string()];
-    if let SecondAxis::Parameter { .. } = spec.second {
-        v.push(spec.second.column());
-    }
-    v.push("phi0_m".into());
-    v
-}
-
-fn place_values(spec: &MapSpec, c: &Cell) -> Vec<String> {
-    let mut v = vec![fmt_f64(c.f)];
-    if let SecondAxis::Parameter { .. } = spec.second {
-        v.push(fmt_f64(c.y));
-    }
-    v.push(fmt_f64(c.phi0));
-    v
-}
-
-/// Writes every output of a map from its cells (all of them, in order).
+/// Writes every output of a map from its cells (all of them, in order): the CSVs from
+/// [`cells_table`] and [`attractors_table`].
 pub fn write_map(
     files: &MapFiles,
     spec: &MapSpec,
     cells: &[Cell],
     meta: &Provenance,
 ) -> Result<()> {
-    let mut header: Vec<String> = ["cell", "i_f", "i_y"].map(String::from).to_vec();
-    header.extend(place_columns(spec));
-    header.extend(
-        [
-            "n_attractors",
-            "max_period",
-            "max_transmissibility_x1",
-            "max_transmissibility_x2",
-            "n_unconverged",
-            "n_diverged",
-            "max_abs_mu",
-            "max_lyapunov_1_s",
-            "n_chaotic",
-            "max_contact_lost_fraction",
-        ]
-        .map(String::from),
-    );
-    let mut cell_csv = CsvOut::create_owned(&files.cells, &header, meta)?;
-    let nf = spec.f.n;
-    for c in cells {
-        let mut row = vec![
-            c.index.to_string(),
-            (c.index % nf).to_string(),
-            (c.index / nf).to_string(),
-        ];
-        row.extend(place_values(spec, c));
-        row.extend([
-            c.attractor_count().to_string(),
-            opt(c.max_period()),
-            opt(c.max_transmissibility(0)),
-            opt(c.max_transmissibility(1)),
-            c.count_of(Kind::Unconverged).to_string(),
-            c.count_of(Kind::Diverged).to_string(),
-            opt(c.max_abs_mu()),
-            opt(c.max_lyapunov()),
-            c.chaotic_count().to_string(),
-            opt(c.max_contact_lost_fraction()),
-        ]);
-        cell_csv.row(&row)?;
-    }
-    let mut header = vec!["cell".to_string()];
-    header.extend(place_columns(spec));
-    header.extend(
-        [
-            "label",
-            "attractor",
-            "period",
-            "count",
-            "basin_fraction",
-            "seeded",
-        ]
-        .map(String::from),
-    );
-    header.extend(amp_columns());
-    header.extend(
-        [
-            "transmissibility_x1",
-            "transmissibility_x2",
-            "max_abs_mu",
-            "lyapunov_1_s",
-            "motion",
-            "contact_lost_fraction",
-        ]
-        .map(String::from),
-    );
-    let mut att_csv = CsvOut::create_owned(&files.attractors, &header, meta)?;
-    for c in cells {
-        for a in &c.attractors {
-            let mut row = vec![c.index.to_string()];
-            row.extend(place_values(spec, c));
-            row.extend([
-                a.label.to_string(),
-                a.kind.label().to_string(),
-                a.kind.period().map_or(String::new(), |p| p.to_string()),
-                a.count.to_string(),
-                fmt_f64(a.fraction(c)),
-                a.seeded.to_string(),
-            ]);
-            row.extend(a.amplitudes.iter().map(|v| fmt_f64(*v)));
-            row.push(fmt_f64(a.amplitudes[0] / c.phi0));
-            row.push(fmt_f64(a.amplitudes[1] / c.phi0));
-            row.push(a.max_abs_mu.map(fmt_f64).unwrap_or_default());
-            row.push(a.lyapunov_1_s.map(fmt_f64).unwrap_or_default());
-            row.push(a.motion(c.f).unwrap_or_default().to_string());
-            row.push(a.contact_lost_fraction.map(fmt_f64).unwrap_or_default());
-            att_csv.row(&row)?;
-        }
-    }
+    let cell_csv = CsvOut::table(&files.cells, &cells_table(spec, cells), meta)?;
+    let att_csv = CsvOut::table(&files.attractors, &attractors_table(spec, cells), meta)?;
     if let Some(fig) = &files.figures {
         heatmaps(fig, spec, cells, &files.fold_curves)?;
     }
@@ -311,12 +205,4 @@ fn heatmaps(
         )?;
     }
     Ok(())
-}
-
-fn opt(v: f64) -> String {
-    if v.is_nan() {
-        String::new()
-    } else {
-        fmt_f64(v)
-    }
 }

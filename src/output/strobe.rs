@@ -6,26 +6,17 @@ use super::plot::{Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
 use super::{CsvOut, Provenance, fmt_f64};
 use crate::error::Result;
 use crate::model::State;
-use crate::studies::strobe::StrobeMember;
+use crate::studies::strobe::{StrobeMember, strobe_table};
 
-/// Writes `member,k,x1_m,v1_m_s,x2_m,v2_m_s` for `k >= skip`, not yet renamed into place.
+/// Writes the stroboscopic points `k >= skip` ([`strobe_table`]), not yet renamed into
+/// place.
 pub fn strobe_csv(
     path: &Path,
     members: &[StrobeMember],
     skip: usize,
     meta: &Provenance,
 ) -> Result<CsvOut> {
-    let mut csv = CsvOut::create(
-        path,
-        &["member", "k", "x1_m", "v1_m_s", "x2_m", "v2_m_s"],
-        meta,
-    )?;
-    for (i, m) in members.iter().enumerate() {
-        for (k, p) in m.points.iter().enumerate().skip(skip) {
-            csv.row(point_row(i, k as u64, p))?;
-        }
-    }
-    Ok(csv)
+    CsvOut::table(path, &strobe_table(members, skip), meta)
 }
 
 /// One row `member,k,x1_m,v1_m_s,x2_m,v2_m_s` of stroboscopic points.

@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::table::{ColumnValues, Table};
 use super::{AttractorMapper, StudyProgress};
 use crate::analysis::attractors::{Attractor, Features, Kind};
 use crate::backend::Backend;
@@ -235,6 +236,69 @@ pub struct BasinResult {
 }
 
 impl BasinResult {
+    /// The pixels as a table, the pixels CSV's: one row per pixel, its indices across
+    /// (`i`) and up (`j`), its initial state in the plane's two coordinates and its
+    /// attractor's label.
+    pub fn pixels_table(&self, spec: &BasinSpec) -> Table {
+        use ColumnValues::{Float, Int};
+        let (xn, yn) = spec.plane.names();
+        let (a, b) = spec.plane.components();
+        let w = spec.res.0.max(1);
+        let int =
+            |f: &dyn Fn(&Pixel) -> usize| Int(self.pixels.iter().map(|p| f(p) as i64).collect());
+        let start = |c: usize| {
+            Float(
+                self.pixels
+                    .iter()
+                    .map(|p| spec.initial_state(p.index)[c])
+                    .collect(),
+            )
+        };
+        Table::new()
+            .with("pixel", int(&|p| p.index))
+            .with("i", int(&|p| p.index % w))
+            .with("j", int(&|p| p.index / w))
+            .with(xn, start(a))
+            .with(yn, start(b))
+            .with(
+                "label",
+                Int(self.labels.iter().map(|&l| l as i64).collect()),
+            )
+    }
+
+    /// The attractors as a table, the attractors CSV's: one row per label, its kind,
+    /// period, pixel count and basin fraction, and its amplitudes.
+    pub fn attractors_table(&self) -> Table {
+        use ColumnValues::{Float, Int, OptionalInt, Text};
+        let at = &self.attractors;
+        let mut t = Table::new()
+            .with("label", Int(at.iter().map(|a| a.label as i64).collect()))
+            .with(
+                "attractor",
+                Text(at.iter().map(|a| a.kind.label().to_string()).collect()),
+            )
+            .with(
+                "period",
+                OptionalInt(
+                    at.iter()
+                        .map(|a| a.kind.period().map(|p| p as i64))
+                        .collect(),
+                ),
+            )
+            .with("count", Int(at.iter().map(|a| a.count as i64).collect()))
+            .with(
+                "basin_fraction",
+                Float(at.iter().map(|a| a.fraction).collect()),
+            );
+        for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
+            t = t.with(
+                format!("amp_{name}_{unit}"),
+                Float(at.iter().map(|a| a.amplitudes[k]).collect()),
+            );
+        }
+        t
+    }
+
     /// The stroboscopic orbit of attractor `label` (its representative pixel's), empty for
     /// non-periodic motion.
     pub fn orbit(&self, label: usize) -> &[State] {

@@ -16,6 +16,7 @@ use super::continuation::{
     BranchPoint, ContinuationSpec, EventKind, Parameter, ScaledMap, arclength_weights,
     continue_branch, continue_branch_watched, needed_steps, next_step, unit_dot,
 };
+use super::table::{ColumnValues, Table};
 use crate::backend::NoProgress;
 use crate::error::{QcarError, Result};
 use crate::integrate::tangent::ForcingParameter;
@@ -112,6 +113,56 @@ pub struct Folds {
     pub curves: Vec<FoldCurve>,
     /// The folds of `start` whose curve could not be started, each with why.
     pub untraced: Vec<(BranchPoint, String)>,
+}
+
+impl Folds {
+    /// The curves as a table, the curves CSV's: one row per point of each curve (`curve`
+    /// numbers them, `point` counts along one), with its excitation, fixed point,
+    /// amplitudes and steps per period.
+    pub fn curves_table(&self) -> Table {
+        use ColumnValues::{Float, Int};
+        let rows: Vec<(usize, usize, &BranchPoint)> = self
+            .curves
+            .iter()
+            .enumerate()
+            .flat_map(|(c, curve)| curve.points.iter().enumerate().map(move |(k, p)| (c, k, p)))
+            .collect();
+        let float = |f: &dyn Fn(&BranchPoint) -> f64| Float(rows.iter().map(|r| f(r.2)).collect());
+        let mut t = Table::new()
+            .with("curve", Int(rows.iter().map(|r| r.0 as i64).collect()))
+            .with("f_hz", float(&|p| p.excitation.f))
+            .with("phi0_m", float(&|p| p.excitation.phi0))
+            .with("point", Int(rows.iter().map(|r| r.1 as i64).collect()));
+        for (c, name) in ["x1_m", "v1_m_s", "x2_m", "v2_m_s"].iter().enumerate() {
+            t = t.with(*name, float(&|p| p.fixed_point[c]));
+        }
+        for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
+            t = t.with(format!("amp_{name}_{unit}"), float(&|p| p.amplitudes()[k]));
+        }
+        t.with(
+            "steps_per_period",
+            Int(rows.iter().map(|r| r.2.steps_per_period as i64).collect()),
+        )
+    }
+
+    /// The cusps as a table, the cusps CSV's: where each curve's two folds meet, the
+    /// smallest amplitude with hysteresis at that resonance.
+    pub fn cusps_table(&self) -> Table {
+        use ColumnValues::{Float, Int};
+        let rows: Vec<(usize, &BranchPoint)> = self
+            .curves
+            .iter()
+            .enumerate()
+            .flat_map(|(c, curve)| curve.cusps.iter().map(move |p| (c, p)))
+            .collect();
+        let float = |f: &dyn Fn(&BranchPoint) -> f64| Float(rows.iter().map(|r| f(r.1)).collect());
+        Table::new()
+            .with("f_hz", float(&|p| p.excitation.f))
+            .with("phi0_m", float(&|p| p.excitation.phi0))
+            .with("curve", Int(rows.iter().map(|r| r.0 as i64).collect()))
+            .with("amp_x1_m", float(&|p| p.amplitudes()[0]))
+            .with("amp_x2_m", float(&|p| p.amplitudes()[1]))
+    }
 }
 
 type Vec6 = SVector<f64, 6>;

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 
 use super::continuation::{ContinuationSpec, Parameter, continue_seeds};
 use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
+use super::table::{ColumnValues, Table};
 use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
 use crate::analysis::attractors::Kind;
 use crate::analysis::floquet::multipliers;
@@ -739,4 +740,135 @@ fn stability(
         spare.keep(result);
     }
     Ok(())
+}
+
+/// The columns that place a cell: its frequency, the second axis's value when that is a
+/// vehicle parameter, and its amplitude (`rows` repeats each cell as often as it has rows).
+fn place(table: Table, spec: &MapSpec, rows: &[&Cell]) -> Table {
+    let float = |f: &dyn Fn(&Cell) -> f64| ColumnValues::Float(rows.iter().map(|c| f(c)).collect());
+    let mut t = table.with("f_hz", float(&|c| c.f));
+    if let SecondAxis::Parameter { .. } = spec.second {
+        t = t.with(spec.second.column(), float(&|c| c.y));
+    }
+    t.with("phi0_m", float(&|c| c.phi0))
+}
+
+/// A value that may be undefined (NaN) as an absent one.
+fn defined(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
+/// The cells of a map as a table, the cells CSV's: one row per cell (in the order given),
+/// its grid indices and place, the number of attractors (`> 1`: hysteresis), the largest
+/// period, transmissibilities, `max_abs_mu`, `max_lyapunov_1_s` and contact-loss share of
+/// its attractors (absent where none applies), and its unconverged, diverged and chaotic
+/// counts.
+pub fn cells_table(spec: &MapSpec, cells: &[Cell]) -> Table {
+    use ColumnValues::{Int, OptionalFloat};
+    let nf = spec.f.n.max(1);
+    let int = |f: &dyn Fn(&Cell) -> usize| Int(cells.iter().map(|c| f(c) as i64).collect());
+    let optional =
+        |f: &dyn Fn(&Cell) -> f64| OptionalFloat(cells.iter().map(|c| defined(f(c))).collect());
+    let rows: Vec<&Cell> = cells.iter().collect();
+    let t = Table::new()
+        .with("cell", int(&|c| c.index))
+        .with("i_f", int(&|c| c.index % nf))
+        .with("i_y", int(&|c| c.index / nf));
+    place(t, spec, &rows)
+        .with("n_attractors", int(&|c| c.attractor_count()))
+        .with("max_period", optional(&|c| c.max_period()))
+        .with(
+            "max_transmissibility_x1",
+            optional(&|c| c.max_transmissibility(0)),
+        )
+        .with(
+            "max_transmissibility_x2",
+            optional(&|c| c.max_transmissibility(1)),
+        )
+        .with("n_unconverged", int(&|c| c.count_of(Kind::Unconverged)))
+        .with("n_diverged", int(&|c| c.count_of(Kind::Diverged)))
+        .with("max_abs_mu", optional(&|c| c.max_abs_mu()))
+        .with("max_lyapunov_1_s", optional(&|c| c.max_lyapunov()))
+        .with("n_chaotic", int(&|c| c.chaotic_count()))
+        .with(
+            "max_contact_lost_fraction",
+            optional(&|c| c.max_contact_lost_fraction()),
+        )
+}
+
+/// The attractors of a map's cells as a table, the attractors CSV's: one row per (cell,
+/// attractor), with its label, kind, period, count and basin fraction (over the cell's
+/// random initial states), seeds that reached it, amplitudes, transmissibilities, its
+/// multipliers' largest modulus and Lyapunov exponent, motion and contact-loss share.
+pub fn attractors_table(spec: &MapSpec, cells: &[Cell]) -> Table {
+    use ColumnValues::{Float, Int, OptionalFloat, OptionalInt, Text};
+    let pairs: Vec<(&Cell, &CellAttractor)> = cells
+        .iter()
+        .flat_map(|c| c.attractors.iter().map(move |a| (c, a)))
+        .collect();
+    let rows: Vec<&Cell> = pairs.iter().map(|(c, _)| *c).collect();
+    let int =
+        |f: &dyn Fn(&CellAttractor) -> usize| Int(pairs.iter().map(|(_, a)| f(a) as i64).collect());
+    let float = |f: &dyn Fn(&Cell, &CellAttractor) -> f64| {
+        Float(pairs.iter().map(|(c, a)| f(c, a)).collect())
+    };
+    let optional = |f: &dyn Fn(&CellAttractor) -> Option<f64>| {
+        OptionalFloat(pairs.iter().map(|(_, a)| f(a)).collect())
+    };
+    let mut t = place(
+        Table::new().with(
+            "cell",
+            Int(pairs.iter().map(|(c, _)| c.index as i64).collect()),
+        ),
+        spec,
+        &rows,
+    )
+    .with("label", int(&|a| a.label))
+    .with(
+        "attractor",
+        Text(
+            pairs
+                .iter()
+                .map(|(_, a)| a.kind.label().to_string())
+                .collect(),
+        ),
+    )
+    .with(
+        "period",
+        OptionalInt(
+            pairs
+                .iter()
+                .map(|(_, a)| a.kind.period().map(|p| p as i64))
+                .collect(),
+        ),
+    )
+    .with("count", int(&|a| a.count))
+    .with("basin_fraction", float(&|c, a| a.fraction(c)))
+    .with("seeded", int(&|a| a.seeded));
+    for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
+        t = t.with(format!("amp_{name}_{unit}"), float(&|_, a| a.amplitudes[k]));
+    }
+    t.with(
+        "transmissibility_x1",
+        float(&|c, a| a.amplitudes[0] / c.phi0),
+    )
+    .with(
+        "transmissibility_x2",
+        float(&|c, a| a.amplitudes[1] / c.phi0),
+    )
+    .with("max_abs_mu", optional(&|a| a.max_abs_mu))
+    .with("lyapunov_1_s", optional(&|a| a.lyapunov_1_s))
+    .with(
+        "motion",
+        Text(
+            pairs
+                .iter()
+                .map(|(c, a)| a.motion(c.f).unwrap_or_default().to_string())
+                .collect(),
+        ),
+    )
+    .with(
+        "contact_lost_fraction",
+        optional(&|a| a.contact_lost_fraction),
+    )
 }

@@ -1,6 +1,7 @@
 //! Stroboscopic maps of one or a few members over many periods (the paper's Figs. 6-9),
 //! and the time series behind them (Figs. 4-5).
 
+use super::table::{ColumnValues, Table};
 use crate::analysis::{PeriodOptions, StrobeSummary, summarize};
 use crate::backend::{Backend, NoProgress};
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Precision, RunConfig, StepRule};
@@ -211,6 +212,30 @@ pub fn off_grid_samples(
         out.push(y);
     }
     out
+}
+
+/// The stroboscopic points `k >= skip` of `members` as a table, the strobe CSV's: one row
+/// per member and point, its state `y(kT)`.
+pub fn strobe_table(members: &[StrobeMember], skip: usize) -> Table {
+    use ColumnValues::{Float, Int};
+    let rows: Vec<(usize, usize, &State)> = members
+        .iter()
+        .enumerate()
+        .flat_map(|(i, m)| {
+            m.points
+                .iter()
+                .enumerate()
+                .skip(skip)
+                .map(move |(k, p)| (i, k, p))
+        })
+        .collect();
+    let mut t = Table::new()
+        .with("member", Int(rows.iter().map(|r| r.0 as i64).collect()))
+        .with("k", Int(rows.iter().map(|r| r.1 as i64).collect()));
+    for (c, name) in ["x1_m", "v1_m_s", "x2_m", "v2_m_s"].iter().enumerate() {
+        t = t.with(*name, Float(rows.iter().map(|r| r.2[c]).collect()));
+    }
+    t
 }
 
 #[cfg(test)]

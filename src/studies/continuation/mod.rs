@@ -16,6 +16,7 @@ mod events;
 mod map;
 mod palc;
 mod switch;
+mod tables;
 
 pub use attractors::{
     AttractorSearch, FoundAttractor, ON_BRANCH_TOLERANCE, branch_through, continue_attractors,
@@ -338,6 +339,7 @@ pub struct Event {
 }
 
 pub use events::{EVENT_FLOOR, EVENT_TOLERANCE, MAX_DOUBLINGS};
+pub use tables::{attractors_table, branch_table, events_table};
 
 impl Event {
     /// The event's parameter value, Hz or m.
