@@ -85,8 +85,9 @@ impl Progress for NoProgress {
     fn add(&self, _member_steps: u64) {}
 }
 
-/// An engine that integrates ensembles.
-pub trait Backend: Sync {
+/// An engine that integrates ensembles. `Send + Sync`: a program may open one engine and
+/// hand it to another thread, or share it between threads (each run takes `&self`).
+pub trait Backend: Send + Sync {
     /// The engine in words (backend, device, threads).
     fn describe(&self) -> String;
 
@@ -310,5 +311,29 @@ fn auto_on(
                 error: e.to_string(),
             },
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn engines_move_between_threads_and_are_shared() {
+        fn send_sync<T: Send + Sync + ?Sized>() {}
+        send_sync::<dyn Backend>();
+        send_sync::<Selected>();
+        let selected = select(
+            BackendChoice::Cpu,
+            None,
+            Precision::F64,
+            Some(1),
+            GpuOptions::default(),
+        )
+        .unwrap();
+        let engine: Arc<dyn Backend> = Arc::from(selected.backend);
+        let other = Arc::clone(&engine);
+        let there = std::thread::spawn(move || other.describe()).join().unwrap();
+        assert_eq!(there, engine.describe());
     }
 }
