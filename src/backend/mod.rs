@@ -316,7 +316,10 @@ fn auto_on(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use std::sync::Arc;
+
+    use crate::backend::{Backend, BackendChoice, GpuOptions, Selected, select};
+    use crate::ensemble::Precision;
 
     #[test]
     fn engines_move_between_threads_and_are_shared() {
