@@ -9,6 +9,7 @@ use std::path::Path;
 use common::{qcar, stderr};
 use qcar::backend::{CpuBackend, NoProgress};
 use qcar::ensemble::Precision;
+use qcar::output::meta::read_sidecar;
 use qcar::studies::explain::{explain_jumps, jumps_table};
 use qcar::studies::road::{RoadSpec, prepare_road, run_road};
 use qcar::studies::sweep::{SweepSpec, run_sweep};
@@ -19,11 +20,10 @@ fn ok(args: &[&str], dir: &Path) {
     assert!(o.status.success(), "{args:?}: {}", stderr(&o));
 }
 
-/// The study a sidecar recorded.
+/// The study a sidecar recorded (read as `qcar rerun` reads it).
 fn recorded<S: serde::de::DeserializeOwned>(sidecar: &Path) -> S {
-    let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sidecar).unwrap()).unwrap();
-    serde_json::from_value(meta["study"].clone()).unwrap()
+    let study = read_sidecar(sidecar).unwrap().study;
+    serde_json::from_value(study.expect("the sidecar records its study")).unwrap()
 }
 
 /// `csv` (with its sidecar beside it) holds exactly `table`: the same header, the same

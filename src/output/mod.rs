@@ -29,15 +29,11 @@ pub use target::{Target, check_targets};
 use std::path::Path;
 
 use crate::error::{QcarError, Result};
-use crate::model::OBSERVABLE_COLUMNS;
 
 /// `amp_x1_m, amp_x2_m, amp_travel_m, amp_tyre_force_n, amp_body_acc_m_s2`: the
-/// amplitude columns of every study's CSV, from the model's list of observables.
+/// amplitude columns of every study's CSV ([`crate::studies::table::amplitude_columns`]).
 pub fn amp_columns() -> Vec<String> {
-    OBSERVABLE_COLUMNS
-        .iter()
-        .map(|(name, unit)| format!("amp_{name}_{unit}"))
-        .collect()
+    crate::studies::table::amplitude_columns().to_vec()
 }
 
 /// `<name><suffix>` beside `prefix`, where `name` is the prefix's file name: the path of

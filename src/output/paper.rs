@@ -91,14 +91,14 @@ fn contact_panel(r: &PaperResult) -> Panel {
         }
         k += 1;
     }
-    let mut panel = Panel {
-        title: format!(
+    let mut panel = Panel::new(
+        format!(
             "Wheel lift-off at phi0 = {phi0} m (tyre force at most W = {:.0} N)",
             r.spec.vehicle.wheel_load()
         ),
-        x: Axis::log("frequency f [Hz]"),
-        y: Axis::log("amp(x2)/phi0 [-]"),
-        series: vec![
+        Axis::log("frequency f [Hz]"),
+        Axis::log("amp(x2)/phi0 [-]"),
+        vec![
             Series {
                 name: format!("{} contact, up sweep", own.label()),
                 points: curve(&r.sweep),
@@ -112,13 +112,7 @@ fn contact_panel(r: &PaperResult) -> Panel {
                 style: Style::Line,
             },
         ],
-        markers: Vec::new(),
-        notes: Vec::new(),
-        areas: Vec::new(),
-        bands: Vec::new(),
-        message: String::new(),
-        key: Vec::new(),
-    };
+    );
     panel.areas = areas;
     panel
 }

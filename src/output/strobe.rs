@@ -128,22 +128,16 @@ pub fn time_plot(path: &Path, title: &str, ylabel: &str, points: Vec<(f64, f64)>
     line_plots(
         path,
         (1000, 500),
-        &[Panel {
-            title: title.to_string(),
-            x: Axis::linear("time t [s]"),
-            y: Axis::linear(ylabel),
-            series: vec![Series {
+        &[Panel::new(
+            title,
+            Axis::linear("time t [s]"),
+            Axis::linear(ylabel),
+            vec![Series {
                 name: String::new(),
                 points,
                 color: PALETTE[0],
                 style: Style::Line,
             }],
-            markers: Vec::new(),
-            notes: Vec::new(),
-            areas: Vec::new(),
-            bands: Vec::new(),
-            message: String::new(),
-            key: Vec::new(),
-        }],
+        )],
     )
 }

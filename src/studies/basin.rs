@@ -38,9 +38,9 @@ impl Plane {
 
     /// Axis names with units, as in CSV headers.
     pub fn names(&self) -> (&'static str, &'static str) {
-        const NAMES: [&str; 4] = ["x1_m", "v1_m_s", "x2_m", "v2_m_s"];
+        let names = super::table::STATE_COLUMNS;
         let (a, b) = self.components();
-        (NAMES[a], NAMES[b])
+        (names[a], names[b])
     }
 }
 
@@ -290,11 +290,8 @@ impl BasinResult {
                 "basin_fraction",
                 Float(at.iter().map(|a| a.fraction).collect()),
             );
-        for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
-            t = t.with(
-                format!("amp_{name}_{unit}"),
-                Float(at.iter().map(|a| a.amplitudes[k]).collect()),
-            );
+        for (k, name) in super::table::amplitude_columns().into_iter().enumerate() {
+            t = t.with(name, Float(at.iter().map(|a| a.amplitudes[k]).collect()));
         }
         t
     }

@@ -845,8 +845,8 @@ pub fn attractors_table(spec: &MapSpec, cells: &[Cell]) -> Table {
     .with("count", int(&|a| a.count))
     .with("basin_fraction", float(&|c, a| a.fraction(c)))
     .with("seeded", int(&|a| a.seeded));
-    for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
-        t = t.with(format!("amp_{name}_{unit}"), float(&|_, a| a.amplitudes[k]));
+    for (k, name) in super::table::amplitude_columns().into_iter().enumerate() {
+        t = t.with(name, float(&|_, a| a.amplitudes[k]));
     }
     t.with(
         "transmissibility_x1",

@@ -232,7 +232,7 @@ pub fn strobe_table(members: &[StrobeMember], skip: usize) -> Table {
     let mut t = Table::new()
         .with("member", Int(rows.iter().map(|r| r.0 as i64).collect()))
         .with("k", Int(rows.iter().map(|r| r.1 as i64).collect()));
-    for (c, name) in ["x1_m", "v1_m_s", "x2_m", "v2_m_s"].iter().enumerate() {
+    for (c, name) in crate::studies::table::STATE_COLUMNS.iter().enumerate() {
         t = t.with(*name, Float(rows.iter().map(|r| r.2[c]).collect()));
     }
     t

@@ -211,11 +211,8 @@ impl SweepResult {
                         .collect(),
                 ),
             );
-        for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
-            t = t.with(
-                format!("amp_{name}_{unit}"),
-                column(&|p| p.steady.features.amplitudes()[k]),
-            );
+        for (k, name) in super::table::amplitude_columns().into_iter().enumerate() {
+            t = t.with(name, column(&|p| p.steady.features.amplitudes()[k]));
         }
         t.with(
             "transmissibility_x1",

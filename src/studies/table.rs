@@ -107,6 +107,16 @@ impl Table {
     }
 }
 
+/// The columns of a state `(x1, v1, x2, v2)`, as every table names them.
+pub const STATE_COLUMNS: [&str; 4] = ["x1_m", "v1_m_s", "x2_m", "v2_m_s"];
+
+/// The amplitude columns of every study's table, `amp_x1_m, amp_x2_m, amp_travel_m,
+/// amp_tyre_force_n, amp_body_acc_m_s2`, from the model's list of observables (column `k`
+/// is observable `k`).
+pub fn amplitude_columns() -> [String; crate::model::N_OBSERVABLES] {
+    crate::model::OBSERVABLE_COLUMNS.map(|(name, unit)| format!("amp_{name}_{unit}"))
+}
+
 /// Column-name suffixes and the units they stand for, longest first where one ends
 /// another (`_n_m` before `_m`).
 const UNIT_SUFFIXES: [(&str, &str); 15] = [

@@ -31,11 +31,14 @@ pub fn branch_table(branches: &[&Branch]) -> Table {
         .with("point", Int(rows.iter().map(|r| r.1 as i64).collect()))
         .with("f_hz", float(&|p| p.excitation.f))
         .with("phi0_m", float(&|p| p.excitation.phi0));
-    for (c, name) in ["x1_m", "v1_m_s", "x2_m", "v2_m_s"].iter().enumerate() {
+    for (c, name) in crate::studies::table::STATE_COLUMNS.iter().enumerate() {
         t = t.with(*name, float(&|p| p.fixed_point[c]));
     }
-    for (k, (name, unit)) in crate::model::OBSERVABLE_COLUMNS.iter().enumerate() {
-        t = t.with(format!("amp_{name}_{unit}"), float(&|p| p.amplitudes()[k]));
+    for (k, name) in crate::studies::table::amplitude_columns()
+        .into_iter()
+        .enumerate()
+    {
+        t = t.with(name, float(&|p| p.amplitudes()[k]));
     }
     t.with("max_abs_mu", float(&|p| p.max_abs_multiplier()))
         .with(
