@@ -216,6 +216,50 @@ pub fn check_interrupt() -> Result<()> {
     }
 }
 
+/// A cancellation token: a program (a notebook's Ctrl-C, a GUI's stop button) asks one
+/// run to stop at its next chunk boundary, leaving the process's other runs alone. Clones
+/// share the request. A run carries it on its progress (the engines and studies ask it);
+/// the process-wide [`INTERRUPT`] (the binary's signal handler) stops every run.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(std::sync::Arc<std::sync::atomic::AtomicUsize>);
+
+impl Cancel {
+    /// A token nobody has cancelled yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Asks the run to stop, as SIGINT would (its error reads "interrupted by SIGINT").
+    pub fn cancel(&self) {
+        self.cancel_as(2);
+    }
+
+    /// Asks the run to stop on behalf of signal number `signal` (0 counts as 2, SIGINT).
+    pub fn cancel_as(&self, signal: usize) {
+        let signal = if signal == 0 { 2 } else { signal };
+        self.0.store(signal, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// The signal that asked to stop: this token's, else the process's; `None` to go on.
+    pub fn requested(&self) -> Option<usize> {
+        match self.0.load(std::sync::atomic::Ordering::Relaxed) {
+            0 => match INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                0 => None,
+                s => Some(s),
+            },
+            s => Some(s),
+        }
+    }
+
+    /// `Err(Interrupted)` once this token or the process asked to stop.
+    pub fn check(&self) -> Result<()> {
+        match self.requested() {
+            None => Ok(()),
+            Some(signal) => Err(QcarError::Interrupted { signal }),
+        }
+    }
+}
+
 /// `SIGINT`, `SIGTERM` or the number.
 pub fn signal_name(signal: usize) -> String {
     match signal {

@@ -75,6 +75,27 @@ impl Pool {
 pub trait Progress: Sync {
     /// `member_steps` more member-steps are done.
     fn add(&self, member_steps: u64);
+
+    /// The run's cancellation token, where it has one of its own (the process-wide
+    /// interrupt stops it either way).
+    fn cancel(&self) -> Option<&crate::error::Cancel> {
+        None
+    }
+
+    /// Whether the run was asked to stop (by its token or the process): the engines look
+    /// between blocks of work.
+    fn stop_requested(&self) -> bool {
+        self.cancel()
+            .map_or_else(crate::error::interrupted, |c| c.requested().is_some())
+    }
+
+    /// `Err(Interrupted)` once the run was asked to stop.
+    fn check_stop(&self) -> Result<()> {
+        match self.cancel() {
+            Some(c) => c.check(),
+            None => crate::error::check_interrupt(),
+        }
+    }
 }
 
 /// Progress that goes nowhere.

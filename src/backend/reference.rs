@@ -166,7 +166,7 @@ impl Backend for ReferenceBackend {
             plan.members
                 .par_iter()
                 .map(|m| {
-                    crate::error::check_interrupt()?;
+                    progress.check_stop()?;
                     let g = &plan.groups[m.group];
                     let member = RoadMember {
                         coeffs: plan.vehicle.coefficients,

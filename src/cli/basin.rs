@@ -112,7 +112,7 @@ pub struct BasinArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 10] = [
+pub(super) const FLAGS: [(&str, &str); 10] = [
     ("f", "--f"),
     ("member.f", "--f"),
     ("phi0", "--phi0"),
@@ -146,9 +146,14 @@ fn spec_of(args: &BasinArgs) -> Result<BasinSpec> {
     Ok(spec)
 }
 
-/// Runs `qcar basin`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
-/// flags' own.
-pub fn basin(args: &BasinArgs, recorded: Option<BasinSpec>, out: &Console) -> Result<()> {
+/// The basin the flags (or a sidecar's `recorded` settings) describe, checked, with the
+/// pixels this run (or shard) computes, within the memory: everything before any file or
+/// engine is touched.
+pub(crate) fn checked(
+    args: &BasinArgs,
+    recorded: Option<BasinSpec>,
+    out: &Console,
+) -> Result<(BasinSpec, std::ops::Range<usize>)> {
     let spec = with_flags(&FLAGS, || {
         let spec = spec_of(args)?;
         super::rerun::recorded_or(spec, recorded, BasinSpec::validate)
@@ -174,6 +179,14 @@ pub fn basin(args: &BasinArgs, recorded: Option<BasinSpec>, out: &Console) -> Re
             }
         ),
     )?;
+    Ok((spec, pixels))
+}
+
+/// Runs `qcar basin`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own.
+pub fn basin(args: &BasinArgs, recorded: Option<BasinSpec>, out: &Console) -> Result<()> {
+    let (spec, pixels) = checked(args, recorded, out)?;
+    let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "basin"))?;
     let files = BasinFiles::new(&args.out, figures.map(|f| f.path("")));
     super::check_prefix("--out", &args.out)?;

@@ -137,22 +137,34 @@ impl EngineArgs {
         )
     }
 
+    /// The library's engine options these flags ask for (not yet checked: see
+    /// [`EngineArgs::validate`]).
+    pub fn options(&self) -> crate::studies::EngineOptions {
+        crate::studies::EngineOptions {
+            backend: match self.backend {
+                BackendArg::Cpu => BackendChoice::Cpu,
+                BackendArg::Reference => BackendChoice::Reference,
+                BackendArg::Gpu => BackendChoice::Gpu,
+                BackendArg::Auto => BackendChoice::Auto,
+            },
+            precision: self.precision(),
+            threads: self.threads,
+            adapter: self.adapter.clone(),
+            gpu: GpuOptions::default(),
+        }
+    }
+
     /// Opens the chosen engine and says on stderr which one it is and why.
     pub fn open(&self, out: &Console) -> Result<Selected> {
         self.validate()?;
-        let choice = match (self.backend, &self.adapter) {
-            (BackendArg::Cpu, _) => BackendChoice::Cpu,
-            (BackendArg::Reference, _) => BackendChoice::Reference,
-            (BackendArg::Gpu, _) => BackendChoice::Gpu,
-            (BackendArg::Auto, _) => BackendChoice::Auto,
-        };
+        let o = self.options();
         let selected = super::flags::with_flags(&[], || {
             backend::select(
-                choice,
-                self.adapter.as_deref(),
-                self.precision(),
-                self.threads,
-                GpuOptions::default(),
+                o.backend,
+                o.adapter.as_deref(),
+                o.precision,
+                o.threads,
+                o.gpu,
             )
         })?;
         out.note(format!(

@@ -48,7 +48,7 @@ pub struct FoldsArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 5] = [
+pub(super) const FLAGS: [(&str, &str); 5] = [
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
     ("phi0_min", "--phi0-min"),
@@ -56,9 +56,9 @@ const FLAGS: [(&str, &str); 5] = [
     ("max_points", "--max-points"),
 ];
 
-/// Runs `qcar folds`.
-pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
-    let spec = with_flags(&FLAGS, || {
+/// The fold search the flags describe, checked.
+pub(crate) fn checked(args: &FoldsArgs) -> Result<FoldSpec> {
+    with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let body = |factor| super::mode_frequency(&vehicle, super::ModeOf::Body, factor);
         let spec = FoldSpec {
@@ -78,7 +78,12 @@ pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
         };
         spec.validate()?;
         Ok(spec)
-    })?;
+    })
+}
+
+/// Runs `qcar folds`.
+pub fn folds(args: &FoldsArgs, out: &Console) -> Result<()> {
+    let spec = checked(args)?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "folds"))?;
     super::check_prefix("--out", &args.out)?;
     let curves_path = prefixed(&args.out, "folds", "_curves.csv");

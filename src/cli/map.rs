@@ -121,7 +121,7 @@ pub enum SeedingArg {
     None,
 }
 
-const FLAGS: [(&str, &str); 11] = [
+pub(super) const FLAGS: [(&str, &str); 11] = [
     ("ic_margin", "--ic-margin"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
@@ -188,9 +188,14 @@ fn spec_of(args: &MapArgs) -> Result<MapSpec> {
     Ok(spec)
 }
 
-/// Runs `qcar map`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
-/// flags' own.
-pub fn map(args: &MapArgs, recorded: Option<MapSpec>, out: &Console) -> Result<()> {
+/// The map the flags (or a sidecar's `recorded` settings) describe, checked, with the
+/// cells this run (or shard) computes, within the run-size and memory limits: everything
+/// before any file or engine is touched.
+pub(crate) fn checked(
+    args: &MapArgs,
+    recorded: Option<MapSpec>,
+    out: &Console,
+) -> Result<(MapSpec, std::ops::Range<usize>)> {
     let spec = with_flags(&FLAGS, || {
         let spec = spec_of(args)?;
         super::rerun::recorded_or(spec, recorded, MapSpec::validate)
@@ -230,6 +235,14 @@ pub fn map(args: &MapArgs, recorded: Option<MapSpec>, out: &Console) -> Result<(
             }
         ),
     )?;
+    Ok((spec, cells))
+}
+
+/// Runs `qcar map`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own.
+pub fn map(args: &MapArgs, recorded: Option<MapSpec>, out: &Console) -> Result<()> {
+    let (spec, cells) = checked(args, recorded, out)?;
+    let shard = args.shard.unwrap_or(ShardId { index: 0, count: 1 });
     let mut files = MapFiles::new(
         &args.out,
         with_flags(&FLAGS, || args.plot.figures(&args.out, "map"))?,

@@ -3,6 +3,7 @@
 //! renames the library's field names in errors back into the flags the user typed, and
 //! phrases errors with what to do about them.
 
+pub mod api;
 mod basin;
 mod bench;
 mod continuation;
@@ -386,64 +387,9 @@ static FLAGGED: std::sync::Mutex<Flagged> = std::sync::Mutex::new(Flagged {
     unexplained: 0,
 });
 
-/// Which linear mode a default frequency is read off.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum ModeOf {
-    /// The slowest (the body's).
-    Body,
-    /// The fastest (the wheel's).
-    Wheel,
-}
-
-/// A default frequency from the vehicle's linear modes, as `paper` takes its ranges:
-/// `factor` times the undamped frequency of the body or wheel mode, Hz, to two significant
-/// digits (the factors give the paper's vehicle round values: 0.3 and 30 Hz, ...).
-pub(crate) fn mode_frequency(
-    vehicle: &crate::model::VehicleParams,
-    mode: ModeOf,
-    factor: f64,
-) -> Result<f64> {
-    let modes = crate::model::linear::modes(vehicle)?;
-    let f = match mode {
-        ModeOf::Body => modes.first(),
-        ModeOf::Wheel => modes.last(),
-    }
-    .map_or(f64::NAN, |m| m.f_undamped_hz);
-    let x = factor * f;
-    Ok(format!("{x:.1e}").parse().unwrap_or(x))
-}
-
-/// Default ranges and frequencies from the linear modes (see [`mode_frequency`]): the
-/// frequency range of every study that scans the response (`sweep`, `map`, `ensemble`,
-/// `continue`) runs from the body mode / 1.79 to 2.54 times the wheel mode, 0.3-30 Hz on
-/// the paper's vehicle; `folds` stops at 5.59 times the body mode (3 Hz), where the
-/// hardening bends the body resonance; `orbit` runs at 1.86 times the body mode (1 Hz).
-pub(crate) const LOW_OVER_BODY: f64 = 1.0 / 1.79;
-/// See [`LOW_OVER_BODY`].
-pub(crate) const SCAN_HIGH_OVER_WHEEL: f64 = 2.54;
-/// See [`LOW_OVER_BODY`].
-pub(crate) const FOLDS_HIGH_OVER_BODY: f64 = 5.59;
-/// See [`LOW_OVER_BODY`].
-pub(crate) const ORBIT_OVER_BODY: f64 = 1.86;
-
-/// The frequency range of a study that scans the response, Hz: the flags where given,
-/// else from the vehicle's linear modes (see [`LOW_OVER_BODY`]).
-pub(crate) fn scan_range(
-    vehicle: &crate::model::VehicleParams,
-    f_min: Option<f64>,
-    f_max: Option<f64>,
-) -> Result<(f64, f64)> {
-    Ok((
-        match f_min {
-            Some(f) => f,
-            None => mode_frequency(vehicle, ModeOf::Body, LOW_OVER_BODY)?,
-        },
-        match f_max {
-            Some(f) => f,
-            None => mode_frequency(vehicle, ModeOf::Wheel, SCAN_HIGH_OVER_WHEEL)?,
-        },
-    ))
-}
+pub(crate) use crate::studies::defaults::{
+    FOLDS_HIGH_OVER_BODY, LOW_OVER_BODY, ModeOf, ORBIT_OVER_BODY, mode_frequency, scan_range,
+};
 
 /// `x` in two significant digits, rounded up or down: a value to suggest for a flag.
 pub(crate) fn two_digits(x: f64, up: bool) -> String {

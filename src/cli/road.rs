@@ -75,7 +75,7 @@ pub struct RoadArgs {
     pub engine: EngineArgs,
 }
 
-const FLAGS: [(&str, &str); 11] = [
+pub(super) const FLAGS: [(&str, &str); 11] = [
     ("class", "--class"),
     ("gd0", "--gd0"),
     ("realizations", "--realizations"),
@@ -138,9 +138,13 @@ fn parse_bump(text: &str) -> Result<(f64, f64)> {
     ))
 }
 
-/// Runs `qcar road`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
-/// flags' own (a measured profile's points are read from its file again).
-pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Result<()> {
+/// The road study the flags (or a sidecar's `recorded` settings) describe, checked, and
+/// the unit its speeds were given in (for the figure's axis; m/s for plain numbers).
+pub(crate) fn checked(
+    args: &RoadArgs,
+    recorded: Option<RoadSpec>,
+    out: &Console,
+) -> Result<(RoadSpec, SpeedUnit)> {
     // The figure's speed axis in the unit the speeds were given in (m/s for plain numbers).
     let mut speed_unit = SpeedUnit::default();
     let spec = with_flags(&FLAGS, || {
@@ -207,16 +211,12 @@ pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Resul
         });
         super::rerun::recorded_or(spec, recorded, RoadSpec::validate)
     })?;
-    let prefix = prefix_of(&args.out);
-    super::check_prefix("--out", &args.out)?;
-    let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "road"))?;
-    let files = RoadFiles {
-        members: prefixed(&prefix, "road", "_members.csv"),
-        summary: prefixed(&prefix, "road", "_summary.csv"),
-        plot: figures.as_ref().map(|f| f.path("")),
-        speed_unit,
-    };
-    super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
+    Ok((spec, speed_unit))
+}
+
+/// Refuses a road study whose tables would not fit in memory, and engine options that do
+/// not fit: the checks after the outputs' and before any work.
+pub(crate) fn check_size(args: &RoadArgs, spec: &RoadSpec, out: &Console) -> Result<()> {
     let tables = with_flags(&FLAGS, || spec.table_bytes())?;
     let members = spec.member_count();
     // While the roads are laid out side by side the realisations' own tables exist too,
@@ -234,7 +234,25 @@ pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Resul
             crate::error::bytes(weights)
         ),
     )?;
-    args.engine.validate()?;
+    args.engine.validate()
+}
+
+/// Runs `qcar road`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own (a measured profile's points are read from its file again).
+pub fn road(args: &RoadArgs, recorded: Option<RoadSpec>, out: &Console) -> Result<()> {
+    let (spec, speed_unit) = checked(args, recorded, out)?;
+    let prefix = prefix_of(&args.out);
+    super::check_prefix("--out", &args.out)?;
+    let figures = with_flags(&FLAGS, || args.plot.figures(&prefix, "road"))?;
+    let files = RoadFiles {
+        members: prefixed(&prefix, "road", "_members.csv"),
+        summary: prefixed(&prefix, "road", "_summary.csv"),
+        plot: figures.as_ref().map(|f| f.path("")),
+        speed_unit,
+    };
+    super::check_outputs(files.all().into_iter().map(|p| ("--out", p)))?;
+    check_size(args, &spec, out)?;
+    let members = spec.member_count();
     let work = with_flags(&FLAGS, || spec.member_steps())?;
     // The members themselves are in the summary on stdout: here only the work ahead.
     out.note(format!("road: {work:.3e} RK4 member-steps to run"));

@@ -12,10 +12,12 @@ use crate::ensemble::axis;
 use crate::error::{Result, number};
 use crate::output::prefixed;
 use crate::output::sweep::{jumps_csv, sweep_csv, sweep_plot};
-use crate::studies::explain::{BranchEndEvent, Explanation, explain_jumps, jump_branches};
+use crate::studies::explain::{
+    BranchEndEvent, ExplainedJump, Explanation, explain_jumps, jump_branches,
+};
 use crate::studies::sweep::{
-    Direction, Jump, SweepPart, SweepSpec, assemble_sweep, chunk_amplitudes, members_per_amplitude,
-    run_sweep_parts,
+    Direction, Jump, SweepPart, SweepResult, SweepSpec, assemble_sweep, chunk_amplitudes,
+    members_per_amplitude, run_sweep_parts,
 };
 
 /// `--direction` values.
@@ -94,7 +96,7 @@ pub struct SweepArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 8] = [
+pub(super) const FLAGS: [(&str, &str); 8] = [
     ("ics", "--ics"),
     ("f_min", "--f-min"),
     ("f_max", "--f-max"),
@@ -105,9 +107,13 @@ const FLAGS: [(&str, &str); 8] = [
     ("member.f", "--f-min"),
 ];
 
-/// Runs `qcar sweep`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
-/// flags' own.
-pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Result<()> {
+/// The sweep the flags (or a sidecar's `recorded` settings) describe, checked, and within
+/// the memory: everything before any file or engine is touched.
+pub(crate) fn checked(
+    args: &SweepArgs,
+    recorded: Option<SweepSpec>,
+    out: &Console,
+) -> Result<SweepSpec> {
     let spec = with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, args.linear);
@@ -147,7 +153,15 @@ pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Re
             crate::error::bytes(per_member)
         ),
     )?;
+    Ok(spec)
+}
+
+/// Runs `qcar sweep`; with the settings a sidecar `recorded` (`qcar rerun`) instead of the
+/// flags' own.
+pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Result<()> {
+    let spec = checked(args, recorded, out)?;
     super::check_prefix("--out", &args.out)?;
+    let per_amplitude = members_per_amplitude(&spec);
     let prefix = prefix_of(&args.out);
     let csv_path = prefixed(&prefix, "sweep", ".csv");
     let jumps_path = args
@@ -197,12 +211,7 @@ pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Re
     )?;
     let result = assemble_sweep(&spec, parts);
     bar.finish();
-    let before: Vec<_> = result
-        .jumps
-        .iter()
-        .map(|j| result.state_before(j).cloned())
-        .collect();
-    let explained = explain_jumps(&spec, &result.jumps, &before)?;
+    let explained = explained(&spec, &result)?;
     let (branches, landed) = if args.explain {
         with_flags(&FLAGS, || jump_branches(&spec, &result))?
     } else {
@@ -335,6 +344,16 @@ pub fn sweep(args: &SweepArgs, recorded: Option<SweepSpec>, out: &Console) -> Re
         out.say(format!("wrote {}", p.display()));
     }
     Ok(())
+}
+
+/// Why each of the sweep's jumps happened (the jumps CSV's `cause` columns).
+pub(super) fn explained(spec: &SweepSpec, result: &SweepResult) -> Result<Vec<ExplainedJump>> {
+    let before: Vec<_> = result
+        .jumps
+        .iter()
+        .map(|j| result.state_before(j).cloned())
+        .collect();
+    explain_jumps(spec, &result.jumps, &before)
 }
 
 /// What ends a branch, in words: "its fold at f = 2.177446 Hz (error <= 1.2e-9 Hz)".

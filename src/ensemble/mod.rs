@@ -155,12 +155,23 @@ impl Default for StepRule {
 
 /// Floating-point precision of a run.
 #[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    serde::Serialize,
+    serde::Deserialize,
 )]
 pub enum Precision {
     /// 32-bit floats.
     F32,
-    /// 64-bit floats.
+    /// 64-bit floats (the default: the studies' tolerances are set for it).
+    #[default]
     F64,
 }
 

@@ -279,6 +279,21 @@ pub trait StudyProgress: Sync {
     fn phased(&self) -> bool {
         false
     }
+
+    /// The study's cancellation token, where it has one of its own (the process-wide
+    /// interrupt stops it either way).
+    fn cancel(&self) -> Option<&crate::error::Cancel> {
+        None
+    }
+
+    /// `Err(Interrupted)` once the study was asked to stop (by its token or the process):
+    /// called between chunks of work.
+    fn check_stop(&self) -> Result<()> {
+        match self.cancel() {
+            Some(c) => c.check(),
+            None => crate::error::check_interrupt(),
+        }
+    }
 }
 
 impl StudyProgress for NoProgress {
@@ -291,6 +306,10 @@ struct AsSteps<'a>(&'a dyn StudyProgress);
 impl crate::backend::Progress for AsSteps<'_> {
     fn add(&self, member_steps: u64) {
         self.0.advance(member_steps);
+    }
+
+    fn cancel(&self) -> Option<&crate::error::Cancel> {
+        self.0.cancel()
     }
 }
 
@@ -369,7 +388,7 @@ pub fn converge(
     // Each chunk's result storage serves the next chunk (no fresh pages per chunk).
     let mut spare = Spare::default();
     while !active.is_empty() {
-        crate::error::check_interrupt()?;
+        progress.check_stop()?;
         let lead = if first { opts.transient_periods } else { 0 };
         let config = RunConfig {
             steps: opts.steps,

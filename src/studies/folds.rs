@@ -496,7 +496,7 @@ fn trace(
     let mut ds = 0.02;
     let mut end = CurveEnd::MaxPoints;
     while points.len() < spec.max_points {
-        crate::error::check_interrupt()?;
+        progress.check_stop()?;
         // The arclength weighs the scaled state by its own size: where the orbits grow to
         // a hundred times phi0, their change would otherwise swamp that of (f, phi0) and
         // keep the steps tiny in the parameters.

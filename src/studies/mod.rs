@@ -7,6 +7,8 @@ pub mod basin;
 pub mod checkpoint;
 pub mod continuation;
 pub mod converge;
+pub mod defaults;
+pub mod engine;
 pub mod explain;
 pub mod folds;
 mod jumps;
@@ -20,6 +22,7 @@ pub mod sweep;
 pub mod table;
 
 pub use converge::{ConvergeOptions, SteadyState, StudyProgress, converge};
+pub use engine::{Engine, EngineOptions};
 pub use mapper::{AttractorMapper, Mapped};
 
 use serde::{Deserialize, Serialize};

@@ -79,6 +79,12 @@ impl Table {
         &self.columns
     }
 
+    /// The columns, taken: for a caller that moves the values on (into numpy arrays)
+    /// without copying them.
+    pub fn into_columns(self) -> Vec<Column> {
+        self.columns
+    }
+
     /// The column called `name`.
     pub fn column(&self, name: &str) -> Option<&Column> {
         self.columns.iter().find(|c| c.name == name)

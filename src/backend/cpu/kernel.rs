@@ -839,7 +839,7 @@ pub(super) fn run_block<V: Vector>(
     let steps_per_period = n as u64 * m as u64;
     let mut reported = 0;
     for period in 0..total {
-        if crate::error::interrupted() {
+        if window.progress.stop_requested() {
             return;
         }
         let record = period >= record_start;

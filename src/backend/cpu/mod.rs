@@ -475,7 +475,7 @@ impl CpuBackend {
                 .with_max_len(1)
                 .for_each(|(range, out, points, tangent_out)| {
                     // A signal: the blocks not started yet are skipped (the run fails below).
-                    if crate::error::interrupted() {
+                    if progress.stop_requested() {
                         return;
                     }
                     let members = &order[range];
@@ -508,7 +508,7 @@ impl CpuBackend {
         };
         let result = self.pool.install(work)?;
         // Blocks skipped after a signal: the run stops here.
-        crate::error::check_interrupt()?;
+        progress.check_stop()?;
         Ok(result)
     }
 
@@ -587,13 +587,14 @@ impl CpuBackend {
                         vehicle,
                         filter,
                         wheel_load_n: plan.vehicle.coefficients.wheel_load,
+                        progress,
                     };
                     let blank = RoadOutcome {
                         status: MemberStatus::Ok,
                         metrics: crate::integrate::road::RideMetrics::nan(),
                     };
                     let mut out = vec![blank; members];
-                    if !crate::error::interrupted() {
+                    if !progress.stop_requested() {
                         kernel(&block, &mut out);
                         progress.add(group.total_steps() * members as u64);
                     }
@@ -602,7 +603,7 @@ impl CpuBackend {
                 .collect()
         };
         let blocks = self.pool.install(work)?;
-        crate::error::check_interrupt()?;
+        progress.check_stop()?;
         let blank = RoadOutcome {
             status: MemberStatus::Ok,
             metrics: crate::integrate::road::RideMetrics::nan(),

@@ -56,6 +56,8 @@ pub(super) struct RoadBlock<'a, T> {
     pub filter: [T; 20],
     /// W, N (the dynamic load coefficient's denominator).
     pub wheel_load_n: f64,
+    /// Where the run learns that it is asked to stop (between chunks of steps).
+    pub progress: &'a dyn crate::backend::Progress,
 }
 
 /// The running state of one vector of lanes: the vehicle's, the filter's, whether the
@@ -392,7 +394,7 @@ pub(super) fn run_road_block<V: Vector>(b: &RoadBlock<'_, V::Scalar>, out: &mut 
     let mut saved = run.lanes.clone();
     let mut chunk_start = 0u64;
     while chunk_start < total {
-        if crate::error::interrupted() {
+        if b.progress.stop_requested() {
             return;
         }
         let chunk_end = (chunk_start + ROAD_SUM_CHUNK).min(total);

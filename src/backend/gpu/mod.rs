@@ -388,7 +388,7 @@ impl GpuBackend {
             plan.tangents().monodromy_window(),
             &self.options,
         ) {
-            crate::error::check_interrupt()?;
+            progress.check_stop()?;
             let pipeline = &pipelines[usize::from(d.record)];
             let index = device.dispatch(pipeline, &d.params, &buffers, groups)?;
             in_flight.push_back((index, d.member_steps));

@@ -230,7 +230,7 @@ impl GpuBackend {
             let mut in_flight: VecDeque<(wgpu::SubmissionIndex, u64)> = VecDeque::new();
             let mut first = 0u64;
             while first < longest {
-                crate::error::check_interrupt()?;
+                progress.check_stop()?;
                 let steps = span.min(longest - first);
                 let params = RoadDispatchParams {
                     member_count: count as u32,

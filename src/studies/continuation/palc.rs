@@ -290,7 +290,7 @@ pub(super) fn continue_from(
     let mut ds = DS_INITIAL;
     let (mut tests, mut pairs) = test_functions(&here.monodromy);
     while points.len() < spec.max_points {
-        crate::error::check_interrupt()?;
+        progress.check_stop()?;
         // The arclength weighs the scaled state by its own size: where the orbits grow to
         // a hundred times phi0, their change would otherwise swamp that of the parameter
         // and keep the steps tiny in it (at 2 m, 4000 points on the upper branch).

@@ -1,0 +1,280 @@
+"""The Python package against the command line: the same study with the same arguments
+gives the same numbers, bit for bit, and the same messages; runs stop on Ctrl-C and run
+side by side from two threads.
+
+The command line is ``$QCAR_BIN``, else the repository's target/release/qcar or
+target/debug/qcar (whichever is newer).
+"""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import qcar
+
+REPO = Path(__file__).resolve().parents[2]
+
+# Small studies, on the CPU engine so that both sides run the same code on any machine.
+SWEEP = dict(nf=40, phi0=[0.05, 0.5], backend="cpu")
+MAP = dict(nf=10, ny=6, ics=3, backend="cpu")
+# `class_`: the command line's --class (a trailing _ stands for a Python keyword).
+ROAD = dict(class_="C", speed="80km/h", distance=200, realizations=2, backend="cpu")
+
+
+def qcar_bin() -> Path:
+    if os.environ.get("QCAR_BIN"):
+        return Path(os.environ["QCAR_BIN"])
+    found = [p for p in (REPO / "target/release/qcar", REPO / "target/debug/qcar") if p.exists()]
+    assert found, "no qcar binary: build it (cargo build --release) or set QCAR_BIN"
+    return max(found, key=lambda p: p.stat().st_mtime)
+
+
+def cli(*args, cwd=None):
+    """Runs the command line; returns (exit status, stderr)."""
+    done = subprocess.run(
+        [str(qcar_bin()), *args], cwd=cwd, capture_output=True, text=True, timeout=600
+    )
+    return done.returncode, done.stderr
+
+
+def cli_flags(kwargs):
+    """The command line's flags of Python keyword arguments (the package's own rule)."""
+    return qcar._flags("?", dict(kwargs))
+
+
+def error_line(stderr: str) -> str:
+    """The CLI's error message: from its `error: ` to the usage or help lines."""
+    # (Mesa's own complaints about XDG_RUNTIME_DIR are not the CLI's.)
+    lines = [line for line in stderr.splitlines(True) if "XDG_RUNTIME_DIR" not in line]
+    text = "".join(lines)
+    text = text[text.index("error: ") + len("error: ") :]
+    for cut in ("\n\nUsage:", "\n\nFor more information"):
+        text = text.split(cut)[0]
+    return text.rstrip()
+
+
+def read_csv(path: Path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], rows[1:]
+
+
+def assert_same_as_csv(result: qcar.Result, path: Path):
+    """Every column of `result` equals the CSV's, bit for bit (NaN where a cell is empty)."""
+    header, body = read_csv(path)
+    assert result.columns == header
+    for j, name in enumerate(header):
+        cells = [row[j] for row in body]
+        column = result[name]
+        assert column.shape == (len(cells),), name
+        kind = column.dtype.kind
+        if kind == "f":
+            expected = np.array([float(c) if c else np.nan for c in cells], dtype=np.float64)
+            nan = np.isnan(expected)
+            assert np.array_equal(np.isnan(column), nan), name
+            assert np.array_equal(
+                column[~nan].view(np.uint64), expected[~nan].view(np.uint64)
+            ), name
+        elif kind == "i":
+            assert column.tolist() == [int(c) for c in cells], name
+        elif kind == "b":
+            assert column.tolist() == [c == "true" for c in cells], name
+        else:
+            assert column.tolist() == cells, name
+
+
+def test_a_sweep_is_the_clis_bit_for_bit(tmp_path):
+    r = qcar.sweep(**SWEEP)
+    status, err = cli("sweep", *cli_flags(SWEEP), "--out", "s", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "s.csv")
+    assert_same_as_csv(r.jumps, tmp_path / "s_jumps.csv")
+    assert r.rows == 2 * 2 * 40
+
+
+def test_a_map_is_the_clis_bit_for_bit(tmp_path):
+    r = qcar.map(**MAP)
+    status, err = cli("map", *cli_flags(MAP), "--out", "m", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "m_cells.csv")
+    assert_same_as_csv(r.attractors, tmp_path / "m_attractors.csv")
+    assert r.rows == 10 * 6
+
+
+def test_a_road_study_is_the_clis_bit_for_bit(tmp_path):
+    r = qcar.road(**ROAD)
+    status, err = cli("road", *cli_flags(ROAD), "--out", "r", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "r_members.csv")
+    assert_same_as_csv(r.summary, tmp_path / "r_summary.csv")
+
+
+def test_fold_curves_are_the_clis_bit_for_bit(tmp_path):
+    r = qcar.folds(phi0_min=0.3)
+    status, err = cli("folds", "--phi0-min", "0.3", "--out", "f", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "f_curves.csv")
+    assert_same_as_csv(r.cusps, tmp_path / "f_cusps.csv")
+    # The paper's vehicle's one cusp, where its hysteresis wedge closes, at 0.4641 m.
+    assert r.cusps.rows == 1 and abs(r.cusps["phi0_m"][0] - 0.46415) < 1e-4
+
+
+def test_a_vehicle_of_its_own_reaches_the_study(tmp_path):
+    v = qcar.Vehicle(m_body=300, e_s=250, contact="unilateral")
+    assert v.m_body == 300.0 and v.contact == "unilateral"
+    args = dict(nf=12, phi0=[0.1], backend="cpu")
+    r = qcar.sweep(v, **args)
+    flags = ["--param", "m_body=300", "--param", "e_s=250", "--contact", "unilateral"]
+    status, err = cli("sweep", *flags, *cli_flags(args), "--out", "s", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "s.csv")
+    # And one from a configuration file, as --config reads it.
+    config = tmp_path / "car.toml"
+    config.write_text("[vehicle]\nm_body = 300.0\ne_s = 250.0\ncontact = \"unilateral\"\n")
+    assert qcar.Vehicle.from_toml(config).params == v.params
+
+
+def test_columns_have_dtypes_shapes_and_units():
+    r = qcar.sweep(**SWEEP)
+    assert r["f_hz"].dtype == np.float64
+    assert r["branch"].dtype == np.int64
+    assert r["direction"].dtype.kind == "U"
+    assert set(r["direction"].tolist()) == {"up", "down"}
+    assert all(r[c].shape == (r.rows,) for c in r.columns)
+    assert r.units["f_hz"] == "Hz" and r.units["amp_x1_m"] == "m"
+    assert r.units["amp_body_acc_m_s2"] == "m/s^2" and r.units["branch"] == ""
+    # The default frequencies are the command line's, from the vehicle's modes.
+    d = qcar.sweep(nf=3, backend="cpu")
+    assert d["f_hz"].min() == 0.3 and d["f_hz"].max() == 30.0
+    pd = pytest.importorskip("pandas")
+    frame = pd.DataFrame(r)
+    assert list(frame.columns) == r.columns and len(frame) == r.rows
+    assert frame["f_hz"].dtype == np.float64
+
+
+BAD = [
+    ("sweep", dict(nf=0)),
+    ("sweep", dict(phi0=[-1])),
+    ("sweep", dict(f_min=40, f_max=30)),
+    ("sweep", dict(f_min="12 parsecs")),
+    ("sweep", dict(ics=-2)),
+    ("sweep", dict(nf=5, nonsense=1)),
+    ("sweep", dict(backend="tpu")),
+    ("sweep", dict(threads=0)),
+    ("sweep", dict(tol=2.0)),
+    ("sweep", dict(seed=3)),
+    ("map", dict(ny=0)),
+    ("map", dict(nf=10, ny=10, ics=0)),
+    ("basin", dict(f=-1)),
+    ("road", dict(speed="80 furlongs")),
+    ("road", dict(distance=-5)),
+]
+
+
+@pytest.mark.parametrize("command,kwargs", BAD)
+def test_bad_input_raises_the_clis_message(tmp_path, command, kwargs):
+    with pytest.raises(ValueError) as raised:
+        getattr(qcar, command)(**kwargs)
+    status, err = cli(command, *cli_flags(kwargs), cwd=tmp_path)
+    assert status == 2, err
+    assert str(raised.value) == error_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bad_vehicle_raises_the_clis_message(tmp_path):
+    for params in (dict(m_body=-1), dict(mass=1), dict(k_t=float("nan"))):
+        with pytest.raises(ValueError) as raised:
+            qcar.Vehicle(**params)
+        (name, value), = params.items()
+        status, err = cli("params", "--param", f"{name}={qcar._text(value)}", cwd=tmp_path)
+        assert status == 2, err
+        assert str(raised.value) == error_line(err)
+
+
+def test_file_flags_are_refused_by_name():
+    for flag in ("out", "plot", "resume", "config"):
+        with pytest.raises(TypeError, match=f"takes no {flag}="):
+            qcar.sweep(**{flag: "x"})
+    with pytest.raises(TypeError):
+        qcar.sweep(qcar.Vehicle(), qcar.Vehicle())
+
+
+def test_progress_is_reported_by_phase():
+    seen = []
+    qcar.map(**MAP, progress=lambda phase, done, total: seen.append((phase, done, total)))
+    assert seen, "no progress reported"
+    assert all(done <= total for _, done, total in seen if total)
+    assert any(phase for phase, _, _ in seen)
+
+
+def test_ctrl_c_stops_a_run_and_leaves_nothing(tmp_path):
+    script = textwrap.dedent(
+        """
+        import os, signal, sys, threading, qcar
+        threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        try:
+            qcar.map(nf=80, ny=60, backend="cpu")
+            print("finished")
+        except KeyboardInterrupt:
+            print("interrupted")
+        # The next run goes on: the cancellation was that run's alone.
+        r = qcar.sweep(nf=5, phi0=[0.05], backend="cpu")
+        print("then", r.rows)
+        """
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert done.stdout.split() == ["interrupted", "then", "10"], done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_exception_in_the_progress_callback_stops_the_run():
+    def fail(phase, done, total):
+        raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        qcar.map(nf=80, ny=60, backend="cpu", progress=fail)
+
+
+def test_two_threads_run_at_once_and_agree_with_one():
+    alone = [qcar.sweep(**SWEEP), qcar.map(**MAP)]
+    together = [None, None]
+
+    def run(k):
+        together[k] = qcar.sweep(**SWEEP) if k == 0 else qcar.map(**MAP)
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(alone, together):
+        assert b is not None and a.columns == b.columns
+        for c in a.columns:
+            assert np.array_equal(a[c], b[c], equal_nan=a[c].dtype.kind == "f"), c
+
+
+def test_the_quickstart_draws_its_figure(tmp_path):
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "quickstart.png"
+    done = subprocess.run(
+        [sys.executable, str(REPO / "python/examples/quickstart.py"), str(png)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "qcar.Result sweep: 1200 rows" in done.stdout
+    # Hysteresis at 1 m: the up and down sweeps jump at different frequencies.
+    assert "qcar.Result jumps: 0 rows" not in done.stdout
