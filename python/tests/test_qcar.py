@@ -127,6 +127,30 @@ def test_fold_curves_are_the_clis_bit_for_bit(tmp_path):
     assert r.cusps.rows == 1 and abs(r.cusps["phi0_m"][0] - 0.46415) < 1e-4
 
 
+def test_modes_and_strobes_are_the_clis(tmp_path):
+    v = qcar.Vehicle(e_s=300, m_body=250)
+    m = qcar.modes(v)
+    done = subprocess.run(
+        [str(qcar_bin()), "modes", "--csv", "--param", "e_s=300", "--param", "m_body=250"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    (tmp_path / "modes.csv").write_text(done.stdout)
+    assert_same_as_csv(m, tmp_path / "modes.csv")
+    assert m["mode"].tolist() == ["body", "wheel"]
+    args = dict(f=0.8, phi0=1.0, y0=[[0, 0, 0, 0], [3, 0, 0, 0]], periods=300, skip=200)
+    r = qcar.strobe(**args, backend="cpu")
+    flags = ["--f", "0.8", "--phi0", "1.0", "--y0", "0,0,0,0", "--y0", "3,0,0,0"]
+    flags += ["--periods", "300", "--skip", "200", "--backend", "cpu"]
+    status, err = cli("strobe", *flags, "--out", "s", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "s.csv")
+    # Points k = 200..300 of each member.
+    assert r.rows == 2 * 101 and r["k"].min() == 200 and r["k"].max() == 300
+
+
 def test_a_vehicle_of_its_own_reaches_the_study(tmp_path):
     v = qcar.Vehicle(m_body=300, e_s=250, contact="unilateral")
     assert v.m_body == 300.0 and v.contact == "unilateral"
@@ -158,6 +182,10 @@ def test_columns_have_dtypes_shapes_and_units():
     frame = pd.DataFrame(r)
     assert list(frame.columns) == r.columns and len(frame) == r.rows
     assert frame["f_hz"].dtype == np.float64
+    pl = pytest.importorskip("polars")
+    frame = pl.DataFrame(r)
+    assert frame.columns == r.columns and frame.height == r.rows
+    assert frame["f_hz"].dtype == pl.Float64 and frame["direction"].dtype == pl.String
 
 
 BAD = [

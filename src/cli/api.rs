@@ -14,7 +14,7 @@ use crate::studies::table::Table;
 use crate::studies::{Engine, StudyProgress};
 
 /// The commands [`run_tables`] runs.
-pub const TABLE_COMMANDS: [&str; 5] = ["sweep", "map", "basin", "road", "folds"];
+pub const TABLE_COMMANDS: [&str; 7] = ["modes", "sweep", "map", "basin", "road", "folds", "strobe"];
 
 /// What a study gave: its tables, main one first, each named as its CSV's suffix
 /// (`sweep`, `jumps`; `cells`, `attractors`), and the engine that ran it.
@@ -187,6 +187,27 @@ pub fn run_tables(
                     ("cusps", result.cusps_table()),
                 ],
                 backend: "reference (continuation)".into(),
+            })
+        }
+        Command::Modes(mut args) => {
+            args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
+            let modes = crate::model::linear::modes(&args.vehicle.resolve()?)?;
+            Ok(StudyTables {
+                tables: vec![("modes", crate::studies::table::modes_table(&modes))],
+                backend: "closed form".into(),
+            })
+        }
+        Command::Strobe(mut args) => {
+            args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
+            let (spec, _) = crate::cli::strobe::checked(&args)?;
+            let engine = open(&args.engine)?;
+            let members = with_flags(&crate::cli::strobe::FLAGS, || engine.strobe(&spec, cancel))?;
+            Ok(StudyTables {
+                tables: vec![(
+                    "strobe",
+                    crate::studies::strobe::strobe_table(&members, args.skip),
+                )],
+                backend: engine.backend().describe(),
             })
         }
         _ => Err(ApiError::Usage(format!(

@@ -48,12 +48,10 @@ pub fn modes(args: &ModesArgs, out: &Console) -> Result<()> {
     let params = args.vehicle.resolve()?;
     let modes = linear::modes(&params)?;
     if args.csv {
-        out.say("mode,f_undamped_hz,f_damped_hz,zeta");
-        for m in &modes {
-            out.say(format!(
-                "{},{},{},{}",
-                m.name, m.f_undamped_hz, m.f_damped_hz, m.zeta
-            ));
+        let table = crate::studies::table::modes_table(&modes);
+        out.say(table.names().join(","));
+        for r in 0..table.rows() {
+            out.say(crate::output::csv_out::row_cells(&table, r).join(","));
         }
         return Ok(());
     }

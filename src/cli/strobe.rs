@@ -68,7 +68,7 @@ pub struct StrobeArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 8] = [
+pub(super) const FLAGS: [(&str, &str); 8] = [
     ("f", "--f"),
     ("phi0", "--phi0"),
     ("y0", "--y0"),
@@ -79,9 +79,10 @@ const FLAGS: [(&str, &str); 8] = [
     ("member.f", "--f"),
 ];
 
-/// Runs `qcar strobe`.
-pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
-    let (spec, n) = with_flags(&FLAGS, || {
+/// The stroboscopic run the flags describe, checked, and the steps per period of its
+/// time series.
+pub(crate) fn checked(args: &StrobeArgs) -> Result<(StrobeSpec, u32)> {
+    with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let excitation = Excitation {
             phi0: args.phi0,
@@ -149,7 +150,12 @@ pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
         let n = Plan::new(&probe, &config)?.steps(0);
         args.engine.validate()?;
         Ok((spec, n))
-    })?;
+    })
+}
+
+/// Runs `qcar strobe`.
+pub fn strobe(args: &StrobeArgs, out: &Console) -> Result<()> {
+    let (spec, n) = checked(args)?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "strobe"))?;
     super::check_prefix("--out", &args.out)?;
     let csv_path = prefixed(&args.out, "strobe", ".csv");

@@ -149,6 +149,11 @@ impl CsvOut {
     }
 }
 
+/// Row `r` of a table as CSV text, cell by cell (as a CSV file has it).
+pub fn row_cells(table: &Table, r: usize) -> Vec<String> {
+    table.columns().iter().map(|c| cell(&c.values, r)).collect()
+}
+
 /// Row `r` of a column as CSV text.
 fn cell(values: &ColumnValues, r: usize) -> String {
     match values {

@@ -13,6 +13,7 @@ use super::checkpoint::{NoCheckpoint, chunk_items, run_chunked};
 use super::folds::{FoldSpec, Folds, fold_curves_watched};
 use super::map::{Cell, MapSpec, SEED_SLOTS, run_map};
 use super::road::{RoadResult, RoadSpec, prepare_road, run_road};
+use super::strobe::{StrobeMember, StrobeSpec, run_strobe};
 use super::sweep::{
     SweepResult, SweepSpec, assemble_sweep, chunk_amplitudes, members_per_amplitude,
     run_sweep_parts,
@@ -315,5 +316,12 @@ impl Engine {
             phased: true,
         };
         fold_curves_watched(spec, &watched)
+    }
+
+    /// Stroboscopic maps of a few members: every point `y(kT)`, each member's period and
+    /// transient. (A few members, one run: it checks for cancellation before it starts.)
+    pub fn strobe(&self, spec: &StrobeSpec, cancel: &Cancel) -> Result<Vec<StrobeMember>> {
+        cancel.check()?;
+        run_strobe(self.backend(), spec)
     }
 }

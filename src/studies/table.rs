@@ -123,6 +123,21 @@ pub fn amplitude_columns() -> [String; crate::model::N_OBSERVABLES] {
     crate::model::OBSERVABLE_COLUMNS.map(|(name, unit)| format!("amp_{name}_{unit}"))
 }
 
+/// The linear modes as a table, `qcar modes --csv`'s: one row per mode, slowest first.
+pub fn modes_table(modes: &[crate::model::linear::Mode]) -> Table {
+    let of = |f: fn(&crate::model::linear::Mode) -> f64| {
+        ColumnValues::Float(modes.iter().map(f).collect())
+    };
+    Table::new()
+        .with(
+            "mode",
+            ColumnValues::Text(modes.iter().map(|m| m.name.to_string()).collect()),
+        )
+        .with("f_undamped_hz", of(|m| m.f_undamped_hz))
+        .with("f_damped_hz", of(|m| m.f_damped_hz))
+        .with("zeta", of(|m| m.zeta))
+}
+
 /// Column-name suffixes and the units they stand for, longest first where one ends
 /// another (`_n_m` before `_m`).
 const UNIT_SUFFIXES: [(&str, &str); 15] = [

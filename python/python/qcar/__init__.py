@@ -32,6 +32,8 @@ __all__ = [
     "basin",
     "road",
     "folds",
+    "modes",
+    "strobe",
     "Error",
     "EngineError",
     "StudyError",
@@ -94,6 +96,12 @@ def _flags(command: str, kwargs: dict) -> list:
             continue
         if value is True:
             out.append(flag)
+        elif isinstance(value, (list, tuple, np.ndarray)) and any(
+            isinstance(v, (list, tuple, np.ndarray)) for v in value
+        ):
+            # A list of states (strobe's y0=[[x1, v1, x2, v2], ...]): the flag repeated.
+            for v in value:
+                out += [flag, ",".join(_text(x) for x in v)]
         elif isinstance(value, (list, tuple, np.ndarray)):
             out += [flag, ",".join(_text(v) for v in value)]
         else:
@@ -255,3 +263,16 @@ def folds(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **fla
     folds of the branch at the largest amplitude, and their cusps, where hysteresis begins
     (``qcar folds``). One row per curve point; ``.cusps`` has one row per cusp."""
     return _run("folds", vehicle, progress, flags)
+
+
+def modes(vehicle: Optional[Vehicle] = None) -> Result:
+    """The modes of the linearised model: undamped and damped natural frequencies (Hz)
+    and damping ratios, slowest first (``qcar modes --csv``)."""
+    return _run("modes", vehicle, None, {})
+
+
+def strobe(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **flags) -> Result:
+    """Stroboscopic maps of one or a few members (``qcar strobe``): every point
+    ``y(kT)`` from ``skip`` on, one row per member and point; ``y0=[[x1, v1, x2, v2], ...]``
+    starts several members."""
+    return _run("strobe", vehicle, progress, flags)
