@@ -209,6 +209,30 @@ fn no_module_uses_a_layer_above_its_own() {
     );
 }
 
+/// wgpu's types stay inside the GPU engine: no other module names them, so that no
+/// signature outside it shows one.
+#[test]
+fn wgpu_is_named_only_inside_backend_gpu() {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    sources(&src, &mut files);
+    let gpu = src.join("backend").join("gpu");
+    let outside: Vec<String> = files
+        .iter()
+        .filter(|f| !f.starts_with(&gpu))
+        .filter(|f| code_only(&std::fs::read_to_string(f).unwrap()).contains("wgpu::"))
+        .map(|f| f.strip_prefix(&src).unwrap().display().to_string())
+        .collect();
+    assert!(
+        files.iter().any(|f| f.starts_with(&gpu)),
+        "no GPU engine found"
+    );
+    assert!(
+        outside.is_empty(),
+        "wgpu named outside backend/gpu: {outside:?}"
+    );
+}
+
 #[test]
 fn the_checker_finds_upward_uses() {
     // The parser behind the rule, on a text that reaches up in every form it handles.

@@ -5,9 +5,8 @@
 //! cancels the run through its token: the study stops at its next chunk boundary and
 //! nothing of it is kept.
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
@@ -40,41 +39,49 @@ pyo3::create_exception!(
 /// How often the waiting thread reports progress and looks for Ctrl-C.
 const POLL: Duration = Duration::from_millis(100);
 
-/// Progress as the study reports it, read by the waiting thread.
+/// Progress as the study reports it, read by the waiting thread: the phase, the steps
+/// done in it and its total, changed together (a reader never sees one phase's count
+/// with another's total).
 #[derive(Default)]
-struct Watch {
-    done: AtomicU64,
-    total: AtomicU64,
-    phase: Mutex<String>,
+struct Watch(Mutex<(String, u64, u64)>);
+
+impl Watch {
+    fn with(&self, change: impl FnOnce(&mut (String, u64, u64))) {
+        if let Ok(mut state) = self.0.lock() {
+            change(&mut state);
+        }
+    }
+
+    fn snapshot(&self) -> (String, u64, u64) {
+        self.0.lock().map(|s| s.clone()).unwrap_or_default()
+    }
 }
 
 impl StudyProgress for Watch {
     fn settled(&self, members: u64) {
-        self.done.fetch_add(members, Ordering::Relaxed);
+        self.with(|s| s.1 += members);
     }
     fn total(&self, members: u64) {
-        self.total.store(members, Ordering::Relaxed);
+        self.with(|s| s.2 = members);
     }
     fn phase(&self, what: &str, total: u64) {
-        if let Ok(mut p) = self.phase.lock() {
-            *p = what.to_string();
-        }
-        self.done.store(0, Ordering::Relaxed);
-        self.total.store(total, Ordering::Relaxed);
+        self.with(|s| *s = (what.to_string(), 0, total));
     }
     fn advance(&self, steps: u64) {
-        self.done.fetch_add(steps, Ordering::Relaxed);
+        self.with(|s| s.1 += steps);
     }
 }
 
-impl Watch {
-    fn snapshot(&self) -> (String, u64, u64) {
-        let phase = self.phase.lock().map(|p| p.clone()).unwrap_or_default();
-        (
-            phase,
-            self.done.load(Ordering::Relaxed),
-            self.total.load(Ordering::Relaxed),
-        )
+/// Marks the run ended when the worker's closure ends, by return or by panic, so that
+/// the waiting thread never waits for a run that is gone.
+struct Ended<'a>(&'a (Mutex<bool>, Condvar));
+
+impl Drop for Ended<'_> {
+    fn drop(&mut self) {
+        // A poisoned lock still holds the flag.
+        let mut ended = self.0.0.lock().unwrap_or_else(|p| p.into_inner());
+        *ended = true;
+        self.0.1.notify_all();
     }
 }
 
@@ -139,7 +146,8 @@ fn columns<'py>(py: Python<'py>, table: Table) -> PyResult<Bound<'py, PyList>> {
 
 /// Runs `command` with `flags` (the command line's, as strings); `progress`, if given,
 /// is called as `progress(phase, done, total)` from the calling thread. Returns
-/// `(backend, [(table_name, columns)])`.
+/// `(backend, seconds, [(table_name, columns)])`, `seconds` the Rust side's own time
+/// (flags to tables), for measuring what the binding costs beside it.
 #[pyfunction]
 #[pyo3(signature = (command, flags, progress=None))]
 fn run<'py>(
@@ -151,17 +159,15 @@ fn run<'py>(
     let watch = Watch::default();
     let cancel = Cancel::new();
     let done = (Mutex::new(false), Condvar::new());
-    let outcome: Result<StudyTables, PyErr> = std::thread::scope(|scope| {
+    let outcome: Result<(StudyTables, f64), PyErr> = std::thread::scope(|scope| {
         let worker = {
             let (watch, cancel, done) = (&watch, &cancel, &done);
             let (command, flags) = (&command, &flags);
             scope.spawn(move || {
-                let result = api::run_tables(command, flags, None, watch, cancel);
-                if let Ok(mut d) = done.0.lock() {
-                    *d = true;
-                }
-                done.1.notify_all();
-                result
+                let _ended = Ended(done);
+                let start = Instant::now();
+                let tables = api::run_tables(command, flags, None, watch, cancel);
+                tables.map(|t| (t, start.elapsed().as_secs_f64()))
             })
         };
         // Whether the run has ended, after waiting up to POLL for it.
@@ -205,12 +211,14 @@ fn run<'py>(
             ))),
         }
     });
-    let tables = outcome?;
+    let (tables, seconds) = outcome?;
     let list = PyList::empty(py);
     for (name, table) in tables.tables {
         list.append((name, columns(py, table)?))?;
     }
-    Ok((tables.backend, list).into_pyobject(py)?.into_any())
+    Ok((tables.backend, seconds, list)
+        .into_pyobject(py)?
+        .into_any())
 }
 
 /// The vehicle the vehicle flags describe, checked, as a dict of its parameters (SI

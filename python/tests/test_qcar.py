@@ -151,6 +151,47 @@ def test_modes_and_strobes_are_the_clis(tmp_path):
     assert r.rows == 2 * 101 and r["k"].min() == 200 and r["k"].max() == 300
 
 
+def test_a_continuation_is_the_clis_bit_for_bit(tmp_path):
+    args = dict(phi0=[0.5, 1.0], f_max=3)
+    r = qcar.continuation(**args)
+    status, err = cli("continue", *cli_flags(args), "--out", "c", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "c_branch.csv")
+    assert_same_as_csv(r.events, tmp_path / "c_events.csv")
+    assert not hasattr(r, "attractors")
+    # The branch at 1 m folds twice (its hysteresis window), the one at 0.5 m too.
+    assert (r.events["kind"] == "fold").sum() == 4
+    # With the attractors of a multistart ensemble.
+    args = dict(phi0=[1.0], f_max=3, from_attractors=[0.8], ics=6)
+    r = qcar.continuation(**args)
+    status, err = cli("continue", *cli_flags(args), "--out", "a", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "a_branch.csv")
+    assert_same_as_csv(r.attractors, tmp_path / "a_attractors.csv")
+
+
+def test_an_ensemble_is_the_clis_bit_for_bit(tmp_path):
+    args = dict(nf=64, floquet=True, lyapunov=True, backend="cpu")
+    r = qcar.ensemble(**args)
+    flags = cli_flags(args) + ["--out", "e.csv", "--strobe-out", "s.csv"]
+    status, err = cli("ensemble", *flags, cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "e.csv")
+    assert_same_as_csv(r.strobe, tmp_path / "s.csv")
+    assert r.rows == 64 and r["max_abs_mu"].dtype == np.float64
+    # A softening spring: some members diverge, their tangent cells are empty (NaN here).
+    v = qcar.Vehicle(e_s=-20000)
+    args = dict(nf=8, phi0=1.0, floquet=True, backend="cpu")
+    r = qcar.ensemble(v, **args)
+    status, err = cli("ensemble", "--param", "e_s=-20000", *cli_flags(args), "--out", "d.csv",
+                      cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "d.csv")
+    diverged = r["status"] == "diverged"
+    assert diverged.any() and np.isnan(r["max_abs_mu"][diverged]).all()
+    assert np.isnan(r["diverged_in_period"][~diverged]).all()
+
+
 def test_a_vehicle_of_its_own_reaches_the_study(tmp_path):
     v = qcar.Vehicle(m_body=300, e_s=250, contact="unilateral")
     assert v.m_body == 300.0 and v.contact == "unilateral"
@@ -208,13 +249,16 @@ BAD = [
 
 
 @pytest.mark.parametrize("command,kwargs", BAD)
-def test_bad_input_raises_the_clis_message(tmp_path, command, kwargs):
+def test_bad_input_raises_the_clis_message(tmp_path, monkeypatch, command, kwargs):
+    (tmp_path / "py").mkdir()
+    (tmp_path / "cli").mkdir()
+    monkeypatch.chdir(tmp_path / "py")
     with pytest.raises(ValueError) as raised:
         getattr(qcar, command)(**kwargs)
-    status, err = cli(command, *cli_flags(kwargs), cwd=tmp_path)
+    status, err = cli(command, *cli_flags(kwargs), cwd=tmp_path / "cli")
     assert status == 2, err
     assert str(raised.value) == error_line(err)
-    assert list(tmp_path.iterdir()) == []
+    assert list((tmp_path / "py").iterdir()) == [] and list((tmp_path / "cli").iterdir()) == []
 
 
 def test_a_bad_vehicle_raises_the_clis_message(tmp_path):
@@ -228,11 +272,14 @@ def test_a_bad_vehicle_raises_the_clis_message(tmp_path):
 
 
 def test_file_flags_are_refused_by_name():
-    for flag in ("out", "plot", "resume", "config"):
+    for flag in ("out", "plot", "resume", "config", "out_"):
         with pytest.raises(TypeError, match=f"takes no {flag}="):
             qcar.sweep(**{flag: "x"})
-    with pytest.raises(TypeError):
-        qcar.sweep(qcar.Vehicle(), qcar.Vehicle())
+    with pytest.raises(TypeError, match="a qcar.Vehicle"):
+        qcar.sweep({"m_body": 300})
+    # numpy scalars and arrays are values like any other.
+    r = qcar.sweep(f=np.array([0.5, 2.0, 3]), phi0=np.array([0.05]), no_newton=np.True_)
+    assert r.rows == 6 and r["f_hz"].min() == 0.5
 
 
 def test_progress_is_reported_by_phase():
@@ -246,13 +293,19 @@ def test_progress_is_reported_by_phase():
 def test_ctrl_c_stops_a_run_and_leaves_nothing(tmp_path):
     script = textwrap.dedent(
         """
-        import os, signal, sys, threading, qcar
-        threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        import os, signal, sys, threading, time, qcar
+        sent = []
+        def interrupt():
+            sent.append(time.monotonic())
+            os.kill(os.getpid(), signal.SIGINT)
+        threading.Timer(1.5, interrupt).start()
         try:
-            qcar.map(nf=80, ny=60, backend="cpu")
+            # The default map: minutes of work, stopped within seconds (its seeding,
+            # transient and settling each look at the run's token).
+            qcar.map(backend="cpu")
             print("finished")
         except KeyboardInterrupt:
-            print("interrupted")
+            print("interrupted" if time.monotonic() - sent[0] < 20 else "late")
         # The next run goes on: the cancellation was that run's alone.
         r = qcar.sweep(nf=5, phi0=[0.05], backend="cpu")
         print("then", r.rows)

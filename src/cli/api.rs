@@ -14,7 +14,9 @@ use crate::studies::table::Table;
 use crate::studies::{Engine, StudyProgress};
 
 /// The commands [`run_tables`] runs.
-pub const TABLE_COMMANDS: [&str; 7] = ["modes", "sweep", "map", "basin", "road", "folds", "strobe"];
+pub const TABLE_COMMANDS: [&str; 9] = [
+    "modes", "ensemble", "sweep", "map", "basin", "road", "folds", "strobe", "continue",
+];
 
 /// What a study gave: its tables, main one first, each named as its CSV's suffix
 /// (`sweep`, `jumps`; `cells`, `attractors`), and the engine that ran it.
@@ -105,6 +107,22 @@ pub fn run_tables(
         Ok(with_flags(&[], || Engine::open(&engine.options()))?)
     };
     match cli.command {
+        Command::Ensemble(mut args) => {
+            args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
+            let (ens, run) = crate::cli::ensemble::checked(&args, &out)?;
+            let engine = open(&args.engine)?;
+            let result = with_flags(&crate::cli::ensemble::FLAGS, || {
+                engine.ensemble(&ens, &run, progress, cancel)
+            })?;
+            use crate::studies::ensemble::{members_table, strobe_points_table};
+            Ok(StudyTables {
+                tables: vec![
+                    ("members", members_table(&ens, &result, run.tangents)),
+                    ("strobe", strobe_points_table(&result)),
+                ],
+                backend: engine.backend().describe(),
+            })
+        }
         Command::Sweep(mut args) => {
             args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
             let spec = super::sweep::checked(&args, None, &out)?;
@@ -201,12 +219,40 @@ pub fn run_tables(
             args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
             let (spec, _) = crate::cli::strobe::checked(&args)?;
             let engine = open(&args.engine)?;
-            let members = with_flags(&crate::cli::strobe::FLAGS, || engine.strobe(&spec, cancel))?;
+            let members = with_flags(&crate::cli::strobe::FLAGS, || {
+                engine.strobe(&spec, progress, cancel)
+            })?;
             Ok(StudyTables {
                 tables: vec![(
                     "strobe",
                     crate::studies::strobe::strobe_table(&members, args.skip),
                 )],
+                backend: engine.backend().describe(),
+            })
+        }
+        Command::Continue(mut args) => {
+            args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
+            let (specs, search) = crate::cli::continuation::checked(&args)?;
+            // As the command does: the multistart on the CPU engine.
+            let engine = Engine::cpu()?;
+            let (continued, found) = with_flags(&crate::cli::continuation::FLAGS, || {
+                engine.continuation(&specs, search.as_ref(), progress, cancel)
+            })?;
+            let branches: Vec<&crate::studies::continuation::Branch> = continued
+                .iter()
+                .flat_map(crate::output::continuation::with_doubled)
+                .collect();
+            use crate::studies::continuation::{attractors_table, branch_table, events_table};
+            let mut tables = vec![
+                ("branch", branch_table(&branches)),
+                ("events", events_table(&branches)),
+            ];
+            if search.is_some() {
+                let parameter = &specs[0].parameter;
+                tables.push(("attractors", attractors_table(&found, parameter)));
+            }
+            Ok(StudyTables {
+                tables,
                 backend: engine.backend().describe(),
             })
         }

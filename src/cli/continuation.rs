@@ -17,7 +17,7 @@ use crate::output::continuation::{
 use crate::output::prefixed;
 use crate::studies::continuation::{
     AttractorSearch, Branch, BranchEnd, ContinuationSpec, Event, EventKind, FoundAttractor,
-    Parameter, continue_attractors, continue_branch_watched,
+    Parameter, branch_label, continue_all,
 };
 
 /// Arguments of `qcar continue`.
@@ -92,7 +92,7 @@ pub struct ContinueArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 12] = [
+pub(super) const FLAGS: [(&str, &str); 12] = [
     ("from_attractors", "--from-attractors"),
     ("ics", "--ics"),
     ("y0", "--y0"),
@@ -399,10 +399,19 @@ pub(crate) fn say_branch(out: &Console, id: usize, b: &Branch) -> u64 {
     unknown
 }
 
-/// Runs `qcar continue`.
-pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
+/// The continuation the flags describe, checked: one spec per amplitude, and the
+/// multistart search of `--from-attractors` (`None` without it).
+pub(crate) fn checked(
+    args: &ContinueArgs,
+) -> Result<(Vec<ContinuationSpec>, Option<AttractorSearch>)> {
     let specs = with_flags(&FLAGS, || specs_of(args))?;
     let search = with_flags(&FLAGS, || search_of(args))?;
+    Ok((specs, search))
+}
+
+/// Runs `qcar continue`.
+pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
+    let (specs, search) = checked(args)?;
     let figures = with_flags(&FLAGS, || args.plot.figures(&args.out, "continue"))?;
     let over = match &args.over {
         Some(path) => read_sweep_points(path).map_err(super::input_flag("--over"))?,
@@ -426,41 +435,18 @@ pub fn continuation(args: &ContinueArgs, out: &Console) -> Result<()> {
         )),
     )?;
     let start = std::time::Instant::now();
-    let mut continued = Vec::new();
-    let mut found = Vec::new();
-    // One bar for the run; with several amplitudes each phase names its branch.
+    // One bar for the run; with several amplitudes each phase names its branch. The
+    // multistart runs on the CPU engine: a few hundred members at most.
     let bar = super::engine::StudyBar::new(out, 0);
-    for (i, spec) in specs.iter().enumerate() {
-        let progress = super::progress::ChunkProgress {
-            bar: &bar,
-            label: match specs.len() {
-                1 => String::new(),
-                n => format!("branch {} of {n}", i + 1),
-            },
-        };
-        match &search {
-            Some(search) => {
-                // The multistart runs on the CPU engine: a few hundred members at most.
-                let cpu = crate::backend::CpuBackend::new(None);
-                let r = with_flags(&FLAGS, || {
-                    continue_attractors(&cpu, spec, search, &progress)
-                });
-                let (b, mut a) = r?;
-                // Attractors name their branch by its index among all the amplitudes'.
-                for x in &mut a {
-                    x.branch = x.branch.map(|i| i + continued.len());
-                }
-                continued.extend(b);
-                found.extend(a);
+    let cpu = crate::backend::CpuBackend::new(None);
+    let (continued, found) = with_flags(&FLAGS, || {
+        continue_all(&cpu, &specs, search.as_ref(), |i| {
+            super::progress::ChunkProgress {
+                bar: &bar,
+                label: branch_label(i, specs.len()),
             }
-            None => {
-                crate::studies::StudyProgress::phase(&progress, "continuation points", 0);
-                continued.push(with_flags(&FLAGS, || {
-                    continue_branch_watched(spec, &progress)
-                })?);
-            }
-        }
-    }
+        })
+    })?;
     bar.finish();
     let seconds = start.elapsed().as_secs_f64();
     // Every branch, each followed by the period-doubled branch switched onto; `ids[i]`

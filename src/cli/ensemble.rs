@@ -82,7 +82,7 @@ pub struct EnsembleArgs {
 }
 
 /// The flags of the fields the library checks.
-const FLAGS: [(&str, &str); 12] = [
+pub(super) const FLAGS: [(&str, &str); 12] = [
     ("floquet_periods", "--floquet-periods"),
     ("monodromy_periods", "--floquet-periods"),
     ("strobe_keep", "--strobe-keep"),
@@ -98,11 +98,9 @@ const FLAGS: [(&str, &str); 12] = [
     ("f", "--f-min"),
 ];
 
-/// Runs `qcar ensemble`.
-pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
-    let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
-    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
-    let (ens, config) = with_flags(&FLAGS, || {
+/// The ensemble the flags describe and its run settings, checked, within the memory.
+pub(crate) fn checked(args: &EnsembleArgs, out: &Console) -> Result<(Ensemble, RunConfig)> {
+    with_flags(&FLAGS, || {
         let params = args.vehicle.resolve()?;
         let scale = args.f_scale.resolve(args.log, false);
         let (f_min, f_max) = super::scan_range(&params, args.f_min, args.f_max)?;
@@ -148,7 +146,14 @@ pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
             ens.push(Excitation { phi0: args.phi0, f }, args.y0);
         }
         Ok((ens, config))
-    })?;
+    })
+}
+
+/// Runs `qcar ensemble`.
+pub fn ensemble(args: &EnsembleArgs, out: &Console) -> Result<()> {
+    let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
+    let (ens, config) = checked(args, out)?;
     let plan = with_flags(&FLAGS, || Plan::new(&ens, &config))?;
     let total_work = plan.member_steps();
     super::check_outputs(outputs)?;

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::plot::{Axis, GREY, Note, PALETTE, Panel, Series, Style, line_plots};
-use super::{CsvOut, Provenance, fmt_f64};
+use super::{CsvOut, Provenance};
 use crate::error::Result;
 use crate::model::State;
 use crate::studies::strobe::{StrobeMember, strobe_table};
@@ -17,14 +17,6 @@ pub fn strobe_csv(
     meta: &Provenance,
 ) -> Result<CsvOut> {
     CsvOut::table(path, &strobe_table(members, skip), meta)
-}
-
-/// One row `member,k,x1_m,v1_m_s,x2_m,v2_m_s` of stroboscopic points.
-pub fn point_row(member: usize, k: u64, p: &State) -> Vec<String> {
-    [member.to_string(), k.to_string()]
-        .into_iter()
-        .chain(p.iter().map(|v| fmt_f64(*v)))
-        .collect()
 }
 
 /// The projection of stroboscopic points `k >= skip` on the (x1, v1) plane (`body`) or

@@ -300,6 +300,29 @@ impl StudyProgress for NoProgress {
     fn settled(&self, _members: u64) {}
 }
 
+/// A study's cancellation token without its progress: for the runs inside a study that
+/// report nothing of their own (a sweep's later chunks, a map's stability runs, its row
+/// seeds), so that cancelling the study stops them too.
+pub(crate) struct Quiet<'a>(pub &'a dyn StudyProgress);
+
+impl crate::backend::Progress for Quiet<'_> {
+    fn add(&self, _member_steps: u64) {}
+
+    fn cancel(&self) -> Option<&crate::error::Cancel> {
+        self.0.cancel()
+    }
+}
+
+impl StudyProgress for Quiet<'_> {
+    fn settled(&self, _members: u64) {}
+
+    fn phase(&self, _what: &str, _total: u64) {}
+
+    fn cancel(&self) -> Option<&crate::error::Cancel> {
+        self.0.cancel()
+    }
+}
+
 /// A study's progress taking an engine's member-steps as steps of its current phase.
 struct AsSteps<'a>(&'a dyn StudyProgress);
 
@@ -408,7 +431,7 @@ pub fn converge(
             progress.phase("members settled", n as u64);
             r
         } else {
-            backend.run_reusing(&sub, &config, &NoProgress, &mut spare)?
+            backend.run_reusing(&sub, &config, &Quiet(progress), &mut spare)?
         };
         let mut still = Vec::new();
         let mut candidates: Vec<Candidate> = Vec::new();

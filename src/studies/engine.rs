@@ -4,16 +4,19 @@
 //! its studies; the command line does the same with the flags' specifications.
 
 use crate::backend::{self, Backend, BackendChoice, GpuOptions, Progress, Reason, Selected};
-use crate::ensemble::Precision;
+use crate::ensemble::{Ensemble, EnsembleResult, Plan, Precision, RunConfig};
 use crate::error::{Cancel, Result};
 
 use super::StudyProgress;
 use super::basin::{BasinResult, BasinSpec, label_basin, run_basin};
 use super::checkpoint::{NoCheckpoint, chunk_items, run_chunked};
+use super::continuation::{
+    AttractorSearch, Branch, ContinuationSpec, FoundAttractor, continue_all,
+};
 use super::folds::{FoldSpec, Folds, fold_curves_watched};
 use super::map::{Cell, MapSpec, SEED_SLOTS, run_map};
 use super::road::{RoadResult, RoadSpec, prepare_road, run_road};
-use super::strobe::{StrobeMember, StrobeSpec, run_strobe};
+use super::strobe::{StrobeMember, StrobeSpec, run_strobe_watched};
 use super::sweep::{
     SweepResult, SweepSpec, assemble_sweep, chunk_amplitudes, members_per_amplitude,
     run_sweep_parts,
@@ -77,6 +80,38 @@ impl StudyProgress for Watched<'_> {
     }
     fn cancel(&self) -> Option<&Cancel> {
         Some(self.cancel)
+    }
+}
+
+/// One part of a study (a branch of several) on the study's progress: its phases named
+/// after the part (`branch 2 of 3: continuation points`).
+struct Labelled<'a> {
+    inner: &'a Watched<'a>,
+    label: String,
+}
+
+impl StudyProgress for Labelled<'_> {
+    fn settled(&self, members: u64) {
+        self.inner.settled(members);
+    }
+    fn total(&self, members: u64) {
+        self.inner.total(members);
+    }
+    fn phase(&self, what: &str, total: u64) {
+        if self.label.is_empty() {
+            self.inner.phase(what, total);
+        } else {
+            self.inner.phase(&format!("{}: {what}", self.label), total);
+        }
+    }
+    fn advance(&self, steps: u64) {
+        self.inner.advance(steps);
+    }
+    fn phased(&self) -> bool {
+        true
+    }
+    fn cancel(&self) -> Option<&Cancel> {
+        Some(self.inner.cancel)
     }
 }
 
@@ -319,9 +354,101 @@ impl Engine {
     }
 
     /// Stroboscopic maps of a few members: every point `y(kT)`, each member's period and
-    /// transient. (A few members, one run: it checks for cancellation before it starts.)
-    pub fn strobe(&self, spec: &StrobeSpec, cancel: &Cancel) -> Result<Vec<StrobeMember>> {
+    /// transient; its member-steps counted on `progress`.
+    pub fn strobe(
+        &self,
+        spec: &StrobeSpec,
+        progress: &dyn StudyProgress,
+        cancel: &Cancel,
+    ) -> Result<Vec<StrobeMember>> {
+        let watched = Watched {
+            inner: progress,
+            cancel,
+            phased: true,
+        };
+        progress.phase("member-steps", 0);
+        run_strobe_watched(self.backend(), spec, &watched)
+    }
+
+    /// Continuations in f at several amplitudes (one spec each) or one in phi0, with
+    /// `search` from every periodic attractor a multistart ensemble on this engine finds:
+    /// the branches as continued (each with its period-doubled branch, where switched
+    /// onto) and the attractors, which name their branch by its index among them all.
+    ///
+    /// ```
+    /// use qcar::prelude::*;
+    /// use qcar::studies::continuation::{EventKind, FOLLOW_BEYOND};
+    ///
+    /// let engine = Engine::cpu()?;
+    /// // The paper's vehicle at 1 m: its branch in f folds twice below 3 Hz.
+    /// let spec = ContinuationSpec {
+    ///     vehicle: VehicleParams::default(),
+    ///     parameter: Parameter::Frequency { phi0: 1.0 },
+    ///     range: (0.3, 3.0),
+    ///     period: 1,
+    ///     start: None,
+    ///     steps_per_period: None,
+    ///     max_points: 5000,
+    ///     switch_at_period_doubling: false,
+    ///     follow_beyond: FOLLOW_BEYOND,
+    /// };
+    /// let (branches, _) = engine.continuation(&[spec], None, &NoProgress, &Cancel::new())?;
+    /// let folds = branches[0].events.iter().filter(|e| e.kind == EventKind::Fold).count();
+    /// assert_eq!(folds, 2);
+    /// # Ok::<(), QcarError>(())
+    /// ```
+    pub fn continuation(
+        &self,
+        specs: &[ContinuationSpec],
+        search: Option<&AttractorSearch>,
+        progress: &dyn StudyProgress,
+        cancel: &Cancel,
+    ) -> Result<(Vec<Branch>, Vec<FoundAttractor>)> {
+        let watched = Watched {
+            inner: progress,
+            cancel,
+            phased: true,
+        };
+        continue_all(self.backend(), specs, search, |i| Labelled {
+            inner: &watched,
+            label: super::continuation::branch_label(i, specs.len()),
+        })
+    }
+
+    /// A plain ensemble run: every member integrated for the run's periods, with its
+    /// extremes over the recorded ones, its stroboscopic points and, where asked, its
+    /// tangent dynamics (the engine's own work, with nothing settled or matched).
+    ///
+    /// ```
+    /// use qcar::prelude::*;
+    /// use qcar::ensemble::{Ensemble, RunConfig};
+    ///
+    /// let engine = Engine::cpu()?;
+    /// let mut ens = Ensemble::new(VehicleParams::default());
+    /// for f in [0.5, 1.0, 2.0] {
+    ///     ens.push(Excitation { phi0: 0.05, f }, [0.0; 4]);
+    /// }
+    /// let run = RunConfig { transient_periods: 50, record_periods: 4, ..RunConfig::default() };
+    /// let result = engine.ensemble(&ens, &run, &NoProgress, &Cancel::new())?;
+    /// let table = qcar::studies::ensemble::members_table(&ens, &result, run.tangents);
+    /// assert_eq!(table.rows(), 3);
+    /// # Ok::<(), QcarError>(())
+    /// ```
+    pub fn ensemble(
+        &self,
+        ensemble: &Ensemble,
+        run: &RunConfig,
+        progress: &dyn StudyProgress,
+        cancel: &Cancel,
+    ) -> Result<EnsembleResult> {
+        let plan = Plan::new(ensemble, run)?;
+        let watched = Watched {
+            inner: progress,
+            cancel,
+            phased: true,
+        };
+        progress.phase("member-steps", plan.member_steps());
         cancel.check()?;
-        run_strobe(self.backend(), spec)
+        self.backend().run_plan(&plan, &watched)
     }
 }

@@ -18,13 +18,13 @@ use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
-use super::continuation::{ContinuationSpec, Parameter, continue_seeds};
+use super::continuation::{ContinuationSpec, Parameter, continue_seeds_watched};
 use super::orbit::{NEWTON_TOLERANCE, newton, orbit_extremes};
 use super::table::{ColumnValues, Table};
 use super::{AttractorMapper, IcBox, IcMode, StudyProgress, initial_condition};
 use crate::analysis::attractors::Kind;
 use crate::analysis::floquet::multipliers;
-use crate::backend::{Backend, NoProgress};
+use crate::backend::Backend;
 use crate::ensemble::{Ensemble, Member, RunConfig, Spare, Tangents, axis};
 use crate::error::{QcarError, Result};
 use crate::integrate::{ForcingTable, Rk4Member};
@@ -437,6 +437,17 @@ pub type RowSeeds = Vec<(Vec<State>, [f64; 2])>;
 
 /// See [`RowSeeds`].
 pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSeeds> {
+    row_seeds_watched(vehicle, phi0, fs, &crate::backend::NoProgress)
+}
+
+/// [`row_seeds`], stopping when `progress`'s run is cancelled (its continuations fail,
+/// and the row then has no seeds; the study stops at its next check).
+fn row_seeds_watched(
+    vehicle: &VehicleParams,
+    phi0: f64,
+    fs: &[f64],
+    progress: &dyn StudyProgress,
+) -> Option<RowSeeds> {
     let lo = fs.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = fs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0) {
@@ -449,18 +460,21 @@ pub fn row_seeds(vehicle: &VehicleParams, phi0: f64, fs: &[f64]) -> Option<RowSe
         (lo / 1.1, hi * 1.1)
     };
     let continued = |range: (f64, f64)| {
-        continue_seeds(&ContinuationSpec {
-            vehicle: *vehicle,
-            parameter: Parameter::Frequency { phi0 },
-            range,
-            period: 1,
-            start: None,
-            steps_per_period: None,
-            max_points: SEED_BRANCH_POINTS,
-            switch_at_period_doubling: false,
-            // Seeds stop at the map's range (a row's multistart finds the rest).
-            follow_beyond: 1.0,
-        })
+        continue_seeds_watched(
+            &ContinuationSpec {
+                vehicle: *vehicle,
+                parameter: Parameter::Frequency { phi0 },
+                range,
+                period: 1,
+                start: None,
+                steps_per_period: None,
+                max_points: SEED_BRANCH_POINTS,
+                switch_at_period_doubling: false,
+                // Seeds stop at the map's range (a row's multistart finds the rest).
+                follow_beyond: 1.0,
+            },
+            &super::converge::Quiet(progress),
+        )
         .ok()
     };
     // From the lowest frequency up; where that branch stops short (extreme amplitudes
@@ -569,7 +583,7 @@ pub fn run_map(
             (first_row..last_row)
                 .into_par_iter()
                 .map(|r| {
-                    let seeds = row_seeds(&row_params[r], row_vehicle[r].1, &fs);
+                    let seeds = row_seeds_watched(&row_params[r], row_vehicle[r].1, &fs, progress);
                     progress.advance(1);
                     seeds
                 })
@@ -655,7 +669,15 @@ pub fn run_map(
             }
         })
         .collect();
-    stability(backend, spec, &ens, &sizes, &groups, &mut cells_out)?;
+    stability(
+        backend,
+        spec,
+        &ens,
+        &sizes,
+        &groups,
+        &mut cells_out,
+        progress,
+    )?;
     Ok(cells_out)
 }
 
@@ -671,6 +693,7 @@ fn stability(
     sizes: &[usize],
     groups: &[(super::Mapped, Vec<super::SteadyState>)],
     cells: &mut [Cell],
+    progress: &dyn StudyProgress,
 ) -> Result<()> {
     // (period, cell, attractor, member)
     let mut todo: Vec<(usize, usize, usize, Member)> = Vec::new();
@@ -721,7 +744,12 @@ fn stability(
                 lyapunov: true,
             },
         };
-        let result = backend.run_reusing(&run_ens, &config, &NoProgress, &mut spare)?;
+        let result = backend.run_reusing(
+            &run_ens,
+            &config,
+            &super::converge::Quiet(progress),
+            &mut spare,
+        )?;
         for (i, &(_, g, a, _)) in chunk.iter().enumerate() {
             let cell_f = cells[g].f;
             let att = &mut cells[g].attractors[a];

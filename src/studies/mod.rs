@@ -9,6 +9,7 @@ pub mod continuation;
 pub mod converge;
 pub mod defaults;
 pub mod engine;
+pub mod ensemble;
 pub mod explain;
 pub mod folds;
 mod jumps;

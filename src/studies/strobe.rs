@@ -48,6 +48,15 @@ pub struct StrobeMember {
 
 /// Integrates the members and keeps every stroboscopic point.
 pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<StrobeMember>> {
+    run_strobe_watched(backend, spec, &NoProgress)
+}
+
+/// [`run_strobe`], its member-steps counted on `progress` (which may also cancel it).
+pub fn run_strobe_watched(
+    backend: &dyn Backend,
+    spec: &StrobeSpec,
+    progress: &dyn crate::backend::Progress,
+) -> Result<Vec<StrobeMember>> {
     if spec.initial_states.is_empty() {
         return Err(QcarError::invalid(
             "y0",
@@ -76,7 +85,7 @@ pub fn run_strobe(backend: &dyn Backend, spec: &StrobeSpec) -> Result<Vec<Strobe
         precision: spec.precision,
         tangents: Default::default(),
     };
-    let r = backend.run(&ens, &config, &NoProgress)?;
+    let r = backend.run(&ens, &config, progress)?;
     Ok((0..ens.len())
         .map(|i| {
             let points = r.strobe(i).to_vec();

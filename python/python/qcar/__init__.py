@@ -33,7 +33,9 @@ __all__ = [
     "road",
     "folds",
     "modes",
+    "ensemble",
     "strobe",
+    "continuation",
     "Error",
     "EngineError",
     "StudyError",
@@ -43,6 +45,7 @@ __all__ = [
 #: here returns its result instead of writing it, and the vehicle is a :class:`Vehicle`.
 _NOT_HERE = {
     "out": "the result is returned, not written",
+    "strobe_out": "the points are the result's .strobe",
     "plot": "the result is returned; plot it with matplotlib",
     "no_plot": "nothing is plotted here",
     "jumps_out": "the jumps are the result's .jumps",
@@ -78,20 +81,26 @@ def _flags(command: str, kwargs: dict) -> list:
     is ``--phi0 0.05,0.1``, ``no_newton=True`` is ``--no-newton``, ``class_="C"`` is
     ``--class C``; ``f=(lo, hi, n)`` is
     ``--f-min lo --f-max hi --nf n`` for a sweep or a map."""
-    if command in ("sweep", "map") and isinstance(kwargs.get("f"), (tuple, list)):
+    if command in ("sweep", "map") and isinstance(kwargs.get("f"), (tuple, list, np.ndarray)):
         f = kwargs.pop("f")
         if len(f) != 3:
             raise TypeError(f"qcar.{command}(f=...) takes (f_min, f_max, nf), not {f!r}")
+        f = [v.item() if isinstance(v, np.generic) else v for v in f]
+        if isinstance(f[2], float) and f[2].is_integer():
+            f[2] = int(f[2])  # a count that came in a float array
         for key, value in zip(("f_min", "f_max", "nf"), f):
             if key in kwargs:
                 raise TypeError(f"qcar.{command}() got f= and {key}=")
             kwargs[key] = value
     out = []
     for key, value in kwargs.items():
-        if key in _NOT_HERE:
-            raise TypeError(f"qcar.{command}() takes no {key}=: {_NOT_HERE[key]}")
+        if isinstance(value, np.generic):
+            value = value.item()
         # A trailing _ stands for a Python keyword: class_="C" is --class C.
-        flag = "--" + key.rstrip("_").replace("_", "-")
+        name = key.rstrip("_")
+        if name in _NOT_HERE:
+            raise TypeError(f"qcar.{command}() takes no {key}=: {_NOT_HERE[name]}")
+        flag = "--" + name.replace("_", "-")
         if value is None or value is False:
             continue
         if value is True:
@@ -156,11 +165,14 @@ class Result(dict):
     (``"Hz"``, ``"m"``, ``""`` for counts and labels); the study's other tables are
     attributes (``r.jumps``, ``r.attractors``, ``r.summary``)."""
 
-    def __init__(self, name: str, columns: Iterable, backend: str):
+    def __init__(self, name: str, columns: Iterable, backend: str, seconds: float):
         super().__init__()
         self.name = name
         self.units = {}
+        #: The engine, in words.
         self.backend = backend
+        #: The run's own time in Rust, s (flags to tables, without this package's part).
+        self.seconds = seconds
         for column, unit, dtype, values in columns:
             if dtype == "U":
                 values = np.array(values, dtype=str)
@@ -223,12 +235,12 @@ def _run(command: str, vehicle: Optional[Vehicle], progress: Progress, kwargs: d
     elif progress is False:
         progress = None
     try:
-        backend, tables = _qcar.run(command, flags, progress)
+        backend, seconds, tables = _qcar.run(command, flags, progress)
     finally:
         close()
-    first = Result(tables[0][0], tables[0][1], backend)
+    first = Result(tables[0][0], tables[0][1], backend, seconds)
     for name, columns in tables[1:]:
-        setattr(first, name, Result(name, columns, backend))
+        setattr(first, name, Result(name, columns, backend, seconds))
     return first
 
 
@@ -276,3 +288,21 @@ def strobe(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **fl
     ``y(kT)`` from ``skip`` on, one row per member and point; ``y0=[[x1, v1, x2, v2], ...]``
     starts several members."""
     return _run("strobe", vehicle, progress, flags)
+
+
+def continuation(
+    vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **flags
+) -> Result:
+    """Pseudo-arclength continuation of a periodic orbit in f (at each ``phi0``) or in
+    phi0 (at ``f``), with its stability and bifurcations (``qcar continue``): one row per
+    branch point; ``.events`` has the folds, period doublings, Neimark-Sacker and branch
+    points, and with ``from_attractors=[...]`` ``.attractors`` the attractors found."""
+    return _run("continue", vehicle, progress, flags)
+
+
+def ensemble(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **flags) -> Result:
+    """A frequency-spread ensemble integrated for ``periods`` forcing periods, ``record``
+    of them recorded (``qcar ensemble``): one row per member with its extremes, final
+    state and, with ``floquet=True`` or ``lyapunov=True``, its multipliers or exponent;
+    ``.strobe`` has the stroboscopic points each member kept."""
+    return _run("ensemble", vehicle, progress, flags)

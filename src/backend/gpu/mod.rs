@@ -10,6 +10,7 @@
 //! the ensemble's size (see [`layout`] for the bytes per member).
 
 pub mod adapters;
+mod auto;
 pub mod batch;
 mod device;
 pub mod layout;
@@ -20,6 +21,7 @@ use std::sync::Mutex;
 
 use rayon::prelude::*;
 
+pub(crate) use self::auto::auto_on;
 use self::batch::{Batch, DeviceLimits, dispatches, plan_batches};
 use self::device::{Device, Pipeline};
 use self::layout::{

@@ -434,6 +434,48 @@ pub fn continue_branch(spec: &ContinuationSpec) -> Result<Branch> {
     continue_branch_watched(spec, &NoProgress)
 }
 
+/// How the phases of the branch of spec `i` of `n` are named: `branch 2 of 3`, nothing
+/// where there is one.
+pub fn branch_label(i: usize, n: usize) -> String {
+    match n {
+        1 => String::new(),
+        n => format!("branch {} of {n}", i + 1),
+    }
+}
+
+/// The branches of `specs` (a continuation at several amplitudes: one spec each), each
+/// continued from its start or, with `search`, from every periodic attractor a multistart
+/// ensemble on `backend` finds; `progress(i)` hears of the `i`-th spec's phases. The
+/// attractors found name their branch by its index among all the specs' branches.
+pub fn continue_all<P: StudyProgress>(
+    backend: &dyn crate::backend::Backend,
+    specs: &[ContinuationSpec],
+    search: Option<&AttractorSearch>,
+    progress: impl Fn(usize) -> P,
+) -> Result<(Vec<Branch>, Vec<FoundAttractor>)> {
+    let mut continued = Vec::new();
+    let mut found = Vec::new();
+    for (i, spec) in specs.iter().enumerate() {
+        let progress = progress(i);
+        match search {
+            Some(search) => {
+                let (branches, mut attractors) =
+                    continue_attractors(backend, spec, search, &progress)?;
+                for a in &mut attractors {
+                    a.branch = a.branch.map(|b| b + continued.len());
+                }
+                continued.extend(branches);
+                found.extend(attractors);
+            }
+            None => {
+                progress.phase("continuation points", 0);
+                continued.push(continue_branch_watched(spec, &progress)?);
+            }
+        }
+    }
+    Ok((continued, found))
+}
+
 /// [`continue_branch`], counting each point of the branch (its period-doubled branch's
 /// too) as a step of `progress`'s current phase as it is found.
 pub fn continue_branch_watched(
@@ -449,7 +491,15 @@ pub fn continue_branch_watched(
 /// away from folds, tested), without events and without switching at a period doubling,
 /// in the least work rather than the least time on idle cores.
 pub fn continue_seeds(spec: &ContinuationSpec) -> Result<Branch> {
-    continue_start(spec, SEEDS, &NoProgress)
+    continue_seeds_watched(spec, &NoProgress)
+}
+
+/// [`continue_seeds`], stopping when `progress`'s run is cancelled.
+pub fn continue_seeds_watched(
+    spec: &ContinuationSpec,
+    progress: &dyn StudyProgress,
+) -> Result<Branch> {
+    continue_start(spec, SEEDS, progress)
 }
 
 /// How a continuation runs: whether it locates its events, how its map's parameter
