@@ -108,10 +108,12 @@ fn py_error(e: ApiError) -> PyErr {
     }
 }
 
-/// One table as `[(name, unit, dtype, values)]`: numbers as a bytearray of native-endian
-/// `f8` or `i8`, yes/no as `?` bytes, which numpy reads in place (one copy in all, from
-/// the table into the bytearray), and labels as a list of str (`dtype` `U`). Absent
-/// numbers (an empty CSV cell) are NaN.
+/// One table as `[(name, unit, dtype, values)]`, every column a bytearray that numpy
+/// reads in place (one copy in all, from the table into the bytearray): numbers as
+/// native-endian `f8` or `i8`, yes/no as `?` bytes, and labels as fixed-width UCS-4
+/// (`U{width}`, the longest label's length, shorter ones padded with NUL as numpy pads
+/// them). A list of a million str objects would cost more than the run it reports.
+/// Absent numbers (an empty CSV cell) are NaN.
 fn columns<'py>(py: Python<'py>, table: Table) -> PyResult<Bound<'py, PyList>> {
     let out = PyList::empty(py);
     let floats = |v: &[f64]| PyByteArray::new(py, bytemuck::cast_slice(v)).into_any();
@@ -133,7 +135,12 @@ fn columns<'py>(py: Python<'py>, table: Table) -> PyResult<Bound<'py, PyList>> {
                     .collect();
                 ("f8", floats(&v))
             }
-            ColumnValues::Text(v) => ("U", PyList::new(py, v)?.into_any()),
+            ColumnValues::Text(v) => {
+                let (dtype, chars) = ucs4(&v);
+                let bytes = PyByteArray::new(py, bytemuck::cast_slice(&chars)).into_any();
+                out.append((column.name, column.unit, dtype, bytes))?;
+                continue;
+            }
             ColumnValues::Bool(v) => {
                 let bytes: Vec<u8> = v.into_iter().map(u8::from).collect();
                 ("?", PyByteArray::new(py, &bytes).into_any())
@@ -142,6 +149,24 @@ fn columns<'py>(py: Python<'py>, table: Table) -> PyResult<Bound<'py, PyList>> {
         out.append((column.name, column.unit, dtype, values))?;
     }
     Ok(out)
+}
+
+/// Labels as numpy's `U{width}`: the dtype and the code points, `width` per label (at
+/// least 1), padded with 0.
+fn ucs4(labels: &[String]) -> (String, Vec<u32>) {
+    let width = labels
+        .iter()
+        .map(|l| l.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(1);
+    let mut chars = vec![0u32; width * labels.len()];
+    for (label, cell) in labels.iter().zip(chars.chunks_exact_mut(width)) {
+        for (c, slot) in label.chars().zip(cell) {
+            *slot = u32::from(c);
+        }
+    }
+    (format!("U{width}"), chars)
 }
 
 /// Runs `command` with `flags` (the command line's, as strings); `progress`, if given,
@@ -216,7 +241,7 @@ fn run<'py>(
     for (name, table) in tables.tables {
         list.append((name, columns(py, table)?))?;
     }
-    Ok((tables.backend, seconds, list)
+    Ok((tables.backend, seconds, list, tables.notes)
         .into_pyobject(py)?
         .into_any())
 }

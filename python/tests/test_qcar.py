@@ -22,6 +22,10 @@ import qcar
 
 REPO = Path(__file__).resolve().parents[2]
 
+# Many of these studies reach where the smooth tyre pulls on the road; the warning itself
+# is tested on its own.
+pytestmark = pytest.mark.filterwarnings("ignore::qcar.ModelWarning")
+
 # Small studies, on the CPU engine so that both sides run the same code on any machine.
 SWEEP = dict(nf=40, phi0=[0.05, 0.5], backend="cpu")
 MAP = dict(nf=10, ny=6, ics=3, backend="cpu")
@@ -68,7 +72,8 @@ def read_csv(path: Path):
 
 
 def assert_same_as_csv(result: qcar.Result, path: Path):
-    """Every column of `result` equals the CSV's, bit for bit (NaN where a cell is empty)."""
+    """Every column of `result` equals the CSV's, bit for bit (NaN where a cell is empty,
+    0 for -0 as the CSV writes it)."""
     header, body = read_csv(path)
     assert result.columns == header
     for j, name in enumerate(header):
@@ -80,8 +85,9 @@ def assert_same_as_csv(result: qcar.Result, path: Path):
             expected = np.array([float(c) if c else np.nan for c in cells], dtype=np.float64)
             nan = np.isnan(expected)
             assert np.array_equal(np.isnan(column), nan), name
+            # Bit for bit, but for the sign of zero: the CSV writes -0 as 0 (+ 0.0 does too).
             assert np.array_equal(
-                column[~nan].view(np.uint64), expected[~nan].view(np.uint64)
+                (column[~nan] + 0.0).view(np.uint64), expected[~nan].view(np.uint64)
             ), name
         elif kind == "i":
             assert column.tolist() == [int(c) for c in cells], name
@@ -98,6 +104,14 @@ def test_a_sweep_is_the_clis_bit_for_bit(tmp_path):
     assert_same_as_csv(r, tmp_path / "s.csv")
     assert_same_as_csv(r.jumps, tmp_path / "s_jumps.csv")
     assert r.rows == 2 * 2 * 40
+    # With the branches the jumps leave and land on.
+    args = dict(nf=30, phi0=[1.0], f_max=3, explain=True, backend="cpu")
+    r = qcar.sweep(**args)
+    status, err = cli("sweep", *cli_flags(args), "--out", "x", "--no-plot", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r.branch, tmp_path / "x_branch.csv")
+    assert_same_as_csv(r.events, tmp_path / "x_events.csv")
+    assert r.jumps.rows == 2 and (r.events["kind"] == "fold").sum() >= 2
 
 
 def test_a_map_is_the_clis_bit_for_bit(tmp_path):
@@ -192,6 +206,57 @@ def test_an_ensemble_is_the_clis_bit_for_bit(tmp_path):
     assert np.isnan(r["diverged_in_period"][~diverged]).all()
 
 
+def test_a_simulation_and_an_orbit_are_the_clis_bit_for_bit(tmp_path):
+    args = dict(f=0.8, phi0=1.0, y0=[3, 0, 0, 0], periods=300, every=7)
+    r = qcar.simulate(**args)
+    flags = cli_flags(args) + ["--out", "t.csv", "--strobe-out", "s.csv"]
+    status, err = cli("simulate", *flags, cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(r, tmp_path / "t.csv")
+    assert_same_as_csv(r.strobe, tmp_path / "s.csv")
+    assert r.units["t_s"] == "s" and r.units["body_acc_m_s2"] == "m/s^2"
+    assert r.strobe.rows == 301 and r.summary["status"].tolist() == ["ok"]
+    # Started on the upper branch of the bistable window, it settles onto period 1.
+    assert r.summary["period"].tolist() == [1.0]
+    # The adaptive method: its rows at the same output times.
+    d = qcar.simulate(method="dop853", rtol=1e-10, periods=20, every=40)
+    status, err = cli("simulate", "--method", "dop853", "--rtol", "1e-10", "--periods", "20",
+                      "--every", "40", "--out", "d.csv", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(d, tmp_path / "d.csv")
+    # The orbit it settled onto, by Newton's method, and its multipliers.
+    settled = [r.strobe[c][-1] for c in ("x1_m", "v1_m_s", "x2_m", "v2_m_s")]
+    with pytest.warns(qcar.ModelWarning):  # at 1 m the smooth tyre pulls on the road
+        o = qcar.orbit(f=0.8, phi0=1.0, y0=settled)
+    flags = ["--f", "0.8", "--phi0", "1.0", "--y0", ",".join(qcar._text(v) for v in settled)]
+    status, err = cli("orbit", *flags, "--out", "o.csv", cwd=tmp_path)
+    assert status == 0, err
+    assert_same_as_csv(o, tmp_path / "o.csv")
+    assert o.rows == 1 and o["stable"].tolist() == [True] and o["residual"][0] < 1e-9
+    # The settled state lies on the orbit: its fixed point, to the transient's tolerance.
+    assert abs(o["x1_m"][0] - r.strobe["x1_m"][-1]) < 1e-3 * abs(o["x1_m"][0]) + 1e-6
+
+
+def test_a_smooth_tyre_pulling_on_the_road_is_warned_of_as_the_cli_warns(tmp_path):
+    args = dict(nf=40, phi0=[0.5], backend="cpu")
+    for command, kwargs in (("sweep", args), ("map", MAP)):
+        with pytest.warns(qcar.ModelWarning, match="exceeds the static wheel load") as caught:
+            r = getattr(qcar, command)(**kwargs)
+        status, err = cli(command, *cli_flags(kwargs), "--out", "s", "--no-plot", cwd=tmp_path)
+        assert status == 0, err
+        (line,) = [e for e in err.splitlines() if e.startswith("warning: ")]
+        assert str(caught[0].message) == line[len("warning: "):].replace(
+            "--contact unilateral", 'qcar.Vehicle(contact="unilateral")'), command
+    assert (qcar.sweep(**args)["contact_lost_fraction"] > 0).any()
+    # With lift-off: a note, no warning.
+    v = qcar.Vehicle(contact="unilateral")
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", qcar.ModelWarning)
+        r = qcar.sweep(v, **args)
+    assert len(r.notes) == 1 and r.notes[0].startswith("lift-off: ")
+
+
 def test_a_vehicle_of_its_own_reaches_the_study(tmp_path):
     v = qcar.Vehicle(m_body=300, e_s=250, contact="unilateral")
     assert v.m_body == 300.0 and v.contact == "unilateral"
@@ -245,6 +310,11 @@ BAD = [
     ("basin", dict(f=-1)),
     ("road", dict(speed="80 furlongs")),
     ("road", dict(distance=-5)),
+    ("simulate", dict(periods=0)),
+    ("simulate", dict(rtol=1e-9)),
+    ("simulate", dict(y0=[1, 2, 3])),
+    ("orbit", dict(period=0)),
+    ("orbit", dict(f=0)),
 ]
 
 

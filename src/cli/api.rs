@@ -10,12 +10,13 @@ use super::flags::with_flags;
 use super::{Cli, Command, Console};
 use crate::error::{Cancel, QcarError};
 use crate::model::VehicleParams;
-use crate::studies::table::Table;
+use crate::studies::table::{ColumnValues, Table};
 use crate::studies::{Engine, StudyProgress};
 
 /// The commands [`run_tables`] runs.
-pub const TABLE_COMMANDS: [&str; 9] = [
-    "modes", "ensemble", "sweep", "map", "basin", "road", "folds", "strobe", "continue",
+pub const TABLE_COMMANDS: [&str; 11] = [
+    "modes", "ensemble", "simulate", "sweep", "map", "basin", "strobe", "orbit", "continue",
+    "folds", "road",
 ];
 
 /// What a study gave: its tables, main one first, each named as its CSV's suffix
@@ -26,6 +27,52 @@ pub struct StudyTables {
     pub tables: Vec<(&'static str, Table)>,
     /// The engine, in words (`cpu avx2 f64, 2 threads`).
     pub backend: String,
+    /// The vehicle it ran (a parameter map's base vehicle).
+    pub vehicle: VehicleParams,
+    /// What the command would print beside its summary: `warning: ...` lines (a smooth
+    /// tyre pulling on the road) and notes (where the wheel lifted off).
+    pub notes: Vec<String>,
+}
+
+impl StudyTables {
+    /// Adds the contact report the command prints: over the first table with a
+    /// `contact_lost_fraction` column, by its `f_hz` or `speed_m_s`.
+    fn with_notes(mut self) -> Self {
+        let values = |c: &crate::studies::table::Column| -> Option<Vec<f64>> {
+            match &c.values {
+                ColumnValues::Float(v) => Some(v.clone()),
+                ColumnValues::OptionalFloat(v) => {
+                    Some(v.iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+                }
+                _ => None,
+            }
+        };
+        for (_, table) in &self.tables {
+            let Some(lost) = table.column("contact_lost_fraction").and_then(values) else {
+                continue;
+            };
+            let over = [("f_hz", "Hz"), ("speed_m_s", "m/s")]
+                .into_iter()
+                .find_map(|(name, unit)| table.column(name).and_then(values).map(|x| (x, unit)));
+            if let Some((x, unit)) = over {
+                let mut points: Vec<(f64, f64)> = x.into_iter().zip(lost).collect();
+                // A map's attractors: each cell once, with its largest share (as the
+                // command counts cells).
+                if let Some(ColumnValues::Int(cells)) = table.column("cell").map(|c| &c.values) {
+                    let mut by_cell = std::collections::BTreeMap::new();
+                    for (cell, (f, lost)) in cells.iter().zip(points) {
+                        let e = by_cell.entry(*cell).or_insert((f, f64::NAN));
+                        e.1 = e.1.max(lost);
+                    }
+                    points = by_cell.into_values().collect();
+                }
+                self.notes
+                    .extend(super::contact_line(&self.vehicle, points, unit));
+                break;
+            }
+        }
+        self
+    }
 }
 
 /// Why a study did not run.
@@ -106,7 +153,7 @@ pub fn run_tables(
         engine.validate()?;
         Ok(with_flags(&[], || Engine::open(&engine.options()))?)
     };
-    match cli.command {
+    let tables = match cli.command {
         Command::Ensemble(mut args) => {
             args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
             let (ens, run) = crate::cli::ensemble::checked(&args, &out)?;
@@ -121,6 +168,8 @@ pub fn run_tables(
                     ("strobe", strobe_points_table(&result)),
                 ],
                 backend: engine.backend().describe(),
+                vehicle: ens.vehicles[0],
+                notes: Vec::new(),
             })
         }
         Command::Sweep(mut args) => {
@@ -131,15 +180,30 @@ pub fn run_tables(
                 engine.sweep(&spec, progress, cancel)
             })?;
             let explained = super::sweep::explained(&spec, &result)?;
+            let mut tables = vec![
+                ("sweep", result.table()),
+                (
+                    "jumps",
+                    crate::studies::explain::jumps_table(&result.jumps, &explained),
+                ),
+            ];
+            if args.explain {
+                // The branches the jumps leave and land on, as the command's _branch.csv
+                // and _events.csv.
+                cancel.check()?;
+                let (branches, _) = with_flags(&super::sweep::FLAGS, || {
+                    crate::studies::explain::jump_branches(&spec, &result)
+                })?;
+                let refs: Vec<&crate::studies::continuation::Branch> = branches.iter().collect();
+                use crate::studies::continuation::{branch_table, events_table};
+                tables.push(("branch", branch_table(&refs)));
+                tables.push(("events", events_table(&refs)));
+            }
             Ok(StudyTables {
-                tables: vec![
-                    ("sweep", result.table()),
-                    (
-                        "jumps",
-                        crate::studies::explain::jumps_table(&result.jumps, &explained),
-                    ),
-                ],
+                tables,
                 backend: engine.backend().describe(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
             })
         }
         Command::Map(mut args) => {
@@ -156,6 +220,8 @@ pub fn run_tables(
                     ("attractors", attractors_table(&spec, &result)),
                 ],
                 backend: engine.backend().describe(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
             })
         }
         Command::Basin(mut args) => {
@@ -176,6 +242,8 @@ pub fn run_tables(
                     ("attractors", result.attractors_table()),
                 ],
                 backend: engine.backend().describe(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
             })
         }
         Command::Road(mut args) => {
@@ -190,6 +258,8 @@ pub fn run_tables(
                     ("summary", result.summary_table()),
                 ],
                 backend: engine.backend().describe(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
             })
         }
         Command::Folds(mut args) => {
@@ -205,14 +275,19 @@ pub fn run_tables(
                     ("cusps", result.cusps_table()),
                 ],
                 backend: "reference (continuation)".into(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
             })
         }
         Command::Modes(mut args) => {
             args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
-            let modes = crate::model::linear::modes(&args.vehicle.resolve()?)?;
+            let params = args.vehicle.resolve()?;
+            let modes = crate::model::linear::modes(&params)?;
             Ok(StudyTables {
                 tables: vec![("modes", crate::studies::table::modes_table(&modes))],
                 backend: "closed form".into(),
+                vehicle: params,
+                notes: Vec::new(),
             })
         }
         Command::Strobe(mut args) => {
@@ -228,6 +303,41 @@ pub fn run_tables(
                     crate::studies::strobe::strobe_table(&members, args.skip),
                 )],
                 backend: engine.backend().describe(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
+            })
+        }
+        Command::Simulate(mut args) => {
+            args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
+            let spec = crate::cli::simulate::checked(&args)?;
+            check_rows(&out, &spec)?;
+            let engine = Engine::cpu()?;
+            let run = with_flags(&crate::cli::simulate::FLAGS, || {
+                engine.simulate(&spec, progress, cancel)
+            })?;
+            use crate::studies::simulate::{strobe_points_table, summary_table};
+            Ok(StudyTables {
+                tables: vec![
+                    ("trajectory", run.table),
+                    ("strobe", strobe_points_table(&run.strobe)),
+                    ("summary", summary_table(&spec, &run.simulation)),
+                ],
+                backend: "reference (f64)".into(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
+            })
+        }
+        Command::Orbit(mut args) => {
+            args.vehicle.recorded = vehicle.or(args.vehicle.recorded);
+            let spec = crate::cli::orbit::checked(&args)?;
+            let orbit = with_flags(&crate::cli::orbit::FLAGS, || {
+                Engine::cpu()?.orbit(&spec, cancel)
+            })?;
+            Ok(StudyTables {
+                tables: vec![("orbit", orbit.table())],
+                backend: "reference (f64)".into(),
+                vehicle: spec.vehicle,
+                notes: Vec::new(),
             })
         }
         Command::Continue(mut args) => {
@@ -254,12 +364,30 @@ pub fn run_tables(
             Ok(StudyTables {
                 tables,
                 backend: engine.backend().describe(),
+                vehicle: specs[0].vehicle,
+                notes: Vec::new(),
             })
         }
         _ => Err(ApiError::Usage(format!(
             "no study called {command:?} runs as data"
         ))),
-    }
+    };
+    tables.map(StudyTables::with_notes)
+}
+
+/// Checks that a simulation's trajectory, kept in memory (9 numbers a row) with its
+/// stroboscopic points, fits the memory limit: the command streams its rows to a file.
+fn check_rows(
+    out: &Console,
+    spec: &crate::studies::simulate::SimulateSpec,
+) -> Result<(), ApiError> {
+    let rows = with_flags(&crate::cli::simulate::FLAGS, || spec.rows())?;
+    let bytes = rows.saturating_mul(9 * 8).saturating_add(spec.kept_bytes());
+    out.check_memory(
+        bytes,
+        format!("{rows} trajectory rows x 72 B, and the stroboscopic points (raise every=)"),
+    )?;
+    Ok(())
 }
 
 /// The vehicle that the vehicle flags `flags` (`--config`, `--param`, `--contact`)
@@ -321,6 +449,47 @@ mod tests {
         assert_eq!(
             road.map_err(|e| e.to_string()),
             Ok(crate::studies::road::RoadSpec::default())
+        );
+        let Command::Ensemble(a) = parsed(&["qcar", "ensemble"]) else {
+            unreachable!()
+        };
+        let ensemble = crate::cli::ensemble::checked(&a, &out).map_err(|e| e.to_string());
+        let spec = crate::studies::ensemble::EnsembleSpec::default();
+        let members = spec.members().map_err(|e| e.to_string());
+        // (Not assert_eq: 4096 members would fill the log.)
+        assert!(
+            ensemble == members.map(|m| (m, spec.run)),
+            "ensemble defaults"
+        );
+        let Command::Simulate(a) = parsed(&["qcar", "simulate"]) else {
+            unreachable!()
+        };
+        let simulate = crate::cli::simulate::checked(&a).map_err(|e| e.to_string());
+        assert_eq!(
+            simulate,
+            Ok(crate::studies::simulate::SimulateSpec::default())
+        );
+        let Command::Strobe(a) = parsed(&["qcar", "strobe"]) else {
+            unreachable!()
+        };
+        let strobe = crate::cli::strobe::checked(&a).map(|(spec, _)| spec);
+        assert_eq!(
+            strobe.map_err(|e| e.to_string()),
+            Ok(crate::studies::strobe::StrobeSpec::default())
+        );
+        let Command::Orbit(a) = parsed(&["qcar", "orbit"]) else {
+            unreachable!()
+        };
+        let orbit = crate::cli::orbit::checked(&a).map_err(|e| e.to_string());
+        assert_eq!(orbit, Ok(crate::studies::orbit::OrbitSpec::default()));
+        let Command::Continue(a) = parsed(&["qcar", "continue"]) else {
+            unreachable!()
+        };
+        let continued = crate::cli::continuation::checked(&a).map_err(|e| e.to_string());
+        let spec = crate::studies::continuation::ContinuationSpec::default();
+        assert_eq!(
+            continued.map(|(specs, search)| (specs, search.is_none())),
+            Ok((vec![spec], true))
         );
     }
 

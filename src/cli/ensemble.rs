@@ -6,14 +6,15 @@ use clap::Args;
 
 use super::engine::{Bar, EngineArgs, provenance};
 use super::flags::with_flags;
-use super::{Console, Scale, VehicleArgs, parse_state, validate_state};
+use super::{Console, Scale, VehicleArgs, parse_state};
 use crate::analysis::floquet::multipliers;
-use crate::ensemble::{Ensemble, Plan, RunConfig, Tangents, frequency_grid};
+use crate::ensemble::{Ensemble, Plan, RunConfig, Tangents};
 use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
+use crate::model::State;
 use crate::model::params::validate_count;
-use crate::model::{Excitation, State};
 use crate::output::ensemble::{members_csv, strobe_points_csv};
+use crate::studies::ensemble::EnsembleSpec;
 
 /// Arguments of `qcar ensemble`.
 #[derive(Debug, Args)]
@@ -101,51 +102,49 @@ pub(super) const FLAGS: [(&str, &str); 12] = [
 /// The ensemble the flags describe and its run settings, checked, within the memory.
 pub(crate) fn checked(args: &EnsembleArgs, out: &Console) -> Result<(Ensemble, RunConfig)> {
     with_flags(&FLAGS, || {
-        let params = args.vehicle.resolve()?;
-        let scale = args.f_scale.resolve(args.log, false);
-        let (f_min, f_max) = super::scan_range(&params, args.f_min, args.f_max)?;
-        Excitation {
-            phi0: args.phi0,
-            f: f_min,
-        }
-        .validate()?;
-        crate::model::linear::check_forcing_frequency(&params, "f_max", f_max)?;
-        validate_state("y0", &args.y0)?;
-        validate_count("periods", args.periods, 1)?;
-        validate_count("record", args.record, 1)?;
-        validate_count("floquet_periods", args.floquet_periods as u64, 1)?;
+        let vehicle = args.vehicle.resolve()?;
+        let f_range = super::scan_range(&vehicle, args.f_min, args.f_max)?;
+        // A record beyond the periods is named as such, not as a transient that
+        // underflows.
         if args.record > args.periods {
+            validate_count("periods", args.periods, 1)?;
             return Err(QcarError::invalid(
                 "record",
                 args.record,
                 format!("<= periods = {}", args.periods),
             ));
         }
-        let config = RunConfig {
-            steps: super::step_rule(args.steps_per_period)?,
-            transient_periods: args.periods - args.record,
-            record_periods: args.record,
-            strobe_keep: args.strobe_keep,
-            precision: args.engine.precision(),
-            tangents: Tangents {
-                monodromy: args.floquet,
-                monodromy_periods: args.floquet_periods,
-                lyapunov: args.lyapunov,
+        let spec = EnsembleSpec {
+            vehicle,
+            phi0: args.phi0,
+            f_range,
+            nf: args.nf,
+            log: args.f_scale.resolve(args.log, false).is_log(),
+            y0: args.y0,
+            run: RunConfig {
+                steps: super::step_rule(args.steps_per_period)?,
+                transient_periods: args.periods - args.record,
+                record_periods: args.record,
+                strobe_keep: args.strobe_keep,
+                precision: args.engine.precision(),
+                tangents: Tangents {
+                    monodromy: args.floquet,
+                    monodromy_periods: args.floquet_periods,
+                    lyapunov: args.lyapunov,
+                },
             },
         };
-        // The count and memory first: the frequency grid alone may not fit.
-        crate::ensemble::check_axis_count("nf", args.nf)?;
-        let per_member = config.host_bytes_per_member().saturating_add(8);
+        spec.validate()?;
+        // The memory before the frequency grid, which alone may not fit.
         out.check_memory(
-            per_member.saturating_mul(args.nf as u64),
-            format!("{} members x {}", args.nf, crate::error::bytes(per_member)),
+            spec.host_bytes(),
+            format!(
+                "{} members x {}",
+                spec.nf,
+                crate::error::bytes(spec.member_bytes())
+            ),
         )?;
-        let freqs = frequency_grid(f_min, f_max, args.nf, scale.is_log())?;
-        let mut ens = Ensemble::new(params);
-        for &f in &freqs {
-            ens.push(Excitation { phi0: args.phi0, f }, args.y0);
-        }
-        Ok((ens, config))
+        Ok((spec.members()?, spec.run))
     })
 }
 

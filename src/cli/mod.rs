@@ -462,6 +462,20 @@ pub(crate) fn report_contact_over(
     points: impl IntoIterator<Item = (f64, f64)>,
     unit: &str,
 ) {
+    match (vehicle.contact, contact_line(vehicle, points, unit)) {
+        (_, None) => {}
+        (Contact::Smooth, Some(line)) => out.note(line),
+        (Contact::Unilateral, Some(line)) => out.say(line),
+    }
+}
+
+/// The line [`report_contact_over`] prints, if any: a warning (`warning: ...`) with
+/// smooth contact, a summary with unilateral contact.
+pub(crate) fn contact_line(
+    vehicle: &VehicleParams,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    unit: &str,
+) -> Option<String> {
     let (mut lo, mut hi, mut largest, mut count, mut total) =
         (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, 0usize, 0usize);
     for (f, fraction) in points {
@@ -474,7 +488,7 @@ pub(crate) fn report_contact_over(
         }
     }
     if count == 0 {
-        return;
+        return None;
     }
     let range = if lo == hi {
         format!("at {lo:.4} {unit}")
@@ -482,20 +496,20 @@ pub(crate) fn report_contact_over(
         format!("between {lo:.4} and {hi:.4} {unit}")
     };
     let w = vehicle.wheel_load();
-    match vehicle.contact {
-        Contact::Smooth => out.note(format!(
+    Some(match vehicle.contact {
+        Contact::Smooth => format!(
             "warning: the dynamic tyre force exceeds the static wheel load W = (M + m) g = {w:.1} N \
              {range} ({count} of {total}; up to {} % of the window): a real tyre would leave \
              the road there, while the smooth model pulls the wheel down. --contact unilateral \
              lets it lift off.",
             percent(largest)
-        )),
-        Contact::Unilateral => out.say(format!(
+        ),
+        Contact::Unilateral => format!(
             "lift-off: the wheel leaves the road (tyre force at W = {w:.1} N) {range} ({count} of \
              {total}; airborne up to {} % of the window)",
             percent(largest)
-        )),
-    }
+        ),
+    })
 }
 
 /// A fraction as a percentage: one decimal from 0.1 % up, two significant digits below
@@ -769,35 +783,6 @@ pub(crate) fn plot_outputs(
         .unwrap_or_default()
 }
 
-/// Checks that every component of an initial state is finite.
-pub(crate) fn validate_state(name: &str, y: &State) -> Result<()> {
-    if y.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(QcarError::invalid(
-            name,
-            format!("{},{},{},{}", y[0], y[1], y[2], y[3]),
-            "four finite numbers x1,v1,x2,v2 (m, m/s)",
-        ))
-    }
-}
-
-/// Checks `--p-max`: at least 1, and at most a quarter of the stroboscopic points a run
-/// keeps (detection compares the last 4 p_max points; the bound keeps that window and the
-/// search over periods finite: u64::MAX used to hang `strobe` and overflow `simulate`).
-pub(crate) fn validate_p_max(p_max: usize) -> Result<()> {
-    crate::model::params::validate_count("p_max", p_max as u64, 1)?;
-    let most = crate::ensemble::MAX_STROBE_KEEP / 4;
-    if p_max > most {
-        return Err(QcarError::invalid(
-            "p_max",
-            p_max,
-            format!("<= {most} (period detection keeps the last 4 p_max points)"),
-        ));
-    }
-    Ok(())
-}
-
 /// Refuses `flag`, given as `value`, in a run that would ignore it (`used` false): the user
 /// meant something. The message says with what it counts (`only_with`) and `why`.
 pub(crate) fn refuse_unused(
@@ -814,14 +799,5 @@ pub(crate) fn refuse_unused(
             format!("given with {only_with} only ({why})"),
         )),
         _ => Ok(()),
-    }
-}
-
-/// Checks that a tolerance is finite and in `(0, 1)`.
-pub(crate) fn validate_tolerance(name: &str, tol: f64) -> Result<()> {
-    if tol.is_finite() && tol > 0.0 && tol < 1.0 {
-        Ok(())
-    } else {
-        Err(QcarError::invalid(name, tol, "> 0 and < 1"))
     }
 }

@@ -42,7 +42,7 @@ pub struct OrbitArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 5] = [
+pub(super) const FLAGS: [(&str, &str); 5] = [
     ("f", "--f"),
     ("phi0", "--phi0"),
     ("y0", "--y0"),
@@ -50,11 +50,9 @@ const FLAGS: [(&str, &str); 5] = [
     ("steps_per_period", "--steps-per-period"),
 ];
 
-/// Runs `qcar orbit`.
-pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
-    let outputs: Vec<_> = args.out.iter().map(|p| ("--out", p.clone())).collect();
-    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
-    let spec = with_flags(&FLAGS, || {
+/// The orbit `args` ask for, checked: every check of the command, before any work.
+pub(crate) fn checked(args: &OrbitArgs) -> Result<OrbitSpec> {
+    with_flags(&FLAGS, || {
         let vehicle = args.vehicle.resolve()?;
         let spec = OrbitSpec {
             vehicle,
@@ -78,7 +76,14 @@ pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
         };
         spec.validate()?;
         Ok(spec)
-    })?;
+    })
+}
+
+/// Runs `qcar orbit`.
+pub fn orbit(args: &OrbitArgs, out: &Console) -> Result<()> {
+    let outputs: Vec<_> = args.out.iter().map(|p| ("--out", p.clone())).collect();
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
+    let spec = checked(args)?;
     super::check_outputs(outputs)?;
     let o = with_flags(&FLAGS, || find_orbit(&spec))?;
     let y = o.fixed_point;

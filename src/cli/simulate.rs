@@ -6,17 +6,13 @@ use clap::{Args, ValueEnum};
 
 use super::engine::provenance;
 use super::flags::with_flags;
-use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
-use crate::analysis::{PeriodOptions, summarize};
-use crate::error::{QcarError, Result, number};
-use crate::integrate::dop853::run_dop853;
-use crate::integrate::{
-    DEFAULT_MIN_STEPS_PER_PERIOD, Dop853Options, ForcingTable, MAX_STEPS_PER_PERIOD, MemberStatus,
-    Observer, Rk4Member, checked_steps_per_period, default_steps_per_period,
-};
-use crate::model::params::validate_count;
-use crate::model::{Coefficients, Excitation, State};
-use crate::output::trajectory::{TrajectoryWriter, strobe_points_csv};
+use super::{Console, VehicleArgs, parse_state};
+use crate::analysis::PeriodOptions;
+use crate::error::{Result, number};
+use crate::integrate::{Dop853Options, MemberStatus, checked_steps_per_period};
+use crate::model::{Excitation, State};
+use crate::output::trajectory::{strobe_points_csv, trajectory_csv};
+use crate::studies::simulate::{DEFAULT_RTOL, SimulateSpec, Simulation, simulate as run};
 
 /// Integration method of `qcar simulate`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -77,7 +73,7 @@ pub struct SimulateArgs {
     pub vehicle: VehicleArgs,
 }
 
-const FLAGS: [(&str, &str); 10] = [
+pub(super) const FLAGS: [(&str, &str); 10] = [
     ("f", "--f"),
     ("phi0", "--phi0"),
     ("y0", "--y0"),
@@ -90,52 +86,9 @@ const FLAGS: [(&str, &str); 10] = [
     ("steps_per_period", "--steps-per-period"),
 ];
 
-/// The relative tolerance of --method dop853 unless --rtol gives one.
-const DEFAULT_RTOL: f64 = 1e-12;
-
-/// Periods per slice of an RK4 simulation: a signal is looked at between slices.
-const SLICE_PERIODS: u64 = 64;
-
-/// An observer seeing the steps and periods of a slice that starts `steps` steps and
-/// `periods` periods into the run, as the whole run would number them.
-struct Shifted<'a, O> {
-    inner: &'a mut O,
-    steps: u64,
-    periods: u64,
-}
-
-impl<O: Observer> Observer for Shifted<'_, O> {
-    fn step(&mut self, n: u64, y: &State, phi: f64, phid: f64) {
-        self.inner.step(n + self.steps, y, phi, phid);
-    }
-
-    fn period_end(&mut self, k: u64, y: &State) {
-        self.inner.period_end(k + self.periods, y);
-    }
-}
-
-/// Runs `qcar simulate`.
-pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
-    let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
-    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
-    // Everything is checked before any file is touched.
-    let (params, exc, n, dop853) = with_flags(&FLAGS, || {
-        let params = args.vehicle.resolve()?;
-        let exc = Excitation {
-            phi0: args.phi0,
-            f: args.f,
-        };
-        exc.validate()?;
-        crate::model::linear::check_forcing_frequency(&params, "f", exc.f)?;
-        validate_state("y0", &args.y0)?;
-        // A start beyond the divergence bound would write infinite forces into the
-        // trajectory's first row: refused like the orbit studies' starts.
-        crate::model::linear::check_orbit_start(&params, "y0", &args.y0)?;
-        validate_count("periods", args.periods, 1)?;
-        validate_count("every", args.every, 1)?;
-        super::validate_p_max(args.p_max)?;
-        validate_tolerance("period_tol", args.period_tol)?;
-        validate_tolerance("transient_tol", args.transient_tol)?;
+/// The run `args` ask for, checked: every check of the command, before any work.
+pub(crate) fn checked(args: &SimulateArgs) -> Result<SimulateSpec> {
+    with_flags(&FLAGS, || {
         super::refuse_unused(
             "rtol",
             args.rtol,
@@ -143,101 +96,67 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
             "--method dop853",
             "RK4 takes --steps-per-period",
         )?;
-        let dop853 = match args.method {
-            Method::Rk4 => None,
-            Method::Dop853 => {
-                let rtol = args.rtol.unwrap_or(DEFAULT_RTOL);
-                let opts = Dop853Options {
-                    rtol,
-                    atol: rtol * 1e-3,
-                };
-                opts.validate()?;
-                Some(opts)
-            }
-        };
-        let n = match args.steps_per_period {
-            Some(n) => checked_steps_per_period("steps_per_period", n)?,
-            None => {
-                let n = default_steps_per_period(&params, exc.f, DEFAULT_MIN_STEPS_PER_PERIOD)?;
-                if n > MAX_STEPS_PER_PERIOD {
-                    return Err(QcarError::invalid(
-                        "f",
-                        exc.f,
-                        crate::integrate::slowest_forcing_text(
-                            crate::model::linear::fastest_mode_hz(&params)?,
-                        ),
-                    ));
+        let spec = SimulateSpec {
+            vehicle: args.vehicle.resolve()?,
+            excitation: Excitation {
+                phi0: args.phi0,
+                f: args.f,
+            },
+            y0: args.y0,
+            periods: args.periods,
+            every: args.every,
+            steps_per_period: args
+                .steps_per_period
+                .map(|n| checked_steps_per_period("steps_per_period", n))
+                .transpose()?,
+            dop853: match args.method {
+                Method::Rk4 => None,
+                Method::Dop853 => {
+                    let rtol = args.rtol.unwrap_or(DEFAULT_RTOL);
+                    Some(Dop853Options {
+                        rtol,
+                        atol: rtol * 1e-3,
+                    })
                 }
-                n
-            }
+            },
+            period_search: PeriodOptions {
+                p_max: args.p_max,
+                tol: args.period_tol,
+                window: args.p_max.saturating_mul(4),
+            },
+            transient_tol: args.transient_tol,
         };
-        Ok((params, exc, n, dop853))
-    })?;
-    // The stroboscopic points are kept for the period search (a Vec: up to twice its
-    // length), the trajectory streams to its file.
-    let per_point = 2 * std::mem::size_of::<State>() as u64;
+        spec.validate()?;
+        Ok(spec)
+    })
+}
+
+/// Runs `qcar simulate`.
+pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
+    let outputs = super::out_and_strobe_out(&args.out, args.strobe_out.as_deref());
+    let out = &out.with_stdout_taken(super::writes_stdout(&outputs));
+    // Everything is checked before any file is touched.
+    let spec = checked(args)?;
+    let n = with_flags(&FLAGS, || spec.steps())?;
     out.check_memory(
-        args.periods.saturating_add(1).saturating_mul(per_point),
+        spec.kept_bytes(),
         format!(
             "{} stroboscopic points x {}",
-            args.periods.saturating_add(1),
-            crate::error::bytes(per_point)
+            spec.periods.saturating_add(1),
+            crate::error::bytes(2 * std::mem::size_of::<State>() as u64)
         ),
     )?;
     super::check_outputs(outputs)?;
     let meta = provenance(
-        Some(&params),
+        Some(&spec.vehicle),
         None,
         Some(crate::ensemble::Precision::F64),
         None,
     );
-    let mut recorder = TrajectoryWriter::create(
-        &args.out,
-        Coefficients::from(&params),
-        args.every,
-        exc.period() / n as f64,
-        &args.y0,
-        exc.phi0 * exc.omega(),
-        &meta,
-    )?;
-    let mut y = args.y0;
-    let status = match dop853 {
-        None => {
-            let table = ForcingTable::new(n);
-            let member = Rk4Member::new(&params, &exc, &table);
-            // In slices of periods, so that a signal stops the run between two (each period
-            // starts at phase 0 of the table: the slices are the whole run, bit for bit).
-            let mut done = 0;
-            let mut status = MemberStatus::Ok;
-            while done < args.periods && status == MemberStatus::Ok {
-                crate::error::check_interrupt()?;
-                let slice = SLICE_PERIODS.min(args.periods - done);
-                let mut shifted = Shifted {
-                    inner: &mut recorder,
-                    steps: done * u64::from(n),
-                    periods: done,
-                };
-                status = match member.run(&mut y, slice, &mut shifted) {
-                    MemberStatus::Diverged { period } => MemberStatus::Diverged {
-                        period: period + done,
-                    },
-                    ok => ok,
-                };
-                done += slice;
-            }
-            status
-        }
-        Some(opts) => run_dop853(
-            &params,
-            &exc,
-            &mut y,
-            n,
-            args.every,
-            args.periods,
-            &opts,
-            &mut recorder,
-        )?,
-    };
+    let mut recorder = trajectory_csv(&args.out, &spec, n, &meta)?;
+    let ran = with_flags(&FLAGS, || {
+        run(&spec, &mut recorder, &crate::backend::NoProgress)
+    })?;
     let rows = recorder.rows();
     let (trajectory, strobe) = recorder.finish()?;
 
@@ -256,48 +175,48 @@ pub fn simulate(args: &SimulateArgs, out: &Console) -> Result<()> {
         ));
     }
     out.say(format!("wrote {} ({rows} rows)", written.display()));
+    report(out, &spec, &ran, strobe.len());
+    Ok(())
+}
 
-    let method = match dop853 {
+/// The run's lines after the files: the method, the status, the period and transient.
+fn report(out: &Console, spec: &SimulateSpec, ran: &Simulation, points: usize) {
+    let method = match &spec.dop853 {
         None => "rk4".to_string(),
         Some(opts) => format!("dop853, rtol {:e}", opts.rtol),
     };
     out.say(format!(
-        "f = {} Hz, phi0 = {} m, {} periods, N = {n} steps per period ({method})",
-        number(exc.f),
-        number(exc.phi0),
-        args.periods
+        "f = {} Hz, phi0 = {} m, {} periods, N = {} steps per period ({method})",
+        number(spec.excitation.f),
+        number(spec.excitation.phi0),
+        spec.periods,
+        ran.steps_per_period
     ));
-    if let MemberStatus::Diverged { period } = status {
+    if let MemberStatus::Diverged { period } = ran.status {
         super::flag_members(1, 0);
         out.say(format!(
             "status: diverged in period {period} (|x| above {:e} m or not finite)",
-            params.runaway_limit()
+            spec.vehicle.runaway_limit()
         ));
-        return Ok(());
+        return;
     }
     out.say("status: ok");
-    let opts = PeriodOptions {
-        p_max: args.p_max,
-        tol: args.period_tol,
-        window: 4 * args.p_max,
-    };
-    let summary = summarize(&strobe, &opts, args.transient_tol);
-    match summary.period {
+    let search = &spec.period_search;
+    match ran.summary.period {
         Some(p) => out.say(format!(
             "stroboscopic period: {p} (tolerance {:e} over the last {} points)",
-            args.period_tol,
-            opts.window.min(strobe.len())
+            search.tol,
+            search.window.min(points)
         )),
         None => out.say(format!(
             "stroboscopic period: none up to p_max = {} (quasi-periodic, chaotic or not settled)",
-            args.p_max
+            search.p_max
         )),
     }
-    if let Some(t) = summary.transient {
+    if let Some(t) = ran.summary.transient {
         out.say(format!(
             "transient: {t} periods (to within {:e} of the final orbit)",
-            args.transient_tol
+            spec.transient_tol
         ));
     }
-    Ok(())
 }

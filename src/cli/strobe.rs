@@ -7,7 +7,7 @@ use clap::Args;
 use super::engine::{EngineArgs, provenance};
 use super::flags::with_flags;
 use super::study::PlotArgs;
-use super::{Console, VehicleArgs, parse_state, validate_state, validate_tolerance};
+use super::{Console, VehicleArgs, parse_state};
 use crate::analysis::PeriodOptions;
 use crate::ensemble::{Ensemble, MAX_STROBE_KEEP, Plan, RunConfig};
 use crate::error::{QcarError, Result, number};
@@ -88,43 +88,10 @@ pub(crate) fn checked(args: &StrobeArgs) -> Result<(StrobeSpec, u32)> {
             phi0: args.phi0,
             f: args.f,
         };
-        excitation.validate()?;
-        crate::model::linear::check_forcing_frequency(&vehicle, "f", args.f)?;
-        for y in &args.y0 {
-            validate_state("y0", y)?;
-        }
-        validate_count("periods", args.periods, 1)?;
-        // Every stroboscopic point is kept.
-        if args.periods >= MAX_STROBE_KEEP as u64 {
-            return Err(QcarError::invalid(
-                "periods",
-                args.periods,
-                format!("< {MAX_STROBE_KEEP}"),
-            ));
-        }
-        super::validate_p_max(args.p_max)?;
-        validate_count("time_periods", args.time_periods, 1)?;
-        // The plotted series is integrated on its own: bound its run like the map's.
-        if args.time_periods >= MAX_STROBE_KEEP as u64 {
-            return Err(QcarError::invalid(
-                "time_periods",
-                args.time_periods,
-                format!("< {MAX_STROBE_KEEP}"),
-            ));
-        }
-        validate_tolerance("transient_tol", args.transient_tol)?;
-        if args.skip as u64 > args.periods {
-            return Err(QcarError::invalid(
-                "skip",
-                args.skip,
-                format!("<= periods = {}", args.periods),
-            ));
-        }
         let precision = args.engine.precision();
         let period_tol = args
             .period_tol
             .unwrap_or_else(|| precision.period_tolerance());
-        validate_tolerance("period_tol", period_tol)?;
         let steps = super::step_rule(args.steps_per_period)?;
         let spec = StrobeSpec {
             vehicle,
@@ -140,6 +107,23 @@ pub(crate) fn checked(args: &StrobeArgs) -> Result<(StrobeSpec, u32)> {
             },
             transient_tol: args.transient_tol,
         };
+        spec.validate()?;
+        validate_count("time_periods", args.time_periods, 1)?;
+        // The plotted series is integrated on its own: bound its run like the map's.
+        if args.time_periods >= MAX_STROBE_KEEP as u64 {
+            return Err(QcarError::invalid(
+                "time_periods",
+                args.time_periods,
+                format!("< {MAX_STROBE_KEEP}"),
+            ));
+        }
+        if args.skip as u64 > args.periods {
+            return Err(QcarError::invalid(
+                "skip",
+                args.skip,
+                format!("<= periods = {}", args.periods),
+            ));
+        }
         // The step count of the time series, by the rule the ensemble uses.
         let mut probe = Ensemble::new(vehicle);
         probe.push(excitation, args.y0[0]);

@@ -239,6 +239,22 @@ pub const LYAPUNOV_START: crate::model::State = [0.5, 0.5, 0.5, 0.5];
 /// Largest number of stroboscopic points kept per member.
 pub const MAX_STROBE_KEEP: usize = 1 << 16;
 
+/// Checks `p_max` (the longest period searched): at least 1, and at most a quarter of the stroboscopic points a run
+/// keeps (detection compares the last 4 p_max points; the bound keeps that window and the
+/// search over periods finite: u64::MAX used to hang `strobe` and overflow `simulate`).
+pub fn validate_p_max(p_max: usize) -> Result<()> {
+    crate::model::params::validate_count("p_max", p_max as u64, 1)?;
+    let most = MAX_STROBE_KEEP / 4;
+    if p_max > most {
+        return Err(QcarError::invalid(
+            "p_max",
+            p_max,
+            format!("<= {most} (period detection keeps the last 4 p_max points)"),
+        ));
+    }
+    Ok(())
+}
+
 /// What a run integrates: `transient_periods + record_periods` forcing periods from
 /// `t = 0`; extremes are collected over the last `record_periods`; the last
 /// `strobe_keep` stroboscopic points `y(kT)` (`k = 0..=P`) are kept. [`Plan::new`] checks

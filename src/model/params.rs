@@ -403,6 +403,28 @@ fn out_of_range(name: &str, value: f64, bound: &str, unit: &str) -> QcarError {
     )
 }
 
+/// Checks that every component of an initial state is finite.
+pub fn validate_state(name: &str, y: &super::State) -> Result<()> {
+    if y.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(
+            name,
+            format!("{},{},{},{}", y[0], y[1], y[2], y[3]),
+            "four finite numbers x1,v1,x2,v2 (m, m/s)",
+        ))
+    }
+}
+
+/// Checks that a tolerance is finite and in `(0, 1)`.
+pub fn validate_tolerance(name: &str, tol: f64) -> Result<()> {
+    if tol.is_finite() && tol > 0.0 && tol < 1.0 {
+        Ok(())
+    } else {
+        Err(QcarError::invalid(name, tol, "> 0 and < 1"))
+    }
+}
+
 /// Checks an integer count against a lower bound (`periods >= 1`).
 pub fn validate_count(name: &str, value: u64, min: u64) -> Result<()> {
     if value >= min {

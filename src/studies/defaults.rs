@@ -1,12 +1,13 @@
 //! The studies' defaults that depend on the vehicle: frequency ranges read off its linear
 //! modes, so that a vehicle of one's own gets a range around its own resonances (the
 //! paper's gets 0.3-30 Hz), and the `Default` of the sweep's, the map's, the basin's and
-//! the fold search's specifications: the paper's case study with the command line's settings (a test holds
-//! each, and the road study's, to the spec its command builds from no flags).
+//! the fold search's specifications: the paper's case study with the command line's settings (a test holds each, and the road
+//! study's and the orbit's, to the spec its command builds from no flags).
 
 use super::basin::{BasinSpec, Plane};
 use super::folds::FoldSpec;
 use super::map::{AxisSpec, MapSpec, SecondAxis, Seeding};
+use super::orbit::OrbitSpec;
 use super::sweep::{Direction, SweepSpec};
 use super::{AttractorMapper, IcBox, IcMode};
 use crate::error::Result;
@@ -161,6 +162,26 @@ impl Default for FoldSpec {
             ),
             phi0_range: (PHI0, 1.0),
             max_points: 5000,
+        }
+    }
+}
+
+impl Default for OrbitSpec {
+    /// `qcar orbit` without flags: the period-1 orbit of the paper's vehicle at 1 Hz
+    /// (1.86 times its body mode) and 5 cm, Newton started from the state settled from
+    /// rest, with steps per period from the orbit's tangent stiffness.
+    fn default() -> Self {
+        let vehicle = VehicleParams::default();
+        OrbitSpec {
+            vehicle,
+            excitation: Excitation {
+                phi0: PHI0,
+                // The case study's modes exist: the fallback is never taken.
+                f: mode_frequency(&vehicle, ModeOf::Body, ORBIT_OVER_BODY).unwrap_or(1.0),
+            },
+            period: 1,
+            y0: None,
+            steps_per_period: None,
         }
     }
 }

@@ -15,7 +15,9 @@ use super::continuation::{
 };
 use super::folds::{FoldSpec, Folds, fold_curves_watched};
 use super::map::{Cell, MapSpec, SEED_SLOTS, run_map};
+use super::orbit::{Orbit, OrbitSpec, find_orbit};
 use super::road::{RoadResult, RoadSpec, prepare_road, run_road};
+use super::simulate::{SimulateSpec, Trajectory, simulate_to_table};
 use super::strobe::{StrobeMember, StrobeSpec, run_strobe_watched};
 use super::sweep::{
     SweepResult, SweepSpec, assemble_sweep, chunk_amplitudes, members_per_amplitude,
@@ -450,5 +452,62 @@ impl Engine {
         progress.phase("member-steps", plan.member_steps());
         cancel.check()?;
         self.backend().run_plan(&plan, &watched)
+    }
+
+    /// One vehicle integrated in f64 on the reference integrator (RK4, or the adaptive
+    /// Dormand-Prince 8(5,3)), whatever the engine: its trajectory, every `every`-th step
+    /// with the ground input and the derived outputs, its stroboscopic points and their
+    /// period. Member-steps are counted on `progress`.
+    ///
+    /// ```
+    /// use qcar::prelude::*;
+    /// use qcar::studies::simulate::SimulateSpec;
+    ///
+    /// let spec = SimulateSpec { every: 100, ..SimulateSpec::default() };
+    /// let run = Engine::cpu()?.simulate(&spec, &NoProgress, &Cancel::new())?;
+    /// // 708 steps per period at 1 Hz (60 per period of the wheel mode): the start and
+    /// // every 100th of 200 x 708 steps. At 5 cm the vehicle settles onto a period-1 orbit.
+    /// assert_eq!(run.simulation.steps_per_period, 708);
+    /// assert_eq!(run.table.rows(), 1 + 1416);
+    /// assert_eq!(run.simulation.summary.period, Some(1));
+    /// # Ok::<(), QcarError>(())
+    /// ```
+    pub fn simulate(
+        &self,
+        spec: &SimulateSpec,
+        progress: &dyn StudyProgress,
+        cancel: &Cancel,
+    ) -> Result<Trajectory> {
+        let watched = Watched {
+            inner: progress,
+            cancel,
+            phased: true,
+        };
+        progress.phase(
+            "member-steps",
+            spec.periods.saturating_mul(spec.steps()?.into()),
+        );
+        simulate_to_table(spec, &watched)
+    }
+
+    /// A periodic orbit by Newton's method on the stroboscopic map, in f64 on the
+    /// reference integrator whatever the engine, with its Floquet multipliers.
+    ///
+    /// ```
+    /// use qcar::prelude::*;
+    /// use qcar::studies::orbit::OrbitSpec;
+    ///
+    /// // The paper's vehicle at 1 Hz and 5 cm: a stable period-1 orbit.
+    /// let orbit = Engine::cpu()?.orbit(&OrbitSpec::default(), &Cancel::new())?;
+    /// assert!(orbit.is_stable() && orbit.residual < 1e-9);
+    /// assert_eq!(orbit.table().rows(), 1);
+    /// # Ok::<(), QcarError>(())
+    /// ```
+    pub fn orbit(&self, spec: &OrbitSpec, cancel: &Cancel) -> Result<Orbit> {
+        // Newton's few iterations are not stopped inside: asked before and after.
+        cancel.check()?;
+        let orbit = find_orbit(spec)?;
+        cancel.check()?;
+        Ok(orbit)
     }
 }

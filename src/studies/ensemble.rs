@@ -1,12 +1,120 @@
-//! A plain ensemble run as tables (`qcar ensemble`'s CSVs): one row per member with its
-//! extremes, final state and, where carried, Floquet multipliers and Lyapunov exponent;
-//! and the stroboscopic points each member kept.
+//! A plain ensemble run (`qcar ensemble`): members spread over a frequency range, and
+//! their results as tables, one row per member with its extremes, final state and, where
+//! carried, Floquet multipliers and Lyapunov exponent; and the stroboscopic points each
+//! member kept.
 
+use super::defaults::scan_range;
 use super::table::{ColumnValues, STATE_COLUMNS, Table};
 use crate::analysis::floquet::multipliers;
-use crate::ensemble::{Ensemble, EnsembleResult, Tangents};
+use crate::ensemble::{Ensemble, EnsembleResult, RunConfig, Tangents, frequency_grid};
+use crate::error::{QcarError, Result};
 use crate::integrate::MemberStatus;
-use crate::model::OBSERVABLE_COLUMNS;
+use crate::model::params::{validate_count, validate_state};
+use crate::model::{Excitation, OBSERVABLE_COLUMNS, State, VehicleParams};
+
+/// A frequency-spread ensemble: `nf` members of one vehicle from one state, at forcing
+/// frequencies spread over a range, integrated for the run's periods.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleSpec {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// Ground amplitude, m.
+    pub phi0: f64,
+    /// Lowest and highest frequency, Hz.
+    pub f_range: (f64, f64),
+    /// Members (>= 1).
+    pub nf: usize,
+    /// Frequencies spaced logarithmically (else linearly).
+    pub log: bool,
+    /// Every member's state at `t = 0` (m, m/s).
+    pub y0: State,
+    /// The run: transient and recorded periods, kept points, precision, tangents.
+    pub run: RunConfig,
+}
+
+impl Default for EnsembleSpec {
+    /// `qcar ensemble` without flags: 4096 members of the paper's vehicle from rest,
+    /// 0.3-30 Hz (linear), 5 cm, 196 periods of transient and 4 recorded.
+    fn default() -> Self {
+        let vehicle = VehicleParams::default();
+        EnsembleSpec {
+            vehicle,
+            phi0: super::defaults::PHI0,
+            // The case study's modes exist: the fallback is never taken.
+            f_range: scan_range(&vehicle, None, None).unwrap_or((0.3, 30.0)),
+            nf: 4096,
+            log: false,
+            y0: [0.0; 4],
+            run: RunConfig {
+                transient_periods: 196,
+                tangents: Tangents {
+                    monodromy_periods: 1,
+                    ..Tangents::default()
+                },
+                ..RunConfig::default()
+            },
+        }
+    }
+}
+
+impl EnsembleSpec {
+    /// Checks the specification: the forcing over the range, the start, the periods.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        let (f_min, f_max) = self.f_range;
+        Excitation {
+            phi0: self.phi0,
+            f: f_min,
+        }
+        .validate()?;
+        crate::model::linear::check_forcing_frequency(&self.vehicle, "f_max", f_max)?;
+        validate_state("y0", &self.y0)?;
+        let periods = self.periods();
+        validate_count("periods", periods, 1)?;
+        validate_count("record", self.run.record_periods, 1)?;
+        validate_count(
+            "floquet_periods",
+            self.run.tangents.monodromy_periods as u64,
+            1,
+        )?;
+        if self.run.record_periods > periods {
+            return Err(QcarError::invalid(
+                "record",
+                self.run.record_periods,
+                format!("<= periods = {periods}"),
+            ));
+        }
+        crate::ensemble::check_axis_count("nf", self.nf)
+    }
+
+    /// Periods integrated in all: the transient and the recorded window.
+    pub fn periods(&self) -> u64 {
+        self.run
+            .transient_periods
+            .saturating_add(self.run.record_periods)
+    }
+
+    /// Host bytes the run holds at its peak: each member's, and its frequency.
+    pub fn host_bytes(&self) -> u64 {
+        self.member_bytes().saturating_mul(self.nf as u64)
+    }
+
+    /// Host bytes one member holds at the run's peak.
+    pub fn member_bytes(&self) -> u64 {
+        self.run.host_bytes_per_member().saturating_add(8)
+    }
+
+    /// The members, checked: one per frequency of the range.
+    pub fn members(&self) -> Result<Ensemble> {
+        self.validate()?;
+        let (f_min, f_max) = self.f_range;
+        let mut ens = Ensemble::new(self.vehicle);
+        for f in frequency_grid(f_min, f_max, self.nf, self.log)? {
+            ens.push(Excitation { phi0: self.phi0, f }, self.y0);
+        }
+        Ok(ens)
+    }
+}
 
 /// One row per member: `member, f_hz, phi0_m, status`, the minimum and maximum of each
 /// observable (`x1_min_m, x1_max_m, ...`), the final state, the member's steps per

@@ -18,6 +18,7 @@ pub mod mapper;
 pub mod orbit;
 pub mod paper;
 pub mod road;
+pub mod simulate;
 pub mod strobe;
 pub mod sweep;
 pub mod table;

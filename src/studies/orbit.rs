@@ -17,6 +17,8 @@ use crate::model::{
     Coefficients, Excitation, Matrix, N_OBSERVABLES, State, VehicleParams, linear, state_norm,
 };
 
+use super::table::{ColumnValues, STATE_COLUMNS, Table, amplitude_columns};
+
 pub use crate::analysis::floquet::multipliers;
 
 /// What orbit to look for.
@@ -196,6 +198,33 @@ impl Orbit {
     /// `(max - min)/2` of each observable over the orbit.
     pub fn amplitudes(&self) -> [f64; N_OBSERVABLES] {
         std::array::from_fn(|c| 0.5 * (self.max[c] - self.min[c]))
+    }
+
+    /// The orbit as a one-row table, `qcar orbit --out`'s: the forcing, the fixed point,
+    /// the amplitudes, whether it is stable, the four multipliers (real and imaginary
+    /// parts), `det DP`, the Newton residual and the contact figures.
+    pub fn table(&self) -> Table {
+        let one = |v: f64| ColumnValues::Float(vec![v]);
+        let mut t = Table::new()
+            .with("f_hz", one(self.excitation.f))
+            .with("phi0_m", one(self.excitation.phi0))
+            .with("period", ColumnValues::Int(vec![self.period as i64]));
+        for (name, v) in STATE_COLUMNS.iter().zip(self.fixed_point) {
+            t = t.with(*name, one(v));
+        }
+        for (name, v) in amplitude_columns().into_iter().zip(self.amplitudes()) {
+            t = t.with(name, one(v));
+        }
+        t = t.with("stable", ColumnValues::Bool(vec![self.is_stable()]));
+        for (k, m) in self.multipliers.iter().enumerate() {
+            t = t
+                .with(format!("mu{}_re", k + 1), one(m.re))
+                .with(format!("mu{}_im", k + 1), one(m.im));
+        }
+        t.with("det_monodromy", one(self.det_monodromy))
+            .with("residual", one(self.residual))
+            .with("contact_lost_fraction", one(self.contact_lost_fraction))
+            .with("lift_off_margin", one(self.lift_off_margin))
     }
 }
 

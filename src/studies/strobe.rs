@@ -30,6 +30,59 @@ pub struct StrobeSpec {
     pub transient_tol: f64,
 }
 
+impl Default for StrobeSpec {
+    /// `qcar strobe` without flags: the paper's vehicle from rest at 1 Hz and 5 cm for
+    /// 5000 periods at the default step rule, in f64.
+    fn default() -> Self {
+        let precision = Precision::F64;
+        StrobeSpec {
+            vehicle: VehicleParams::default(),
+            excitation: Excitation { phi0: 0.05, f: 1.0 },
+            initial_states: vec![[0.0; 4]],
+            periods: 5000,
+            steps: StepRule::default(),
+            precision,
+            period: PeriodOptions {
+                p_max: 16,
+                tol: precision.period_tolerance(),
+                window: 64,
+            },
+            transient_tol: 1e-3,
+        }
+    }
+}
+
+impl StrobeSpec {
+    /// Checks the specification: the vehicle, the forcing, each start, the periods (every
+    /// point is kept: fewer than [`MAX_STROBE_KEEP`]) and the period search.
+    pub fn validate(&self) -> Result<()> {
+        self.vehicle.validate()?;
+        self.excitation.validate()?;
+        crate::model::linear::check_forcing_frequency(&self.vehicle, "f", self.excitation.f)?;
+        if self.initial_states.is_empty() {
+            return Err(QcarError::invalid(
+                "y0",
+                "none",
+                "at least one initial state",
+            ));
+        }
+        for y in &self.initial_states {
+            crate::model::params::validate_state("y0", y)?;
+        }
+        crate::model::params::validate_count("periods", self.periods, 1)?;
+        if self.periods >= MAX_STROBE_KEEP as u64 {
+            return Err(QcarError::invalid(
+                "periods",
+                self.periods,
+                format!("< {MAX_STROBE_KEEP}"),
+            ));
+        }
+        crate::ensemble::validate_p_max(self.period.p_max)?;
+        crate::model::params::validate_tolerance("period_tol", self.period.tol)?;
+        crate::model::params::validate_tolerance("transient_tol", self.transient_tol)
+    }
+}
+
 /// One member's stroboscopic map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StrobeMember {
@@ -57,13 +110,7 @@ pub fn run_strobe_watched(
     spec: &StrobeSpec,
     progress: &dyn crate::backend::Progress,
 ) -> Result<Vec<StrobeMember>> {
-    if spec.initial_states.is_empty() {
-        return Err(QcarError::invalid(
-            "y0",
-            "none",
-            "at least one initial state",
-        ));
-    }
+    spec.validate()?;
     let mut ens = Ensemble::new(spec.vehicle);
     for y0 in &spec.initial_states {
         ens.push(spec.excitation, *y0);

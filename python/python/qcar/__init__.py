@@ -34,12 +34,21 @@ __all__ = [
     "folds",
     "modes",
     "ensemble",
+    "simulate",
+    "orbit",
     "strobe",
     "continuation",
     "Error",
     "EngineError",
     "StudyError",
+    "ModelWarning",
 ]
+
+
+class ModelWarning(UserWarning):
+    """A result from where the model itself is in doubt: the smooth tyre pulling the wheel
+    onto the road where a real one would lift off (``qcar.Vehicle(contact="unilateral")``
+    lets it)."""
 
 #: Flags of the commands that name files or the command line's own behaviour: a study
 #: here returns its result instead of writing it, and the vehicle is a :class:`Vehicle`.
@@ -49,7 +58,6 @@ _NOT_HERE = {
     "plot": "the result is returned; plot it with matplotlib",
     "no_plot": "nothing is plotted here",
     "jumps_out": "the jumps are the result's .jumps",
-    "explain": "not available from Python yet",
     "resume": "a run here keeps no checkpoints",
     "checkpoint_every": "a run here keeps no checkpoints",
     "folds": "it only draws fold curves on the command's figures",
@@ -163,7 +171,8 @@ class Result(dict):
     """One result table: column name -> numpy array (float64, int64, bool, or str for
     labels; NaN where the CSV leaves a cell empty). ``units`` maps each column to its unit
     (``"Hz"``, ``"m"``, ``""`` for counts and labels); the study's other tables are
-    attributes (``r.jumps``, ``r.attractors``, ``r.summary``)."""
+    attributes (``r.jumps``, ``r.attractors``, ``r.summary``), and the command's notes on
+    it in ``r.notes`` (its warnings are also raised as :class:`ModelWarning`)."""
 
     def __init__(self, name: str, columns: Iterable, backend: str, seconds: float):
         super().__init__()
@@ -173,13 +182,12 @@ class Result(dict):
         self.backend = backend
         #: The run's own time in Rust, s (flags to tables, without this package's part).
         self.seconds = seconds
+        #: The command's warnings and notes on the result (main table only).
+        self.notes = []
         for column, unit, dtype, values in columns:
-            if dtype == "U":
-                values = np.array(values, dtype=str)
-            else:
-                # The native module's bytes, read in place (native byte order).
-                values = np.frombuffer(values, dtype=np.dtype(dtype))
-            self[column] = values
+            # The native module's bytes, read in place (native byte order; labels as
+            # fixed-width UCS-4, "U<width>").
+            self[column] = np.frombuffer(values, dtype=np.dtype(dtype))
             self.units[column] = unit
 
     @property
@@ -235,19 +243,28 @@ def _run(command: str, vehicle: Optional[Vehicle], progress: Progress, kwargs: d
     elif progress is False:
         progress = None
     try:
-        backend, seconds, tables = _qcar.run(command, flags, progress)
+        backend, seconds, tables, notes = _qcar.run(command, flags, progress)
     finally:
         close()
     first = Result(tables[0][0], tables[0][1], backend, seconds)
     for name, columns in tables[1:]:
         setattr(first, name, Result(name, columns, backend, seconds))
+    # The command's notes on the result; its warnings also as Python warnings.
+    first.notes = [
+        n.replace("--contact unilateral", 'qcar.Vehicle(contact="unilateral")') for n in notes
+    ]
+    for note in first.notes:
+        if note.startswith("warning: "):
+            warnings.warn(note[len("warning: ") :], ModelWarning, stacklevel=3)
     return first
 
 
 def sweep(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **flags) -> Result:
     """Transmission functions: continuation sweeps up and down in frequency at each
     amplitude ``phi0`` (m), with jumps and hysteresis (``qcar sweep``). One row per steady
-    state; ``.jumps`` has one row per jump. ``f=(f_min, f_max, nf)`` sets the frequencies."""
+    state; ``.jumps`` has one row per jump. ``f=(f_min, f_max, nf)`` sets the frequencies;
+    with ``explain=True``, ``.branch`` and ``.events`` are the continued branches the jumps
+    leave and land on."""
     return _run("sweep", vehicle, progress, flags)
 
 
@@ -288,6 +305,22 @@ def strobe(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **fl
     ``y(kT)`` from ``skip`` on, one row per member and point; ``y0=[[x1, v1, x2, v2], ...]``
     starts several members."""
     return _run("strobe", vehicle, progress, flags)
+
+
+def simulate(vehicle: Optional[Vehicle] = None, *, progress: Progress = None, **flags) -> Result:
+    """One vehicle integrated for ``periods`` forcing periods from ``y0`` (``qcar
+    simulate``), by RK4 or ``method="dop853"``: one row per ``every``-th step with the
+    ground input, travel, tyre force and body acceleration; ``.strobe`` has the
+    stroboscopic points ``y(kT)`` and ``.summary`` the status, the stroboscopic period and
+    the transient. The trajectory is kept in memory: raise ``every`` for long runs."""
+    return _run("simulate", vehicle, progress, flags)
+
+
+def orbit(vehicle: Optional[Vehicle] = None, **flags) -> Result:
+    """A periodic orbit by Newton's method on the stroboscopic map, and its Floquet
+    multipliers (``qcar orbit --out``): one row with the fixed point, the amplitudes,
+    ``stable``, ``mu1_re`` ... ``mu4_im``, ``det_monodromy`` and the Newton residual."""
+    return _run("orbit", vehicle, None, flags)
 
 
 def continuation(
