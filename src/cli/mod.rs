@@ -8,6 +8,7 @@ mod basin;
 mod bench;
 mod continuation;
 mod devices;
+pub mod docs;
 mod engine;
 mod ensemble;
 mod flags;
@@ -35,27 +36,30 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use crate::error::{QcarError, Result};
 use crate::model::{Contact, State, VehicleParams};
 
+/// The `--help` heading of the options every command takes.
+const GLOBAL: &str = "Global options";
+
 /// qcar: nonlinear quarter-car ensembles (transmission functions, maps, basins,
 /// stroboscopic maps).
 #[derive(Debug, Parser)]
 #[command(name = "qcar", version, about, long_about = None)]
 pub struct Cli {
     /// Print nothing but errors: no progress bar, no summary, no note on stderr.
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, help_heading = GLOBAL)]
     pub quiet: bool,
     /// When stderr is not a terminal (a batch log), print a progress line every SECONDS
     /// during long runs (0: never). On a terminal a progress bar shows instead.
-    #[arg(long, global = true, value_name = "SECONDS", default_value_t = progress::DEFAULT_HEARTBEAT_S)]
+    #[arg(long, global = true, help_heading = GLOBAL, value_name = "SECONDS", default_value_t = progress::DEFAULT_HEARTBEAT_S)]
     pub heartbeat: f64,
     /// Exit with status 3 when the run finished but some members diverged or did not
     /// converge, or a result is unknown (a jump whose cause was not found, a study that
     /// found nothing in its range); the results are written all the same.
-    #[arg(long, global = true)]
+    #[arg(long, global = true, help_heading = GLOBAL)]
     pub strict: bool,
     /// Refuse a run whose estimated host memory exceeds SIZE (bytes, or with K, M, G, T:
     /// binary units, e.g. 8G, 512MiB). Without it the limit is the memory available (on
     /// Linux MemAvailable, and a container's or Slurm job's cgroup limit).
-    #[arg(long, global = true, value_name = "SIZE", value_parser = parse_size)]
+    #[arg(long, global = true, help_heading = GLOBAL, value_name = "SIZE", value_parser = parse_size)]
     pub max_memory: Option<u64>,
     /// What to do.
     #[command(subcommand)]
@@ -112,6 +116,10 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run a study again from the sidecar of one of its CSVs (NAME.meta.json).
     Rerun(rerun::RerunArgs),
+    /// Print the shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(docs::CompletionsArgs),
+    /// Write the man pages (qcar.1, qcar-COMMAND.1) into a folder.
+    Man(docs::ManArgs),
 }
 
 /// Options that choose the vehicle, shared by every command.
@@ -549,6 +557,8 @@ fn dispatch(command: Command, out: &Console) -> Result<()> {
         Command::Devices(a) => devices::devices(&a, out),
         Command::Bench(a) => bench::bench(&a, out),
         Command::Rerun(a) => rerun::rerun(&a, out),
+        Command::Completions(a) => docs::completions(&a),
+        Command::Man(a) => docs::man(&a, out),
     }
 }
 

@@ -127,7 +127,12 @@ pub fn rerun(args: &RerunArgs, out: &Console) -> Result<()> {
             engine(&mut a.engine);
         }
         Command::Merge(_) | Command::Bench(_) => {}
-        Command::Modes(_) | Command::Params(_) | Command::Devices(_) | Command::Rerun(_) => {
+        Command::Modes(_)
+        | Command::Params(_)
+        | Command::Devices(_)
+        | Command::Rerun(_)
+        | Command::Completions(_)
+        | Command::Man(_) => {
             return Err(bad(format!(
                 "it records `{}`, which writes no results to rerun",
                 line.get(1..).unwrap_or_default().join(" ")
@@ -339,6 +344,11 @@ fn retarget(command: &mut Command, out: Option<&Path>, from: Option<&Path>) {
                 a.csv = Some(o.to_path_buf());
             }
         }
-        Command::Modes(_) | Command::Params(_) | Command::Devices(_) | Command::Rerun(_) => {}
+        Command::Modes(_)
+        | Command::Params(_)
+        | Command::Devices(_)
+        | Command::Rerun(_)
+        | Command::Completions(_)
+        | Command::Man(_) => {}
     }
 }

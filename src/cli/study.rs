@@ -137,8 +137,8 @@ impl IcArgs {
 #[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
     /// Plot file; its extension picks the format (.png or .svg). A study with several
-    /// figures names each after it: `--plot m.svg` writes m_attractors.svg, ... (default:
-    /// named after --out, PNG).
+    /// figures names each after it, `--plot f.svg` writing f_FIGURE.svg for each figure
+    /// --out lists (default: named after --out, PNG).
     #[arg(long, value_name = "FILE.png|FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Write no plot.

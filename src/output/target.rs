@@ -166,8 +166,9 @@ pub fn check_targets(targets: &[Target]) -> Result<()> {
 
 /// Whether the existing file at `path` is one of qcar's results, which a later run may
 /// replace: a provenance sidecar, a file with one beside it (every CSV, whatever its
-/// name), a figure (PNG or SVG at a `.png` / `.svg` path), a shard file or the paper
-/// study's report. Anything else (a user's notes, a configuration just read) is kept.
+/// name), a figure (PNG or SVG at a `.png` / `.svg` path), a shard file, the paper
+/// study's report or a man page of `qcar man`. Anything else (a user's notes, a
+/// configuration just read) is kept.
 pub fn is_qcar_result(path: &Path) -> bool {
     let sidecar = crate::output::Provenance::sidecar(path);
     if is_qcar_sidecar(path) || (sidecar != path && is_qcar_sidecar(&sidecar)) {
@@ -184,6 +185,8 @@ pub fn is_qcar_result(path: &Path) -> bool {
         "svg" => text.contains("<svg"),
         "json" => text.starts_with(&format!("{{\"format\":\"{}\"", super::shard::FORMAT)),
         "md" => text.starts_with(super::paper::REPORT_TITLE),
+        // A man page of `qcar man` (clap_mangen's preamble, then the title line).
+        "1" => text.starts_with(".ie \\n(.g .ds Aq") && text.contains("\n.TH qcar"),
         _ => false,
     }
 }
