@@ -52,3 +52,9 @@ pub mod prelude {
     pub use crate::studies::table::{Column, ColumnValues, Table};
     pub use crate::studies::{AttractorMapper, Engine, EngineOptions, StudyProgress};
 }
+
+/// docs/library.md, whose Rust example `cargo test` runs as a doctest (the page cannot
+/// drift from the library it shows).
+#[cfg(doctest)]
+#[doc = include_str!("../docs/library.md")]
+pub struct LibraryGuide;

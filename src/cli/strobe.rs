@@ -103,7 +103,7 @@ pub(crate) fn checked(args: &StrobeArgs) -> Result<(StrobeSpec, u32)> {
             period: PeriodOptions {
                 p_max: args.p_max,
                 tol: period_tol,
-                window: 4 * args.p_max,
+                window: args.p_max.saturating_mul(4),
             },
             transient_tol: args.transient_tol,
         };
