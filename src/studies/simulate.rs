@@ -76,11 +76,7 @@ impl Default for SimulateSpec {
             every: 1,
             steps_per_period: None,
             dop853: None,
-            period_search: PeriodOptions {
-                p_max: 16,
-                tol: 1e-6,
-                window: 64,
-            },
+            period_search: PeriodOptions::default(),
             transient_tol: 1e-3,
         }
     }

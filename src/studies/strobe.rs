@@ -43,9 +43,8 @@ impl Default for StrobeSpec {
             steps: StepRule::default(),
             precision,
             period: PeriodOptions {
-                p_max: 16,
                 tol: precision.period_tolerance(),
-                window: 64,
+                ..PeriodOptions::default()
             },
             transient_tol: 1e-3,
         }
