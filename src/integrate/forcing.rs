@@ -67,3 +67,24 @@ impl ForcingTable {
         &self.cos
     }
 }
+
+/// A forcing parameter the stroboscopic map is differentiated by, in logarithm (so that
+/// the derivative is relative): `ln f` at fixed `phi0`, or `ln phi0` at fixed `f`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForcingParameter {
+    /// `ln f`: the step `h = 1/(f N)` and the ground velocity's amplitude `phi0 w` change.
+    Frequency,
+    /// `ln phi0`: the ground displacement and velocity scale with it.
+    Amplitude,
+}
+
+impl ForcingParameter {
+    /// `(d ln h, d ln phi0, d ln(phi0 w))` per unit of the parameter.
+    #[inline(always)]
+    pub fn log_rates(self) -> (f64, f64, f64) {
+        match self {
+            ForcingParameter::Frequency => (-1.0, 0.0, 1.0),
+            ForcingParameter::Amplitude => (0.0, 1.0, 1.0),
+        }
+    }
+}

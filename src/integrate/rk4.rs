@@ -6,8 +6,8 @@
 //! kernels take the same stages in the same order on the same grid with factored forces
 //! (`KernelConstants`), so they agree with it to rounding.
 
+use super::forcing::ForcingParameter;
 use super::forcing::ForcingTable;
-use super::tangent::ForcingParameter;
 use super::{MemberStatus, Observer};
 use crate::model::{
     Coefficients, Excitation, Forces, Matrix, State, VehicleParams, ground_sensitivity_of,

@@ -10,6 +10,7 @@ pub mod csv_out;
 pub mod ensemble;
 pub mod folds;
 pub mod map;
+pub mod marks;
 pub mod meta;
 pub mod orbit;
 pub mod paper;

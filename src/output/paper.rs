@@ -5,6 +5,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::marks::REPORT_TITLE;
 use super::plot::{Area, Axis, Figures, PALETTE, Panel, Series, Style, line_plots};
 use super::strobe::{projection_plot, strobe_csv, time_plot};
 use super::sweep::{jumps_csv, sweep_csv, sweep_panel};
@@ -116,9 +117,6 @@ fn contact_panel(r: &PaperResult) -> Panel {
     panel.areas = areas;
     panel
 }
-
-/// The first line of the paper study's report.
-pub const REPORT_TITLE: &str = "# The paper's claims, recomputed";
 
 /// Header of `claims.csv`: `value` (in `unit`) is the number each verdict is computed
 /// from, empty where there is none; `measured` says it in words.

@@ -184,7 +184,7 @@ pub fn is_qcar_result(path: &Path) -> bool {
         "png" => head.starts_with(b"\x89PNG\r\n\x1a\n"),
         "svg" => text.contains("<svg"),
         "json" => text.starts_with(&format!("{{\"format\":\"{}\"", super::shard::FORMAT)),
-        "md" => text.starts_with(super::paper::REPORT_TITLE),
+        "md" => text.starts_with(super::marks::REPORT_TITLE),
         // A man page of `qcar man` (clap_mangen's preamble, then the title line).
         "1" => text.starts_with(".ie \\n(.g .ds Aq") && text.contains("\n.TH qcar"),
         _ => false,
@@ -218,6 +218,17 @@ fn head_of(path: &Path, n: u64) -> Vec<u8> {
         let _ = std::io::Read::read_to_end(&mut std::io::Read::take(file, n), &mut head);
     }
     head
+}
+
+/// [`check_folder`] for a folder that [`create_folder`] makes with every folder missing on
+/// the way: the outermost missing one must be one qcar can create.
+pub fn check_folder_path(origin: &str, dir: &Path) -> Result<()> {
+    let outermost_missing = dir
+        .ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && std::fs::symlink_metadata(a).is_err())
+        .last()
+        .unwrap_or(dir);
+    check_folder(origin, outermost_missing)
 }
 
 /// Checks a folder a study writes its files into before work starts: an existing,

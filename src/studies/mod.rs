@@ -12,7 +12,6 @@ pub mod engine;
 pub mod ensemble;
 pub mod explain;
 pub mod folds;
-mod jumps;
 pub mod map;
 pub mod mapper;
 pub mod orbit;

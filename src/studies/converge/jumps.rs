@@ -1,4 +1,4 @@
-//! The Newton jumps of [`super::converge`]: the stable periodic orbit next to a member
+//! The Newton jumps of the steady-state search ([`super::settle`]): the stable periodic orbit next to a member
 //! that is closing in on it, with the extremes a record window on it holds.
 //!
 //! Where the engine runs f64 tangents, every candidate of a round is solved together: each
@@ -9,8 +9,7 @@
 
 use std::collections::BTreeMap;
 
-use super::converge::{ConvergeOptions, NEWTON_JUMP_TOL, Previous};
-use super::orbit::{NEWTON_TOLERANCE, newton, newton_step, orbit_extremes};
+use super::options::{ConvergeOptions, NEWTON_JUMP_TOL, Previous};
 use crate::analysis::attractors::Kind;
 use crate::analysis::floquet::multipliers;
 use crate::backend::{Backend, NoProgress};
@@ -18,12 +17,13 @@ use crate::ensemble::{Ensemble, Precision, RunConfig, Tangents};
 use crate::error::Result;
 use crate::integrate::{ForcingTable, MemberStatus, Rk4Member};
 use crate::model::{Coefficients, Excitation, Matrix, State, VehicleParams, state_norm};
+use crate::studies::orbit::{NEWTON_TOLERANCE, newton, newton_step, orbit_extremes};
 
 /// Newton iterations tried before a member goes on without a jump.
 pub(super) const NEWTON_ITERATIONS: usize = 8;
 
 /// A member that tries a jump: its index in the ensemble, the period it nearly repeats
-/// with (within [`super::converge::NEWTON_START_TOLS`]) and its steps per period.
+/// with (within [`super::options::NEWTON_START_TOLS`]) and its steps per period.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Candidate {
     pub member: usize,
