@@ -359,3 +359,58 @@ mu4_re,mu4_im,det_monodromy,residual,contact_lost_fraction,lift_off_margin"
         stderr(&o)
     );
 }
+
+#[test]
+fn verbose_prints_the_vehicle_the_phases_and_the_runs_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = qcar(
+        &[
+            "-v",
+            "sweep",
+            "--phi0",
+            "0.05",
+            "--nf",
+            "20",
+            "--param",
+            "m_body=350",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("vehicle: m_body = 350 kg, m_wheel = 10 kg,"),
+        "{err}"
+    );
+    assert!(err.contains("phase: members settled "), "{err}");
+    let done = err.lines().find(|l| l.starts_with("done in ")).expect(&err);
+    assert!(
+        done.ends_with(" MiB") || cfg!(not(target_os = "linux")),
+        "{done}"
+    );
+    // The summary on stdout is what it is without -v.
+    let plain = qcar(
+        &[
+            "sweep",
+            "--phi0",
+            "0.05",
+            "--nf",
+            "20",
+            "--param",
+            "m_body=350",
+        ],
+        dir.path(),
+    );
+    let strip_times = |s: String| -> String {
+        s.lines()
+            .filter(|l| !l.contains(" in "))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(strip_times(stdout(&o)), strip_times(stdout(&plain)));
+    assert!(!stderr(&plain).contains("vehicle: "));
+    // With -q it is refused, naming both.
+    let o = qcar(&["-v", "-q", "modes"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("'--verbose' cannot be used with '--quiet'"));
+}

@@ -237,6 +237,10 @@ fn man_pages_and_completions_come_out() {
     assert!(pages.contains(&"qcar.1".to_string()) && pages.contains(&"qcar-sweep.1".to_string()));
     let sweep = std::fs::read_to_string(dir.path().join("man/qcar-sweep.1")).unwrap();
     assert!(sweep.contains(".TH qcar-sweep 1") && sweep.contains("phi0"));
+    // The folders missing on the way are made, as `install -D` does.
+    let o = qcar(&["man", "share/man/man1"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.path().join("share/man/man1/qcar-map.1").is_file());
     // Again: its own pages are replaced; a file of the user's is not.
     let o = qcar(&["man", "man"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
@@ -258,4 +262,318 @@ fn man_pages_and_completions_come_out() {
         let script = stdout(&o);
         assert!(script.contains(mark) && script.contains("sweep"), "{shell}");
     }
+}
+
+/// One command of a console block: what follows `$ ` (a line ending in `\` goes on on the
+/// next), and the output shown under it.
+#[derive(Debug)]
+struct Shown {
+    /// The Markdown file and line of the `$`.
+    at: String,
+    command: String,
+    output: Vec<String>,
+    /// In a ```console gpu block: it needs a GPU adapter with f64.
+    gpu: bool,
+}
+
+/// The kind of a fenced block from its info string: `Some(gpu)` for ```console and
+/// ```console gpu, `None` for any other.
+fn console_kind(info: &str) -> Option<bool> {
+    let mut words = info.split_whitespace();
+    match (words.next(), words.next(), words.next()) {
+        (Some("console"), None, None) => Some(false),
+        (Some("console"), Some("gpu"), None) => Some(true),
+        _ => None,
+    }
+}
+
+/// The commands of every ```console block in `text`.
+fn console_commands(name: &str, text: &str) -> Vec<Shown> {
+    let mut out: Vec<Shown> = Vec::new();
+    let mut in_console: Option<bool> = None;
+    let mut fenced = false;
+    let mut continued = false;
+    for (i, line) in text.lines().enumerate() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with("```") {
+            in_console = if fenced {
+                None
+            } else {
+                console_kind(trimmed.trim_start_matches('`'))
+            };
+            fenced = !fenced;
+            continued = false;
+            continue;
+        }
+        let Some(gpu) = in_console else {
+            continue;
+        };
+        if continued && let Some(last) = out.last_mut() {
+            last.command.push('\n');
+            last.command.push_str(line);
+            continued = line.ends_with('\\');
+        } else if let Some(command) = line.strip_prefix("$ ") {
+            out.push(Shown {
+                at: format!("{name}:{}", i + 1),
+                command: command.to_string(),
+                output: Vec::new(),
+                gpu,
+            });
+            continued = line.ends_with('\\');
+        } else if let Some(last) = out.last_mut() {
+            last.output.push(line.trim_end().to_string());
+        }
+    }
+    out
+}
+
+/// Whether `line` is what `pattern` shows, where `[..]` stands for any text.
+fn line_matches(pattern: &str, line: &str) -> bool {
+    let parts: Vec<&str> = pattern.split("[..]").collect();
+    if parts.len() == 1 {
+        return pattern == line;
+    }
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if !line.starts_with(first) || line.len() < first.len() + last.len() {
+        return false;
+    }
+    let mut rest = &line[first.len()..];
+    if !rest.ends_with(last) {
+        return false;
+    }
+    rest = &rest[..rest.len() - last.len()];
+    // Each middle part at its first place: with only "any text" between, the leftmost
+    // match leaves the most room for the rest.
+    for part in &parts[1..parts.len() - 1] {
+        match rest.find(part) {
+            Some(at) => rest = &rest[at + part.len()..],
+            None => return false,
+        }
+    }
+    true
+}
+
+/// Whether `lines` are what `shown` shows, where a line `...` stands for any lines.
+fn output_matches(shown: &[String], lines: &[&str]) -> bool {
+    match shown.split_first() {
+        None => lines.is_empty(),
+        Some((first, rest)) if first == "..." => {
+            (0..=lines.len()).any(|skip| output_matches(rest, &lines[skip..]))
+        }
+        Some((first, rest)) => lines
+            .split_first()
+            .is_some_and(|(line, more)| line_matches(first, line) && output_matches(rest, more)),
+    }
+}
+
+#[test]
+fn the_console_matcher_elides_text_and_lines() {
+    assert!(line_matches(
+        "in [..] s on cpu[..]",
+        "in 1.8 s on cpu (avx2, 2 threads)"
+    ));
+    assert!(line_matches("a [..]b[..] c", "a xb yb c"));
+    assert!(!line_matches("in [..] s", "in 1.8 ms!"));
+    assert!(!line_matches("ab[..]ba", "aba"));
+    let shown: Vec<String> = ["x", "...", "z"].map(String::from).to_vec();
+    assert!(output_matches(&shown, &["x", "z"]));
+    assert!(output_matches(&shown, &["x", "y", "y", "z"]));
+    assert!(!output_matches(&shown, &["x", "y"]));
+    assert!(!output_matches(&shown[..1], &["x", "y"]));
+    let text = "```console\n$ qcar a \\\n  --b\nout\n$ qcar c\n```\n```text\n$ qcar d\n```\n\
+                ```console gpu\n$ qcar e\n```\n";
+    let commands = console_commands("t.md", text);
+    assert_eq!(commands.len(), 3);
+    assert!(!commands[0].gpu && commands[2].gpu && commands[2].command == "qcar e");
+    assert_eq!(commands[0].command, "qcar a \\\n  --b");
+    assert_eq!(commands[0].output, ["out"]);
+    assert!(commands[1].output.is_empty() && commands[1].at == "t.md:5");
+}
+
+/// Runs one file's console commands in order in a fresh folder (a command may use the
+/// files an earlier one wrote), and says where what qcar prints differs from the page.
+fn run_console_file(file: &Path, commands: &[Shown]) -> Vec<String> {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = Path::new(env!("CARGO_BIN_EXE_qcar")).parent().unwrap();
+    let path = std::env::join_paths(std::iter::once(bin.to_path_buf()).chain(
+        std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()),
+    ))
+    .unwrap();
+    let mut failures = Vec::new();
+    for shown in commands {
+        let o = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!("exec 2>&1\n{}", shown.command))
+            .current_dir(dir.path())
+            .env("PATH", &path)
+            // Mesa complains on stderr without it.
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .output()
+            .unwrap();
+        let printed = String::from_utf8_lossy(&o.stdout).into_owned();
+        // The batch log's heartbeat depends on how fast the machine is.
+        let lines: Vec<&str> = printed
+            .lines()
+            .map(str::trim_end)
+            .filter(|l| !l.starts_with("progress: "))
+            .collect();
+        // A command shown failing shows its error; any other must succeed.
+        let fails = shown.output.iter().any(|l| l.starts_with("error:"));
+        let status_ok = o.status.success() != fails;
+        let output_ok = shown.output.is_empty() || output_matches(&shown.output, &lines);
+        if !status_ok || !output_ok {
+            failures.push(format!(
+                "{} ({}): $ {}\n--- shown\n{}\n--- printed (status {:?})\n{}",
+                shown.at,
+                file.display(),
+                shown.command,
+                shown.output.join("\n"),
+                o.status.code(),
+                lines.join("\n")
+            ));
+        }
+    }
+    failures
+}
+
+#[test]
+fn every_console_block_prints_what_it_shows() {
+    let mut work = Vec::new();
+    let mut escaped = Vec::new();
+    for file in markdown_files() {
+        let text = std::fs::read_to_string(&file).unwrap();
+        let name = file
+            .strip_prefix(REPO)
+            .unwrap_or(&file)
+            .display()
+            .to_string();
+        // A transcript in any other block would escape this test.
+        let mut fence: Option<&str> = None;
+        for (i, line) in text.lines().enumerate() {
+            let trimmed = line.trim_start();
+            if let Some(info) = trimmed.strip_prefix("```") {
+                fence = match fence {
+                    None => Some(info.trim_start_matches('`').trim()),
+                    Some(_) => None,
+                };
+            } else if fence.is_some_and(|f| console_kind(f).is_none()) && line.starts_with("$ qcar")
+            {
+                escaped.push(format!("{name}:{}", i + 1));
+            }
+        }
+        let commands = console_commands(&name, &text);
+        if !commands.is_empty() {
+            work.push((file, commands));
+        }
+    }
+    assert!(
+        escaped.is_empty(),
+        "transcripts outside a ```console block (not run): {escaped:?}"
+    );
+    assert!(work.iter().any(|(f, _)| f.ends_with("README.md")));
+    // A ```console gpu block runs where an adapter with f64 is; QCAR_REQUIRE_GPU makes
+    // skipping it a failure, as it does for the GPU tests.
+    let o = qcar(&["devices"], Path::new(REPO));
+    let gpu = stdout(&o).contains("f64 (SHADER_F64): yes");
+    if !gpu {
+        assert!(
+            !common::gpu_required(qcar::ensemble::Precision::F64),
+            "QCAR_REQUIRE_GPU is set but no adapter with f64 runs the ```console gpu blocks"
+        );
+        for (_, commands) in &mut work {
+            let skipped = commands.iter().filter(|c| c.gpu).count();
+            if skipped > 0 {
+                eprintln!(
+                    "skipping {skipped} command(s) of ```console gpu blocks: no adapter with f64"
+                );
+            }
+            commands.retain(|c| !c.gpu);
+        }
+    }
+    // The files in parallel, each one's commands in order.
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failures = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some((file, commands)) = work.get(k) else {
+                        break;
+                    };
+                    let found = run_console_file(file, commands);
+                    failures.lock().unwrap().extend(found);
+                }
+            });
+        }
+    });
+    let failures = failures.into_inner().unwrap();
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+#[test]
+fn every_example_under_a_commands_help_runs() {
+    let root = Path::new(REPO);
+    let o = qcar(&["devices"], root);
+    let gpu = stdout(&o).contains("f64 (SHADER_F64): yes");
+    assert!(
+        gpu || !common::gpu_required(qcar::ensemble::Precision::F64),
+        "QCAR_REQUIRE_GPU is set but no adapter with f64 runs the GPU examples"
+    );
+    let pages = qcar::cli::docs::reference_pages();
+    let commands: Vec<String> = pages
+        .iter()
+        .filter_map(|(name, _)| name.strip_suffix(".md"))
+        .filter(|name| *name != "README" && *name != "qcar")
+        .map(String::from)
+        .collect();
+    assert!(commands.len() > 15, "{commands:?}");
+    let mut failures = Vec::new();
+    for command in &commands {
+        let help = stdout(&qcar(&[command, "--help"], root));
+        let examples: Vec<&str> = help
+            .split_once("\nExamples:\n")
+            .map(|(_, e)| {
+                e.lines()
+                    .filter_map(|l| l.strip_prefix("  qcar "))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if examples.is_empty() {
+            failures.push(format!("qcar {command} --help has no examples"));
+            continue;
+        }
+        // Each command's examples in order in a folder of their own, which is also the
+        // home of `~/...` (completions and man pages), with the folders shells read.
+        let dir = tempfile::tempdir().unwrap();
+        for folder in [".local/share/bash-completion/completions", ".zfunc"] {
+            std::fs::create_dir_all(dir.path().join(folder)).unwrap();
+        }
+        for example in examples {
+            if !gpu && (example.contains("--backend gpu") || example.contains("--backend all")) {
+                eprintln!("skipping `qcar {example}`: no adapter with f64");
+                continue;
+            }
+            let bin = env!("CARGO_BIN_EXE_qcar");
+            let o = std::process::Command::new("sh")
+                .arg("-c")
+                .arg(format!("\"$QCAR\" {example}"))
+                .current_dir(dir.path())
+                .env("QCAR", bin)
+                .env("HOME", dir.path())
+                .env("XDG_RUNTIME_DIR", dir.path())
+                .output()
+                .unwrap();
+            if !o.status.success() {
+                failures.push(format!(
+                    "qcar {example} (from qcar {command} --help): status {:?}\n{}",
+                    o.status.code(),
+                    stderr(&o)
+                ));
+                break;
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }

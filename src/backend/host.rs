@@ -16,13 +16,25 @@ pub fn available_memory() -> Option<u64> {
     }
 }
 
-/// `MemAvailable` of a `/proc/meminfo` text, bytes.
-pub fn mem_available(meminfo: &str) -> Option<u64> {
-    meminfo.lines().find_map(|line| {
-        let rest = line.strip_prefix("MemAvailable:")?;
+/// The most resident memory this process has held so far, bytes (Linux: `VmHWM` of
+/// `/proc/self/status`); `None` elsewhere.
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status_kib(&status, "VmHWM:")
+}
+
+/// A `NAME:   N kB` line of a `/proc` status text, bytes.
+fn status_kib(text: &str, name: &str) -> Option<u64> {
+    text.lines().find_map(|line| {
+        let rest = line.strip_prefix(name)?;
         let kib: u64 = rest.trim().strip_suffix("kB")?.trim().parse().ok()?;
         kib.checked_mul(1024)
     })
+}
+
+/// `MemAvailable` of a `/proc/meminfo` text, bytes.
+pub fn mem_available(meminfo: &str) -> Option<u64> {
+    status_kib(meminfo, "MemAvailable:")
 }
 
 /// Room left under the process's control-group memory limit (v2 `memory.max` less

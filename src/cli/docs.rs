@@ -37,7 +37,9 @@ pub fn completions(args: &CompletionsArgs) -> Result<()> {
 /// Writes the man pages into `args.dir`: all of them, or none.
 pub fn man(args: &ManArgs, out: &Console) -> Result<()> {
     let pages = man_pages()?;
-    crate::output::target::check_folder("DIR", &args.dir)?;
+    // Like `install -D`, the folders missing on the way are made (a fresh home has no
+    // ~/.cargo/share/man).
+    crate::output::target::check_folder_path("DIR", &args.dir)?;
     let paths: Vec<PathBuf> = pages.iter().map(|(name, _)| args.dir.join(name)).collect();
     // In a folder that exists, each page must be one qcar may replace.
     if args.dir.is_dir() {
@@ -112,12 +114,7 @@ pub fn reference_pages() -> Vec<(String, String)> {
     );
     let mut pages = vec![(
         "qcar.md".to_string(),
-        page(
-            "qcar",
-            &first_line(&root),
-            &root.render_long_help().to_string(),
-            generated,
-        ),
+        page("qcar", &first_line(&root), &help_text(&mut root), generated),
     )];
     let names: Vec<String> = root
         .get_subcommands()
@@ -129,7 +126,7 @@ pub fn reference_pages() -> Vec<(String, String)> {
             continue;
         };
         let about = first_line(sub);
-        let help = sub.render_long_help().to_string();
+        let help = help_text(sub);
         index.push_str(&format!("| [`qcar {name}`]({name}.md) | {about} |\n"));
         pages.push((
             format!("{name}.md"),
@@ -138,6 +135,32 @@ pub fn reference_pages() -> Vec<(String, String)> {
     }
     pages.insert(0, ("README.md".to_string(), index));
     pages
+}
+
+/// What `--help` prints for `command`: clap prints the long form only where some text
+/// differs between the two (a long description, an argument's long help, possible values
+/// with help), the short form otherwise. This is clap's own rule, restated here with its
+/// public getters; the documentation test runs `qcar COMMAND --help` to check it.
+fn help_text(command: &mut clap::Command) -> String {
+    let long_arg = |a: &clap::Arg| {
+        !a.is_hide_set()
+            && (a.get_long_help().is_some()
+                || a.is_hide_long_help_set()
+                || a.is_hide_short_help_set()
+                || (!a.is_hide_possible_values_set()
+                    && a.get_possible_values()
+                        .iter()
+                        .any(|v| !v.is_hide_set() && v.get_help().is_some())))
+    };
+    let long = command.get_long_about().is_some()
+        || command.get_before_long_help().is_some()
+        || command.get_after_long_help().is_some()
+        || command.get_arguments().any(long_arg);
+    if long {
+        command.render_long_help().to_string()
+    } else {
+        command.render_help().to_string()
+    }
 }
 
 /// A command's one-line description.
@@ -157,7 +180,7 @@ fn page(title: &str, about: &str, help: &str, generated: &str) -> String {
     // Trailing spaces would be Markdown line breaks, and editors strip them.
     let help: Vec<&str> = help.lines().map(str::trim_end).collect();
     format!(
-        "# {title}\n\n{generated}\n\n{about}.\n\n```text\n$ {title} --help\n{}\n```\n",
+        "# {title}\n\n{generated}\n\n{about}.\n\n```console\n$ {title} --help\n{}\n```\n",
         help.join("\n").trim_end()
     )
 }

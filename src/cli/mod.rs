@@ -11,6 +11,7 @@ mod devices;
 pub mod docs;
 mod engine;
 mod ensemble;
+mod examples;
 mod flags;
 mod folds;
 mod info;
@@ -47,6 +48,10 @@ pub struct Cli {
     /// Print nothing but errors: no progress bar, no summary, no note on stderr.
     #[arg(short, long, global = true, help_heading = GLOBAL)]
     pub quiet: bool,
+    /// Print more on stderr: the vehicle the run uses, each phase of a long run with its
+    /// count, time and rate as it ends, and the run's time and peak memory at the end.
+    #[arg(short, long, global = true, help_heading = GLOBAL, conflicts_with = "quiet")]
+    pub verbose: bool,
     /// When stderr is not a terminal (a batch log), print a progress line every SECONDS
     /// during long runs (0: never). On a terminal a progress bar shows instead.
     #[arg(long, global = true, help_heading = GLOBAL, value_name = "SECONDS", default_value_t = progress::DEFAULT_HEARTBEAT_S)]
@@ -70,55 +75,61 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Print the modes of the linearised model (natural frequencies, damping ratios, shapes).
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::MODES)]
     Modes(info::ModesArgs),
     /// Print the SI parameters and, with --f, the dimensionless groups.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::PARAMS)]
     Params(info::ParamsArgs),
     /// Integrate one quarter car and write its trajectory and stroboscopic points.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::SIMULATE)]
     Simulate(simulate::SimulateArgs),
     /// Integrate a frequency-spread ensemble on the CPU or GPU backend.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::ENSEMBLE)]
     Ensemble(ensemble::EnsembleArgs),
     /// Transmission functions: continuation sweeps up/down, jumps, hysteresis, multistart.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::SWEEP)]
     Sweep(sweep::SweepArgs),
     /// Regenerate the paper's study (Figs. 2-9, claims.csv, report.md) for a vehicle.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::PAPER)]
     Paper(paper::PaperArgs),
     /// Stroboscopic maps of one or a few members, with period and transient.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::STROBE)]
     Strobe(strobe::StrobeArgs),
     /// Frequency x amplitude (or parameter) maps of coexisting attractors.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::MAP)]
     Map(map::MapArgs),
     /// Basins of attraction in a plane of initial states.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::BASIN)]
     Basin(basin::BasinArgs),
     /// A periodic orbit by Newton's method: fixed point, Floquet multipliers, stability.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::ORBIT)]
     Orbit(orbit::OrbitArgs),
     /// Continue a periodic orbit in f or phi0: stability, folds, period doublings, tori.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::CONTINUE)]
     Continue(continuation::ContinueArgs),
     /// Fold curves in the (f, phi0) plane and their cusps: where hysteresis begins.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::FOLDS)]
     Folds(folds::FoldsArgs),
     /// Ride comfort and road holding on ISO 8608 roads, an obstacle or a measured profile.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = examples::ROAD)]
     Road(road::RoadArgs),
     /// Merge the shard files of a map or basin into the outputs of a whole run.
+    #[command(after_help = examples::MERGE)]
     Merge(merge::MergeArgs),
     /// List the GPU adapters wgpu reaches.
+    #[command(after_help = examples::DEVICES)]
     Devices(devices::DevicesArgs),
     /// Measure member-steps per second of each backend and precision.
+    #[command(after_help = examples::BENCH)]
     Bench(bench::BenchArgs),
     /// Run a study again from the sidecar of one of its CSVs (NAME.meta.json).
+    #[command(after_help = examples::RERUN)]
     Rerun(rerun::RerunArgs),
     /// Print the shell completion script (bash, zsh, fish, elvish, powershell).
+    #[command(after_help = examples::COMPLETIONS)]
     Completions(docs::CompletionsArgs),
     /// Write the man pages (qcar.1, qcar-COMMAND.1) into a folder.
+    #[command(after_help = examples::MAN)]
     Man(docs::ManArgs),
 }
 
@@ -189,6 +200,8 @@ impl VehicleArgs {
 #[derive(Debug, Clone, Copy)]
 pub struct Console {
     quiet: bool,
+    /// `--verbose`: the details go to stderr too.
+    verbose: bool,
     /// A CSV goes to stdout (`--out -`): the summary goes to stderr instead.
     stdout_taken: bool,
     /// How often long runs print a progress line when stderr is not a terminal.
@@ -206,9 +219,27 @@ impl Console {
     pub fn new(quiet: bool) -> Self {
         Console {
             quiet,
+            verbose: false,
             stdout_taken: false,
             heartbeat: None,
             max_memory: None,
+        }
+    }
+
+    /// The same console printing details with `verbose` (`--verbose`).
+    pub fn with_verbose(self, verbose: bool) -> Self {
+        Console { verbose, ..self }
+    }
+
+    /// Whether it prints details.
+    pub fn verbose(&self) -> bool {
+        self.verbose && !self.quiet
+    }
+
+    /// A detail on stderr, printed only with `--verbose`.
+    pub fn detail(&self, line: impl Display) {
+        if self.verbose() {
+            self.note(line);
         }
     }
 
@@ -292,9 +323,16 @@ impl Console {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     watch_signals();
+    let started = std::time::Instant::now();
     let out = Console::new(cli.quiet)
+        .with_verbose(cli.verbose)
         .with_heartbeat(heartbeat(cli.heartbeat)?)
         .with_max_memory(cli.max_memory);
+    if out.verbose()
+        && let Some(vehicle) = vehicle_args(&cli.command).and_then(|v| v.resolve().ok())
+    {
+        out.detail(vehicle_line(&vehicle));
+    }
     // Every file a command writes appears together when it succeeds, or none does.
     crate::output::target::all_or_nothing(|| dispatch(cli.command, &out))
         .inspect_err(|_| resume::note_kept_work(&out))?;
@@ -322,6 +360,15 @@ pub fn run(cli: Cli) -> Result<()> {
             Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Some(e.kind()),
             _ => None,
         });
+    if out.verbose() {
+        let peak = crate::backend::host::peak_memory().map_or(String::new(), |b| {
+            format!(", peak memory {}", crate::error::bytes(b))
+        });
+        out.detail(format!(
+            "done in {:.2} s{peak}",
+            started.elapsed().as_secs_f64()
+        ));
+    }
     match failed {
         Some(kind) => Err(QcarError::Io {
             path: PathBuf::from("standard output"),
@@ -329,6 +376,50 @@ pub fn run(cli: Cli) -> Result<()> {
         }),
         None => Ok(()),
     }
+}
+
+/// The vehicle options of a command that has them.
+fn vehicle_args(command: &Command) -> Option<&VehicleArgs> {
+    Some(match command {
+        Command::Modes(a) => &a.vehicle,
+        Command::Params(a) => &a.vehicle,
+        Command::Simulate(a) => &a.vehicle,
+        Command::Ensemble(a) => &a.vehicle,
+        Command::Sweep(a) => &a.vehicle,
+        Command::Paper(a) => &a.vehicle,
+        Command::Strobe(a) => &a.vehicle,
+        Command::Map(a) => &a.vehicle,
+        Command::Basin(a) => &a.vehicle,
+        Command::Orbit(a) => &a.vehicle,
+        Command::Continue(a) => &a.vehicle,
+        Command::Folds(a) => &a.vehicle,
+        Command::Road(a) => &a.vehicle,
+        Command::Merge(_)
+        | Command::Devices(_)
+        | Command::Bench(_)
+        | Command::Rerun(_)
+        | Command::Completions(_)
+        | Command::Man(_) => return None,
+    })
+}
+
+/// `--verbose`'s line on the vehicle a run uses, in SI units.
+fn vehicle_line(v: &VehicleParams) -> String {
+    format!(
+        "vehicle: m_body = {} kg, m_wheel = {} kg, k_s = {} N/m, b_s = {} N s/m, \
+         e_s = {} N/m^3, k_t = {} N/m, b_t = {} N s/m, e_t = {} N/m^3, g = {} m/s^2, \
+         contact {}",
+        v.m_body,
+        v.m_wheel,
+        v.k_s,
+        v.b_s,
+        v.e_s,
+        v.k_t,
+        v.b_t,
+        v.e_t,
+        v.g,
+        v.contact.label()
+    )
 }
 
 /// `--heartbeat SECONDS`: 0 for none, else at least a tenth of a second and at most a day.

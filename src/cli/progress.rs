@@ -116,6 +116,21 @@ pub fn heartbeat_line(what: &str, done: u64, total: u64, elapsed: Duration) -> S
     )
 }
 
+/// `--verbose`'s line on a phase that ended: `phase: members settled 4000 in 2.14 s,
+/// 1.9k/s`.
+pub fn phase_line(what: &str, done: u64, elapsed: Duration) -> String {
+    let t = elapsed.as_secs_f64();
+    let rate = if t > 0.0 {
+        format!(", {}", rate_text(done as f64 / t))
+    } else {
+        String::new()
+    };
+    format!(
+        "phase: {what} {} in {t:.2} s{rate}",
+        indicatif::HumanCount(done)
+    )
+}
+
 /// The bar's look: a bar with percent, count, rate and ETA; for an open-ended phase
 /// (`total` 0) a spinner with the count and rate.
 fn style(total: u64) -> ProgressStyle {
@@ -133,6 +148,10 @@ fn style(total: u64) -> ProgressStyle {
 /// thread that prints the heartbeat.
 struct Meter {
     bar: ProgressBar,
+    /// With `--verbose`, the console each phase's summary line goes to as it ends.
+    verbose: Option<Console>,
+    /// The last phase's line was printed (finishing twice prints it once).
+    done: bool,
     /// Stops the heartbeat thread (dropping it does too).
     stop: Option<mpsc::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
@@ -153,6 +172,8 @@ impl Meter {
         bar.set_message(what);
         let mut meter = Meter {
             bar,
+            verbose: out.verbose().then_some(*out),
+            done: false,
             stop: None,
             thread: None,
         };
@@ -179,7 +200,22 @@ impl Meter {
         meter
     }
 
+    /// `--verbose`'s line on the phase that ends now.
+    fn phase_ended(&self) {
+        if let Some(out) = &self.verbose {
+            out.detail(phase_line(
+                &self.bar.message(),
+                self.bar.position(),
+                self.bar.elapsed(),
+            ));
+        }
+    }
+
     fn finish(&mut self) {
+        if !self.done {
+            self.done = true;
+            self.phase_ended();
+        }
         self.bar.finish_and_clear();
         self.stop.take();
         if let Some(t) = self.thread.take() {
@@ -241,6 +277,11 @@ impl StudyBar {
     /// clock (so that its rate and ETA are the phase's).
     pub fn phase(&self, what: String, total: u64) {
         let bar = &self.0.1;
+        if bar.position() > 0
+            && let Ok(meter) = self.0.0.lock()
+        {
+            meter.phase_ended();
+        }
         bar.reset();
         bar.set_length(total);
         bar.set_style(style(total));
