@@ -258,21 +258,9 @@ fn config_file_sets_parameters_and_rejects_unknown_keys() {
 /// Runs `simulate` with bad arguments: exit status 2, the message names `field`, and the
 /// working folder stays empty.
 fn assert_rejected(extra: &[&str], field: &str) {
-    let dir = tempfile::tempdir().unwrap();
     let mut args = vec!["simulate", "--out", "x.csv", "--strobe-out", "s.csv"];
     args.extend_from_slice(extra);
-    let o = qcar(&args, dir.path());
-    assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
-    let msg = stderr(&o);
-    assert!(
-        msg.contains(field),
-        "{extra:?}: message `{msg}` lacks `{field}`"
-    );
-    assert!(
-        files(dir.path()).is_empty(),
-        "{extra:?} left {:?}",
-        files(dir.path())
-    );
+    common::assert_refused(&args, field);
 }
 
 #[test]

@@ -64,7 +64,12 @@ fn cpu(simd: Simd) -> Option<Box<dyn Backend>> {
     if simd.is_supported() {
         Some(Box::new(CpuBackend::new(None).with_simd(simd)))
     } else {
-        eprintln!("skipping: this CPU has no {simd}");
+        assert!(
+            !common::simd_required(simd),
+            "QCAR_REQUIRE_SIMD={} but this CPU has no {simd}",
+            std::env::var("QCAR_REQUIRE_SIMD").unwrap_or_default()
+        );
+        eprintln!("skipping: this CPU has no {simd} (QCAR_REQUIRE_SIMD makes this a failure)");
         None
     }
 }
@@ -1723,6 +1728,22 @@ macro_rules! case {
     };
 }
 
+/// The tests that need no other engine: every instance runs them, the reference too.
+macro_rules! independent_cases {
+    ($precision:expr) => {
+        case!(agrees_with_the_linear_closed_form, $precision);
+        case!(keeps_the_strobe_ring, $precision);
+        case!(independent_of_chunking_and_batching, $precision);
+        case!(tangents_leave_the_state_alone, $precision);
+        case!(tangents_of_the_linear_model, $precision);
+        case!(tangents_obey_liouville, $precision);
+        case!(tangents_span_the_last_k_periods, $precision);
+        case!(unilateral_equals_smooth_in_contact, $precision);
+        case!(tangents_obey_liouville_with_lift_off, $precision);
+        case!(road_independent_of_member_order, $precision);
+    };
+}
+
 /// The suite for one engine and precision: `independent` instances get the tests that
 /// need no other engine (the reference itself), full ones also those that compare with
 /// the reference.
@@ -1735,16 +1756,7 @@ macro_rules! conformance {
                 $make
             }
 
-            case!(agrees_with_the_linear_closed_form, $precision);
-            case!(keeps_the_strobe_ring, $precision);
-            case!(independent_of_chunking_and_batching, $precision);
-            case!(tangents_leave_the_state_alone, $precision);
-            case!(tangents_of_the_linear_model, $precision);
-            case!(tangents_obey_liouville, $precision);
-            case!(tangents_span_the_last_k_periods, $precision);
-            case!(unilateral_equals_smooth_in_contact, $precision);
-            case!(tangents_obey_liouville_with_lift_off, $precision);
-            case!(road_independent_of_member_order, $precision);
+            independent_cases!($precision);
         }
     };
     ($name:ident, $precision:expr, $make:expr) => {
@@ -1755,28 +1767,19 @@ macro_rules! conformance {
                 $make
             }
 
+            independent_cases!($precision);
             case!(agrees_with_the_reference, $precision);
-            case!(agrees_with_the_linear_closed_form, $precision);
             case!(flags_divergence_like_the_reference, $precision);
             case!(flags_an_excursion_that_returns_within_a_period, $precision);
-            case!(keeps_the_strobe_ring, $precision);
             case!(extremes_of_members_diverging_in_the_window, $precision);
-            case!(independent_of_chunking_and_batching, $precision);
-            case!(tangents_leave_the_state_alone, $precision);
-            case!(tangents_of_the_linear_model, $precision);
-            case!(tangents_obey_liouville, $precision);
             case!(tangents_agree_with_the_reference, $precision);
-            case!(tangents_span_the_last_k_periods, $precision);
-            case!(unilateral_equals_smooth_in_contact, $precision);
             case!(unilateral_agrees_with_the_reference, $precision);
-            case!(tangents_obey_liouville_with_lift_off, $precision);
             case!(road_agrees_with_the_reference, $precision);
             case!(road_flags_divergence_like_the_reference, $precision);
             case!(
                 road_flags_an_excursion_that_returns_within_a_chunk,
                 $precision
             );
-            case!(road_independent_of_member_order, $precision);
         }
     };
 }

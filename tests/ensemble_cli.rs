@@ -12,10 +12,7 @@ fn qcar(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> std::process::Output
 }
 
 fn rows(path: &Path) -> Vec<Vec<String>> {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    r.records()
-        .map(|x| x.unwrap().iter().map(str::to_string).collect())
-        .collect()
+    common::csv_table(path).1
 }
 
 /// Does `--backend gpu` find an adapter that runs `precision`? (Skips with the reason
@@ -189,19 +186,12 @@ fn auto_leaves_software_adapters_to_be_asked_for() {
     assert!(e.contains("backend: gpu") && e.contains("llvmpipe"), "{e}");
 }
 
+/// Runs `ensemble` with bad arguments: exit status 2, `needle` in the message, no file.
 fn assert_rejected(extra: &[&str], needle: &str) {
-    let dir = tempfile::tempdir().unwrap();
     let mut args = vec!["ensemble", "--periods", "10", "--out", "x.csv"];
     args.extend_from_slice(extra);
     args.extend(["--strobe-out", "s.csv"]);
-    let o = qcar(&args, dir.path(), &[]);
-    assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
-    assert!(
-        stderr(&o).contains(needle),
-        "{extra:?}: `{}` lacks `{needle}`",
-        stderr(&o)
-    );
-    assert!(files(dir.path()).is_empty(), "{extra:?}");
+    common::assert_refused(&args, needle);
 }
 
 #[test]

@@ -366,11 +366,7 @@ fn a_closed_pipe_is_quiet_and_a_full_stdout_is_an_error() {
 /// 20 s (no hang, no long allocation), `says` in the message, no panic.
 fn refused_at_once(args: &[&str], says: &str, d: &Path) {
     let started = std::time::Instant::now();
-    let o = qcar(args, d);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-    let e = stderr(&o);
-    assert!(e.contains(says), "{args:?}: {e}");
-    assert!(!e.contains("panicked"), "{e}");
+    common::assert_refused_in(args, says, d);
     assert!(started.elapsed().as_secs() < 20, "{args:?} took its time");
 }
 

@@ -12,13 +12,7 @@ use qcar::model::VehicleParams;
 use qcar::model::road::{N_MAX, N_MIN, class_gd0, linear_response_rms_continuous};
 
 fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r
-        .records()
-        .map(|r| r.unwrap().iter().map(String::from).collect())
-        .collect();
-    (h, rows)
+    common::csv_table(path)
 }
 
 fn column(h: &[String], rows: &[Vec<String>], name: &str) -> Vec<f64> {

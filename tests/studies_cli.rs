@@ -538,16 +538,7 @@ fn sharded_map_and_basin_merge_to_the_whole_run() {
 
 /// Runs a study with bad arguments: exit status 2, `needle` in the message, no file.
 fn rejected(args: &[&str], needle: &str) {
-    let dir = tempfile::tempdir().unwrap();
-    let o = qcar(args, dir.path());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(needle), "{args:?}: `{err}` lacks `{needle}`");
-    assert!(
-        files(dir.path()).is_empty(),
-        "{args:?} left {:?}",
-        files(dir.path())
-    );
+    common::assert_refused(args, needle);
 }
 
 #[test]

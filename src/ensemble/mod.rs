@@ -13,7 +13,7 @@ mod result;
 pub mod road;
 
 pub use axis::{MAX_AXIS_POINTS, axis, check_axis_count, frequency_grid};
-pub use plan::{Capabilities, Plan, VehicleConstants};
+pub use plan::{Capabilities, KernelMember, Plan, VehicleConstants};
 pub use result::{EnsembleResult, MemberOutcome, Spare, TangentResults};
 pub(crate) use result::{filled, zeroed};
 pub(crate) use result::{finish_member, ring_shift};
@@ -176,6 +176,16 @@ pub enum Precision {
 }
 
 impl Precision {
+    /// The largest finite real of the precision, as f64 (exact): the kernels' initial
+    /// extremes, their bound on |v| and, with smooth contact, the tyre clamp that never
+    /// acts.
+    pub fn largest(self) -> f64 {
+        match self {
+            Precision::F32 => f32::MAX as f64,
+            Precision::F64 => f64::MAX,
+        }
+    }
+
     /// `f32` or `f64`.
     pub fn label(&self) -> &'static str {
         match self {

@@ -53,6 +53,36 @@ pub struct VehicleConstants {
     pub runaway_limit: f64,
 }
 
+impl VehicleConstants {
+    /// The bound the ensemble kernels clamp the tyre force over `m` to, m/s^2: `W/m` with
+    /// unilateral contact; with smooth contact `largest`, the precision's largest real
+    /// (a clamp that never acts).
+    pub fn tyre_clamp(&self, largest: f64) -> f64 {
+        if self.kernel.unilateral {
+            self.kernel.wheel_load
+        } else {
+            largest
+        }
+    }
+}
+
+/// A member's forcing and step sizes as the ensemble kernels take them: the ground terms
+/// negated, so that each enters the tyre's spring and damper as one multiply-add. Both
+/// engines read these, so the negation is written once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KernelMember {
+    /// `-phi0`, m.
+    pub neg_phi0: f64,
+    /// `-phi0 w`, m/s.
+    pub neg_phid_amp: f64,
+    /// The step `h`, s.
+    pub h: f64,
+    /// `h/2`, s.
+    pub hh: f64,
+    /// `h/6`, s.
+    pub h6: f64,
+}
+
 /// A validated run of one ensemble: every quantity a backend needs, derived once.
 #[derive(Debug, Clone)]
 pub struct Plan<'a> {
@@ -226,6 +256,18 @@ impl<'a> Plan<'a> {
     /// members need no second copy).
     pub fn member(&self, i: usize) -> MemberConstants {
         MemberConstants::new(&self.ensemble.members[i].excitation, self.steps[i])
+    }
+
+    /// [`Plan::member`] as the ensemble kernels take it.
+    pub fn kernel_member(&self, i: usize) -> KernelMember {
+        let c = self.member(i);
+        KernelMember {
+            neg_phi0: -c.phi0,
+            neg_phid_amp: -c.phid_amp,
+            h: c.h,
+            hh: c.hh,
+            h6: c.h6,
+        }
     }
 
     /// Periods integrated, `P`.

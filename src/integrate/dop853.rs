@@ -67,16 +67,16 @@ struct QuarterCar {
     coeffs: Coefficients,
     phi0: f64,
     omega: f64,
+    /// `phi0 w`, m/s.
+    phid_amp: f64,
 }
 
 impl System<f64, Extended> for QuarterCar {
     fn system(&self, _t: f64, y: &Extended, dy: &mut Extended) {
         let (s, c) = (self.omega * y[4]).sin_cos();
-        let d = self.coeffs.derivative(
-            &[y[0], y[1], y[2], y[3]],
-            self.phi0 * s,
-            self.phi0 * self.omega * c,
-        );
+        let d = self
+            .coeffs
+            .derivative(&[y[0], y[1], y[2], y[3]], self.phi0 * s, self.phid_amp * c);
         *dy = Extended::from([d[0], d[1], d[2], d[3], 1.0]);
     }
 }
@@ -86,6 +86,8 @@ struct Segment<'a> {
     coeffs: Coefficients,
     phi0: f64,
     omega: f64,
+    /// `phi0 w`, m/s.
+    phid_amp: f64,
     opts: &'a Dop853Options,
     /// The runaway bound on |x1|, |x2| (m).
     limit: f64,
@@ -108,6 +110,7 @@ impl Segment<'_> {
             coeffs: self.coeffs,
             phi0: self.phi0,
             omega: self.omega,
+            phid_amp: self.phid_amp,
         };
         let mut solver = ode_solvers::Dop853::from_param(
             sys,
@@ -143,7 +146,7 @@ impl Segment<'_> {
     fn switch(&self, t: f64, y: &State) -> f64 {
         let (s, c) = (self.omega * t).sin_cos();
         self.coeffs
-            .free_tyre_force(y, self.phi0 * s, self.phi0 * self.omega * c)
+            .free_tyre_force(y, self.phi0 * s, self.phid_amp * c)
             - self.coeffs.wheel_load
     }
 
@@ -243,7 +246,7 @@ pub fn run_dop853(
     let h_grid = period / n as f64;
     let coeffs = Coefficients::from(params);
     let limit = params.runaway_limit();
-    let (phi0, omega) = (exc.phi0, exc.omega());
+    let (phi0, omega, phid_amp) = (exc.phi0, exc.omega(), exc.velocity_amplitude());
     for k in 0..periods {
         // A signal stops a long run between two periods.
         crate::error::check_interrupt()?;
@@ -265,6 +268,7 @@ pub fn run_dop853(
                 coeffs,
                 phi0,
                 omega,
+                phid_amp,
                 opts,
                 limit,
                 check_step: h_grid,
@@ -284,7 +288,7 @@ pub fn run_dop853(
             let g = k * n + i;
             if g.is_multiple_of(every) {
                 let (s, c) = (omega * b).sin_cos();
-                observer.step(g - 1, y, phi0 * s, phi0 * omega * c);
+                observer.step(g - 1, y, phi0 * s, phid_amp * c);
             }
             i_prev = i;
         }

@@ -37,7 +37,7 @@ impl MemberConstants {
         let h = exc.period() / steps_per_period as f64;
         MemberConstants {
             phi0: exc.phi0,
-            phid_amp: exc.phi0 * exc.omega(),
+            phid_amp: exc.velocity_amplitude(),
             h,
             hh: 0.5 * h,
             h6: h / 6.0,

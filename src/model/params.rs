@@ -339,6 +339,12 @@ impl Excitation {
         std::f64::consts::TAU * self.f
     }
 
+    /// The ground velocity's amplitude `phi0 w`, m/s (the ground moves as `phi0 sin(w t)`,
+    /// at `phi0 w cos(w t)`): computed here once, so every integrator has the same bits.
+    pub fn velocity_amplitude(&self) -> f64 {
+        self.phi0 * self.omega()
+    }
+
     /// Forcing period `T = 1/f`, s.
     pub fn period(&self) -> f64 {
         1.0 / self.f
@@ -362,7 +368,7 @@ impl Excitation {
                 ),
             ));
         }
-        if !(self.phi0 * self.omega()).is_finite() {
+        if !self.velocity_amplitude().is_finite() {
             return Err(QcarError::invalid(
                 "phi0",
                 crate::error::number(self.phi0),

@@ -191,7 +191,7 @@ impl<S: RowSink> Recorder<S> {
             strobe: vec![spec.y0],
             error: None,
         };
-        r.write(0.0, &spec.y0, 0.0, exc.phi0 * exc.omega());
+        r.write(0.0, &spec.y0, 0.0, exc.velocity_amplitude());
         r
     }
 

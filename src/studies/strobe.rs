@@ -241,11 +241,11 @@ pub fn off_grid_samples(
     periods: u64,
 ) -> Vec<State> {
     let c = Coefficients::from(vehicle);
-    let (phi0, w) = (exc.phi0, exc.omega());
+    let (phi0, w, pw) = (exc.phi0, exc.omega(), exc.velocity_amplitude());
     let h = exc.period() / ratio;
     let rate = |t: f64, y: &State| {
         let (s, co) = (w * t).sin_cos();
-        c.derivative(y, phi0 * s, phi0 * w * co)
+        c.derivative(y, phi0 * s, pw * co)
     };
     let add = |y: &State, a: f64, k: &State| -> State { std::array::from_fn(|i| y[i] + a * k[i]) };
     let mut y = y0;

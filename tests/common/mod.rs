@@ -31,6 +31,40 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Runs `qcar args` in a fresh folder and checks that it is refused as bad input: exit
+/// status 2, `needle` in the message, no panic, and no file left behind.
+pub fn assert_refused(args: &[&str], needle: &str) -> Output {
+    let dir = tempfile::tempdir().unwrap();
+    let o = assert_refused_in(args, needle, dir.path());
+    assert!(
+        files(dir.path()).is_empty(),
+        "{args:?} left {:?}",
+        files(dir.path())
+    );
+    o
+}
+
+/// [`assert_refused`] in `dir`, whose files are the caller's to check.
+pub fn assert_refused_in(args: &[&str], needle: &str, dir: &Path) -> Output {
+    let o = qcar(args, dir);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: `{err}` lacks `{needle}`");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    o
+}
+
+/// A CSV file's header and rows, as strings.
+pub fn csv_table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
 /// Names of the files in `dir`, sorted.
 pub fn files(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
@@ -124,6 +158,24 @@ pub fn gpu_required(precision: qcar::ensemble::Precision) -> bool {
         Ok("f32") => precision == qcar::ensemble::Precision::F32,
         _ => false,
     }
+}
+
+/// Whether `QCAR_REQUIRE_SIMD` demands that the CPU engine's instances at `simd` run: a
+/// comma-separated list of `avx512`, `avx2` and `portable`, or `all`. CI names what its
+/// machines have, so that a lost instruction set fails instead of skipping.
+pub fn simd_required(simd: qcar::backend::cpu::Simd) -> bool {
+    use qcar::backend::cpu::Simd;
+    let Ok(list) = std::env::var("QCAR_REQUIRE_SIMD") else {
+        return false;
+    };
+    let name = match simd {
+        Simd::Avx512 => "avx512",
+        Simd::Avx2 => "avx2",
+        Simd::Portable => "portable",
+    };
+    list.split(',')
+        .map(str::trim)
+        .any(|w| w == "all" || w == name)
 }
 
 /// A GPU backend that can run `precision`, or `None` with the reason printed (the test

@@ -12,8 +12,8 @@
 //! vehicle. A run that carries tangents adds `22 r` in the tangent binding and `22 r` in
 //! the read-back copy: `(97 + 8K) r + 44`.
 
-use crate::ensemble::{Precision, VehicleConstants};
-use crate::integrate::{ForcingTable, MemberConstants, MemberStatus};
+use crate::ensemble::{KernelMember, Precision, VehicleConstants};
+use crate::integrate::{ForcingTable, MemberStatus};
 use crate::model::{Matrix, N_OBSERVABLES, State};
 
 /// The ensemble kernel's source, f32 as written: the vehicle (its constants, its forces
@@ -304,13 +304,13 @@ pub fn vehicle_record(v: &VehicleConstants, largest: f64) -> [f64; VEHICLE_STRID
         v.runaway_limit,
         largest,
         c.wheel_load,
-        if c.unilateral { c.wheel_load } else { largest },
+        v.tyre_clamp(largest),
     ]
 }
 
 /// A member's record of reals: ground terms negated, so each is one multiply-add.
-pub fn member_reals(m: &MemberConstants) -> [f64; MEMBER_REAL_STRIDE] {
-    [-m.phi0, -m.phid_amp, m.h, m.hh, m.h6]
+pub fn member_reals(m: &KernelMember) -> [f64; MEMBER_REAL_STRIDE] {
+    [m.neg_phi0, m.neg_phid_amp, m.h, m.hh, m.h6]
 }
 
 /// A member's record of u32.
@@ -325,14 +325,6 @@ pub fn initial_state(y0: &State, largest: f64) -> [f64; STATE_STRIDE] {
     values[4..4 + N_OBSERVABLES].fill(largest);
     values[4 + N_OBSERVABLES..4 + 2 * N_OBSERVABLES].fill(-largest);
     values
-}
-
-/// The largest finite real of a precision (initial extremes, velocity bound).
-pub fn largest(precision: Precision) -> f64 {
-    match precision {
-        Precision::F32 => f32::MAX as f64,
-        Precision::F64 => f64::MAX,
-    }
 }
 
 /// Writes `values` as reals of `precision` (little-endian) to the start of `dst`.

@@ -179,7 +179,7 @@ impl Backend for GpuBackend {
             self.device.pipeline(precision, false, transient)?,
             self.device.pipeline(precision, true, tangents)?,
         ];
-        let largest = layout::largest(precision);
+        let largest = precision.largest();
         let vehicles: Vec<f64> = plan
             .vehicles()
             .iter()
@@ -255,7 +255,7 @@ impl GpuBackend {
         tangent_results: &mut TangentResults,
     ) -> Result<()> {
         let device = &self.device;
-        let largest = layout::largest(precision);
+        let largest = precision.largest();
         let slots = plan.slots();
         let count = batch.members.len();
         let ensemble = plan.ensemble();
@@ -281,7 +281,7 @@ impl GpuBackend {
                 .with_min_len(PARALLEL_FILL_RECORDS)
                 .enumerate()
                 .for_each(|(b, d)| {
-                    let values = layout::member_reals(&plan.member(member(b)));
+                    let values = layout::member_reals(&plan.kernel_member(member(b)));
                     layout::put_reals(d, &values, precision);
                 })
         };

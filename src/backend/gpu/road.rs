@@ -11,7 +11,7 @@ use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
-use super::layout::{VEHICLE_STRIDE, largest, put_reals, put_u32, real_at, u32_at, vehicle_record};
+use super::layout::{VEHICLE_STRIDE, put_reals, put_u32, real_at, u32_at, vehicle_record};
 use super::{GpuBackend, PARALLEL_FILL_RECORDS};
 use crate::backend::Progress;
 use crate::ensemble::Precision;
@@ -88,7 +88,7 @@ impl GpuBackend {
         if let Ok(mut p) = self.peak_bytes.lock() {
             *p = None;
         }
-        let big = largest(precision);
+        let big = precision.largest();
         let mut constants: Vec<f64> = vehicle_record(&plan.vehicle, big).to_vec();
         constants.extend_from_slice(&wk_kernel_constants());
         debug_assert_eq!(constants.len(), VEHICLE_STRIDE + FILTER_REALS);

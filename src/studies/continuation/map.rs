@@ -69,8 +69,8 @@ impl ScaledMap {
 
     /// The scales `(phi0, phi0 w, phi0, phi0 w)` of a forcing.
     fn scales_at(e: &Excitation) -> State {
-        let w = e.omega();
-        [e.phi0, e.phi0 * w, e.phi0, e.phi0 * w]
+        let v = e.velocity_amplitude();
+        [e.phi0, v, e.phi0, v]
     }
 
     pub(in crate::studies) fn to_state_at(&self, z: &State, e: &Excitation) -> State {
