@@ -351,19 +351,17 @@ mu4_re,mu4_im,det_monodromy,residual,contact_lost_fraction,lift_off_margin"
 #[test]
 fn verbose_prints_the_vehicle_the_phases_and_the_runs_time() {
     let dir = tempfile::tempdir().unwrap();
-    let o = qcar(
-        &[
-            "-v",
-            "sweep",
-            "--phi0",
-            "0.05",
-            "--nf",
-            "20",
-            "--param",
-            "m_body=350",
-        ],
-        dir.path(),
-    );
+    let sweep = [
+        "sweep",
+        "--phi0",
+        "0.05",
+        "--nf",
+        "20",
+        "--param",
+        "m_body=350",
+    ];
+    let verbose: Vec<&str> = std::iter::once("-v").chain(sweep).collect();
+    let o = qcar(&verbose, dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(
@@ -377,18 +375,7 @@ fn verbose_prints_the_vehicle_the_phases_and_the_runs_time() {
         "{done}"
     );
     // The summary on stdout is what it is without -v.
-    let plain = qcar(
-        &[
-            "sweep",
-            "--phi0",
-            "0.05",
-            "--nf",
-            "20",
-            "--param",
-            "m_body=350",
-        ],
-        dir.path(),
-    );
+    let plain = qcar(&sweep, dir.path());
     let strip_times = |s: String| -> String {
         s.lines()
             .filter(|l| !l.contains(" in "))

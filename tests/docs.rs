@@ -390,24 +390,42 @@ fn the_console_matcher_elides_text_and_lines() {
     assert!(commands[1].output.is_empty() && commands[1].at == "t.md:5");
 }
 
-/// Runs one file's console commands in order in a fresh folder (a command may use the
-/// files an earlier one wrote), and says where what qcar prints differs from the page.
-fn run_console_file(file: &Path, commands: &[Shown]) -> Vec<String> {
-    let dir = tempfile::tempdir().unwrap();
+/// `sh -c script` in `dir`, with the `qcar` under test first on PATH.
+fn shell(script: &str, dir: &Path) -> std::process::Command {
     let bin = Path::new(env!("CARGO_BIN_EXE_qcar")).parent().unwrap();
     let path = std::env::join_paths(std::iter::once(bin.to_path_buf()).chain(
         std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()),
     ))
     .unwrap();
+    let mut command = std::process::Command::new("sh");
+    command
+        .arg("-c")
+        .arg(script)
+        .current_dir(dir)
+        .env("PATH", path)
+        // Mesa complains on stderr without it.
+        .env("XDG_RUNTIME_DIR", dir);
+    command
+}
+
+/// Whether an adapter with f64 is here to run the documentation's GPU examples (`what`);
+/// where none is, `QCAR_REQUIRE_GPU` makes that a failure.
+fn f64_adapter_for(what: &str) -> bool {
+    let gpu = stdout(&qcar(&["devices"], Path::new(REPO))).contains("f64 (SHADER_F64): yes");
+    assert!(
+        gpu || !common::gpu_required(qcar::ensemble::Precision::F64),
+        "QCAR_REQUIRE_GPU is set but no adapter with f64 runs {what}"
+    );
+    gpu
+}
+
+/// Runs one file's console commands in order in a fresh folder (a command may use the
+/// files an earlier one wrote), and says where what qcar prints differs from the page.
+fn run_console_file(file: &Path, commands: &[Shown]) -> Vec<String> {
+    let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
     for shown in commands {
-        let o = std::process::Command::new("sh")
-            .arg("-c")
-            .arg(format!("exec 2>&1\n{}", shown.command))
-            .current_dir(dir.path())
-            .env("PATH", &path)
-            // Mesa complains on stderr without it.
-            .env("XDG_RUNTIME_DIR", dir.path())
+        let o = shell(&format!("exec 2>&1\n{}", shown.command), dir.path())
             .output()
             .unwrap();
         let printed = String::from_utf8_lossy(&o.stdout).into_owned();
@@ -473,13 +491,7 @@ fn every_console_block_prints_what_it_shows() {
     assert!(work.iter().any(|(f, _)| f.ends_with("README.md")));
     // A ```console gpu block runs where an adapter with f64 is; QCAR_REQUIRE_GPU makes
     // skipping it a failure, as it does for the GPU tests.
-    let o = qcar(&["devices"], Path::new(REPO));
-    let gpu = stdout(&o).contains("f64 (SHADER_F64): yes");
-    if !gpu {
-        assert!(
-            !common::gpu_required(qcar::ensemble::Precision::F64),
-            "QCAR_REQUIRE_GPU is set but no adapter with f64 runs the ```console gpu blocks"
-        );
+    if !f64_adapter_for("the ```console gpu blocks") {
         for (_, commands) in &mut work {
             let skipped = commands.iter().filter(|c| c.gpu).count();
             if skipped > 0 {
@@ -515,12 +527,7 @@ fn every_console_block_prints_what_it_shows() {
 #[test]
 fn every_example_under_a_commands_help_runs() {
     let root = Path::new(REPO);
-    let o = qcar(&["devices"], root);
-    let gpu = stdout(&o).contains("f64 (SHADER_F64): yes");
-    assert!(
-        gpu || !common::gpu_required(qcar::ensemble::Precision::F64),
-        "QCAR_REQUIRE_GPU is set but no adapter with f64 runs the GPU examples"
-    );
+    let gpu = f64_adapter_for("the GPU examples");
     let pages = qcar::cli::docs::reference_pages();
     let commands: Vec<String> = pages
         .iter()
@@ -555,14 +562,8 @@ fn every_example_under_a_commands_help_runs() {
                 eprintln!("skipping `qcar {example}`: no adapter with f64");
                 continue;
             }
-            let bin = env!("CARGO_BIN_EXE_qcar");
-            let o = std::process::Command::new("sh")
-                .arg("-c")
-                .arg(format!("\"$QCAR\" {example}"))
-                .current_dir(dir.path())
-                .env("QCAR", bin)
+            let o = shell(&format!("qcar {example}"), dir.path())
                 .env("HOME", dir.path())
-                .env("XDG_RUNTIME_DIR", dir.path())
                 .output()
                 .unwrap();
             if !o.status.success() {

@@ -403,21 +403,18 @@ fn vehicle_args(command: &Command) -> Option<&VehicleArgs> {
     })
 }
 
-/// `--verbose`'s line on the vehicle a run uses, in SI units.
+/// `--verbose`'s line on the vehicle a run uses, in SI units: every parameter by the
+/// names and units `qcar params` prints, then the contact model.
 fn vehicle_line(v: &VehicleParams) -> String {
+    let params: Vec<String> = crate::model::VEHICLE_PARAM_NAMES
+        .iter()
+        .zip(v.values())
+        .zip(crate::model::VEHICLE_PARAM_UNITS)
+        .map(|((name, value), unit)| format!("{name} = {value} {unit}"))
+        .collect();
     format!(
-        "vehicle: m_body = {} kg, m_wheel = {} kg, k_s = {} N/m, b_s = {} N s/m, \
-         e_s = {} N/m^3, k_t = {} N/m, b_t = {} N s/m, e_t = {} N/m^3, g = {} m/s^2, \
-         contact {}",
-        v.m_body,
-        v.m_wheel,
-        v.k_s,
-        v.b_s,
-        v.e_s,
-        v.k_t,
-        v.b_t,
-        v.e_t,
-        v.g,
+        "vehicle: {}, contact {}",
+        params.join(", "),
         v.contact.label()
     )
 }
